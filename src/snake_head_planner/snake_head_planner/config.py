@@ -1,0 +1,41 @@
+"""Where the shared configuration files live.
+
+Search order: ``$SNAKE_HEAD_CONFIG_DIR``, the colcon/ament install share folder
+(``share/snake_head_planner/config``), then the source tree's top-level ``config/`` folder.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+_PACKAGE = "snake_head_planner"
+
+
+def config_dir() -> Path:
+    """The folder holding ``robot.yaml``, node parameter files and scenarios."""
+    env = os.environ.get("SNAKE_HEAD_CONFIG_DIR")
+    if env:
+        path = Path(env)
+        if not (path / "robot.yaml").is_file():
+            raise FileNotFoundError(f"SNAKE_HEAD_CONFIG_DIR={env!r} has no robot.yaml")
+        return path
+    here = Path(__file__).resolve()
+    # installed by colcon: <prefix>/lib/pythonX.Y/site-packages/snake_head_planner/config.py
+    for parent in here.parents:
+        candidate = parent / "share" / _PACKAGE / "config"
+        if (candidate / "robot.yaml").is_file():
+            return candidate
+    # source tree: <repo>/src/snake_head_planner/snake_head_planner/config.py
+    for parent in here.parents:
+        candidate = parent / "config"
+        if (candidate / "robot.yaml").is_file():
+            return candidate
+    raise FileNotFoundError(
+        "cannot find the snake_head config folder (robot.yaml); set SNAKE_HEAD_CONFIG_DIR"
+    )
+
+
+def default_robot_file() -> Path:
+    """``config/robot.yaml``."""
+    return config_dir() / "robot.yaml"

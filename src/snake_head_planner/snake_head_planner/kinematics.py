@@ -1,0 +1,78 @@
+"""Forward kinematics of the snake chain (batched over leading axes with numpy).
+
+Link frame i has its origin at the tail end of link i, x along the link, and joint i at
+x = l_i. Link i+1's frame is link i's frame translated by l_i along x and turned by q_i about
+the joint axis (given in link i's frame by ``config/robot.yaml``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .robot import Robot
+from .types import FloatArray
+
+
+def axis_rotations(axes: FloatArray, angles: FloatArray) -> FloatArray:
+    """Rodrigues rotations: (..., 3, 3) for unit ``axes`` (..., 3) and ``angles`` (...) rad."""
+    axes = np.asarray(axes, dtype=float)
+    angles = np.asarray(angles, dtype=float)
+    x, y, z = np.moveaxis(axes, -1, 0)
+    c, s = np.cos(angles), np.sin(angles)
+    v = 1.0 - c
+    rot = np.empty(np.broadcast_shapes(axes.shape[:-1], angles.shape) + (3, 3))
+    rot[..., 0, 0] = c + x * x * v
+    rot[..., 0, 1] = x * y * v - z * s
+    rot[..., 0, 2] = x * z * v + y * s
+    rot[..., 1, 0] = y * x * v + z * s
+    rot[..., 1, 1] = c + y * y * v
+    rot[..., 1, 2] = y * z * v - x * s
+    rot[..., 2, 0] = z * x * v - y * s
+    rot[..., 2, 1] = z * y * v + x * s
+    rot[..., 2, 2] = c + z * z * v
+    return rot
+
+
+def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = None) -> FloatArray:
+    """World frames of all links.
+
+    Args:
+        q: (..., 16) joint angles, rad.
+        base_frame: (4, 4) or (..., 4, 4) world pose of link_1's frame; default the robot's
+            tail frame from ``config/robot.yaml``.
+
+    Returns:
+        (..., 17, 4, 4) homogeneous transforms; frame i's origin is the tail end of link i+1
+        (0-based), its x axis the link direction.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1] != robot.n_joints:
+        raise ValueError(f"expected {robot.n_joints} joint angles, got shape {q.shape}")
+    batch = q.shape[:-1]
+    base = robot.tail_frame if base_frame is None else np.asarray(base_frame, dtype=float)
+    rot = axis_rotations(robot.joint_axes, q)  # (..., 16, 3, 3)
+    frames = np.empty(batch + (robot.n_links, 4, 4))
+    frames[..., 0, :, :] = np.broadcast_to(base, batch + (4, 4))
+    for i in range(robot.n_joints):
+        prev_r = frames[..., i, :3, :3]
+        frames[..., i + 1, :3, :3] = prev_r @ rot[..., i, :, :]
+        frames[..., i + 1, :3, 3] = frames[..., i, :3, 3] + prev_r[..., :, 0] * robot.link_lengths[i]
+        frames[..., i + 1, 3, :] = (0.0, 0.0, 0.0, 1.0)
+    return frames
+
+
+def chain_points_from_frames(robot: Robot, frames: FloatArray) -> FloatArray:
+    """(..., 18, 3) tail tip, joints 1..16 and head tip from link frames (..., 17, 4, 4)."""
+    origins = frames[..., :, :3, 3]
+    head_tip = origins[..., -1, :] + frames[..., -1, :3, 0] * robot.link_lengths[-1]
+    return np.concatenate((origins, head_tip[..., None, :]), axis=-2)
+
+
+def chain_points(robot: Robot, q: FloatArray, base_frame: FloatArray | None = None) -> FloatArray:
+    """(..., 18, 3) world positions: tail tip, joints 1..16, head tip (metres)."""
+    return chain_points_from_frames(robot, link_frames(robot, q, base_frame))
+
+
+def link_centres(robot: Robot, frames: FloatArray) -> FloatArray:
+    """(..., 17, 3) centre of mass of each uniform link (mid-point of its axis), metres."""
+    return frames[..., :, :3, 3] + frames[..., :, :3, 0] * (0.5 * robot.link_lengths)[:, None]

@@ -1,0 +1,17 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>snake_head_sim</name>
+  <version>0.1.0</version>
+  <description>snake_head pybullet simulation node, obstacle node, recorder and replay, and the snake-head command</description>
+  <maintainer email="dev@snake-head.invalid">snake_head developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>snake_head_planner</exec_depend>
+  <exec_depend>snake_head_msgs_py</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

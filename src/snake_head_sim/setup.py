@@ -1,0 +1,26 @@
+"""ament_python package snake_head_sim: snake_head pybullet simulation node, obstacle node, recorder and replay, and the snake-head command"""
+
+
+from setuptools import find_packages, setup
+
+package_name = "snake_head_sim"
+
+data_files = [
+    ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+    ("share/" + package_name, ["package.xml"]),
+]
+
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=data_files,
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="snake_head developers",
+    maintainer_email="dev@snake-head.invalid",
+    description="snake_head pybullet simulation node, obstacle node, recorder and replay, and the snake-head command",
+    license="Apache-2.0",
+    entry_points={"console_scripts": ["snake-head = snake_head_sim.cli:main"]},
+)

@@ -1,0 +1,157 @@
+"""Bézier curves of any degree as plain functions over numpy arrays (Eqs. 1–5, 47).
+
+Control points are ``(..., h + 1, 3)`` arrays: leading axes batch independent curves, so the
+workspace study can evaluate thousands of curves in one call. Parameters ``t`` are 1-D.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from math import comb
+
+import numpy as np
+
+from .types import FloatArray
+
+# Gauss–Legendre rule used for arc lengths: _ARC_SUBINTERVALS equal pieces of [t0, t1], each
+# with _ARC_NODES nodes. 16 x 8 integrates the speed of the quartics met here to ~1e-12 m.
+_ARC_SUBINTERVALS = 16
+_ARC_NODES = 8
+_INVERSE_TOL = 1e-11  # m, arc-length inversion (10 pm: far below link tolerances)
+_INVERSE_MAX_ITER = 60  # bisection alone would reach 1e-18 of a sub-interval
+
+
+@lru_cache(maxsize=None)
+def _binomials(degree: int) -> tuple[FloatArray, FloatArray]:
+    i = np.arange(degree + 1)
+    coeff = np.array([comb(degree, k) for k in range(degree + 1)], dtype=float)
+    return i, coeff
+
+
+def bernstein(degree: int, t: FloatArray) -> FloatArray:
+    """Bernstein basis B_{h,i}(t), Eq. (1): ``(N, h + 1)`` for ``t`` of shape ``(N,)``."""
+    t = np.asarray(t, dtype=float)[:, None]
+    i, coeff = _binomials(degree)
+    return coeff * t**i * (1.0 - t) ** (degree - i)
+
+
+def evaluate(ctrl: FloatArray, t: FloatArray) -> FloatArray:
+    """Points C_h(t), Eq. (2): ``(..., N, 3)`` for control points ``(..., h + 1, 3)``."""
+    ctrl = np.asarray(ctrl, dtype=float)
+    return bernstein(ctrl.shape[-2] - 1, t) @ ctrl
+
+
+def hodograph(ctrl: FloatArray) -> FloatArray:
+    """Control points of C'(t): ``h (P_{i+1} - P_i)``, shape ``(..., h, 3)``."""
+    ctrl = np.asarray(ctrl, dtype=float)
+    return (ctrl.shape[-2] - 1) * np.diff(ctrl, axis=-2)
+
+
+def derivatives(ctrl: FloatArray, t: FloatArray, order: int = 3) -> list[FloatArray]:
+    """``[C, C', ..., C^(order)]`` at ``t``, each ``(..., N, 3)``; zero beyond the degree."""
+    out = [evaluate(ctrl, t)]
+    d = np.asarray(ctrl, dtype=float)
+    for _ in range(order):
+        if d.shape[-2] > 1:
+            d = hodograph(d)
+            out.append(evaluate(d, t))
+        else:
+            out.append(np.zeros_like(out[0]))
+    return out
+
+
+def elevate(ctrl: FloatArray, times: int = 1) -> FloatArray:
+    """Degree elevation, Eq. (47), applied ``times`` times: same curve, one more point each.
+
+    ``G_0 = P_0``, ``G_i = i/(h+1) P_{i-1} + (1 - i/(h+1)) P_i``, ``G_{h+1} = P_h``.
+    """
+    if times < 0:
+        raise ValueError(f"elevation count must be >= 0, got {times}")
+    g = np.asarray(ctrl, dtype=float)
+    for _ in range(times):
+        h = g.shape[-2] - 1
+        a = (np.arange(1, h + 1) / (h + 1))[:, None]
+        inner = a * g[..., :-1, :] + (1.0 - a) * g[..., 1:, :]
+        g = np.concatenate((g[..., :1, :], inner, g[..., -1:, :]), axis=-2)
+    return g
+
+
+@lru_cache(maxsize=None)
+def gauss_legendre(n: int) -> tuple[FloatArray, FloatArray]:
+    """Gauss–Legendre nodes and weights on [0, 1] (numpy's rule, rescaled)."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
+
+
+def _composite_rule(t0: FloatArray, t1: FloatArray, pieces: int, nodes: int) -> tuple[FloatArray, FloatArray]:
+    """Nodes ``(..., pieces * nodes)`` and weights of a composite GL rule on [t0, t1]."""
+    x, w = gauss_legendre(nodes)
+    t0 = np.asarray(t0, dtype=float)[..., None]
+    width = (np.asarray(t1, dtype=float)[..., None] - t0) / pieces
+    starts = t0 + width * np.arange(pieces)
+    tt = (starts[..., :, None] + width[..., :, None] * x).reshape(t0.shape[:-1] + (-1,))
+    ww = np.broadcast_to(width[..., :, None] * w, starts.shape + (nodes,)).reshape(tt.shape)
+    return tt, ww
+
+
+def speed(ctrl: FloatArray, t: FloatArray) -> FloatArray:
+    """``||C'(t)||``, shape ``(..., N)`` (metres per unit parameter)."""
+    return np.linalg.norm(evaluate(hodograph(ctrl), t), axis=-1)
+
+
+def arc_length(ctrl: FloatArray, t0: float = 0.0, t1: float = 1.0) -> FloatArray:
+    """Arc length ``∫_{t0}^{t1} ||C'(t)|| dt`` by composite Gauss–Legendre, shape ``(...)``.
+
+    Eq. (15)'s second term for ``t0 = 0, t1 = 1``; Eq. (20) ``ds = ||C'(t)|| dt``.
+    """
+    tt, ww = _composite_rule(np.float64(t0), np.float64(t1), _ARC_SUBINTERVALS, _ARC_NODES)
+    return speed(ctrl, tt) @ ww
+
+
+def cumulative_arc_length(ctrl: FloatArray, breaks: FloatArray) -> FloatArray:
+    """Arc length from 0 to each of the increasing parameters ``breaks`` (M,): ``(..., M)``."""
+    breaks = np.asarray(breaks, dtype=float)
+    lo = np.concatenate(([0.0], breaks[:-1]))
+    tt, ww = _composite_rule(lo, breaks, 2, _ARC_NODES)  # (M, 2n)
+    v = speed(ctrl, tt.ravel()).reshape(np.shape(ctrl)[:-2] + tt.shape)
+    return np.cumsum((v * ww).sum(axis=-1), axis=-1)
+
+
+def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _INVERSE_TOL) -> FloatArray:
+    """Parameters ``t`` with arc length ``S(t) = s`` for one curve ``(h + 1, 3)``, ``s`` (M,).
+
+    Newton's method on ``S(t) − s`` safeguarded by a bracket taken from a tabulated ``S``: a
+    step that leaves the bracket is replaced by bisection, so the iteration always converges
+    (S is monotone). Raises ValueError for ``s`` outside ``[0, S(1)]``.
+    """
+    ctrl = np.asarray(ctrl, dtype=float)
+    s = np.asarray(s, dtype=float)
+    grid = np.linspace(0.0, 1.0, _ARC_SUBINTERVALS + 1)
+    table = np.concatenate(([0.0], cumulative_arc_length(ctrl, grid[1:])))
+    total = table[-1]
+    if np.any(s < -tol) or np.any(s > total + tol):
+        raise ValueError(f"arc lengths {s.min():.6g}..{s.max():.6g} m outside the curve's [0, {total:.9g}] m")
+    s = np.clip(s, 0.0, total)
+    j = np.clip(np.searchsorted(table, s, side="right") - 1, 0, _ARC_SUBINTERVALS - 1)
+    anchor, base = grid[j], table[j]
+    lo, hi = anchor.copy(), grid[j + 1].copy()
+    span = table[j + 1] - base
+    t = lo + (hi - lo) * np.divide(s - base, span, out=np.full_like(s, 0.5), where=span > 0)
+    d1 = hodograph(ctrl)
+    x, w = gauss_legendre(_ARC_NODES)
+    for _ in range(_INVERSE_MAX_ITER):
+        nodes = anchor[:, None] + (t - anchor)[:, None] * x  # S(t) = table[j] + ∫_{grid[j]}^{t}
+        v_nodes = np.linalg.norm(evaluate(d1, np.append(nodes.ravel(), t)), axis=-1)
+        f = base + (v_nodes[:-t.size].reshape(nodes.shape) @ w) * (t - anchor) - s
+        if np.max(np.abs(f)) <= tol:
+            return t
+        lo = np.where(f < 0, t, lo)
+        hi = np.where(f > 0, t, hi)
+        v = v_nodes[-t.size :]
+        newton = t - np.divide(f, v, out=np.full_like(t, np.inf), where=v > 0)
+        step = np.where((newton > lo) & (newton < hi), newton, 0.5 * (lo + hi))
+        t = np.where(np.abs(f) <= tol, t, step)
+    raise ValueError(f"arc-length inversion did not converge to {tol} m (residual {np.max(np.abs(f)):.3g} m)")

@@ -1,0 +1,111 @@
+"""Offline planning commands of ``snake-head`` (no ROS): ``plan``.
+
+Each command prints its result on stdout, a one-line reason on stderr when something fails,
+and exits non-zero then.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .plan import Plan, PlanOptions, plan_head_pose, plan_to_dict
+from .robot import Robot, load_robot
+
+
+class CommandError(Exception):
+    """A failure the command reports as one line on stderr (exit status 1)."""
+
+
+def add_plan_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plan", help="plan one head pose offline and print the result",
+                       description="Plan the configuration that puts the head tip at a goal point with a goal "
+                                   "end tangent (world frame, metres).")
+    p.add_argument("--position", nargs=3, type=float, metavar=("X", "Y", "Z"), help="head tip goal, m")
+    p.add_argument("--tangent", nargs=3, type=float, metavar=("TX", "TY", "TZ"), help="desired end tangent r_a")
+    p.add_argument("--batch", type=Path, metavar="FILE",
+                   help='JSON lines {"position": [x, y, z], "tangent": [tx, ty, tz]}; one JSON result per line')
+    p.add_argument("--k", type=float, default=None, help="predefined |P4 - P3| picking the arc-length root, m")
+    p.add_argument("--robot", type=Path, default=None, help="robot description (default config/robot.yaml)")
+    p.add_argument("--json", action="store_true", help="print the SPEC §5 JSON object")
+    p.set_defaults(func=run_plan)
+
+
+def _options(args: argparse.Namespace) -> PlanOptions:
+    if args.k is not None and not (args.k > 0 and math.isfinite(args.k)):
+        raise CommandError(f"--k must be a positive length, got {args.k}")
+    return PlanOptions(k=args.k)
+
+
+def _load_robot(path: Path | None) -> Robot:
+    try:
+        return load_robot(path)
+    except (OSError, ValueError) as exc:
+        raise CommandError(str(exc)) from None
+
+
+def _summary(robot: Robot, plan: Plan) -> str:
+    d = plan_to_dict(robot, plan)
+    q = np.degrees(plan.q)
+    lines = [
+        f"status: {plan.status}  method: {d['method']}  planning: {plan.planning_ms:.2f} ms",
+        f"goal: {np.round(plan.goal, 4).tolist()}  tangent: {np.round(plan.tangent, 4).tolist()}",
+        f"control points (degree {d['degree']}): {np.round(plan.backbone.control_points, 4).tolist()}",
+        f"discretization error E_nm (Eq. 17): {d['discretization_error']:.6f}",
+        f"head tip error: {plan.head_error * 1e3:.2f} mm  head direction error: "
+        f"{math.degrees(plan.head_angle_error):.2f} deg",
+        f"max local energy (Eq. 23): {max(d['local_energy']):.3f} 1/m",
+        "joint angles (deg): " + " ".join(f"{name}={v:.2f}" for name, v in zip(robot.joint_names, q)),
+    ]
+    return "\n".join(lines)
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    if args.batch is None and (args.position is None or args.tangent is None):
+        raise CommandError("plan needs --position X Y Z and --tangent TX TY TZ, or --batch FILE")
+    if args.batch is not None and (args.position is not None or args.tangent is not None):
+        raise CommandError("give either --batch or --position/--tangent, not both")
+    robot = _load_robot(args.robot)
+    options = _options(args)
+    if args.batch is not None:
+        return _run_batch(robot, options, args.batch)
+    plan = plan_head_pose(robot, args.position, args.tangent, options)
+    if args.json:
+        print(json.dumps(plan_to_dict(robot, plan)))
+    elif plan.ok:
+        print(_summary(robot, plan))
+    if not plan.ok:
+        print(f"snake-head plan: {plan.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _run_batch(robot: Robot, options: PlanOptions, path: Path) -> int:
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise CommandError(f"cannot read {path}: {exc.strerror}") from None
+    failed = 0
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            goal = json.loads(line)
+            if not isinstance(goal, dict) or "position" not in goal or "tangent" not in goal:
+                raise ValueError('expected an object with "position" and "tangent"')
+            plan = plan_head_pose(robot, goal["position"], goal["tangent"], options)
+            result = plan_to_dict(robot, plan)
+        except ValueError as exc:  # json.JSONDecodeError is a ValueError
+            result = {"status": "error", "reason": f"line {number}: {exc}", "reason_code": "bad_input"}
+        result["line"] = number
+        failed += result["status"] != "ok"
+        print(json.dumps(result), flush=True)
+    if failed:
+        print(f"snake-head plan: {failed} of the goals in {path} could not be planned", file=sys.stderr)
+        return 1
+    return 0

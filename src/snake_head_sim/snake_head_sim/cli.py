@@ -1,0 +1,35 @@
+"""``snake-head``: the umbrella command (what ``ros2 run``/``ros2 launch``/``ros2 bag`` would do).
+
+Sub-commands are implemented in their home packages; this module only dispatches. Every
+command exits 0 on success and non-zero with a one-line reason on stderr otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from snake_head_planner.cli import CommandError, add_plan_parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="snake-head", description="snake_head: Bézier head raising for a 16-module snake robot")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    add_plan_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CommandError as exc:
+        print(f"snake-head {args.command}: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"snake-head {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

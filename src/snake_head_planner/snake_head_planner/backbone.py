@@ -23,7 +23,7 @@ _REACH_MARGIN = 1e-6  # m
 _GOAL_BELOW_GROUND_TOL = 1e-9  # m, below the base centre-line plane z = 0
 _TANGENT_MIN_NORM = 1e-9  # a shorter tangent has no direction
 _LENGTH_TOL = 1e-10  # m, arc-length root tolerance (well below any link tolerance)
-_ROOT_GRID = 96  # samples of lambda when bracketing arc-length roots
+_ROOT_GRID = 48  # samples of lambda when bracketing arc-length roots
 _LAMBDA_MIN = 1e-6  # m, P3 must stay distinct from P4 for the end tangent to exist (Eq. 16)
 
 
@@ -202,15 +202,16 @@ def solve_end_control_point(
             f"goal is {chord:.4f} m from the upper part's start P0, farther than its length {length:.4f} m allows",
         )
 
-    def residual(lam: FloatArray) -> FloatArray:
-        return bezier.arc_length(_curves_on_line(fixed, goal, tangent, lam)) - length
+    def residual(lam: FloatArray, adaptive: bool = True) -> FloatArray:
+        return bezier.arc_length(_curves_on_line(fixed, goal, tangent, lam), adaptive=adaptive) - length
 
     # L(λ) grows at least linearly for large λ: extend the grid until the residual is positive.
+    # The grid only brackets sign changes, so it takes the cheap fixed-rule length.
     top = max(4.0 * length, 2.0 * k)
     for _ in range(6):
         grid = np.concatenate((np.geomspace(_LAMBDA_MIN, 0.05 * top, _ROOT_GRID // 3),
                                np.linspace(0.05 * top, top, _ROOT_GRID)[1:]))
-        values = residual(grid)
+        values = residual(grid, adaptive=False)
         if values[-1] > 0:
             break
         top *= 4.0
@@ -224,7 +225,7 @@ def solve_end_control_point(
             f"no arc-length root: every curve through this goal and tangent is at least "
             f"{shortest:.4f} m long, the upper part is {length:.4f} m",
         )
-    roots = _refine_roots(residual, grid[crossing], grid[crossing + 1])
+    roots = _refine_roots(residual, grid, crossing)
     chosen = float(roots[np.argmin(np.abs(roots - k))])
     ctrl = _curves_on_line(fixed, goal, tangent, np.array([chosen]))[0]
     return UpperCurve(
@@ -235,12 +236,24 @@ def solve_end_control_point(
     )
 
 
-def _refine_roots(residual, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """Roots of ``residual`` in each bracket ``[lo_i, hi_i]`` (scipy's brentq)."""
-    def scalar(lam: float) -> float:
-        return float(residual(np.array([lam]))[0])
-
-    roots = [brentq(scalar, a, b, xtol=1e-14, rtol=1e-13) for a, b in zip(lo, hi)]
+def _refine_roots(residual, grid: FloatArray, crossing: FloatArray) -> FloatArray:
+    """Roots of the accurate ``residual`` near the grid intervals ``crossing`` where the cheap
+    one changes sign (scipy's brentq). A bracket end whose accurate residual has the other sign
+    (the two differ by < 1e-6 m) is moved to the next grid point."""
+    roots = []
+    for i in crossing:
+        lo, hi = int(i), int(i) + 1
+        f_lo, f_hi = residual(grid[[lo, hi]])
+        while f_lo * f_hi > 0 and (lo > 0 or hi < grid.size - 1):
+            lo, hi = max(lo - 1, 0), min(hi + 1, grid.size - 1)
+            f_lo, f_hi = residual(grid[[lo, hi]])
+        if f_lo == 0.0 or f_hi == 0.0:
+            roots.append(grid[lo] if f_lo == 0.0 else grid[hi])
+        elif f_lo * f_hi < 0:
+            roots.append(brentq(lambda lam: float(residual(np.array([lam]))[0]), grid[lo], grid[hi],
+                                xtol=1e-14, rtol=1e-13))
+    if not roots:
+        raise PlanningError("no_root", "arc-length root lost when refining the bracket")
     return np.unique(np.round(np.array(roots), 12))
 
 

@@ -14,11 +14,15 @@ import numpy as np
 from .types import FloatArray
 
 # Gauss–Legendre rule used for arc lengths: _ARC_SUBINTERVALS equal pieces of [t0, t1], each
-# with _ARC_NODES nodes. 16 x 8 integrates the speed of the quartics met here to ~1e-12 m.
+# with _ARC_NODES nodes (doubled where needed, see arc_length).
 _ARC_SUBINTERVALS = 16
 _ARC_NODES = 8
+_ARC_TOL = 1e-12  # m, arc-length estimates that agree this well on doubling are final
+_ARC_MAX_SUBINTERVALS = 1024
 _INVERSE_TOL = 1e-11  # m, arc-length inversion (10 pm: far below link tolerances)
-_INVERSE_MAX_ITER = 60  # bisection alone would reach 1e-18 of a sub-interval
+_INVERSE_MAX_ITER = 60
+# m: the inversion's table may differ from arc_length() by this much on a near-cusp curve
+_RANGE_TOL = 1e-6  # bisection alone would reach 1e-18 of a sub-interval
 
 
 @lru_cache(maxsize=None)
@@ -99,16 +103,50 @@ def _composite_rule(t0: FloatArray, t1: FloatArray, pieces: int, nodes: int) -> 
 
 def speed(ctrl: FloatArray, t: FloatArray) -> FloatArray:
     """``||C'(t)||``, shape ``(..., N)`` (metres per unit parameter)."""
-    return np.linalg.norm(evaluate(hodograph(ctrl), t), axis=-1)
+    return _norm(evaluate(hodograph(ctrl), t))
 
 
-def arc_length(ctrl: FloatArray, t0: float = 0.0, t1: float = 1.0) -> FloatArray:
-    """Arc length ``∫_{t0}^{t1} ||C'(t)|| dt`` by composite Gauss–Legendre, shape ``(...)``.
+def _norm(v: FloatArray) -> FloatArray:
+    return np.sqrt(np.einsum("...i,...i->...", v, v))
 
-    Eq. (15)'s second term for ``t0 = 0, t1 = 1``; Eq. (20) ``ds = ||C'(t)|| dt``.
+
+def arc_length(ctrl: FloatArray, t0: float = 0.0, t1: float = 1.0, *, adaptive: bool = True) -> FloatArray:
+    """Arc length ``∫_{t0}^{t1} ||C'(t)|| dt``, shape ``(...)``: Eq. (15)'s second term for
+    ``t0 = 0, t1 = 1``, with ``ds = ||C'(t)|| dt`` (Eq. 20).
+
+    Composite Gauss–Legendre, doubling the number of pieces for the curves whose estimate
+    still changes by more than _ARC_TOL: smooth curves converge at the first comparison, a curve
+    that almost stops (a near cusp, where the speed has a kink) takes a few more doublings.
+    ``adaptive=False`` returns the first estimate only (for bracketing roots on a grid).
     """
-    tt, ww = _composite_rule(np.float64(t0), np.float64(t1), _ARC_SUBINTERVALS, _ARC_NODES)
-    return speed(ctrl, tt) @ ww
+    ctrl = np.asarray(ctrl, dtype=float)
+    batch = ctrl.shape[:-2]
+    d1 = hodograph(ctrl.reshape((-1,) + ctrl.shape[-2:]))
+    degree = d1.shape[-2] - 1
+
+    def estimate(curves: FloatArray, pieces: int) -> FloatArray:
+        basis, weights = _speed_rule(degree, pieces, float(t0), float(t1))
+        return _norm(basis @ curves) @ weights
+
+    pieces = _ARC_SUBINTERVALS
+    result = estimate(d1, pieces)
+    todo = np.arange(d1.shape[0]) if adaptive else np.arange(0)
+    while todo.size and pieces < _ARC_MAX_SUBINTERVALS:
+        pieces *= 2
+        finer = estimate(d1[todo], pieces)
+        changed = np.abs(finer - result[todo]) > _ARC_TOL
+        result[todo] = finer
+        todo = todo[changed]
+    return result.reshape(batch)
+
+
+@lru_cache(maxsize=256)
+def _speed_rule(degree: int, pieces: int, t0: float, t1: float) -> tuple[FloatArray, FloatArray]:
+    """Bernstein basis at the nodes of a composite GL rule on [t0, t1], and its weights."""
+    tt, ww = _composite_rule(np.float64(t0), np.float64(t1), pieces, _ARC_NODES)
+    basis = bernstein(degree, tt)
+    basis.setflags(write=False)
+    return basis, ww
 
 
 def cumulative_arc_length(ctrl: FloatArray, breaks: FloatArray) -> FloatArray:
@@ -132,7 +170,7 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _IN
     grid = np.linspace(0.0, 1.0, _ARC_SUBINTERVALS + 1)
     table = np.concatenate(([0.0], cumulative_arc_length(ctrl, grid[1:])))
     total = table[-1]
-    if np.any(s < -tol) or np.any(s > total + tol):
+    if np.any(s < -_RANGE_TOL) or np.any(s > total + _RANGE_TOL):
         raise ValueError(f"arc lengths {s.min():.6g}..{s.max():.6g} m outside the curve's [0, {total:.9g}] m")
     s = np.clip(s, 0.0, total)
     j = np.clip(np.searchsorted(table, s, side="right") - 1, 0, _ARC_SUBINTERVALS - 1)
@@ -144,7 +182,7 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _IN
     x, w = gauss_legendre(_ARC_NODES)
     for _ in range(_INVERSE_MAX_ITER):
         nodes = anchor[:, None] + (t - anchor)[:, None] * x  # S(t) = table[j] + ∫_{grid[j]}^{t}
-        v_nodes = np.linalg.norm(evaluate(d1, np.append(nodes.ravel(), t)), axis=-1)
+        v_nodes = _norm(evaluate(d1, np.append(nodes.ravel(), t)))
         f = base + (v_nodes[:-t.size].reshape(nodes.shape) @ w) * (t - anchor) - s
         if np.max(np.abs(f)) <= tol:
             return t

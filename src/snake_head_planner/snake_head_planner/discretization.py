@@ -94,9 +94,10 @@ def sample_backbone(robot: Robot, backbone: Backbone, nodes: int = NODES_PER_LIN
     shape = (n_links - nb, nodes)
     points[up] = d0[node_idx].reshape(shape + (3,))
     tangents[up] = tan_up[node_idx].reshape(shape + (3,))
-    kvec[up] = geometry.curvature_vector(d1, d2)[node_idx].reshape(shape + (3,))
-    kappa[up] = geometry.curvature(d1, d2)[node_idx].reshape(shape)
-    tau[up] = geometry.torsion(d1, d2, d3)[node_idx].reshape(shape)
+    kv, ka, ta = geometry.invariants(d1[node_idx], d2[node_idx], d3[node_idx])
+    kvec[up] = kv.reshape(shape + (3,))
+    kappa[up] = ka.reshape(shape)
+    tau[up] = ta.reshape(shape)
     yaw[up] = yaw_up[node_idx].reshape(shape + (3,))
     knots = t_up[:: nodes + 1]
     return BackboneSamples(s, weights, points, tangents, kvec, kappa, tau, yaw, knots)
@@ -114,7 +115,7 @@ def joint_angles_from_link_rotations(robot: Robot, rotation: FloatArray) -> Join
 
 def link_rotations(samples: BackboneSamples) -> FloatArray:
     """Per-link ``∫ κB ds`` in the curve's non-twisting link coordinates (x = T, y, z = yaw): (17, 3)."""
-    y_axes = np.cross(samples.yaw_axes, samples.tangents)
+    y_axes = geometry.cross(samples.yaw_axes, samples.tangents)
     local = np.stack(
         (
             np.einsum("lnk,lnk->ln", samples.curvature_vectors, samples.tangents),

@@ -17,6 +17,28 @@ from .types import FloatArray
 KAPPA_MIN = 1e-3  # 1/m
 
 
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Row-wise cross product of ``(..., 3)`` arrays (np.cross without its axis handling)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def invariants(d1: FloatArray, d2: FloatArray, d3: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Curvature vector κB (1/m), curvature κ (Eq. 21) and torsion τ (Eq. 22, 0 where
+    κ < KAPPA_MIN) from the first three derivatives ``(..., N, 3)``, sharing one cross product."""
+    c = cross(d1, d2)
+    c2 = np.einsum("...i,...i->...", c, c)
+    speed = np.sqrt(np.einsum("...i,...i->...", d1, d1))
+    kvec = c / speed[..., None] ** 3
+    kappa = np.sqrt(c2) / speed**3
+    num = np.einsum("...i,...i->...", c, d3)
+    tau = np.divide(num, c2, out=np.zeros_like(num), where=(kappa >= KAPPA_MIN) & (c2 > 0))
+    return kvec, kappa, tau
+
+
 def _unit(v: FloatArray) -> FloatArray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.divide(v, n, out=np.zeros_like(v), where=n > 0)
@@ -24,15 +46,12 @@ def _unit(v: FloatArray) -> FloatArray:
 
 def curvature(d1: FloatArray, d2: FloatArray) -> FloatArray:
     """κ(t) = ||C' × C''|| / ||C'||³, Eq. (21); 1/m, shape ``(..., N)``."""
-    cross = np.cross(d1, d2)
-    speed = np.linalg.norm(d1, axis=-1)
-    return np.linalg.norm(cross, axis=-1) / speed**3
+    return invariants(d1, d2, np.zeros_like(d1))[1]
 
 
 def curvature_vector(d1: FloatArray, d2: FloatArray) -> FloatArray:
     """κ B = (C' × C'') / ||C'||³ (1/m): the rotation rate of the tangent, defined even where κ = 0."""
-    speed = np.linalg.norm(d1, axis=-1, keepdims=True)
-    return np.cross(d1, d2) / speed**3
+    return invariants(d1, d2, np.zeros_like(d1))[0]
 
 
 def torsion(d1: FloatArray, d2: FloatArray, d3: FloatArray) -> FloatArray:
@@ -41,20 +60,15 @@ def torsion(d1: FloatArray, d2: FloatArray, d3: FloatArray) -> FloatArray:
     Where κ < KAPPA_MIN the Frenet frame is undefined and τ is set to 0 instead of the
     0/0 spike (documented choice; the discretization does not use τ, see Eq. 9 there).
     """
-    cross = np.cross(d1, d2)
-    c2 = np.einsum("...i,...i->...", cross, cross)
-    kappa = curvature(d1, d2)
-    num = np.einsum("...i,...i->...", cross, d3)
-    ok = kappa >= KAPPA_MIN
-    return np.divide(num, c2, out=np.zeros_like(num), where=ok & (c2 > 0))
+    return invariants(d1, d2, d3)[2]
 
 
 def frenet_frame(d1: FloatArray, d2: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """T, N, B of Eq. (13), each ``(..., N, 3)``. N and B are zero where κ < KAPPA_MIN."""
     t = _unit(d1)
-    b = _unit(np.cross(d1, d2))
+    b = _unit(cross(d1, d2))
     b = np.where((curvature(d1, d2) >= KAPPA_MIN)[..., None], b, 0.0)
-    n = np.cross(b, t)
+    n = cross(b, t)
     return t, n, b
 
 
@@ -64,7 +78,7 @@ def phase_jump(t_a: FloatArray, b_a: FloatArray, b_b: FloatArray) -> FloatArray:
     ``φ_e = sign((B_a × B_b) · T_a) · arccos(B_a · B_b)``; 0 for a C² join.
     """
     cos = np.clip(np.einsum("...i,...i->...", b_a, b_b), -1.0, 1.0)
-    sign = np.sign(np.einsum("...i,...i->...", np.cross(b_a, b_b), t_a))
+    sign = np.sign(np.einsum("...i,...i->...", cross(b_a, b_b), t_a))
     sign = np.where(sign == 0, 1.0, sign)
     return sign * np.arccos(cos)
 

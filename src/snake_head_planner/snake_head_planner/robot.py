@@ -124,7 +124,10 @@ class Robot:
 
 
 def _vector(data: dict, key: str, n: int) -> FloatArray:
-    value = np.asarray(data[key], dtype=float)
+    try:
+        value = np.asarray(data[key], dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"robot file: {key!r} must be {n} finite numbers, got {data[key]!r}") from None
     if value.shape != (n,) or not np.all(np.isfinite(value)):
         raise ValueError(f"robot file: {key!r} must be {n} finite numbers, got {data[key]!r}")
     return value
@@ -134,7 +137,7 @@ def robot_from_dict(doc: dict) -> Robot:
     """Build a :class:`Robot` from the parsed YAML document; ValueError names a bad key."""
     try:
         r, base, ground = doc["robot"], doc["base"], doc["ground"]
-        lengths = np.asarray(r["link_lengths"], dtype=float)
+        lengths = np.asarray(_vector(r, "link_lengths", len(r["link_lengths"])), dtype=float)
         if lengths.ndim != 1 or lengths.size < 3 or np.any(~np.isfinite(lengths)) or np.any(lengths <= 0):
             raise ValueError(f"robot file: link_lengths must be positive numbers, got {r['link_lengths']!r}")
         n_links = lengths.size

@@ -1,0 +1,114 @@
+"""`snake-head plan` as a user runs it: JSON fields, exit codes, one-line errors, batches."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from snake_head_planner.backbone import build_backbone
+from snake_head_planner.kinematics import chain_points
+
+SPEC_FIELDS = {
+    "status", "reason", "joint_names", "joint_positions", "control_points", "base_arc", "link_points",
+    "discretization_error", "method", "local_energy", "energy_threshold", "com", "support_polygon",
+    "stable", "stability_margin", "self_collision", "min_ground_clearance", "min_obstacle_distance",
+    "planning_ms",
+}
+
+
+def snake_head(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "snake_head_sim.cli", *args], capture_output=True, text=True,
+                          input=stdin, timeout=120)
+
+
+def test_plan_json_has_every_spec_field(robot):
+    res = snake_head("plan", "--position", "-0.3", "-0.2", "0.35", "--tangent", "-1", "0", "0", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert SPEC_FIELDS <= out.keys()
+    assert out["status"] == "ok" and out["reason"] == ""
+    assert out["joint_names"] == [f"joint_{i}" for i in range(1, 17)]
+    q = np.array(out["joint_positions"])
+    pts = np.array(out["link_points"])
+    assert pts.shape == (18, 3)
+    np.testing.assert_allclose(pts, chain_points(robot, q), atol=1e-9)
+    ctrl = np.array(out["control_points"])
+    assert ctrl.shape[0] >= 5 and ctrl.shape[1] == 3
+    np.testing.assert_allclose(ctrl[-1], [-0.3, -0.2, 0.35], atol=1e-12)
+    np.testing.assert_allclose(ctrl, build_backbone(robot, [-0.3, -0.2, 0.35], [-1, 0, 0]).control_points, atol=1e-9)
+    assert set(out["base_arc"]) >= {"center", "radius", "start", "end", "normal"}
+    assert len(out["local_energy"]) == 17
+    assert out["method"] in ("curvature_torsion", "modified")
+    assert out["discretization_error"] > 0
+    assert out["min_obstacle_distance"] is None
+
+
+def test_plan_human_output():
+    res = snake_head("plan", "--position", "-0.3", "-0.2", "0.35", "--tangent", "-1", "0", "0")
+    assert res.returncode == 0
+    assert "E_nm" in res.stdout and "joint_16=" in res.stdout
+
+
+@pytest.mark.parametrize(
+    "position, tangent, needle",
+    [
+        (["nan", "0", "0.2"], ["1", "0", "0"], "finite"),
+        (["-0.3", "inf", "0.2"], ["1", "0", "0"], "finite"),
+        (["-0.3", "-0.2", "0.3"], ["0", "0", "0"], "zero length"),
+        (["-0.3", "-0.2", "0.3"], ["nan", "0", "1"], "finite"),
+        (["1.5", "0", "0.3"], ["1", "0", "0"], "farther"),
+        (["-0.3", "-0.2", "-0.1"], ["1", "0", "0"], "below the ground"),
+    ],
+)
+def test_bad_goals_fail_with_one_line(position, tangent, needle):
+    res = snake_head("plan", "--position", *position, "--tangent", *tangent, "--json")
+    assert res.returncode != 0
+    assert "Traceback" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0]
+    out = json.loads(res.stdout)
+    assert out["status"] == "error" and needle in out["reason"]
+    assert out["joint_positions"] is None
+
+
+def test_missing_arguments_are_one_line():
+    res = snake_head("plan", "--position", "0", "0", "0.3")
+    assert res.returncode != 0 and "Traceback" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_batch_one_object_per_line_and_bad_lines_do_not_abort(tmp_path):
+    lines = [
+        '{"position": [-0.3, -0.2, 0.35], "tangent": [-1, 0, 0]}',
+        "not json",
+        '{"position": [0, 0, -1], "tangent": [1, 0, 0]}',
+        '{"tangent": [1, 0, 0]}',
+        '{"position": [-0.35, -0.15, 0.3], "tangent": [0, -1, 0.2]}',
+    ]
+    batch = tmp_path / "goals.jsonl"
+    batch.write_text("\n".join(lines) + "\n")
+    res = snake_head("plan", "--batch", str(batch))
+    out = [json.loads(line) for line in res.stdout.splitlines()]
+    assert [o["status"] for o in out] == ["ok", "error", "error", "error", "ok"]
+    assert [o["line"] for o in out] == [1, 2, 3, 4, 5]
+    assert "below" in out[2]["reason"]
+    assert res.returncode != 0 and len(res.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in res.stderr
+
+
+def test_batch_of_good_goals_exits_zero(tmp_path):
+    batch = tmp_path / "goals.jsonl"
+    batch.write_text('{"position": [-0.3, -0.2, 0.35], "tangent": [-1, 0, 0]}\n')
+    res = snake_head("plan", "--batch", str(batch))
+    assert res.returncode == 0, res.stderr
+    assert math.isfinite(json.loads(res.stdout)["discretization_error"])
+
+
+def test_missing_batch_file():
+    res = snake_head("plan", "--batch", "/nonexistent/goals.jsonl")
+    assert res.returncode != 0 and "cannot read" in res.stderr and "Traceback" not in res.stderr

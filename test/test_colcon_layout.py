@@ -1,0 +1,92 @@
+"""`colcon build` of the three ament_python packages puts every ROS executable where
+`ros2 run <pkg> <exe>` looks for it (install/<pkg>/lib/<pkg>/<exe>), and each one starts."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("snake_head_msgs_py", "snake_head_planner", "snake_head_sim")
+# SPEC §5 executables; those declared so far must be installed
+SPEC_EXECUTABLES = {
+    "snake_head_planner": ["planner_node"],
+    "snake_head_sim": ["sim_node", "obstacle_node", "recorder_node", "snake-head"],
+}
+
+
+def declared_scripts(package: str) -> list[str]:
+    text = (ROOT / "src" / package / "setup.py").read_text()
+    return re.findall(r'"([\w-]+)\s*=\s*[\w.]+:\w+"', text)
+
+
+@pytest.fixture(scope="module")
+def install(tmp_path_factory):
+    work = tmp_path_factory.mktemp("colcon")
+    shutil.copytree(ROOT / "src", work / "src", ignore=shutil.ignore_patterns("*.egg-info", "__pycache__"))
+    shutil.copytree(ROOT / "config", work / "config")
+    colcon = Path(sys.executable).parent / "colcon"
+    assert colcon.exists(), "colcon must be installed in the same venv as rclpy"
+    env = dict(os.environ, COLCON_LOG_PATH=str(work / "log"))
+    res = subprocess.run([str(colcon), "build"], cwd=work, capture_output=True, text=True, timeout=300, env=env)
+    assert res.returncode == 0, res.stdout + res.stderr
+    return work
+
+
+def test_every_package_is_registered(install):
+    for pkg in PACKAGES:
+        assert (install / "install" / pkg / "share" / "ament_index" / "resource_index" / "packages" / pkg).exists()
+        assert (install / "install" / pkg / "share" / pkg / "package.xml").exists()
+    assert (install / "install" / "snake_head_planner" / "share" / "snake_head_planner" / "config" / "robot.yaml").exists()
+
+
+def test_declared_executables_are_in_lib_pkg(install):
+    for pkg, names in SPEC_EXECUTABLES.items():
+        declared = set(declared_scripts(pkg))
+        for exe in names:
+            if exe in declared:
+                path = install / "install" / pkg / "lib" / pkg / exe
+                assert path.exists() and os.access(path, os.X_OK), path
+    assert "snake-head" in declared_scripts("snake_head_sim")
+
+
+def _run_installed(install: Path, command: str, **kwargs) -> subprocess.Popen:
+    script = f"source '{install}/install/setup.bash' && exec {command}"
+    return subprocess.Popen(["bash", "-c", script], cwd=install, **kwargs)
+
+
+def test_umbrella_command_runs_from_the_install(install):
+    proc = _run_installed(install, "install/snake_head_sim/lib/snake_head_sim/snake-head plan --position -0.3 -0.2 0.35 "
+                                   "--tangent -1 0 0 --json", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert '"status": "ok"' in out
+
+
+def test_ros_executables_start_and_stop_on_sigint(install, tmp_path):
+    nodes = [(pkg, exe) for pkg, names in SPEC_EXECUTABLES.items() for exe in names
+             if exe != "snake-head" and exe in declared_scripts(pkg)]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(200 + os.getpid() % 30), ROS_LOG_DIR=str(tmp_path / "log"),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    for pkg, exe in nodes:
+        proc = _run_installed(install, f"install/{pkg}/lib/{pkg}/{exe}", env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            time.sleep(3.0)
+            assert proc.poll() is None, f"{exe} exited early: {proc.communicate()[1]}"
+            proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=20)
+            assert proc.returncode in (0, -signal.SIGINT, 130), f"{exe}: {err}"
+            assert "Traceback" not in err, err
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()

@@ -1,0 +1,63 @@
+"""snake_head interface contract: topic names, QoS profiles and typed message codecs.
+
+Pure conversion functions between numpy/dataclass values and standard ROS 2 messages
+(no node, no ``rclpy.init``). Modules: :mod:`.topics`, :mod:`.qos`, :mod:`.stamps`,
+:mod:`.goal`, :mod:`.obstacles`, :mod:`.stability`, :mod:`.plan_status`,
+:mod:`.trajectory`, :mod:`.joint_state`, :mod:`.geometry`.
+"""
+
+from . import qos, topics
+from .geometry import path_from_msg, path_to_msg, point_from_msg, point_stamped, polygon_from_msg, polygon_stamped
+from .goal import goal_from_msg, goal_id_from_msg, goal_to_msg
+from .joint_state import joint_state_from_msg, joint_state_to_msg
+from .obstacles import (
+    Sphere,
+    apply_obstacle_markers,
+    delete_sphere_marker,
+    marker_array_delete_all,
+    spheres_from_marker_array,
+    spheres_to_marker_array,
+)
+from .plan_status import PlanStatus, plan_status_from_msg, plan_status_to_msg
+from .stability import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
+from .stamps import clock_msg, duration_from_ns, ns_from_duration, ns_from_time, time_from_ns
+from .topics import WORLD_FRAME
+from .trajectory import JointTrajectoryData, joint_trajectory_from_msg, joint_trajectory_to_msg
+
+__all__ = [
+    "JointTrajectoryData",
+    "PlanStatus",
+    "STABILITY_LABELS",
+    "Sphere",
+    "StabilityReport",
+    "WORLD_FRAME",
+    "apply_obstacle_markers",
+    "clock_msg",
+    "delete_sphere_marker",
+    "duration_from_ns",
+    "goal_from_msg",
+    "goal_id_from_msg",
+    "goal_to_msg",
+    "joint_state_from_msg",
+    "joint_state_to_msg",
+    "joint_trajectory_from_msg",
+    "joint_trajectory_to_msg",
+    "marker_array_delete_all",
+    "ns_from_duration",
+    "ns_from_time",
+    "path_from_msg",
+    "path_to_msg",
+    "plan_status_from_msg",
+    "plan_status_to_msg",
+    "point_from_msg",
+    "point_stamped",
+    "polygon_from_msg",
+    "polygon_stamped",
+    "qos",
+    "spheres_from_marker_array",
+    "spheres_to_marker_array",
+    "stability_from_msg",
+    "stability_to_msg",
+    "time_from_ns",
+    "topics",
+]

@@ -1,0 +1,96 @@
+"""QoS profiles of SPEC §4 as named constants.
+
+* Command and stream topics (goal, joint trajectory, joint states, stability, ZMP,
+  support polygon, min obstacle distance): reliable, volatile, keep last 10.
+* Latched topics (backbone, plan markers, obstacles): reliable, transient local, keep
+  last 1. A late subscriber receives only the last message, so every message on these
+  topics should carry the whole state (for obstacles: ``spheres_to_marker_array(...,
+  replace_all=True)``), not an increment.
+* Plan status: reliable, transient local, keep last 10. One status is published per
+  goal (superseded goals included); with a history of 1 a reliable writer overwrites
+  statuses a slow reader has not acknowledged yet, so a burst would lose some. Readers
+  pick their goal's status by ``hardware_id``.
+* Clock: ``rclcpp::ClockQoS`` (best effort, volatile, keep last 1), which is what
+  rclpy's ``TimeSource`` subscribes with. rclpy has no ``qos_profile_clock`` constant.
+
+Publishers and subscribers must use the same profile: a transient-local subscription
+does not match a volatile publisher.
+
+``QoSProfile`` objects are mutable; every constant below is its own instance, so
+changing one (please don't) does not change the others.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Final, Mapping
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from . import topics
+
+STREAM_DEPTH: Final[int] = 10
+LATCHED_DEPTH: Final[int] = 1
+PLAN_STATUS_DEPTH: Final[int] = 10
+
+
+def reliable_qos(depth: int = STREAM_DEPTH) -> QoSProfile:
+    """Return a new reliable, volatile, keep-last profile of the given depth."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def latched_qos(depth: int = LATCHED_DEPTH) -> QoSProfile:
+    """Return a new reliable, transient-local, keep-last profile of the given depth."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+def clock_qos() -> QoSProfile:
+    """Return a new ``rclcpp::ClockQoS`` profile: best effort, volatile, keep last 1."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1,
+        reliability=ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+GOAL_QOS: Final[QoSProfile] = reliable_qos()
+JOINT_TRAJECTORY_QOS: Final[QoSProfile] = reliable_qos()
+PLAN_STATUS_QOS: Final[QoSProfile] = latched_qos(PLAN_STATUS_DEPTH)
+BACKBONE_QOS: Final[QoSProfile] = latched_qos()
+PLAN_MARKERS_QOS: Final[QoSProfile] = latched_qos()
+JOINT_STATES_QOS: Final[QoSProfile] = reliable_qos()
+STABILITY_QOS: Final[QoSProfile] = reliable_qos()
+ZMP_QOS: Final[QoSProfile] = reliable_qos()
+SUPPORT_POLYGON_QOS: Final[QoSProfile] = reliable_qos()
+MIN_OBSTACLE_DISTANCE_QOS: Final[QoSProfile] = reliable_qos()
+OBSTACLES_QOS: Final[QoSProfile] = latched_qos()
+CLOCK_QOS: Final[QoSProfile] = clock_qos()
+
+QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
+    {
+        topics.GOAL: GOAL_QOS,
+        topics.JOINT_TRAJECTORY: JOINT_TRAJECTORY_QOS,
+        topics.PLAN_STATUS: PLAN_STATUS_QOS,
+        topics.BACKBONE: BACKBONE_QOS,
+        topics.PLAN_MARKERS: PLAN_MARKERS_QOS,
+        topics.JOINT_STATES: JOINT_STATES_QOS,
+        topics.STABILITY: STABILITY_QOS,
+        topics.ZMP: ZMP_QOS,
+        topics.SUPPORT_POLYGON: SUPPORT_POLYGON_QOS,
+        topics.MIN_OBSTACLE_DISTANCE: MIN_OBSTACLE_DISTANCE_QOS,
+        topics.OBSTACLES: OBSTACLES_QOS,
+        topics.CLOCK: CLOCK_QOS,
+    }
+)
+"""QoS profile of every default topic name (SPEC §4)."""

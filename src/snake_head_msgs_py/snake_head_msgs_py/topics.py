@@ -1,0 +1,53 @@
+"""Default topic names and the world frame of SPEC §4.
+
+Names are defaults: every node takes its topic names as parameters, so code that
+listens to a remapped graph must look topics up by role, not by these strings.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Final, Mapping
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PointStamped, PolygonStamped, PoseStamped
+from nav_msgs.msg import Path
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+WORLD_FRAME: Final[str] = "world"
+"""The world frame of SPEC §2: z up, base centre line in the plane z = 0."""
+
+GOAL: Final[str] = "/snake_head/goal"
+JOINT_TRAJECTORY: Final[str] = "/snake_head/joint_trajectory"
+PLAN_STATUS: Final[str] = "/snake_head/plan_status"
+BACKBONE: Final[str] = "/snake_head/backbone"
+PLAN_MARKERS: Final[str] = "/snake_head/plan_markers"
+JOINT_STATES: Final[str] = "/joint_states"
+STABILITY: Final[str] = "/snake_head/stability"
+ZMP: Final[str] = "/snake_head/zmp"
+SUPPORT_POLYGON: Final[str] = "/snake_head/support_polygon"
+MIN_OBSTACLE_DISTANCE: Final[str] = "/snake_head/min_obstacle_distance"
+OBSTACLES: Final[str] = "/snake_head/obstacles"
+CLOCK: Final[str] = "/clock"
+
+TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
+    {
+        GOAL: PoseStamped,
+        JOINT_TRAJECTORY: JointTrajectory,
+        PLAN_STATUS: DiagnosticStatus,
+        BACKBONE: Path,
+        PLAN_MARKERS: MarkerArray,
+        JOINT_STATES: JointState,
+        STABILITY: Float64MultiArray,
+        ZMP: PointStamped,
+        SUPPORT_POLYGON: PolygonStamped,
+        MIN_OBSTACLE_DISTANCE: Float64,
+        OBSTACLES: MarkerArray,
+        CLOCK: Clock,
+    }
+)
+"""Message class of every default topic (SPEC §4), e.g. for a recorder."""

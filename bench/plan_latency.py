@@ -1,4 +1,6 @@
-"""Latency of one `plan` call (backbone + discretization + E_nm) over random reachable goals.
+"""Latency of one `plan` call over random reachable goals: the curvature–torsion core
+(backbone + discretization + E_nm, issue 2's figure) and the default plan (modified method +
+validity checks).
 
 Not a test: run on demand, `./dev run python bench/plan_latency.py [--goals 1000] [--seed 0]`.
 Goals: head tip at distance 0.15-0.65 m from P0 in the upper half space, random tangents;
@@ -13,7 +15,7 @@ import time
 import numpy as np
 
 from snake_head_planner.backbone import base_arc
-from snake_head_planner.plan import plan_head_pose
+from snake_head_planner.plan import PlanOptions, plan_head_pose
 from snake_head_planner.robot import load_robot
 
 
@@ -35,28 +37,27 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     p0 = base_arc(robot).end
     plan_head_pose(robot, p0 + [0, 0, 0.3], [0, 0, 1])  # warm-up: imports, caches
-    times, refused, errors = [], 0, []
-    while len(times) < args.goals:
-        goals, tangents = random_goals(rng, p0, args.goals)
+    goals, tangents, refused = [], [], 0
+    while len(goals) < args.goals:
+        for goal, tangent in zip(*random_goals(rng, p0, args.goals)):
+            if plan_head_pose(robot, goal, tangent, PlanOptions(method="curvature_torsion", check_validity=False)).ok:
+                goals.append(goal)
+                tangents.append(tangent)
+            else:
+                refused += 1
+    goals, tangents = goals[: args.goals], tangents[: args.goals]
+    print(f"{len(goals)} reachable goals (seed {args.seed}; {refused} goals without a backbone redrawn)")
+    print("| plan call | p50 ms | p95 ms | mean ms | max ms |")
+    print("|---|---|---|---|---|")
+    for name, options in (("backbone + curvature-torsion + E_nm", PlanOptions(method="curvature_torsion", check_validity=False)),
+                          ("default: + modified method + validity", PlanOptions())):
+        times = []
         for goal, tangent in zip(goals, tangents):
             start = time.perf_counter()
-            plan = plan_head_pose(robot, goal, tangent)
-            elapsed = (time.perf_counter() - start) * 1e3
-            if not plan.ok:
-                refused += 1
-                continue
-            times.append(elapsed)
-            errors.append(plan.discretization.error)
-            if len(times) == args.goals:
-                break
-    t = np.array(times)
-    print(f"plan latency over {len(t)} reachable goals (seed {args.seed}; {refused} refused goals redrawn)")
-    print("| statistic | ms |")
-    print("|---|---|")
-    for name, value in (("p50", np.percentile(t, 50)), ("p95", np.percentile(t, 95)), ("mean", t.mean()), ("max", t.max())):
-        print(f"| {name} | {value:.3f} |")
-    print(f"E_nm median {np.median(errors):.5f}, 90th percentile {np.percentile(errors, 90):.5f}")
-
+            plan_head_pose(robot, goal, tangent, options)
+            times.append((time.perf_counter() - start) * 1e3)
+        t = np.array(times)
+        print(f"| {name} | {np.percentile(t, 50):.3f} | {np.percentile(t, 95):.3f} | {t.mean():.3f} | {t.max():.3f} |")
 
 if __name__ == "__main__":
     main()

@@ -27,7 +27,7 @@ def snake_head(*args: str, stdin: str | None = None) -> subprocess.CompletedProc
 
 
 def test_plan_json_has_every_spec_field(robot):
-    res = snake_head("plan", "--position", "-0.3", "-0.2", "0.35", "--tangent", "-1", "0", "0", "--json")
+    res = snake_head("plan", "--position", "-0.2", "0.05", "0.4", "--tangent", "1", "0", "0", "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert SPEC_FIELDS <= out.keys()
@@ -39,17 +39,36 @@ def test_plan_json_has_every_spec_field(robot):
     np.testing.assert_allclose(pts, chain_points(robot, q), atol=1e-9)
     ctrl = np.array(out["control_points"])
     assert ctrl.shape[0] >= 5 and ctrl.shape[1] == 3
-    np.testing.assert_allclose(ctrl[-1], [-0.3, -0.2, 0.35], atol=1e-12)
-    np.testing.assert_allclose(ctrl, build_backbone(robot, [-0.3, -0.2, 0.35], [-1, 0, 0]).control_points, atol=1e-9)
+    np.testing.assert_allclose(ctrl[-1], [-0.2, 0.05, 0.4], atol=1e-12)
+    np.testing.assert_allclose(ctrl, build_backbone(robot, [-0.2, 0.05, 0.4], [1, 0, 0]).control_points, atol=1e-9)
     assert set(out["base_arc"]) >= {"center", "radius", "start", "end", "normal"}
     assert len(out["local_energy"]) == 17
-    assert out["method"] in ("curvature_torsion", "modified")
-    assert out["discretization_error"] > 0
+    assert out["method"] == "modified" and out["first_optimized_link"] == 9
+    assert 0 < out["discretization_error_stm"] < out["discretization_error"] * 1.5
+    assert out["energy_threshold"] == 2.25
+    assert out["valid"] is True and out["stable"] is True and out["self_collision"] is False
+    assert out["stability_margin"] > 0 and out["min_ground_clearance"] >= -1e-9
+    assert out["head_position_error"] < 0.01
+    assert len(out["support_polygon"]) >= 3 and len(out["com"]) == 3
     assert out["min_obstacle_distance"] is None
 
 
+def test_plan_method_flag_and_invalid_plan_exit_code():
+    ct = snake_head("plan", "--position", "-0.2", "0.05", "0.4", "--tangent", "1", "0", "0", "--json",
+                    "--method", "curvature_torsion")
+    assert json.loads(ct.stdout)["method"] == "curvature_torsion"
+    # a raised head reaching out over the open side of the base: the CoM leaves the polygon
+    res = snake_head("plan", "--position", "-0.3", "-0.05", "0.3", "--tangent", "0", "1", "0.5", "--json")
+    out = json.loads(res.stdout)
+    assert res.returncode != 0 and out["status"] == "error" and out["reason_code"] == "unstable"
+    assert out["joint_positions"] is not None and out["stability_margin"] < 0
+    assert "outside the support polygon" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    bad = snake_head("plan", "--position", "-0.2", "0.05", "0.4", "--tangent", "1", "0", "0", "--energy-threshold", "-2")
+    assert bad.returncode != 0 and "energy threshold" in bad.stderr
+
+
 def test_plan_human_output():
-    res = snake_head("plan", "--position", "-0.3", "-0.2", "0.35", "--tangent", "-1", "0", "0")
+    res = snake_head("plan", "--position", "-0.2", "0.05", "0.4", "--tangent", "1", "0", "0")
     assert res.returncode == 0
     assert "E_nm" in res.stdout and "joint_16=" in res.stdout
 
@@ -84,11 +103,11 @@ def test_missing_arguments_are_one_line():
 
 def test_batch_one_object_per_line_and_bad_lines_do_not_abort(tmp_path):
     lines = [
-        '{"position": [-0.3, -0.2, 0.35], "tangent": [-1, 0, 0]}',
+        '{"position": [-0.2, 0.05, 0.4], "tangent": [1, 0, 0]}',
         "not json",
         '{"position": [0, 0, -1], "tangent": [1, 0, 0]}',
         '{"tangent": [1, 0, 0]}',
-        '{"position": [-0.35, -0.15, 0.3], "tangent": [0, -1, 0.2]}',
+        '{"position": [-0.3, 0.05, 0.45], "tangent": [1, 0, 0]}',
     ]
     batch = tmp_path / "goals.jsonl"
     batch.write_text("\n".join(lines) + "\n")
@@ -103,7 +122,7 @@ def test_batch_one_object_per_line_and_bad_lines_do_not_abort(tmp_path):
 
 def test_batch_of_good_goals_exits_zero(tmp_path):
     batch = tmp_path / "goals.jsonl"
-    batch.write_text('{"position": [-0.3, -0.2, 0.35], "tangent": [-1, 0, 0]}\n')
+    batch.write_text('{"position": [-0.2, 0.05, 0.4], "tangent": [1, 0, 0]}\n')
     res = snake_head("plan", "--batch", str(batch))
     assert res.returncode == 0, res.stderr
     assert math.isfinite(json.loads(res.stdout)["discretization_error"])

@@ -22,7 +22,8 @@ _ARC_MAX_SUBINTERVALS = 1024
 _INVERSE_TOL = 1e-11  # m, arc-length inversion (10 pm: far below link tolerances)
 _INVERSE_MAX_ITER = 60
 # m: the inversion's table may differ from arc_length() by this much on a near-cusp curve
-_RANGE_TOL = 1e-6  # bisection alone would reach 1e-18 of a sub-interval
+_RANGE_TOL = 1e-6
+_BRACKET_EPS = 1e-15  # a parameter bracket this narrow is converged whatever the residual says  # bisection alone would reach 1e-18 of a sub-interval
 
 
 @lru_cache(maxsize=None)
@@ -150,12 +151,27 @@ def _speed_rule(degree: int, pieces: int, t0: float, t1: float) -> tuple[FloatAr
 
 
 def cumulative_arc_length(ctrl: FloatArray, breaks: FloatArray) -> FloatArray:
-    """Arc length from 0 to each of the increasing parameters ``breaks`` (M,): ``(..., M)``."""
+    """Arc length from 0 to each of the increasing parameters ``breaks`` (M,) of one curve
+    ``(h + 1, 3)``: shape ``(M,)``. Each interval's rule is doubled until it agrees with the
+    previous one to _ARC_TOL, as in :func:`arc_length`."""
     breaks = np.asarray(breaks, dtype=float)
     lo = np.concatenate(([0.0], breaks[:-1]))
-    tt, ww = _composite_rule(lo, breaks, 2, _ARC_NODES)  # (M, 2n)
-    v = speed(ctrl, tt.ravel()).reshape(np.shape(ctrl)[:-2] + tt.shape)
-    return np.cumsum((v * ww).sum(axis=-1), axis=-1)
+    d1 = hodograph(np.asarray(ctrl, dtype=float))
+
+    def estimate(a: FloatArray, b: FloatArray, pieces: int) -> FloatArray:
+        tt, ww = _composite_rule(a, b, pieces, _ARC_NODES)
+        return (_norm(evaluate(d1, tt.ravel())).reshape(tt.shape) * ww).sum(axis=-1)
+
+    pieces = 2
+    lengths = estimate(lo, breaks, pieces)
+    todo = np.arange(breaks.size)
+    while todo.size and pieces < _ARC_MAX_SUBINTERVALS:
+        pieces *= 2
+        finer = estimate(lo[todo], breaks[todo], pieces)
+        changed = np.abs(finer - lengths[todo]) > _ARC_TOL
+        lengths[todo] = finer
+        todo = todo[changed]
+    return np.cumsum(lengths)
 
 
 def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _INVERSE_TOL) -> FloatArray:
@@ -184,12 +200,15 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _IN
         nodes = anchor[:, None] + (t - anchor)[:, None] * x  # S(t) = table[j] + ∫_{grid[j]}^{t}
         v_nodes = _norm(evaluate(d1, np.append(nodes.ravel(), t)))
         f = base + (v_nodes[:-t.size].reshape(nodes.shape) @ w) * (t - anchor) - s
-        if np.max(np.abs(f)) <= tol:
+        done = (np.abs(f) <= tol) | (hi - lo <= _BRACKET_EPS)
+        if np.all(done):
             return t
         lo = np.where(f < 0, t, lo)
         hi = np.where(f > 0, t, hi)
         v = v_nodes[-t.size :]
         newton = t - np.divide(f, v, out=np.full_like(t, np.inf), where=v > 0)
         step = np.where((newton > lo) & (newton < hi), newton, 0.5 * (lo + hi))
-        t = np.where(np.abs(f) <= tol, t, step)
-    raise ValueError(f"arc-length inversion did not converge to {tol} m (residual {np.max(np.abs(f)):.3g} m)")
+        t = np.where(done, t, step)
+    if np.max(np.abs(f)) > _RANGE_TOL:
+        raise ValueError(f"arc-length inversion did not converge (residual {np.max(np.abs(f)):.3g} m)")
+    return t  # converged to the quadrature's own accuracy (near-cusp curves), below _RANGE_TOL

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .plan import Plan, PlanOptions, plan_head_pose, plan_to_dict
+from .modified import ModifiedOptions
+from .plan import METHODS, Plan, PlanOptions, plan_head_pose, plan_to_dict
 from .robot import Robot, load_robot
 
 
@@ -31,6 +32,12 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--batch", type=Path, metavar="FILE",
                    help='JSON lines {"position": [x, y, z], "tangent": [tx, ty, tz]}; one JSON result per line')
     p.add_argument("--k", type=float, default=None, help="predefined |P4 - P3| picking the arc-length root, m")
+    p.add_argument("--method", choices=METHODS, default="auto",
+                   help="auto: the paper's energy gate (default); curvature_torsion; modified (always optimise)")
+    p.add_argument("--energy-threshold", type=float, default=ModifiedOptions.energy_threshold, metavar="E_T",
+                   help="local-energy threshold E_t of the modified method, 1/m (default %(default)s)")
+    p.add_argument("--window", type=int, default=ModifiedOptions.window, metavar="M0",
+                   help="links fitted at a time by the modified method (default %(default)s)")
     p.add_argument("--robot", type=Path, default=None, help="robot description (default config/robot.yaml)")
     p.add_argument("--json", action="store_true", help="print the SPEC §5 JSON object")
     p.set_defaults(func=run_plan)
@@ -39,7 +46,11 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
 def _options(args: argparse.Namespace) -> PlanOptions:
     if args.k is not None and not (args.k > 0 and math.isfinite(args.k)):
         raise CommandError(f"--k must be a positive length, got {args.k}")
-    return PlanOptions(k=args.k)
+    try:
+        modified = ModifiedOptions(energy_threshold=args.energy_threshold, window=args.window)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    return PlanOptions(k=args.k, method=args.method, modified=modified)
 
 
 def _load_robot(path: Path | None) -> Robot:
@@ -52,14 +63,20 @@ def _load_robot(path: Path | None) -> Robot:
 def _summary(robot: Robot, plan: Plan) -> str:
     d = plan_to_dict(robot, plan)
     q = np.degrees(plan.q)
+    status = plan.status if plan.ok else f"{plan.status} ({plan.reason_code})"
     lines = [
-        f"status: {plan.status}  method: {d['method']}  planning: {plan.planning_ms:.2f} ms",
+        f"status: {status}  method: {d['method']}  planning: {plan.planning_ms:.2f} ms",
         f"goal: {np.round(plan.goal, 4).tolist()}  tangent: {np.round(plan.tangent, 4).tolist()}",
         f"control points (degree {d['degree']}): {np.round(plan.backbone.control_points, 4).tolist()}",
         f"discretization error E_nm (Eq. 17): {d['discretization_error']:.6f}",
         f"head tip error: {plan.head_error * 1e3:.2f} mm  head direction error: "
         f"{math.degrees(plan.head_angle_error):.2f} deg",
-        f"max local energy (Eq. 23): {max(d['local_energy']):.3f} 1/m",
+        f"max local energy (Eq. 23): {max(d['local_energy']):.3f} 1/m"
+        + ("" if d["first_optimized_link"] is None else
+           f"  (optimised from link_{d['first_optimized_link']}; E_nm with s(t_m): {d['discretization_error_stm']:.6f})"),
+        f"validity: {'valid' if d['valid'] else 'INVALID: ' + plan.reason}  stability margin "
+        f"{d['stability_margin'] * 1e3:.1f} mm  ground clearance {d['min_ground_clearance'] * 1e3:.1f} mm  "
+        f"self distance {d['min_self_distance'] * 1e3:.1f} mm",
         "joint angles (deg): " + " ".join(f"{name}={v:.2f}" for name, v in zip(robot.joint_names, q)),
     ]
     return "\n".join(lines)
@@ -76,8 +93,8 @@ def run_plan(args: argparse.Namespace) -> int:
         return _run_batch(robot, options, args.batch)
     plan = plan_head_pose(robot, args.position, args.tangent, options)
     if args.json:
-        print(json.dumps(plan_to_dict(robot, plan)))
-    elif plan.ok:
+        print(json.dumps(plan_to_dict(robot, plan, options.modified.energy_threshold)))
+    elif plan.discretization is not None:
         print(_summary(robot, plan))
     if not plan.ok:
         print(f"snake-head plan: {plan.reason}", file=sys.stderr)
@@ -99,7 +116,7 @@ def _run_batch(robot: Robot, options: PlanOptions, path: Path) -> int:
             if not isinstance(goal, dict) or "position" not in goal or "tangent" not in goal:
                 raise ValueError('expected an object with "position" and "tangent"')
             plan = plan_head_pose(robot, goal["position"], goal["tangent"], options)
-            result = plan_to_dict(robot, plan)
+            result = plan_to_dict(robot, plan, options.modified.energy_threshold)
         except ValueError as exc:  # json.JSONDecodeError is a ValueError
             result = {"status": "error", "reason": f"line {number}: {exc}", "reason_code": "bad_input"}
         result["line"] = number

@@ -12,16 +12,32 @@ import numpy as np
 from .backbone import Backbone, PlanningError, build_backbone
 from .discretization import Discretization, discretize_curvature_torsion, sample_backbone
 from .kinematics import chain_points_from_frames
+from .modified import ModifiedOptions, ModifiedResult, discretize_modified
 from .robot import Robot
-from .types import FloatArray
+from .types import FloatArray, JointVector
+from .validity import ConfigurationValidity, check_configuration
+
+METHODS = ("auto", "curvature_torsion", "modified")
 
 
 @dataclass(frozen=True)
 class PlanOptions:
-    """Planner settings (defaults in ``config/planner.yaml`` for the node)."""
+    """Planner settings (defaults in ``config/planner.yaml`` for the node).
+
+    ``method``: "auto" is the paper's rule (curvature–torsion unless a local energy exceeds
+    E_t, then the modified method from that link on); "curvature_torsion" never optimises;
+    "modified" optimises from the first upper link even below the threshold.
+    """
 
     k: float | None = None  # m, predefined |P4 − P3| picking the arc-length root; None = L_upper / 4
-    method: str = "curvature_torsion"  # "curvature_torsion" (more methods arrive with issue 3)
+    method: str = "auto"
+    modified: ModifiedOptions = field(default_factory=ModifiedOptions)
+    initial_q: JointVector | None = None  # (16,) rad, warm start (previous keyframe)
+    check_validity: bool = True
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; expected one of {', '.join(METHODS)}")
 
 
 @dataclass(frozen=True)
@@ -35,6 +51,8 @@ class Plan:
     tangent: FloatArray | None
     backbone: Backbone | None = None
     discretization: Discretization | None = None
+    modified: ModifiedResult | None = None
+    validity: ConfigurationValidity | None = None
     link_points: FloatArray | None = None  # (18, 3) m: tail, joints 1..16, head tip
     planning_ms: float = 0.0
     extras: dict = field(default_factory=dict)
@@ -66,32 +84,52 @@ class Plan:
 def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None = None) -> Plan:
     """Plan the configuration that puts the head tip at ``position`` with end tangent ``tangent``.
 
-    Never raises for bad goals: the returned Plan has ``status == "error"`` and the reason.
+    Never raises for bad goals: the returned Plan has ``status == "error"`` and the reason —
+    bad input, no backbone (unreachable, below the ground, no arc-length root), or a
+    configuration the robot cannot take (joint limits, self-collision, ground, unstable; the
+    numbers are still filled in for inspection).
     """
     options = PlanOptions() if options is None else options
     start = time.perf_counter()
     try:
-        if options.method != "curvature_torsion":
-            raise PlanningError("bad_input", f"unknown method {options.method!r}; expected 'curvature_torsion'")
         backbone = build_backbone(robot, position, tangent, k=options.k)
         samples = sample_backbone(robot, backbone)
-        disc = discretize_curvature_torsion(robot, backbone, samples)
+        modified = None
+        if options.method == "curvature_torsion":
+            disc = discretize_curvature_torsion(robot, backbone, samples)
+        else:
+            disc, modified = discretize_modified(robot, backbone, samples, options.modified,
+                                                 initial_q=options.initial_q, gate=options.method == "auto")
     except PlanningError as exc:
-        goal = _finite_or_none(position)
-        return Plan("error", str(exc), exc.reason, goal, _finite_or_none(tangent),
+        return Plan("error", str(exc), exc.reason, _finite_or_none(position), _finite_or_none(tangent),
                     planning_ms=(time.perf_counter() - start) * 1e3)
-    points = chain_points_from_frames(robot, disc.frames)
+    validity = check_configuration(robot, disc.q) if options.check_validity else None
+    status, reason, code = "ok", "", ""
+    if validity is not None and not validity.valid:
+        status, reason, code = "error", "; ".join(validity.reasons), _validity_code(validity)
     return Plan(
-        status="ok",
-        reason="",
-        reason_code="",
+        status=status,
+        reason=reason,
+        reason_code=code,
         goal=backbone.goal,
         tangent=backbone.tangent,
         backbone=backbone,
         discretization=disc,
-        link_points=points,
+        modified=modified,
+        validity=validity,
+        link_points=chain_points_from_frames(robot, disc.frames),
         planning_ms=(time.perf_counter() - start) * 1e3,
     )
+
+
+def _validity_code(validity: ConfigurationValidity) -> str:
+    if not validity.joint_limits.ok:
+        return "joint_limits"
+    if validity.self_collision.self_collision:
+        return "self_collision"
+    if not validity.ground.ok:
+        return "ground"
+    return "unstable"
 
 
 def _finite_or_none(value) -> FloatArray | None:
@@ -108,7 +146,7 @@ def _list(a) -> list | None:
 
 def plan_to_dict(robot: Robot, plan: Plan, energy_threshold: float | None = None) -> dict:
     """The JSON object of SPEC §5 (``snake-head plan --json``); uncomputed fields are null."""
-    disc, bb = plan.discretization, plan.backbone
+    disc, bb, val, mod = plan.discretization, plan.backbone, plan.validity, plan.modified
     out = {
         "status": plan.status,
         "reason": plan.reason,
@@ -121,18 +159,25 @@ def plan_to_dict(robot: Robot, plan: Plan, energy_threshold: float | None = None
         "base_arc": None if bb is None else bb.arc.as_dict(),
         "link_points": _list(plan.link_points),
         "discretization_error": None if disc is None else disc.error,
+        "discretization_error_stm": None if mod is None else mod.error_stm,
+        "s_tm": None if mod is None else mod.s_tm,
         "method": None if disc is None else disc.method,
+        "first_optimized_link": None if mod is None else mod.first_link,
         "local_energy": None if disc is None else disc.local_energy.tolist(),
         "energy_threshold": energy_threshold,
         "head_position_error": plan.head_error,
         "head_direction_error": plan.head_angle_error,
-        "com": None,
-        "support_polygon": None,
-        "stable": None,
-        "stability_margin": None,
-        "self_collision": None,
-        "min_ground_clearance": None,
-        "joint_limits_ok": None if plan.q is None else bool(np.all(robot.limit_violation(plan.q) == 0)),
+        "joint_limits_ok": None if val is None else val.joint_limits.ok,
+        "joints_over_limit": None if val is None else list(val.joint_limits.violating_joints),
+        "joints_at_limit": None if mod is None else list(mod.at_limit),
+        "com": None if val is None else val.stability.com.tolist(),
+        "support_polygon": None if val is None else val.stability.polygon.tolist(),
+        "stable": None if val is None else bool(val.stability.stable),
+        "stability_margin": None if val is None else float(val.stability.margin),
+        "self_collision": None if val is None else bool(val.self_collision.self_collision),
+        "min_self_distance": None if val is None else float(val.self_collision.min_distance),
+        "min_ground_clearance": None if val is None else float(val.ground.upper_min_clearance),
+        "valid": None if val is None else bool(val.valid),
         "min_obstacle_distance": None,
         "planning_ms": plan.planning_ms,
     }

@@ -1,0 +1,288 @@
+"""The modified discretization of Sec. 2.3.2 (Eq. 24): energy-gated windowed optimisation.
+
+Links before the first one whose local energy (Eq. 23) exceeds ``E_t`` keep their
+curvature–torsion angles (Eqs. 8–10). From that link ``n_k`` on, windows of ``m0`` links are
+fitted one after the other: the joints that turn the window's links and the knot parameters
+``t_1 < … < t_m ≤ 1`` of their end points are the unknowns, the joint limits their bounds, and
+the end points are pulled onto the curve at their knots (scipy's bounded trust-region
+least squares with an analytic Jacobian). The last window also pulls the head tip onto the
+curve's end and — beyond the paper, on by default — the head link along the goal tangent.
+
+Knots are parameterised by increments ``δ_i ≥ 0`` (``t_i = t_{i−1} + δ_i``), so they stay
+ordered; ``t ≤ 1`` is a hinge penalty (a point past the end of the curve is pulled back).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from . import bezier
+from .backbone import Backbone
+from .discretization import (
+    BackboneSamples,
+    Discretization,
+    chain_points_at,
+    discretization_error,
+    discretize_curvature_torsion,
+    local_energies,
+)
+from .geometry import cross
+from .kinematics import chain_points_from_frames, link_frames
+from .robot import Robot
+from .types import FloatArray, JointVector
+
+# Weight of the hinge that keeps the last knot at or before the curve's end (per unit t).
+_KNOT_PAST_END_WEIGHT = 10.0
+# The optimiser stops when the cost (or x) changes by less than this, relative; 1e-10 gave the
+# same fits in bench/discretization.py at 1.3x the time.
+_FTOL = 1e-8
+_XTOL = 1e-8
+_MAX_NFEV = 200
+
+
+@dataclass(frozen=True)
+class ModifiedOptions:
+    """Settings of the modified discretization (defaults: the paper's E_t = 2.25 1/m, m0 = 3)."""
+
+    energy_threshold: float = 2.25  # 1/m, E_t of Sec. 2.3.2
+    window: int = 3  # m0, links fitted at a time
+    # pull of the head tip onto the curve's end (the goal), relative to the end points' pull
+    # onto the curve; 3 puts the tip within 1.4 mm (median) at little cost in E_nm
+    # (bench/discretization.py: 1 gave 8 mm, 10 gave 0.1 mm but 6% more E_nm)
+    head_position_weight: float = 3.0
+    head_tangent_weight: float = 1.0  # beyond the paper: head link along r_a (0 = paper)
+    global_refine: bool = True  # beyond the paper: refit all windows together, from their result
+
+    def __post_init__(self) -> None:
+        if not (self.energy_threshold > 0 and np.isfinite(self.energy_threshold)):
+            raise ValueError(f"energy threshold must be a positive number (1/m), got {self.energy_threshold}")
+        if int(self.window) != self.window or self.window < 1:
+            raise ValueError(f"window m0 must be a positive whole number of links, got {self.window}")
+        for name in ("head_position_weight", "head_tangent_weight"):
+            value = getattr(self, name)
+            if not (value >= 0 and np.isfinite(value)):
+                raise ValueError(f"{name} must be >= 0, got {value}")
+
+
+def first_link_over_threshold(local_energy: FloatArray, threshold: float) -> int | None:
+    """1-based index n_k of the first link whose local energy exceeds ``threshold``, or None."""
+    over = np.nonzero(np.asarray(local_energy) > threshold)[0]
+    return None if over.size == 0 else int(over[0]) + 1
+
+
+def _window_fit(
+    robot: Robot,
+    ctrl: FloatArray,
+    q: JointVector,
+    links: range,
+    t_start: float,
+    knots0: FloatArray,
+    goal: FloatArray | None,
+    tangent: FloatArray | None,
+    options: ModifiedOptions,
+) -> tuple[JointVector, FloatArray]:
+    """Fit links ``links`` (1-based) of the chain: returns the new q and their end-point knots."""
+    joints = np.array([i - 1 for i in links]) - 1  # 0-based joint turning each link (joint i-1)
+    ends = np.array(list(links))  # chain point index of each link's end
+    n = len(joints)
+    last = goal is not None
+    d1_ctrl = bezier.hodograph(ctrl)
+    w_pos = options.head_position_weight
+    w_tan = options.head_tangent_weight * robot.link_lengths[-1]
+
+    def unpack(x: FloatArray) -> tuple[JointVector, FloatArray]:
+        qq = q.copy()
+        qq[joints] = x[:n]
+        return qq, t_start + np.cumsum(x[n:])
+
+    def residual_and_jacobian(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        qq, t = unpack(x)
+        frames = link_frames(robot, qq)
+        pts = chain_points_from_frames(robot, frames)
+        tc = np.clip(t, 0.0, 1.0)
+        curve = bezier.evaluate(ctrl, tc)
+        res = [(pts[ends] - curve).ravel()]
+        past = max(t[-1] - 1.0, 0.0)
+        res.append([_KNOT_PAST_END_WEIGHT * past])
+        head_axis = frames[-1, :3, 0]
+        if last:
+            res.append(w_pos * (pts[-1] - goal))
+            res.append(w_tan * (head_axis - tangent))
+        r = np.concatenate(res)
+        # joint j turns everything beyond chain point j about its world axis ω_j
+        omega = np.einsum("jab,jb->ja", frames[joints, :3, :3], robot.joint_axes[joints])
+        jac = np.zeros((r.size, 2 * n))
+        arm = pts[ends][:, None, :] - pts[joints + 1][None, :, :]  # (window points, joints, 3)
+        dp = cross(np.broadcast_to(omega, arm.shape), arm)
+        dp *= (ends[:, None] > joints[None, :] + 1)[..., None]  # a joint only moves points after it
+        jac[: 3 * n, :n] = dp.transpose(0, 2, 1).reshape(3 * n, n)
+        dc = bezier.evaluate(d1_ctrl, tc) * (t <= 1.0)[:, None]  # (n, 3): dC/dt at each knot
+        lower = np.tril(np.ones((n, n)))  # t_i depends on δ_1..δ_i
+        jac[: 3 * n, n:] = -(dc[:, :, None] * lower[:, None, :]).reshape(3 * n, n)
+        if past > 0:
+            jac[3 * n, n:] = _KNOT_PAST_END_WEIGHT
+        if last:
+            row = 3 * n + 1
+            tip_arm = pts[-1] - pts[joints + 1]
+            jac[row : row + 3, :n] = w_pos * cross(omega, tip_arm).T
+            jac[row + 3 : row + 6, :n] = w_tan * cross(omega, np.broadcast_to(head_axis, omega.shape)).T
+        return r, jac
+
+    dt0 = np.diff(np.concatenate(([t_start], knots0)))
+    x0 = np.concatenate((q[joints], np.maximum(dt0, 0.0)))
+    lower = np.concatenate((robot.lower_limits[joints], np.zeros(n)))
+    upper = np.concatenate((robot.upper_limits[joints], np.ones(n)))
+    x0 = np.clip(x0, lower, upper)
+    cache: dict[bytes, tuple] = {}
+
+    def both(x: FloatArray) -> tuple:
+        # least_squares asks for the residual and then the Jacobian at the same x: compute once
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = residual_and_jacobian(x)
+        return cache[key]
+
+    sol = least_squares(
+        lambda x: both(x)[0],
+        x0,
+        jac=lambda x: both(x)[1],
+        bounds=(lower, upper),
+        method="trf",
+        ftol=_FTOL,
+        xtol=_XTOL,
+        max_nfev=_MAX_NFEV,
+    )
+    qq, t = unpack(sol.x)
+    return qq, np.minimum(t, 1.0)
+
+
+@dataclass(frozen=True)
+class ModifiedResult:
+    """What the modified discretization did, beyond the Discretization it returns."""
+
+    first_link: int | None  # n_k (1-based), None if no link exceeds E_t
+    knots: FloatArray  # (links n_k..17,) Bézier parameters of the fitted end points
+    s_tm: float  # m, arc length from the tail to the last knot C(t_m)
+    error_stm: float  # E_nm with L replaced by s(t_m) (Sec. 2.3.2)
+    at_limit: tuple[str, ...]  # joints the optimiser left on a limit (bound active)
+
+
+def discretize_modified(
+    robot: Robot,
+    backbone: Backbone,
+    samples: BackboneSamples,
+    options: ModifiedOptions | None = None,
+    initial_q: JointVector | None = None,
+    gate: bool = True,
+) -> tuple[Discretization, ModifiedResult]:
+    """Modified discretization (Sec. 2.3.2, Eq. 24) of ``backbone``.
+
+    Args:
+        samples: the backbone sampled by ``discretization.sample_backbone``.
+        initial_q: (16,) warm start for the optimised joints (e.g. the previous keyframe);
+            default the curvature–torsion angles.
+        gate: the paper's energy gate; False optimises from the first upper link even when
+            no local energy exceeds E_t (``--method modified``).
+
+    Returns the Discretization (method "modified", or "curvature_torsion" when no local
+    energy exceeds E_t) and the details of the fit.
+    """
+    options = ModifiedOptions() if options is None else options
+    ct = discretize_curvature_torsion(robot, backbone, samples)
+    energy = local_energies(samples)
+    n_k = first_link_over_threshold(energy, options.energy_threshold)
+    if n_k is None and gate:
+        return ct, ModifiedResult(None, np.empty(0), robot.total_length, ct.error, ())
+    nb = robot.n_base_links
+    n_k = nb + 1 if n_k is None else n_k
+    n_k = max(n_k, nb + 1)  # the base arc is exact for curvature–torsion; windows start upstairs
+    q = ct.q.copy()
+    if initial_q is not None:
+        warm = np.asarray(initial_q, dtype=float)
+        if warm.shape != q.shape or not np.all(np.isfinite(warm)):
+            raise ValueError(f"initial_q must be {q.shape[0]} finite joint angles, got shape {warm.shape}")
+        q[n_k - 2 :] = warm[n_k - 2 :]
+    ctrl = backbone.control_points
+    # initial knots: the curve parameters at the chain's own arc lengths s_i; knot k of
+    # samples.knot_parameters sits at s_{nb + k}
+    knots0 = samples.knot_parameters
+    start_link = n_k
+    t_first = t_start = float(samples.knot_parameters[start_link - 1 - nb])
+    knots = []
+    while start_link <= robot.n_links:
+        stop = min(start_link + options.window - 1, robot.n_links)
+        links = range(start_link, stop + 1)
+        is_last = stop == robot.n_links
+        guess = knots0[start_link - nb : stop - nb + 1]
+        guess = np.maximum.accumulate(np.maximum(guess, t_start))
+        q, t = _window_fit(robot, ctrl, q, links, t_start, guess,
+                           backbone.goal if is_last else None, backbone.tangent if is_last else None, options)
+        knots.extend(t.tolist())
+        t_start = float(t[-1])
+        start_link = stop + 1
+    if options.global_refine:
+        # greedy windows cannot undo the drift of early ones; one joint fit of every optimised
+        # link from the windows' result removes it (the head terms then reach the goal)
+        q, t = _window_fit(robot, ctrl, q, range(n_k, robot.n_links + 1), t_first, np.array(knots),
+                           backbone.goal, backbone.tangent, options)
+        knots = t.tolist()
+    best = _scored(robot, backbone, samples, q, np.array(knots), n_k)
+    if best[2] > ct.error and options.global_refine:
+        # rare (about 1 goal in 300): the windows led the fit into a worse basin than the
+        # curvature-torsion angles themselves; refit everything from those angles instead
+        q2, t2 = _window_fit(robot, ctrl, ct.q.copy(), range(n_k, robot.n_links + 1), t_first,
+                             samples.knot_parameters[n_k - nb :], backbone.goal, backbone.tangent, options)
+        other = _scored(robot, backbone, samples, q2, t2, n_k)
+        best = min(best, other, key=lambda c: c[2])
+    q, knots, error_stm, frames, s_tm = best
+    tol = 1e-9
+    at_limit = tuple(robot.joint_names[j] for j in range(n_k - 2, robot.n_joints)
+                     if q[j] <= robot.lower_limits[j] + tol or q[j] >= robot.upper_limits[j] - tol)
+    disc = Discretization(
+        q=q,
+        method="modified",
+        error=discretization_error(robot, samples, frames),
+        local_energy=energy,
+        frames=frames,
+    )
+    return disc, ModifiedResult(n_k, knots, s_tm, error_stm, at_limit)
+
+
+def _scored(robot: Robot, backbone: Backbone, samples: BackboneSamples, q: JointVector, knots: FloatArray, n_k: int):
+    """(q, knots, E_nm with s(t_m), frames, s(t_m)) of a fitted configuration."""
+    nb = robot.n_base_links
+    frames = link_frames(robot, q)
+    knot_t = np.concatenate((samples.knot_parameters[1 : n_k - nb], knots))
+    knot_s = np.concatenate((robot.joint_arclengths[: nb + 1],
+                             robot.base_length + bezier.cumulative_arc_length(backbone.control_points, knot_t)))
+    return q, knots, knot_matched_error(robot, backbone, frames, knot_s), frames, float(knot_s[-1])
+
+
+def knot_matched_error(
+    robot: Robot, backbone: Backbone, frames: FloatArray, knot_s: FloatArray, nodes: int = 8
+) -> float:
+    """E_nm with the paper's s(t_m) convention (Sec. 2.3.2): each link i is matched to the
+    curve between its end points' knots, ``[S_{i−1}, S_i]`` (arc lengths from the tail), both
+    parameterized by arc length, and the integral is normalised by ``s(t_m)² = S_17²``:
+    ``∫_0^{S_17} ||C(s) − C_d(s)|| ds / S_17²``. With knots at the chain's own s_i this is Eq. (17).
+
+    Args:
+        knot_s: (18,) arc lengths S_0 = 0 .. S_17 = s(t_m) of the knot points, increasing.
+    """
+    knot_s = np.asarray(knot_s, dtype=float)
+    x, w = bezier.gauss_legendre(nodes)
+    span = np.diff(knot_s)  # (17,) curve arc length matched to each link
+    s_curve = knot_s[:-1, None] + span[:, None] * x  # (17, n)
+    u = x[None, :] * robot.link_lengths[:, None]  # chain arc length inside each link
+    chain = frames[:, None, :3, 3] + u[..., None] * frames[:, None, :3, 0]
+    curve = np.empty_like(chain)
+    base = s_curve <= backbone.base_length
+    curve[base] = backbone.arc.point_at_arclength(s_curve[base])
+    s_up = np.clip(s_curve[~base] - backbone.base_length, 0.0, backbone.upper.length)
+    curve[~base] = bezier.evaluate(backbone.control_points, bezier.parameters_at_arclength(backbone.control_points, s_up))
+    gap = np.linalg.norm(curve - chain, axis=-1)
+    return float(np.sum(span[:, None] * w * gap) / knot_s[-1] ** 2)

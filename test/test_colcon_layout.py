@@ -64,8 +64,8 @@ def _run_installed(install: Path, command: str, **kwargs) -> subprocess.Popen:
 
 
 def test_umbrella_command_runs_from_the_install(install):
-    proc = _run_installed(install, "install/snake_head_sim/lib/snake_head_sim/snake-head plan --position -0.3 -0.2 0.35 "
-                                   "--tangent -1 0 0 --json", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = _run_installed(install, "install/snake_head_sim/lib/snake_head_sim/snake-head plan --position -0.2 0.05 0.4 "
+                                   "--tangent 1 0 0 --json", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     assert '"status": "ok"' in out

@@ -1,0 +1,133 @@
+"""Discretization quality over random reachable goals: curvature–torsion (Eqs. 8–10), the
+modified method (Eq. 24, our default) and a plain least-squares baseline.
+
+Not a test: `./dev run python bench/discretization.py [--goals 1000] [--seed 0]`.
+Goals as in bench/plan_latency.py (head tip 0.15–0.65 m from P0, upper half space, random
+tangent); goals without a backbone (no arc-length root) are drawn again.
+
+Baseline ("plain LSQ"): the nine upper joints (joint_8..joint_16) fitted at once so that the
+joints 9..16 and the head tip land on the curve at the chain's own arc lengths s_i (bounded
+least squares from the curvature–torsion angles).
+
+E_nm is given two ways: Eq. (17) as printed (curve and chain compared at equal arc length s,
+normalised by L²) and with the paper's s(t_m) convention for the modified method (each link
+matched to the curve between its end points' knots, normalised by s(t_m)², Sec. 2.3.2; for
+curvature–torsion and the baseline the knots are the s_i, so both conventions agree there).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+from tqdm import tqdm
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from plan_latency import random_goals  # noqa: E402
+
+from snake_head_planner import bezier  # noqa: E402
+from snake_head_planner.backbone import PlanningError, base_arc, build_backbone  # noqa: E402
+from snake_head_planner.discretization import (  # noqa: E402
+    discretization_error,
+    discretize_curvature_torsion,
+    sample_backbone,
+)
+from snake_head_planner.kinematics import chain_points, link_frames  # noqa: E402
+from snake_head_planner.modified import ModifiedOptions, discretize_modified  # noqa: E402
+from snake_head_planner.robot import load_robot  # noqa: E402
+from snake_head_planner.validity import check_configuration  # noqa: E402
+
+
+def plain_least_squares(robot, backbone, samples, q0):
+    """The baseline: joints 8..16 so that chain points 9..17 hit C(s_9..s_17)."""
+    joints = np.arange(robot.n_base_links - 1, robot.n_joints)
+    targets = bezier.evaluate(backbone.control_points, samples.knot_parameters[1:])
+
+    def residual(x):
+        q = q0.copy()
+        q[joints] = x
+        return (chain_points(robot, q)[robot.n_base_links + 1 :] - targets).ravel()
+
+    sol = least_squares(residual, q0[joints].clip(robot.lower_limits[joints], robot.upper_limits[joints]),
+                        bounds=(robot.lower_limits[joints], robot.upper_limits[joints]), method="trf")
+    q = q0.copy()
+    q[joints] = sol.x
+    return q
+
+
+def head_errors(robot, backbone, q):
+    frames = link_frames(robot, q)
+    tip = chain_points(robot, q)[-1]
+    angle = math.degrees(math.acos(np.clip(frames[-1, :3, 0] @ backbone.tangent, -1.0, 1.0)))
+    return float(np.linalg.norm(tip - backbone.goal)), angle
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--goals", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    robot = load_robot()
+    options = ModifiedOptions()
+    rng = np.random.default_rng(args.seed)
+    p0 = base_arc(robot).end
+    backbones = []
+    while len(backbones) < args.goals:
+        for goal, tangent in zip(*random_goals(rng, p0, args.goals)):
+            try:
+                backbones.append(build_backbone(robot, goal, tangent))
+            except PlanningError:
+                continue
+    backbones = backbones[: args.goals]
+    discretize_modified(robot, backbones[0], sample_backbone(robot, backbones[0]))  # warm-up
+    rows = []
+    for bb in tqdm(backbones, desc="goals", file=sys.stderr):
+        samples = sample_backbone(robot, bb)
+        ct = discretize_curvature_torsion(robot, bb, samples)
+        start = time.perf_counter()
+        mod, info = discretize_modified(robot, bb, samples, options)
+        ms = (time.perf_counter() - start) * 1e3
+        q_lsq = plain_least_squares(robot, bb, samples, ct.q)
+        e_lsq = discretization_error(robot, samples, link_frames(robot, q_lsq))
+        rows.append({
+            "e_ct": ct.error, "e_mod": mod.error, "e_mod_stm": info.error_stm, "e_lsq": e_lsq,
+            "tip_ct": head_errors(robot, bb, ct.q), "tip_mod": head_errors(robot, bb, mod.q),
+            "tip_lsq": head_errors(robot, bb, q_lsq),
+            "valid_ct": check_configuration(robot, ct.q).valid, "valid_mod": check_configuration(robot, mod.q).valid,
+            "over": info.first_link is not None, "ms": ms,
+        })
+    col = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+    hard = col["e_ct"] >= 0.04
+    over = col["over"]
+    print(f"{len(rows)} goals with a backbone (seed {args.seed}); E_t = {options.energy_threshold} 1/m, "
+          f"m0 = {options.window}; {hard.sum()} hard (curvature–torsion E_nm >= 0.04), {over.sum()} over E_t")
+    print()
+    print("| method | E_nm median | E_nm p90 | reduction, median (all over E_t) | reduction, median (hard) "
+          "| head tip median mm | head tip p90 mm | head angle median deg | head angle p90 deg | fully valid |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+
+    def line(name, e, tip, valid):
+        red_all = np.median(col["e_ct"][over] / e[over])
+        red_hard = np.median(col["e_ct"][hard] / e[hard]) if hard.any() else float("nan")
+        tips, angles = tip[:, 0] * 1e3, tip[:, 1]
+        valid_text = "—" if valid is None else f"{valid.mean():.1%}"
+        print(f"| {name} | {np.median(e):.5f} | {np.percentile(e, 90):.5f} | {red_all:.2f}x | {red_hard:.2f}x | "
+              f"{np.median(tips):.2f} | {np.percentile(tips, 90):.2f} | {np.median(angles):.2f} | "
+              f"{np.percentile(angles, 90):.2f} | {valid_text} |")
+
+    line("curvature–torsion (Eq. 17)", col["e_ct"], col["tip_ct"], col["valid_ct"])
+    line("plain LSQ, 9 upper joints (Eq. 17)", col["e_lsq"], col["tip_lsq"], None)
+    line("modified (Eq. 17 as printed)", col["e_mod"], col["tip_mod"], col["valid_mod"])
+    line("modified (s(t_m) convention)", col["e_mod_stm"], col["tip_mod"], col["valid_mod"])
+    print()
+    print(f"modified-method latency: p50 {np.percentile(col['ms'], 50):.1f} ms, p95 {np.percentile(col['ms'], 95):.1f} ms, "
+          f"max {col['ms'].max():.1f} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -55,13 +55,14 @@ class ModifiedOptions:
     head_position_weight: float = 3.0
     head_tangent_weight: float = 1.0  # beyond the paper: head link along r_a (0 = paper)
     global_refine: bool = True  # beyond the paper: refit all windows together, from their result
+    midpoint_weight: float = 0.0  # beyond the paper: link midpoints onto their knot spans' middle
 
     def __post_init__(self) -> None:
         if not (self.energy_threshold > 0 and np.isfinite(self.energy_threshold)):
             raise ValueError(f"energy threshold must be a positive number (1/m), got {self.energy_threshold}")
         if int(self.window) != self.window or self.window < 1:
             raise ValueError(f"window m0 must be a positive whole number of links, got {self.window}")
-        for name in ("head_position_weight", "head_tangent_weight"):
+        for name in ("head_position_weight", "head_tangent_weight", "midpoint_weight"):
             value = getattr(self, name)
             if not (value >= 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be >= 0, got {value}")
@@ -98,13 +99,28 @@ def _window_fit(
         qq[joints] = x[:n]
         return qq, t_start + np.cumsum(x[n:])
 
+    # Residual points: chain combinations A @ pts against the curve at t_start + B @ δ, weighted.
+    # Rows: each link's end point at its knot; with midpoint_weight > 0 also each link's
+    # midpoint at the middle parameter of its knot span (keeps a chord from cutting a bend).
+    eye = np.eye(robot.n_links + 1)
+    tri = np.tril(np.ones((n, n)))  # t_i depends on δ_1..δ_i
+    tri_start = np.vstack((np.zeros((1, n)), tri[:-1]))  # t_{i-1}
+    a_rows, b_rows, w_rows = [eye[ends]], [tri], [np.ones(n)]
+    if options.midpoint_weight > 0:
+        a_rows.append(0.5 * (eye[ends - 1] + eye[ends]))
+        b_rows.append(0.5 * (tri_start + tri))
+        w_rows.append(np.full(n, options.midpoint_weight))
+    a_mat, b_mat, w_vec = np.vstack(a_rows), np.vstack(b_rows), np.concatenate(w_rows)[:, None]
+    n_pts = a_mat.shape[0]
+    moves = np.arange(robot.n_links + 1)[None, :] > joints[:, None] + 1  # joint j moves points after it
+
     def residual_and_jacobian(x: FloatArray) -> tuple[FloatArray, FloatArray]:
         qq, t = unpack(x)
         frames = link_frames(robot, qq)
         pts = chain_points_from_frames(robot, frames)
-        tc = np.clip(t, 0.0, 1.0)
-        curve = bezier.evaluate(ctrl, tc)
-        res = [(pts[ends] - curve).ravel()]
+        tr = t_start + b_mat @ x[n:]
+        tc = np.clip(tr, 0.0, 1.0)
+        res = [(w_vec * (a_mat @ pts - bezier.evaluate(ctrl, tc))).ravel()]
         past = max(t[-1] - 1.0, 0.0)
         res.append([_KNOT_PAST_END_WEIGHT * past])
         head_axis = frames[-1, :3, 0]
@@ -112,22 +128,19 @@ def _window_fit(
             res.append(w_pos * (pts[-1] - goal))
             res.append(w_tan * (head_axis - tangent))
         r = np.concatenate(res)
-        # joint j turns everything beyond chain point j about its world axis ω_j
+        # joint j turns everything beyond chain point j + 1 about its world axis ω_j
         omega = np.einsum("jab,jb->ja", frames[joints, :3, :3], robot.joint_axes[joints])
+        arm = pts[None, :, :] - pts[joints + 1][:, None, :]  # (n, 18, 3)
+        dpts = cross(np.broadcast_to(omega[:, None, :], arm.shape), arm) * moves[..., None]
         jac = np.zeros((r.size, 2 * n))
-        arm = pts[ends][:, None, :] - pts[joints + 1][None, :, :]  # (window points, joints, 3)
-        dp = cross(np.broadcast_to(omega, arm.shape), arm)
-        dp *= (ends[:, None] > joints[None, :] + 1)[..., None]  # a joint only moves points after it
-        jac[: 3 * n, :n] = dp.transpose(0, 2, 1).reshape(3 * n, n)
-        dc = bezier.evaluate(d1_ctrl, tc) * (t <= 1.0)[:, None]  # (n, 3): dC/dt at each knot
-        lower = np.tril(np.ones((n, n)))  # t_i depends on δ_1..δ_i
-        jac[: 3 * n, n:] = -(dc[:, :, None] * lower[:, None, :]).reshape(3 * n, n)
+        jac[: 3 * n_pts, :n] = (w_vec[None] * (a_mat @ dpts)).transpose(1, 2, 0).reshape(3 * n_pts, n)
+        dc = bezier.evaluate(d1_ctrl, tc) * ((tr >= 0.0) & (tr <= 1.0))[:, None]  # dC/dt, (rows, 3)
+        jac[: 3 * n_pts, n:] = -(w_vec[..., None] * dc[:, :, None] * b_mat[:, None, :]).reshape(3 * n_pts, n)
         if past > 0:
-            jac[3 * n, n:] = _KNOT_PAST_END_WEIGHT
+            jac[3 * n_pts, n:] = _KNOT_PAST_END_WEIGHT
         if last:
-            row = 3 * n + 1
-            tip_arm = pts[-1] - pts[joints + 1]
-            jac[row : row + 3, :n] = w_pos * cross(omega, tip_arm).T
+            row = 3 * n_pts + 1
+            jac[row : row + 3, :n] = w_pos * dpts[:, -1, :].T
             jac[row + 3 : row + 6, :n] = w_tan * cross(omega, np.broadcast_to(head_axis, omega.shape)).T
         return r, jac
 

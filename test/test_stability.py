@@ -299,7 +299,7 @@ def test_robot_rigidly_turning_about_vertical_axis(robot, raised_q):
     base[:, :3, :3] = spin @ robot.tail_rotation
     base[:, :3, 3] = np.einsum("tab,b->ta", spin, robot.tail_position)
     qs = np.tile(raised_q, (times.size, 1))
-    zmp = zmp_of_motion(robot, qs, times, base_frames=base)
+    zmp = zmp_of_motion(robot, qs, times, base_frames=base, p_z=0.0)
 
     frames = link_frames(robot, qs, base)
     c, rot = link_centres(robot, frames), frames[..., :3, :3]
@@ -338,7 +338,7 @@ def test_streaming_estimator_equals_batch_interior(robot, raised_q):
     rng = np.random.default_rng(7)
     times = np.cumsum(rng.uniform(0.8e-3, 1.2e-3, size=60))
     qs = np.outer(np.sin(8.0 * times), raised_q)
-    batch = zmp_of_motion(robot, qs, times)
+    batch = zmp_of_motion(robot, qs, times, p_z=0.0)
     frames = link_frames(robot, qs)
     est = ZmpEstimator(robot.link_masses, robot.link_inertias)
     out = [est.update(t, c, r) for t, c, r in zip(times, link_centres(robot, frames), frames[..., :3, :3])]

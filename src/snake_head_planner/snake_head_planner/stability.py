@@ -416,7 +416,7 @@ def zmp_of_motion(
     times: FloatArray,
     base_frames: FloatArray | None = None,
     g: float = GRAVITY,
-    p_z: float = 0.0,
+    p_z: float | None = None,
 ) -> FloatArray:
     """ZMP (T, 2), m, of a joint trajectory: forward kinematics, then :func:`zmp_from_link_states`.
 
@@ -426,9 +426,11 @@ def zmp_of_motion(
         base_frames: (4, 4) fixed or (T, 4, 4) moving pose of link_1; default the robot's tail
             frame.
         g: gravity, m/s^2.
-        p_z: ZMP plane height, m; 0 is the paper's choice (the base centre line), pass
-            ``robot.ground_z`` for the ground surface.
+        p_z: ZMP plane height, m; default the ground surface ``robot.ground_z`` (the plane the
+            sim measures contact forces in). The paper's p_z = 0 is its base centre line, which
+            it takes as the ground; the two differ by 0.0215 m · a/g.
     """
+    p_z = robot.ground_z if p_z is None else float(p_z)
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != robot.n_joints:
         raise ValueError(f"q must be (T, {robot.n_joints}), got shape {q.shape}")

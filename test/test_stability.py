@@ -156,11 +156,17 @@ def test_support_polygon_rejects_wrong_shapes(robot):
 
 
 def test_straight_chain_has_a_segment_polygon(robot):
+    """Lying flat, the whole chain rests on the ground; with the upper part raised at joint_9
+    only the tail .. joint_9 points do (Eq. 25's base joints and joint_9 still on the ground)."""
+    tail_y = float(robot.tail_position[1])
     poly = support_polygon(robot, link_frames(robot, np.zeros(robot.n_joints)))
     assert poly.shape == (2, 2)
-    ends = sorted(float(v) for v in poly[:, 1])
-    tail_y = float(robot.tail_position[1])
-    assert ends == pytest.approx([tail_y, tail_y + robot.base_length])
+    assert sorted(float(v) for v in poly[:, 1]) == pytest.approx([tail_y, tail_y + robot.total_length])
+    q = np.zeros(robot.n_joints)
+    q[8] = 1.0  # joint_9 pitches the upper part up
+    poly = support_polygon(robot, link_frames(robot, q))
+    s9 = float(robot.joint_arclengths[9])
+    assert sorted(float(v) for v in poly[:, 1]) == pytest.approx([tail_y, tail_y + s9])
 
 
 # ---- centre of mass and static stability ----------------------------------------------------

@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from snake_head_planner.kinematics import link_centres, link_frames
+from snake_head_planner.kinematics import chain_points, link_centres, link_frames
 from snake_head_planner.robot import load_robot
 from snake_head_planner.validity import (
     CONTACT_TOL,
@@ -319,8 +319,20 @@ def test_straight_chain_com_and_refusal(robot):
     mean_s = float(np.dot(robot.link_masses, s_mid) / robot.link_masses.sum())
     direction = np.array([math.cos(robot.tail_heading), math.sin(robot.tail_heading), 0.0])
     np.testing.assert_allclose(res.stability.com, robot.tail_position + mean_s * direction, atol=1e-15)
-    # The base is a segment and the CoM lies beyond its far end: unstable by the distance.
-    outside = mean_s - robot.base_length
+    # lying flat the whole chain is the (segment) support: the CoM is on it, margin 0, not stable
+    assert res.stability.margin == pytest.approx(0.0, abs=1e-12) and not res.stability.stable
+    # the upper part lifted (joint_9) and turned aside (joint_10): the support ends at joint_9
+    # and the CoM lies off that segment; its distance to the segment, by hand, is the margin
+    q = np.zeros(robot.n_joints)
+    q[8], q[9] = 0.05, 0.8
+    res = check_configuration(robot, q)
+    pts = chain_points(robot, q)
+    centres = 0.5 * (pts[:-1] + pts[1:])
+    com = (robot.link_masses[:, None] * centres).sum(axis=0) / robot.total_mass
+    a, b = pts[0, :2], pts[9, :2]
+    u = np.clip((com[:2] - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+    outside = float(np.linalg.norm(com[:2] - (a + u * (b - a))))
+    assert outside > 0.01 and pts[10, 2] > 0.001
     assert res.stability.margin == pytest.approx(-outside, abs=1e-12)
     assert res.reasons == (f"centre of mass {outside:.3g} m outside the support polygon",)
 

@@ -31,5 +31,7 @@ setup(
     maintainer_email="dev@snake-head.invalid",
     description="snake_head planning core (Bezier backbone, discretization, validity, avoidance) and the planner node",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "planner_node = snake_head_planner.planner_node:main",
+    ]},
 )

@@ -22,6 +22,9 @@ from .robot import Robot
 from .types import FloatArray
 
 GRAVITY = 9.81  # m/s^2, the paper's g in Eqs. (38)-(42)
+# m: a chain point (on the link centre line) this close to the base plane z = 0 rests on the
+# ground; a link lying flat has its centre line exactly there, a raised one leaves it at once
+CONTACT_HEIGHT = 1e-3
 
 _COLLINEAR_TOL = 1e-9  # relative thickness of the support points below which they form a segment
 _POINT_TOL = 1e-12  # m, support points closer than this span a single point
@@ -55,6 +58,16 @@ def _hull_ccw(points: FloatArray) -> FloatArray:
     return points[[lo, hi]].copy()
 
 
+def _chain_points(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
+    arr = np.asarray(frames_or_points, dtype=float)
+    n = robot.n_links
+    if arr.ndim >= 3 and arr.shape[-3:] == (n, 4, 4):
+        return chain_points_from_frames(robot, arr)
+    if arr.ndim >= 2 and arr.shape[-2:] == (n + 1, 3):
+        return arr
+    raise ValueError(f"expected link frames (..., {n}, 4, 4) or chain points (..., {n + 1}, 3), got shape {arr.shape}")
+
+
 def support_points(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
     """(..., n_base_links + 1, 2) ground points of the tail and base joints (Eq. 25's p_i).
 
@@ -62,24 +75,25 @@ def support_points(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
         frames_or_points: (..., 17, 4, 4) link frames or (..., 18, 3) chain points (tail,
             joints 1..16, head tip), world frame, metres.
     """
-    arr = np.asarray(frames_or_points, dtype=float)
-    n = robot.n_links
-    if arr.ndim >= 3 and arr.shape[-3:] == (n, 4, 4):
-        pts = chain_points_from_frames(robot, arr)
-    elif arr.ndim >= 2 and arr.shape[-2:] == (n + 1, 3):
-        pts = arr
-    else:
-        raise ValueError(
-            f"expected link frames (..., {n}, 4, 4) or chain points (..., {n + 1}, 3), got shape {arr.shape}"
-        )
-    return pts[..., : robot.n_base_links + 1, :2]
+    return _chain_points(robot, frames_or_points)[..., : robot.n_base_links + 1, :2]
+
+
+def ground_contact_mask(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
+    """(..., 18) bool: the chain points that rest on the ground — the tail and base joints
+    (Eq. 25) always, and any upper joint or the head tip within CONTACT_HEIGHT of the base
+    plane z = 0 (an upper part still lying on the ground, as at rest, supports the robot)."""
+    pts = _chain_points(robot, frames_or_points)
+    mask = pts[..., 2] <= CONTACT_HEIGHT
+    mask[..., : robot.n_base_links + 1] = True
+    return mask
 
 
 def support_polygon(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
-    """Support polygon of Eq. (25): (K, 2) convex hull of the base joint ground points, CCW.
+    """Support polygon: (K, 2) convex hull, CCW, of the chain points resting on the ground.
 
-    The tail point and joints 1..n_base_links, projected on the ground (x, y). A base whose
-    points are collinear gives its end points (K = 2): a polygon of zero area.
+    For a raised upper part these are the tail point and joints 1..n_base_links, Eq. (25);
+    upper joints still lying on the ground (:func:`ground_contact_mask`) widen it, so the rest
+    configuration is stable. A base whose points are collinear gives its end points (K = 2).
 
     Args:
         frames_or_points: (17, 4, 4) link frames or (18, 3) chain points, world frame, metres.
@@ -87,12 +101,12 @@ def support_polygon(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
     Returns:
         (K, 2) hull vertices, metres, counter-clockwise seen from +z.
     """
-    pts = support_points(robot, frames_or_points)
+    pts = _chain_points(robot, frames_or_points)
     if pts.ndim != 2:
         raise ValueError(f"support_polygon takes one configuration, got batch shape {pts.shape[:-2]}")
     if not np.all(np.isfinite(pts)):
         raise ValueError(f"support points must be finite, got {pts!r}")
-    return _hull_ccw(pts)
+    return _hull_ccw(pts[ground_contact_mask(robot, pts), :2])
 
 
 def centre_of_mass(robot: Robot, frames: FloatArray) -> FloatArray:
@@ -189,23 +203,25 @@ def static_margins_from_frames(robot: Robot, frames: FloatArray) -> tuple[FloatA
     """Batched static stability: CoM (..., 3) and its signed margin (...), m, for link frames
     (..., 17, 4, 4).
 
-    One convex hull per distinct base shape (the workspace study shares one base over all its
-    configurations, so this is one hull for any batch size).
+    One convex hull per distinct set of ground points (the workspace study shares one base over
+    its raised configurations, so this is a handful of hulls for any batch size).
     """
     frames = np.asarray(frames, dtype=float)
     com = centre_of_mass(robot, frames)
-    base = support_points(robot, frames)  # (..., nb + 1, 2)
-    batch = base.shape[:-2]
-    flat_base = base.reshape((-1,) + base.shape[-2:])
+    pts = chain_points_from_frames(robot, frames)
+    batch = pts.shape[:-2]
+    flat_pts = pts.reshape((-1,) + pts.shape[-2:])
+    flat_mask = ground_contact_mask(robot, flat_pts)
     flat_com = com.reshape(-1, 3)[:, :2]
-    margins = np.empty(flat_base.shape[0])
-    # Round to 1e-12 m before grouping so float noise in FK does not split identical bases.
-    keys = np.round(flat_base.reshape(flat_base.shape[0], -1), 12)
+    margins = np.empty(flat_pts.shape[0])
+    # Round to 1e-12 m before grouping so float noise in FK does not split identical bases;
+    # points off the ground are zeroed so they do not split groups either.
+    keys = np.concatenate((flat_mask, np.round(flat_pts[..., :2] * flat_mask[..., None], 12).reshape(flat_pts.shape[0], -1)), axis=1)
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
     for group, idx in enumerate(first):
         members = inverse == group
-        margins[members] = signed_margin(_hull_ccw(flat_base[idx]), flat_com[members])
+        margins[members] = signed_margin(_hull_ccw(flat_pts[idx][flat_mask[idx], :2]), flat_com[members])
     return com, margins.reshape(batch)
 
 

@@ -11,26 +11,32 @@ The planner node's core (no ROS). :func:`plan_trajectory` works in six steps:
    limits, self-collision, ground, the centre of mass inside the support polygon, obstacle
    clearance. An intermediate keyframe that fails is dropped (the spline bridges it and the
    dense check of step 6 judges the bridge); the goal keyframe must pass.
-3. **Joint-space interpolation.** A quintic interpolating B-spline in time through the start
-   and the keyframes: C⁴ inside, and at the ends it matches the start state's position,
-   velocity and acceleration and comes to rest (zero velocity and acceleration).
+3. **Joint-space interpolation.** A piecewise quintic in time through the start and the
+   keyframes, C² and shape-preserving (no joint overshoots a keyframe value, see
+   :func:`_fit`); it starts with the start state's position, velocity and acceleration and
+   comes to rest (zero velocity and acceleration).
 4. **Time scaling.** Keyframe-to-keyframe durations are stretched until every joint's speed
    and acceleration are within limits: a segment whose peak ratio ``max(|q̇|/v̄, √(|q̈|/ā))`` is
-   r > 1 is r times longer next time (speed scales as 1/r, acceleration as 1/r²).
+   r > 1 is r times longer next time (speed scales as 1/r, acceleration as 1/r²). The
+   first passes stretch only the asking segments (and their neighbours by √r); later ones
+   stretch all segments alike, which always converges (see :func:`_stretch`).
 5. **ZMP slow-down** (beyond the paper). The planned ZMP (:func:`stability.zmp_of_motion`)
    is compared with the support polygon at every dense sample. The ZMP differs from the
    centre of mass' ground projection by terms quadratic in the joint rates, so stretching
    a segment's time by s shrinks that shift by 1/s². Where the ZMP margin ``m_zmp`` falls
    below ``zmp_margin`` while the centre of mass margin ``m_com`` is above it, the segment
-   is stretched by ``s = √((m_com − m_zmp) / (m_com − zmp_margin))``; then step 4 and 5 run
-   again. A statically unstable sample, or a stretch beyond ``max_slowdown``, refuses the
-   goal as unstable.
+   is stretched by ``s = √((m_com − m_zmp) / (m_com − zmp_margin))`` (same pass scheme as
+   step 4); then steps 4 and 5 run again. A statically unstable sample (no timing helps),
+   or a stretch beyond ``max_slowdown``, refuses the goal as unstable.
 6. **Dense check** of the final timing: joint limits, self-collision, ground, obstacles.
 
 The support polygon here is the convex hull of every chain point resting on the ground
 (the base joints of Eq. (25) plus the tail and any upper joint still lying flat): the
 rest configuration has its upper part on the ground beyond the base polygon of Eq. (25),
-which alone would call the robot at rest unstable.
+which alone would call the robot at rest unstable. (Even so, only some goals can be reached
+stably from the rest configuration: lifting the flat upper part, which lies beyond the base,
+takes the centre of mass outside the support unless the head path brings it over the base
+early; the others are refused as unstable.)
 
 Goals while moving: :func:`replan_start` picks the state where the robot will be (on the
 active trajectory ``lead`` seconds ahead) so that the new trajectory starts with the old
@@ -45,36 +51,40 @@ import dataclasses
 import inspect
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import BSpline, make_interp_spline
-from scipy.spatial import ConvexHull, QhullError
+from scipy.interpolate import BPoly
 
-from . import stability, validity
+from . import bezier, stability, validity
+from .backbone import Backbone
 from .discretization import rest_joint_positions
 from .kinematics import chain_points_from_frames, link_frames
+from .modified import ModifiedOptions
 from .plan import Plan, PlanOptions, plan_head_pose
 from .robot import Robot
 from .types import FloatArray, JointVector, Points, Vec3
 
-CONTACT_HEIGHT = 1e-3  # m: a chain point this close to the centre-line plane z = 0 rests on the ground
 # Samples whose contact points agree on this grid share one support polygon: its vertices are
 # then off by at most half of it, far below the ZMP margin asked for.
 _POLYGON_KEY_GRID = 1e-4  # m
+# A motion may graze the ground by this much between samples, where it lifts a link lying flat
+# (the interpolated chain dips ~1e-7 m there); far below any contact model's slop.
+GROUND_GRAZE = 1e-5  # m
 OBSTACLE_TOLERANCE = 1e-4  # m, the paper's tolerance length l_t in d_min (Sec. 4.2)
 _MIN_SEGMENT = 0.05  # s, shortest keyframe-to-keyframe time (keeps the spline well conditioned)
 _MIN_SAMPLES_PER_SEGMENT = 8  # dense samples per segment at least, so short segments' peaks are seen
 _STRETCH_MARGIN = 1.05  # a violating segment is stretched 5 % beyond the estimate so the loops converge
 _LIMIT_TOL = 1e-6  # relative overshoot of a rate limit accepted (round-off of the spline)
 _MAX_TIMING_ITERATIONS = 40
+_PIECEWISE_PASSES = 3  # stretch passes that touch only the asking segments before uniform ones
 _MAX_ZMP_ITERATIONS = 12
+_MONOTONE_SLOPE_CAP = 2.0  # interior keyframe speed at most this many times the smaller secant
 _PARALLEL_TOL = 1e-9  # |sin| of the angle between two tangents below which they are (anti)parallel
 _LAST_GAP_FRACTION = 0.25  # an output point closer than this fraction of output_dt to the end is dropped
 
-# Optional arguments of the planning façade that newer cores accept (warm start, obstacles).
-_PLAN_OPTION_FIELDS = frozenset(f.name for f in dataclasses.fields(PlanOptions))
+# The seam for obstacle avoidance (issue 4): the spheres go to the planning façade once it takes them.
 _PLAN_TAKES_OBSTACLES = "obstacles" in inspect.signature(plan_head_pose).parameters
 
 
@@ -92,7 +102,7 @@ class TrajectoryConfig:
     max_slowdown: float = 8.0  # largest time stretch of a segment for the ZMP before refusing
     obstacle_clearance: float = 0.0  # m, smallest accepted d_min (link envelope to sphere)
     avoidance: bool = True  # plan around obstacles and refuse motions that touch them
-    plan_options: PlanOptions = PlanOptions()
+    plan_options: PlanOptions = PlanOptions(check_validity=False)  # keyframes are checked here
 
     def __post_init__(self) -> None:
         for name in ("velocity_limit", "acceleration_limit", "keyframe_spacing", "keyframe_angle",
@@ -136,7 +146,7 @@ class Trajectory:
     positions: FloatArray
     velocities: FloatArray
     accelerations: FloatArray
-    spline: BSpline
+    spline: BPoly
     keyframe_times: FloatArray
     keyframes: FloatArray
 
@@ -191,6 +201,11 @@ class _Refused(Exception):
 
 
 # ---- geometry helpers ------------------------------------------------------------------------
+
+
+def _ms(t0: float) -> float:
+    """Milliseconds since ``t0`` (a ``time.perf_counter()`` reading)."""
+    return (time.perf_counter() - t0) * 1e3
 
 
 def head_pose(robot: Robot, q: JointVector) -> tuple[Vec3, Vec3]:
@@ -272,33 +287,18 @@ def obstacle_distances(robot: Robot, frames: FloatArray, spheres: FloatArray) ->
     return gap.min(axis=(-2, -1))
 
 
-def contact_support_polygon(robot: Robot, points: Points) -> FloatArray:
-    """(K, 2) convex hull, counter-clockwise, of the chain points (18, 3) resting on the ground.
-
-    The base joints of Eq. (25) always count; the tail and any upper joint within
-    :data:`CONTACT_HEIGHT` of the centre-line plane count too.
-    """
-    on_ground = points[:, 2] <= CONTACT_HEIGHT
-    on_ground[: robot.n_base_links + 1] = True
-    xy = points[on_ground, :2]
-    try:
-        hull = ConvexHull(xy)
-    except QhullError:  # a straight base: fall back to the degenerate polygon of Eq. (25)
-        return stability.support_polygon(robot, points)
-    return xy[hull.vertices]
-
-
 def support_margins(robot: Robot, frames: FloatArray, ground_points: FloatArray) -> FloatArray:
-    """(T,) signed margin (m, > 0 inside) of ground points (T, 2) to each sample's contact polygon."""
+    """(T,) signed margin (m, > 0 inside) of ground points (T, 2) to each sample's support
+    polygon (``stability.support_polygon``: base joints plus chain points still on the ground);
+    samples with the same ground points share one hull."""
     points = chain_points_from_frames(robot, frames)
+    masks = stability.ground_contact_mask(robot, points)
     groups: dict[bytes, list[int]] = {}
-    for i, pts in enumerate(points):
-        mask = pts[:, 2] <= CONTACT_HEIGHT
-        mask[: robot.n_base_links + 1] = True
+    for i, (pts, mask) in enumerate(zip(points, masks)):
         groups.setdefault(mask.tobytes() + np.round(pts[mask, :2] / _POLYGON_KEY_GRID).tobytes(), []).append(i)
     out = np.empty(points.shape[0])
     for members in groups.values():
-        poly = contact_support_polygon(robot, points[members[0]])
+        poly = stability.support_polygon(robot, points[members[0]])
         out[members] = stability.signed_margin(poly, ground_points[members])
     return out
 
@@ -310,7 +310,7 @@ def _plan_keyframe(
     robot: Robot, position: Vec3, tangent: Vec3, options: PlanOptions, initial_q: JointVector | None, obstacles
 ) -> Plan:
     """The façade's plan, warm-started and given the obstacles when the core accepts them."""
-    if initial_q is not None and "initial_q" in _PLAN_OPTION_FIELDS:
+    if initial_q is not None:
         options = dataclasses.replace(options, initial_q=np.asarray(initial_q, dtype=float))
     kwargs = {"obstacles": obstacles} if _PLAN_TAKES_OBSTACLES and obstacles is not None else {}
     try:
@@ -336,23 +336,43 @@ def _check_configuration(
     com = stability.centre_of_mass(robot, frames)[:2]
     margin = float(support_margins(robot, frames[None], com[None])[0])
     if margin <= config.zmp_margin:
-        return "unstable", f"centre of mass {margin:.3g} m inside the support polygon (needs > {config.zmp_margin:.3g} m)"
+        return "unstable", (f"centre of mass {margin:.3g} m inside the support polygon "
+                            f"(needs > {config.zmp_margin:.3g} m)")
     if config.avoidance and spheres.shape[0]:
         d = float(obstacle_distances(robot, frames, spheres))
         if d < config.obstacle_clearance:
-            return "obstacles", f"a link comes within {d:.3g} m of an obstacle (needs >= {config.obstacle_clearance:.3g} m)"
+            return "obstacles", (f"a link comes within {d:.3g} m of an obstacle "
+                                 f"(needs >= {config.obstacle_clearance:.3g} m)")
     return None
 
 
 # ---- interpolation and timing ----------------------------------------------------------------
 
 
-def _fit(times: FloatArray, points: FloatArray, start: MotionState) -> BSpline:
-    """Quintic interpolating spline q(t) through ``points`` (K, 16) at ``times`` (K,), start
-    state's velocity and acceleration at t = 0, at rest at the end."""
-    zero = np.zeros(points.shape[1])
-    bc = ([(1, start.qd), (2, start.qdd)], [(1, zero), (2, zero)])
-    return make_interp_spline(times, points, k=5, bc_type=bc)
+def _fit(times: FloatArray, points: FloatArray, start: MotionState) -> BPoly:
+    """Piecewise quintic q(t) through ``points`` (K, 16) at ``times`` (K,): C², shape-preserving.
+
+    At the start: the start state's velocity and acceleration; at the end: rest. At interior
+    keyframes the velocity is the monotone (Fritsch–Butland, as scipy's PCHIP) estimate from
+    the neighbouring secants, zero where a joint turns round, capped at twice the smaller
+    secant (a quintic Hermite segment with zero end accelerations stays monotone up to about
+    2.1 times the secant), and the acceleration is zero. So a joint never overshoots a
+    keyframe value, in particular one at its limit, where the modified discretization's
+    bounds often put it; a global interpolating spline did.
+    """
+    h = np.diff(times)[:, None]
+    secant = np.diff(points, axis=0) / h
+    velocity = np.zeros_like(points)
+    acceleration = np.zeros_like(points)
+    velocity[0], acceleration[0] = start.qd, start.qdd
+    if points.shape[0] > 2:
+        d1, d2, h1, h2 = secant[:-1], secant[1:], h[:-1], h[1:]
+        w1, w2 = 2.0 * h2 + h1, h2 + 2.0 * h1
+        same = d1 * d2 > 0.0
+        harmonic = (w1 + w2) / (w1 / np.where(same, d1, 1.0) + w2 / np.where(same, d2, 1.0))
+        cap = _MONOTONE_SLOPE_CAP * np.minimum(np.abs(d1), np.abs(d2))
+        velocity[1:-1] = np.where(same, np.sign(harmonic) * np.minimum(np.abs(harmonic), cap), 0.0)
+    return BPoly.from_derivatives(times, np.stack((points, velocity, acceleration), axis=1))
 
 
 def _dense_times(knots: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
@@ -373,22 +393,43 @@ def _segment_max(values: FloatArray, segment: FloatArray, n_segments: int) -> Fl
     return out
 
 
+def _stretch(need: FloatArray, iteration: int) -> FloatArray:
+    """Factors (S,) for the segment durations given each segment's required stretch ``need`` (S,).
+
+    The first passes stretch only the segments that ask (their neighbours by the square root,
+    so adjacent durations stay comparable: a keyframe's speed depends on both its segments);
+    later passes stretch every segment by the largest need, which from a standing start
+    scales the whole motion in time exactly (speed 1/s, acceleration and ZMP shift 1/s²).
+    """
+    need = np.maximum(need, 1.0)
+    if iteration >= _PIECEWISE_PASSES:
+        return np.full(need.shape, need.max() * _STRETCH_MARGIN if need.max() > 1.0 else 1.0)
+    root = np.sqrt(need)
+    neighbour = np.maximum(np.concatenate(([1.0], root[:-1])), np.concatenate((root[1:], [1.0])))
+    grow = np.maximum(need, neighbour)
+    return np.where(grow > 1.0, grow * _STRETCH_MARGIN, 1.0)
+
+
 def _initial_durations(points: FloatArray, config: TrajectoryConfig) -> FloatArray:
-    """Segment durations (K − 1,) s from the largest joint step: a rest-to-rest quintic over
-    Δq peaks at 1.875 Δq / T in speed and 5.77 Δq / T² in acceleration."""
+    """First guess (K − 1,) s of the segment durations from the largest joint step Δq.
+
+    Segments that start or end at rest get the rest-to-rest quintic's time (it peaks at
+    1.875 Δq / T in speed, 5.77 Δq / T² in acceleration), the others the time at full
+    speed; the timing loops only ever stretch, so the guess errs on the short side.
+    """
     step = np.abs(np.diff(points, axis=0)).max(axis=1)
-    return np.maximum.reduce([
-        np.full(step.shape, _MIN_SEGMENT),
-        1.875 * step / config.velocity_limit,
-        np.sqrt(5.77 * step / config.acceleration_limit),
-    ])
+    cruise = np.maximum(step / config.velocity_limit, np.sqrt(2.0 * step / config.acceleration_limit))
+    rest = np.maximum(1.875 * step / config.velocity_limit, np.sqrt(5.77 * step / config.acceleration_limit))
+    durations = cruise.copy()
+    durations[[0, -1]] = rest[[0, -1]]
+    return np.maximum(durations, _MIN_SEGMENT)
 
 
 def _time_for_limits(
     points: FloatArray, durations: FloatArray, start: MotionState, config: TrajectoryConfig
-) -> tuple[BSpline, FloatArray]:
+) -> tuple[BPoly, FloatArray]:
     """Stretch ``durations`` until the spline keeps every joint within the rate limits."""
-    for _ in range(_MAX_TIMING_ITERATIONS):
+    for iteration in range(_MAX_TIMING_ITERATIONS):
         knots = np.concatenate(([0.0], np.cumsum(durations)))
         spline = _fit(knots, points, start)
         t, segment = _dense_times(knots, config.check_dt)
@@ -399,14 +440,14 @@ def _time_for_limits(
         need = _segment_max(ratio, segment, durations.shape[0])
         if need.max() <= 1.0 + _LIMIT_TOL:
             return spline, durations
-        durations = np.where(need > 1.0, durations * need * _STRETCH_MARGIN, durations)
+        durations = durations * _stretch(need, iteration)
     raise _Refused("timing", f"no timing within the joint rate limits after {_MAX_TIMING_ITERATIONS} stretches "
                              f"(peak ratio {need.max():.3g}); the start state may be too fast")
 
 
 @dataclass(frozen=True)
 class _Timed:
-    spline: BSpline
+    spline: BPoly
     knots: FloatArray
     t: FloatArray
     q: FloatArray
@@ -420,7 +461,7 @@ def _time_for_zmp(points: FloatArray, start: MotionState, config: TrajectoryConf
     """Rate-limited timing, slowed down segment by segment until the planned ZMP keeps ``zmp_margin``."""
     durations = _initial_durations(points, config)
     stretch = np.ones(durations.shape[0])
-    for _ in range(_MAX_ZMP_ITERATIONS):
+    for iteration in range(_MAX_ZMP_ITERATIONS):
         spline, durations = _time_for_limits(points, durations, start, config)
         knots = np.concatenate(([0.0], np.cumsum(durations)))
         t, segment = _dense_times(knots, config.check_dt)
@@ -440,9 +481,9 @@ def _time_for_zmp(points: FloatArray, start: MotionState, config: TrajectoryConf
             i = int(np.flatnonzero(static)[0])
             raise _Refused("unstable", f"centre of mass {m_com[i]:.3g} m inside the support polygon at "
                                        f"t = {t[i]:.2f} s (needs > {config.zmp_margin:.3g} m): no timing helps")
-        factor = np.where(bad, np.sqrt((m_com - m_zmp) / np.where(bad, budget, 1.0)), 1.0)
-        need = _segment_max(factor, segment, durations.shape[0])
-        grow = np.where(need > 1.0, need * _STRETCH_MARGIN, 1.0)
+        factor = np.ones(t.shape[0])
+        factor[bad] = np.sqrt((m_com[bad] - m_zmp[bad]) / budget[bad])
+        grow = _stretch(_segment_max(factor, segment, durations.shape[0]), iteration)
         stretch *= grow
         if stretch.max() > config.max_slowdown:
             i = int(np.argmin(m_zmp))
@@ -454,19 +495,19 @@ def _time_for_zmp(points: FloatArray, start: MotionState, config: TrajectoryConf
                                f"t = {timed.t[i]:.2f} s after {_MAX_ZMP_ITERATIONS} slow-downs")
 
 
-def _output(timed: _Timed, config: TrajectoryConfig, keyframes: FloatArray) -> Trajectory:
-    """Sample the timed spline every ``output_dt`` (and at the end) into a :class:`Trajectory`."""
-    end = float(timed.knots[-1])
+def _output(spline: BPoly, knots: FloatArray, config: TrajectoryConfig, keyframes: FloatArray) -> Trajectory:
+    """Sample ``spline`` every ``output_dt`` and at the end into a :class:`Trajectory` (keyframes at ``knots``)."""
+    end = float(knots[-1])
     times = np.arange(0.0, end, config.output_dt)
     if times.shape[0] > 1 and end - times[-1] < _LAST_GAP_FRACTION * config.output_dt:
         times = times[:-1]
     times = np.append(times, end)
-    pos, vel, acc = timed.spline(times), timed.spline(times, 1), timed.spline(times, 2)
+    pos, vel, acc = spline(times), spline(times, 1), spline(times, 2)
     vel[-1] = 0.0  # the boundary condition, without the spline's round-off
     acc[-1] = 0.0
     for arr in (times, pos, vel, acc):
         arr.setflags(write=False)
-    return Trajectory(times, pos, vel, acc, timed.spline, timed.knots.copy(), keyframes.copy())
+    return Trajectory(times, pos, vel, acc, spline, knots.copy(), keyframes.copy())
 
 
 def _dense_check(robot: Robot, timed: _Timed, config: TrajectoryConfig, spheres: FloatArray) -> dict:
@@ -479,9 +520,11 @@ def _dense_check(robot: Robot, timed: _Timed, config: TrajectoryConfig, spheres:
                                        f"at t = {timed.t[i]:.2f} s")
     if not batch.self_collision_free.all():
         i = int(np.flatnonzero(~batch.self_collision_free)[0])
-        raise _Refused("self_collision", f"self-collision ({batch.min_self_distance[i]:.3g} m) at t = {timed.t[i]:.2f} s")
-    if not batch.ground_ok.all():
-        i = int(np.flatnonzero(~batch.ground_ok)[0])
+        raise _Refused("self_collision", f"self-collision ({batch.min_self_distance[i]:.3g} m) "
+                                         f"at t = {timed.t[i]:.2f} s")
+    below = batch.upper_min_clearance < -GROUND_GRAZE
+    if below.any():
+        i = int(np.flatnonzero(below)[0])
         raise _Refused("ground", f"the upper part goes {-batch.upper_min_clearance[i]:.3g} m below the ground "
                                  f"at t = {timed.t[i]:.2f} s")
     d_obs = obstacle_distances(robot, timed.frames, spheres)
@@ -549,7 +592,7 @@ def plan_trajectory(
     except _Refused as exc:
         return TrajectoryResult("error", str(exc), exc.code, planning_ms=_ms(t0), **common)
     return TrajectoryResult(
-        "ok", "", "", trajectory=_output(timed, config, points),
+        "ok", "", "", trajectory=_output(timed.spline, timed.knots, config, points),
         min_zmp_margin=float(timed.zmp_margin.min()), min_com_margin=float(timed.com_margin.min()),
         slowdown=timed.slowdown, planning_ms=_ms(t0), **common, **minima,
     )
@@ -566,10 +609,7 @@ def stop_trajectory(robot: Robot, start: MotionState, config: TrajectoryConfig |
     target = np.clip(start.q + 0.5 * brake * start.qd, robot.lower_limits, robot.upper_limits)
     points = np.array([start.q, target])
     spline, durations = _time_for_limits(points, np.array([brake]), start, config)
-    knots = np.concatenate(([0.0], np.cumsum(durations)))
-    q = spline(knots)
-    timed = _Timed(spline, knots, knots, q, link_frames(robot, q), np.zeros(2), np.zeros(2), 1.0)
-    return _output(timed, config, points)
+    return _output(spline, np.concatenate(([0.0], np.cumsum(durations))), config, points)
 
 
 def rest_state(robot: Robot) -> MotionState:
@@ -603,7 +643,7 @@ def replan_start(
     While the active trajectory still moves at ``now + lead`` s the new one starts there, on
     it (position, velocity and acceleration continuous), and must begin at that clock time.
     Otherwise it starts from the measured state (the rest configuration when none has
-    arrived) on receipt (None).
+    arrived) whenever it is sent (None). ``lead`` must cover planning and delivery.
     """
     switch = now + lead
     if active is not None and switch < active.end:
@@ -620,5 +660,68 @@ def remaining_clearance(robot: Robot, active: ActiveTrajectory, now: float, sphe
     return float(obstacle_distances(robot, link_frames(robot, q), spheres).min())
 
 
-def _ms(t0: float) -> float:
-    return (time.perf_counter() - t0) * 1e3
+def needs_replan(
+    robot: Robot, active: ActiveTrajectory | None, now: float, obstacles, config: TrajectoryConfig
+) -> bool:
+    """Whether a new obstacle set makes the rest of the running trajectory unacceptable."""
+    if active is None or now >= active.end or not config.avoidance:
+        return False
+    return remaining_clearance(robot, active, now, sphere_array(obstacles)) < config.obstacle_clearance
+
+
+def config_from_parameters(p: Mapping[str, object]) -> TrajectoryConfig:
+    """:class:`TrajectoryConfig` from the planner node's parameters (``config/planner.yaml`` names)."""
+    return TrajectoryConfig(
+        velocity_limit=p["joint_velocity_limit"], acceleration_limit=p["joint_acceleration_limit"],
+        keyframe_spacing=p["keyframe_spacing"], keyframe_angle=p["keyframe_angle"], check_dt=p["check_dt"],
+        output_dt=p["output_dt"], zmp_margin=p["zmp_margin"], max_slowdown=p["max_slowdown"],
+        obstacle_clearance=p["obstacle_clearance"], avoidance=bool(p["avoidance"]),
+        plan_options=plan_options(p["method"], p["k"] or None, p["energy_threshold"], p["window"]),
+    )
+
+
+def plan_options(method: str, k: float | None, energy_threshold: float, window: int) -> PlanOptions:
+    """:class:`PlanOptions` for keyframes from the node's settings.
+
+    The façade's own validity check is off: :func:`plan_trajectory` checks every keyframe
+    itself, with the contact support polygon instead of Eq. (25)'s base polygon.
+    """
+    return PlanOptions(k=k, method=method, check_validity=False,
+                       modified=ModifiedOptions(energy_threshold=energy_threshold, window=window))
+
+
+def result_values(result: TrajectoryResult) -> dict[str, float | str]:
+    """The numbers of a result for the plan status; keys absent when not computed.
+
+    SPEC §4's values under their SPEC names (``discretization_error``, ``method``,
+    ``energy_max`` 1/m, ``min_obstacle_distance`` m, ``stability_margin`` m: the planned ZMP's
+    smallest margin, ``planning_ms``), the others with their unit in the key.
+    """
+    values: dict[str, float | str] = {"reason_code": result.reason_code, "planning_ms": result.planning_ms}
+    plan = result.goal_plan
+    if plan is not None and plan.discretization is not None:
+        values.update(
+            method=plan.discretization.method,
+            discretization_error=plan.discretization.error,
+            energy_max=float(plan.discretization.local_energy.max()),
+            head_error_m=float(plan.head_error),
+        )
+    numbers = {
+        "stability_margin": result.min_zmp_margin,
+        "com_margin_m": result.min_com_margin,
+        "min_obstacle_distance": result.min_obstacle_distance,
+        "min_self_distance_m": result.min_self_distance,
+        "min_ground_clearance_m": result.min_ground_clearance,
+        "duration_s": None if result.trajectory is None else result.trajectory.duration,
+    }
+    values.update({key: float(v) for key, v in numbers.items() if v is not None})
+    values["slowdown"] = result.slowdown
+    values["keyframes_dropped"] = float(len(result.keyframes_dropped))
+    return values
+
+
+def backbone_polyline(backbone: Backbone, n_arc: int = 24, n_upper: int = 48) -> Points:
+    """(n_arc + n_upper, 3) points along the whole backbone, tail point first, goal last, m."""
+    arc = backbone.arc.point(np.linspace(0.0, backbone.arc.central_angle, n_arc, endpoint=False))
+    upper = bezier.evaluate(backbone.control_points, np.linspace(0.0, 1.0, n_upper))
+    return np.concatenate((arc, upper))

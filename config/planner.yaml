@@ -1,0 +1,38 @@
+# Parameters of the planner node (ros2 run snake_head_planner planner_node --ros-args
+# --params-file config/planner.yaml). The node reads its defaults from this file; every value
+# can be overridden with -p name:=value. Read-only parameters are fixed at start-up.
+planner_node:
+  ros__parameters:
+    use_sim_time: false             # stamp and splice on the sim's /clock (declared by rclpy itself,
+                                    # so it applies when this file is passed with --params-file)
+
+    # --- robot and backbone (read-only) ---
+    robot_file: ""                  # path of the robot description; "" = config/robot.yaml
+    method: "auto"                  # discretization: auto | curvature_torsion | modified
+    energy_threshold: 2.25          # 1/m, E_t: local energy above which "modified" is used (Eq. 23)
+    window: 3                       # links, m0: optimisation window of the modified method
+    k: 0.0                          # m, predefined |P4 - P3| picking the arc-length root; 0 = L_upper / 4
+
+    # --- trajectory ---
+    joint_velocity_limit: 1.0       # rad/s, every joint (the robot's hardware limit is robot.yaml's)
+    joint_acceleration_limit: 2.0   # rad/s^2, every joint
+    keyframe_spacing: 0.1           # m of head-tip path between planned keyframes
+    keyframe_angle: 0.35            # rad of head-tangent turn between planned keyframes
+    check_dt: 0.02                  # s, dense sampling for the limit, ZMP and collision checks
+    output_dt: 0.05                 # s, spacing of the published trajectory points
+    zmp_margin: 0.005               # m, smallest planned ZMP distance inside the support polygon
+    max_slowdown: 8.0               # 1, largest time stretch the ZMP may ask before a goal is refused
+    replan_lead: 0.3                # s, a goal while moving splices onto the old trajectory this far ahead
+
+    # --- obstacles ---
+    avoidance: true                 # plan around sphere obstacles and refuse motions that touch them
+    obstacle_clearance: 0.0         # m, smallest accepted d_min (link envelope to sphere surface)
+
+    # --- topics (read-only) ---
+    goal_topic: "/snake_head/goal"
+    joint_states_topic: "/joint_states"
+    obstacles_topic: "/snake_head/obstacles"
+    trajectory_topic: "/snake_head/joint_trajectory"
+    plan_status_topic: "/snake_head/plan_status"
+    backbone_topic: "/snake_head/backbone"
+    plan_markers_topic: "/snake_head/plan_markers"

@@ -1,0 +1,259 @@
+"""Planner node: head goals in, checked joint trajectories out (SPEC §4; the core is :mod:`.trajectory`).
+
+Subscribes the goal (PoseStamped), ``/joint_states`` and the obstacles (MarkerArray);
+publishes the JointTrajectory, the goal's backbone (Path), plan markers (control points,
+curve, links) and one plan status per goal (``hardware_id`` = goal id, ``values["outcome"]``
+= planned / refused / superseded / stopped). Planning runs on a worker thread so that the
+executor keeps taking messages: the newest goal wins, and a goal still waiting when a newer
+one arrives, or whose plan finishes after a newer one arrived, is answered WARN
+"superseded" and never published. A trajectory's header stamp is the clock time of its
+time_from_start 0: the publishing time from a standing start, the splice time (``replan_lead``
+ahead, on the running trajectory) for a goal while moving, so the receiver switches over
+seamlessly.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from snake_head_msgs_py import qos
+from snake_head_msgs_py.geometry import path_to_msg
+from snake_head_msgs_py.goal import goal_from_msg, goal_id_from_msg
+from snake_head_msgs_py.joint_state import joint_state_from_msg
+from snake_head_msgs_py.obstacles import apply_obstacle_markers, delete_all_marker
+from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
+from snake_head_msgs_py.stamps import make_header
+from snake_head_msgs_py.topics import WORLD_FRAME
+from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import Marker, MarkerArray
+
+from . import trajectory as tj
+from .config import config_dir
+from .robot import load_robot
+
+_BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
+_TOPICS = ("goal", "joint_states", "obstacles", "trajectory", "plan_status", "backbone", "plan_markers")
+_PARAMS = (  # name, description with unit, (low, high) or None, read_only; defaults: config/planner.yaml
+    ("robot_file", "robot description file; empty = config/robot.yaml", None, True),
+    ("method", "discretization: auto, curvature_torsion or modified", None, True),
+    ("energy_threshold", "E_t of the modified method, 1/m (Eq. 23)", (0.0, 1e9), True),
+    ("window", "m0, links fitted together by the modified method", (1, 16), True),
+    ("k", "predefined |P4 - P3|, m; 0 = a quarter of the upper part", (0.0, 2.0), True),
+    ("joint_velocity_limit", "rad/s, every joint", (1e-3, 20.0), False),
+    ("joint_acceleration_limit", "rad/s^2, every joint", (1e-3, 500.0), False),
+    ("keyframe_spacing", "m of head-tip path between keyframes", (1e-3, 2.0), False),
+    ("keyframe_angle", "rad of head-tangent turn between keyframes", (1e-3, 3.2), False),
+    ("check_dt", "s, dense sampling of the trajectory checks", (1e-3, 0.5), False),
+    ("output_dt", "s, spacing of the published points", (1e-3, 1.0), False),
+    ("zmp_margin", "m, smallest planned ZMP margin inside the support polygon", (-0.5, 0.5), False),
+    ("max_slowdown", "largest time stretch the ZMP may ask for", (1.0, 100.0), False),
+    ("replan_lead", "s, how far ahead a new goal splices onto the running trajectory", (0.0, 5.0), False),
+    ("avoidance", "plan around obstacles and refuse motions that touch them", None, False),
+    ("obstacle_clearance", "m, smallest accepted link-to-sphere d_min", (-1.0, 1.0), False),
+    *((f"{t}_topic", f"{t.replace('_', ' ')} topic name", None, True) for t in _TOPICS),
+)
+
+
+def _descriptor(description: str, bounds, read_only: bool) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=description, read_only=read_only)
+    if bounds is not None and isinstance(bounds[0], int):
+        d.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1], step=1)]
+    elif bounds is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)]
+    return d
+
+
+class PlannerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("planner_node")
+        defaults = yaml.safe_load((config_dir() / "planner.yaml").read_text())["planner_node"]["ros__parameters"]
+        for name, text, bounds, read_only in _PARAMS:
+            self.declare_parameter(name, defaults[name], _descriptor(text, bounds, read_only))
+        self.robot = load_robot(self._p("robot_file") or None)
+        self.config = self._read_config()
+        self.add_post_set_parameters_callback(lambda _changed: setattr(self, "config", self._read_config()))
+        pub = lambda kind, topic, profile: self.create_publisher(kind, self._p(f"{topic}_topic"), profile)  # noqa: E731
+        self._trajectory_pub = pub(JointTrajectory, "trajectory", qos.JOINT_TRAJECTORY_QOS)
+        self._status_pub = pub(DiagnosticStatus, "plan_status", qos.PLAN_STATUS_QOS)
+        self._backbone_pub = pub(Path, "backbone", qos.BACKBONE_QOS)
+        self._markers_pub = pub(MarkerArray, "plan_markers", qos.PLAN_MARKERS_QOS)
+        self.create_subscription(PoseStamped, self._p("goal_topic"), self._on_goal, qos.GOAL_QOS)
+        self.create_subscription(JointState, self._p("joint_states_topic"), self._on_joint_state, qos.JOINT_STATES_QOS)
+        self.create_subscription(MarkerArray, self._p("obstacles_topic"), self._on_obstacles, qos.OBSTACLES_QOS)
+        self._cv = threading.Condition()
+        self._pending = None  # (goal id, position, tangent) of the newest goal not yet planned
+        self._obstacles_changed = self._joint_state_bad = False
+        self._running, self._measured, self._active, self._spheres = True, None, None, {}
+        self._worker = threading.Thread(target=self._work, name="planner", daemon=True)
+        self._worker.start()
+
+    def _p(self, name: str):
+        return self.get_parameter(name).value
+
+    def _read_config(self) -> tj.TrajectoryConfig:
+        return tj.config_from_parameters({name: self._p(name) for name, *_ in _PARAMS})
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _status(self, level: str, message: str, goal_id: str, values: dict) -> None:
+        text = f"goal {goal_id or '-'}: {message}"
+        if level == OK:  # one call per severity: rclpy fixes a call site's severity on first use
+            self.get_logger().info(text)
+        elif level == WARN:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().error(text)
+        self._status_pub.publish(plan_status_to_msg(PlanStatus(level, message, goal_id, values)))
+
+    # ---- callbacks: store and wake the worker, never plan ----------------------------------------
+    def _on_goal(self, msg: PoseStamped) -> None:
+        goal_id = goal_id_from_msg(msg)
+        try:
+            position, tangent = goal_from_msg(msg)
+        except ValueError as exc:
+            self._status(ERROR, f"bad input: {exc}", goal_id, _BAD_INPUT)
+            return
+        with self._cv:
+            if self._pending is not None:
+                self._status(WARN, f"superseded by goal {goal_id}", self._pending[0], {"outcome": "superseded"})
+            self._pending = (goal_id, position, tangent)
+            self._cv.notify()
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            q, qd = joint_state_from_msg(msg, self.robot.joint_names)
+        except ValueError as exc:
+            if not self._joint_state_bad:  # one status per run of bad messages, not one per message
+                self._status(ERROR, f"joint states refused: {exc}", "", _BAD_INPUT)
+            self._joint_state_bad = True
+            return
+        self._joint_state_bad = False
+        self._measured = tj.MotionState(q, np.zeros_like(q) if qd is None else qd, np.zeros_like(q))
+
+    def _on_obstacles(self, msg: MarkerArray) -> None:
+        try:
+            spheres = apply_obstacle_markers(self._spheres, msg)
+        except ValueError as exc:
+            self.get_logger().error(f"obstacles refused: {exc}")
+            return
+        with self._cv:
+            self._spheres, self._obstacles_changed = spheres, True
+            self._cv.notify()
+
+    # ---- worker thread -------------------------------------------------------------------------------
+    def _work(self) -> None:
+        while True:
+            with self._cv:
+                self._cv.wait_for(lambda: not self._running or self._pending is not None or self._obstacles_changed)
+                if not self._running:
+                    return
+                goal, self._pending = self._pending, None
+                recheck, self._obstacles_changed = self._obstacles_changed, False
+            try:
+                if goal is not None:
+                    self._plan(*goal)  # plans with the new obstacles too
+                elif recheck:
+                    self._recheck()
+            except Exception as exc:  # noqa: BLE001 - a bug in one plan must not stop the node serving
+                self._status(ERROR, f"internal error: {exc!r}", "" if goal is None else goal[0], {"outcome": "refused"})
+
+    def _plan(self, goal_id: str, position, tangent, note: str = "planned", report_refusal: bool = True):
+        """Plan and publish a goal; the result, None when superseded."""
+        config, spheres = self.config, list(self._spheres.values())
+        start, origin = tj.replan_start(self._active, self._measured, self.robot, self._now(), self._p("replan_lead"))
+        result = tj.plan_trajectory(self.robot, start, position, tangent, config, spheres)
+        values = tj.result_values(result)
+        with self._cv:
+            newer = None if self._pending is None else self._pending[0]
+        if newer is not None:
+            self._status(WARN, f"superseded while planning by goal {newer}", goal_id,
+                         {**values, "outcome": "superseded"})
+            return None
+        if result.ok:
+            late = 0.0 if origin is None else max(self._now() - origin, 0.0)
+            self._publish(result, goal_id, origin, position, tangent)
+            traj = result.trajectory
+            text = f"{note}: {traj.duration:.2f} s through {traj.keyframes.shape[0] - 1} keyframes"
+            text += f", spliced {late * 1e3:.0f} ms late" if late > 0.0 else ""
+            self._status(OK, text, goal_id, {**values, "outcome": "planned", "splice_late_s": late})
+        elif report_refusal:
+            self._status(ERROR, f"refused ({result.reason_code}): {result.reason}", goal_id,
+                         {**values, "outcome": "refused"})
+        return result
+
+    def _recheck(self) -> None:
+        active, config = self._active, self.config
+        if not tj.needs_replan(self.robot, active, self._now(), list(self._spheres.values()), config):
+            return
+        result = self._plan(active.goal_id, active.position, active.tangent, "replanned for new obstacles", False)
+        if result is not None and not result.ok:
+            start, origin = tj.replan_start(active, self._measured, self.robot, self._now(), self._p("replan_lead"))
+            stop = tj.TrajectoryResult("ok", "", "", trajectory=tj.stop_trajectory(self.robot, start, config))
+            self._publish(stop, active.goal_id, origin, active.position, active.tangent)
+            self._status(ERROR, f"stopped: the running motion would hit an obstacle and replanning failed "
+                                f"({result.reason_code}: {result.reason})", active.goal_id,
+                         {**tj.result_values(result), "outcome": "stopped"})
+
+    def _publish(self, result: tj.TrajectoryResult, goal_id: str, origin, position, tangent) -> None:
+        origin = self._now() if origin is None else origin
+        traj, stamp_ns = result.trajectory, round(origin * 1e9)
+        self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
+        self._trajectory_pub.publish(joint_trajectory_to_msg(
+            self.robot.joint_names, traj.times, traj.positions, traj.velocities, traj.accelerations, stamp_ns))
+        if result.goal_plan is not None and result.goal_plan.backbone is not None:
+            self._backbone_pub.publish(path_to_msg(tj.backbone_polyline(result.goal_plan.backbone), stamp_ns))
+            self._markers_pub.publish(_plan_markers(result.goal_plan, stamp_ns))
+
+    def destroy_node(self) -> None:
+        with self._cv:
+            self._running = False
+            self._cv.notify()
+        self._worker.join(timeout=5.0)
+        super().destroy_node()
+
+
+def _plan_markers(plan, stamp_ns: int) -> MarkerArray:
+    """Control points (spheres), backbone curve and link chain (line strips) of a plan; a local
+    adapter until snake_head_msgs_py has a plan-marker codec."""
+    shapes = (("control_points", Marker.SPHERE_LIST, plan.backbone.control_points, 0.02, (0.2, 0.4, 1.0)),
+              ("backbone", Marker.LINE_STRIP, tj.backbone_polyline(plan.backbone), 0.006, (0.1, 0.8, 0.3)),
+              ("links", Marker.LINE_STRIP, plan.link_points, 0.012, (1.0, 0.6, 0.1)))
+    markers = [delete_all_marker(stamp_ns, WORLD_FRAME, "")]
+    for i, (ns, kind, points, width, (r, g, b)) in enumerate(shapes):
+        m = Marker(header=make_header(stamp_ns, WORLD_FRAME), ns=ns, id=i, type=kind, action=Marker.ADD)
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = width
+        m.color.r, m.color.g, m.color.b, m.color.a = r, g, b, 1.0
+        m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in points]
+        markers.append(m)
+    return MarkerArray(markers=markers)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

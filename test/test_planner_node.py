@@ -1,0 +1,393 @@
+"""The planner node as a real process on an isolated ROS domain: goals in, trajectories out.
+
+Each test starts ``python -m snake_head_planner.planner_node`` with its own ROS_DOMAIN_ID,
+feeds joint states from the test, publishes goals and checks what comes back.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from nav_msgs.msg import Path  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from snake_head_msgs_py import qos, topics  # noqa: E402
+from snake_head_msgs_py.goal import goal_to_msg  # noqa: E402
+from snake_head_msgs_py.joint_state import joint_state_to_msg  # noqa: E402
+from snake_head_msgs_py.obstacles import Sphere, spheres_to_marker_array  # noqa: E402
+from snake_head_msgs_py.plan_status import plan_status_from_msg  # noqa: E402
+from snake_head_msgs_py.stamps import ns_from_time  # noqa: E402
+from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from snake_head_planner.discretization import rest_joint_positions  # noqa: E402
+from snake_head_planner.kinematics import chain_points  # noqa: E402
+from snake_head_planner.plan import plan_head_pose  # noqa: E402
+from snake_head_planner.robot import load_robot  # noqa: E402
+
+MATCH_TIMEOUT = 15.0  # s, discovery sometimes takes 3 s; the node also imports scipy first
+REPLY_TIMEOUT = 10.0  # s for a plan status or trajectory
+V_LIMIT, A_LIMIT = 1.0, 2.0  # rad/s, rad/s^2: config/planner.yaml defaults
+RATE_TOL = 1e-6  # relative, float noise of the spline
+
+# A raised, valid start configuration and goals reachable from it (see test_trajectory.py).
+START_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
+GOAL_B = ([-0.35, 0.15, 0.55], [0.0, 1.0, 1.0])
+GOAL_C = ([-0.15, 0.2, 0.25], [0.0, 1.0, 0.0])
+GOAL_D = ([-0.1, -0.1, 0.55], [0.0, 0.0, 1.0])
+
+_domains = itertools.count()
+
+
+def _domain_id() -> int:
+    return 120 + (os.getpid() * 7 + next(_domains)) % 40
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot()
+
+
+@pytest.fixture(scope="module")
+def start_q(robot):
+    plan = plan_head_pose(robot, *START_GOAL)
+    assert plan.ok
+    return plan.q
+
+
+class Harness:
+    """The test's side of the graph: publishers of goals, joint states, obstacles; subscribers of the rest."""
+
+    def __init__(self, domain: int, robot, env: dict) -> None:
+        self.robot, self.domain, self.env = robot, domain, env
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("planner_test", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.goal_pub = self.node.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
+        self.joint_pub = self.node.create_publisher(JointState, topics.JOINT_STATES, qos.JOINT_STATES_QOS)
+        self.obstacle_pub = self.node.create_publisher(MarkerArray, topics.OBSTACLES, qos.OBSTACLES_QOS)
+        self.trajectories: list[JointTrajectory] = []
+        self.statuses: list = []
+        self.paths: list[Path] = []
+        self.markers: list[MarkerArray] = []
+        self.subs = [
+            self.node.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self.trajectories.append,
+                                          qos.JOINT_TRAJECTORY_QOS),
+            self.node.create_subscription(DiagnosticStatus, topics.PLAN_STATUS,
+                                          lambda m: self.statuses.append(plan_status_from_msg(m)), qos.PLAN_STATUS_QOS),
+            self.node.create_subscription(Path, topics.BACKBONE, self.paths.append, qos.BACKBONE_QOS),
+            self.node.create_subscription(MarkerArray, topics.PLAN_MARKERS, self.markers.append, qos.PLAN_MARKERS_QOS),
+        ]
+        self._stamp = time.time_ns()
+
+    def spin_until(self, predicate, timeout: float = REPLY_TIMEOUT) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return predicate()
+
+    def wait_matched(self) -> None:
+        ok = self.spin_until(lambda: self.goal_pub.get_subscription_count() > 0
+                             and self.joint_pub.get_subscription_count() > 0
+                             and self.subs[0].get_publisher_count() > 0
+                             and self.subs[1].get_publisher_count() > 0, MATCH_TIMEOUT)
+        assert ok, "the planner node did not show up on the graph"
+
+    def send_joint_state(self, q, names=None) -> None:
+        names = self.robot.joint_names if names is None else names
+        self.joint_pub.publish(joint_state_to_msg(names, q, np.zeros(len(q))))
+        self.spin_until(lambda: False, 0.2)  # let the node take it before the next goal
+
+    def send_goal(self, position, tangent, frame_id: str = "world") -> str:
+        self._stamp += 1_000_000
+        self.goal_pub.publish(goal_to_msg(position, tangent, self._stamp, frame_id))
+        return str(self._stamp)
+
+    def send_raw_goal(self, msg: PoseStamped) -> str:
+        self._stamp += 1_000_000
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._stamp, 1_000_000_000)
+        self.goal_pub.publish(msg)
+        return str(self._stamp)
+
+    def status_for(self, goal_id: str, timeout: float = REPLY_TIMEOUT):
+        found = lambda: [s for s in self.statuses if s.goal_id == goal_id]  # noqa: E731
+        assert self.spin_until(lambda: bool(found()), timeout), f"no plan status for goal {goal_id}"
+        return found()[0]
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def harness(robot, tmp_path):
+    domain = _domain_id()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(tmp_path / "ros_log"),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    os.environ["ROS_LOG_DIR"] = str(tmp_path / "ros_log")
+    child = subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node"], env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    h = None
+    try:
+        h = Harness(domain, robot, env)
+        h.wait_matched()
+        yield h
+    finally:
+        if h is not None:
+            h.close()
+        child.send_signal(signal.SIGINT)
+        try:
+            out, _ = child.communicate(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            out, _ = child.communicate()
+        if os.environ.get("SNAKE_HEAD_TEST_VERBOSE"):
+            print(out.decode(errors="replace"))
+
+
+def _hermite(traj, t: float):
+    """Position, velocity and acceleration (16,) of a decoded trajectory at ``t`` s as a joint
+    trajectory controller samples it: quintic between points from their three fields."""
+    times = traj.times_s
+    k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2))
+    d, s = times[k + 1] - times[k], t - times[k]
+    p0, v0, a0 = traj.positions[k], traj.velocities[k], traj.accelerations[k]
+    p1, v1, a1 = traj.positions[k + 1], traj.velocities[k + 1], traj.accelerations[k + 1]
+    c3 = (20 * (p1 - p0) - (8 * v1 + 12 * v0) * d - (3 * a0 - a1) * d**2) / (2 * d**3)
+    c4 = (30 * (p0 - p1) + (14 * v1 + 16 * v0) * d + (3 * a0 - 2 * a1) * d**2) / (2 * d**4)
+    c5 = (12 * (p1 - p0) - (6 * v1 + 6 * v0) * d - (a0 - a1) * d**2) / (2 * d**5)
+    q = p0 + v0 * s + a0 / 2 * s**2 + c3 * s**3 + c4 * s**4 + c5 * s**5
+    qd = v0 + a0 * s + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4
+    qdd = a0 + 6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3
+    return q, qd, qdd
+
+
+def _check_trajectory(robot, msg: JointTrajectory):
+    """Decode and check the invariants every published trajectory keeps; returns the decoded data."""
+    assert list(msg.joint_names) == list(robot.joint_names)
+    traj = joint_trajectory_from_msg(msg, robot.joint_names)  # strictly increasing times, finite values
+    assert traj.velocities is not None and traj.accelerations is not None
+    assert traj.times_ns[0] == 0 and traj.times_s.size >= 2
+    assert np.all(traj.positions <= robot.upper_limits) and np.all(traj.positions >= robot.lower_limits)
+    assert np.abs(traj.velocities).max() <= V_LIMIT * (1 + RATE_TOL)
+    assert np.abs(traj.accelerations).max() <= A_LIMIT * (1 + RATE_TOL)
+    np.testing.assert_array_equal(traj.velocities[-1], 0.0)
+    np.testing.assert_array_equal(traj.accelerations[-1], 0.0)
+    # continuity: consecutive points agree with their rates (Euler-Maclaurin: trapezoid + end correction)
+    dt = np.diff(traj.times_s)[:, None]
+    np.testing.assert_allclose(np.diff(traj.positions, axis=0), 0.5 * (traj.velocities[1:] + traj.velocities[:-1]) * dt
+                               + (traj.accelerations[:-1] - traj.accelerations[1:]) * dt**2 / 12, atol=1e-4)
+    # what a controller interpolates between the points stays within the limits too
+    between = (traj.times_s[:-1, None] + dt * np.array([0.2, 0.4, 0.6, 0.8])).ravel()
+    dense = np.array([_hermite(traj, t) for t in between])
+    assert np.abs(dense[:, 1]).max() <= V_LIMIT * 1.02 and np.abs(dense[:, 2]).max() <= A_LIMIT * 1.05
+    return traj
+
+
+def _spliced(old, new_msg, old_msg):
+    """The old trajectory's state at the new one's start (its stamp) and the new one's first point."""
+    switch = (ns_from_time(new_msg.header.stamp) - ns_from_time(old_msg.header.stamp)) * 1e-9
+    assert 0.0 < switch < old.times_s[-1]
+    return _hermite(old, switch)
+
+
+def _head_tip(robot, q):
+    return chain_points(robot, q)[-1]
+
+
+def test_goal_from_the_joint_state_gives_a_checked_trajectory(harness, robot, start_q):
+    harness.send_joint_state(start_q)
+    goal_id = harness.send_goal(*GOAL_B)
+    status = harness.status_for(goal_id)
+    assert status.level == "OK", status.message
+    assert status.values["outcome"] == "planned"
+    for key in ("discretization_error", "method", "energy_max", "stability_margin", "planning_ms", "head_error_m"):
+        assert key in status.values
+    assert status.values["stability_margin"] > 0.0
+    assert harness.spin_until(lambda: harness.trajectories and harness.paths and harness.markers)
+    traj = _check_trajectory(robot, harness.trajectories[-1])
+    assert ns_from_time(harness.trajectories[-1].header.stamp) > 0  # the clock time of its t = 0
+    np.testing.assert_allclose(traj.positions[0], start_q, atol=1e-9)
+    np.testing.assert_allclose(traj.velocities[0], 0.0, atol=1e-9)
+    tip_error = np.linalg.norm(_head_tip(robot, traj.positions[-1]) - GOAL_B[0])
+    assert tip_error <= status.values["head_error_m"] + 1e-6
+    assert abs(traj.times_s[-1] - status.values["duration_s"]) < 1e-6
+    path = harness.paths[-1]
+    assert path.header.frame_id == "world" and len(path.poses) > 10
+    np.testing.assert_allclose([path.poses[-1].pose.position.x, path.poses[-1].pose.position.y,
+                                path.poses[-1].pose.position.z], GOAL_B[0], atol=1e-9)
+    namespaces = {m.ns for m in harness.markers[-1].markers}
+    assert {"control_points", "backbone", "links"} <= namespaces
+
+
+def test_without_joint_states_the_motion_starts_at_rest(harness, robot):
+    goal_id = harness.send_goal(*START_GOAL)
+    status = harness.status_for(goal_id, timeout=20.0)
+    assert status.level == "OK", status.message
+    assert harness.spin_until(lambda: harness.trajectories)
+    traj = _check_trajectory(robot, harness.trajectories[-1])
+    np.testing.assert_allclose(traj.positions[0], rest_joint_positions(robot), atol=1e-9)
+
+
+def test_bad_input_is_refused_and_the_node_keeps_serving(harness, robot, start_q):
+    nan_goal = goal_to_msg(GOAL_B[0], GOAL_B[1])
+    nan_goal.pose.position.y = float("nan")
+    inf_goal = goal_to_msg(GOAL_B[0], GOAL_B[1])
+    inf_goal.pose.position.z = float("inf")
+    zero_quaternion = goal_to_msg(GOAL_B[0], GOAL_B[1])
+    zero_quaternion.pose.orientation.x = zero_quaternion.pose.orientation.y = 0.0
+    zero_quaternion.pose.orientation.z = zero_quaternion.pose.orientation.w = 0.0
+    expected = {
+        harness.send_raw_goal(nan_goal): "finite",
+        harness.send_raw_goal(inf_goal): "finite",
+        harness.send_raw_goal(zero_quaternion): "quaternion",
+        harness.send_goal(GOAL_B[0], GOAL_B[1], frame_id="map"): "frame",
+    }
+    for goal_id, word in expected.items():
+        status = harness.status_for(goal_id)
+        assert status.level == "ERROR" and word in status.message, status.message
+        assert status.values["reason_code"] == "bad_input"
+    far = harness.send_goal([2.0, 2.0, 0.5], [0.0, 0.0, 1.0])
+    status = harness.status_for(far)
+    assert status.level == "ERROR" and status.values["reason_code"] == "unreachable", status.message
+
+    names = list(robot.joint_names)
+    for bad_names, word in ((names[:-1] + ["joint_99"], "unknown"), (names[:-1], "missing")):
+        before = len(harness.statuses)
+        harness.joint_pub.publish(joint_state_to_msg(bad_names, start_q[: len(bad_names)]))
+        assert harness.spin_until(lambda: len(harness.statuses) > before)
+        status = harness.statuses[-1]
+        assert status.level == "ERROR" and word in status.message, status.message
+        harness.send_joint_state(start_q)  # a good message ends the run of bad ones
+
+    assert not harness.trajectories
+    goal_id = harness.send_goal(*GOAL_B)
+    assert harness.status_for(goal_id).level == "OK"
+    assert harness.spin_until(lambda: harness.trajectories)
+    traj = _check_trajectory(robot, harness.trajectories[-1])
+    np.testing.assert_allclose(traj.positions[0], start_q, atol=1e-9)
+
+
+def test_a_goal_while_moving_splices_on_seamlessly(harness, robot, start_q):
+    harness.send_joint_state(start_q)
+    first = harness.send_goal(*GOAL_B)
+    assert harness.status_for(first).level == "OK"
+    assert harness.spin_until(lambda: len(harness.trajectories) == 1)
+    second = harness.send_goal(*GOAL_C)
+    status = harness.status_for(second)
+    assert status.level == "OK", status.message
+    assert harness.spin_until(lambda: len(harness.trajectories) == 2)
+    old, new = (_check_trajectory(robot, m) for m in harness.trajectories)
+    q, qd, _ = _spliced(old, *harness.trajectories[::-1])
+    np.testing.assert_allclose(new.positions[0], q, atol=1e-5)
+    np.testing.assert_allclose(new.velocities[0], qd, atol=1e-4)
+    assert np.abs(qd).max() > 0.05  # it really was moving at the splice
+    tip_error = np.linalg.norm(_head_tip(robot, new.positions[-1]) - GOAL_C[0])
+    assert tip_error <= status.values["head_error_m"] + 1e-6
+
+
+def test_a_burst_of_goals_does_not_queue(harness, robot, start_q):
+    harness.send_joint_state(start_q)
+    goals = [GOAL_B, GOAL_C, GOAL_D, GOAL_B, GOAL_C, GOAL_D]
+    ids = [harness.send_goal(*g) for g in goals]
+    statuses = [harness.status_for(i) for i in ids]
+    assert statuses[-1].level == "OK" and statuses[-1].values["outcome"] == "planned"
+    superseded = [s for s in statuses[:-1] if s.values["outcome"] == "superseded"]
+    assert len(superseded) >= len(goals) - 2 and all(s.level == "WARN" for s in superseded)
+    assert harness.spin_until(lambda: len(harness.trajectories) >= 1)
+    harness.spin_until(lambda: False, 0.5)
+    assert len(harness.trajectories) == sum(s.values["outcome"] == "planned" for s in statuses) <= 2
+    last = _check_trajectory(robot, harness.trajectories[-1])
+    tip_error = np.linalg.norm(_head_tip(robot, last.positions[-1]) - GOAL_D[0])
+    assert tip_error <= statuses[-1].values["head_error_m"] + 1e-6
+
+
+def test_an_obstacle_on_the_running_motion_replans_or_stops_it(harness, robot, start_q):
+    harness.send_joint_state(start_q)
+    goal_id = harness.send_goal(*GOAL_B)
+    assert harness.status_for(goal_id).level == "OK"
+    assert harness.spin_until(lambda: len(harness.trajectories) == 1)
+    old = _check_trajectory(robot, harness.trajectories[0])
+    # a sphere on the head's path near the end of the motion
+    centre = _head_tip(robot, old.positions[int(0.8 * (old.times_s.size - 1))])
+    before = len(harness.statuses)
+    harness.obstacle_pub.publish(spheres_to_marker_array([Sphere(id=1, centre=centre, radius=0.03)], replace_all=True))
+    assert harness.spin_until(lambda: len(harness.trajectories) == 2)
+    assert harness.spin_until(lambda: any(s.goal_id == goal_id for s in harness.statuses[before:]))
+    status = [s for s in harness.statuses[before:] if s.goal_id == goal_id][-1]
+    assert status.values["outcome"] in ("planned", "stopped"), status.message
+    new = _check_trajectory(robot, harness.trajectories[1])
+    q, qd, _ = _spliced(old, *harness.trajectories[::-1])
+    np.testing.assert_allclose(new.positions[0], q, atol=1e-5)
+    np.testing.assert_allclose(new.velocities[0], qd, atol=1e-4)
+
+
+def _goal_command(env: dict, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "snake_head_planner.goal_command", *args], env=env,
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_goal_command_prints_the_status_and_exits_from_it(harness, start_q):
+    harness.send_joint_state(start_q)
+    ok = _goal_command(harness.env, "--position", *map(str, GOAL_B[0]), "--tangent", *map(str, GOAL_B[1]),
+                       "--timeout", "20")
+    assert ok.returncode == 0, ok.stderr
+    assert ok.stdout.startswith("OK: planned") and "discretization_error" in ok.stdout
+    refused = _goal_command(harness.env, "--position", "2", "2", "0.5", "--tangent", "0", "0", "1", "--timeout", "20")
+    assert refused.returncode == 1 and refused.stdout.startswith("ERROR:")
+    assert len(refused.stderr.strip().splitlines()) == 1 and "unreachable" in refused.stderr
+
+
+def test_goal_command_without_a_planner_fails_in_one_line(tmp_path):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(_domain_id()), ROS_LOG_DIR=str(tmp_path),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    result = _goal_command(env, "--position", "0", "0", "0.3", "--tangent", "0", "0", "1", "--timeout", "1")
+    assert result.returncode == 1 and result.stderr.strip() == (
+        "snake-head goal: no planner listening on /snake_head/goal after 1 s")
+    zero = _goal_command(env, "--position", "0", "0", "0.3", "--tangent", "0", "0", "0", "--timeout", "1")
+    assert zero.returncode == 1 and "tangent" in zero.stderr and len(zero.stderr.strip().splitlines()) == 1
+
+
+def test_parameters_have_ranges_read_only_ones_and_take_effect(harness, robot, start_q):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    client = AsyncParameterClient(harness.node, "planner_node")
+    assert client.wait_for_services(timeout_sec=MATCH_TIMEOUT)
+
+    def call(future):
+        assert harness.spin_until(future.done)
+        return future.result()
+
+    described = call(client.describe_parameters(["joint_velocity_limit", "robot_file", "window"])).descriptors
+    assert described[0].floating_point_range[0].to_value == 20.0 and "rad/s" in described[0].description
+    assert described[1].read_only and described[2].integer_range[0].from_value == 1
+    results = call(client.set_parameters([Parameter("joint_velocity_limit", value=50.0)])).results
+    assert not results[0].successful  # outside its range
+    results = call(client.set_parameters([Parameter("robot_file", value="/elsewhere.yaml")])).results
+    assert not results[0].successful  # read-only
+    results = call(client.set_parameters([Parameter("joint_velocity_limit", value=0.5)])).results
+    assert results[0].successful
+    harness.send_joint_state(start_q)
+    goal_id = harness.send_goal(*GOAL_B)
+    assert harness.status_for(goal_id).level == "OK"
+    assert harness.spin_until(lambda: harness.trajectories)
+    traj = joint_trajectory_from_msg(harness.trajectories[-1], robot.joint_names)
+    assert 0.45 < np.abs(traj.velocities).max() <= 0.5 * (1 + RATE_TOL)

@@ -1,0 +1,264 @@
+"""The trajectory core: head path, keyframes, timing under rate limits, ZMP slow-down, splicing."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from snake_head_planner import stability, trajectory as tj
+from snake_head_planner.kinematics import chain_points, link_frames
+from snake_head_planner.plan import plan_head_pose
+from snake_head_planner.robot import load_robot
+
+# A raised, valid configuration to start from, and goals reachable from it through valid
+# keyframes (from the flat rest configuration only some are: see test_from_rest_...).
+START_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
+GOAL_B = ([-0.35, 0.15, 0.55], [0.0, 1.0, 1.0])
+GOAL_C = ([-0.15, 0.2, 0.25], [0.0, 1.0, 0.0])
+GOAL_D = ([-0.3, 0.0, 0.25], [1.0, 0.0, 0.0])
+CONFIG = tj.TrajectoryConfig()
+RATE_TOL = 1e-6  # relative, round-off of the spline
+FAST = dict(velocity_limit=20.0, acceleration_limit=200.0)  # rad/s, rad/s^2: fast enough to tip the robot
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot()
+
+
+@pytest.fixture(scope="module")
+def start(robot):
+    plan = plan_head_pose(robot, *START_GOAL)
+    assert plan.ok
+    return tj.MotionState.at_rest(plan.q)
+
+
+@pytest.fixture(scope="module")
+def result_b(robot, start):
+    result = tj.plan_trajectory(robot, start, *GOAL_B, CONFIG)
+    assert result.ok, result.reason
+    return result
+
+
+def _dense(traj: tj.Trajectory, n: int = 400):
+    t = np.linspace(0.0, traj.duration, n)
+    return t, traj.spline(t), traj.spline(t, 1), traj.spline(t, 2)
+
+
+def _assert_valid_motion(robot, traj: tj.Trajectory, start: tj.MotionState, config=CONFIG) -> None:
+    assert traj.times[0] == 0.0 and np.all(np.diff(traj.times) > 0.0)
+    assert traj.positions.shape == traj.velocities.shape == traj.accelerations.shape == (traj.times.size, 16)
+    np.testing.assert_allclose(traj.positions[0], start.q, atol=1e-9)
+    np.testing.assert_allclose(traj.velocities[0], start.qd, atol=1e-9)
+    np.testing.assert_allclose(traj.accelerations[0], start.qdd, atol=1e-7)
+    np.testing.assert_array_equal(traj.velocities[-1], 0.0)
+    np.testing.assert_array_equal(traj.accelerations[-1], 0.0)
+    _, q, qd, qdd = _dense(traj)
+    assert np.all(robot.limit_violation(q) == 0.0)
+    assert np.abs(qd).max() <= config.velocity_limit * (1 + RATE_TOL)
+    assert np.abs(qdd).max() <= config.acceleration_limit * (1 + RATE_TOL)
+    # the output points are samples of the spline
+    np.testing.assert_allclose(traj.spline(traj.times[:-1]), traj.positions[:-1], atol=1e-12)
+
+
+# ---- geometry helpers --------------------------------------------------------------------------
+
+
+def test_head_path_spacing_ends_and_unit_tangents():
+    tips, tangents = tj.head_path(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.45]),
+                                  np.array([0.0, 0.0, 1.0]), spacing=0.1, angle_step=0.35)
+    assert tips.shape == tangents.shape == (5, 3)  # ceil(0.45 / 0.1) = 5 beats ceil((pi/2) / 0.35) = 5
+    np.testing.assert_allclose(tips[-1], [0.0, 0.0, 0.45])
+    np.testing.assert_allclose(tangents[-1], [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(np.linalg.norm(tangents, axis=1), 1.0)
+    steps = np.linalg.norm(np.diff(np.vstack((np.zeros(3), tips)), axis=0), axis=1)
+    assert np.all(steps <= 0.1 + 1e-12)
+    turns = np.arccos(np.clip(np.einsum("ij,ij->i", tangents[:-1], tangents[1:]), -1, 1))
+    np.testing.assert_allclose(turns, turns[0])  # slerp turns evenly
+
+
+def test_slerp_between_opposite_tangents_turns_through_up():
+    out = tj.slerp(np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), np.array([0.0, 0.5, 1.0]))
+    np.testing.assert_allclose(out, [[1, 0, 0], [0, 0, 1], [-1, 0, 0]], atol=1e-12)
+
+
+def test_obstacle_distance_matches_sampled_links(robot, start):
+    frames = link_frames(robot, start.q)
+    spheres = np.array([[-0.2, 0.05, 0.35, 0.05], [0.3, 0.3, 0.1, 0.02]])
+    pts = chain_points(robot, start.q)
+    s = np.linspace(0.0, 1.0, 2001)[:, None, None]
+    samples = (pts[:-1] + s * (pts[1:] - pts[:-1])).reshape(-1, 3)
+    brute = (np.linalg.norm(samples[:, None, :] - spheres[:, :3], axis=-1) - spheres[:, 3]).min()
+    expected = brute - robot.envelope_radius - tj.OBSTACLE_TOLERANCE
+    assert abs(float(tj.obstacle_distances(robot, frames, spheres)) - expected) < 1e-4
+    assert np.isinf(tj.obstacle_distances(robot, frames, np.zeros((0, 4))))
+
+
+def test_contact_polygon_holds_the_robot_at_rest(robot):
+    rest = tj.rest_state(robot).q
+    frames = link_frames(robot, rest)
+    points = chain_points(robot, rest)
+    com = stability.centre_of_mass(robot, frames)[:2]
+    # Eq. (25)'s base joints alone leave the flat upper part (and the centre of mass) outside ...
+    base_only = stability._hull_ccw(points[: robot.n_base_links + 1, :2])
+    assert stability.signed_margin(base_only, com) < 0.0
+    # ... the support polygon has the whole chain on the ground
+    assert stability.static_stability(robot, rest).margin > 0.0
+    assert tj.support_margins(robot, frames[None], com[None])[0] > 0.0
+    poly = stability.support_polygon(robot, points)
+    assert poly.shape[0] >= 3 and stability.signed_margin(poly, points[:, :2]).min() > -1e-9
+
+
+# ---- planning a trajectory -----------------------------------------------------------------------
+
+
+def test_trajectory_reaches_the_goal_within_limits(robot, start, result_b):
+    traj = result_b.trajectory
+    _assert_valid_motion(robot, traj, start)
+    plan = result_b.goal_plan
+    np.testing.assert_allclose(traj.positions[-1], plan.q, atol=1e-12)
+    tip = chain_points(robot, traj.positions[-1])[-1]
+    assert abs(np.linalg.norm(tip - GOAL_B[0]) - plan.head_error) < 1e-9
+    # the spline passes through every keyframe, the start first and the goal last
+    np.testing.assert_allclose(traj.spline(traj.keyframe_times), traj.keyframes, atol=1e-9)
+    np.testing.assert_allclose(traj.keyframes[0], start.q)
+    assert traj.keyframes.shape[0] == result_b.head_positions.shape[0] + 1 - len(result_b.keyframes_dropped)
+    assert result_b.min_zmp_margin >= CONFIG.zmp_margin
+    assert result_b.min_self_distance >= 0.0 and result_b.min_ground_clearance >= 0.0
+    assert result_b.min_obstacle_distance is None
+
+
+def test_trajectory_is_c2_across_keyframes(result_b):
+    spline, eps = result_b.trajectory.spline, 1e-7
+    for knot in result_b.trajectory.keyframe_times[1:-1]:
+        for order in (0, 1, 2):
+            assert np.abs(spline(knot + eps, order) - spline(knot - eps, order)).max() < 1e-4
+
+
+def test_intermediate_keyframes_are_valid_configurations(robot, result_b):
+    for q in result_b.trajectory.keyframes[1:]:
+        assert tj._check_configuration(robot, q, CONFIG, np.zeros((0, 4))) is None
+
+
+def test_fast_limits_are_slowed_down_for_the_zmp(robot, start):
+    careless = tj.plan_trajectory(robot, start, *GOAL_D, tj.TrajectoryConfig(**FAST, zmp_margin=-1.0))
+    assert careless.ok and careless.min_zmp_margin < 0.0  # the ZMP leaves the support polygon
+    config = tj.TrajectoryConfig(**FAST, zmp_margin=0.005, max_slowdown=20.0)
+    careful = tj.plan_trajectory(robot, start, *GOAL_D, config)
+    assert careful.ok, careful.reason
+    assert careful.slowdown > 1.0 and careful.min_zmp_margin >= 0.005
+    assert careful.trajectory.duration > careless.trajectory.duration
+    _assert_valid_motion(robot, careful.trajectory, start, config)
+    # the margin is that of the published motion: recompute it independently on a fine grid
+    t = np.linspace(0.0, careful.trajectory.duration, 600)
+    q = careful.trajectory.spline(t)
+    zmp = stability.zmp_of_motion(robot, q, t)
+    margin = tj.support_margins(robot, link_frames(robot, q), zmp)
+    assert margin[5:-5].min() > 0.0
+
+
+def test_too_little_slowdown_allowed_refuses_as_unstable(robot, start):
+    config = tj.TrajectoryConfig(**FAST, zmp_margin=0.005, max_slowdown=1.0)  # no slow-down allowed
+    result = tj.plan_trajectory(robot, start, *GOAL_D, config)
+    assert not result.ok and result.reason_code == "unstable" and result.trajectory is None
+    assert "ZMP" in result.reason
+
+
+@pytest.mark.parametrize(
+    ("position", "tangent", "code"),
+    [
+        ([2.0, 2.0, 0.5], [0.0, 0.0, 1.0], "unreachable"),
+        ([-0.2, 0.0, -0.1], [0.0, 0.0, 1.0], "below_ground"),
+        ([float("nan"), 0.0, 0.3], [0.0, 0.0, 1.0], "bad_input"),
+        ([-0.3, 0.0, 0.3], [0.0, 0.0, 0.0], "bad_input"),
+        ([-0.2, 0.1, 0.3], [-1.0, 0.0, -0.5], "joint_limits"),
+    ],
+)
+def test_bad_goals_are_refused_with_a_code(robot, start, position, tangent, code):
+    result = tj.plan_trajectory(robot, start, position, tangent, CONFIG)
+    assert not result.ok and result.reason_code == code and result.reason and result.trajectory is None
+
+
+def test_from_rest_some_goals_are_stable_and_others_refused(robot):
+    rest = tj.rest_state(robot)
+    raised = tj.plan_trajectory(robot, rest, *START_GOAL, CONFIG)
+    assert raised.ok, raised.reason
+    _assert_valid_motion(robot, raised.trajectory, rest)
+    assert raised.min_com_margin > CONFIG.zmp_margin and raised.min_zmp_margin >= CONFIG.zmp_margin
+    # Lifting the flat upper part, which lies beyond the base, takes the centre of mass out of
+    # the support polygon on the way to this goal: the planner says so instead of tipping over.
+    result = tj.plan_trajectory(robot, rest, *GOAL_B, CONFIG)
+    assert not result.ok and result.reason_code == "unstable"
+
+
+def test_obstacles_are_refused_with_avoidance_and_reported_without(robot, start, result_b):
+    tip = chain_points(robot, result_b.trajectory.positions[-1])[-1]
+    sphere = np.array([[*tip, 0.03]])
+    refused = tj.plan_trajectory(robot, start, *GOAL_B, CONFIG, obstacles=sphere)
+    assert not refused.ok and refused.reason_code == "obstacles"
+    ignored = tj.plan_trajectory(robot, start, *GOAL_B, tj.TrajectoryConfig(avoidance=False), obstacles=sphere)
+    assert ignored.ok and ignored.min_obstacle_distance < 0.0
+    far = tj.plan_trajectory(robot, start, *GOAL_B, CONFIG, obstacles=np.array([[1.0, 1.0, 1.0, 0.05]]))
+    assert far.ok and far.min_obstacle_distance > 0.5
+
+
+# ---- goals while moving ----------------------------------------------------------------------------
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(fraction=st.floats(0.05, 0.95), goal=st.sampled_from([GOAL_C, START_GOAL]))
+def test_replanning_mid_motion_is_continuous(robot, start, result_b, fraction, goal):
+    active = tj.ActiveTrajectory(100.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    now = 100.0 + fraction * result_b.trajectory.duration
+    state, origin = tj.replan_start(active, None, robot, now, 0.0)
+    assert origin == now
+    result = tj.plan_trajectory(robot, state, *goal, CONFIG)
+    assert result.ok, result.reason
+    _assert_valid_motion(robot, result.trajectory, state)
+    # position, velocity and acceleration continuous at the splice
+    old = result_b.trajectory.spline
+    t = fraction * result_b.trajectory.duration
+    for order in (0, 1, 2):
+        np.testing.assert_allclose(result.trajectory.spline(0.0, order), old(t, order), atol=1e-7)
+
+
+def test_replan_start_after_the_end_uses_the_measured_state(robot, result_b):
+    active = tj.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    measured = tj.MotionState.at_rest(result_b.trajectory.positions[-1] + 0.01)
+    state, origin = tj.replan_start(active, measured, robot, result_b.trajectory.duration - 0.1, 0.3)
+    assert state is measured and origin is None
+    state, origin = tj.replan_start(None, None, robot, 0.0, 0.3)
+    np.testing.assert_allclose(state.q, tj.rest_state(robot).q)
+
+
+def test_stop_comes_to_rest_within_limits(robot, result_b):
+    moving = result_b.trajectory.state_at(0.4 * result_b.trajectory.duration)
+    assert np.abs(moving.qd).max() > 0.1
+    stop = tj.stop_trajectory(robot, moving, CONFIG)
+    _assert_valid_motion(robot, stop, moving)
+    assert stop.duration < 2.0
+
+
+def test_remaining_clearance_sees_a_sphere_ahead(robot, result_b):
+    active = tj.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    tip = chain_points(robot, result_b.trajectory.positions[-1])[-1]
+    assert tj.remaining_clearance(robot, active, 0.5, np.array([[*tip, 0.03]])) < 0.0
+    assert tj.remaining_clearance(robot, active, 0.5, np.array([[2.0, 2.0, 2.0, 0.03]])) > 1.0
+
+
+def test_status_values_carry_the_spec_numbers(result_b):
+    values = tj.result_values(result_b)
+    for key in ("discretization_error", "method", "energy_max", "stability_margin", "planning_ms"):
+        assert key in values
+    assert "min_obstacle_distance" not in values  # no obstacles: not computed
+    assert values["duration_s"] == result_b.trajectory.duration
+
+
+def test_core_imports_without_rclpy():
+    code = "import sys; sys.modules['rclpy'] = None; import snake_head_planner.trajectory"
+    subprocess.run([sys.executable, "-c", code], check=True)

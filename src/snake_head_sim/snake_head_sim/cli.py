@@ -10,12 +10,21 @@ import argparse
 import sys
 
 from snake_head_planner.cli import CommandError, add_plan_parser
+from snake_head_planner.goal_command import add_goal_parser
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line on stderr (exit 2), like every other failure of the command."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="snake-head", description="snake_head: Bézier head raising for a 16-module snake robot")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser = _OneLineParser(prog="snake-head", description="snake_head: Bézier head raising for a 16-module snake robot")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_OneLineParser)
     add_plan_parser(sub)
+    add_goal_parser(sub)
     return parser
 
 

@@ -58,7 +58,7 @@ def test_plan_method_flag_and_invalid_plan_exit_code():
                     "--method", "curvature_torsion")
     assert json.loads(ct.stdout)["method"] == "curvature_torsion"
     # a raised head reaching out over the open side of the base: the CoM leaves the polygon
-    res = snake_head("plan", "--position", "-0.3", "-0.05", "0.3", "--tangent", "0", "1", "0.5", "--json")
+    res = snake_head("plan", "--position", "-0.6", "-0.4", "0.2", "--tangent", "0", "-1", "0", "--json")
     out = json.loads(res.stdout)
     assert res.returncode != 0 and out["status"] == "error" and out["reason_code"] == "unstable"
     assert out["joint_positions"] is not None and out["stability_margin"] < 0

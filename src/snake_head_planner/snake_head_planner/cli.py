@@ -1,4 +1,5 @@
-"""Offline planning commands of ``snake-head`` (no ROS): ``plan``.
+"""Offline planning commands of ``snake-head`` (no ROS): ``plan`` (``scenario`` lives in
+:mod:`.scenario_command`).
 
 Each command prints its result on stdout, a one-line reason on stderr when something fails,
 and exits non-zero then.
@@ -17,6 +18,7 @@ import numpy as np
 from .modified import ModifiedOptions
 from .plan import METHODS, Plan, PlanOptions, plan_head_pose, plan_to_dict
 from .robot import Robot, load_robot
+from .scenario import load_spheres
 
 
 class CommandError(Exception):
@@ -38,6 +40,9 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
                    help="local-energy threshold E_t of the modified method, 1/m (default %(default)s)")
     p.add_argument("--window", type=int, default=ModifiedOptions.window, metavar="M0",
                    help="links fitted at a time by the modified method (default %(default)s)")
+    p.add_argument("--obstacles", type=Path, metavar="FILE",
+                   help="YAML list of spheres {id, centre: [x, y, z], radius} (m, world frame), or a scenario "
+                        "file: plan around them by degree elevation (Algorithm 1)")
     p.add_argument("--robot", type=Path, default=None, help="robot description (default config/robot.yaml)")
     p.add_argument("--json", action="store_true", help="print the SPEC §5 JSON object")
     p.set_defaults(func=run_plan)
@@ -50,7 +55,13 @@ def _options(args: argparse.Namespace) -> PlanOptions:
         modified = ModifiedOptions(energy_threshold=args.energy_threshold, window=args.window)
     except ValueError as exc:
         raise CommandError(str(exc)) from None
-    return PlanOptions(k=args.k, method=args.method, modified=modified)
+    obstacles = ()
+    if getattr(args, "obstacles", None) is not None:
+        try:
+            obstacles = load_spheres(args.obstacles)
+        except ValueError as exc:
+            raise CommandError(str(exc)) from None
+    return PlanOptions(k=args.k, method=args.method, modified=modified, obstacles=obstacles)
 
 
 def _load_robot(path: Path | None) -> Robot:
@@ -79,6 +90,12 @@ def _summary(robot: Robot, plan: Plan) -> str:
         f"self distance {d['min_self_distance'] * 1e3:.1f} mm",
         "joint angles (deg): " + " ".join(f"{name}={v:.2f}" for name, v in zip(robot.joint_names, q)),
     ]
+    if d["min_obstacle_distance"] is not None:
+        closest = d["obstacle_closest"]
+        av = plan.avoidance
+        moves = "" if av is None else f"  avoidance: {av.iterations} moves, {av.rounds} discretizations ({av.message})"
+        lines.insert(-1, f"obstacles: d_min {d['min_obstacle_distance'] * 1e3:.2f} mm ({closest['link']} / sphere "
+                         f"{closest['sphere']}), degree {d['degree']}" + moves)
     return "\n".join(lines)
 
 

@@ -50,14 +50,19 @@ def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = Non
         raise ValueError(f"expected {robot.n_joints} joint angles, got shape {q.shape}")
     batch = q.shape[:-1]
     base = robot.tail_frame if base_frame is None else np.asarray(base_frame, dtype=float)
+    base = np.broadcast_to(base, batch + (4, 4))
     rot = axis_rotations(robot.joint_axes, q)  # (..., 16, 3, 3)
-    frames = np.empty(batch + (robot.n_links, 4, 4))
-    frames[..., 0, :, :] = np.broadcast_to(base, batch + (4, 4))
+    frames = np.zeros(batch + (robot.n_links, 4, 4))
+    frames[..., 3, 3] = 1.0
+    r = base[..., :3, :3]
+    frames[..., 0, :3, :3] = r
     for i in range(robot.n_joints):
-        prev_r = frames[..., i, :3, :3]
-        frames[..., i + 1, :3, :3] = prev_r @ rot[..., i, :, :]
-        frames[..., i + 1, :3, 3] = frames[..., i, :3, 3] + prev_r[..., :, 0] * robot.link_lengths[i]
-        frames[..., i + 1, 3, :] = (0.0, 0.0, 0.0, 1.0)
+        r = r @ rot[..., i, :, :]
+        frames[..., i + 1, :3, :3] = r
+    # each link's origin is the previous origin plus its length along the previous x axis
+    steps = frames[..., :-1, :3, 0] * robot.link_lengths[:-1, None]
+    frames[..., 0, :3, 3] = base[..., :3, 3]
+    frames[..., 1:, :3, 3] = base[..., None, :3, 3] + np.cumsum(steps, axis=-2)
     return frames
 
 

@@ -1,14 +1,26 @@
 """One head pose in, one planned configuration out: backbone (Sec. 2.2), discretization
-(Sec. 2.3) and the numbers a user needs to trust it. The façade over the core's functions.
+(Sec. 2.3), obstacle avoidance (Sec. 4.1) and the numbers a user needs to trust it. The façade
+over the core's functions.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .avoidance import (
+    Avoidance,
+    AvoidanceOptions,
+    Sphere,
+    avoid_obstacles,
+    check_obstacles,
+    link_clearances,
+    sphere_array,
+    to_spheres,
+)
 from .backbone import Backbone, PlanningError, build_backbone
 from .discretization import Discretization, discretize_curvature_torsion, sample_backbone
 from .kinematics import chain_points_from_frames
@@ -34,10 +46,15 @@ class PlanOptions:
     modified: ModifiedOptions = field(default_factory=ModifiedOptions)
     initial_q: JointVector | None = None  # (16,) rad, warm start (previous keyframe)
     check_validity: bool = True
+    # sphere obstacles (world frame): Sphere objects, anything with centre/radius, or (M, 4) rows
+    obstacles: tuple[Sphere, ...] = ()
+    avoid: bool = True  # plan around the obstacles (Algorithm 1); False only measures d_min
+    avoidance: AvoidanceOptions = field(default_factory=AvoidanceOptions)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; expected one of {', '.join(METHODS)}")
+        object.__setattr__(self, "obstacles", to_spheres(self.obstacles))
 
 
 @dataclass(frozen=True)
@@ -56,6 +73,16 @@ class Plan:
     link_points: FloatArray | None = None  # (18, 3) m: tail, joints 1..16, head tip
     planning_ms: float = 0.0
     extras: dict = field(default_factory=dict)
+    obstacles: tuple[Sphere, ...] = ()  # the spheres planned around
+    obstacle_clearance: FloatArray | None = None  # (M, 17) ds of every sphere and link, m
+    avoidance: Avoidance | None = None  # what the avoidance did (None: no obstacles or avoid=False)
+
+    @property
+    def min_obstacle_distance(self) -> float | None:
+        """d_min of Sec. 4.2: the smallest ``d − r_i − R − l_t`` over spheres and links, m."""
+        if self.obstacle_clearance is None or self.obstacle_clearance.size == 0:
+            return None
+        return float(self.obstacle_clearance.min())
 
     @property
     def ok(self) -> bool:
@@ -81,35 +108,76 @@ class Plan:
         return float(np.arccos(np.clip(head_axis @ self.tangent, -1.0, 1.0)))
 
 
-def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None = None) -> Plan:
+def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None = None, obstacles=None) -> Plan:
     """Plan the configuration that puts the head tip at ``position`` with end tangent ``tangent``.
 
+    ``obstacles`` (spheres, as for ``PlanOptions.obstacles``) replaces ``options.obstacles``
+    when given. With obstacles the quartic is checked against them and, if a link comes
+    within its envelope, reshaped by degree elevation (:mod:`.avoidance`).
+
     Never raises for bad goals: the returned Plan has ``status == "error"`` and the reason —
-    bad input, no backbone (unreachable, below the ground, no arc-length root), or a
-    configuration the robot cannot take (joint limits, self-collision, ground, unstable; the
-    numbers are still filled in for inspection).
+    bad input, no backbone (unreachable, below the ground, no arc-length root), a
+    configuration the robot cannot take (joint limits, self-collision, ground, unstable), or
+    obstacles that could not be cleared; the numbers are still filled in for inspection.
     """
     options = PlanOptions() if options is None else options
     start = time.perf_counter()
-    try:
-        backbone = build_backbone(robot, position, tangent, k=options.k)
-        samples = sample_backbone(robot, backbone)
-        modified = None
+    avoidance = None
+
+    last: dict = {}  # the last discretization, by curve and warm start: the estimate may be the real one
+
+    def discretize(bb: Backbone, warm: JointVector | None, estimate: bool = False):
+        """The plan's discretization; ``estimate``: the modified method's chain from one fit of
+        all upper links (no windows, no refit), for the avoidance to aim its moves with: the
+        same chain within a few mm (bench/avoidance.py) at 40 % of the time."""
+        settings = options.modified
+        if estimate and options.method != "curvature_torsion":
+            settings = dataclasses.replace(settings, window=robot.n_links - robot.n_base_links, global_refine=False)
+        key = (bb.control_points.tobytes(), None if warm is None else np.asarray(warm).tobytes(), settings)
+        if last.get("key") == key:
+            return last["value"]
+        samples = sample_backbone(robot, bb)
         if options.method == "curvature_torsion":
-            disc = discretize_curvature_torsion(robot, backbone, samples)
+            value = discretize_curvature_torsion(robot, bb, samples), None
         else:
-            disc, modified = discretize_modified(robot, backbone, samples, options.modified,
-                                                 initial_q=options.initial_q, gate=options.method == "auto")
+            value = discretize_modified(robot, bb, samples, settings, initial_q=warm, gate=options.method == "auto")
+        last.update(key=key, value=value)
+        return value
+
+    try:
+        try:
+            spheres = options.obstacles if obstacles is None else to_spheres(obstacles)
+        except ValueError as exc:
+            raise PlanningError("bad_input", str(exc)) from None
+        backbone = build_backbone(robot, position, tangent, k=options.k)
+        check_obstacles(robot, spheres, backbone.goal, options.avoidance.tolerance)
+        if spheres and options.avoid:
+            avoidance = avoid_obstacles(robot, backbone, spheres, discretize, options.avoidance, options.initial_q)
+            backbone, disc, modified = avoidance.backbone, avoidance.discretization, avoidance.modified
+            clearance = avoidance.clearance
+        else:
+            disc, modified = discretize(backbone, options.initial_q)
+            clearance = (link_clearances(robot, disc.frames, sphere_array(spheres), options.avoidance.tolerance).ds
+                         if spheres else None)
     except PlanningError as exc:
         return Plan("error", str(exc), exc.reason, _finite_or_none(position), _finite_or_none(tangent),
                     planning_ms=(time.perf_counter() - start) * 1e3)
     validity = check_configuration(robot, disc.q) if options.check_validity else None
-    status, reason, code = "ok", "", ""
+    reasons, code = [], ""
+    if clearance is not None and float(clearance.min()) <= 0.0:
+        code = "obstacles"
+        if avoidance is not None:
+            reasons.append(avoidance.message)
+        else:
+            si, lj = divmod(int(np.argmin(clearance)), robot.n_links)
+            reasons.append(f"{robot.link_names[lj]} is {-float(clearance.min()) * 1e3:.1f} mm inside the envelope of "
+                           f"sphere {spheres[si].id} (avoidance off)")
     if validity is not None and not validity.valid:
-        status, reason, code = "error", "; ".join(validity.reasons), _validity_code(validity)
+        reasons.extend(validity.reasons)
+        code = code or _validity_code(validity)
     return Plan(
-        status=status,
-        reason=reason,
+        status="error" if reasons else "ok",
+        reason="; ".join(reasons),
         reason_code=code,
         goal=backbone.goal,
         tangent=backbone.tangent,
@@ -119,6 +187,9 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
         validity=validity,
         link_points=chain_points_from_frames(robot, disc.frames),
         planning_ms=(time.perf_counter() - start) * 1e3,
+        obstacles=spheres,
+        obstacle_clearance=clearance,
+        avoidance=avoidance,
     )
 
 
@@ -142,6 +213,22 @@ def _finite_or_none(value) -> FloatArray | None:
 
 def _list(a) -> list | None:
     return None if a is None else np.asarray(a, dtype=float).tolist()
+
+
+def _closest_obstacle(robot: Robot, plan: Plan) -> dict | None:
+    """The link and sphere that attain d_min, with the per-link minima (17 values, m)."""
+    ds = plan.obstacle_clearance
+    if ds is None or ds.size == 0:
+        return None
+    si, lj = divmod(int(np.argmin(ds)), robot.n_links)
+    return {"link": robot.link_names[lj], "sphere": plan.obstacles[si].id, "per_link": ds.min(axis=0).tolist()}
+
+
+def _avoidance_dict(avoidance: Avoidance | None) -> dict | None:
+    if avoidance is None:
+        return None
+    return {"success": avoidance.success, "degree": avoidance.degree, "iterations": avoidance.iterations,
+            "discretizations": avoidance.rounds, "message": avoidance.message}
 
 
 def plan_to_dict(robot: Robot, plan: Plan, energy_threshold: float | None = None) -> dict:
@@ -178,7 +265,9 @@ def plan_to_dict(robot: Robot, plan: Plan, energy_threshold: float | None = None
         "min_self_distance": None if val is None else float(val.self_collision.min_distance),
         "min_ground_clearance": None if val is None else float(val.ground.upper_min_clearance),
         "valid": None if val is None else bool(val.valid),
-        "min_obstacle_distance": None,
+        "min_obstacle_distance": plan.min_obstacle_distance,
+        "obstacle_closest": _closest_obstacle(robot, plan),
+        "avoidance": _avoidance_dict(plan.avoidance),
         "planning_ms": plan.planning_ms,
     }
     out.update(plan.extras)

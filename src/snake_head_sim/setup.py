@@ -22,5 +22,10 @@ setup(
     maintainer_email="dev@snake-head.invalid",
     description="snake_head pybullet simulation node, obstacle node, recorder and replay, and the snake-head command",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["snake-head = snake_head_sim.cli:main"]},
+    entry_points={
+        "console_scripts": [
+            "snake-head = snake_head_sim.cli:main",
+            "sim_node = snake_head_sim.sim_node:main",
+        ]
+    },
 )

@@ -10,6 +10,7 @@ import argparse
 import sys
 
 from snake_head_planner.cli import CommandError, add_plan_parser
+from snake_head_planner.scenario_command import add_scenario_parser
 from snake_head_planner.goal_command import add_goal_parser
 
 
@@ -24,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="snake-head", description="snake_head: Bézier head raising for a 16-module snake robot")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_OneLineParser)
     add_plan_parser(sub)
+    add_scenario_parser(sub)
     add_goal_parser(sub)
     return parser
 

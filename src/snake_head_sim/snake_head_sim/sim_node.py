@@ -1,0 +1,217 @@
+"""``sim_node``: the pybullet simulation of the snake as a ROS 2 node (issue 6, SPEC §4).
+
+An adapter around :class:`~snake_head_sim.simulation.Simulation`: parameters from
+``config/sim.yaml``, trajectories and obstacles in, joint states, stability, ZMP, support
+polygon, min obstacle distance (only while there are obstacles) and ``/clock`` out. A
+wall-clock timer asks a :class:`~snake_head_sim.simulation.StepPacer` how many fixed physics
+steps are due and runs them; each output is read at the step its rate falls on and stamped with
+that step's sim time, and the tick's readings are sent together when its steps are done.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PointStamped, PolygonStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, clock_msg, joint_state_to_msg
+from snake_head_msgs_py import joint_trajectory_from_msg, point_stamped, polygon_stamped, qos, stability_to_msg
+from snake_head_planner.robot import load_robot
+
+from .params import NODE_NAME, PARAMETERS, ParamSpec, load_defaults, node_config
+from .simulation import Simulation, StabilitySample, StepPacer
+
+_POLYGON_REFRESH_NS = 1_000_000_000  # ns sim, longest gap between support polygon messages
+# s, wall period of the stepping timer: at real-time factor 1 a tick runs 5 steps (an executor
+# turn costs far more than one physics step); an overdue timer fires at once, so factor 0
+# runs flat out while callbacks still get their turn between ticks.
+_TICK_S = 5e-3
+
+
+def _declare(node: Node, spec: ParamSpec, default: object) -> object:
+    """Declare one parameter with its descriptor and return its value."""
+    descriptor = ParameterDescriptor(name=spec.name, description=spec.description, read_only=spec.read_only)
+    if spec.low is not None and isinstance(default, int):
+        descriptor.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    elif spec.low is not None:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high))]
+    if isinstance(default, list):
+        descriptor.type = ParameterType.PARAMETER_DOUBLE_ARRAY
+        if not default:
+            # rclpy takes an empty list for a byte array: declare the type, fall back to [].
+            value = node.declare_parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, descriptor).value
+            return [] if value is None else list(value)
+        default = [float(v) for v in default]
+    return node.declare_parameter(spec.name, default, descriptor).value
+
+
+class SimNode(Node):
+    """pybullet simulation node; see the module docstring and config/sim.yaml."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        defaults = load_defaults()
+        cfg = node_config({spec.name: _declare(self, spec, defaults[spec.name]) for spec in PARAMETERS})
+        self._cfg = cfg
+        self._robot = load_robot(cfg.robot_file or None)
+        q0 = np.array(cfg.initial_joint_positions) if cfg.initial_joint_positions else None
+        self._sim = Simulation(self._robot, cfg.sim, q0=q0)
+        self._spheres: dict = {}
+        self._polygon_sent: tuple[int, np.ndarray] | None = None  # (stamp ns, vertices) last sent
+        names = cfg.topics
+        self._pub_joints = self.create_publisher(JointState, names["joint_states"], qos.JOINT_STATES_QOS)
+        self._pub_stability = self.create_publisher(Float64MultiArray, names["stability"], qos.STABILITY_QOS)
+        self._pub_zmp = self.create_publisher(PointStamped, names["zmp"], qos.ZMP_QOS)
+        self._pub_polygon = self.create_publisher(PolygonStamped, names["support_polygon"], qos.SUPPORT_POLYGON_QOS)
+        self._pub_distance = self.create_publisher(Float64, names["min_obstacle_distance"], qos.MIN_OBSTACLE_DISTANCE_QOS)
+        self._pub_clock = self.create_publisher(Clock, names["clock"], qos.CLOCK_QOS)
+        self.create_subscription(JointTrajectory, names["joint_trajectory"], self._on_trajectory, qos.JOINT_TRAJECTORY_QOS)
+        self.create_subscription(MarkerArray, names["obstacles"], self._on_obstacles, qos.OBSTACLES_QOS)
+        self._output_periods = [cfg.clock_every, cfg.joint_state_every, cfg.obstacle_distance_every]
+        if cfg.sim.stability_period:
+            self._output_periods.append(cfg.sim.stability_period)
+        self._next_output = 0
+        self._clock_stamps: list[int] = []
+        self._joint_samples: list = []
+        self._distance_snapshots: list = []
+        self._pacer = StepPacer(cfg.sim.world.time_step, cfg.real_time_factor, cfg.max_steps_per_tick, time.monotonic())
+        self._lag_events = 0
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(_TICK_S, self._tick)
+        self._capture_outputs()  # t = 0: the clock and the initial state
+        self._publish_captured()
+        self.get_logger().info(
+            f"simulating {self._robot.name} at {1.0 / cfg.sim.world.time_step:.0f} Hz, real-time factor "
+            f"{cfg.real_time_factor:g}, {'GUI' if cfg.sim.world.gui else 'DIRECT'}"
+        )
+
+    def destroy_node(self) -> None:
+        self._sim.close()
+        super().destroy_node()
+
+    # ---- callbacks ----------------------------------------------------------------------
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == "real_time_factor":
+                self._pacer.set_real_time_factor(float(p.value), time.monotonic())
+        return SetParametersResult(successful=True)
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            data = joint_trajectory_from_msg(msg)
+            trajectory = self._sim.accept_trajectory(
+                data.joint_names, data.times_s, data.positions, data.velocities, data.accelerations, data.stamp_ns
+            )
+        except ValueError as exc:
+            self.get_logger().warning(f"rejected joint trajectory, holding on: {exc}")
+            return
+        self.get_logger().info(
+            f"tracking {len(msg.points)}-point trajectory of {len(data.joint_names)} joints, degree "
+            f"{trajectory.degree}, from t = {trajectory.start_time:.3f} s to {trajectory.end_time:.3f} s"
+        )
+
+    def _on_obstacles(self, msg: MarkerArray) -> None:
+        try:
+            self._spheres = apply_obstacle_markers(self._spheres, msg, self._cfg.frame_id)
+        except ValueError as exc:
+            self.get_logger().warning(f"ignored obstacle markers: {exc}")
+            return
+        self._sim.set_obstacles({i: (s.centre, s.radius) for i, s in self._spheres.items()})
+        self.get_logger().info(f"{len(self._spheres)} sphere obstacle(s) in the world")
+
+    def _tick(self) -> None:
+        n = self._pacer.due(time.monotonic())
+        sim = self._sim
+        for _ in range(n):
+            sim.step()
+            if sim.steps >= self._next_output:
+                self._capture_outputs()
+        self._pacer.done(n)
+        self._publish_captured()
+        if self._pacer.lag_events != self._lag_events:
+            self._lag_events = self._pacer.lag_events
+            self.get_logger().warning(
+                f"simulation cannot keep real-time factor {self._pacer.real_time_factor:g}: dropped its backlog",
+                throttle_duration_sec=5.0,
+            )
+
+    # ---- outputs ------------------------------------------------------------------------
+    def _capture_outputs(self) -> None:
+        """Take the readings due at this step (cheap); :meth:`_publish_captured` sends them.
+
+        Between physics steps only pybullet is read; decoding, the stability numbers and the
+        messages are done once per tick, and /clock needs one message per tick.
+        """
+        cfg, sim = self._cfg, self._sim
+        steps, stamp = sim.steps, sim.time_ns
+        self._next_output = min((steps // k + 1) * k for k in self._output_periods)
+        if steps % cfg.clock_every == 0:
+            self._clock_stamps.append(stamp)
+        if steps % cfg.joint_state_every == 0:
+            self._joint_samples.append((stamp, sim.joint_states()))
+        if self._spheres and steps % cfg.obstacle_distance_every == 0:
+            self._distance_snapshots.append(sim.link_snapshot())
+
+    def _publish_captured(self) -> None:
+        """Send the readings of the last tick, /clock last: every message stamped up to a clock
+        value has been sent when that clock value is."""
+        for stamp, js in self._joint_samples:
+            msg = joint_state_to_msg(self._robot.joint_names, js.positions, js.velocities, js.efforts, stamp)
+            self._pub_joints.publish(msg)
+        for sample in self._sim.stability_samples():
+            self._publish_stability(sample)
+        for snapshot in self._distance_snapshots:
+            distance = self._sim.min_obstacle_distance(snapshot)
+            if distance is not None:
+                self._pub_distance.publish(Float64(data=distance))
+        if self._clock_stamps:
+            # Only the newest: a burst arrives at one wall instant, and /clock readers keep
+            # the last message only (keep-last 1), so the earlier ones would change nothing.
+            self._pub_clock.publish(clock_msg(self._clock_stamps[-1]))
+        self._clock_stamps, self._joint_samples, self._distance_snapshots = [], [], []
+
+    def _publish_stability(self, s: StabilitySample) -> None:
+        report = StabilityReport(
+            stamp_ns=s.stamp_ns, zmp=s.zmp, com=s.com, zmp_margin=s.zmp_margin, com_margin=s.com_margin,
+            stable=s.stable, support_polygon=s.support_polygon, cop=s.cop, cop_margin=s.cop_margin,
+            contact_polygon=s.contact_polygon,
+        )
+        z, frame = self._robot.ground_z, self._cfg.frame_id
+        self._pub_stability.publish(stability_to_msg(report))
+        self._pub_zmp.publish(point_stamped((s.zmp[0], s.zmp[1], z), s.stamp_ns, frame))
+        # The polygon changes only when ground points move (the simulation hands out the same
+        # array until they do): send it then, and every _POLYGON_REFRESH_NS for late viewers.
+        changed = self._polygon_sent is None or self._polygon_sent[1] is not s.support_polygon
+        if changed or s.stamp_ns - self._polygon_sent[0] >= _POLYGON_REFRESH_NS:
+            self._pub_polygon.publish(polygon_stamped(s.support_polygon, s.stamp_ns, frame, z=z))
+            self._polygon_sent = (s.stamp_ns, s.support_polygon)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,195 @@
+"""Joint trajectory reference, sampled like ros2_controllers' joint_trajectory_controller (JTC).
+
+A trajectory is a list of points with times from its start. As in the JTC's spline sampling:
+
+* between two points the degree follows the fields both points carry: quintic with positions,
+  velocities and accelerations; cubic with positions and velocities; linear with positions only;
+* before the first point the reference runs from the state at the moment the trajectory was
+  accepted (the current reference) to the first point, with the same degree rule;
+* after the last point it holds the last positions with zero velocity and acceleration.
+
+No ROS here: times are seconds on the simulation clock, angles radians, all arrays numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from snake_head_planner.types import FloatArray
+
+_TIME_TOL = 1e-9  # s, segments shorter than this are jumps (far below the 1 ms physics step)
+
+
+@dataclass(frozen=True)
+class JointReference:
+    """One sample of the reference: (J,) positions rad, velocities rad/s, accelerations rad/s^2."""
+
+    positions: FloatArray
+    velocities: FloatArray
+    accelerations: FloatArray
+
+
+def validate_points(
+    known_names: Sequence[str],
+    names: Sequence[str],
+    times: FloatArray,
+    positions: FloatArray,
+    velocities: FloatArray | None,
+    accelerations: FloatArray | None,
+) -> None:
+    """Raise ValueError, naming the fault, for a trajectory the controller must reject.
+
+    Args:
+        known_names: the robot's joint names.
+        names: (J,) joints of the trajectory, a non-empty subset of ``known_names`` without
+            repeats.
+        times: (N,) s from the trajectory start, N >= 1, finite, >= 0, strictly increasing.
+        positions: (N, J) rad, finite.
+        velocities, accelerations: (N, J) or None, finite; accelerations need velocities.
+    """
+    if len(names) == 0:
+        raise ValueError("trajectory names no joints")
+    unknown = [n for n in names if n not in known_names]
+    if unknown:
+        raise ValueError(f"trajectory names unknown joints {unknown!r}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"trajectory names a joint twice: {list(names)!r}")
+    times = np.asarray(times, dtype=float)
+    if times.ndim != 1 or times.size == 0:
+        raise ValueError("trajectory has no points")
+    if not np.all(np.isfinite(times)) or times[0] < 0.0:
+        raise ValueError(f"trajectory times must be finite and >= 0, got {times.tolist()!r}")
+    if np.any(np.diff(times) <= 0.0):
+        bad = int(np.argmin(np.diff(times)))
+        raise ValueError(
+            f"trajectory times must increase strictly: point {bad + 1} at {times[bad + 1]!r} s "
+            f"after point {bad} at {times[bad]!r} s"
+        )
+    shape = (times.size, len(names))
+    for label, values in (("positions", positions), ("velocities", velocities), ("accelerations", accelerations)):
+        if values is None:
+            continue
+        arr = np.asarray(values, dtype=float)
+        if arr.shape != shape:
+            raise ValueError(f"trajectory {label} must have shape {shape}, got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            point, joint = np.argwhere(~np.isfinite(arr))[0]
+            raise ValueError(f"trajectory {label} not finite at point {point}, joint {names[joint]!r}")
+    if accelerations is not None and velocities is None:
+        raise ValueError("trajectory gives accelerations without velocities")
+
+
+def _segment(
+    t: FloatArray, duration: float, p0, v0, a0, p1, v1, a1, degree: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Polynomial between two states over ``duration`` s at local times ``t`` (scalar), JTC style."""
+    if degree == 1:
+        v = (p1 - p0) / duration
+        return p0 + v * t, v, np.zeros_like(p0)
+    if degree == 3:
+        # Hermite cubic through (p0, v0) and (p1, v1).
+        c2 = (3.0 * (p1 - p0) - (2.0 * v0 + v1) * duration) / duration**2
+        c3 = (2.0 * (p0 - p1) + (v0 + v1) * duration) / duration**3
+        return (
+            p0 + v0 * t + c2 * t**2 + c3 * t**3,
+            v0 + 2.0 * c2 * t + 3.0 * c3 * t**2,
+            2.0 * c2 + 6.0 * c3 * t,
+        )
+    # Quintic through (p0, v0, a0) and (p1, v1, a1).
+    d, d2 = duration, duration**2
+    c3 = (20.0 * (p1 - p0) - (8.0 * v1 + 12.0 * v0) * d - (3.0 * a0 - a1) * d2) / (2.0 * d**3)
+    c4 = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * d + (3.0 * a0 - 2.0 * a1) * d2) / (2.0 * d**4)
+    c5 = (12.0 * (p1 - p0) - (6.0 * v1 + 6.0 * v0) * d - (a0 - a1) * d2) / (2.0 * d**5)
+    c2 = 0.5 * a0
+    return (
+        p0 + v0 * t + c2 * t**2 + c3 * t**3 + c4 * t**4 + c5 * t**5,
+        v0 + 2.0 * c2 * t + 3.0 * c3 * t**2 + 4.0 * c4 * t**3 + 5.0 * c5 * t**4,
+        2.0 * c2 + 6.0 * c3 * t + 12.0 * c4 * t**2 + 20.0 * c5 * t**3,
+    )
+
+
+class TrajectoryReference:
+    """A full-robot joint reference built from an accepted trajectory.
+
+    Args:
+        start_time: s, sim time at which the trajectory was accepted (the initial segment
+            starts here from ``start_state``).
+        origin_time: s, sim time the point times count from (``header.stamp``, or
+            ``start_time`` for a zero stamp).
+        start_state: the reference (or the measured state) at ``start_time``, all joints.
+        joint_index: (J,) robot joint index of each trajectory column.
+        times, positions, velocities, accelerations: as for :func:`validate_points`, which
+            the caller has run.
+    Joints the trajectory does not name hold their ``start_state`` positions.
+    """
+
+    def __init__(
+        self,
+        start_time: float,
+        origin_time: float,
+        start_state: JointReference,
+        joint_index: Sequence[int],
+        times: FloatArray,
+        positions: FloatArray,
+        velocities: FloatArray | None = None,
+        accelerations: FloatArray | None = None,
+    ) -> None:
+        n_joints = start_state.positions.shape[0]
+        idx = np.asarray(joint_index, dtype=int)
+        abs_times = origin_time + np.asarray(times, dtype=float)
+        if abs_times[-1] < start_time - _TIME_TOL:
+            raise ValueError(
+                f"trajectory ends in the past: last point at {abs_times[-1]:.6f} s, now {start_time:.6f} s"
+            )
+        self._degree = 5 if accelerations is not None else 3 if velocities is not None else 1
+        n = abs_times.size
+
+        def full(values: FloatArray | None, fill: FloatArray) -> FloatArray:
+            out = np.broadcast_to(fill, (n, n_joints)).copy()
+            if values is not None:
+                out[:, idx] = np.asarray(values, dtype=float)
+            return out
+
+        zero = np.zeros(n_joints)
+        pos = full(positions, start_state.positions)
+        vel = full(velocities, zero)
+        acc = full(accelerations, zero)
+        # Points at or before start_time are passed already: the reference runs from the
+        # current state to the first point still ahead (the JTC samples past points away). When
+        # none is ahead, the last point is due now (within _TIME_TOL): a jump to it.
+        ahead = np.flatnonzero(abs_times > start_time + _TIME_TOL)
+        first = int(ahead[0]) if ahead.size else n - 1
+        seg_times = abs_times[first:] if ahead.size else np.array([start_time])
+        self._times = np.concatenate(([start_time], seg_times))
+        self._pos = np.vstack((start_state.positions, pos[first:]))
+        self._vel = np.vstack((start_state.velocities, vel[first:]))
+        self._acc = np.vstack((start_state.accelerations, acc[first:]))
+        self.start_time = float(start_time)
+        self.end_time = float(self._times[-1])
+
+    @property
+    def degree(self) -> int:
+        """Polynomial degree between points: 5, 3 or 1."""
+        return self._degree
+
+    def sample(self, t: float) -> JointReference:
+        """Reference at sim time ``t`` s (holds the start state before, the last point after)."""
+        times = self._times
+        if t >= times[-1]:
+            return JointReference(self._pos[-1].copy(), np.zeros_like(self._pos[-1]), np.zeros_like(self._pos[-1]))
+        if t <= times[0]:
+            return JointReference(self._pos[0].copy(), self._vel[0].copy(), self._acc[0].copy())
+        k = int(np.searchsorted(times, t, side="right")) - 1
+        duration = times[k + 1] - times[k]
+        if duration <= _TIME_TOL:
+            return JointReference(self._pos[k + 1].copy(), self._vel[k + 1].copy(), self._acc[k + 1].copy())
+        q, qd, qdd = _segment(
+            t - times[k], duration,
+            self._pos[k], self._vel[k], self._acc[k],
+            self._pos[k + 1], self._vel[k + 1], self._acc[k + 1],
+            self._degree,
+        )
+        return JointReference(q, qd, qdd)

@@ -1,0 +1,266 @@
+"""sim_node as a real process on an isolated ROS domain: topics, tracking, ZMP, rejection, obstacles.
+
+One node process serves the whole module (start-up and discovery cost seconds); the tests run
+in order on it: outputs at t = 0, bad trajectories rejected while it holds, a slow head raise
+tracked with the ZMP matching the contact centre of pressure, obstacles, then a lean that is
+reported unstable before the robot tips.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, stability_from_msg, topics  # noqa: E402
+from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time  # noqa: E402
+from snake_head_planner.kinematics import chain_points  # noqa: E402
+from snake_head_planner.robot import load_robot  # noqa: E402
+from snake_head_planner.stability import signed_margin  # noqa: E402
+from snake_head_sim.simulation import envelope_distances  # noqa: E402
+from snake_head_sim.trajectory import JointReference, TrajectoryReference  # noqa: E402
+
+DISCOVERY_S = 10.0  # s, wait for publishers/subscribers to match (discovery can take ~3 s)
+STARTUP_S = 20.0  # s, wall time for the node to start and publish its first joint state
+NS = 1_000_000_000
+POSE_A = [0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, -0.2212,
+          1.3421, 0.0893, 0.4615, 0.6459, 0.6898, 0.5178, 0.2455, 0.1431]
+POSE_B = [0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, 0.1299,
+          1.5647, 0.0939, 0.1883, 0.3155, 0.2582, 0.7118, 0.3068, 0.4375]
+RAISE_S = 4.0  # s sim, duration of the head raise
+LEAD_S = 0.5  # s sim between the last clock seen and the trajectory's stamp
+LEAN_S = 8.0  # s sim, duration of the lean forward that tips the robot
+
+
+def _domain_lock():
+    """A free ROS_DOMAIN_ID in 1..101 (pid-derived start), held by an exclusive file lock."""
+    start = os.getpid() % 101
+    for k in range(101):
+        domain = 1 + (start + k) % 101
+        handle = open(f"/tmp/snake_head_ros_domain_{domain}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise RuntimeError("no free ROS domain id in 1..101")
+
+
+class Client:
+    """The test's side of the graph: publishers, subscribers and a spin-until helper."""
+
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("sim_node_test", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.joint_states: list[JointState] = []
+        self.stability: list = []
+        self.clock_ns = -1
+        self.distances: list[float] = []
+        n = self.node
+        n.create_subscription(JointState, topics.JOINT_STATES, self.joint_states.append, qos.JOINT_STATES_QOS)
+        n.create_subscription(
+            Float64MultiArray, topics.STABILITY, lambda m: self.stability.append(stability_from_msg(m)), qos.STABILITY_QOS
+        )
+        n.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.CLOCK_QOS)
+        n.create_subscription(
+            Float64, topics.MIN_OBSTACLE_DISTANCE, lambda m: self.distances.append(m.data), qos.MIN_OBSTACLE_DISTANCE_QOS
+        )
+        self.trajectory = n.create_publisher(JointTrajectory, topics.JOINT_TRAJECTORY, qos.JOINT_TRAJECTORY_QOS)
+        self.obstacles = n.create_publisher(MarkerArray, topics.OBSTACLES, qos.OBSTACLES_QOS)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.clock_ns = max(self.clock_ns, ns_from_time(msg.clock))
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def spin_sim(self, seconds: float, timeout: float = 30.0) -> None:
+        """Spin until the sim clock has advanced ``seconds``."""
+        target = self.clock_ns + int(seconds * NS)
+        assert self.spin_until(lambda: self.clock_ns >= target, timeout), "sim clock stalled"
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    """(client, node process, log path): one sim_node (real-time factor 0) at pose A."""
+    domain, lock = _domain_lock()
+    tmp = tmp_path_factory.mktemp("sim_node")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(tmp / "ros_log"), PYTHONUNBUFFERED="1")
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    q0 = "[" + ",".join(repr(v) for v in POSE_A) + "]"
+    log = tmp / "sim_node.log"
+    client = proc = None
+    with open(log, "w") as out:
+        try:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "snake_head_sim.sim_node", "--ros-args",
+                 "-p", "real_time_factor:=0.0", "-p", f"initial_joint_positions:={q0}"],
+                env=env, stdout=out, stderr=subprocess.STDOUT,
+            )
+            client = Client(domain)
+            assert client.spin_until(lambda: client.joint_states and client.clock_ns >= 0, STARTUP_S), log.read_text()
+            assert client.spin_until(lambda: client.trajectory.get_subscription_count() > 0, DISCOVERY_S)
+            assert client.spin_until(lambda: client.obstacles.get_subscription_count() > 0, DISCOVERY_S)
+            yield client, proc, log
+        finally:
+            if client is not None:
+                client.close()
+            if proc is not None and proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+            lock.close()
+
+
+def _positions(msg: JointState) -> np.ndarray:
+    return np.array(msg.position)
+
+
+def _stamp(msg) -> int:
+    return ns_from_time(msg.header.stamp)
+
+
+def test_outputs_are_published_on_sim_time(sim):
+    client, _, _ = sim
+    client.spin_sim(0.3)
+    names = tuple(client.joint_states[-1].name)
+    assert names == load_robot().joint_names
+    last = client.joint_states[-1]
+    assert len(last.velocity) == 16 and len(last.effort) == 16
+    stamps = np.array([_stamp(m) for m in client.joint_states])
+    assert np.all(np.diff(stamps) > 0)
+    assert np.all(stamps % (10 * 1_000_000) == 0)  # 100 Hz on the 1 ms step grid
+    assert client.stability and client.stability[-1].support_polygon.shape[0] >= 3
+    np.testing.assert_allclose(_positions(last), POSE_A, atol=np.radians(0.2))
+
+
+def test_bad_trajectories_are_rejected_and_the_node_holds(sim):
+    client, proc, log = sim
+    robot = load_robot()
+    names = list(robot.joint_names)
+    point = JointTrajectoryPoint(positions=[0.0] * 16)
+    point.time_from_start.sec = 1
+    bad = [
+        JointTrajectory(joint_names=names, points=[JointTrajectoryPoint(positions=[float("nan")] * 16)]),
+        JointTrajectory(joint_names=["joint_1", "joint_77"], points=[JointTrajectoryPoint(positions=[0.0, 0.0])]),
+        JointTrajectory(joint_names=names, points=[point, JointTrajectoryPoint(positions=[0.0] * 16)]),  # 1 s then 0 s
+        JointTrajectory(joint_names=names, points=[]),
+    ]
+    for msg in bad:
+        client.trajectory.publish(msg)
+    assert client.spin_until(lambda: log.read_text().count("rejected joint trajectory") >= len(bad), 10.0), log.read_text()
+    client.spin_sim(0.5)
+    assert proc.poll() is None
+    np.testing.assert_allclose(_positions(client.joint_states[-1]), POSE_A, atol=np.radians(0.2))
+
+
+def test_slow_head_raise_is_tracked_and_zmp_matches_cop(sim):
+    client, _, _ = sim
+    robot = load_robot()
+    a, b = np.array(POSE_A), np.array(POSE_B)
+    times = np.linspace(0.0, RAISE_S, 9)
+    s = times / RAISE_S
+    pos = a + np.outer(10 * s**3 - 15 * s**4 + 6 * s**5, b - a)
+    vel = np.outer((30 * s**2 - 60 * s**3 + 30 * s**4) / RAISE_S, b - a)
+    acc = np.outer((60 * s - 180 * s**2 + 120 * s**3) / RAISE_S**2, b - a)
+    stamp = client.clock_ns + int(LEAD_S * NS)
+    client.trajectory.publish(joint_trajectory_to_msg(robot.joint_names, times, pos, vel, acc, stamp_ns=stamp))
+    first_js, first_st = len(client.joint_states), len(client.stability)
+    client.spin_sim(LEAD_S + RAISE_S + 1.0)
+    # The reference the node must follow: hold A until the stamp (the first point is A), then
+    # the quintic segments (joint_trajectory_controller sampling).
+    start = JointReference(a, np.zeros(16), np.zeros(16))
+    ref = TrajectoryReference(0.0, stamp / NS, start, range(16), times, pos, vel, acc)
+    states = [m for m in client.joint_states[first_js:] if _stamp(m) >= stamp]
+    assert len(states) > 0.5 * (RAISE_S + 1.0) * 100  # most of the 100 Hz joint states arrived
+    err = np.array([_positions(m) - ref.sample(_stamp(m) / NS).positions for m in states])
+    assert np.degrees(np.sqrt(np.mean(err**2, axis=0))).max() <= 1.0
+    assert np.degrees(np.abs(_positions(states[-1]) - b)).max() <= 0.5
+    reports = [r for r in client.stability[first_st:] if r.stamp_ns >= stamp]
+    assert reports
+    for r in reports:
+        assert np.linalg.norm(r.zmp - r.cop) <= 0.01
+        assert r.stable and r.zmp_margin > 0.0 and r.com_margin > 0.0
+        assert signed_margin(r.support_polygon, r.cop) > 0.0 and r.cop_margin > 0.0
+    # The support polygon's vertices are ground points of the chain, mostly base joints, which
+    # do not move between A and B: a sliding base would carry all of them away.
+    before, after = client.stability[first_st].support_polygon, reports[-1].support_polygon
+    gaps = np.linalg.norm(before[:, None, :] - after[None, :, :], axis=-1).min(axis=1)
+    assert np.count_nonzero(gaps < 0.005) >= 4
+
+
+def test_obstacle_distance_is_published(sim):
+    client, _, _ = sim
+    robot = load_robot()
+    q = _positions(client.joint_states[-1])
+    head = chain_points(robot, q)[-1]
+    centre = head + np.array([0.0, 0.0, 0.25])
+    client.obstacles.publish(spheres_to_marker_array([Sphere(id=3, centre=centre, radius=0.05)], replace_all=True))
+    assert client.spin_until(lambda: len(client.distances) >= 3, 10.0)
+    expected = envelope_distances(chain_points(robot, q), centre[None], np.array([0.05]), robot.envelope_radius, 1e-4).min()
+    assert client.distances[-1] == pytest.approx(expected, abs=0.005)
+    client.obstacles.publish(spheres_to_marker_array([], replace_all=True))
+    client.spin_sim(0.3)  # the delete is in effect (readings taken before it may still arrive)
+    count = len(client.distances)
+    client.spin_sim(0.5)
+    assert len(client.distances) == count  # nothing published without obstacles
+
+
+def test_leaning_out_is_reported_unstable_before_tipping(sim):
+    client, _, _ = sim
+    robot = load_robot()
+    lean = _positions(client.joint_states[-1])
+    lean[8] -= np.radians(60.0)
+    first = len(client.stability)
+    client.trajectory.publish(joint_trajectory_to_msg(robot.joint_names, [LEAN_S], lean[None, :]))
+    client.spin_sim(LEAN_S + 0.5)
+    reports = client.stability[first:]
+    unstable = next(i for i, r in enumerate(reports) if not r.stable)
+    assert reports[unstable].com_margin < 0.0 or reports[unstable].zmp_margin < 0.0
+    # Still standing when it is reported: the centre of pressure is inside the contacts.
+    assert reports[unstable].cop_margin > 0.002
+    tipped = next(i for i, r in enumerate(reports) if r.cop_margin < 0.002)  # CoP at the hull's edge
+    assert reports[tipped].stamp_ns - reports[unstable].stamp_ns > 0.1 * NS  # >= 2 samples earlier
+
+
+def test_node_survived_everything_and_stops_cleanly_on_sigint(sim):
+    _, proc, log = sim
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10) == 0
+    text = log.read_text()
+    assert "Traceback" not in text
+    assert text.count("rejected joint trajectory") == 4

@@ -1,0 +1,205 @@
+"""The simulation core without ROS: resting, tracking, ZMP vs centre of pressure, tipping, obstacles."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pybullet
+import pytest
+
+from snake_head_planner.kinematics import chain_points
+from snake_head_planner.robot import load_robot
+from snake_head_planner.stability import signed_margin, static_stability
+from snake_head_sim.params import load_defaults, node_config
+from snake_head_sim.simulation import Simulation, envelope_distances
+
+G = 9.81  # m/s^2
+# Two head-raised poses of the planner (goals (-0.2, 0.02, 0.45) and (-0.2, 0.05, 0.55), end
+# tangent +x): the base arc lies on the ground, the upper part leans back over it.
+POSE_A = np.array([0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, -0.2212,
+                   1.3421, 0.0893, 0.4615, 0.6459, 0.6898, 0.5178, 0.2455, 0.1431])
+POSE_B = np.array([0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, 0.1299,
+                   1.5647, 0.0939, 0.1883, 0.3155, 0.2582, 0.7118, 0.3068, 0.4375])
+RAISE_S = 6.0  # s, duration of the slow head raise A -> B
+RAISE_POINTS = 6  # trajectory points (quintic between them)
+SETTLE_STEPS = 300  # 0.3 s at 1 kHz to let the contacts settle after the spawn
+SAMPLE_EVERY = 20  # steps between checks (the stability rate of sim.yaml)
+TIP_MARGIN = 0.002  # m, centre of pressure this close to the contact hull's edge: tipping
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot()
+
+
+@pytest.fixture(scope="module")
+def params():
+    return node_config(load_defaults()).sim
+
+
+def _quintic(a: np.ndarray, b: np.ndarray, duration: float, n: int):
+    """Time-scaled minimum-jerk points from a to b: times (n,), positions, velocities, accelerations."""
+    times = np.linspace(0.0, duration, n + 1)[1:]
+    s = times / duration
+    shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+    rate = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+    accel = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
+    d = b - a
+    return times, a + np.outer(shape, d), np.outer(rate, d), np.outer(accel, d)
+
+
+def _base_xy(sim: Simulation) -> np.ndarray:
+    return sim.link_motion().frames[0, :2, 3].copy()
+
+
+def test_rest_lies_on_the_ground_at_the_tail_frame(robot, params):
+    with Simulation(robot, params) as sim:
+        sim.step(500)
+        motion = sim.link_motion()
+        np.testing.assert_allclose(motion.frames[0, :3, 3], robot.tail_frame[:3, 3], atol=1e-3)
+        contacts = sim.world.ground_contacts()
+        assert contacts.forces.sum() == pytest.approx(robot.total_mass * G, rel=1e-3)
+        assert np.all(np.abs(contacts.points[:, 2] - robot.ground_z) < 1e-6)
+        err = sim.joint_states().positions - sim.reference().positions
+        assert np.abs(err).max() < np.radians(0.1)
+        assert sim.time_ns == 500 * sim.step_ns
+
+
+def test_stepping_is_deterministic(robot, params):
+    runs = []
+    for _ in range(2):
+        with Simulation(robot, params, q0=POSE_A) as sim:
+            sim.step(100)
+            sim.accept_trajectory(robot.joint_names, [0.3], POSE_B[None, :])
+            sim.step(300)
+            js = sim.joint_states()
+            runs.append(np.concatenate((js.positions, js.velocities, js.efforts, sim.stability().zmp)))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+@pytest.fixture(scope="module")
+def slow_raise(robot, params):
+    """Track a slow head raise A -> B; record errors, base slide and stability samples."""
+    path = [static_stability(robot, POSE_A + (POSE_B - POSE_A) * s).margin for s in np.linspace(0, 1, 11)]
+    assert min(path) > 0.01  # the motion itself is statically stable (precondition)
+    with Simulation(robot, params, q0=POSE_A) as sim:
+        sim.step(SETTLE_STEPS)
+        start_xy = _base_xy(sim)
+        sim.accept_trajectory(robot.joint_names, *_quintic(POSE_A, POSE_B, RAISE_S, RAISE_POINTS))
+        errors, samples, efforts = [], [], []
+        for _ in range(int((RAISE_S + 1.0) * 1000) // SAMPLE_EVERY):
+            sim.step(SAMPLE_EVERY)
+            js = sim.joint_states()
+            errors.append(js.positions - sim.reference().positions)
+            efforts.append(js.efforts)
+            samples.append(sim.stability())
+        final = sim.joint_states().positions - POSE_B
+        slide = np.linalg.norm(_base_xy(sim) - start_xy)
+    return np.array(errors), final, slide, samples, np.array(efforts)
+
+
+def test_slow_raise_is_tracked(slow_raise, robot):
+    errors, final, slide, _, efforts = slow_raise
+    rms = np.sqrt(np.mean(errors**2, axis=0))
+    assert np.degrees(rms).max() <= 1.0
+    assert np.degrees(np.abs(final)).max() <= 0.5
+    assert slide < 0.005
+    assert np.abs(efforts).max() <= robot.effort_limit
+
+
+def test_kinematic_zmp_and_contact_cop_agree(slow_raise):
+    _, _, _, samples, _ = slow_raise
+    for s in samples:
+        assert np.linalg.norm(s.zmp - s.cop) <= 0.01
+        assert s.zmp_margin > 0.0 and s.com_margin > 0.0 and s.stable
+        assert signed_margin(s.support_polygon, s.cop) > 0.0
+        assert s.cop_margin > 0.0
+        assert signed_margin(s.contact_polygon, s.zmp) > 0.0
+
+
+def test_leaning_out_is_reported_unstable_before_the_robot_tips(robot, params):
+    """Pitch the raised part forward, out of the base: the margin goes negative, then it tips.
+
+    Tipping is read from the contact forces alone: the centre of pressure reaching the edge of
+    the contact hull (the robot pivots on that edge).
+    """
+    lean = POSE_A.copy()
+    lean[8] -= np.radians(60.0)  # joint_9
+    assert static_stability(robot, lean).margin < -0.01
+    with Simulation(robot, params, q0=POSE_A) as sim:
+        sim.step(SETTLE_STEPS)
+        sim.accept_trajectory(robot.joint_names, [4.0], lean[None, :])
+        unstable_at = tipped_at = None
+        while sim.time < 6.0 and tipped_at is None:
+            sim.step(SAMPLE_EVERY)
+            s = sim.stability()
+            if unstable_at is None and not s.stable:
+                unstable_at = sim.time
+                assert s.com_margin < 0.0 or s.zmp_margin < 0.0
+            if s.cop_margin < TIP_MARGIN:
+                tipped_at = sim.time
+    assert unstable_at is not None and tipped_at is not None
+    assert unstable_at < tipped_at - 0.2
+
+
+def test_bad_trajectories_are_rejected_and_the_robot_holds(robot, params):
+    with Simulation(robot, params, q0=POSE_A) as sim:
+        sim.step(100)
+        before = sim.reference().positions.copy()
+        bad = [
+            (robot.joint_names, [1.0], np.full((1, 16), np.nan)),
+            (("joint_1", "joint_42"), [1.0], np.zeros((1, 2))),
+            (robot.joint_names, [1.0, 0.5], np.zeros((2, 16))),
+            (robot.joint_names, [], np.zeros((0, 16))),
+        ]
+        for names, times, positions in bad:
+            with pytest.raises(ValueError):
+                sim.accept_trajectory(names, np.asarray(times, float), positions)
+        sim.step(200)
+        np.testing.assert_array_equal(sim.reference().positions, before)
+        assert np.degrees(np.abs(sim.joint_states().positions - before)).max() < 0.1
+        # A partial trajectory moves only its joints; the others hold.
+        sim.accept_trajectory(("joint_16",), [0.5], [[0.0]])
+        sim.step(1000)
+        after = sim.reference().positions
+        assert after[15] == 0.0
+        np.testing.assert_array_equal(after[:15], before[:15])
+
+
+def test_obstacles_are_bodies_and_the_envelope_distance_is_algorithm_1(robot, params):
+    with Simulation(robot, params, q0=POSE_A) as sim:
+        assert sim.min_obstacle_distance() is None
+        points = chain_points(robot, POSE_A)
+        head = points[-1]
+        sim.set_obstacles({1: (head + (0.0, 0.0, 0.2), 0.05), 2: (head + (0.3, 0.0, 0.0), 0.05)})
+        assert sim.world.sphere_ids == (1, 2)
+        # Independent check: dense points on every link axis.
+        s = np.linspace(0.0, 1.0, 2001)
+        dense = points[:-1, None, :] + s[None, :, None] * (points[1:] - points[:-1])[:, None, :]
+        centres = np.array([head + (0.0, 0.0, 0.2), head + (0.3, 0.0, 0.0)])
+        brute = np.linalg.norm(dense[None] - centres[:, None, None, :], axis=-1).min(axis=-1)
+        expected = (brute - 0.05 - robot.envelope_radius - params.obstacle_tolerance).min()
+        assert sim.min_obstacle_distance() == pytest.approx(expected, abs=1e-4)
+        ds = envelope_distances(points, centres, np.full(2, 0.05), robot.envelope_radius, params.obstacle_tolerance)
+        assert ds.shape == (2, robot.n_links)
+        np.testing.assert_allclose(ds.min(), expected, atol=1e-4)
+        # Move sphere 1 onto the head: the distance goes negative; delete it, and sphere 2 is left.
+        sim.set_obstacles({1: (head, 0.05), 2: (head + (0.3, 0.0, 0.0), 0.05)})
+        assert sim.world.sphere_ids == (1, 2)
+        assert sim.min_obstacle_distance() < -0.05
+        sim.step(5)
+        assert pybullet.getContactPoints(sim.world.body, physicsClientId=sim.world.client)  # a solid body
+        sim.set_obstacles({2: (head + (0.3, 0.0, 0.0), 0.07)})
+        assert sim.world.sphere_ids == (2,)
+        sim.set_obstacles({})
+        assert sim.world.sphere_ids == () and sim.min_obstacle_distance() is None
+
+
+def test_friction_and_window_come_from_the_yaml(params):
+    values = load_defaults()
+    assert params.world.time_step == values["time_step"]
+    assert params.world.lateral_friction == values["lateral_friction"]
+    assert params.stability_period == round(1.0 / (values["stability_rate"] * values["time_step"]))
+    with pytest.raises(ValueError, match="stability_window"):
+        dataclasses.replace(params, stability_window=params.stability_period + 1)

@@ -1,0 +1,132 @@
+"""Joint trajectory sampling like ros2_controllers' joint_trajectory_controller, and its validation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from snake_head_sim.trajectory import JointReference, TrajectoryReference, validate_points
+
+NAMES = tuple(f"joint_{i}" for i in range(1, 17))
+EPS = 1e-6  # s, a step away from a knot for one-sided finite differences
+FD = 1e-6  # s, finite-difference step
+
+finite = st.floats(-2.0, 2.0, allow_nan=False)
+
+
+def _state(q=None, qd=None, qdd=None, n=16):
+    zero = np.zeros(n)
+    return JointReference(
+        zero.copy() if q is None else np.asarray(q, float),
+        zero.copy() if qd is None else np.asarray(qd, float),
+        zero.copy() if qdd is None else np.asarray(qdd, float),
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(p0=finite, v0=finite, a0=finite, p1=finite, v1=finite, a1=finite, duration=st.floats(0.05, 5.0))
+def test_quintic_meets_both_states(p0, v0, a0, p1, v1, a1, duration):
+    start = _state([p0], [v0], [a0], n=1)
+    ref = TrajectoryReference(1.0, 1.0, start, [0], [duration], [[p1]], [[v1]], [[a1]])
+    assert ref.degree == 5
+    # 1e-12 s inside the segment: p, v, a move by at most jerk x 1e-12 s ~ 2e-6 (hence atol 1e-5)
+    begin = ref.sample(1.0 + 1e-12)
+    end = ref.sample(1.0 + duration - 1e-12)
+    np.testing.assert_allclose([begin.positions[0], begin.velocities[0], begin.accelerations[0]], [p0, v0, a0], atol=1e-5)
+    np.testing.assert_allclose([end.positions[0], end.velocities[0], end.accelerations[0]], [p1, v1, a1], atol=1e-5)
+
+
+@settings(max_examples=60, deadline=None)
+@given(p0=finite, v0=finite, p1=finite, v1=finite, duration=st.floats(0.05, 5.0))
+def test_cubic_meets_positions_and_velocities(p0, v0, p1, v1, duration):
+    ref = TrajectoryReference(0.0, 0.0, _state([p0], [v0], n=1), [0], [duration], [[p1]], [[v1]])
+    assert ref.degree == 3
+    begin, end = ref.sample(1e-12), ref.sample(duration - 1e-12)
+    np.testing.assert_allclose([begin.positions[0], begin.velocities[0]], [p0, v0], atol=1e-6)
+    np.testing.assert_allclose([end.positions[0], end.velocities[0]], [p1, v1], atol=1e-6)
+
+
+def test_velocity_and_acceleration_are_derivatives():
+    times = np.array([0.5, 1.0, 2.0])
+    pos = np.array([[0.2, -0.1], [0.5, 0.3], [0.1, 0.0]])
+    vel = np.array([[0.3, 0.1], [0.0, -0.2], [0.0, 0.0]])
+    acc = np.array([[0.0, 0.5], [-0.4, 0.0], [0.0, 0.0]])
+    ref = TrajectoryReference(0.0, 0.0, _state(n=2), [0, 1], times, pos, vel, acc)
+    for t in (0.2, 0.7, 1.5):
+        here, ahead, behind = ref.sample(t), ref.sample(t + FD), ref.sample(t - FD)
+        np.testing.assert_allclose((ahead.positions - behind.positions) / (2 * FD), here.velocities, atol=1e-5)
+        np.testing.assert_allclose((ahead.velocities - behind.velocities) / (2 * FD), here.accelerations, atol=1e-4)
+
+
+def test_linear_with_positions_only_and_hold_after_the_end():
+    ref = TrajectoryReference(0.0, 0.0, _state([0.0], n=1), [0], [1.0, 3.0], [[1.0], [0.0]])
+    assert ref.degree == 1
+    assert ref.sample(0.5).positions[0] == pytest.approx(0.5)
+    assert ref.sample(0.5).velocities[0] == pytest.approx(1.0)
+    assert ref.sample(2.0).positions[0] == pytest.approx(0.5)
+    assert ref.sample(2.0).velocities[0] == pytest.approx(-0.5)
+    after = ref.sample(10.0)
+    assert after.positions[0] == 0.0 and after.velocities[0] == 0.0 and after.accelerations[0] == 0.0
+    assert ref.end_time == 3.0
+
+
+def test_starts_from_the_current_state_and_counts_from_the_stamp():
+    start = _state(np.full(16, 0.2))
+    # Accepted at t = 5 s, stamped 6 s: the first point (0.5 s from the stamp) is due at 6.5 s.
+    ref = TrajectoryReference(5.0, 6.0, start, range(16), [0.5], np.full((1, 16), 0.7))
+    np.testing.assert_allclose(ref.sample(5.0).positions, 0.2)
+    np.testing.assert_allclose(ref.sample(5.75).positions, 0.45)
+    np.testing.assert_allclose(ref.sample(6.5).positions, 0.7)
+    assert ref.start_time == 5.0 and ref.end_time == 6.5
+
+
+def test_points_already_passed_are_skipped():
+    # Stamped 2 s in the past: only the last point (due 1 s from now) is still ahead.
+    ref = TrajectoryReference(10.0, 8.0, _state([0.0], n=1), [0], [1.0, 3.0], [[5.0], [1.0]])
+    np.testing.assert_allclose(ref.sample(10.5).positions, 0.5)
+    np.testing.assert_allclose(ref.sample(11.0).positions, 1.0)
+
+
+def test_a_trajectory_ending_in_the_past_is_refused():
+    with pytest.raises(ValueError, match="ends in the past"):
+        TrajectoryReference(10.0, 5.0, _state([0.0], n=1), [0], [1.0], [[1.0]])
+
+
+def test_joints_not_named_hold_their_reference():
+    start = _state(np.linspace(-0.5, 0.5, 16))
+    ref = TrajectoryReference(0.0, 0.0, start, [3, 8], [1.0], [[1.0, -1.0]])
+    mid = ref.sample(0.5).positions
+    expected = start.positions.copy()
+    expected[3] = 0.5 * (expected[3] + 1.0)
+    expected[8] = 0.5 * (expected[8] - 1.0)
+    np.testing.assert_allclose(mid, expected)
+
+
+@pytest.mark.parametrize(
+    ("names", "times", "positions", "velocities", "match"),
+    [
+        ((), [1.0], np.zeros((1, 0)), None, "no joints"),
+        (("joint_1", "joint_99"), [1.0], np.zeros((1, 2)), None, "unknown joints"),
+        (("joint_1", "joint_1"), [1.0], np.zeros((1, 2)), None, "twice"),
+        (("joint_1",), [], np.zeros((0, 1)), None, "no points"),
+        (("joint_1",), [1.0, 1.0], np.zeros((2, 1)), None, "increase strictly"),
+        (("joint_1",), [2.0, 1.0], np.zeros((2, 1)), None, "increase strictly"),
+        (("joint_1",), [-1.0], np.zeros((1, 1)), None, ">= 0"),
+        (("joint_1",), [math.nan], np.zeros((1, 1)), None, "finite"),
+        (("joint_1",), [1.0], np.array([[math.nan]]), None, "positions not finite"),
+        (("joint_1",), [1.0], np.zeros((1, 1)), np.array([[math.inf]]), "velocities not finite"),
+        (("joint_1",), [1.0], np.zeros((1, 2)), None, "shape"),
+    ],
+)
+def test_bad_trajectories_are_rejected(names, times, positions, velocities, match):
+    with pytest.raises(ValueError, match=match):
+        validate_points(NAMES, names, np.asarray(times, float), positions, velocities, None)
+
+
+def test_accelerations_need_velocities():
+    with pytest.raises(ValueError, match="without velocities"):
+        validate_points(NAMES, ("joint_1",), np.array([1.0]), np.zeros((1, 1)), None, np.zeros((1, 1)))

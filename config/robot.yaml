@@ -29,7 +29,7 @@ robot:
   mass_model: linear_density
   base_links: 8               # links 1..8 form the base part (0.646 m); 9..17 the upper part
   joint_limit_deg: 99         # deg, symmetric limit of every joint (Table I)
-  joint_effort_limit: 3.0     # N m, see URDF notes in the sim package
+  joint_effort_limit: 5.0     # N m: stable planner poses need up to 4.2 N m (joint_9), see urdf.py
   joint_velocity_limit: 3.0   # rad/s, hardware-style limit used by URDF and planner defaults
   joint_types: [pitch, yaw]   # repeated: joint_1 pitch, joint_2 yaw, joint_3 pitch, ...
   axes:                       # joint axis in the parent link frame, by joint type

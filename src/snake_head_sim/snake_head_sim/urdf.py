@@ -22,9 +22,10 @@ in the URDF. What they have to cover, measured with the sim's gravity model (``c
   (joint_7, holding the base down) -- and tips the robot, so the planner has to avoid it anyway.
 
 A 43 mm, 0.2 kg module fits a Dynamixel XM430-class servo: 4.1 N m stall at 12 V, ~46 rpm
-(4.8 rad/s) no load. 3 N m (robot.yaml today) covers the paper's scenario with margin 2 but
-not every stable pose of the workspace; 5 N m would cover all sampled poses. 3 rad/s is below
-the servo's no-load speed and three times the planner's 1 rad/s default.
+(4.8 rad/s) no load. 3 N m would cover the paper's scenario with margin 2 but not every stable
+pose of the workspace; robot.yaml takes 5 N m, which covers all sampled poses (a servo a size
+up from the XM430). 3 rad/s is below the servo's no-load speed and three times the planner's
+1 rad/s default.
 """
 
 from __future__ import annotations

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -26,3 +28,9 @@ def arc(robot):
 @pytest.fixture(scope="session")
 def backbone(robot):
     return build_backbone(robot, GOAL_POSITION, GOAL_TANGENT)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _ros_log_dir(tmp_path_factory):
+    """rclpy in the test process itself logs to a temporary folder, not ~/.ros/log."""
+    os.environ.setdefault("ROS_LOG_DIR", str(tmp_path_factory.mktemp("ros_log")))

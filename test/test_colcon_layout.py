@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from ros_env import isolated_domain
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("snake_head_msgs_py", "snake_head_planner", "snake_head_sim")
@@ -74,8 +75,11 @@ def test_umbrella_command_runs_from_the_install(install):
 def test_ros_executables_start_and_stop_on_sigint(install, tmp_path):
     nodes = [(pkg, exe) for pkg, names in SPEC_EXECUTABLES.items() for exe in names
              if exe != "snake-head" and exe in declared_scripts(pkg)]
-    env = dict(os.environ, ROS_DOMAIN_ID=str(200 + os.getpid() % 30), ROS_LOG_DIR=str(tmp_path / "log"),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    with isolated_domain(tmp_path / "ros_log") as (_, env):
+        _start_and_stop(install, nodes, env)
+
+
+def _start_and_stop(install: Path, nodes: list[tuple[str, str]], env: dict) -> None:
     for pkg, exe in nodes:
         proc = _run_installed(install, f"install/{pkg}/lib/{pkg}/{exe}", env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -17,7 +17,6 @@ from snake_head_planner.modified import (
     first_link_over_threshold,
     knot_matched_error,
 )
-from snake_head_planner.robot import load_robot
 
 
 def random_backbones(robot, n, seed):

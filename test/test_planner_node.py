@@ -6,7 +6,6 @@ feeds joint states from the test, publishes goals and checks what comes back.
 
 from __future__ import annotations
 
-import itertools
 import os
 import signal
 import subprocess
@@ -16,13 +15,14 @@ import time
 import numpy as np
 import pytest
 
-rclpy = pytest.importorskip("rclpy")
+import rclpy  # noqa: E402  (ROS is installed wherever the suite runs: never skipped)
 
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from ros_env import isolated_domain  # noqa: E402
 from snake_head_msgs_py import qos, topics  # noqa: E402
 from snake_head_msgs_py.goal import goal_to_msg  # noqa: E402
 from snake_head_msgs_py.joint_state import joint_state_to_msg  # noqa: E402
@@ -48,13 +48,6 @@ START_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
 GOAL_B = ([-0.35, 0.15, 0.55], [0.0, 1.0, 1.0])
 GOAL_C = ([-0.15, 0.2, 0.25], [0.0, 1.0, 0.0])
 GOAL_D = ([-0.1, -0.1, 0.55], [0.0, 0.0, 1.0])
-
-_domains = itertools.count()
-
-
-def _domain_id() -> int:
-    return 120 + (os.getpid() * 7 + next(_domains)) % 40
-
 
 @pytest.fixture(scope="module")
 def robot():
@@ -138,28 +131,26 @@ class Harness:
 
 @pytest.fixture
 def harness(robot, tmp_path):
-    domain = _domain_id()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(tmp_path / "ros_log"),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    os.environ["ROS_LOG_DIR"] = str(tmp_path / "ros_log")
-    child = subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node"], env=env,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    h = None
-    try:
-        h = Harness(domain, robot, env)
-        h.wait_matched()
-        yield h
-    finally:
-        if h is not None:
-            h.close()
-        child.send_signal(signal.SIGINT)
-        try:
-            out, _ = child.communicate(timeout=10.0)
-        except subprocess.TimeoutExpired:
-            child.kill()
-            out, _ = child.communicate()
+    with isolated_domain(tmp_path / "ros_log") as (domain, env):
+        with open(tmp_path / "planner_node.log", "w") as log:
+            child = subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node"], env=env,
+                                     stdout=log, stderr=subprocess.STDOUT)
+            h = None
+            try:
+                h = Harness(domain, robot, env)
+                h.wait_matched()
+                yield h
+            finally:
+                if h is not None:
+                    h.close()
+                child.send_signal(signal.SIGINT)
+                try:
+                    child.wait(timeout=10.0)
+                except subprocess.TimeoutExpired:
+                    child.kill()
+                    child.wait()
         if os.environ.get("SNAKE_HEAD_TEST_VERBOSE"):
-            print(out.decode(errors="replace"))
+            print((tmp_path / "planner_node.log").read_text(errors="replace"))
 
 
 def _hermite(traj, t: float):
@@ -356,8 +347,11 @@ def test_goal_command_prints_the_status_and_exits_from_it(harness, start_q):
 
 
 def test_goal_command_without_a_planner_fails_in_one_line(tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(_domain_id()), ROS_LOG_DIR=str(tmp_path),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    with isolated_domain(tmp_path / "ros_log") as (_, env):
+        _goal_command_without_planner(env)
+
+
+def _goal_command_without_planner(env: dict) -> None:
     result = _goal_command(env, "--position", "0", "0", "0.3", "--tangent", "0", "0", "1", "--timeout", "1")
     assert result.returncode == 1 and result.stderr.strip() == (
         "snake-head goal: no planner listening on /snake_head/goal after 1 s")

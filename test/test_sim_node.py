@@ -8,18 +8,15 @@ reported unstable before the robot tips.
 
 from __future__ import annotations
 
-import fcntl
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-rclpy = pytest.importorskip("rclpy")
+import rclpy  # noqa: E402  (ROS is installed wherever the suite runs: never skipped)
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -28,6 +25,7 @@ from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
+from ros_env import isolated_domain  # noqa: E402
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, stability_from_msg, topics  # noqa: E402
 from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time  # noqa: E402
 from snake_head_planner.kinematics import chain_points  # noqa: E402
@@ -46,21 +44,6 @@ POSE_B = [0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, 0.1299,
 RAISE_S = 4.0  # s sim, duration of the head raise
 LEAD_S = 0.5  # s sim between the last clock seen and the trajectory's stamp
 LEAN_S = 8.0  # s sim, duration of the lean forward that tips the robot
-
-
-def _domain_lock():
-    """A free ROS_DOMAIN_ID in 1..101 (pid-derived start), held by an exclusive file lock."""
-    start = os.getpid() % 101
-    for k in range(101):
-        domain = 1 + (start + k) % 101
-        handle = open(f"/tmp/snake_head_ros_domain_{domain}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RuntimeError("no free ROS domain id in 1..101")
 
 
 class Client:
@@ -113,14 +96,11 @@ class Client:
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
     """(client, node process, log path): one sim_node (real-time factor 0) at pose A."""
-    domain, lock = _domain_lock()
     tmp = tmp_path_factory.mktemp("sim_node")
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(tmp / "ros_log"), PYTHONUNBUFFERED="1")
-    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     q0 = "[" + ",".join(repr(v) for v in POSE_A) + "]"
     log = tmp / "sim_node.log"
     client = proc = None
-    with open(log, "w") as out:
+    with isolated_domain(tmp / "ros_log") as (domain, env), open(log, "w") as out:
         try:
             proc = subprocess.Popen(
                 [sys.executable, "-m", "snake_head_sim.sim_node", "--ros-args",
@@ -142,7 +122,6 @@ def sim(tmp_path_factory):
                 except subprocess.TimeoutExpired:
                     proc.kill()
                     proc.wait()
-            lock.close()
 
 
 def _positions(msg: JointState) -> np.ndarray:

@@ -24,7 +24,6 @@ from .backbone import Backbone
 from .discretization import (
     BackboneSamples,
     Discretization,
-    chain_points_at,
     discretization_error,
     discretize_curvature_torsion,
     local_energies,

@@ -293,7 +293,7 @@ class Simulation:
             self._step_once()
 
     def _step_once(self) -> None:
-        robot, params = self.robot, self.params
+        params = self.params
         t = self.time
         if self._trajectory is not None:
             self._reference = self._trajectory.sample(t)

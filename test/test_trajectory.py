@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import subprocess
 import sys
 
@@ -145,7 +147,14 @@ def test_intermediate_keyframes_are_valid_configurations(robot, result_b):
         assert tj._check_configuration(robot, q, CONFIG, np.zeros((0, 4))) is None
 
 
-def test_fast_limits_are_slowed_down_for_the_zmp(robot, start):
+@pytest.fixture(scope="module")
+def fast_robot(robot):
+    """The robot with servos fast enough for FAST's 20 rad/s (robot.yaml says 3 rad/s)."""
+    return dataclasses.replace(robot, velocity_limit=FAST["velocity_limit"])
+
+
+def test_fast_limits_are_slowed_down_for_the_zmp(fast_robot, start):
+    robot = fast_robot
     careless = tj.plan_trajectory(robot, start, *GOAL_D, tj.TrajectoryConfig(**FAST, zmp_margin=-1.0))
     assert careless.ok and careless.min_zmp_margin < 0.0  # the ZMP leaves the support polygon
     config = tj.TrajectoryConfig(**FAST, zmp_margin=0.005, max_slowdown=20.0)
@@ -162,7 +171,8 @@ def test_fast_limits_are_slowed_down_for_the_zmp(robot, start):
     assert margin[5:-5].min() > 0.0
 
 
-def test_too_little_slowdown_allowed_refuses_as_unstable(robot, start):
+def test_too_little_slowdown_allowed_refuses_as_unstable(fast_robot, start):
+    robot = fast_robot
     config = tj.TrajectoryConfig(**FAST, zmp_margin=0.005, max_slowdown=1.0)  # no slow-down allowed
     result = tj.plan_trajectory(robot, start, *GOAL_D, config)
     assert not result.ok and result.reason_code == "unstable" and result.trajectory is None
@@ -263,3 +273,31 @@ def test_status_values_carry_the_spec_numbers(result_b):
 def test_core_imports_without_rclpy():
     code = "import sys; sys.modules['rclpy'] = None; import snake_head_planner.trajectory"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_a_start_faster_than_the_limits_is_planned_without_exceeding_it(robot):
+    """A splice or a sim overshoot can start above the planner's rate limit: the motion keeps
+    that rate at most (no stretch can change the start), and an impossible start is refused."""
+    rest = tj.rest_state(robot)
+    qd = np.zeros(robot.n_joints)
+    qd[10] = 2.0  # rad/s, twice the planner's default limit, below 1.5 x the hardware limit
+    result = tj.plan_trajectory(robot, tj.MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
+    assert result.ok, result.reason
+    traj = result.trajectory
+    t = np.linspace(0.0, traj.duration, 2001)
+    speed = np.abs(traj.spline(t, 1))
+    assert speed[:, 10].max() <= 2.0 * (1 + 1e-6)
+    others = np.delete(speed, 10, axis=1)
+    assert others.max() <= CONFIG.velocity_limit * (1 + 1e-6)
+    assert traj.duration < 30.0
+    qd[10] = 50.0
+    refused = tj.plan_trajectory(robot, tj.MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
+    assert not refused.ok and refused.reason_code == "bad_input" and "too fast" in refused.reason
+    qd[10] = np.nan
+    refused = tj.plan_trajectory(robot, tj.MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
+    assert not refused.ok and refused.reason_code == "bad_input"
+
+
+def test_velocity_limit_above_the_robots_is_refused(robot, start):
+    result = tj.plan_trajectory(robot, start, *START_GOAL, tj.TrajectoryConfig(velocity_limit=10.0))
+    assert not result.ok and result.reason_code == "bad_input" and "robot.yaml" in result.reason

@@ -48,7 +48,6 @@ Units: rad, rad/s, rad/s², seconds, metres; world frame (z up, base centre line
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -78,6 +77,10 @@ _MIN_SAMPLES_PER_SEGMENT = 8  # dense samples per segment at least, so short seg
 _STRETCH_MARGIN = 1.05  # a violating segment is stretched 5 % beyond the estimate so the loops converge
 _LIMIT_TOL = 1e-6  # relative overshoot of a rate limit accepted (round-off of the spline)
 _MAX_TIMING_ITERATIONS = 40
+_MAX_DURATION = 600.0  # s: a longer motion is refused (and bounds the dense sampling's memory)
+# A start state faster than this many times the robot's hardware velocity limit is not a
+# state the robot can be in: refused as bad input rather than planned from.
+_START_SPEED_FACTOR = 1.5
 _PIECEWISE_PASSES = 3  # stretch passes that touch only the asking segments before uniform ones
 _MAX_ZMP_ITERATIONS = 12
 _MONOTONE_SLOPE_CAP = 2.0  # interior keyframe speed at most this many times the smaller secant
@@ -85,7 +88,6 @@ _PARALLEL_TOL = 1e-9  # |sin| of the angle between two tangents below which they
 _LAST_GAP_FRACTION = 0.25  # an output point closer than this fraction of output_dt to the end is dropped
 
 # The seam for obstacle avoidance (issue 4): the spheres go to the planning façade once it takes them.
-_PLAN_TAKES_OBSTACLES = "obstacles" in inspect.signature(plan_head_pose).parameters
 
 
 @dataclass(frozen=True)
@@ -309,12 +311,11 @@ def support_margins(robot: Robot, frames: FloatArray, ground_points: FloatArray)
 def _plan_keyframe(
     robot: Robot, position: Vec3, tangent: Vec3, options: PlanOptions, initial_q: JointVector | None, obstacles
 ) -> Plan:
-    """The façade's plan, warm-started and given the obstacles when the core accepts them."""
+    """The façade's plan, warm-started and given the obstacles (None: plan without them)."""
     if initial_q is not None:
         options = dataclasses.replace(options, initial_q=np.asarray(initial_q, dtype=float))
-    kwargs = {"obstacles": obstacles} if _PLAN_TAKES_OBSTACLES and obstacles is not None else {}
     try:
-        return plan_head_pose(robot, position, tangent, options, **kwargs)
+        return plan_head_pose(robot, position, tangent, options, obstacles=obstacles)
     except ValueError as exc:  # the façade promises not to raise; say so instead of crashing
         return Plan("error", f"planning core failed: {exc}", "core_error", None, None)
 
@@ -428,14 +429,23 @@ def _initial_durations(points: FloatArray, config: TrajectoryConfig) -> FloatArr
 def _time_for_limits(
     points: FloatArray, durations: FloatArray, start: MotionState, config: TrajectoryConfig
 ) -> tuple[BPoly, FloatArray]:
-    """Stretch ``durations`` until the spline keeps every joint within the rate limits."""
+    """Stretch ``durations`` until the spline keeps every joint within the rate limits.
+
+    A joint that already moves faster than a limit (the start state of a splice, a sim that
+    overshoots a little) may keep that rate but never exceed it: no stretch can change the
+    start state, and demanding the configured limit there would stretch without end.
+    """
+    v_limit = np.maximum(config.velocity_limit, np.abs(start.qd) * (1.0 + _LIMIT_TOL))
+    a_limit = np.maximum(config.acceleration_limit, np.abs(start.qdd) * (1.0 + _LIMIT_TOL))
     for iteration in range(_MAX_TIMING_ITERATIONS):
         knots = np.concatenate(([0.0], np.cumsum(durations)))
+        if knots[-1] > _MAX_DURATION:
+            raise _Refused("timing", f"no timing within the joint rate limits shorter than {_MAX_DURATION:.0f} s")
         spline = _fit(knots, points, start)
         t, segment = _dense_times(knots, config.check_dt)
         ratio = np.maximum(
-            np.abs(spline(t, 1)).max(axis=1) / config.velocity_limit,
-            np.sqrt(np.abs(spline(t, 2)).max(axis=1) / config.acceleration_limit),
+            (np.abs(spline(t, 1)) / v_limit).max(axis=1),
+            np.sqrt((np.abs(spline(t, 2)) / a_limit).max(axis=1)),
         )
         need = _segment_max(ratio, segment, durations.shape[0])
         if need.max() <= 1.0 + _LIMIT_TOL:
@@ -561,6 +571,12 @@ def plan_trajectory(
     """
     config = TrajectoryConfig() if config is None else config
     t0 = time.perf_counter()
+    bad_start = _bad_start(robot, start)
+    if not bad_start and config.velocity_limit > robot.velocity_limit:
+        bad_start = (f"velocity limit {config.velocity_limit:g} rad/s exceeds the robot's "
+                     f"{robot.velocity_limit:g} rad/s (robot.yaml joint_velocity_limit)")
+    if bad_start:
+        return TrajectoryResult("error", bad_start, "bad_input", planning_ms=_ms(t0))
     spheres = sphere_array(obstacles)
     core_obstacles = obstacles if config.avoidance else None
     goal_plan = _plan_keyframe(robot, position, tangent, config.plan_options, None, core_obstacles)
@@ -596,6 +612,20 @@ def plan_trajectory(
         min_zmp_margin=float(timed.zmp_margin.min()), min_com_margin=float(timed.com_margin.min()),
         slowdown=timed.slowdown, planning_ms=_ms(t0), **common, **minima,
     )
+
+
+def _bad_start(robot: Robot, start: MotionState) -> str:
+    """Why ``start`` cannot be planned from ("" if it can): non-finite or impossibly fast."""
+    for name in ("q", "qd", "qdd"):
+        value = np.asarray(getattr(start, name), dtype=float)
+        if value.shape != (robot.n_joints,) or not np.all(np.isfinite(value)):
+            return f"start state {name} must be {robot.n_joints} finite numbers"
+    fast = np.abs(start.qd) > _START_SPEED_FACTOR * robot.velocity_limit
+    if np.any(fast):
+        j = int(np.argmax(np.abs(start.qd)))
+        return (f"start state too fast: {robot.joint_names[j]} at {start.qd[j]:.3g} rad/s, above "
+                f"{_START_SPEED_FACTOR} x the robot's {robot.velocity_limit:.3g} rad/s limit")
+    return ""
 
 
 def stop_trajectory(robot: Robot, start: MotionState, config: TrajectoryConfig | None = None) -> Trajectory:

@@ -184,12 +184,13 @@ def test_obstacles_are_bodies_and_the_envelope_distance_is_algorithm_1(robot, pa
         ds = envelope_distances(points, centres, np.full(2, 0.05), robot.envelope_radius, params.obstacle_tolerance)
         assert ds.shape == (2, robot.n_links)
         np.testing.assert_allclose(ds.min(), expected, atol=1e-4)
-        # Move sphere 1 onto the head: the distance goes negative; delete it, and sphere 2 is left.
-        sim.set_obstacles({1: (head, 0.05), 2: (head + (0.3, 0.0, 0.0), 0.05)})
+        # Moving sphere 1 onto the head would put a solid body inside the robot: refused, unchanged.
+        with pytest.raises(ValueError, match="sphere 1 would overlap link_17"):
+            sim.set_obstacles({1: (head, 0.05), 2: (head + (0.3, 0.0, 0.0), 0.05)})
         assert sim.world.sphere_ids == (1, 2)
-        assert sim.min_obstacle_distance() < -0.05
+        assert sim.min_obstacle_distance() == pytest.approx(expected, abs=1e-4)
         sim.step(5)
-        assert pybullet.getContactPoints(sim.world.body, physicsClientId=sim.world.client)  # a solid body
+        assert not pybullet.getContactPoints(sim.world.body, sim.world._spheres[1][0], physicsClientId=sim.world.client)
         sim.set_obstacles({2: (head + (0.3, 0.0, 0.0), 0.07)})
         assert sim.world.sphere_ids == (2,)
         sim.set_obstacles({})

@@ -130,3 +130,12 @@ def test_bad_trajectories_are_rejected(names, times, positions, velocities, matc
 def test_accelerations_need_velocities():
     with pytest.raises(ValueError, match="without velocities"):
         validate_points(NAMES, ("joint_1",), np.array([1.0]), np.zeros((1, 1)), None, np.zeros((1, 1)))
+
+
+def test_positions_outside_the_joint_limits_are_rejected_not_clamped():
+    lower, upper = np.full(len(NAMES), -1.7), np.full(len(NAMES), 1.7)
+    ok = np.array([[1.7, -1.7]])
+    validate_points(NAMES, ("joint_2", "joint_1"), np.array([1.0]), ok, None, None, limits=(lower, upper))
+    with pytest.raises(ValueError, match=r"'joint_1' at point 1 is outside the joint limits"):
+        validate_points(NAMES, ("joint_2", "joint_1"), np.array([1.0, 2.0]), np.array([[0.0, 0.0], [0.0, 1e10]]),
+                        None, None, limits=(lower, upper))

@@ -124,11 +124,12 @@ class SimNode(Node):
 
     def _on_obstacles(self, msg: MarkerArray) -> None:
         try:
-            self._spheres = apply_obstacle_markers(self._spheres, msg, self._cfg.frame_id)
+            spheres = apply_obstacle_markers(self._spheres, msg, self._cfg.frame_id)
+            self._sim.set_obstacles({i: (s.centre, s.radius) for i, s in spheres.items()})
         except ValueError as exc:
             self.get_logger().warning(f"ignored obstacle markers: {exc}")
             return
-        self._sim.set_obstacles({i: (s.centre, s.radius) for i, s in self._spheres.items()})
+        self._spheres = spheres
         self.get_logger().info(f"{len(self._spheres)} sphere obstacle(s) in the world")
 
     def _tick(self) -> None:
@@ -170,8 +171,18 @@ class SimNode(Node):
         for stamp, js in self._joint_samples:
             msg = joint_state_to_msg(self._robot.joint_names, js.positions, js.velocities, js.efforts, stamp)
             self._pub_joints.publish(msg)
-        for sample in self._sim.stability_samples():
-            self._publish_stability(sample)
+        # A free fall (Mg + dP_z/dt ~ 0) or a blown-up simulation has no ZMP: say so and go on
+        # stepping rather than let the exception end the node.
+        try:
+            samples = self._sim.stability_samples()
+        except ValueError as exc:
+            samples = []
+            self.get_logger().error(f"no stability sample this tick: {exc}", throttle_duration_sec=2.0)
+        for sample in samples:
+            try:
+                self._publish_stability(sample)
+            except ValueError as exc:
+                self.get_logger().error(f"stability sample not published: {exc}", throttle_duration_sec=2.0)
         for snapshot in self._distance_snapshots:
             distance = self._sim.min_obstacle_distance(snapshot)
             if distance is not None:

@@ -267,7 +267,8 @@ class Simulation:
             ValueError: for a trajectory to reject (see :func:`~.trajectory.validate_points`,
                 or one that ends in the past); the active one then continues unchanged.
         """
-        validate_points(self.robot.joint_names, names, times, positions, velocities, accelerations)
+        validate_points(self.robot.joint_names, names, times, positions, velocities, accelerations,
+                        limits=(self.robot.lower_limits, self.robot.upper_limits))
         now = self.time
         origin = now if stamp_ns == 0 else stamp_ns / NS_PER_S
         index = [self.robot.joint_index(n) for n in names]
@@ -278,8 +279,24 @@ class Simulation:
         return trajectory
 
     def set_obstacles(self, spheres: Mapping[int, tuple[FloatArray, float]]) -> None:
-        """Make the static sphere obstacles ``spheres``: id -> (centre (3,) m, radius m)."""
-        self._spheres = {int(k): (np.asarray(c, dtype=float), float(r)) for k, (c, r) in spheres.items()}
+        """Make the static sphere obstacles ``spheres``: id -> (centre (3,) m, radius m).
+
+        A sphere that would be created inside the robot (overlapping a link box's enclosing
+        cylinder, radius = the envelope radius) is refused with ValueError and nothing changes:
+        the physics would fling the links out of it.
+        """
+        new = {int(k): (np.asarray(c, dtype=float), float(r)) for k, (c, r) in spheres.items()}
+        if new:
+            frames = self.world.link_motion_from(self.world.read_links(velocities=False)).frames
+            centres = np.array([c for c, _ in new.values()])
+            radii = np.array([r for _, r in new.values()])
+            ds = envelope_distances(chain_points_from_frames(self.robot, frames), centres, radii,
+                                    self.robot.envelope_radius, 0.0)
+            if ds.min() < 0.0:
+                k, j = np.unravel_index(int(np.argmin(ds)), ds.shape)
+                raise ValueError(f"sphere {list(new)[k]} would overlap {self.robot.link_names[j]} by "
+                                 f"{-ds[k, j] * 1e3:.1f} mm: obstacles cannot be placed inside the robot")
+        self._spheres = new
         self.world.set_spheres(self._spheres)
 
     # ---- stepping -----------------------------------------------------------------------

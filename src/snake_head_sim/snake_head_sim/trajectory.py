@@ -23,6 +23,9 @@ from snake_head_planner.types import FloatArray
 _TIME_TOL = 1e-9  # s, segments shorter than this are jumps (far below the 1 ms physics step)
 
 
+_POSITION_LIMIT_TOL = 1e-6  # rad: planned trajectories may sit exactly on a limit
+
+
 @dataclass(frozen=True)
 class JointReference:
     """One sample of the reference: (J,) positions rad, velocities rad/s, accelerations rad/s^2."""
@@ -39,6 +42,7 @@ def validate_points(
     positions: FloatArray,
     velocities: FloatArray | None,
     accelerations: FloatArray | None,
+    limits: tuple[FloatArray, FloatArray] | None = None,
 ) -> None:
     """Raise ValueError, naming the fault, for a trajectory the controller must reject.
 
@@ -49,6 +53,8 @@ def validate_points(
         times: (N,) s from the trajectory start, N >= 1, finite, >= 0, strictly increasing.
         positions: (N, J) rad, finite.
         velocities, accelerations: (N, J) or None, finite; accelerations need velocities.
+        limits: (lower, upper) joint limits (rad) aligned with ``known_names``; positions
+            outside them (beyond _POSITION_LIMIT_TOL) are refused, never clamped.
     """
     if len(names) == 0:
         raise ValueError("trajectory names no joints")
@@ -80,6 +86,17 @@ def validate_points(
             raise ValueError(f"trajectory {label} not finite at point {point}, joint {names[joint]!r}")
     if accelerations is not None and velocities is None:
         raise ValueError("trajectory gives accelerations without velocities")
+    if limits is not None:
+        index = [list(known_names).index(n) for n in names]
+        lower, upper = np.asarray(limits[0])[index], np.asarray(limits[1])[index]
+        arr = np.asarray(positions, dtype=float)
+        outside = (arr < lower - _POSITION_LIMIT_TOL) | (arr > upper + _POSITION_LIMIT_TOL)
+        if np.any(outside):
+            point, joint = np.argwhere(outside)[0]
+            raise ValueError(
+                f"trajectory position {arr[point, joint]:.6g} rad of {names[joint]!r} at point {point} is outside "
+                f"the joint limits [{lower[joint]:.6g}, {upper[joint]:.6g}] rad"
+            )
 
 
 def _segment(

@@ -198,3 +198,11 @@ def test_arclength_inversion(backbone):
         assert direct == pytest.approx(si, abs=1e-9)
     with pytest.raises(ValueError, match="outside"):
         bezier.parameters_at_arclength(ctrl, np.array([backbone.upper.length + 0.01]))
+
+
+def test_huge_tangent_is_just_a_direction(robot):
+    small = build_backbone(robot, [-0.2, 0.05, 0.4], [1.0, 1.0, 0.0])
+    huge = build_backbone(robot, [-0.2, 0.05, 0.4], [1e308, 1e308, 0.0])
+    np.testing.assert_allclose(huge.tangent, small.tangent, atol=1e-15)
+    with pytest.raises(PlanningError, match="zero length"):
+        build_backbone(robot, [-0.2, 0.05, 0.4], [1e-12, 0.0, 0.0])

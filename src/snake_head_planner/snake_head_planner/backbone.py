@@ -152,10 +152,11 @@ def validate_goal(position: FloatArray, tangent: FloatArray) -> tuple[Vec3, Vec3
         raise PlanningError("bad_input", f"goal position must be 3 finite numbers, got {np.asarray(position).tolist()}")
     if r.shape != (3,) or not np.all(np.isfinite(r)):
         raise PlanningError("bad_input", f"goal tangent must be 3 finite numbers, got {np.asarray(tangent).tolist()}")
-    norm = float(np.linalg.norm(r))
-    if norm < _TANGENT_MIN_NORM:
+    scale = float(np.abs(r).max())  # normalise in two steps: 1e308-sized input must not overflow
+    if scale == 0.0 or scale * float(np.linalg.norm(r / scale)) < _TANGENT_MIN_NORM:
         raise PlanningError("bad_input", f"goal tangent {r.tolist()} has zero length")
-    return p, r / norm
+    unit = r / scale
+    return p, unit / np.linalg.norm(unit)
 
 
 @dataclass(frozen=True)

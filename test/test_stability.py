@@ -18,7 +18,6 @@ from snake_head_planner.robot import load_robot
 from snake_head_planner.stability import (
     GRAVITY,
     StaticStability,
-    ZmpEstimator,
     angular_velocities,
     centre_of_mass,
     momenta,
@@ -338,32 +337,6 @@ def test_momenta_against_cross_products(robot):
     np.testing.assert_allclose(p_tot, (m * v).sum(axis=1))
     spin = np.einsum("tjab,jbc,tjdc,tjd->tja", rot, robot.link_inertias, rot, w)
     np.testing.assert_allclose(l_tot, (np.cross(c, m * v) + spin).sum(axis=1), atol=1e-14)
-
-
-def test_streaming_estimator_equals_batch_interior(robot, raised_q):
-    rng = np.random.default_rng(7)
-    times = np.cumsum(rng.uniform(0.8e-3, 1.2e-3, size=60))
-    qs = np.outer(np.sin(8.0 * times), raised_q)
-    batch = zmp_of_motion(robot, qs, times, p_z=0.0)
-    frames = link_frames(robot, qs)
-    est = ZmpEstimator(robot.link_masses, robot.link_inertias)
-    out = [est.update(t, c, r) for t, c, r in zip(times, link_centres(robot, frames), frames[..., :3, :3])]
-    assert all(o is None for o in out[: est.latency + 2])
-    stamps = np.array([o[0] for o in out[4:]])
-    np.testing.assert_array_equal(stamps, times[2:-2])
-    np.testing.assert_allclose(np.array([o[1] for o in out[4:]]), batch[2:-2], atol=1e-13)
-    est.reset()
-    assert est.update(times[0], link_centres(robot, frames[0]), frames[0, :, :3, :3]) is None
-
-
-def test_streaming_estimator_rejects_bad_input(robot):
-    est = ZmpEstimator(robot.link_masses, robot.link_inertias)
-    c, r = np.zeros((robot.n_links, 3)), np.tile(np.eye(3), (robot.n_links, 1, 1))
-    est.update(0.0, c, r)
-    with pytest.raises(ValueError, match="time must increase"):
-        est.update(0.0, c, r)
-    with pytest.raises(ValueError, match="com_positions"):
-        est.update(1.0, c[:3], r)
 
 
 def test_free_fall_has_no_zmp():

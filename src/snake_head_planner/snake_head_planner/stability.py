@@ -12,7 +12,6 @@ seconds; rotations are link-to-world 3x3 matrices.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -454,90 +453,3 @@ def zmp_of_motion(
     return zmp_from_link_states(
         robot.link_masses, robot.link_inertias, link_centres(robot, frames), frames[..., :3, :3], times, g=g, p_z=p_z
     )
-
-
-class ZmpEstimator:
-    """Streaming ZMP for a simulation that sees one state per step (e.g. at 1 kHz).
-
-    :meth:`update` takes the newest link state and returns the ZMP of the sample two steps
-    back, computed as :func:`zmp_from_link_states` computes an interior sample: a sample's
-    velocities by central differences over its neighbours, then the momentum rates by central
-    differences over the neighbouring momenta (Eqs. 29-42). Each call is a few numpy
-    operations over the (N, 3, 3) link arrays, no per-link Python loop.
-
-    Args:
-        masses: (N,) kg.
-        inertias: (N, 3, 3) link inertias about the link centres, link frame, kg m^2.
-        g: gravity, m/s^2.
-        p_z: height of the ZMP plane, m (the paper: 0).
-    """
-
-    def __init__(self, masses: FloatArray, inertias: FloatArray, g: float = GRAVITY, p_z: float = 0.0) -> None:
-        self._m = np.array(masses, dtype=float)
-        self._inertia = np.array(inertias, dtype=float)
-        if self._m.ndim != 1 or self._inertia.shape != (self._m.shape[0], 3, 3):
-            raise ValueError(
-                f"masses (N,) and inertias (N, 3, 3) expected, got {self._m.shape} and {self._inertia.shape}"
-            )
-        self._total = float(self._m.sum())
-        self._mg = self._total * float(g)
-        self._p_z = float(p_z)
-        self._states: deque[tuple[float, FloatArray, FloatArray]] = deque(maxlen=3)
-        self._momenta: deque[tuple[float, FloatArray, FloatArray]] = deque(maxlen=3)  # (t, com, [P, L])
-
-    @property
-    def latency(self) -> int:
-        """Samples between the newest state and the one whose ZMP :meth:`update` returns (2)."""
-        return 2
-
-    def reset(self) -> None:
-        """Forget all samples (after a simulation reset or a jump in time)."""
-        self._states.clear()
-        self._momenta.clear()
-
-    @staticmethod
-    def _weights(t0: float, t1: float, t2: float) -> tuple[float, float, float]:
-        """Second-order central first-derivative weights at t1 for non-uniform spacing."""
-        h1, h2 = t1 - t0, t2 - t1
-        return -h2 / (h1 * (h1 + h2)), (h2 - h1) / (h1 * h2), h1 / (h2 * (h1 + h2))
-
-    def update(self, t: float, com_positions: FloatArray, rotations: FloatArray) -> tuple[float, FloatArray] | None:
-        """Add the state at time ``t`` (s): link centres (N, 3), m, and rotations (N, 3, 3).
-
-        Returns:
-            ``(t_k, zmp)`` with ``zmp`` (2,) in metres for the sample ``latency`` steps before
-            this one; ``None`` while fewer than five samples have been seen since construction
-            or :meth:`reset`.
-
-        Raises:
-            ValueError: for a time not after the previous one, arrays of the wrong shape, or
-                free fall (M g + dP_z/dt = 0).
-        """
-        n = self._m.shape[0]
-        c = np.array(com_positions, dtype=float)
-        rot = np.array(rotations, dtype=float)
-        if c.shape != (n, 3) or rot.shape != (n, 3, 3):
-            raise ValueError(f"com_positions ({n}, 3) and rotations ({n}, 3, 3) expected, got {c.shape}, {rot.shape}")
-        t = float(t)
-        if self._states and not t - self._states[-1][0] > _TIME_STEP_TOL:
-            raise ValueError(f"time must increase: got t = {t!r} after {self._states[-1][0]!r}")
-        self._states.append((t, c, rot))
-        if len(self._states) < 3:
-            return None
-        (t0, c0, r0), (t1, c1, r1), (t2, c2, r2) = self._states
-        w0, w1, w2 = self._weights(t0, t1, t2)
-        c_dot = w0 * c0 + w1 * c1 + w2 * c2
-        omega_body = _body_rates(r1, w0 * r0 + w1 * r1 + w2 * r2)
-        p_tot, l_tot = _momenta_body(self._m, self._inertia, c1, r1, c_dot, omega_body)
-        self._momenta.append((t1, self._m @ c1 / self._total, np.concatenate((p_tot, l_tot))))
-        if len(self._momenta) < 3:
-            return None
-        (s0, _, h0), (s1, com, h1), (s2, _, h2) = self._momenta
-        v0, v1, v2 = self._weights(s0, s1, s2)
-        rate = v0 * h0 + v1 * h1 + v2 * h2  # [dP/dt, dL/dt]
-        denom = self._mg + rate[2]
-        if abs(denom) < _DENOMINATOR_TOL:
-            raise ValueError(f"M g + dP_z/dt = {denom:.3g} N at t = {s1!r}: no ZMP in free fall")
-        px = (self._mg * com[0] + self._p_z * rate[0] - rate[4]) / denom  # Eq. (41)
-        py = (self._mg * com[1] + self._p_z * rate[1] + rate[3]) / denom  # Eq. (42)
-        return s1, np.array((px, py))

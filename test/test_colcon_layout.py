@@ -75,21 +75,38 @@ def test_umbrella_command_runs_from_the_install(install):
 def test_ros_executables_start_and_stop_on_sigint(install, tmp_path):
     nodes = [(pkg, exe) for pkg, names in SPEC_EXECUTABLES.items() for exe in names
              if exe != "snake-head" and exe in declared_scripts(pkg)]
-    with isolated_domain(tmp_path / "ros_log") as (_, env):
-        _start_and_stop(install, nodes, env)
+    assert nodes, "no ROS executable declared"
+    with isolated_domain(tmp_path / "ros_log") as (domain, env):
+        import rclpy
 
-
-def _start_and_stop(install: Path, nodes: list[tuple[str, str]], env: dict) -> None:
-    for pkg, exe in nodes:
-        proc = _run_installed(install, f"install/{pkg}/lib/{pkg}/{exe}", env=env,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain)
+        watcher = rclpy.create_node("colcon_layout_test", context=context)
         try:
-            time.sleep(3.0)
-            assert proc.poll() is None, f"{exe} exited early: {proc.communicate()[1]}"
+            for pkg, exe in nodes:
+                _start_and_stop(install, pkg, exe, env, watcher, tmp_path)
+        finally:
+            watcher.destroy_node()
+            rclpy.try_shutdown(context=context)
+
+
+def _start_and_stop(install: Path, pkg: str, exe: str, env: dict, watcher, tmp_path: Path) -> None:
+    """Start the installed executable, wait until its node is on the graph (not a fixed
+    sleep: a slow start must not meet SIGINT before rclpy handles it), then SIGINT it."""
+    log = tmp_path / f"{exe}.log"
+    with open(log, "w") as out:
+        proc = _run_installed(install, f"install/{pkg}/lib/{pkg}/{exe}", env=env, stdout=out, stderr=subprocess.STDOUT)
+        try:
+            deadline = time.monotonic() + 30.0
+            while exe not in watcher.get_node_names() and time.monotonic() < deadline and proc.poll() is None:
+                time.sleep(0.1)
+            assert proc.poll() is None, f"{exe} exited early: {log.read_text()}"
+            assert exe in watcher.get_node_names(), f"{exe} never appeared on the ROS graph: {log.read_text()}"
             proc.send_signal(signal.SIGINT)
-            _, err = proc.communicate(timeout=20)
-            assert proc.returncode in (0, -signal.SIGINT, 130), f"{exe}: {err}"
-            assert "Traceback" not in err, err
+            proc.wait(timeout=20)
+            text = log.read_text()
+            assert proc.returncode in (0, -signal.SIGINT, 130), f"{exe}: {text}"
+            assert "Traceback" not in text, text
         finally:
             if proc.poll() is None:
                 proc.kill()

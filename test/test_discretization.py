@@ -162,8 +162,10 @@ def test_local_energy_of_the_base_is_length_over_r_squared(robot, backbone):
     np.testing.assert_allclose(disc.local_energy[:8], robot.link_lengths[:8] / r**2, rtol=1e-12)
     assert disc.local_energy.shape == (17,)
     assert np.all(disc.local_energy[8:] > 0)
-    # the paper's lower bound of E_t (Sec. 3.2) is the base's largest local energy: 2.01563
-    assert disc.local_energy[:8].max() == pytest.approx(2.01563, rel=0.02)
+    # the paper's lower bound of E_t (Sec. 3.2) is the base's largest local energy, 2.01563;
+    # ours is 1.5 % higher, the square of the 48.2 vs ≈ 47.85 deg base-angle difference
+    gap = disc.local_energy[:8].max() / 2.01563 - 1.0
+    assert gap == pytest.approx((48.2 / 47.85) ** 2 - 1.0, abs=0.002)
 
 
 def test_torsion_is_zero_not_nan_where_the_curve_is_straight():

@@ -48,9 +48,12 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_plan)
 
 
-def _options(args: argparse.Namespace) -> PlanOptions:
+def _options(args: argparse.Namespace, robot: Robot) -> PlanOptions:
     if args.k is not None and not (args.k > 0 and math.isfinite(args.k)):
         raise CommandError(f"--k must be a positive length, got {args.k}")
+    n_upper = robot.n_links - robot.n_base_links
+    if not 1 <= args.window <= n_upper:
+        raise CommandError(f"--window must be 1..{n_upper} links (the upper part has {n_upper}), got {args.window}")
     try:
         modified = ModifiedOptions(energy_threshold=args.energy_threshold, window=args.window)
     except ValueError as exc:
@@ -105,7 +108,7 @@ def run_plan(args: argparse.Namespace) -> int:
     if args.batch is not None and (args.position is not None or args.tangent is not None):
         raise CommandError("give either --batch or --position/--tangent, not both")
     robot = _load_robot(args.robot)
-    options = _options(args)
+    options = _options(args, robot)
     if args.batch is not None:
         return _run_batch(robot, options, args.batch)
     plan = plan_head_pose(robot, args.position, args.tangent, options)

@@ -48,7 +48,7 @@ _PARAMS = (  # name, description with unit, (low, high) or None, read_only; defa
     ("robot_file", "robot description file; empty = config/robot.yaml", None, True),
     ("method", "discretization: auto, curvature_torsion or modified", None, True),
     ("energy_threshold", "E_t of the modified method, 1/m (Eq. 23)", (0.0, 1e9), True),
-    ("window", "m0, links fitted together by the modified method", (1, 16), True),
+    ("window", "m0, links fitted together by the modified method (the upper part has 9)", (1, 9), True),
     ("k", "predefined |P4 - P3|, m; 0 = a quarter of the upper part", (0.0, 2.0), True),
     ("joint_velocity_limit", "rad/s, every joint", (1e-3, 20.0), False),
     ("joint_acceleration_limit", "rad/s^2, every joint", (1e-3, 500.0), False),

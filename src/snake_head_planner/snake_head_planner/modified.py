@@ -196,7 +196,8 @@ def discretize_modified(
     Args:
         samples: the backbone sampled by ``discretization.sample_backbone``.
         initial_q: (16,) warm start for the optimised joints (e.g. the previous keyframe);
-            default the curvature–torsion angles.
+            default the curvature–torsion angles. With a warm start (and ``global_refine``)
+            the windows are skipped: they only provide the joint fit's initial guess.
         gate: the paper's energy gate; False optimises from the first upper link even when
             no local energy exceeds E_t (``--method modified``).
 
@@ -225,6 +226,11 @@ def discretize_modified(
     start_link = n_k
     t_first = t_start = float(samples.knot_parameters[start_link - 1 - nb])
     knots = []
+    if initial_q is not None and options.global_refine:
+        # a warm start (the previous keyframe, the previous avoidance candidate) already is
+        # the initial guess the windows exist to provide: go straight to the joint fit
+        start_link = robot.n_links + 1
+        knots = list(np.maximum.accumulate(np.maximum(knots0[n_k - nb :], t_first)))
     while start_link <= robot.n_links:
         stop = min(start_link + options.window - 1, robot.n_links)
         links = range(start_link, stop + 1)

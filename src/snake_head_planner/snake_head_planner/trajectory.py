@@ -77,6 +77,7 @@ _MIN_SAMPLES_PER_SEGMENT = 8  # dense samples per segment at least, so short seg
 _STRETCH_MARGIN = 1.05  # a violating segment is stretched 5 % beyond the estimate so the loops converge
 _LIMIT_TOL = 1e-6  # relative overshoot of a rate limit accepted (round-off of the spline)
 _MAX_TIMING_ITERATIONS = 40
+_ZMP_OVERSAMPLE = 4  # ZMP samples per check_dt
 _MAX_DURATION = 600.0  # s: a longer motion is refused (and bounds the dense sampling's memory)
 # A start state faster than this many times the robot's hardware velocity limit is not a
 # state the robot can be in: refused as bad input rather than planned from.
@@ -474,7 +475,9 @@ def _time_for_zmp(points: FloatArray, start: MotionState, config: TrajectoryConf
     for iteration in range(_MAX_ZMP_ITERATIONS):
         spline, durations = _time_for_limits(points, durations, start, config)
         knots = np.concatenate(([0.0], np.cumsum(durations)))
-        t, segment = _dense_times(knots, config.check_dt)
+        # the ZMP's finite differences need a finer grid than the other checks: at check_dt
+        # they smooth the acceleration peaks away (a 5 mm margin became -0.2 mm in between)
+        t, segment = _dense_times(knots, config.check_dt / _ZMP_OVERSAMPLE)
         q = spline(t)
         frames = link_frames(robot, q)
         zmp = stability.zmp_of_motion(robot, q, t)
@@ -520,8 +523,11 @@ def _output(spline: BPoly, knots: FloatArray, config: TrajectoryConfig, keyframe
     return Trajectory(times, pos, vel, acc, spline, knots.copy(), keyframes.copy())
 
 
-def _dense_check(robot: Robot, timed: _Timed, config: TrajectoryConfig, spheres: FloatArray) -> dict:
-    """Limits, self-collision, ground and obstacles at every dense sample; their minima."""
+def _dense_check(robot: Robot, fine: _Timed, config: TrajectoryConfig, spheres: FloatArray) -> dict:
+    """Limits, self-collision, ground and obstacles every ``check_dt`` (every _ZMP_OVERSAMPLE-th
+    sample of the ZMP grid, and the last); their minima."""
+    keep = np.unique(np.append(np.arange(0, fine.t.shape[0], _ZMP_OVERSAMPLE), fine.t.shape[0] - 1))
+    timed = dataclasses.replace(fine, t=fine.t[keep], q=fine.q[keep], frames=fine.frames[keep])
     batch = validity.check_configurations(robot, timed.q, self_collision="all")
     bad_limits = ~batch.limits_ok
     if bad_limits.any():

@@ -476,13 +476,17 @@ def _time_for_zmp(points: FloatArray, start: MotionState, config: TrajectoryConf
         spline, durations = _time_for_limits(points, durations, start, config)
         knots = np.concatenate(([0.0], np.cumsum(durations)))
         # the ZMP's finite differences need a finer grid than the other checks: at check_dt
-        # they smooth the acceleration peaks away (a 5 mm margin became -0.2 mm in between)
+        # they smooth the acceleration peaks away (test_fast_limits_are_slowed_down_for_the_zmp:
+        # a planned 5 mm margin was -0.2 mm in between at check_dt)
         t, segment = _dense_times(knots, config.check_dt / _ZMP_OVERSAMPLE)
         q = spline(t)
         frames = link_frames(robot, q)
         zmp = stability.zmp_of_motion(robot, q, t)
         com = stability.centre_of_mass(robot, frames)[:, :2]
-        both = support_margins(robot, np.concatenate((frames, frames)), np.concatenate((zmp, com)))
+        # one support polygon per check_dt (hulls are the costly part; ground points move
+        # well under a millimetre in between), the ZMP and CoM tested at every fine sample
+        hull_frames = frames[(np.arange(t.shape[0]) // _ZMP_OVERSAMPLE) * _ZMP_OVERSAMPLE]
+        both = support_margins(robot, np.concatenate((hull_frames, hull_frames)), np.concatenate((zmp, com)))
         m_zmp, m_com = both[: t.shape[0]], both[t.shape[0]:]
         timed = _Timed(spline, knots, t, q, frames, m_zmp, m_com, float(stretch.max()))
         bad = m_zmp < config.zmp_margin

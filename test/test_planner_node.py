@@ -87,6 +87,8 @@ class Harness:
             self.node.create_subscription(MarkerArray, topics.PLAN_MARKERS, self.markers.append, qos.PLAN_MARKERS_QOS),
         ]
         self._stamp = time.time_ns()
+        self._joint_state = None
+        self.node.create_timer(0.02, self._republish)
 
     def spin_until(self, predicate, timeout: float = REPLY_TIMEOUT) -> bool:
         deadline = time.monotonic() + timeout
@@ -104,9 +106,16 @@ class Harness:
         assert ok, "the planner node did not show up on the graph"
 
     def send_joint_state(self, q, names=None) -> None:
+        """Publish this joint state from now on at 50 Hz, as a sim would, and give the node
+        half a second of them before the next goal (messages on two topics have no order)."""
         names = self.robot.joint_names if names is None else names
-        self.joint_pub.publish(joint_state_to_msg(names, q, np.zeros(len(q))))
-        self.spin_until(lambda: False, 0.2)  # let the node take it before the next goal
+        self._joint_state = joint_state_to_msg(names, q, np.zeros(len(q)))
+        self._republish()
+        self.spin_until(lambda: False, 0.5)
+
+    def _republish(self) -> None:
+        if self._joint_state is not None:
+            self.joint_pub.publish(self._joint_state)
 
     def send_goal(self, position, tangent, frame_id: str = "world") -> str:
         self._stamp += 1_000_000

@@ -131,3 +131,13 @@ def test_batch_of_good_goals_exits_zero(tmp_path):
 def test_missing_batch_file():
     res = snake_head("plan", "--batch", "/nonexistent/goals.jsonl")
     assert res.returncode != 0 and "cannot read" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_a_closed_pipe_is_not_a_traceback():
+    """`snake-head plan ... | head -1`: the reader leaves early; the command exits quietly."""
+    proc = subprocess.Popen([sys.executable, "-m", "snake_head_sim.cli", "plan", "--position", "-0.2", "0.05", "0.4",
+                             "--tangent", "1", "0", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # nobody reads: the first print hits a closed pipe
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=120)
+    assert "Traceback" not in err and proc.returncode == 0

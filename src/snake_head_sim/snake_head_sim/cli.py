@@ -7,6 +7,7 @@ command exits 0 on success and non-zero with a one-line reason on stderr otherwi
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from snake_head_planner.cli import CommandError, add_plan_parser
@@ -37,6 +38,10 @@ def main(argv: list[str] | None = None) -> int:
     except CommandError as exc:
         print(f"snake-head {args.command}: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:
+        # the reader went away (`snake-head plan ... | head`): not an error of ours, no traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print(f"snake-head {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -26,7 +26,6 @@ from .discretization import (
     Discretization,
     discretization_error,
     discretize_curvature_torsion,
-    local_energies,
 )
 from .geometry import cross
 from .kinematics import chain_points_from_frames, link_frames
@@ -206,7 +205,7 @@ def discretize_modified(
     """
     options = ModifiedOptions() if options is None else options
     ct = discretize_curvature_torsion(robot, backbone, samples)
-    energy = local_energies(samples)
+    energy = ct.local_energy  # Eq. (23), already computed with the curvature–torsion angles
     n_k = first_link_over_threshold(energy, options.energy_threshold)
     if n_k is None and gate:
         return ct, ModifiedResult(None, np.empty(0), robot.total_length, ct.error, ())

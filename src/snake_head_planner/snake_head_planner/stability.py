@@ -198,30 +198,40 @@ def static_stability(robot: Robot, q: FloatArray, base_frame: FloatArray | None 
     return static_stability_from_frames(robot, link_frames(robot, q, base_frame))
 
 
-def static_margins_from_frames(robot: Robot, frames: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Batched static stability: CoM (..., 3) and its signed margin (...), m, for link frames
-    (..., 17, 4, 4).
+def support_margins(
+    robot: Robot, frames: FloatArray, ground_points: FloatArray, key_grid: float = 1e-12
+) -> FloatArray:
+    """Signed margins (...), m (> 0 inside), of ground points (..., 2) to the support polygon
+    (:func:`support_polygon`) of each configuration's link frames (..., 17, 4, 4).
 
-    One convex hull per distinct set of ground points (the workspace study shares one base over
-    its raised configurations, so this is a handful of hulls for any batch size).
+    One convex hull per distinct set of ground points: configurations whose ground points
+    agree on a ``key_grid`` (m) grid share a hull. The default only absorbs float noise in the
+    FK (the workspace study shares one base over its raised configurations: a handful of
+    hulls for any batch size); a coarser grid trades exactness for fewer hulls.
     """
-    frames = np.asarray(frames, dtype=float)
-    com = centre_of_mass(robot, frames)
-    pts = chain_points_from_frames(robot, frames)
+    pts = chain_points_from_frames(robot, np.asarray(frames, dtype=float))
     batch = pts.shape[:-2]
     flat_pts = pts.reshape((-1,) + pts.shape[-2:])
     flat_mask = ground_contact_mask(robot, flat_pts)
-    flat_com = com.reshape(-1, 3)[:, :2]
+    flat_xy = np.asarray(ground_points, dtype=float).reshape(-1, 2)
     margins = np.empty(flat_pts.shape[0])
-    # Round to 1e-12 m before grouping so float noise in FK does not split identical bases;
-    # points off the ground are zeroed so they do not split groups either.
-    keys = np.concatenate((flat_mask, np.round(flat_pts[..., :2] * flat_mask[..., None], 12).reshape(flat_pts.shape[0], -1)), axis=1)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    # points off the ground are zeroed so they do not split groups
+    grid = np.round(flat_pts[..., :2] * flat_mask[..., None] / key_grid).reshape(flat_pts.shape[0], -1)
+    _, first, inverse = np.unique(np.concatenate((flat_mask, grid), axis=1), axis=0,
+                                  return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
     for group, idx in enumerate(first):
         members = inverse == group
-        margins[members] = signed_margin(_hull_ccw(flat_pts[idx][flat_mask[idx], :2]), flat_com[members])
-    return com, margins.reshape(batch)
+        margins[members] = signed_margin(_hull_ccw(flat_pts[idx][flat_mask[idx], :2]), flat_xy[members])
+    return margins.reshape(batch)
+
+
+def static_margins_from_frames(robot: Robot, frames: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Batched static stability: CoM (..., 3) and its signed margin (...), m, for link frames
+    (..., 17, 4, 4) (:func:`support_margins` of the CoM's ground projection)."""
+    frames = np.asarray(frames, dtype=float)
+    com = centre_of_mass(robot, frames)
+    return com, support_margins(robot, frames, com[..., :2])
 
 
 def static_margins(

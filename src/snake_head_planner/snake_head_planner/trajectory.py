@@ -56,7 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import BPoly
 
-from . import bezier, stability, validity
+from . import avoidance, bezier, stability, validity
 from .backbone import Backbone
 from .discretization import rest_joint_positions
 from .kinematics import chain_points_from_frames, link_frames
@@ -71,7 +71,7 @@ _POLYGON_KEY_GRID = 1e-4  # m
 # A motion may graze the ground by this much between samples, where it lifts a link lying flat
 # (the interpolated chain dips ~1e-7 m there); far below any contact model's slop.
 GROUND_GRAZE = 1e-5  # m
-OBSTACLE_TOLERANCE = 1e-4  # m, the paper's tolerance length l_t in d_min (Sec. 4.2)
+OBSTACLE_TOLERANCE = avoidance.TOLERANCE_LENGTH  # m, the paper's l_t in d_min (Sec. 4.2)
 _MIN_SEGMENT = 0.05  # s, shortest keyframe-to-keyframe time (keeps the spline well conditioned)
 _MIN_SAMPLES_PER_SEGMENT = 8  # dense samples per segment at least, so short segments' peaks are seen
 _STRETCH_MARGIN = 1.05  # a violating segment is stretched 5 % beyond the estimate so the loops converge
@@ -259,51 +259,25 @@ def head_path(
 
 
 def sphere_array(obstacles: object) -> FloatArray:
-    """(M, 4) spheres ``[x, y, z, radius]`` (m) from an (M, 4) array or objects with ``centre``/``radius``."""
-    if obstacles is None:
-        return np.zeros((0, 4))
-    items = list(obstacles) if not isinstance(obstacles, np.ndarray) else obstacles
-    if len(items) and hasattr(items[0], "centre"):
-        return np.array([[*np.asarray(s.centre, dtype=float), float(s.radius)] for s in items])
-    arr = np.asarray(items, dtype=float).reshape(-1, 4)
-    if not np.all(np.isfinite(arr)) or np.any(arr[:, 3] <= 0.0):
-        raise ValueError(f"spheres must be finite [x, y, z, radius > 0] rows, got {arr.tolist()}")
-    return arr
+    """(M, 4) spheres ``[x, y, z, radius]`` (m) from anything ``avoidance.to_spheres`` takes
+    (an (M, 4) array, objects with ``centre``/``radius``, None); ValueError for a bad one."""
+    return avoidance.sphere_array(avoidance.to_spheres(obstacles))
 
 
 def obstacle_distances(robot: Robot, frames: FloatArray, spheres: FloatArray) -> FloatArray:
-    """(...) d_min of the paper's Sec. 4.2 for link frames (..., 17, 4, 4) and spheres (M, 4).
-
-    ``d − r_i − R − l_t`` minimised over links and spheres: d is the distance of a sphere's
-    centre to a link axis segment, r_i its radius, R the link envelope radius, l_t the
-    tolerance length. +inf without spheres.
-    """
+    """(...) d_min of the paper's Sec. 4.2 for link frames (..., 17, 4, 4) and spheres (M, 4):
+    Algorithm 1's ``d − r_i − R − l_t`` (``avoidance.link_clearances``) minimised over links
+    and spheres; +inf without spheres."""
     frames = np.asarray(frames, dtype=float)
     if spheres.shape[0] == 0:
         return np.full(frames.shape[:-3], np.inf)
-    start = frames[..., :, None, :3, 3]  # (..., 17, 1, 3)
-    axis = frames[..., :, None, :3, 0]
-    rel = spheres[:, :3] - start  # (..., 17, M, 3)
-    along = np.clip(np.einsum("...k,...k->...", rel, axis), 0.0, robot.link_lengths[:, None])
-    d = np.linalg.norm(rel - along[..., None] * axis, axis=-1)
-    gap = d - spheres[:, 3] - robot.envelope_radius - OBSTACLE_TOLERANCE
-    return gap.min(axis=(-2, -1))
+    return avoidance.link_clearances(robot, frames, spheres, OBSTACLE_TOLERANCE).ds.min(axis=(-2, -1))
 
 
 def support_margins(robot: Robot, frames: FloatArray, ground_points: FloatArray) -> FloatArray:
     """(T,) signed margin (m, > 0 inside) of ground points (T, 2) to each sample's support
-    polygon (``stability.support_polygon``: base joints plus chain points still on the ground);
-    samples with the same ground points share one hull."""
-    points = chain_points_from_frames(robot, frames)
-    masks = stability.ground_contact_mask(robot, points)
-    groups: dict[bytes, list[int]] = {}
-    for i, (pts, mask) in enumerate(zip(points, masks)):
-        groups.setdefault(mask.tobytes() + np.round(pts[mask, :2] / _POLYGON_KEY_GRID).tobytes(), []).append(i)
-    out = np.empty(points.shape[0])
-    for members in groups.values():
-        poly = stability.support_polygon(robot, points[members[0]])
-        out[members] = stability.signed_margin(poly, ground_points[members])
-    return out
+    polygon; samples whose ground points agree to _POLYGON_KEY_GRID share one hull."""
+    return stability.support_margins(robot, frames, ground_points, key_grid=_POLYGON_KEY_GRID)
 
 
 # ---- keyframes -------------------------------------------------------------------------------

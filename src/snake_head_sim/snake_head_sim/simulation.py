@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snake_head_planner import stability
+from snake_head_planner.avoidance import segment_clearances
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.kinematics import chain_points_from_frames, link_centres, link_frames
 from snake_head_planner.robot import Robot
@@ -142,24 +143,11 @@ def hull_ccw(points: FloatArray) -> FloatArray:
 def envelope_distances(
     chain_points: FloatArray, centres: FloatArray, radii: FloatArray, envelope_radius: float, tolerance: float
 ) -> FloatArray:
-    """Algorithm 1's ds(i, j) = |c_i - p(i, j)| - r_i - R - l_t for every sphere i and link j.
-
-    Args:
-        chain_points: (L + 1, 3) link end points Q_1..Q_{L+1} (tail, joints, head tip), m.
-        centres: (S, 3) sphere centres, m. radii: (S,) m.
-        envelope_radius: R, the links' envelope cylinder radius, m.
-        tolerance: l_t, m.
-
-    Returns:
-        (S, L) signed surface distances, m (< 0: the envelope overlaps the sphere).
-    """
-    q0 = chain_points[:-1]
-    seg = chain_points[1:] - q0  # (L, 3)
-    rel = centres[:, None, :] - q0[None, :, :]  # (S, L, 3)
-    t = np.clip(np.einsum("sld,ld->sl", rel, seg) / np.einsum("ld,ld->l", seg, seg), 0.0, 1.0)
-    closest = q0[None] + t[..., None] * seg[None]
-    d = np.linalg.norm(centres[:, None, :] - closest, axis=-1)
-    return d - radii[:, None] - envelope_radius - tolerance
+    """Algorithm 1's ds(i, j) = |c_i - p(i, j)| - r_i - R - l_t for every sphere i and link j:
+    (S, L) m (< 0: the envelope overlaps the sphere), the planner's own computation
+    (``avoidance.segment_clearances``) for link end points (L + 1, 3), centres (S, 3), radii (S,)."""
+    spheres = np.column_stack((np.asarray(centres, dtype=float).reshape(-1, 3), np.asarray(radii, dtype=float)))
+    return segment_clearances(chain_points[:-1], chain_points[1:], spheres, envelope_radius, tolerance).ds
 
 
 @dataclass

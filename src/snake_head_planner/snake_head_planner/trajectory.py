@@ -308,14 +308,12 @@ def _check_configuration(
         return "self_collision", f"self-collision of {a} and {b} ({-d:.3g} m deep)"
     if not v.ground.ok:
         return "ground", f"{v.ground.upper_lowest_link} {-v.ground.upper_min_clearance:.3g} m below the ground"
-    frames = link_frames(robot, q)
-    com = stability.centre_of_mass(robot, frames)[:2]
-    margin = float(support_margins(robot, frames[None], com[None])[0])
+    margin = v.stability.margin  # the CoM against stability.support_polygon, as in the dense checks
     if margin <= config.zmp_margin:
         return "unstable", (f"centre of mass {margin:.3g} m inside the support polygon "
                             f"(needs > {config.zmp_margin:.3g} m)")
     if config.avoidance and spheres.shape[0]:
-        d = float(obstacle_distances(robot, frames, spheres))
+        d = float(obstacle_distances(robot, link_frames(robot, q), spheres))
         if d < config.obstacle_clearance:
             return "obstacles", (f"a link comes within {d:.3g} m of an obstacle "
                                  f"(needs >= {config.obstacle_clearance:.3g} m)")
@@ -698,7 +696,7 @@ def plan_options(method: str, k: float | None, energy_threshold: float, window: 
     """:class:`PlanOptions` for keyframes from the node's settings.
 
     The façade's own validity check is off: :func:`plan_trajectory` checks every keyframe
-    itself, with the contact support polygon instead of Eq. (25)'s base polygon.
+    itself (the same checks, with its stricter ``zmp_margin`` and the obstacle clearance).
     """
     return PlanOptions(k=k, method=method, check_validity=False,
                        modified=ModifiedOptions(energy_threshold=energy_threshold, window=window))

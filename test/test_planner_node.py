@@ -27,6 +27,7 @@ from snake_head_msgs_py import qos, topics  # noqa: E402
 from snake_head_msgs_py.goal import goal_to_msg  # noqa: E402
 from snake_head_msgs_py.joint_state import joint_state_to_msg  # noqa: E402
 from snake_head_msgs_py.obstacles import Sphere, spheres_to_marker_array  # noqa: E402
+from snake_head_msgs_py.plan_markers import plan_markers_from_msg  # noqa: E402
 from snake_head_msgs_py.plan_status import plan_status_from_msg  # noqa: E402
 from snake_head_msgs_py.stamps import ns_from_time  # noqa: E402
 from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
@@ -233,8 +234,11 @@ def test_goal_from_the_joint_state_gives_a_checked_trajectory(harness, robot, st
     assert path.header.frame_id == "world" and len(path.poses) > 10
     np.testing.assert_allclose([path.poses[-1].pose.position.x, path.poses[-1].pose.position.y,
                                 path.poses[-1].pose.position.z], GOAL_B[0], atol=1e-9)
-    namespaces = {m.ns for m in harness.markers[-1].markers}
-    assert {"control_points", "backbone", "links"} <= namespaces
+    shown = plan_markers_from_msg(harness.markers[-1])
+    np.testing.assert_allclose(shown["control_points"][-1], GOAL_B[0], atol=1e-9)  # P4 = the goal
+    np.testing.assert_allclose(shown["backbone"][-1], GOAL_B[0], atol=1e-9)
+    assert shown["links"].shape == (18, 3)
+    assert np.linalg.norm(shown["links"][-1] - GOAL_B[0]) <= status.values["head_error_m"] + 1e-6
 
 
 def test_without_joint_states_the_motion_starts_at_rest(harness, robot):

@@ -212,9 +212,16 @@ def test_obstacle_distance_is_published(sim):
     expected = envelope_distances(chain_points(robot, q), centre[None], np.array([0.05]), robot.envelope_radius, 1e-4).min()
     assert client.distances[-1] == pytest.approx(expected, abs=0.005)
     client.obstacles.publish(spheres_to_marker_array([], replace_all=True))
-    client.spin_sim(0.3)  # the delete is in effect (readings taken before it may still arrive)
-    count = len(client.distances)
-    client.spin_sim(0.5)
+    # At real-time factor 0 the sim runs ahead of a loaded machine's message delivery: wait
+    # for a quiet half second of sim time (the delete in effect), then expect no more.
+    deadline = time.monotonic() + 30.0
+    while True:
+        count = len(client.distances)
+        client.spin_sim(0.5)
+        if len(client.distances) == count:
+            break
+        assert time.monotonic() < deadline, "min obstacle distance still published after the delete"
+    client.spin_sim(1.0)
     assert len(client.distances) == count  # nothing published without obstacles
 
 

@@ -3,7 +3,8 @@
 Pure conversion functions between numpy/dataclass values and standard ROS 2 messages
 (no node, no ``rclpy.init``). Modules: :mod:`.topics`, :mod:`.qos`, :mod:`.stamps`,
 :mod:`.goal`, :mod:`.obstacles`, :mod:`.stability`, :mod:`.plan_status`,
-:mod:`.trajectory`, :mod:`.joint_state`, :mod:`.geometry`.
+:mod:`.trajectory`, :mod:`.joint_state`, :mod:`.geometry`, :mod:`.plan_markers`,
+:mod:`.parameters` (node parameter descriptors).
 """
 
 from . import qos, topics
@@ -18,6 +19,8 @@ from .obstacles import (
     spheres_from_marker_array,
     spheres_to_marker_array,
 )
+from .parameters import ParamSpec, parameter_descriptor
+from .plan_markers import plan_markers_from_msg, plan_markers_to_msg
 from .plan_status import PlanStatus, plan_status_from_msg, plan_status_to_msg
 from .stability import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
 from .stamps import clock_msg, duration_from_ns, ns_from_duration, ns_from_time, time_from_ns
@@ -26,6 +29,7 @@ from .trajectory import JointTrajectoryData, joint_trajectory_from_msg, joint_tr
 
 __all__ = [
     "JointTrajectoryData",
+    "ParamSpec",
     "PlanStatus",
     "STABILITY_LABELS",
     "Sphere",
@@ -46,7 +50,10 @@ __all__ = [
     "ns_from_duration",
     "ns_from_time",
     "path_from_msg",
+    "parameter_descriptor",
     "path_to_msg",
+    "plan_markers_from_msg",
+    "plan_markers_to_msg",
     "plan_status_from_msg",
     "plan_status_to_msg",
     "point_from_msg",

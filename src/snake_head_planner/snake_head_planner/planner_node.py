@@ -20,9 +20,8 @@ import numpy as np
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -30,13 +29,13 @@ from snake_head_msgs_py import qos
 from snake_head_msgs_py.geometry import path_to_msg
 from snake_head_msgs_py.goal import goal_from_msg, goal_id_from_msg
 from snake_head_msgs_py.joint_state import joint_state_from_msg
-from snake_head_msgs_py.obstacles import apply_obstacle_markers, delete_all_marker
+from snake_head_msgs_py.obstacles import apply_obstacle_markers
+from snake_head_msgs_py.parameters import ParamSpec, parameter_descriptor
+from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
-from snake_head_msgs_py.stamps import make_header
-from snake_head_msgs_py.topics import WORLD_FRAME
 from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
 from trajectory_msgs.msg import JointTrajectory
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from . import trajectory as tj
 from .config import config_dir
@@ -44,42 +43,33 @@ from .robot import load_robot
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
 _TOPICS = ("goal", "joint_states", "obstacles", "trajectory", "plan_status", "backbone", "plan_markers")
-_PARAMS = (  # name, description with unit, (low, high) or None, read_only; defaults: config/planner.yaml
-    ("robot_file", "robot description file; empty = config/robot.yaml", None, True),
-    ("method", "discretization: auto, curvature_torsion or modified", None, True),
-    ("energy_threshold", "E_t of the modified method, 1/m (Eq. 23)", (0.0, 1e9), True),
-    ("window", "m0, links fitted together by the modified method (the upper part has 9)", (1, 9), True),
-    ("k", "predefined |P4 - P3|, m; 0 = a quarter of the upper part", (0.0, 2.0), True),
-    ("joint_velocity_limit", "rad/s, every joint", (1e-3, 20.0), False),
-    ("joint_acceleration_limit", "rad/s^2, every joint", (1e-3, 500.0), False),
-    ("keyframe_spacing", "m of head-tip path between keyframes", (1e-3, 2.0), False),
-    ("keyframe_angle", "rad of head-tangent turn between keyframes", (1e-3, 3.2), False),
-    ("check_dt", "s, dense sampling of the trajectory checks", (1e-3, 0.5), False),
-    ("output_dt", "s, spacing of the published points", (1e-3, 1.0), False),
-    ("zmp_margin", "m, smallest planned ZMP margin inside the support polygon", (-0.5, 0.5), False),
-    ("max_slowdown", "largest time stretch the ZMP may ask for", (1.0, 100.0), False),
-    ("replan_lead", "s, how far ahead a new goal splices onto the running trajectory", (0.0, 5.0), False),
-    ("avoidance", "plan around obstacles and refuse motions that touch them", None, False),
-    ("obstacle_clearance", "m, smallest accepted link-to-sphere d_min", (-1.0, 1.0), False),
-    *((f"{t}_topic", f"{t.replace('_', ' ')} topic name", None, True) for t in _TOPICS),
+_PARAMS = (  # descriptions with units and bounds; defaults: config/planner.yaml
+    ParamSpec("robot_file", "robot description file; empty = config/robot.yaml"),
+    ParamSpec("method", "discretization: auto, curvature_torsion or modified"),
+    ParamSpec("energy_threshold", "E_t of the modified method, 1/m (Eq. 23)", 0.0, 1e9),
+    ParamSpec("window", "m0, links fitted together by the modified method (the upper part has 9)", 1, 9),
+    ParamSpec("k", "predefined |P4 - P3|, m; 0 = a quarter of the upper part", 0.0, 2.0),
+    ParamSpec("joint_velocity_limit", "rad/s, every joint", 1e-3, 20.0, False),
+    ParamSpec("joint_acceleration_limit", "rad/s^2, every joint", 1e-3, 500.0, False),
+    ParamSpec("keyframe_spacing", "m of head-tip path between keyframes", 1e-3, 2.0, False),
+    ParamSpec("keyframe_angle", "rad of head-tangent turn between keyframes", 1e-3, 3.2, False),
+    ParamSpec("check_dt", "s, dense sampling of the trajectory checks", 1e-3, 0.5, False),
+    ParamSpec("output_dt", "s, spacing of the published points", 1e-3, 1.0, False),
+    ParamSpec("zmp_margin", "m, smallest planned ZMP margin inside the support polygon", -0.5, 0.5, False),
+    ParamSpec("max_slowdown", "largest time stretch the ZMP may ask for", 1.0, 100.0, False),
+    ParamSpec("replan_lead", "s, how far ahead a new goal splices onto the running trajectory", 0.0, 5.0, False),
+    ParamSpec("avoidance", "plan around obstacles and refuse motions that touch them", read_only=False),
+    ParamSpec("obstacle_clearance", "m, smallest accepted link-to-sphere d_min", -1.0, 1.0, False),
+    *(ParamSpec(f"{t}_topic", f"{t.replace('_', ' ')} topic name") for t in _TOPICS),
 )
-
-
-def _descriptor(description: str, bounds, read_only: bool) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=description, read_only=read_only)
-    if bounds is not None and isinstance(bounds[0], int):
-        d.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1], step=1)]
-    elif bounds is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)]
-    return d
 
 
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("planner_node")
         defaults = yaml.safe_load((config_dir() / "planner.yaml").read_text())["planner_node"]["ros__parameters"]
-        for name, text, bounds, read_only in _PARAMS:
-            self.declare_parameter(name, defaults[name], _descriptor(text, bounds, read_only))
+        for spec in _PARAMS:
+            self.declare_parameter(spec.name, defaults[spec.name], parameter_descriptor(spec, defaults[spec.name]))
         self.robot = load_robot(self._p("robot_file") or None)
         self.config = self._read_config()
         self.add_post_set_parameters_callback(lambda _changed: setattr(self, "config", self._read_config()))
@@ -102,7 +92,7 @@ class PlannerNode(Node):
         return self.get_parameter(name).value
 
     def _read_config(self) -> tj.TrajectoryConfig:
-        return tj.config_from_parameters({name: self._p(name) for name, *_ in _PARAMS})
+        return tj.config_from_parameters({spec.name: self._p(spec.name) for spec in _PARAMS})
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -214,7 +204,9 @@ class PlannerNode(Node):
             self.robot.joint_names, traj.times, traj.positions, traj.velocities, traj.accelerations, stamp_ns))
         if result.goal_plan is not None and result.goal_plan.backbone is not None:
             self._backbone_pub.publish(path_to_msg(tj.backbone_polyline(result.goal_plan.backbone), stamp_ns))
-            self._markers_pub.publish(_plan_markers(result.goal_plan, stamp_ns))
+            plan = result.goal_plan
+            self._markers_pub.publish(plan_markers_to_msg(
+                plan.backbone.control_points, tj.backbone_polyline(plan.backbone), plan.link_points, stamp_ns))
 
     def destroy_node(self) -> None:
         with self._cv:
@@ -222,23 +214,6 @@ class PlannerNode(Node):
             self._cv.notify()
         self._worker.join(timeout=5.0)
         super().destroy_node()
-
-
-def _plan_markers(plan, stamp_ns: int) -> MarkerArray:
-    """Control points (spheres), backbone curve and link chain (line strips) of a plan; a local
-    adapter until snake_head_msgs_py has a plan-marker codec."""
-    shapes = (("control_points", Marker.SPHERE_LIST, plan.backbone.control_points, 0.02, (0.2, 0.4, 1.0)),
-              ("backbone", Marker.LINE_STRIP, tj.backbone_polyline(plan.backbone), 0.006, (0.1, 0.8, 0.3)),
-              ("links", Marker.LINE_STRIP, plan.link_points, 0.012, (1.0, 0.6, 0.1)))
-    markers = [delete_all_marker(stamp_ns, WORLD_FRAME, "")]
-    for i, (ns, kind, points, width, (r, g, b)) in enumerate(shapes):
-        m = Marker(header=make_header(stamp_ns, WORLD_FRAME), ns=ns, id=i, type=kind, action=Marker.ADD)
-        m.pose.orientation.w = 1.0
-        m.scale.x = m.scale.y = m.scale.z = width
-        m.color.r, m.color.g, m.color.b, m.color.a = r, g, b, 1.0
-        m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in points]
-        markers.append(m)
-    return MarkerArray(markers=markers)
 
 
 def main(args=None) -> None:

@@ -1,7 +1,7 @@
 """Parameters of the sim node: their descriptions and bounds, defaults from ``config/sim.yaml``.
 
 No rclpy here: :data:`PARAMETERS` describes every parameter (the node turns each into a
-``ParameterDescriptor``), :func:`load_defaults` reads the values of ``config/sim.yaml``, and
+``ParameterDescriptor`` with :func:`snake_head_msgs_py.parameters.parameter_descriptor`), :func:`load_defaults` reads the values of ``config/sim.yaml``, and
 :func:`node_config` turns a complete set of values into the frozen :class:`NodeConfig` the node
 and the bench use.
 """
@@ -15,24 +15,13 @@ from pathlib import Path
 
 import yaml
 
+from snake_head_msgs_py.parameters import ParamSpec
 from snake_head_planner.config import config_dir
 
 from .physics import WorldParams
 from .simulation import SimParams
 
 NODE_NAME = "sim_node"
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter: name, description (with its unit), numeric bounds, and whether it is
-    fixed at start-up (``read_only``)."""
-
-    name: str
-    description: str
-    low: float | None = None
-    high: float | None = None
-    read_only: bool = True
 
 
 PARAMETERS: tuple[ParamSpec, ...] = (

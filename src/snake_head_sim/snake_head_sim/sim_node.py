@@ -15,7 +15,6 @@ import time
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PointStamped, PolygonStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -27,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, clock_msg, joint_state_to_msg
-from snake_head_msgs_py import joint_trajectory_from_msg, point_stamped, polygon_stamped, qos, stability_to_msg
+from snake_head_msgs_py import joint_trajectory_from_msg, parameter_descriptor, point_stamped, polygon_stamped, qos, stability_to_msg
 from snake_head_planner.robot import load_robot
 
 from .params import NODE_NAME, PARAMETERS, ParamSpec, load_defaults, node_config
@@ -42,13 +41,8 @@ _TICK_S = 5e-3
 
 def _declare(node: Node, spec: ParamSpec, default: object) -> object:
     """Declare one parameter with its descriptor and return its value."""
-    descriptor = ParameterDescriptor(name=spec.name, description=spec.description, read_only=spec.read_only)
-    if spec.low is not None and isinstance(default, int):
-        descriptor.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
-    elif spec.low is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high))]
+    descriptor = parameter_descriptor(spec, default)
     if isinstance(default, list):
-        descriptor.type = ParameterType.PARAMETER_DOUBLE_ARRAY
         if not default:
             # rclpy takes an empty list for a byte array: declare the type, fall back to [].
             value = node.declare_parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, descriptor).value

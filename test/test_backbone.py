@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -133,6 +134,15 @@ def test_bad_goals_raise_planning_error(robot, position, tangent, code):
         build_backbone(robot, position, tangent)
     assert info.value.reason == code
     assert str(info.value)
+
+
+def test_a_huge_goal_is_unreachable_with_its_distance_in_words(robot):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow on the way
+        with pytest.raises(PlanningError) as info:
+            build_backbone(robot, [1e308, 0.0, 0.3], [1, 0, 0])
+    assert info.value.reason == "unreachable"
+    assert "goal is 1e+308 m from" in str(info.value)
 
 
 def test_goal_near_full_reach_off_the_start_tangent_has_no_root(robot):

@@ -196,11 +196,11 @@ def solve_end_control_point(
         length: required arc length, m; k: predefined distance ``|P_h − P_{h−1}|``, m.
     """
     fixed = np.asarray(fixed, dtype=float)
-    chord = float(np.linalg.norm(goal - fixed[0]))
+    chord = math.dist(goal, fixed[0])  # no overflow for a 1e308 m goal
     if chord >= length - _REACH_MARGIN:
         raise PlanningError(
             "unreachable",
-            f"goal is {chord:.4f} m from the upper part's start P0, farther than its length {length:.4f} m allows",
+            f"goal is {chord:.4g} m from the upper part's start P0, farther than its length {length:.4f} m allows",
         )
 
     def residual(lam: FloatArray, adaptive: bool = True) -> FloatArray:

@@ -133,6 +133,16 @@ def test_missing_batch_file():
     assert res.returncode != 0 and "cannot read" in res.stderr and "Traceback" not in res.stderr
 
 
+@pytest.mark.parametrize("flag", ["--obstacles", "--robot", "--batch"])
+def test_a_binary_file_is_named_in_one_line(tmp_path, flag):
+    junk = tmp_path / "junk.yaml"
+    junk.write_bytes(b"\x00\xff\xfe")
+    goal = [] if flag == "--batch" else ["--position", "-0.1", "0.1", "0.45", "--tangent", "0", "1", "1"]
+    res = snake_head("plan", *goal, flag, str(junk))
+    assert res.returncode != 0 and "Traceback" not in res.stderr
+    assert res.stderr.strip().count("\n") == 0 and "junk.yaml: not UTF-8 text (byte 0xff" in res.stderr
+
+
 def test_a_closed_pipe_is_not_a_traceback():
     """`snake-head plan ... | head -1`: the reader leaves early; the command exits quietly."""
     proc = subprocess.Popen([sys.executable, "-m", "snake_head_sim.cli", "plan", "--position", "-0.2", "0.05", "0.4",

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import read_text_file
 from .modified import ModifiedOptions
 from .plan import METHODS, Plan, PlanOptions, plan_head_pose, plan_to_dict
 from .robot import Robot, load_robot
@@ -124,9 +125,9 @@ def run_plan(args: argparse.Namespace) -> int:
 
 def _run_batch(robot: Robot, options: PlanOptions, path: Path) -> int:
     try:
-        lines = path.read_text().splitlines()
-    except OSError as exc:
-        raise CommandError(f"cannot read {path}: {exc.strerror}") from None
+        lines = read_text_file(path, "batch file").splitlines()
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
     failed = 0
     for number, line in enumerate(lines, start=1):
         if not line.strip():

@@ -39,3 +39,16 @@ def config_dir() -> Path:
 def default_robot_file() -> Path:
     """``config/robot.yaml``."""
     return config_dir() / "robot.yaml"
+
+
+def read_text_file(path: str | Path, what: str = "") -> str:
+    """The text of ``path``; ValueError naming the file (after ``what``, e.g. "robot file")
+    when it cannot be read or is not UTF-8."""
+    path = Path(path)
+    name = f"{what} {path}" if what else str(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"cannot read {name}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{name}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start})") from None

@@ -22,6 +22,7 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -220,7 +221,11 @@ def main(args=None) -> None:
     rclpy.init(args=args)
     node = None
     try:
-        node = PlannerNode()
+        try:
+            node = PlannerNode()
+        except (ValueError, ParameterException) as exc:  # a bad file or parameter: one line, no traceback
+            rclpy.logging.get_logger("planner_node").fatal(f"cannot start: {exc}")
+            raise SystemExit(1) from None
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

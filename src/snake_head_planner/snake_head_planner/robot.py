@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .config import default_robot_file
+from .config import default_robot_file, read_text_file
 from .types import FloatArray
 
 _N_JOINT_TYPES = ("pitch", "yaw")
@@ -197,7 +197,7 @@ def load_robot(path: str | Path | None = None) -> Robot:
     """Read ``config/robot.yaml`` (or ``path``); ValueError for a malformed file."""
     path = Path(path) if path is not None else default_robot_file()
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.safe_load(read_text_file(path, "robot file"))
     except yaml.YAMLError as exc:
         raise ValueError(f"robot file {path}: not valid YAML ({exc})") from None
     if not isinstance(doc, dict):

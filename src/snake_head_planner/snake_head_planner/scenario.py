@@ -33,6 +33,7 @@ import yaml
 
 from .avoidance import TOLERANCE_LENGTH, Sphere, base_chain_points, check_obstacles, to_spheres
 from .backbone import PlanningError
+from .config import read_text_file
 from .plan import Plan, PlanOptions, plan_head_pose
 from .robot import Robot
 from .types import FloatArray
@@ -125,10 +126,7 @@ def load_spheres(path: str | Path) -> tuple[Sphere, ...]:
 
 
 def _read_yaml(path: Path) -> object:
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from None
+    text = read_text_file(path)
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:

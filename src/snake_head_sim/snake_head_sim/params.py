@@ -16,7 +16,7 @@ from pathlib import Path
 import yaml
 
 from snake_head_msgs_py.parameters import ParamSpec
-from snake_head_planner.config import config_dir
+from snake_head_planner.config import config_dir, read_text_file
 
 from .physics import WorldParams
 from .simulation import SimParams
@@ -87,7 +87,7 @@ def load_defaults(path: str | Path | None = None) -> dict[str, object]:
     """
     path = Path(path) if path is not None else default_sim_file()
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.safe_load(read_text_file(path, "sim parameter file"))
         values = doc[NODE_NAME]["ros__parameters"]
     except (yaml.YAMLError, KeyError, TypeError) as exc:
         raise ValueError(f"sim parameter file {path}: expected {NODE_NAME}: ros__parameters: ({exc})") from None

@@ -13,11 +13,17 @@ E_nm is given two ways: Eq. (17) as printed (curve and chain compared at equal a
 normalised by L²) and with the paper's s(t_m) convention for the modified method (each link
 matched to the curve between its end points' knots, normalised by s(t_m)², Sec. 2.3.2; for
 curvature–torsion and the baseline the knots are the s_i, so both conventions agree there).
+
+``--ceilings`` also asks what limits the reduction on the hard curves (CT E_nm >= 0.04): their
+largest upper-part curvature against what the chain can bend (a ±99° joint every two 86.5 mm
+links: about 10 1/m about one axis), how many fits end with a joint on a limit, and the median
+reduction without joint limits, from the best of three starts, and with the head left free.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -67,10 +73,46 @@ def head_errors(robot, backbone, q):
     return float(np.linalg.norm(tip - backbone.goal)), angle
 
 
+def ceilings(robot, hard_cases, options) -> None:
+    """Print what bounds the hard-curve reduction (see the module docstring)."""
+    free_robot = dataclasses.replace(robot, lower_limits=np.full(robot.n_joints, -np.pi),
+                                     upper_limits=np.full(robot.n_joints, np.pi))
+    free_head = dataclasses.replace(options, head_position_weight=0.0, head_tangent_weight=0.0)
+    nb = robot.n_base_links
+    out = {k: [] for k in ("kmax", "at_limit", "default", "no_limits", "best_of_3", "free_head")}
+    for bb, samples, ct in tqdm(hard_cases, desc="ceilings", file=sys.stderr):
+        mod, info = discretize_modified(robot, bb, samples, options)
+        out["kmax"].append(samples.kappa[nb:].max())
+        out["at_limit"].append(len(info.at_limit))
+        out["default"].append(ct.error / info.error_stm)
+        out["no_limits"].append(ct.error / discretize_modified(free_robot, bb, samples, options)[1].error_stm)
+        starts = (ct.q, plain_least_squares(robot, bb, samples, ct.q))
+        best = min([info.error_stm] + [discretize_modified(robot, bb, samples, options, initial_q=q)[1].error_stm
+                                       for q in starts])
+        out["best_of_3"].append(ct.error / best)
+        out["free_head"].append(ct.error / discretize_modified(robot, bb, samples, free_head)[1].error_stm)
+    col = {k: np.array(v) for k, v in out.items()}
+    print()
+    print(f"ceilings on the {len(hard_cases)} hard curves: largest upper-part curvature min "
+          f"{col['kmax'].min():.1f}, median {np.median(col['kmax']):.1f} 1/m; fits with a joint on a limit "
+          f"{np.mean(col['at_limit'] > 0):.0%}")
+    for k in range(0, 4):
+        sel = col["at_limit"] == k if k < 3 else col["at_limit"] >= k
+        if sel.any():
+            print(f"  {'>= ' if k == 3 else ''}{k} joints on a limit: {sel.sum()} curves, reduction median "
+                  f"{np.median(col['default'][sel]):.2f}x")
+    print("| hard-curve reduction, median | default | no joint limits | best of 3 starts (windows, CT, plain LSQ) "
+          "| head free (no tip or tangent pull) |")
+    print("|---|---|---|---|---|")
+    print(f"| s(t_m) convention | {np.median(col['default']):.2f}x | {np.median(col['no_limits']):.2f}x | "
+          f"{np.median(col['best_of_3']):.2f}x | {np.median(col['free_head']):.2f}x |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--goals", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--ceilings", action="store_true", help="also study what bounds the hard-curve reduction")
     args = parser.parse_args()
     robot = load_robot()
     options = ModifiedOptions()
@@ -85,13 +127,13 @@ def main() -> None:
                 continue
     backbones = backbones[: args.goals]
     discretize_modified(robot, backbones[0], sample_backbone(robot, backbones[0]))  # warm-up
-    rows = []
+    rows, hard_cases = [], []
     for bb in tqdm(backbones, desc="goals", file=sys.stderr):
         samples = sample_backbone(robot, bb)
         ct = discretize_curvature_torsion(robot, bb, samples)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         mod, info = discretize_modified(robot, bb, samples, options)
-        ms = (time.perf_counter() - start) * 1e3
+        ms, cpu_ms = (time.perf_counter() - start) * 1e3, (time.process_time() - cpu) * 1e3
         q_lsq = plain_least_squares(robot, bb, samples, ct.q)
         e_lsq = discretization_error(robot, samples, link_frames(robot, q_lsq))
         rows.append({
@@ -99,8 +141,10 @@ def main() -> None:
             "tip_ct": head_errors(robot, bb, ct.q), "tip_mod": head_errors(robot, bb, mod.q),
             "tip_lsq": head_errors(robot, bb, q_lsq),
             "valid_ct": check_configuration(robot, ct.q).valid, "valid_mod": check_configuration(robot, mod.q).valid,
-            "over": info.first_link is not None, "ms": ms,
+            "over": info.first_link is not None, "ms": ms, "cpu_ms": cpu_ms,
         })
+        if ct.error >= 0.04:
+            hard_cases.append((bb, samples, ct))
     col = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     hard = col["e_ct"] >= 0.04
     over = col["over"]
@@ -126,7 +170,10 @@ def main() -> None:
     line("modified (s(t_m) convention)", col["e_mod_stm"], col["tip_mod"], col["valid_mod"])
     print()
     print(f"modified-method latency: p50 {np.percentile(col['ms'], 50):.1f} ms, p95 {np.percentile(col['ms'], 95):.1f} ms, "
-          f"max {col['ms'].max():.1f} ms")
+          f"max {col['ms'].max():.1f} ms; CPU time p50 {np.percentile(col['cpu_ms'], 50):.1f} ms, "
+          f"p95 {np.percentile(col['cpu_ms'], 95):.1f} ms (the VM's wall clock swings up to 2x between runs)")
+    if args.ceilings:
+        ceilings(robot, hard_cases, options)
 
 
 if __name__ == "__main__":

@@ -103,7 +103,7 @@ def test_error_reduction_and_head_accuracy(robot, fits):
     ct_tips = np.array([np.linalg.norm(chain_points_from_frames(robot, ct.frames)[-1] - bb.goal)
                         for bb, _, ct, _, _ in fits])
     assert np.median(ratio) > 2.0
-    assert np.median(tips) < 0.003 and np.median(ct_tips) > 0.03
+    assert np.median(tips) < 0.002 and np.percentile(tips, 90) < 0.01 and np.median(ct_tips) > 0.03
 
 
 def test_head_tangent_term_turns_the_head_towards_r_a(robot, fits):

@@ -48,9 +48,12 @@ class ModifiedOptions:
     energy_threshold: float = 2.25  # 1/m, E_t of Sec. 2.3.2
     window: int = 3  # m0, links fitted at a time
     # pull of the head tip onto the curve's end (the goal), relative to the end points' pull
-    # onto the curve; 3 puts the tip within 1.4 mm (median) at little cost in E_nm
-    # (bench/discretization.py: 1 gave 8 mm, 10 gave 0.1 mm but 6% more E_nm)
-    head_position_weight: float = 3.0
+    # onto the curve: a trade between the head pose and E_nm. bench/discretization.py, 300
+    # goals: 3 gives tip median 1.9 mm / p90 12 mm at a hard-curve E_nm reduction of 3.91x,
+    # 5 gives 0.69 / 5.4 mm at 3.79x, 10 gives 0.18 / 1.4 mm at 3.75x but a stiffer chain that
+    # avoids fewer obstacles (bench/avoidance.py 88.0 % vs 90.5 % at 3). The head pose is what
+    # the user asked for, so 5.
+    head_position_weight: float = 5.0
     head_tangent_weight: float = 1.0  # beyond the paper: head link along r_a (0 = paper)
     global_refine: bool = True  # beyond the paper: refit all windows together, from their result
     midpoint_weight: float = 0.0  # beyond the paper: link midpoints onto their knot spans' middle

@@ -7,7 +7,8 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from visualization_msgs.msg import Marker
 
-from snake_head_msgs_py import ParamSpec, parameter_descriptor, plan_markers_from_msg, plan_markers_to_msg
+from snake_head_msgs_py import parameter_descriptor, plan_markers_from_msg, plan_markers_to_msg
+from snake_head_planner.config import ParamSpec
 
 
 def test_descriptor_range_follows_the_default_type():

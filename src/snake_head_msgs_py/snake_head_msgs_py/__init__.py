@@ -19,7 +19,7 @@ from .obstacles import (
     spheres_from_marker_array,
     spheres_to_marker_array,
 )
-from .parameters import ParamSpec, parameter_descriptor
+from .parameters import parameter_descriptor
 from .plan_markers import plan_markers_from_msg, plan_markers_to_msg
 from .plan_status import PlanStatus, plan_status_from_msg, plan_status_to_msg
 from .stability import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
@@ -29,7 +29,6 @@ from .trajectory import JointTrajectoryData, joint_trajectory_from_msg, joint_tr
 
 __all__ = [
     "JointTrajectoryData",
-    "ParamSpec",
     "PlanStatus",
     "STABILITY_LABELS",
     "Sphere",

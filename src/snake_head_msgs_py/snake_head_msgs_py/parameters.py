@@ -1,36 +1,28 @@
-"""Node parameters as data: a :class:`ParamSpec` per parameter and its ``ParameterDescriptor``.
+"""Node parameter descriptors: a parameter's description, bounds and ``read_only`` as the
+``ParameterDescriptor`` rclpy enforces (STYLE: every parameter declared with a descriptor).
 
-Both nodes describe their parameters in tables of ParamSpec (plain data, testable without ROS)
-and declare each one with :func:`parameter_descriptor`, so that rclpy shows the description and
-enforces the bounds and ``read_only`` (STYLE: every parameter declared with a descriptor).
+The nodes keep their parameter tables as plain data (``snake_head_planner.config.ParamSpec``:
+name, description, low, high, read_only) and declare each entry with :func:`parameter_descriptor`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Protocol
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter: name, description (with its unit), numeric bounds (both or neither), and
-    whether it is fixed at start-up (``read_only``)."""
+class ParameterSpec(Protocol):
+    """What a parameter table entry provides."""
 
     name: str
     description: str
-    low: float | None = None
-    high: float | None = None
-    read_only: bool = True
-
-    def __post_init__(self) -> None:
-        if (self.low is None) != (self.high is None):
-            raise ValueError(f"parameter {self.name}: give both bounds or neither, got {self.low}, {self.high}")
-        if self.low is not None and not self.low <= self.high:
-            raise ValueError(f"parameter {self.name}: low bound {self.low} above high bound {self.high}")
+    low: float | None
+    high: float | None
+    read_only: bool
 
 
-def parameter_descriptor(spec: ParamSpec, default: object) -> ParameterDescriptor:
+def parameter_descriptor(spec: ParameterSpec, default: object) -> ParameterDescriptor:
     """The descriptor of ``spec``; the range type follows the default's type (an ``int``
     default gets an ``IntegerRange``, a float one a ``FloatingPointRange``), and a list default
     is a double array."""

@@ -31,7 +31,7 @@ from snake_head_msgs_py.geometry import path_to_msg
 from snake_head_msgs_py.goal import goal_from_msg, goal_id_from_msg
 from snake_head_msgs_py.joint_state import joint_state_from_msg
 from snake_head_msgs_py.obstacles import apply_obstacle_markers
-from snake_head_msgs_py.parameters import ParamSpec, parameter_descriptor
+from snake_head_msgs_py.parameters import parameter_descriptor
 from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
 from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
@@ -39,7 +39,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from . import trajectory as tj
-from .config import config_dir
+from .config import ParamSpec, config_dir
 from .robot import load_robot
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message

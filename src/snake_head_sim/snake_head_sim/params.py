@@ -15,8 +15,7 @@ from pathlib import Path
 
 import yaml
 
-from snake_head_msgs_py.parameters import ParamSpec
-from snake_head_planner.config import config_dir, read_text_file
+from snake_head_planner.config import ParamSpec, config_dir, read_text_file
 
 from .physics import WorldParams
 from .simulation import SimParams

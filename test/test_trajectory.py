@@ -14,7 +14,9 @@ from hypothesis import strategies as st
 
 from snake_head_planner import stability, trajectory as tj
 from snake_head_planner.kinematics import chain_points, link_frames
-from snake_head_planner.plan import plan_head_pose
+from snake_head_planner.backbone import build_backbone
+from snake_head_planner.discretization import discretize_curvature_torsion
+from snake_head_planner.plan import PlanOptions, plan_head_pose
 from snake_head_planner.robot import load_robot
 
 # A raised, valid configuration to start from, and goals reachable from it through valid
@@ -186,12 +188,34 @@ def test_too_little_slowdown_allowed_refuses_as_unstable(fast_robot, start):
         ([-0.2, 0.0, -0.1], [0.0, 0.0, 1.0], "below_ground"),
         ([float("nan"), 0.0, 0.3], [0.0, 0.0, 1.0], "bad_input"),
         ([-0.3, 0.0, 0.3], [0.0, 0.0, 0.0], "bad_input"),
-        ([-0.2, 0.1, 0.3], [-1.0, 0.0, -0.5], "joint_limits"),
     ],
 )
 def test_bad_goals_are_refused_with_a_code(robot, start, position, tangent, code):
     result = tj.plan_trajectory(robot, start, position, tangent, CONFIG)
     assert not result.ok and result.reason_code == code and result.reason and result.trajectory is None
+
+
+def test_a_goal_needing_a_joint_past_its_limit_is_refused(robot, start):
+    """With the curvature–torsion method (no bounded fit) this goal's angles pass ±99°, checked
+    independently; the planner refuses it with the code joint_limits, naming the joints."""
+    goal = ([-0.2, 0.1, 0.3], [-1.0, 0.0, -0.5])
+    ct = discretize_curvature_torsion(robot, build_backbone(robot, *goal))
+    over = [robot.joint_names[j] for j in np.flatnonzero(np.abs(ct.q) > robot.upper_limits)]
+    assert over
+    config = tj.TrajectoryConfig(plan_options=PlanOptions(method="curvature_torsion", check_validity=False))
+    result = tj.plan_trajectory(robot, start, *goal, config)
+    assert not result.ok and result.reason_code == "joint_limits" and result.trajectory is None
+    assert all(name in result.reason for name in over)
+
+
+def test_a_motion_resting_on_a_joint_limit_is_not_refused_for_round_off(robot, start):
+    """The modified fit leaves joints exactly on a limit; the quintic through such keyframes
+    lands an ulp beyond it (2.2e-16 rad here was refused as 'leaves the joint limits')."""
+    result = tj.plan_trajectory(robot, start, [-0.1, 0.1, 0.45], [0.0, -1.0, 0.0], CONFIG)
+    assert result.ok, result.reason
+    q = result.trajectory.positions
+    assert np.isclose(np.abs(q).max(), robot.upper_limits.max(), atol=1e-9)  # it does rest on a limit
+    assert np.all(np.abs(q) <= robot.upper_limits + 1e-9)
 
 
 def test_from_rest_some_goals_are_stable_and_others_refused(robot):

@@ -20,6 +20,7 @@ from snake_head_planner.kinematics import chain_points, link_centres, link_frame
 from snake_head_planner.robot import load_robot
 from snake_head_planner.validity import (
     CONTACT_TOL,
+    JOINT_LIMIT_TOL,
     ConfigurationValidity,
     SelfCollisionModel,
     check_configuration,
@@ -299,6 +300,27 @@ def test_joint_at_its_limit_is_allowed(robot):
     q = np.zeros(robot.n_joints)
     q[0] = robot.upper_limits[0]
     assert check_joint_limits(robot, q).ok
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_joint_limit_tolerance_is_round_off_only(robot, stable_q, side):
+    """Half the tolerance past a limit passes (round-off of a joint meant to sit on it), twice
+    the tolerance fails — in the single and the batch check alike."""
+    limit = robot.upper_limits[12] if side > 0 else robot.lower_limits[12]
+    qs = np.tile(stable_q, (2, 1))
+    qs[0, 12] = limit + side * 0.5 * JOINT_LIMIT_TOL
+    qs[1, 12] = limit + side * 2.0 * JOINT_LIMIT_TOL
+    assert check_joint_limits(robot, qs[0]).ok
+    beyond = check_joint_limits(robot, qs[1])
+    assert not beyond.ok and beyond.violating_joints == ("joint_13",)
+    np.testing.assert_array_equal(check_configurations(robot, qs).limits_ok, [True, False])
+
+
+def test_planner_limit_tolerance_is_inside_the_sims():
+    """The sim refuses positions beyond its own tolerance: the planner must never pass more."""
+    from snake_head_sim import trajectory as sim_trajectory
+
+    assert JOINT_LIMIT_TOL <= sim_trajectory._POSITION_LIMIT_TOL
 
 
 # ---- check_configuration -----------------------------------------------------------------------

@@ -31,6 +31,7 @@ from .geometry import cross
 from .kinematics import chain_points_from_frames, link_frames
 from .robot import Robot
 from .types import FloatArray, JointVector
+from .validity import JOINT_LIMIT_TOL
 
 # Weight of the hinge that keeps the last knot at or before the curve's end (per unit t).
 _KNOT_PAST_END_WEIGHT = 10.0
@@ -48,11 +49,10 @@ class ModifiedOptions:
     energy_threshold: float = 2.25  # 1/m, E_t of Sec. 2.3.2
     window: int = 3  # m0, links fitted at a time
     # pull of the head tip onto the curve's end (the goal), relative to the end points' pull
-    # onto the curve: a trade between the head pose and E_nm. bench/discretization.py, 300
-    # goals: 3 gives tip median 1.9 mm / p90 12 mm at a hard-curve E_nm reduction of 3.91x,
-    # 5 gives 0.69 / 5.4 mm at 3.79x, 10 gives 0.18 / 1.4 mm at 3.75x but a stiffer chain that
-    # avoids fewer obstacles (bench/avoidance.py 88.0 % vs 90.5 % at 3). The head pose is what
-    # the user asked for, so 5.
+    # onto the curve: a trade between the head pose and E_nm. bench/discretization.py, 1,000
+    # goals: 3 gives tip median 1.7 mm / p90 9.7 mm at a hard-curve E_nm reduction of 4.12x,
+    # 5 gives 0.66 / 4.2 mm at 4.00x; 10 (300 goals) gives 0.18 / 1.4 mm but a stiffer chain
+    # that avoids fewer spheres (bench/avoidance.py: 88.0 % vs 90.0 % at 5, 90.5 % at 3).
     head_position_weight: float = 5.0
     head_tangent_weight: float = 1.0  # beyond the paper: head link along r_a (0 = paper)
     global_refine: bool = True  # beyond the paper: refit all windows together, from their result
@@ -259,7 +259,7 @@ def discretize_modified(
         other = _scored(robot, backbone, samples, q2, t2, n_k)
         best = min(best, other, key=lambda c: c[2])
     q, knots, error_stm, frames, s_tm = best
-    tol = 1e-9
+    tol = JOINT_LIMIT_TOL  # a bound the fit ended on counts as active
     at_limit = tuple(robot.joint_names[j] for j in range(n_k - 2, robot.n_joints)
                      if q[j] <= robot.lower_limits[j] + tol or q[j] >= robot.upper_limits[j] - tol)
     disc = Discretization(

@@ -75,7 +75,7 @@ OBSTACLE_TOLERANCE = avoidance.TOLERANCE_LENGTH  # m, the paper's l_t in d_min (
 _MIN_SEGMENT = 0.05  # s, shortest keyframe-to-keyframe time (keeps the spline well conditioned)
 _MIN_SAMPLES_PER_SEGMENT = 8  # dense samples per segment at least, so short segments' peaks are seen
 _STRETCH_MARGIN = 1.05  # a violating segment is stretched 5 % beyond the estimate so the loops converge
-_LIMIT_TOL = 1e-6  # relative overshoot of a rate limit accepted (round-off of the spline)
+_RATE_LIMIT_REL_TOL = 1e-6  # relative overshoot of a rate limit accepted (round-off of the spline)
 _MAX_TIMING_ITERATIONS = 40
 _ZMP_OVERSAMPLE = 4  # ZMP samples per check_dt
 _MAX_DURATION = 600.0  # s: a longer motion is refused (and bounds the dense sampling's memory)
@@ -408,8 +408,8 @@ def _time_for_limits(
     overshoots a little) may keep that rate but never exceed it: no stretch can change the
     start state, and demanding the configured limit there would stretch without end.
     """
-    v_limit = np.maximum(config.velocity_limit, np.abs(start.qd) * (1.0 + _LIMIT_TOL))
-    a_limit = np.maximum(config.acceleration_limit, np.abs(start.qdd) * (1.0 + _LIMIT_TOL))
+    v_limit = np.maximum(config.velocity_limit, np.abs(start.qd) * (1.0 + _RATE_LIMIT_REL_TOL))
+    a_limit = np.maximum(config.acceleration_limit, np.abs(start.qdd) * (1.0 + _RATE_LIMIT_REL_TOL))
     for iteration in range(_MAX_TIMING_ITERATIONS):
         knots = np.concatenate(([0.0], np.cumsum(durations)))
         if knots[-1] > _MAX_DURATION:
@@ -421,7 +421,7 @@ def _time_for_limits(
             np.sqrt((np.abs(spline(t, 2)) / a_limit).max(axis=1)),
         )
         need = _segment_max(ratio, segment, durations.shape[0])
-        if need.max() <= 1.0 + _LIMIT_TOL:
+        if need.max() <= 1.0 + _RATE_LIMIT_REL_TOL:
             return spline, durations
         durations = durations * _stretch(need, iteration)
     raise _Refused("timing", f"no timing within the joint rate limits after {_MAX_TIMING_ITERATIONS} stretches "

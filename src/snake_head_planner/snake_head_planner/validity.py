@@ -34,7 +34,7 @@ BoolArray = npt.NDArray[np.bool_]
 CONTACT_TOL = 1e-9  # m
 # rad: angles meant to sit on a limit (the modified fit's active bounds, the quintic through them)
 # land a few ulp beyond it; far below any real violation and the sim's 1e-6 rad tolerance
-LIMIT_TOL = 1e-9
+JOINT_LIMIT_TOL = 1e-9
 _PARALLEL_TOL = 1e-12  # sin^2 of the angle between two link axes below which they count as parallel
 _MIN_LINK_GAP = 2  # links i, j are checked for self-collision when |i - j| >= 2
 _NEXT = np.array([1, 2, 0])  # cyclic successor of an axis index
@@ -50,9 +50,10 @@ class JointLimitCheck:
 
     Attributes:
         violation: (16,) rad by which each joint exceeds its limit (0 inside).
-        violating_joints: names of the joints with a positive violation.
+        violating_joints: names of the joints exceeding their limit by more than
+            :data:`JOINT_LIMIT_TOL` (round-off of angles meant to sit on a limit).
         max_violation: the largest violation, rad.
-        ok: no joint outside its limits.
+        ok: no joint beyond its limits by more than :data:`JOINT_LIMIT_TOL`.
     """
 
     violation: FloatArray
@@ -65,7 +66,7 @@ def check_joint_limits(robot: Robot, q: FloatArray) -> JointLimitCheck:
     """:class:`JointLimitCheck` of joint angles ``q`` (16,), rad."""
     q = _joint_vector(robot, q)
     violation = robot.limit_violation(q)
-    names = tuple(n for n, v in zip(robot.joint_names, violation) if v > LIMIT_TOL)
+    names = tuple(n for n, v in zip(robot.joint_names, violation) if v > JOINT_LIMIT_TOL)
     return JointLimitCheck(violation=violation, violating_joints=names, max_violation=float(violation.max()), ok=not names)
 
 
@@ -561,10 +562,10 @@ def check_configurations(
             continue
         todo = np.ones(frames.shape[0], bool)
         if self_collision == "survivors":
-            todo = (max_violation[part] <= LIMIT_TOL) & (upper[part] >= -CONTACT_TOL) & (margin[part] > 0.0)
+            todo = (max_violation[part] <= JOINT_LIMIT_TOL) & (upper[part] >= -CONTACT_TOL) & (margin[part] > 0.0)
         if np.any(todo):
             min_dist[lo + np.flatnonzero(todo)] = model.min_distances(frames[todo])
-    limits_ok = max_violation <= LIMIT_TOL
+    limits_ok = max_violation <= JOINT_LIMIT_TOL
     ground_ok = upper >= -CONTACT_TOL
     stable = margin > 0.0
     free = np.where(np.isnan(min_dist), False, min_dist >= -CONTACT_TOL)

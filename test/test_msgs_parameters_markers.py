@@ -7,7 +7,7 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from visualization_msgs.msg import Marker
 
-from snake_head_msgs_py import parameter_descriptor, plan_markers_from_msg, plan_markers_to_msg
+from snake_head_msgs_py import parameter_default, parameter_descriptor, plan_markers_from_msg, plan_markers_to_msg
 from snake_head_planner.config import ParamSpec
 
 
@@ -27,6 +27,25 @@ def test_descriptor_without_bounds_and_for_lists_and_bools():
     d = parameter_descriptor(ParamSpec("q0", "rad"), [0.0, 1.0])
     assert d.type == ParameterType.PARAMETER_DOUBLE_ARRAY
     assert not d.floating_point_range and not d.integer_range
+
+
+def test_a_whole_number_for_a_float_parameter_is_a_float():
+    spec = ParamSpec("joint_velocity_limit", "rad/s", 1e-3, 20.0)
+    default = parameter_default(spec, 1)
+    assert isinstance(default, float) and default == 1.0
+    d = parameter_descriptor(spec, default)
+    assert [(r.from_value, r.to_value) for r in d.floating_point_range] == [(1e-3, 20.0)]  # not truncated
+    assert parameter_default(ParamSpec("window", "links", 1, 9), 3) == 3
+
+
+@pytest.mark.parametrize("bounds, default", [((0, 1), True), ((0.0, 1.0), "fast"), ((0.0, 1.0), [0.5]),
+                                             ((1, 9), 2.5)])
+def test_bounds_on_a_value_they_cannot_bound_are_refused(bounds, default):
+    spec = ParamSpec("p", "x", *bounds)
+    with pytest.raises(ValueError, match="parameter p"):
+        parameter_default(spec, default)
+    with pytest.raises(ValueError, match="parameter p"):
+        parameter_descriptor(spec, default)
 
 
 @pytest.mark.parametrize("low, high", [(0.0, None), (None, 1.0), (2.0, 1.0)])
@@ -66,6 +85,16 @@ def test_plan_markers_bad_input():
     with pytest.raises(ValueError, match="frame"):
         plan_markers_from_msg(msg)
     assert plan_markers_from_msg(msg, expected_frame="map")["links"].shape == (18, 3)
+    with pytest.raises(ValueError, match="at least 2 points"):
+        plan_markers_to_msg(ctrl, curve[:1], links)
+    twice = plan_markers_to_msg(ctrl, curve, links)
+    twice.markers.append(twice.markers[-1])
+    with pytest.raises(ValueError, match="twice"):
+        plan_markers_from_msg(twice)
+    wrong = plan_markers_to_msg(ctrl, curve, links)
+    wrong.markers[2].type = Marker.POINTS
+    with pytest.raises(ValueError, match="type"):
+        plan_markers_from_msg(wrong)
     msg.markers = msg.markers[:2]
     with pytest.raises(ValueError, match="namespace"):
         plan_markers_from_msg(msg, expected_frame=None)

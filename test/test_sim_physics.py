@@ -204,3 +204,10 @@ def test_friction_and_window_come_from_the_yaml(params):
     assert params.stability_period == round(1.0 / (values["stability_rate"] * values["time_step"]))
     with pytest.raises(ValueError, match="stability_window"):
         dataclasses.replace(params, stability_window=params.stability_period + 1)
+
+
+@pytest.mark.parametrize("q0, words", [(np.zeros(3), "16 finite angles"), (np.full(16, np.nan), "16 finite angles"),
+                                       (np.full(16, 2.0), "outside the joint limits")])
+def test_bad_initial_joint_positions_are_refused(robot, params, q0, words):
+    with pytest.raises(ValueError, match=words):
+        Simulation(robot, params, q0=q0)

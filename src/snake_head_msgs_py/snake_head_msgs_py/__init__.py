@@ -19,7 +19,7 @@ from .obstacles import (
     spheres_from_marker_array,
     spheres_to_marker_array,
 )
-from .parameters import parameter_descriptor
+from .parameters import parameter_default, parameter_descriptor
 from .plan_markers import plan_markers_from_msg, plan_markers_to_msg
 from .plan_status import PlanStatus, plan_status_from_msg, plan_status_to_msg
 from .stability import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
@@ -49,6 +49,7 @@ __all__ = [
     "ns_from_duration",
     "ns_from_time",
     "path_from_msg",
+    "parameter_default",
     "parameter_descriptor",
     "path_to_msg",
     "plan_markers_from_msg",

@@ -10,6 +10,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import yaml
+
 _PACKAGE = "snake_head_planner"
 
 
@@ -72,3 +74,29 @@ def read_text_file(path: str | Path, what: str = "") -> str:
         raise ValueError(f"cannot read {name}: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:
         raise ValueError(f"{name}: not UTF-8 text (byte {exc.object[exc.start]:#04x} at offset {exc.start})") from None
+
+
+def read_yaml_file(path: str | Path, what: str = "") -> object:
+    """The parsed YAML document of ``path``; a one-line ValueError naming the file (and the
+    line of a syntax error) when it cannot be read, is not UTF-8 or is not YAML."""
+    text = read_text_file(path, what)
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        name = f"{what} {path}" if what else str(path)
+        raise ValueError(f"{name}: not valid YAML{at}") from None
+
+
+def ros_parameters(path: str | Path, node_name: str, what: str) -> dict:
+    """The ``<node_name>: ros__parameters:`` mapping of a node parameter file (one-line
+    ValueError naming the file otherwise)."""
+    doc = read_yaml_file(path, what)
+    try:
+        values = doc[node_name]["ros__parameters"]
+    except (KeyError, TypeError):
+        values = None
+    if not isinstance(values, dict):
+        raise ValueError(f"{what} {path}: expected a mapping {node_name}: ros__parameters: {{name: value, ...}}")
+    return values

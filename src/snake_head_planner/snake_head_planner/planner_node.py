@@ -18,7 +18,6 @@ import threading
 
 import numpy as np
 import rclpy
-import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
@@ -31,7 +30,7 @@ from snake_head_msgs_py.geometry import path_to_msg
 from snake_head_msgs_py.goal import goal_from_msg, goal_id_from_msg
 from snake_head_msgs_py.joint_state import joint_state_from_msg
 from snake_head_msgs_py.obstacles import apply_obstacle_markers
-from snake_head_msgs_py.parameters import parameter_descriptor
+from snake_head_msgs_py.parameters import parameter_default, parameter_descriptor
 from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
 from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
@@ -39,38 +38,19 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from . import trajectory as tj
-from .config import ParamSpec, config_dir
+from .params import NODE_NAME, PARAMETERS, load_defaults
 from .robot import load_robot
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
-_TOPICS = ("goal", "joint_states", "obstacles", "trajectory", "plan_status", "backbone", "plan_markers")
-_PARAMS = (  # descriptions with units and bounds; defaults: config/planner.yaml
-    ParamSpec("robot_file", "robot description file; empty = config/robot.yaml"),
-    ParamSpec("method", "discretization: auto, curvature_torsion or modified"),
-    ParamSpec("energy_threshold", "E_t of the modified method, 1/m (Eq. 23)", 0.0, 1e9),
-    ParamSpec("window", "m0, links fitted together by the modified method (the upper part has 9)", 1, 9),
-    ParamSpec("k", "predefined |P4 - P3|, m; 0 = a quarter of the upper part", 0.0, 2.0),
-    ParamSpec("joint_velocity_limit", "rad/s, every joint", 1e-3, 20.0, False),
-    ParamSpec("joint_acceleration_limit", "rad/s^2, every joint", 1e-3, 500.0, False),
-    ParamSpec("keyframe_spacing", "m of head-tip path between keyframes", 1e-3, 2.0, False),
-    ParamSpec("keyframe_angle", "rad of head-tangent turn between keyframes", 1e-3, 3.2, False),
-    ParamSpec("check_dt", "s, dense sampling of the trajectory checks", 1e-3, 0.5, False),
-    ParamSpec("output_dt", "s, spacing of the published points", 1e-3, 1.0, False),
-    ParamSpec("zmp_margin", "m, smallest planned ZMP margin inside the support polygon", -0.5, 0.5, False),
-    ParamSpec("max_slowdown", "largest time stretch the ZMP may ask for", 1.0, 100.0, False),
-    ParamSpec("replan_lead", "s, how far ahead a new goal splices onto the running trajectory", 0.0, 5.0, False),
-    ParamSpec("avoidance", "plan around obstacles and refuse motions that touch them", read_only=False),
-    ParamSpec("obstacle_clearance", "m, smallest accepted link-to-sphere d_min", -1.0, 1.0, False),
-    *(ParamSpec(f"{t}_topic", f"{t.replace('_', ' ')} topic name") for t in _TOPICS),
-)
 
 
 class PlannerNode(Node):
     def __init__(self) -> None:
-        super().__init__("planner_node")
-        defaults = yaml.safe_load((config_dir() / "planner.yaml").read_text())["planner_node"]["ros__parameters"]
-        for spec in _PARAMS:
-            self.declare_parameter(spec.name, defaults[spec.name], parameter_descriptor(spec, defaults[spec.name]))
+        super().__init__(NODE_NAME)
+        defaults = load_defaults()
+        for spec in PARAMETERS:
+            default = parameter_default(spec, defaults[spec.name])
+            self.declare_parameter(spec.name, default, parameter_descriptor(spec, default))
         self.robot = load_robot(self._p("robot_file") or None)
         self.config = self._read_config()
         self.add_post_set_parameters_callback(lambda _changed: setattr(self, "config", self._read_config()))
@@ -93,7 +73,7 @@ class PlannerNode(Node):
         return self.get_parameter(name).value
 
     def _read_config(self) -> tj.TrajectoryConfig:
-        return tj.config_from_parameters({spec.name: self._p(spec.name) for spec in _PARAMS})
+        return tj.config_from_parameters({spec.name: self._p(spec.name) for spec in PARAMETERS})
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -224,7 +204,7 @@ def main(args=None) -> None:
         try:
             node = PlannerNode()
         except (ValueError, ParameterException) as exc:  # a bad file or parameter: one line, no traceback
-            rclpy.logging.get_logger("planner_node").fatal(f"cannot start: {exc}")
+            rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
             raise SystemExit(1) from None
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

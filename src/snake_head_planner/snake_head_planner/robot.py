@@ -11,9 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from .config import default_robot_file, read_text_file
+from .config import default_robot_file, read_yaml_file
 from .types import FloatArray
 
 _N_JOINT_TYPES = ("pitch", "yaw")
@@ -196,10 +195,7 @@ def robot_from_dict(doc: dict) -> Robot:
 def load_robot(path: str | Path | None = None) -> Robot:
     """Read ``config/robot.yaml`` (or ``path``); ValueError for a malformed file."""
     path = Path(path) if path is not None else default_robot_file()
-    try:
-        doc = yaml.safe_load(read_text_file(path, "robot file"))
-    except yaml.YAMLError as exc:
-        raise ValueError(f"robot file {path}: not valid YAML ({exc})") from None
+    doc = read_yaml_file(path, "robot file")
     if not isinstance(doc, dict):
         raise ValueError(f"robot file {path}: expected a mapping at the top level")
     return robot_from_dict(doc)

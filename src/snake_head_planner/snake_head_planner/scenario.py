@@ -29,11 +29,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from .avoidance import TOLERANCE_LENGTH, Sphere, base_chain_points, check_obstacles, to_spheres
 from .backbone import PlanningError
-from .config import read_text_file
+from .config import read_yaml_file
 from .plan import Plan, PlanOptions, plan_head_pose
 from .robot import Robot
 from .types import FloatArray
@@ -114,7 +113,7 @@ def load_spheres(path: str | Path) -> tuple[Sphere, ...]:
     """Spheres of a YAML file: a list of ``{id, centre, radius}`` or a mapping with ``spheres:``
     (a scenario file). ValueError with a one-line reason for a malformed file."""
     path = Path(path)
-    doc = _read_yaml(path)
+    doc = read_yaml_file(path, "obstacle file")
     if isinstance(doc, Mapping):
         if "spheres" not in doc:
             raise ValueError(f"{path}: expected a list of spheres or a mapping with 'spheres'")
@@ -123,16 +122,6 @@ def load_spheres(path: str | Path) -> tuple[Sphere, ...]:
         return spheres_from_list(doc)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
-
-
-def _read_yaml(path: Path) -> object:
-    text = read_text_file(path)
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ValueError(f"{path}: not valid YAML{at}") from None
 
 
 def scenario_from_dict(doc: object, base_dir: Path | None = None) -> Scenario:
@@ -209,7 +198,7 @@ def scenario_from_dict(doc: object, base_dir: Path | None = None) -> Scenario:
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file; ValueError ``"<path>: <reason>"`` when malformed."""
     path = Path(path)
-    doc = _read_yaml(path)
+    doc = read_yaml_file(path, "scenario file")
     try:
         return scenario_from_dict(doc, base_dir=path.parent)
     except ValueError as exc:

@@ -13,9 +13,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
 
-from snake_head_planner.config import ParamSpec, config_dir, read_text_file
+from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
 
 from .physics import WorldParams
 from .simulation import SimParams
@@ -85,11 +84,7 @@ def load_defaults(path: str | Path | None = None) -> dict[str, object]:
         ValueError: for a file that is not such a mapping or lacks or adds a parameter.
     """
     path = Path(path) if path is not None else default_sim_file()
-    try:
-        doc = yaml.safe_load(read_text_file(path, "sim parameter file"))
-        values = doc[NODE_NAME]["ros__parameters"]
-    except (yaml.YAMLError, KeyError, TypeError) as exc:
-        raise ValueError(f"sim parameter file {path}: expected {NODE_NAME}: ros__parameters: ({exc})") from None
+    values = ros_parameters(path, NODE_NAME, "sim parameter file")
     names = {p.name for p in PARAMETERS}
     missing, extra = sorted(names - set(values)), sorted(set(values) - names)
     if missing or extra:

@@ -27,7 +27,8 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, clock_msg, joint_state_to_msg
-from snake_head_msgs_py import joint_trajectory_from_msg, parameter_descriptor, point_stamped, polygon_stamped, qos, stability_to_msg
+from snake_head_msgs_py import joint_trajectory_from_msg, parameter_default, parameter_descriptor, point_stamped
+from snake_head_msgs_py import polygon_stamped, qos, stability_to_msg
 from snake_head_planner.robot import load_robot
 
 from .params import NODE_NAME, PARAMETERS, ParamSpec, load_defaults, node_config
@@ -42,6 +43,7 @@ _TICK_S = 5e-3
 
 def _declare(node: Node, spec: ParamSpec, default: object) -> object:
     """Declare one parameter with its descriptor and return its value."""
+    default = parameter_default(spec, default)
     descriptor = parameter_descriptor(spec, default)
     if isinstance(default, list):
         if not default:
@@ -212,7 +214,7 @@ def main(args: list[str] | None = None) -> None:
         try:
             node = SimNode()
         except (ValueError, ParameterException) as exc:  # a bad file or parameter: one line, no traceback
-            rclpy.logging.get_logger("sim_node").fatal(f"cannot start: {exc}")
+            rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
             raise SystemExit(1) from None
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -35,6 +35,7 @@ from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.kinematics import chain_points_from_frames, link_centres, link_frames
 from snake_head_planner.robot import Robot
 from snake_head_planner.types import FloatArray
+from snake_head_planner.validity import JOINT_LIMIT_TOL
 
 from . import control
 from .physics import JointStates, LinkMotion, SnakeWorld, WorldParams, contacts_from
@@ -177,6 +178,10 @@ class Simulation:
         self.robot = robot
         self.params = params
         q0 = rest_joint_positions(robot) if q0 is None else np.asarray(q0, dtype=float)
+        if q0.shape != (robot.n_joints,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"initial joint positions must be {robot.n_joints} finite angles (rad), got {q0.tolist()}")
+        if robot.limit_violation(q0).max() > JOINT_LIMIT_TOL:
+            raise ValueError(f"initial joint positions {np.round(q0, 4).tolist()} rad are outside the joint limits")
         base = robot.tail_frame if base_frame is None else np.asarray(base_frame, dtype=float)
         self.step_ns = int(round(params.world.time_step * NS_PER_S))
         if self.step_ns <= 0:

@@ -48,6 +48,8 @@ from snake_head_planner.modified import ModifiedOptions, discretize_modified  # 
 from snake_head_planner.robot import load_robot  # noqa: E402
 from snake_head_planner.validity import check_configuration  # noqa: E402
 
+HARD_E_NM = 0.04  # curvature-torsion E_nm from which a curve counts as hard (Fig. 7(b)-like)
+
 
 def plain_least_squares(robot, backbone, samples, q0):
     """The baseline: joints 8..16 so that chain points 9..17 hit C(s_9..s_17)."""
@@ -75,15 +77,19 @@ def head_errors(robot, backbone, q):
 
 def ceilings(robot, hard_cases, options) -> None:
     """Print what bounds the hard-curve reduction (see the module docstring)."""
+    if not hard_cases:
+        print("\nno hard curves among these goals: no ceilings to study (draw more with --goals)")
+        return
     free_robot = dataclasses.replace(robot, lower_limits=np.full(robot.n_joints, -np.pi),
                                      upper_limits=np.full(robot.n_joints, np.pi))
     free_head = dataclasses.replace(options, head_position_weight=0.0, head_tangent_weight=0.0)
     nb = robot.n_base_links
-    out = {k: [] for k in ("kmax", "at_limit", "default", "no_limits", "best_of_3", "free_head")}
+    out = {k: [] for k in ("kmax", "at_limit", "e_ct", "default", "no_limits", "best_of_3", "free_head")}
     for bb, samples, ct in tqdm(hard_cases, desc="ceilings", file=sys.stderr):
         mod, info = discretize_modified(robot, bb, samples, options)
         out["kmax"].append(samples.kappa[nb:].max())
         out["at_limit"].append(len(info.at_limit))
+        out["e_ct"].append(ct.error)
         out["default"].append(ct.error / info.error_stm)
         out["no_limits"].append(ct.error / discretize_modified(free_robot, bb, samples, options)[1].error_stm)
         starts = (ct.q, plain_least_squares(robot, bb, samples, ct.q))
@@ -101,6 +107,10 @@ def ceilings(robot, hard_cases, options) -> None:
         if sel.any():
             print(f"  {'>= ' if k == 3 else ''}{k} joints on a limit: {sel.sum()} curves, reduction median "
                   f"{np.median(col['default'][sel]):.2f}x")
+    for lo, hi in ((HARD_E_NM, 0.06), (0.06, 0.1), (0.1, np.inf)):
+        sel = (col["e_ct"] >= lo) & (col["e_ct"] < hi)
+        if sel.any():
+            print(f"  CT E_nm in [{lo}, {hi}): {sel.sum()} curves, reduction median {np.median(col['default'][sel]):.2f}x")
     print("| hard-curve reduction, median | default | no joint limits | best of 3 starts (windows, CT, plain LSQ) "
           "| head free (no tip or tangent pull) |")
     print("|---|---|---|---|---|")
@@ -143,13 +153,13 @@ def main() -> None:
             "valid_ct": check_configuration(robot, ct.q).valid, "valid_mod": check_configuration(robot, mod.q).valid,
             "over": info.first_link is not None, "ms": ms, "cpu_ms": cpu_ms,
         })
-        if ct.error >= 0.04:
+        if ct.error >= HARD_E_NM:
             hard_cases.append((bb, samples, ct))
     col = {k: np.array([r[k] for r in rows]) for k in rows[0]}
-    hard = col["e_ct"] >= 0.04
+    hard = col["e_ct"] >= HARD_E_NM
     over = col["over"]
     print(f"{len(rows)} goals with a backbone (seed {args.seed}); E_t = {options.energy_threshold} 1/m, "
-          f"m0 = {options.window}; {hard.sum()} hard (curvature–torsion E_nm >= 0.04), {over.sum()} over E_t")
+          f"m0 = {options.window}; {hard.sum()} hard (curvature–torsion E_nm >= {HARD_E_NM}), {over.sum()} over E_t")
     print()
     print("| method | E_nm median | E_nm p90 | reduction, median (all over E_t) | reduction, median (hard) "
           "| head tip median mm | head tip p90 mm | head angle median deg | head angle p90 deg | fully valid |")

@@ -8,7 +8,7 @@ import sys
 
 import snake_head_planner
 
-NODE_MODULES = {"planner_node", "goal_command"}  # ROS adapters, allowed to import rclpy
+NODE_MODULES = {"planner_node", "goal_command", "node_main"}  # ROS adapters, allowed to import rclpy
 
 
 def test_core_modules_import_with_ros_and_pybullet_blocked():

@@ -17,12 +17,9 @@ from __future__ import annotations
 import threading
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from snake_head_msgs_py import qos
@@ -38,6 +35,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from . import trajectory as tj
+from .node_main import spin_node
 from .params import NODE_NAME, PARAMETERS, load_defaults
 from .robot import load_robot
 
@@ -197,22 +195,8 @@ class PlannerNode(Node):
         super().destroy_node()
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        try:
-            node = PlannerNode()
-        except (ValueError, ParameterException) as exc:  # a bad file or parameter: one line, no traceback
-            rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
-            raise SystemExit(1) from None
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(args: list[str] | None = None) -> None:
+    spin_node(PlannerNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

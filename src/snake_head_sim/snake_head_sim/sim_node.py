@@ -13,11 +13,8 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PointStamped, PolygonStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -29,6 +26,7 @@ from visualization_msgs.msg import MarkerArray
 from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, clock_msg, joint_state_to_msg
 from snake_head_msgs_py import joint_trajectory_from_msg, parameter_default, parameter_descriptor, point_stamped
 from snake_head_msgs_py import polygon_stamped, qos, stability_to_msg
+from snake_head_planner.node_main import spin_node
 from snake_head_planner.robot import load_robot
 
 from .params import NODE_NAME, PARAMETERS, ParamSpec, load_defaults, node_config
@@ -208,21 +206,7 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        try:
-            node = SimNode()
-        except (ValueError, ParameterException) as exc:  # a bad file or parameter: one line, no traceback
-            rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
-            raise SystemExit(1) from None
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(SimNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

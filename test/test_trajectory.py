@@ -262,6 +262,19 @@ def test_replanning_mid_motion_is_continuous(robot, start, result_b, fraction, g
         np.testing.assert_allclose(result.trajectory.spline(0.0, order), old(t, order), atol=1e-7)
 
 
+def test_rate_limits_hold_between_the_check_samples(robot, result_b):
+    """A splice at 76.6 % of the motion to GOAL_C peaked at 2.0014 rad/s² between the 20 ms
+    timing samples (limit 2): the timing now also checks the true velocity and acceleration
+    peaks. Checked here on a grid 0.1 ms fine."""
+    active = tj.ActiveTrajectory(100.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    state, _ = tj.replan_start(active, None, robot, 100.0 + 0.765625 * result_b.trajectory.duration, 0.0)
+    result = tj.plan_trajectory(robot, state, *GOAL_C, CONFIG)
+    assert result.ok, result.reason
+    t = np.arange(0.0, result.trajectory.duration, 1e-4)
+    assert np.abs(result.trajectory.spline(t, 1)).max() <= CONFIG.velocity_limit * (1 + RATE_TOL)
+    assert np.abs(result.trajectory.spline(t, 2)).max() <= CONFIG.acceleration_limit * (1 + RATE_TOL)
+
+
 def test_replan_start_after_the_end_uses_the_measured_state(robot, result_b):
     active = tj.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
     measured = tj.MotionState.at_rest(result_b.trajectory.positions[-1] + 0.01)

@@ -54,7 +54,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import BPoly
+from scipy.interpolate import BPoly, PPoly
 
 from . import avoidance, bezier, stability, validity
 from .backbone import Backbone
@@ -361,6 +361,19 @@ def _dense_times(knots: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
     return np.concatenate(chunks), np.concatenate(segment)
 
 
+def _rate_extreme_times(spline: BPoly, knots: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Times (E,) s at which some joint's velocity or acceleration peaks (the zeros of its
+    acceleration and jerk inside the segments), and the segment index (E,) of each: between
+    dense samples a peak is otherwise missed (a 2 rad/s² limit was passed by 0.07 % between
+    20 ms samples)."""
+    pp = PPoly.from_bernstein_basis(spline)
+    found = [np.asarray(r, dtype=float) for order in (2, 3)
+             for r in np.ravel(pp.derivative(order).roots(discontinuity=False, extrapolate=False))]
+    t = np.concatenate(found) if found else np.empty(0)
+    t = t[np.isfinite(t)]  # a joint at rest over a segment gives NaN "roots"
+    return t, np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.shape[0] - 2)
+
+
 def _segment_max(values: FloatArray, segment: FloatArray, n_segments: int) -> FloatArray:
     out = np.zeros(n_segments)
     np.maximum.at(out, segment, values)
@@ -415,14 +428,18 @@ def _time_for_limits(
         if knots[-1] > _MAX_DURATION:
             raise _Refused("timing", f"no timing within the joint rate limits shorter than {_MAX_DURATION:.0f} s")
         spline = _fit(knots, points, start)
-        t, segment = _dense_times(knots, config.check_dt)
-        ratio = np.maximum(
-            (np.abs(spline(t, 1)) / v_limit).max(axis=1),
-            np.sqrt((np.abs(spline(t, 2)) / a_limit).max(axis=1)),
-        )
-        need = _segment_max(ratio, segment, durations.shape[0])
+
+        def need_at(t: FloatArray, segment: FloatArray) -> FloatArray:
+            ratio = np.maximum((np.abs(spline(t, 1)) / v_limit).max(axis=1),
+                               np.sqrt((np.abs(spline(t, 2)) / a_limit).max(axis=1)))
+            return _segment_max(ratio, segment, durations.shape[0])
+
+        need = need_at(*_dense_times(knots, config.check_dt))
         if need.max() <= 1.0 + _RATE_LIMIT_REL_TOL:
-            return spline, durations
+            # the samples pass: confirm at the true peaks (found only now: they cost a root search)
+            need = np.maximum(need, need_at(*_rate_extreme_times(spline, knots)))
+            if need.max() <= 1.0 + _RATE_LIMIT_REL_TOL:
+                return spline, durations
         durations = durations * _stretch(need, iteration)
     raise _Refused("timing", f"no timing within the joint rate limits after {_MAX_TIMING_ITERATIONS} stretches "
                              f"(peak ratio {need.max():.3g}); the start state may be too fast")

@@ -15,11 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -36,6 +36,10 @@ from trajectory_msgs.msg import JointTrajectory
 
 from snake_head_planner.plan import plan_head_pose
 from snake_head_planner.robot import load_robot
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+import ros_env  # noqa: E402  (the tests' child-node helpers)
+from ros_env import stop_process  # noqa: E402
 
 START_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])  # a raised, valid start configuration
 GOALS = [  # valid head goals above the base (world frame, m; tangents unnormalised)
@@ -85,10 +89,7 @@ def run(n_goals: int, seed: int, node_params: list[str]) -> dict:
                              lambda m: statuses.setdefault(m.hardware_id, plan_status_from_msg(m)), qos.PLAN_STATUS_QOS)
 
     def spin_until(done, timeout=TIMEOUT) -> bool:
-        deadline = time.monotonic() + timeout
-        while not done() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.005)
-        return done()
+        return ros_env.spin_until(executor, done, timeout, step=0.005)
 
     rng = np.random.default_rng(seed)
     rows = []
@@ -122,12 +123,7 @@ def run(n_goals: int, seed: int, node_params: list[str]) -> dict:
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        child.send_signal(signal.SIGINT)
-        try:
-            child.wait(timeout=10.0)
-        except subprocess.TimeoutExpired:
-            child.kill()
-            child.wait()
+        stop_process(child)
     ok = [r for r in rows if "latency_ms" in r]
     return {
         "goals": n_goals,

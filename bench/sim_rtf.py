@@ -28,14 +28,17 @@ import dataclasses
 import fcntl
 import json
 import os
-import signal
 import struct
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+from ros_env import spin_until, stop_process  # noqa: E402  (the tests' child-node helpers)
 
 POSE_A = [0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, -0.2212,
           1.3421, 0.0893, 0.4615, 0.6459, 0.6898, 0.5178, 0.2455, 0.1431]
@@ -151,10 +154,7 @@ class _Graph:
         self.clock.append((time.monotonic(), sec * NS + nanosec, _cpu_seconds(self.pid)))
 
     def spin_until(self, predicate, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and not predicate():
-            self.executor.spin_once(timeout_sec=0.01)
-        return predicate()
+        return spin_until(self.executor, predicate, timeout)
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -203,12 +203,7 @@ def _run_node(
     finally:
         if graph is not None:
             graph.close()
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_process(proc)
         log.close()
 
 

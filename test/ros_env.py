@@ -1,12 +1,17 @@
 """Isolation for tests that start ROS processes: a ROS_DOMAIN_ID of their own, held by a file
-lock so that concurrent test runs (or test files) never share one, and a private ROS_LOG_DIR."""
+lock so that concurrent test runs (or test files) never share one, and a private ROS_LOG_DIR;
+and the two chores every such test and bench repeats: spinning until a condition holds, and
+ending a child node by its own pid."""
 
 from __future__ import annotations
 
 import fcntl
 import os
+import signal
+import subprocess
 import tempfile
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -41,3 +46,26 @@ def isolated_domain(log_dir: Path) -> Iterator[tuple[int, dict]]:
             handle.close()
         return
     raise RuntimeError(f"no free ROS domain id in {_FIRST}..{_FIRST + _COUNT - 1}")
+
+
+def spin_until(executor, predicate: Callable[[], object], timeout: float, step: float = 0.01) -> bool:
+    """Spin ``executor`` until ``predicate()`` is true or ``timeout`` s have passed; its last value."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=step)
+    return bool(predicate())
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 10.0) -> None:
+    """End a child node as Ctrl-C would (SIGINT to its pid); kill it if it is still running
+    after ``timeout`` s."""
+    if proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()

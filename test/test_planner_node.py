@@ -7,7 +7,6 @@ feeds joint states from the test, publishes goals and checks what comes back.
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -22,7 +21,7 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from ros_env import isolated_domain  # noqa: E402
+from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import qos, topics  # noqa: E402
 from snake_head_msgs_py.goal import goal_to_msg  # noqa: E402
 from snake_head_msgs_py.joint_state import joint_state_to_msg  # noqa: E402
@@ -92,12 +91,7 @@ class Harness:
         self.node.create_timer(0.02, self._republish)
 
     def spin_until(self, predicate, timeout: float = REPLY_TIMEOUT) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.02)
-        return predicate()
+        return spin_until(self.executor, predicate, timeout, step=0.02)
 
     def wait_matched(self) -> None:
         ok = self.spin_until(lambda: self.goal_pub.get_subscription_count() > 0
@@ -153,12 +147,7 @@ def harness(robot, tmp_path):
             finally:
                 if h is not None:
                     h.close()
-                child.send_signal(signal.SIGINT)
-                try:
-                    child.wait(timeout=10.0)
-                except subprocess.TimeoutExpired:
-                    child.kill()
-                    child.wait()
+                stop_process(child)
         if os.environ.get("SNAKE_HEAD_TEST_VERBOSE"):
             print((tmp_path / "planner_node.log").read_text(errors="replace"))
 

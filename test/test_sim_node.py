@@ -25,7 +25,7 @@ from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from ros_env import isolated_domain  # noqa: E402
+from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, stability_from_msg, topics  # noqa: E402
 from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time  # noqa: E402
 from snake_head_planner.kinematics import chain_points  # noqa: E402
@@ -75,12 +75,7 @@ class Client:
         self.clock_ns = max(self.clock_ns, ns_from_time(msg.clock))
 
     def spin_until(self, predicate, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if predicate():
-                return True
-            self.executor.spin_once(timeout_sec=0.01)
-        return predicate()
+        return spin_until(self.executor, predicate, timeout)
 
     def spin_sim(self, seconds: float, timeout: float = 30.0) -> None:
         """Spin until the sim clock has advanced ``seconds``."""
@@ -115,13 +110,8 @@ def sim(tmp_path_factory):
         finally:
             if client is not None:
                 client.close()
-            if proc is not None and proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-                try:
-                    proc.wait(timeout=10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait()
+            if proc is not None:
+                stop_process(proc)
 
 
 def _positions(msg: JointState) -> np.ndarray:

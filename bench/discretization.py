@@ -76,7 +76,10 @@ def head_errors(robot, backbone, q):
 
 
 def ceilings(robot, hard_cases, options) -> None:
-    """Print what bounds the hard-curve reduction (see the module docstring)."""
+    """Print what bounds the hard-curve reduction (see the module docstring).
+
+    ``hard_cases``: (backbone, samples, curvature-torsion result, default fit's ModifiedResult,
+    plain-LSQ angles) per hard curve, as the main loop computed them."""
     if not hard_cases:
         print("\nno hard curves among these goals: no ceilings to study (draw more with --goals)")
         return
@@ -85,14 +88,13 @@ def ceilings(robot, hard_cases, options) -> None:
     free_head = dataclasses.replace(options, head_position_weight=0.0, head_tangent_weight=0.0)
     nb = robot.n_base_links
     out = {k: [] for k in ("kmax", "at_limit", "e_ct", "default", "no_limits", "best_of_3", "free_head")}
-    for bb, samples, ct in tqdm(hard_cases, desc="ceilings", file=sys.stderr):
-        mod, info = discretize_modified(robot, bb, samples, options)
+    for bb, samples, ct, info, q_lsq in tqdm(hard_cases, desc="ceilings", file=sys.stderr):
         out["kmax"].append(samples.kappa[nb:].max())
         out["at_limit"].append(len(info.at_limit))
         out["e_ct"].append(ct.error)
         out["default"].append(ct.error / info.error_stm)
         out["no_limits"].append(ct.error / discretize_modified(free_robot, bb, samples, options)[1].error_stm)
-        starts = (ct.q, plain_least_squares(robot, bb, samples, ct.q))
+        starts = (ct.q, q_lsq)
         best = min([info.error_stm] + [discretize_modified(robot, bb, samples, options, initial_q=q)[1].error_stm
                                        for q in starts])
         out["best_of_3"].append(ct.error / best)
@@ -154,7 +156,7 @@ def main() -> None:
             "over": info.first_link is not None, "ms": ms, "cpu_ms": cpu_ms,
         })
         if ct.error >= HARD_E_NM:
-            hard_cases.append((bb, samples, ct))
+            hard_cases.append((bb, samples, ct, info, q_lsq))
     col = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     hard = col["e_ct"] >= HARD_E_NM
     over = col["over"]

@@ -21,11 +21,14 @@ from collections import Counter
 import numpy as np
 
 from snake_head_planner import bezier
+from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.avoidance import Sphere, check_obstacles, segment_clearances
 from snake_head_planner.backbone import PlanningError, base_arc
 from snake_head_planner.modified import ModifiedOptions
 from snake_head_planner.plan import PlanOptions, plan_head_pose
 from snake_head_planner.robot import load_robot
+
+ACCEPTANCE: list[Acceptance] = []  # the run's acceptance (built in main)
 
 
 def random_goal(rng: np.random.Generator, p0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -41,7 +44,7 @@ def placements(robot, rng: np.random.Generator, n: int, options: PlanOptions | N
     made = 0
     while made < n:
         goal, tangent = random_goal(rng, p0)
-        plain = plan_head_pose(robot, goal, tangent, options)
+        plain = plan_head_pose(robot, goal, tangent, options, acceptance=ACCEPTANCE[0])
         if not plain.ok:
             redrawn["goal without a valid plan"] += 1
             continue
@@ -77,15 +80,18 @@ def main() -> None:
     args = parser.parse_args()
     modified = ModifiedOptions(window=args.window, global_refine=not args.no_refine)
     robot = load_robot()
+    ACCEPTANCE[:] = [Acceptance(robot)]  # as the planner node: one, with its collision model
     rng = np.random.default_rng(args.seed)
-    plan_head_pose(robot, [-0.2, 0.05, 0.4], [1, 0, 0], PlanOptions(obstacles=[Sphere((0, 0, 1), 0.05)]))  # warm-up
+    plan_head_pose(robot, [-0.2, 0.05, 0.4], [1, 0, 0], PlanOptions(obstacles=[Sphere((0, 0, 1), 0.05)]),
+                   acceptance=ACCEPTANCE[0])  # warm-up
     rows = []
     failures = Counter()
     plain_ms = []
     for goal, tangent, sphere, plain, cuts in placements(robot, rng, args.placements, PlanOptions(modified=modified)):
         plain_ms.append(plain.planning_ms)
         start, cpu = time.perf_counter(), time.process_time()
-        plan = plan_head_pose(robot, goal, tangent, PlanOptions(obstacles=[sphere], modified=modified))
+        plan = plan_head_pose(robot, goal, tangent, PlanOptions(obstacles=[sphere], modified=modified),
+                              acceptance=ACCEPTANCE[0])
         ms = (time.perf_counter() - start) * 1e3
         cpu_ms = (time.process_time() - cpu) * 1e3
         av = plan.avoidance

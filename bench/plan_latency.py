@@ -14,7 +14,9 @@ import time
 
 import numpy as np
 
-from snake_head_planner.backbone import base_arc
+from snake_head_planner.acceptance import Acceptance
+from snake_head_planner.backbone import PlanningError, base_arc, build_backbone
+from snake_head_planner.discretization import discretize_curvature_torsion
 from snake_head_planner.plan import PlanOptions, plan_head_pose
 from snake_head_planner.robot import load_robot
 
@@ -28,6 +30,11 @@ def random_goals(rng: np.random.Generator, p0: np.ndarray, n: int) -> tuple[np.n
     return goals, tangents
 
 
+def core(robot, goal, tangent):
+    """The planning core without the acceptance: backbone, curvature-torsion angles, E_nm."""
+    return discretize_curvature_torsion(robot, build_backbone(robot, goal, tangent))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--goals", type=int, default=1000)
@@ -36,25 +43,29 @@ def main() -> None:
     robot = load_robot()
     rng = np.random.default_rng(args.seed)
     p0 = base_arc(robot).end
-    plan_head_pose(robot, p0 + [0, 0, 0.3], [0, 0, 1])  # warm-up: imports, caches
+    acceptance = Acceptance(robot)  # the planner's: one collision model for every call
+    plan_head_pose(robot, p0 + [0, 0, 0.3], [0, 0, 1], acceptance=acceptance)  # warm-up: imports, caches
     goals, tangents, refused = [], [], 0
     while len(goals) < args.goals:
         for goal, tangent in zip(*random_goals(rng, p0, args.goals)):
-            if plan_head_pose(robot, goal, tangent, PlanOptions(method="curvature_torsion", check_validity=False)).ok:
-                goals.append(goal)
-                tangents.append(tangent)
-            else:
+            try:
+                core(robot, goal, tangent)
+            except PlanningError:
                 refused += 1
+                continue
+            goals.append(goal)
+            tangents.append(tangent)
     goals, tangents = goals[: args.goals], tangents[: args.goals]
     print(f"{len(goals)} reachable goals (seed {args.seed}; {refused} goals without a backbone redrawn)")
     print("| plan call | p50 ms | p95 ms | mean ms | max ms |")
     print("|---|---|---|---|---|")
-    for name, options in (("backbone + curvature-torsion + E_nm", PlanOptions(method="curvature_torsion", check_validity=False)),
-                          ("default: + modified method + validity", PlanOptions())):
+    for name, call in (("backbone + curvature-torsion + E_nm", lambda g, t: core(robot, g, t)),
+                       ("default: + modified method + validity",
+                        lambda g, t: plan_head_pose(robot, g, t, PlanOptions(), acceptance=acceptance))):
         times = []
         for goal, tangent in zip(goals, tangents):
             start = time.perf_counter()
-            plan_head_pose(robot, goal, tangent, options)
+            call(goal, tangent)
             times.append((time.perf_counter() - start) * 1e3)
         t = np.array(times)
         print(f"| {name} | {np.percentile(t, 50):.3f} | {np.percentile(t, 95):.3f} | {t.mean():.3f} | {t.max():.3f} |")

@@ -29,7 +29,6 @@ sim_node:
     stability_rate: 25.0            # Hz, /snake_head/stability, /zmp, /support_polygon
     stability_window: 2             # steps over which one ZMP / centre-of-pressure sample is taken
     obstacle_distance_rate: 25.0    # Hz, /snake_head/min_obstacle_distance (only with obstacles)
-    obstacle_tolerance: 0.0001      # m, l_t of Algorithm 1 (the planner's tolerance length)
     frame_id: "world"               # frame of the ZMP and polygon messages
 
     # --- topics (read-only) ---

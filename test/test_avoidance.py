@@ -3,6 +3,7 @@ loop on single spheres with a known collision-free curve, failures, and the plan
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -17,7 +18,6 @@ from snake_head_planner.avoidance import (
     TOLERANCE_LENGTH,
     AvoidanceOptions,
     Sphere,
-    _qp_move,
     base_chain_points,
     chain_clearances,
     check_obstacles,
@@ -26,6 +26,7 @@ from snake_head_planner.avoidance import (
     sphere_array,
     to_spheres,
 )
+from snake_head_planner.avoidance_model import qp_move
 from snake_head_planner.backbone import (
     Backbone,
     PlanningError,
@@ -201,7 +202,7 @@ def test_spheres_on_the_base_or_holding_the_goal_are_bad_input(robot):
     on_base = Sphere(0.5 * (base[4] + base[5]) + [0, 0, 0.05], 0.03, 5)
     with pytest.raises(PlanningError, match=r"sphere 5 overlaps the base part: .* mm inside the envelope of link_5") as exc:
         check_obstacles(robot, [on_base], np.array([-0.2, 0.05, 0.4]))
-    assert exc.value.reason == "bad_input"
+    assert exc.value.code == "bad_input"
     with pytest.raises(PlanningError, match=r"sphere 9 contains the goal point"):
         check_obstacles(robot, [Sphere((-0.21, 0.05, 0.4), 0.02, 9)], np.array([-0.2, 0.05, 0.4]))
     plan = plan_head_pose(robot, [-0.2, 0.05, 0.4], [1, 0, 0], PlanOptions(obstacles=[on_base]))
@@ -222,7 +223,7 @@ def test_qp_move_is_the_least_norm_move_meeting_every_constraint(seed, rows, poi
     rng = np.random.default_rng(seed)
     jac = rng.normal(size=(rows, 3 * points))
     need = jac @ (rng.normal(size=3 * points) * 0.01) - rng.uniform(0.0, 0.01, rows)  # feasible by construction
-    move = _qp_move(jac, need)
+    move = qp_move(jac, need)
     assert np.all(jac @ move >= need - 1e-5)
     for _ in range(20):
         other = move + rng.normal(size=move.shape) * 0.01
@@ -314,7 +315,7 @@ def test_several_spheres_at_once(robot):
     goal, tangent = np.array([-0.1702, 0.1667, 0.3199]), np.array([0.1947, 0.9809, 0.0])
     spheres = [Sphere((-0.281767, 0.035917, 0.319962), 0.05, 1), Sphere((-0.116983, 0.00319943, 0.319914), 0.05, 2)]
     plain = plan_head_pose(robot, goal, tangent, PlanOptions(obstacles=spheres, avoid=False))
-    assert plain.min_obstacle_distance < 0.0 and plain.reason_code == "obstacles"
+    assert plain.min_obstacle_distance < 0.0 and plain.reason_code == "obstacle"
     assert "avoidance off" in plain.reason
     plan = plan_head_pose(robot, goal, tangent, PlanOptions(obstacles=spheres))
     assert plan.ok, plan.reason
@@ -325,7 +326,7 @@ def test_a_sphere_at_the_head_link_fails_with_a_clear_report(robot):
     goal, tangent = np.array([-0.2, 0.05, 0.4]), np.array([1.0, 0.0, 0.0])
     sphere = Sphere(goal - [0.02, 0.0, -0.04], 0.03, 3)  # over the head link, not holding the goal
     plan = plan_head_pose(robot, goal, tangent, PlanOptions(obstacles=[sphere]))
-    assert plan.status == "error" and plan.reason_code == "obstacles"
+    assert plan.status == "error" and plan.reason_code == "obstacle"
     assert "link_17" in plan.reason and "sphere 3" in plan.reason and "mm inside" in plan.reason
     assert plan.avoidance.success is False and plan.min_obstacle_distance < 0.0
 
@@ -337,7 +338,7 @@ def test_a_curve_not_found_reports_link_sphere_and_depth(robot):
     sphere = Sphere((-0.281767, 0.035917, 0.319962), 0.05, 8)
     options = PlanOptions(obstacles=[sphere], avoidance=AvoidanceOptions(max_iterations=0))
     plan = plan_head_pose(robot, goal, tangent, options)
-    assert plan.status == "error" and plan.reason_code == "obstacles"
+    assert plan.status == "error" and plan.reason_code == "obstacle"
     assert plan.reason.startswith("no collision-free curve up to degree 7 (the iteration limit was reached, 0 moves")
     assert "link_15 is" in plan.reason and "mm inside the envelope of sphere 8" in plan.reason
     assert plan.q is not None and plan.min_obstacle_distance < 0.0
@@ -367,3 +368,41 @@ def test_a_far_sphere_keeps_the_quartic_and_reports_its_distance(robot):
     expected = link_clearances(robot, plan.discretization.frames, np.array([[0.3, -0.3, 0.6, 0.05]])).d_min
     assert plan.min_obstacle_distance == pytest.approx(float(expected))
     assert math.isfinite(plan_to_dict(robot, plan)["min_obstacle_distance"])
+
+
+# ---- one step of the search, on its own -------------------------------------------------------
+
+
+def test_one_avoidance_step_lowers_the_penalty_and_keeps_the_curve_fixed_where_it_must(robot, witness_cases):
+    """:func:`avoidance_step` from the elevated quartic of a colliding case: a move that lowers
+    Φ keeps G0..G2 (C² at the base), the goal, the end tangent and the upper part's arc length;
+    with no leverage allowed (max_move ~ 0) it elevates instead, and the curve is unchanged."""
+    from snake_head_planner.avoidance import avoidance_step, start_iterate
+    from snake_head_planner.avoidance_model import ChainModel
+    from snake_head_planner.backbone import build_backbone
+
+    goal, tangent, sphere = witness_cases[0]
+    bb = build_backbone(robot, goal, tangent)
+    options = AvoidanceOptions()
+    model = ChainModel(robot, bb, sphere_array([sphere]), options, TOLERANCE_LENGTH)
+    it = start_iterate(model, bezier.elevate(bb.control_points))
+    assert it.phi > 0.0 and it.ctrl.shape[0] == 6
+    moved, outcome = avoidance_step(model, it, options)
+    while outcome == "elevated":  # too little leverage at this degree: the same curve, one more point
+        assert moved.ctrl.shape[0] <= options.max_degree + 1 and moved.phi == it.phi
+        moved, outcome = avoidance_step(model, moved, options)
+    assert outcome == "moved" and moved.phi < it.phi
+    np.testing.assert_allclose(moved.ctrl[:3], bezier.elevate(bb.control_points, moved.ctrl.shape[0] - 5)[:3],
+                               atol=1e-15)
+    np.testing.assert_allclose(moved.ctrl[-1], bb.goal, atol=0)
+    end = moved.ctrl[-1] - moved.ctrl[-2]
+    np.testing.assert_allclose(end / np.linalg.norm(end), bb.tangent, atol=1e-12)
+    assert float(bezier.arc_length(moved.ctrl)) == pytest.approx(bb.upper.length, abs=1e-6)
+    # no leverage: the degree goes up, the curve stays
+    elevated, outcome = avoidance_step(model, it, dataclasses.replace(options, max_move=1e-12))
+    assert outcome == "elevated" and elevated.ctrl.shape[0] == 7
+    t = np.linspace(0.0, 1.0, 50)
+    np.testing.assert_allclose(bezier.evaluate(elevated.ctrl, t), bezier.evaluate(it.ctrl, t), atol=1e-12)
+    # at the largest degree and with no leverage, the step may only stall or move (never elevate)
+    _, outcome = avoidance_step(model, it, dataclasses.replace(options, max_move=1e-12, max_degree=5))
+    assert outcome in ("stalled", "moved")

@@ -7,7 +7,6 @@ import warnings
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
@@ -16,7 +15,6 @@ from snake_head_planner import bezier, geometry
 from snake_head_planner.backbone import PlanningError, base_arc, build_backbone, solve_end_control_point
 from snake_head_planner.robot import load_robot
 
-REFERENCE = yaml.safe_load(open("/work/shared/paper/reference.yaml"))
 
 
 def quartic(ctrl, t):
@@ -132,7 +130,7 @@ def test_predefined_k_picks_the_nearest_root():
 def test_bad_goals_raise_planning_error(robot, position, tangent, code):
     with pytest.raises(PlanningError) as info:
         build_backbone(robot, position, tangent)
-    assert info.value.reason == code
+    assert info.value.code == code
     assert str(info.value)
 
 
@@ -141,7 +139,7 @@ def test_a_huge_goal_is_unreachable_with_its_distance_in_words(robot):
         warnings.simplefilter("error")  # no overflow on the way
         with pytest.raises(PlanningError) as info:
             build_backbone(robot, [1e308, 0.0, 0.3], [1, 0, 0])
-    assert info.value.reason == "unreachable"
+    assert info.value.code == "unreachable"
     assert "goal is 1e+308 m from" in str(info.value)
 
 
@@ -153,7 +151,7 @@ def test_goal_near_full_reach_off_the_start_tangent_has_no_root(robot):
     up = math.cos(1.5) * t0 + math.sin(1.5) * np.array([0.0, 0.0, 1.0])
     with pytest.raises(PlanningError) as info:
         build_backbone(robot, arc.end + 0.72 * up, up)
-    assert info.value.reason == "no_root"
+    assert info.value.code == "no_root"
     assert "at least" in str(info.value)
 
 
@@ -172,7 +170,7 @@ def test_random_reachable_goals(rho, azimuth, elevation, tx, ty, tz):
     try:
         bb = build_backbone(robot, goal, tangent)
     except PlanningError as exc:
-        assume(exc.reason != "no_root")
+        assume(exc.code != "no_root")
         raise
     ctrl = bb.control_points
     length, _ = quad(lambda t: np.linalg.norm(quartic_d1(ctrl, t)), 0, 1, epsabs=1e-11, epsrel=1e-11, limit=400)

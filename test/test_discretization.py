@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -22,7 +21,7 @@ from snake_head_planner.discretization import (
 from snake_head_planner.kinematics import chain_points, link_frames
 from snake_head_planner.robot import load_robot
 
-REFERENCE = yaml.safe_load(open("/work/shared/paper/reference.yaml"))
+from paper import REFERENCE  # noqa: E402 - test/data/paper_reference.yaml
 
 
 def test_rest_configuration_reproduces_the_papers_base_points(robot):

@@ -164,8 +164,6 @@ def _set_time(i, sec, nanosec):
         (lambda m: setattr(m.points[2], "accelerations", [0.0, 0.0]), r"accelerations must be empty in every point"),
         (lambda m: setattr(m.points[0], "positions", [math.nan, 0.0]), r"positions must be finite, got nan at index \(0, 0\)"),
         (lambda m: setattr(m.points[2], "velocities", [0.0, -math.inf]), r"velocities must be finite, got -inf"),
-        (_set_time(2, 0, 500_000_000), r"increase strictly, got 500000000 ns then 500000000 ns at point 2"),
-        (_set_time(0, -1, 0), r"time_from_start must be >= 0, got -1000000000 ns at point 0"),
         (_set_time(1, 0, 1_000_000_000), r"duration must have 0 <= nanosec < 1e9, got sec=0 nanosec=1000000000"),
         (lambda m: setattr(m, "joint_names", ["a", "a"]), r"unique, got duplicate\(s\) \['a'\]"),
     ],
@@ -173,6 +171,16 @@ def _set_time(i, sec, nanosec):
 def test_malformed_trajectory_rejected(mutate, pattern):
     with pytest.raises(ValueError, match=pattern):
         joint_trajectory_from_msg(_mutated(mutate))
+
+
+@pytest.mark.parametrize("mutate", [_set_time(2, 0, 500_000_000), _set_time(0, -1, 0)])
+def test_decoder_only_decodes_times(mutate):
+    """Times out of order are the receiver's gate's business (snake_head_sim.trajectory): the
+    codec hands them over exactly as sent."""
+    msg = _mutated(mutate)
+    data = joint_trajectory_from_msg(msg)
+    assert data.times_ns.tolist() == [p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec
+                                      for p in msg.points]
 
 
 def test_expected_names_mismatch_rejected():

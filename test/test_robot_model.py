@@ -15,7 +15,7 @@ from snake_head_planner.config import default_robot_file
 from snake_head_planner.kinematics import chain_points, link_frames
 from snake_head_planner.robot import load_robot, robot_from_dict
 
-REFERENCE = "/work/shared/paper/reference.yaml"
+from paper import REFERENCE  # noqa: E402 - test/data/paper_reference.yaml
 
 
 def test_table_one(robot):
@@ -100,7 +100,7 @@ def test_batched_fk_equals_single(robot):
 
 
 def test_reference_table_matches_config(robot):
-    ref = yaml.safe_load(open(REFERENCE))["robot"]
+    ref = REFERENCE["robot"]
     assert robot.total_length == pytest.approx(ref["total_length"])
     assert robot.total_mass == pytest.approx(ref["total_mass"])
     assert robot.envelope_radius == pytest.approx(ref["link_envelope_radius"])

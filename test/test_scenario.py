@@ -7,7 +7,6 @@ import copy
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,11 +15,14 @@ import yaml
 from snake_head_planner import bezier
 from snake_head_planner.avoidance import base_chain_points
 from snake_head_planner.config import default_robot_file
-from snake_head_planner.scenario import load_scenario, load_spheres, run_scenario, run_to_dict, scenario_from_dict
+from snake_head_planner.scenario import load_scenario, load_spheres, run_scenario, scenario_from_dict
+from snake_head_planner.scenario_report import run_to_dict
 
 CONFIG = default_robot_file().parent
 PAPER = CONFIG / "scenarios" / "paper_obstacles.yaml"
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "paper" / "reference.yaml"
+from paper import REFERENCE  # test/data/paper_reference.yaml
+
+from snake_head_planner.acceptance import Acceptance
 
 
 def snake_head(*args: str) -> subprocess.CompletedProcess:
@@ -42,14 +44,11 @@ def runs(robot, paper):
 
 
 def test_paper_scenario_has_the_three_spheres_of_section_4_2(robot, paper):
-    spheres = [[-0.281767, 0.035917, 0.319962], [-0.116983, 0.00319943, 0.319914], [-0.199326, 0.0195819, 0.469938]]
-    if REFERENCE.exists():  # the paper's figures, when the shared folder is there
-        ref = yaml.safe_load(REFERENCE.read_text())["obstacle_scenario"]
-        spheres = ref["spheres"]
-        assert paper.tolerance == ref["tolerance_length"]
-        assert {s.radius for s in paper.spheres} == {ref["sphere_radius"]}
-        np.testing.assert_allclose(paper.base_points, yaml.safe_load(REFERENCE.read_text())["base_link_end_points"])
-    np.testing.assert_allclose([s.centre for s in paper.spheres], spheres, atol=0)
+    ref = REFERENCE["obstacle_scenario"]  # Sec. 4.2
+    assert Acceptance.tolerance_length == ref["tolerance_length"]  # l_t, the one the whole suite uses
+    assert {s.radius for s in paper.spheres} == {ref["sphere_radius"]}
+    np.testing.assert_allclose(paper.base_points, REFERENCE["base_link_end_points"])
+    np.testing.assert_allclose([s.centre for s in paper.spheres], ref["spheres"], atol=0)
     assert [s.id for s in paper.spheres] == [1, 2, 3] and {s.radius for s in paper.spheres} == {0.05}
     # the default base reproduces the paper's base points (checked on load, within 1 cm)
     assert np.abs(base_chain_points(robot) - paper.base_points).max() < 0.01
@@ -83,7 +82,7 @@ def test_without_avoidance_some_link_collides(runs):
     assert np.any(d_min <= 0.0)
     assert all(k.degree == 4 and k.iterations == 0 for k in plain.keyframes)
     collided = [k for k in plain.keyframes if k.d_min <= 0.0]
-    assert all(k.plan.reason_code == "obstacles" for k in collided)
+    assert all(k.plan.reason_code == "obstacle" for k in collided)
     assert not plain.ok
 
 

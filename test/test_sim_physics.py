@@ -8,6 +8,7 @@ import numpy as np
 import pybullet
 import pytest
 
+from snake_head_planner.tolerances import TOLERANCE_LENGTH
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.robot import load_robot
 from snake_head_planner.stability import signed_margin, static_stability
@@ -179,9 +180,9 @@ def test_obstacles_are_bodies_and_the_envelope_distance_is_algorithm_1(robot, pa
         dense = points[:-1, None, :] + s[None, :, None] * (points[1:] - points[:-1])[:, None, :]
         centres = np.array([head + (0.0, 0.0, 0.2), head + (0.3, 0.0, 0.0)])
         brute = np.linalg.norm(dense[None] - centres[:, None, None, :], axis=-1).min(axis=-1)
-        expected = (brute - 0.05 - robot.envelope_radius - params.obstacle_tolerance).min()
+        expected = (brute - 0.05 - robot.envelope_radius - TOLERANCE_LENGTH).min()
         assert sim.min_obstacle_distance() == pytest.approx(expected, abs=1e-4)
-        ds = envelope_distances(points, centres, np.full(2, 0.05), robot.envelope_radius, params.obstacle_tolerance)
+        ds = envelope_distances(points, centres, np.full(2, 0.05), robot.envelope_radius, TOLERANCE_LENGTH)
         assert ds.shape == (2, robot.n_links)
         np.testing.assert_allclose(ds.min(), expected, atol=1e-4)
         # Moving sphere 1 onto the head would put a solid body inside the robot: refused, unchanged.

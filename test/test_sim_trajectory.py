@@ -92,8 +92,10 @@ def test_points_already_passed_are_skipped():
 
 
 def test_a_trajectory_ending_in_the_past_is_refused():
+    """The gate refuses it (origin 5 s + last point 1 s < now 10 s); one ending now passes."""
     with pytest.raises(ValueError, match="ends in the past"):
-        TrajectoryReference(10.0, 5.0, _state([0.0], n=1), [0], [1.0], [[1.0]])
+        validate_points(NAMES, ("joint_1",), np.array([1.0]), np.ones((1, 1)), None, None, origin=5.0, now=10.0)
+    validate_points(NAMES, ("joint_1",), np.array([1.0]), np.ones((1, 1)), None, None, origin=5.0, now=6.0)
 
 
 def test_joints_not_named_hold_their_reference():

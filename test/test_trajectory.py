@@ -18,6 +18,12 @@ from snake_head_planner.backbone import build_backbone
 from snake_head_planner.discretization import discretize_curvature_torsion
 from snake_head_planner.plan import PlanOptions, plan_head_pose
 from snake_head_planner.robot import load_robot
+from snake_head_planner.acceptance import Acceptance
+from snake_head_planner.collision import SelfCollisionModel
+from snake_head_planner.tolerances import TOLERANCE_LENGTH
+from snake_head_planner.validity import box_corners
+
+TOLERANCE_LIMIT = 1e-9  # rad: round-off of joints meant to sit on a limit
 
 # A raised, valid configuration to start from, and goals reachable from it through valid
 # keyframes (from the flat rest configuration only some are: see test_from_rest_...).
@@ -98,9 +104,10 @@ def test_obstacle_distance_matches_sampled_links(robot, start):
     s = np.linspace(0.0, 1.0, 2001)[:, None, None]
     samples = (pts[:-1] + s * (pts[1:] - pts[:-1])).reshape(-1, 3)
     brute = (np.linalg.norm(samples[:, None, :] - spheres[:, :3], axis=-1) - spheres[:, 3]).min()
-    expected = brute - robot.envelope_radius - tj.OBSTACLE_TOLERANCE
-    assert abs(float(tj.obstacle_distances(robot, frames, spheres)) - expected) < 1e-4
-    assert np.isinf(tj.obstacle_distances(robot, frames, np.zeros((0, 4))))
+    expected = brute - robot.envelope_radius - TOLERANCE_LENGTH
+    acceptance = Acceptance(robot)
+    assert abs(float(acceptance.d_min(frames, spheres)) - expected) < 1e-4
+    assert np.isinf(acceptance.d_min(frames, np.zeros((0, 4))))
 
 
 def test_contact_polygon_holds_the_robot_at_rest(robot):
@@ -113,7 +120,7 @@ def test_contact_polygon_holds_the_robot_at_rest(robot):
     assert stability.signed_margin(base_only, com) < 0.0
     # ... the support polygon has the whole chain on the ground
     assert stability.static_stability(robot, rest).margin > 0.0
-    assert tj.support_margins(robot, frames[None], com[None])[0] > 0.0
+    assert stability.support_margins(robot, frames[None], com[None])[0] > 0.0
     poly = stability.support_polygon(robot, points)
     assert poly.shape[0] >= 3 and stability.signed_margin(poly, points[:, :2]).min() > -1e-9
 
@@ -145,8 +152,17 @@ def test_trajectory_is_c2_across_keyframes(result_b):
 
 
 def test_intermediate_keyframes_are_valid_configurations(robot, result_b):
+    """Each keyframe, judged independently of the acceptance object: within the limits, every
+    non-adjacent box pair apart by brute-force FCL, no box corner under the ground, and the
+    centre of mass more than the ZMP margin inside the support polygon."""
+    model = SelfCollisionModel(robot)
     for q in result_b.trajectory.keyframes[1:]:
-        assert tj._check_configuration(robot, q, CONFIG, np.zeros((0, 4))) is None
+        frames = link_frames(robot, q)
+        assert robot.limit_violation(q).max() <= TOLERANCE_LIMIT
+        assert model.pair_distances(frames).min() > -1e-9
+        corners_z = frames[:, None, 2, 3] + np.einsum("ja,jka->jk", frames[:, 2, :3], box_corners(robot))
+        assert corners_z[robot.n_base_links:].min() - robot.ground_z > -1e-9
+        assert stability.static_stability(robot, q).margin > CONFIG.zmp_margin
 
 
 @pytest.fixture(scope="module")
@@ -169,7 +185,7 @@ def test_fast_limits_are_slowed_down_for_the_zmp(fast_robot, start):
     t = np.linspace(0.0, careful.trajectory.duration, 600)
     q = careful.trajectory.spline(t)
     zmp = stability.zmp_of_motion(robot, q, t)
-    margin = tj.support_margins(robot, link_frames(robot, q), zmp)
+    margin = stability.support_margins(robot, link_frames(robot, q), zmp)
     assert margin[5:-5].min() > 0.0
 
 
@@ -202,7 +218,7 @@ def test_a_goal_needing_a_joint_past_its_limit_is_refused(robot, start):
     ct = discretize_curvature_torsion(robot, build_backbone(robot, *goal))
     over = [robot.joint_names[j] for j in np.flatnonzero(np.abs(ct.q) > robot.upper_limits)]
     assert over
-    config = tj.TrajectoryConfig(plan_options=PlanOptions(method="curvature_torsion", check_validity=False))
+    config = tj.TrajectoryConfig(plan_options=PlanOptions(method="curvature_torsion"))
     result = tj.plan_trajectory(robot, start, *goal, config)
     assert not result.ok and result.reason_code == "joint_limits" and result.trajectory is None
     assert all(name in result.reason for name in over)
@@ -295,8 +311,10 @@ def test_stop_comes_to_rest_within_limits(robot, result_b):
 def test_remaining_clearance_sees_a_sphere_ahead(robot, result_b):
     active = tj.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
     tip = chain_points(robot, result_b.trajectory.positions[-1])[-1]
-    assert tj.remaining_clearance(robot, active, 0.5, np.array([[*tip, 0.03]])) < 0.0
-    assert tj.remaining_clearance(robot, active, 0.5, np.array([[2.0, 2.0, 2.0, 0.03]])) > 1.0
+    assert tj.remaining_clearance(Acceptance(robot), active, 0.5, np.array([[*tip, 0.03]])) < 0.0
+    assert tj.needs_replan(Acceptance(robot), active, 0.5, np.array([[*tip, 0.03]]), avoidance=True)
+    assert not tj.needs_replan(Acceptance(robot), active, 0.5, np.array([[*tip, 0.03]]), avoidance=False)
+    assert tj.remaining_clearance(Acceptance(robot), active, 0.5, np.array([[2.0, 2.0, 2.0, 0.03]])) > 1.0
 
 
 def test_status_values_carry_the_spec_numbers(result_b):

@@ -27,7 +27,6 @@ from snake_head_planner.validity import (
     check_configurations,
     check_ground,
     check_joint_limits,
-    collision_model,
     ground_clearance,
     link_ground_clearance,
 )
@@ -221,9 +220,26 @@ def test_pair_distances_match_independent_geometry(robot, model, case):
     assert expected[model.pair_names.index(res.closest_pair)] == pytest.approx(expected.min(), abs=1e-8)
 
 
-def test_collision_model_is_cached_per_robot(robot):
-    assert collision_model(robot) is collision_model(robot)
-    assert collision_model(load_robot()) is not collision_model(robot)
+def test_one_collision_model_checked_from_two_threads_gives_the_sequential_answers(robot, model):
+    """The model moves FCL objects to each configuration: its lock must keep concurrent checks
+    (the planner's worker and an obstacle recheck, say) from reading each other's transforms."""
+    import threading
+
+    rng = np.random.default_rng(7)
+    qs = rng.uniform(-1.2, 1.2, (60, robot.n_joints))
+    frames = link_frames(robot, qs)
+    expected = [model.check(f).min_distance for f in frames]
+    got: dict[int, list[float]] = {0: [], 1: []}
+
+    def run(k: int) -> None:
+        got[k] = [model.check(f).min_distance for f in frames]
+
+    threads = [threading.Thread(target=run, args=(k,)) for k in (0, 1)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert got[0] == expected and got[1] == expected
 
 
 # ---- ground ------------------------------------------------------------------------------------
@@ -316,11 +332,22 @@ def test_joint_limit_tolerance_is_round_off_only(robot, stable_q, side):
     np.testing.assert_array_equal(check_configurations(robot, qs).limits_ok, [True, False])
 
 
-def test_planner_limit_tolerance_is_inside_the_sims():
-    """The sim refuses positions beyond its own tolerance: the planner must never pass more."""
-    from snake_head_sim import trajectory as sim_trajectory
+def test_the_sims_trajectory_gate_uses_the_planners_limit_tolerance(robot):
+    """One tolerance: a position the planner accepts (within JOINT_LIMIT_TOL) the sim's gate
+    accepts, one twice as far out it refuses."""
+    from snake_head_sim.trajectory import validate_points
 
-    assert JOINT_LIMIT_TOL <= sim_trajectory._POSITION_LIMIT_TOL
+    limits = (robot.lower_limits, robot.upper_limits)
+    names = robot.joint_names
+    for factor, ok in ((0.5, True), (2.0, False)):
+        q = np.zeros((1, robot.n_joints))
+        q[0, 3] = robot.upper_limits[3] + factor * JOINT_LIMIT_TOL
+        assert check_joint_limits(robot, q[0]).ok is ok
+        if ok:
+            validate_points(names, names, np.array([1.0]), q, None, None, limits=limits)
+        else:
+            with pytest.raises(ValueError, match="outside the joint limits"):
+                validate_points(names, names, np.array([1.0]), q, None, None, limits=limits)
 
 
 # ---- check_configuration -----------------------------------------------------------------------

@@ -27,7 +27,6 @@ description: >
   Section 4.2 of the paper: the head passes through the gap between sphere 1 and sphere 2,
   then through the gap between sphere 1 and sphere 3.
 robot: null                 # null: config/robot.yaml
-tolerance_length: 0.0001    # m, l_t of Algorithm 1 (Sec. 4.2)
 max_joint_jump: 0.4         # rad (23 deg), largest joint change between consecutive keyframes
 base_points:                # m, reference.yaml base_link_end_points: tail, joints 1..8
   - [0, -0.0405, 0]

@@ -27,7 +27,7 @@ class JointTrajectoryData(_checks.ValueEqMixin):
 
     Attributes:
         joint_names: (J,) joint names, unique, in column order.
-        times_ns: (N,) int64 time_from_start, ns, ≥ 0 and strictly increasing.
+        times_ns: (N,) int64 time_from_start, ns (as sent; the receiver's gate checks them).
         positions: (N, J) rad.
         velocities: (N, J) rad/s, or None.
         accelerations: (N, J) rad/s², or None.
@@ -125,11 +125,12 @@ def _optional_matrix(rows: list, name: str, shape: tuple[int, int]) -> JointMatr
 def joint_trajectory_from_msg(
     msg: JointTrajectory, expected_names: Sequence[str] | None = None
 ) -> JointTrajectoryData:
-    """Decode and validate a ``JointTrajectory``.
+    """Decode a ``JointTrajectory`` into arrays (only decode: whether the robot may run it —
+    times, limits, rates — is the receiver's one gate, ``snake_head_sim.trajectory.validate_points``).
 
     With ``expected_names`` the columns are reordered to that order (unknown or missing
-    names raise). Raises ``ValueError`` for no points, repeated names, points whose
-    sizes disagree with the names, NaN/inf, negative or non-increasing time_from_start.
+    names raise). Raises ``ValueError`` for what has no array form: no points, repeated
+    names, points whose sizes disagree with the names, NaN/inf values.
     """
     order = joint_order(msg.joint_names, expected_names, "trajectory")
     if not msg.points:
@@ -139,9 +140,6 @@ def joint_trajectory_from_msg(
         if len(point.positions) != n_joints:
             raise ValueError(f"trajectory point {i} has {len(point.positions)} positions for {n_joints} joints")
     times = [ns_from_duration(p.time_from_start) for p in msg.points]
-    if times[0] < 0:
-        raise ValueError(f"trajectory time_from_start must be >= 0, got {times[0]} ns at point 0")
-    _check_increasing(times)
     shape = (len(msg.points), n_joints)
     pos = _checks.float_array([list(p.positions) for p in msg.points], "trajectory positions", shape)
     vel = _optional_matrix([p.velocities for p in msg.points], "velocities", shape)

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import bezier
+from .reasons import ReasonCode
 from .robot import Robot
 from .types import ControlPoints, FloatArray, Vec3
 
@@ -28,11 +29,11 @@ _LAMBDA_MIN = 1e-6  # m, P3 must stay distinct from P4 for the end tangent to ex
 
 
 class PlanningError(ValueError):
-    """A goal the backbone cannot be built for. ``reason`` is a short machine-readable code."""
+    """A goal the backbone cannot be built for; ``code`` says why (a :class:`~.reasons.ReasonCode`)."""
 
-    def __init__(self, reason: str, message: str):
+    def __init__(self, code: str, message: str):
         super().__init__(message)
-        self.reason = reason
+        self.code = ReasonCode(code)
 
 
 @dataclass(frozen=True)

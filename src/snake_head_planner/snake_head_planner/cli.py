@@ -17,6 +17,7 @@ import numpy as np
 
 from .config import read_text_file
 from .modified import ModifiedOptions
+from .acceptance import Acceptance
 from .plan import METHODS, Plan, PlanOptions, plan_head_pose, plan_to_dict
 from .robot import Robot, load_robot
 from .scenario import load_spheres
@@ -129,6 +130,7 @@ def _run_batch(robot: Robot, options: PlanOptions, path: Path) -> int:
     except ValueError as exc:
         raise CommandError(str(exc)) from None
     failed = 0
+    acceptance = Acceptance(robot)  # one collision model for the whole batch
     for number, line in enumerate(lines, start=1):
         if not line.strip():
             continue
@@ -136,7 +138,7 @@ def _run_batch(robot: Robot, options: PlanOptions, path: Path) -> int:
             goal = json.loads(line)
             if not isinstance(goal, dict) or "position" not in goal or "tangent" not in goal:
                 raise ValueError('expected an object with "position" and "tangent"')
-            plan = plan_head_pose(robot, goal["position"], goal["tangent"], options)
+            plan = plan_head_pose(robot, goal["position"], goal["tangent"], options, acceptance=acceptance)
             result = plan_to_dict(robot, plan, options.modified.energy_threshold)
         except ValueError as exc:  # json.JSONDecodeError is a ValueError
             result = {"status": "error", "reason": f"line {number}: {exc}", "reason_code": "bad_input"}

@@ -11,23 +11,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .avoidance import (
-    Avoidance,
-    AvoidanceOptions,
-    Sphere,
-    avoid_obstacles,
-    check_obstacles,
-    link_clearances,
-    sphere_array,
-    to_spheres,
-)
+from .acceptance import Acceptance, ReasonCode, Verdict
+from .avoidance import Avoidance, AvoidanceOptions, avoid_obstacles
 from .backbone import Backbone, PlanningError, build_backbone
+from .clearance import Sphere, check_obstacles, sphere_array, to_spheres
 from .discretization import Discretization, discretize_curvature_torsion, sample_backbone
 from .kinematics import chain_points_from_frames
 from .modified import ModifiedOptions, ModifiedResult, discretize_modified
 from .robot import Robot
 from .types import FloatArray, JointVector
-from .validity import ConfigurationValidity, check_configuration
+from .validity import ConfigurationValidity
 
 METHODS = ("auto", "curvature_torsion", "modified")
 
@@ -45,7 +38,6 @@ class PlanOptions:
     method: str = "auto"
     modified: ModifiedOptions = field(default_factory=ModifiedOptions)
     initial_q: JointVector | None = None  # (16,) rad, warm start (previous keyframe)
-    check_validity: bool = True
     # sphere obstacles (world frame): Sphere objects, anything with centre/radius, or (M, 4) rows
     obstacles: tuple[Sphere, ...] = ()
     avoid: bool = True  # plan around the obstacles (Algorithm 1); False only measures d_min
@@ -63,7 +55,7 @@ class Plan:
 
     status: str  # "ok" or "error"
     reason: str  # "" when ok; else a sentence
-    reason_code: str  # "" when ok; "bad_input", "unreachable", "below_ground", "no_root", ...
+    reason_code: ReasonCode  # ReasonCode.OK ("") when ok
     goal: FloatArray | None
     tangent: FloatArray | None
     backbone: Backbone | None = None
@@ -72,10 +64,10 @@ class Plan:
     validity: ConfigurationValidity | None = None
     link_points: FloatArray | None = None  # (18, 3) m: tail, joints 1..16, head tip
     planning_ms: float = 0.0
-    extras: dict = field(default_factory=dict)
     obstacles: tuple[Sphere, ...] = ()  # the spheres planned around
     obstacle_clearance: FloatArray | None = None  # (M, 17) ds of every sphere and link, m
     avoidance: Avoidance | None = None  # what the avoidance did (None: no obstacles or avoid=False)
+    verdict: Verdict | None = None  # the acceptance's answer for the configuration
 
     @property
     def min_obstacle_distance(self) -> float | None:
@@ -108,12 +100,16 @@ class Plan:
         return float(np.arccos(np.clip(head_axis @ self.tangent, -1.0, 1.0)))
 
 
-def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None = None, obstacles=None) -> Plan:
+def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None = None, obstacles=None,
+                   acceptance: Acceptance | None = None) -> Plan:
     """Plan the configuration that puts the head tip at ``position`` with end tangent ``tangent``.
 
     ``obstacles`` (spheres, as for ``PlanOptions.obstacles``) replaces ``options.obstacles``
     when given. With obstacles the quartic is checked against them and, if a link comes
-    within its envelope, reshaped by degree elevation (:mod:`.avoidance`).
+    within its envelope, reshaped by degree elevation (:mod:`.avoidance`). ``acceptance``
+    judges the configuration (default: a plain :class:`~.acceptance.Acceptance`, centre of
+    mass strictly inside the support polygon; callers that plan often pass their own, which
+    also owns the collision model).
 
     Never raises for bad goals: the returned Plan has ``status == "error"`` and the reason —
     bad input, no backbone (unreachable, below the ground, no arc-length root), a
@@ -122,6 +118,7 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
     """
     options = PlanOptions() if options is None else options
     start = time.perf_counter()
+    acceptance = Acceptance(robot) if acceptance is None else acceptance
     avoidance = None
 
     last: dict = {}  # the last discretization, by curve and warm start: the estimate may be the real one
@@ -150,57 +147,38 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
         except ValueError as exc:
             raise PlanningError("bad_input", str(exc)) from None
         backbone = build_backbone(robot, position, tangent, k=options.k)
-        check_obstacles(robot, spheres, backbone.goal, options.avoidance.tolerance)
+        check_obstacles(robot, spheres, backbone.goal, acceptance.tolerance_length)
         if spheres and options.avoid:
-            avoidance = avoid_obstacles(robot, backbone, spheres, discretize, options.avoidance, options.initial_q)
+            avoidance = avoid_obstacles(robot, backbone, spheres, discretize, options.avoidance, options.initial_q,
+                                        acceptance)
             backbone, disc, modified = avoidance.backbone, avoidance.discretization, avoidance.modified
             clearance = avoidance.clearance
         else:
             disc, modified = discretize(backbone, options.initial_q)
-            clearance = (link_clearances(robot, disc.frames, sphere_array(spheres), options.avoidance.tolerance).ds
-                         if spheres else None)
+            clearance = acceptance.obstacle_clearances(disc.frames, sphere_array(spheres)) if spheres else None
     except PlanningError as exc:
-        return Plan("error", str(exc), exc.reason, _finite_or_none(position), _finite_or_none(tangent),
+        return Plan("error", str(exc), exc.code, _finite_or_none(position), _finite_or_none(tangent),
                     planning_ms=(time.perf_counter() - start) * 1e3)
-    validity = check_configuration(robot, disc.q) if options.check_validity else None
-    reasons, code = [], ""
-    if clearance is not None and float(clearance.min()) <= 0.0:
-        code = "obstacles"
-        if avoidance is not None:
-            reasons.append(avoidance.message)
-        else:
-            si, lj = divmod(int(np.argmin(clearance)), robot.n_links)
-            reasons.append(f"{robot.link_names[lj]} is {-float(clearance.min()) * 1e3:.1f} mm inside the envelope of "
-                           f"sphere {spheres[si].id} (avoidance off)")
-    if validity is not None and not validity.valid:
-        reasons.extend(validity.reasons)
-        code = code or _validity_code(validity)
+    verdict = acceptance.state(disc.q, spheres, frames=disc.frames, obstacle_ds=clearance)
+    reasons = [(avoidance.message if avoidance is not None else f"{text} (avoidance off)") if code is ReasonCode.OBSTACLE
+               else text for code, text in verdict.reasons]
     return Plan(
-        status="error" if reasons else "ok",
+        status="ok" if verdict.ok else "error",
         reason="; ".join(reasons),
-        reason_code=code,
+        reason_code=verdict.code,
         goal=backbone.goal,
         tangent=backbone.tangent,
         backbone=backbone,
         discretization=disc,
         modified=modified,
-        validity=validity,
+        validity=verdict.details,
         link_points=chain_points_from_frames(robot, disc.frames),
         planning_ms=(time.perf_counter() - start) * 1e3,
         obstacles=spheres,
         obstacle_clearance=clearance,
         avoidance=avoidance,
+        verdict=verdict,
     )
-
-
-def _validity_code(validity: ConfigurationValidity) -> str:
-    if not validity.joint_limits.ok:
-        return "joint_limits"
-    if validity.self_collision.self_collision:
-        return "self_collision"
-    if not validity.ground.ok:
-        return "ground"
-    return "unstable"
 
 
 def _finite_or_none(value) -> FloatArray | None:
@@ -270,5 +248,4 @@ def plan_to_dict(robot: Robot, plan: Plan, energy_threshold: float | None = None
         "avoidance": _avoidance_dict(plan.avoidance),
         "planning_ms": plan.planning_ms,
     }
-    out.update(plan.extras)
     return out

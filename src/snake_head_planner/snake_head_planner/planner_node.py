@@ -50,8 +50,8 @@ class PlannerNode(Node):
             default = parameter_default(spec, defaults[spec.name])
             self.declare_parameter(spec.name, default, parameter_descriptor(spec, default))
         self.robot = load_robot(self._p("robot_file") or None)
-        self.config = self._read_config()
-        self.add_post_set_parameters_callback(lambda _changed: setattr(self, "config", self._read_config()))
+        self._read_config()
+        self.add_post_set_parameters_callback(lambda _changed: self._read_config())
         pub = lambda kind, topic, profile: self.create_publisher(kind, self._p(f"{topic}_topic"), profile)  # noqa: E731
         self._trajectory_pub = pub(JointTrajectory, "trajectory", qos.JOINT_TRAJECTORY_QOS)
         self._status_pub = pub(DiagnosticStatus, "plan_status", qos.PLAN_STATUS_QOS)
@@ -70,8 +70,11 @@ class PlannerNode(Node):
     def _p(self, name: str):
         return self.get_parameter(name).value
 
-    def _read_config(self) -> tj.TrajectoryConfig:
-        return tj.config_from_parameters({spec.name: self._p(spec.name) for spec in PARAMETERS})
+    def _read_config(self) -> None:
+        """Settings and the acceptance built from them (one collision model for the node's life)."""
+        config = tj.config_from_parameters({spec.name: self._p(spec.name) for spec in PARAMETERS})
+        model = getattr(self, "acceptance", None)
+        self.config, self.acceptance = config, config.acceptance(self.robot, None if model is None else model.model)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -140,9 +143,9 @@ class PlannerNode(Node):
 
     def _plan(self, goal_id: str, position, tangent, note: str = "planned", report_refusal: bool = True):
         """Plan and publish a goal; the result, None when superseded."""
-        config, spheres = self.config, list(self._spheres.values())
+        config, acceptance, spheres = self.config, self.acceptance, list(self._spheres.values())
         start, origin = tj.replan_start(self._active, self._measured, self.robot, self._now(), self._p("replan_lead"))
-        result = tj.plan_trajectory(self.robot, start, position, tangent, config, spheres)
+        result = tj.plan_trajectory(self.robot, start, position, tangent, config, spheres, acceptance)
         values = tj.result_values(result)
         with self._cv:
             newer = None if self._pending is None else self._pending[0]
@@ -152,7 +155,7 @@ class PlannerNode(Node):
             return None
         if result.ok:
             late = 0.0 if origin is None else max(self._now() - origin, 0.0)
-            self._publish(result, goal_id, origin, position, tangent)
+            self._publish(result.trajectory, result.goal_plan, goal_id, origin, position, tangent)
             traj = result.trajectory
             text = f"{note}: {traj.duration:.2f} s through {traj.keyframes.shape[0] - 1} keyframes"
             text += f", spliced {late * 1e3:.0f} ms late" if late > 0.0 else ""
@@ -163,29 +166,32 @@ class PlannerNode(Node):
         return result
 
     def _recheck(self) -> None:
-        active, config = self._active, self.config
-        if not tj.needs_replan(self.robot, active, self._now(), list(self._spheres.values()), config):
+        active, config, spheres = self._active, self.config, list(self._spheres.values())
+        if not tj.needs_replan(self.acceptance, active, self._now(), spheres, config.avoidance):
             return
         result = self._plan(active.goal_id, active.position, active.tangent, "replanned for new obstacles", False)
         if result is not None and not result.ok:
             start, origin = tj.replan_start(active, self._measured, self.robot, self._now(), self._p("replan_lead"))
-            stop = tj.TrajectoryResult("ok", "", "", trajectory=tj.stop_trajectory(self.robot, start, config))
-            self._publish(stop, active.goal_id, origin, active.position, active.tangent)
+            stop = tj.stop_trajectory(self.robot, start, config)
+            verdict = tj.check_stop(self.acceptance, stop, spheres, config.check_dt)
+            self._publish(stop, None, active.goal_id, origin, active.position, active.tangent)
+            text = "" if verdict.ok else f"; the stop itself is not clear either ({verdict.code}: {verdict.message})"
             self._status(ERROR, f"stopped: the running motion would hit an obstacle and replanning failed "
-                                f"({result.reason_code}: {result.reason})", active.goal_id,
+                                f"({result.reason_code}: {result.reason}){text}", active.goal_id,
                          {**tj.result_values(result), "outcome": "stopped"})
 
-    def _publish(self, result: tj.TrajectoryResult, goal_id: str, origin, position, tangent) -> None:
+    def _publish(self, traj: tj.Trajectory, plan, goal_id: str, origin, position, tangent) -> None:
+        """Send a trajectory (and the goal plan's backbone and markers, if given) and make it the active one."""
         origin = self._now() if origin is None else origin
-        traj, stamp_ns = result.trajectory, round(origin * 1e9)
+        stamp_ns = round(origin * 1e9)
         self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
         self._trajectory_pub.publish(joint_trajectory_to_msg(
             self.robot.joint_names, traj.times, traj.positions, traj.velocities, traj.accelerations, stamp_ns))
-        if result.goal_plan is not None and result.goal_plan.backbone is not None:
-            self._backbone_pub.publish(path_to_msg(tj.backbone_polyline(result.goal_plan.backbone), stamp_ns))
-            plan = result.goal_plan
-            self._markers_pub.publish(plan_markers_to_msg(
-                plan.backbone.control_points, tj.backbone_polyline(plan.backbone), plan.link_points, stamp_ns))
+        if plan is not None and plan.backbone is not None:
+            polyline = tj.backbone_polyline(plan.backbone)
+            self._backbone_pub.publish(path_to_msg(polyline, stamp_ns))
+            self._markers_pub.publish(plan_markers_to_msg(plan.backbone.control_points, polyline, plan.link_points,
+                                                          stamp_ns))
 
     def destroy_node(self) -> None:
         with self._cv:

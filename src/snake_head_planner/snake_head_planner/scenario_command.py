@@ -1,7 +1,7 @@
 """``snake-head scenario FILE``: plan a scenario's head waypoints offline through its spheres.
 
 Prints one line per keyframe (d_min, Bézier degree, avoidance moves, E_nm, stability margin,
-largest joint jump), or the JSON object of :func:`scenario.run_to_dict` with ``--json``;
+largest joint jump), or the JSON object of :func:`scenario_report.run_to_dict` with ``--json``;
 ``--plot PNG`` also plans the other variant and draws d_min per keyframe with and without
 avoidance (the offline Fig. 22). Exits 0 when every keyframe is valid, clear of the spheres
 and within the joint-jump bound, 1 with a one-line reason otherwise.
@@ -16,7 +16,8 @@ from pathlib import Path
 
 from .cli import CommandError
 from .robot import Robot, load_robot
-from .scenario import format_run, load_scenario, plot_runs, run_scenario, run_to_dict
+from .scenario import load_scenario, run_scenario
+from .scenario_report import format_run, plot_runs, run_to_dict
 
 
 def add_scenario_parser(sub: argparse._SubParsersAction) -> None:

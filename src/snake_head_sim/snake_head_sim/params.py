@@ -43,7 +43,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("stability_rate", "Hz, rate of the stability, ZMP and support polygon messages", 0.1, 10000.0),
     ParamSpec("stability_window", "physics steps over which one ZMP / centre-of-pressure sample is taken", 1, 1000),
     ParamSpec("obstacle_distance_rate", "Hz, rate of the min obstacle distance (only with obstacles)", 0.1, 10000.0),
-    ParamSpec("obstacle_tolerance", "m, tolerance length l_t of Algorithm 1", 0.0, 0.1),
     ParamSpec("frame_id", "frame of the ZMP and polygon messages"),
     ParamSpec("joint_trajectory_topic", "input: trajectory_msgs/JointTrajectory"),
     ParamSpec("obstacles_topic", "input: visualization_msgs/MarkerArray of SPHERE obstacles"),
@@ -120,7 +119,6 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         model_period=int(values["model_period"]),  # type: ignore[arg-type]
         stability_period=_every(values, "stability_rate", dt),
         stability_window=int(values["stability_window"]),  # type: ignore[arg-type]
-        obstacle_tolerance=float(values["obstacle_tolerance"]),  # type: ignore[arg-type]
     )
     q0 = tuple(float(v) for v in values["initial_joint_positions"])  # type: ignore[union-attr]
     if not all(math.isfinite(v) for v in q0):

@@ -30,22 +30,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snake_head_planner import stability
-from snake_head_planner.avoidance import segment_clearances
+from snake_head_planner.acceptance import Acceptance
+from snake_head_planner.clearance import segment_clearances
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.kinematics import chain_points_from_frames, link_centres, link_frames
 from snake_head_planner.robot import Robot
 from snake_head_planner.types import FloatArray
-from snake_head_planner.validity import JOINT_LIMIT_TOL
 
 from . import control
+from .contact_hull import hull_ccw
+from .pacer import StepPacer  # noqa: F401 - the node paces a Simulation with it
 from .physics import JointStates, LinkMotion, SnakeWorld, WorldParams, contacts_from
 from .trajectory import JointReference, TrajectoryReference, validate_points
 
 NS_PER_S = 1_000_000_000
-_HULL_DECIMALS = 7  # contact points within 0.1 um are one point (the same box corner, step after step)
-_HULL_TURN_TOL = 1e-12  # m^2, cross products below this are collinear, not a turn
 _POLYGON_MOVE_TOL = 1e-4  # m, ground points moving less than this keep the cached support polygon
-_SCHEDULE_SLACK = 1e-6  # steps: a step due "exactly now" is not lost to float round-off of wall times
 
 
 @dataclass(frozen=True)
@@ -63,7 +62,6 @@ class SimParams:
             matrices (>= 1).
         stability_period: steps between stability samples (0: none).
         stability_window: steps over which one stability sample is measured (>= 1).
-        obstacle_tolerance: m, Algorithm 1's tolerance length l_t.
     """
 
     world: WorldParams
@@ -75,7 +73,6 @@ class SimParams:
     model_period: int
     stability_period: int
     stability_window: int
-    obstacle_tolerance: float
 
     def __post_init__(self) -> None:
         if self.model_period < 1:
@@ -115,32 +112,6 @@ class StabilitySample:
     contact_polygon: FloatArray
 
 
-def hull_ccw(points: FloatArray) -> FloatArray:
-    """(M, 2) counter-clockwise convex hull of (N, 2) points, m (Andrew's monotone chain).
-
-    Points equal to ``_HULL_DECIMALS`` decimals are merged and collinear points dropped, so a segment
-    gives its two ends and a single point itself. Plain Python over a few dozen contact
-    points is several times faster here than Qhull's set-up.
-    """
-    pts = sorted(set(map(tuple, np.round(np.asarray(points, dtype=float), _HULL_DECIMALS).tolist())))
-    if len(pts) < 3:
-        return np.array(pts, dtype=float).reshape(-1, 2)
-
-    def half(seq: list) -> list:
-        out: list = []
-        for p in seq:
-            while len(out) >= 2:
-                (ax, ay), (bx, by) = out[-2], out[-1]
-                if (bx - ax) * (p[1] - ay) - (by - ay) * (p[0] - ax) > _HULL_TURN_TOL:
-                    break
-                out.pop()
-            out.append(p)
-        return out
-
-    hull = half(pts)[:-1] + half(pts[::-1])[:-1]
-    return np.array(hull, dtype=float)
-
-
 def envelope_distances(
     chain_points: FloatArray, centres: FloatArray, radii: FloatArray, envelope_radius: float, tolerance: float
 ) -> FloatArray:
@@ -170,6 +141,9 @@ class Simulation:
         params: :class:`SimParams`.
         q0: (16,) initial joint angles, rad (default: the rest configuration).
         base_frame: (4, 4) initial pose of link_1 (default: ``robot.tail_frame``).
+
+    Trajectories and sphere placements are judged by :attr:`acceptance` (the planner's
+    tolerances: joint limits, l_t, the sphere-inside-the-robot test).
     """
 
     def __init__(
@@ -180,7 +154,8 @@ class Simulation:
         q0 = rest_joint_positions(robot) if q0 is None else np.asarray(q0, dtype=float)
         if q0.shape != (robot.n_joints,) or not np.all(np.isfinite(q0)):
             raise ValueError(f"initial joint positions must be {robot.n_joints} finite angles (rad), got {q0.tolist()}")
-        if robot.limit_violation(q0).max() > JOINT_LIMIT_TOL:
+        self.acceptance = Acceptance(robot)
+        if robot.limit_violation(q0).max() > self.acceptance.joint_limit_tol:
             raise ValueError(f"initial joint positions {np.round(q0, 4).tolist()} rad are outside the joint limits")
         base = robot.tail_frame if base_frame is None else np.asarray(base_frame, dtype=float)
         self.step_ns = int(round(params.world.time_step * NS_PER_S))
@@ -260,10 +235,11 @@ class Simulation:
             ValueError: for a trajectory to reject (see :func:`~.trajectory.validate_points`,
                 or one that ends in the past); the active one then continues unchanged.
         """
-        validate_points(self.robot.joint_names, names, times, positions, velocities, accelerations,
-                        limits=(self.robot.lower_limits, self.robot.upper_limits))
         now = self.time
         origin = now if stamp_ns == 0 else stamp_ns / NS_PER_S
+        validate_points(self.robot.joint_names, names, times, positions, velocities, accelerations,
+                        limits=(self.robot.lower_limits, self.robot.upper_limits),
+                        limit_tol=self.acceptance.joint_limit_tol, origin=origin, now=now)
         index = [self.robot.joint_index(n) for n in names]
         trajectory = TrajectoryReference(
             now, origin, self._reference, index, times, positions, velocities, accelerations
@@ -274,21 +250,15 @@ class Simulation:
     def set_obstacles(self, spheres: Mapping[int, tuple[FloatArray, float]]) -> None:
         """Make the static sphere obstacles ``spheres``: id -> (centre (3,) m, radius m).
 
-        A sphere that would be created inside the robot (overlapping a link box's enclosing
-        cylinder, radius = the envelope radius) is refused with ValueError and nothing changes:
-        the physics would fling the links out of it.
+        A sphere that would be created inside the robot (its envelope, :meth:`.Acceptance.spheres_clear`)
+        is refused with ValueError and nothing changes: the physics would fling the links out of it.
         """
         new = {int(k): (np.asarray(c, dtype=float), float(r)) for k, (c, r) in spheres.items()}
         if new:
             frames = self.world.link_motion_from(self.world.read_links(velocities=False)).frames
-            centres = np.array([c for c, _ in new.values()])
-            radii = np.array([r for _, r in new.values()])
-            ds = envelope_distances(chain_points_from_frames(self.robot, frames), centres, radii,
-                                    self.robot.envelope_radius, 0.0)
-            if ds.min() < 0.0:
-                k, j = np.unravel_index(int(np.argmin(ds)), ds.shape)
-                raise ValueError(f"sphere {list(new)[k]} would overlap {self.robot.link_names[j]} by "
-                                 f"{-ds[k, j] * 1e3:.1f} mm: obstacles cannot be placed inside the robot")
+            verdict = self.acceptance.spheres_clear(frames, [{"id": k, "centre": c, "radius": r} for k, (c, r) in new.items()])
+            if not verdict.ok:
+                raise ValueError(verdict.message)
         self._spheres = new
         self.world.set_spheres(self._spheres)
 
@@ -395,7 +365,7 @@ class Simulation:
         radii = np.array([r for _, r in self._spheres.values()])
         ds = envelope_distances(
             chain_points_from_frames(self.robot, frames), centres, radii,
-            self.robot.envelope_radius, self.params.obstacle_tolerance,
+            self.robot.envelope_radius, self.acceptance.tolerance_length,
         )
         return float(ds.min())
 
@@ -466,66 +436,3 @@ class Simulation:
             cop_margin=cop_margin,
             contact_polygon=contact_polygon,
         )
-
-class StepPacer:
-    """How many physics steps are due at a wall-clock instant, for a real-time factor.
-
-    The schedule is absolute (steps due = elapsed wall time x factor / step), so sim time
-    does not drift from wall time however the ticks fall; a tick simulates at most
-    ``max_steps``. When the simulation falls behind by more than ``max_lag`` s of sim time it
-    gives up the backlog (re-anchors the schedule) rather than racing to catch up, and counts
-    it in :attr:`lag_events`.
-
-    Args:
-        step_s: physics step, s.
-        real_time_factor: sim s per wall s; 0 = as fast as possible (``max_steps`` per tick).
-        max_steps: steps per tick at most.
-        now: wall-clock time of the start, s (monotonic).
-        max_lag: s of sim time behind schedule before the backlog is dropped.
-    """
-
-    def __init__(self, step_s: float, real_time_factor: float, max_steps: int, now: float, max_lag: float = 0.5) -> None:
-        if not step_s > 0.0 or real_time_factor < 0.0 or max_steps < 1:
-            raise ValueError(
-                f"need step > 0 s, real-time factor >= 0 and max steps >= 1, got {step_s!r}, "
-                f"{real_time_factor!r}, {max_steps!r}"
-            )
-        self.step_s = float(step_s)
-        self.max_steps = int(max_steps)
-        self.max_lag = float(max_lag)
-        self.lag_events = 0
-        self.real_time_factor = float(real_time_factor)
-        self._anchor_wall = float(now)
-        self._anchor_steps = 0
-        self._steps = 0
-
-    def set_real_time_factor(self, real_time_factor: float, now: float) -> None:
-        """Change the factor from ``now`` on (the schedule restarts at the current step)."""
-        if real_time_factor < 0.0:
-            raise ValueError(f"real-time factor must be >= 0, got {real_time_factor!r}")
-        self.real_time_factor = float(real_time_factor)
-        self._anchor_wall, self._anchor_steps = float(now), self._steps
-
-    def due(self, now: float) -> int:
-        """Steps to simulate at wall time ``now`` s (then report them with :meth:`done`)."""
-        if self.real_time_factor == 0.0:
-            return self.max_steps
-        elapsed_steps = (now - self._anchor_wall) * self.real_time_factor / self.step_s
-        target = self._anchor_steps + int(elapsed_steps + _SCHEDULE_SLACK)
-        behind = target - self._steps
-        if behind * self.step_s > self.max_lag:
-            self.lag_events += 1
-            self._anchor_wall, self._anchor_steps = float(now), self._steps
-            return self.max_steps
-        return max(0, min(behind, self.max_steps))
-
-    def done(self, n: int) -> None:
-        """Record that ``n`` steps were simulated."""
-        self._steps += int(n)
-
-    def next_due_in(self, now: float) -> float:
-        """Wall seconds until the next step is due (0 when one is due already)."""
-        if self.real_time_factor == 0.0:
-            return 0.0
-        next_wall = self._anchor_wall + (self._steps + 1 - self._anchor_steps) * self.step_s / self.real_time_factor
-        return max(0.0, next_wall - now)

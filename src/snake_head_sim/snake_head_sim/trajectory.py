@@ -18,12 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from snake_head_planner.tolerances import JOINT_LIMIT_TOL
 from snake_head_planner.types import FloatArray
 
 _TIME_TOL = 1e-9  # s, segments shorter than this are jumps (far below the 1 ms physics step)
-
-
-_POSITION_LIMIT_TOL = 1e-6  # rad: planned trajectories may sit exactly on a limit
 
 
 @dataclass(frozen=True)
@@ -43,8 +41,12 @@ def validate_points(
     velocities: FloatArray | None,
     accelerations: FloatArray | None,
     limits: tuple[FloatArray, FloatArray] | None = None,
+    limit_tol: float = JOINT_LIMIT_TOL,
+    origin: float | None = None,
+    now: float | None = None,
 ) -> None:
-    """Raise ValueError, naming the fault, for a trajectory the controller must reject.
+    """The one gate of a commanded trajectory (like ros2_controllers' ``validate_trajectory_msg``):
+    raise ValueError, naming the fault, for a trajectory the controller must reject.
 
     Args:
         known_names: the robot's joint names.
@@ -54,7 +56,10 @@ def validate_points(
         positions: (N, J) rad, finite.
         velocities, accelerations: (N, J) or None, finite; accelerations need velocities.
         limits: (lower, upper) joint limits (rad) aligned with ``known_names``; positions
-            outside them (beyond _POSITION_LIMIT_TOL) are refused, never clamped.
+            outside them by more than ``limit_tol`` (the acceptance's ``joint_limit_tol``)
+            are refused, never clamped.
+        origin, now: s, the clock time the point times count from and the time now: a
+            trajectory whose last point lies in the past is refused.
     """
     if len(names) == 0:
         raise ValueError("trajectory names no joints")
@@ -90,13 +95,15 @@ def validate_points(
         index = [list(known_names).index(n) for n in names]
         lower, upper = np.asarray(limits[0])[index], np.asarray(limits[1])[index]
         arr = np.asarray(positions, dtype=float)
-        outside = (arr < lower - _POSITION_LIMIT_TOL) | (arr > upper + _POSITION_LIMIT_TOL)
+        outside = (arr < lower - limit_tol) | (arr > upper + limit_tol)
         if np.any(outside):
             point, joint = np.argwhere(outside)[0]
             raise ValueError(
                 f"trajectory position {arr[point, joint]:.6g} rad of {names[joint]!r} at point {point} is outside "
                 f"the joint limits [{lower[joint]:.6g}, {upper[joint]:.6g}] rad"
             )
+    if origin is not None and now is not None and origin + times[-1] < now - _TIME_TOL:
+        raise ValueError(f"trajectory ends in the past: last point at {origin + times[-1]:.6f} s, now {now:.6f} s")
 
 
 def _segment(
@@ -139,7 +146,7 @@ class TrajectoryReference:
         start_state: the reference (or the measured state) at ``start_time``, all joints.
         joint_index: (J,) robot joint index of each trajectory column.
         times, positions, velocities, accelerations: as for :func:`validate_points`, which
-            the caller has run.
+            the caller has run (the reference assumes a trajectory that passed it).
     Joints the trajectory does not name hold their ``start_state`` positions.
     """
 
@@ -157,10 +164,6 @@ class TrajectoryReference:
         n_joints = start_state.positions.shape[0]
         idx = np.asarray(joint_index, dtype=int)
         abs_times = origin_time + np.asarray(times, dtype=float)
-        if abs_times[-1] < start_time - _TIME_TOL:
-            raise ValueError(
-                f"trajectory ends in the past: last point at {abs_times[-1]:.6f} s, now {start_time:.6f} s"
-            )
         self._degree = 5 if accelerations is not None else 3 if velocities is not None else 1
         n = abs_times.size
 

@@ -1,0 +1,269 @@
+"""One answer to "may the robot be here / move like this?" — states, motions, sphere placements.
+
+:class:`Acceptance` is built once from the robot (``config/robot.yaml``) and the planner's
+margins, and owns every tolerance of :mod:`.tolerances` and every margin:
+
+* ``joint_limit_tol`` (rad): angles on a limit land a few ulp beyond it;
+* ``contact_tol`` (m): a configuration may touch the ground or itself, not penetrate;
+* ``ground_graze`` (m): a sampled *motion* may dip this far where it lifts a link lying flat;
+* ``contact_height`` (m): a chain point this close to the base plane rests on the ground;
+* ``tolerance_length`` (m): l_t of Algorithm 1 in every d_min;
+* ``com_margin`` (m): a state's centre of mass must lie more than this inside the support
+  polygon (0 for a plan's static validity, the planner's ``zmp_margin`` for its keyframes);
+* ``zmp_margin`` (m): the planned ZMP's smallest distance inside the support polygon;
+* ``obstacle_clearance`` (m): the smallest accepted d_min (Sec. 4.2: collision when <= 0).
+
+The planning façade, the trajectory's keyframes and dense check, the obstacle avoidance, the
+sim's trajectory gate and sphere placement, and a sampling planner's validity checker all ask
+it. Answers are :class:`Verdict` objects: ``ok``, a :class:`ReasonCode`, a sentence and the
+numbers. It owns its :class:`~.collision.SelfCollisionModel` (locked: one check at a time).
+
+No ROS here. Angles in rad, lengths in m, world frame (z up, base centre line in z = 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import tolerances
+from .clearance import link_clearances, sphere_array, to_spheres
+from .collision import SelfCollisionModel
+from .kinematics import link_frames
+from .reasons import ReasonCode
+from .robot import Robot
+from .types import FloatArray, JointVector
+from .stability import static_margins_from_frames
+from .validity import ConfigurationValidity, check_configuration, check_configurations, link_ground_clearance
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The answer of an :class:`Acceptance` check.
+
+    Attributes:
+        code: :attr:`ReasonCode.OK` when accepted, else the first failed condition.
+        message: one sentence per failed condition ("; "-joined), "" when accepted.
+        values: the numbers behind it (m, rad, s), e.g. ``min_self_distance``,
+            ``upper_min_clearance``, ``com_margin``, ``max_limit_violation``,
+            ``min_obstacle_distance``; for a motion also ``t`` of the first failure.
+        details: the full :class:`~.validity.ConfigurationValidity` of a state, if computed.
+        reasons: ``(code, sentence)`` of every failed condition, in the order named.
+    """
+
+    code: ReasonCode
+    message: str = ""
+    values: Mapping[str, float] = field(default_factory=dict)
+    details: ConfigurationValidity | None = None
+    reasons: tuple[tuple[ReasonCode, str], ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return self.code is ReasonCode.OK
+
+
+def as_sphere_array(spheres: object) -> FloatArray:
+    """(M, 4) ``[x, y, z, radius]`` rows (m) from an (M, 4) array or anything
+    :func:`.clearance.to_spheres` takes; ValueError for a malformed sphere."""
+    if isinstance(spheres, np.ndarray) and spheres.ndim == 2 and spheres.shape[1] == 4:
+        return spheres.astype(float, copy=False)
+    return sphere_array(to_spheres(spheres))
+
+
+# The order in which a state's failures are named (the first gives the code): a collision with a
+# sphere first (it is what the avoidance could not fix), then the configuration's own faults.
+def _sphere_ids(spheres: object, arr: FloatArray) -> list[int]:
+    """Ids of the spheres (1, 2, ... for plain rows), for messages."""
+    if isinstance(spheres, np.ndarray):
+        return list(range(1, arr.shape[0] + 1))
+    return [s.id for s in to_spheres(spheres)]
+
+
+_ORDER = (ReasonCode.OBSTACLE, ReasonCode.JOINT_LIMITS, ReasonCode.SELF_COLLISION, ReasonCode.GROUND,
+          ReasonCode.UNSTABLE)
+
+
+class Acceptance:
+    """The acceptance of states and motions (module docstring); build once, ask often.
+
+    Args:
+        robot: the model.
+        com_margin, zmp_margin, obstacle_clearance: the margins (m), see the module docstring.
+        model: a :class:`SelfCollisionModel` of ``robot`` to share; default a new one.
+    """
+
+    joint_limit_tol = tolerances.JOINT_LIMIT_TOL
+    contact_tol = tolerances.CONTACT_TOL
+    ground_graze = tolerances.GROUND_GRAZE
+    contact_height = tolerances.CONTACT_HEIGHT
+    tolerance_length = tolerances.TOLERANCE_LENGTH
+
+    def __init__(self, robot: Robot, com_margin: float = 0.0, zmp_margin: float = 0.0,
+                 obstacle_clearance: float = 0.0, model: SelfCollisionModel | None = None) -> None:
+        for name, value in (("com_margin", com_margin), ("zmp_margin", zmp_margin),
+                            ("obstacle_clearance", obstacle_clearance)):
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be a finite length (m), got {value!r}")
+        if model is not None and model.robot is not robot:
+            raise ValueError("the collision model belongs to another robot")
+        self.robot = robot
+        self.com_margin = float(com_margin)
+        self.zmp_margin = float(zmp_margin)
+        self.obstacle_clearance = float(obstacle_clearance)
+        self.model = SelfCollisionModel(robot) if model is None else model
+
+    def with_margins(self, **margins: float) -> Acceptance:
+        """A copy with other margins (``com_margin=``, ...), sharing the collision model."""
+        current = {"com_margin": self.com_margin, "zmp_margin": self.zmp_margin,
+                   "obstacle_clearance": self.obstacle_clearance}
+        unknown = set(margins) - set(current)
+        if unknown:
+            raise ValueError(f"unknown margins {sorted(unknown)}")
+        return Acceptance(self.robot, **{**current, **margins}, model=self.model)
+
+    def tolerances(self) -> dict[str, float]:
+        """Every tolerance and margin by name (m or rad)."""
+        names = ("joint_limit_tol", "contact_tol", "ground_graze", "contact_height", "tolerance_length",
+                 "com_margin", "zmp_margin", "obstacle_clearance")
+        return {n: float(getattr(self, n)) for n in names}
+
+    # ---- obstacles ----------------------------------------------------------------------------
+    def obstacle_clearances(self, frames: FloatArray, spheres: FloatArray) -> FloatArray:
+        """(..., M, 17) Algorithm 1's ``d − r_i − R − l_t`` of every sphere and link, m."""
+        return link_clearances(self.robot, frames, as_sphere_array(spheres), self.tolerance_length).ds
+
+    def d_min(self, frames: FloatArray, spheres: FloatArray) -> FloatArray:
+        """(...) smallest clearance over spheres and links for frames (..., 17, 4, 4), m;
+        +inf without spheres."""
+        arr = as_sphere_array(spheres)
+        frames = np.asarray(frames, dtype=float)
+        if arr.shape[0] == 0:
+            return np.full(frames.shape[:-3], np.inf)
+        return self.obstacle_clearances(frames, arr).min(axis=(-2, -1))
+
+    def obstacle_ok(self, d_min: float) -> bool:
+        """d_min above the clearance (Sec. 4.2: the robot collides when d_min <= 0)."""
+        return bool(d_min > self.obstacle_clearance)
+
+    def spheres_clear(self, frames: FloatArray, spheres: object) -> Verdict:
+        """May these spheres be placed with the robot at link ``frames`` (17, 4, 4)? Refused
+        (``bad_input``) when a sphere overlaps a link envelope (d_min <= 0): the physics would
+        fling the links out of it, and no plan could start."""
+        arr = as_sphere_array(spheres)
+        if arr.shape[0] == 0:
+            return Verdict(ReasonCode.OK)
+        ds = self.obstacle_clearances(frames, arr)
+        k, j = np.unravel_index(int(np.argmin(ds)), ds.shape)
+        if ds[k, j] > 0.0:
+            return Verdict(ReasonCode.OK, values={"min_obstacle_distance": float(ds[k, j])})
+        return Verdict(ReasonCode.BAD_INPUT, f"sphere {_sphere_ids(spheres, arr)[k]} would overlap {self.robot.link_names[j]} by "
+                                             f"{-ds[k, j] * 1e3:.1f} mm: obstacles cannot be placed inside the robot",
+                       {"min_obstacle_distance": float(ds[k, j])})
+
+    # ---- states -------------------------------------------------------------------------------
+    def state(self, q: JointVector, spheres: object = (), frames: FloatArray | None = None,
+              obstacle_ds: FloatArray | None = None) -> Verdict:
+        """Every condition of one configuration ``q`` (16,) rad: joint limits, self-collision,
+        ground, the centre of mass more than ``com_margin`` inside the support polygon, and
+        d_min above ``obstacle_clearance`` for ``spheres``.
+
+        ``frames`` (17, 4, 4) and ``obstacle_ds`` (M, 17) may be passed when the caller has
+        them already (a discretization carries its frames)."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.robot.n_joints,) or not np.all(np.isfinite(q)):
+            return Verdict(ReasonCode.BAD_INPUT, f"expected {self.robot.n_joints} finite joint angles, got {q.tolist()}")
+        frames = link_frames(self.robot, q) if frames is None else frames
+        v = check_configuration(self.robot, q, model=self.model, frames=frames)
+        failed: dict[ReasonCode, list[str]] = {}
+        if not v.joint_limits.ok:
+            failed[ReasonCode.JOINT_LIMITS] = [f"{name} exceeds its limit by {v.joint_limits.violation[self.robot.joint_index(name)]:.3g} rad"
+                                               for name in v.joint_limits.violating_joints]
+        if v.self_collision.self_collision:
+            failed[ReasonCode.SELF_COLLISION] = [f"self-collision {a}/{b} ({d:.3g} m)" for a, b, d in v.self_collision.colliding_pairs]
+        if not v.ground.ok:
+            failed[ReasonCode.GROUND] = [f"upper part below the ground by {-v.ground.upper_min_clearance:.3g} m "
+                                         f"at {v.ground.upper_lowest_link}"]
+        margin = v.stability.margin
+        if not margin > self.com_margin:
+            if self.com_margin > 0.0:
+                failed[ReasonCode.UNSTABLE] = [f"centre of mass {margin:.3g} m inside the support polygon "
+                                               f"(needs > {self.com_margin:.3g} m)"]
+            elif margin < 0.0:
+                failed[ReasonCode.UNSTABLE] = [f"centre of mass {-margin:.3g} m outside the support polygon"]
+            else:
+                failed[ReasonCode.UNSTABLE] = ["centre of mass on the boundary of the support polygon"]
+        values = {"max_limit_violation": v.joint_limits.max_violation,
+                  "min_self_distance": v.self_collision.min_distance,
+                  "upper_min_clearance": v.ground.upper_min_clearance, "com_margin": margin}
+        arr = as_sphere_array(spheres)
+        if arr.shape[0]:
+            ds = self.obstacle_clearances(frames, arr) if obstacle_ds is None else np.asarray(obstacle_ds)
+            d = float(ds.min())
+            values["min_obstacle_distance"] = d
+            if not self.obstacle_ok(d):
+                si, lj = divmod(int(np.argmin(ds)), self.robot.n_links)
+                failed[ReasonCode.OBSTACLE] = [f"{self.robot.link_names[lj]} is {-d * 1e3:.1f} mm inside the envelope "
+                                               f"of sphere {_sphere_ids(spheres, arr)[si]}" if d <= 0.0 else
+                                               f"d_min {d * 1e3:.2f} mm (needs > {self.obstacle_clearance * 1e3:.2f} mm)"]
+        if not failed:
+            return Verdict(ReasonCode.OK, values=values, details=v)
+        reasons = tuple((c, text) for c in _ORDER for text in failed.get(c, ()))
+        return Verdict(reasons[0][0], "; ".join(text for _, text in reasons), values, v, reasons)
+
+    def state_ok(self, q: JointVector, spheres: FloatArray | None = None) -> bool:
+        """:meth:`state`'s answer alone, cheap tests first (the inner loop of a sampling
+        planner): limits, then one FK, ground, centre of mass and obstacles in numpy, and the
+        self-collision model last. ``spheres`` as an (M, 4) array."""
+        q = np.asarray(q, dtype=float)
+        if not np.all(np.isfinite(q)) or self.robot.limit_violation(q).max() > self.joint_limit_tol:
+            return False
+        frames = link_frames(self.robot, q)
+        if link_ground_clearance(self.robot, frames)[self.robot.n_base_links:].min() < -self.contact_tol:
+            return False
+        if not static_margins_from_frames(self.robot, frames)[1] > self.com_margin:
+            return False
+        if spheres is not None and len(spheres) and not self.obstacle_ok(float(self.d_min(frames, spheres))):
+            return False
+        return not self.model.check(frames).self_collision
+
+    # ---- motions ------------------------------------------------------------------------------
+    def motion(self, t: FloatArray, q: FloatArray, spheres: object = (), frames: FloatArray | None = None) -> Verdict:
+        """A sampled motion: joint limits, self-collision, the upper part no more than
+        ``ground_graze`` below the ground, and d_min above ``obstacle_clearance``, at every
+        sample ``q`` (T, 16) rad at times ``t`` (T,) s. (The ZMP is judged by the timing,
+        which slows a motion down until it keeps ``zmp_margin``.) The first failing sample
+        refuses it, with its time."""
+        t = np.asarray(t, dtype=float)
+        q = np.asarray(q, dtype=float)
+        batch = check_configurations(self.robot, q, self_collision="all", model=self.model)
+        values = {"min_self_distance": float(batch.min_self_distance.min()),
+                  "upper_min_clearance": float(batch.upper_min_clearance.min())}
+        bad = ~batch.limits_ok
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return Verdict(ReasonCode.JOINT_LIMITS, f"the motion leaves the joint limits by "
+                           f"{batch.max_limit_violation[i]:.3g} rad at t = {t[i]:.2f} s", {**values, "t": float(t[i])})
+        bad = ~batch.self_collision_free
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return Verdict(ReasonCode.SELF_COLLISION, f"self-collision ({batch.min_self_distance[i]:.3g} m) at "
+                           f"t = {t[i]:.2f} s", {**values, "t": float(t[i])})
+        bad = batch.upper_min_clearance < -self.ground_graze
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return Verdict(ReasonCode.GROUND, f"the upper part goes {-batch.upper_min_clearance[i]:.3g} m below the "
+                           f"ground at t = {t[i]:.2f} s", {**values, "t": float(t[i])})
+        arr = as_sphere_array(spheres)
+        if arr.shape[0]:
+            d = self.d_min(link_frames(self.robot, q) if frames is None else frames, arr)
+            values["min_obstacle_distance"] = float(d.min())
+            bad = d <= self.obstacle_clearance
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                return Verdict(ReasonCode.OBSTACLE, f"a link comes within {d[i]:.3g} m of an obstacle at "
+                               f"t = {t[i]:.2f} s (needs > {self.obstacle_clearance:.3g} m)", {**values, "t": float(t[i])})
+        return Verdict(ReasonCode.OK, values=values)
+

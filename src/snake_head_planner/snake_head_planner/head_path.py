@@ -1,0 +1,121 @@
+"""The head path of a motion and its keyframes (steps 1-2 of :func:`.trajectory.plan_trajectory`).
+
+From the head pose of the start configuration to the goal the tip moves on a straight line
+and the tangent turns by spherical interpolation; a keyframe every ``keyframe_spacing`` m or
+``keyframe_angle`` rad, whichever asks for more (the intermediate backbone states of the
+paper's Fig. 21). Each keyframe is a planned configuration (:func:`.plan.plan_head_pose`,
+warm-started from the previous one) judged by the trajectory's
+:class:`~.acceptance.Acceptance`: joint limits, self-collision, ground, the centre of mass
+``zmp_margin`` inside the support polygon, obstacle clearance. An intermediate keyframe that
+fails is dropped (the spline bridges it and the dense check judges the bridge); the goal
+keyframe must pass.
+
+Units: m, rad; world frame (z up, base centre line in z = 0).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .acceptance import Acceptance
+from .kinematics import chain_points_from_frames, link_frames
+from .plan import Plan, PlanOptions, plan_head_pose
+from .reasons import ReasonCode
+from .robot import Robot
+from .types import FloatArray, JointVector, Points, Vec3
+
+_PARALLEL_TOL = 1e-9  # |sin| of the angle between two tangents below which they are (anti)parallel
+
+
+def head_pose(robot: Robot, q: JointVector) -> tuple[Vec3, Vec3]:
+    """Head tip (3,) m and head link direction (3,) unit of configuration ``q`` (16,) rad."""
+    frames = link_frames(robot, q)
+    return chain_points_from_frames(robot, frames)[-1], frames[-1, :3, 0].copy()
+
+
+def slerp(a: Vec3, b: Vec3, u: FloatArray) -> Points:
+    """(N, 3) unit vectors from unit ``a`` to unit ``b`` at fractions ``u`` (N,) of the turn.
+
+    For opposite vectors the turn goes through the perpendicular nearest +z (raising the
+    head), or +x when ``a`` is vertical.
+    """
+    u = np.asarray(u, dtype=float)[:, None]
+    cos = float(np.clip(a @ b, -1.0, 1.0))
+    angle = math.acos(cos)
+    if math.sin(angle) < _PARALLEL_TOL:
+        if cos > 0.0:
+            return np.broadcast_to(a, (u.shape[0], 3)).copy()
+        helper = np.array([0.0, 0.0, 1.0]) if abs(a[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        perp = helper - (helper @ a) * a
+        perp /= np.linalg.norm(perp)
+        return np.cos(math.pi * u) * a + np.sin(math.pi * u) * perp
+    out = (np.sin((1.0 - u) * angle) * a + np.sin(u * angle) * b) / math.sin(angle)
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+def head_path(
+    start_tip: Vec3, start_tangent: Vec3, goal: Vec3, goal_tangent: Vec3, spacing: float, angle_step: float
+) -> tuple[Points, Points]:
+    """Keyframe head poses after the start, goal last: ((K, 3) tips m, (K, 3) unit tangents).
+
+    Straight line for the tip, slerp for the tangent, K = max(1, ⌈distance / spacing⌉,
+    ⌈angle / angle_step⌉) evenly spaced keyframes.
+    """
+    start_tangent = start_tangent / np.linalg.norm(start_tangent)
+    goal_tangent = goal_tangent / np.linalg.norm(goal_tangent)
+    distance = float(np.linalg.norm(goal - start_tip))
+    angle = math.acos(float(np.clip(start_tangent @ goal_tangent, -1.0, 1.0)))
+    count = max(1, math.ceil(distance / spacing), math.ceil(angle / angle_step))
+    u = np.arange(1, count + 1) / count
+    tips = start_tip + u[:, None] * (goal - start_tip)
+    tips[-1] = goal
+    tangents = slerp(start_tangent, goal_tangent, u)
+    tangents[-1] = goal_tangent
+    return tips, tangents
+
+
+def plan_keyframe(robot: Robot, position: Vec3, tangent: Vec3, options: PlanOptions, initial_q: JointVector | None,
+                  obstacles, acceptance: Acceptance) -> Plan:
+    """The façade's plan of one keyframe, warm-started, judged by ``acceptance`` (obstacles
+    None: planned and judged without them)."""
+    if initial_q is not None:
+        options = dataclasses.replace(options, initial_q=np.asarray(initial_q, dtype=float))
+    try:
+        return plan_head_pose(robot, position, tangent, options, obstacles=obstacles, acceptance=acceptance)
+    except ValueError as exc:  # the façade promises not to raise; say so instead of crashing
+        return Plan("error", f"planning core failed: {exc}", ReasonCode.CORE_ERROR, None, None)
+
+
+@dataclass(frozen=True)
+class Keyframes:
+    """The keyframes of a head path: ``points`` (K + 1, 16) rad, the start first and the goal
+    configuration last; the head path's tips (K, 3) m and tangents (K, 3) after the start;
+    why each dropped intermediate keyframe failed."""
+
+    points: FloatArray
+    tips: Points
+    tangents: Points
+    dropped: tuple[str, ...]
+
+
+def plan_keyframes(robot: Robot, start_q: JointVector, goal_plan: Plan, config, obstacles,
+                   acceptance: Acceptance) -> Keyframes:
+    """Keyframes from ``start_q`` along the head path to ``goal_plan`` (an accepted plan);
+    ``config`` gives ``keyframe_spacing``, ``keyframe_angle`` and ``plan_options``."""
+    tip, head_tangent = head_pose(robot, start_q)
+    tips, tangents = head_path(tip, head_tangent, goal_plan.goal, goal_plan.tangent,
+                               config.keyframe_spacing, config.keyframe_angle)
+    keyframes, dropped, previous = [np.asarray(start_q, dtype=float)], [], start_q
+    for i in range(tips.shape[0] - 1):
+        p = plan_keyframe(robot, tips[i], tangents[i], config.plan_options, previous, obstacles, acceptance)
+        if p.ok:
+            keyframes.append(p.q)
+            previous = p.q
+        else:
+            dropped.append(f"keyframe {i + 1}/{tips.shape[0]}: {p.reason}")
+    keyframes.append(goal_plan.q)
+    return Keyframes(np.array(keyframes), tips, tangents, tuple(dropped))

@@ -1,0 +1,101 @@
+"""Replanning while a trajectory runs: where a new trajectory starts, whether new obstacles
+make the running one unacceptable, and the stop when replanning fails.
+
+Goals while moving: :func:`replan_start` picks the state where the robot will be (on the
+active trajectory ``lead`` seconds ahead) so that the new trajectory starts with the old
+one's position, velocity and acceleration. Obstacle changes: :func:`needs_replan` judges the
+rest of the running trajectory with the acceptance's obstacle clearance;
+:func:`stop_trajectory` brings the robot to rest when no new plan avoids them.
+
+Units: rad, rad/s, rad/s², seconds (clock times on the planner's clock), metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .acceptance import Acceptance, Verdict
+from .discretization import rest_joint_positions
+from .kinematics import link_frames
+from .robot import Robot
+from .timing import MIN_SEGMENT, MotionState, Trajectory, sample_output, time_for_limits
+from .types import FloatArray, Vec3
+
+
+def rest_state(robot: Robot) -> MotionState:
+    """The rest configuration of ``config/robot.yaml`` at rest."""
+    return MotionState.at_rest(rest_joint_positions(robot))
+
+
+@dataclass(frozen=True)
+class ActiveTrajectory:
+    """A trajectory being executed: ``origin`` is the clock time (s) of its t = 0."""
+
+    origin: float
+    trajectory: Trajectory
+    goal_id: str
+    position: Vec3
+    tangent: Vec3
+
+    @property
+    def end(self) -> float:
+        return self.origin + self.trajectory.duration
+
+    def state_at_time(self, clock: float) -> MotionState:
+        return self.trajectory.state_at(clock - self.origin)
+
+
+def replan_start(
+    active: ActiveTrajectory | None, measured: MotionState | None, robot: Robot, now: float, lead: float
+) -> tuple[MotionState, float | None]:
+    """Where a new trajectory starts: ``(state, clock time of its t = 0 or None)``.
+
+    While the active trajectory still moves at ``now + lead`` s the new one starts there, on
+    it (position, velocity and acceleration continuous), and must begin at that clock time.
+    Otherwise it starts from the measured state (the rest configuration when none has
+    arrived) whenever it is sent (None). ``lead`` must cover planning and delivery.
+    """
+    switch = now + lead
+    if active is not None and switch < active.end:
+        return active.state_at_time(switch), switch
+    return (measured if measured is not None else rest_state(robot)), None
+
+
+def remaining_clearance(acceptance: Acceptance, active: ActiveTrajectory, now: float, spheres: FloatArray,
+                        dt: float = 0.02) -> float:
+    """Smallest d_min (m) of the active trajectory from ``now`` to its end; +inf without spheres."""
+    t = np.arange(max(now - active.origin, 0.0), active.trajectory.duration + dt, dt)
+    t = np.minimum(t, active.trajectory.duration)
+    q = active.trajectory.spline(t)
+    return float(acceptance.d_min(link_frames(acceptance.robot, q), spheres).min())
+
+
+def needs_replan(acceptance: Acceptance, active: ActiveTrajectory | None, now: float, spheres, avoidance: bool) -> bool:
+    """Whether a new obstacle set makes the rest of the running trajectory unacceptable
+    (d_min at or below the acceptance's obstacle clearance); never without ``avoidance``."""
+    if active is None or now >= active.end or not avoidance:
+        return False
+    return not acceptance.obstacle_ok(remaining_clearance(acceptance, active, now, spheres))
+
+
+def stop_trajectory(robot: Robot, start: MotionState, config) -> Trajectory:
+    """Come to rest from ``start`` as fast as the rate limits of ``config`` allow.
+
+    The stop point is where the current speed carries the joints in half the braking time,
+    clipped to the joint limits. Judge it with :func:`check_stop` (it is the least bad motion
+    when it fails too: the running one is worse).
+    """
+    brake = max(MIN_SEGMENT, 2.0 * float(np.abs(start.qd).max()) / config.acceleration_limit)
+    target = np.clip(start.q + 0.5 * brake * start.qd, robot.lower_limits, robot.upper_limits)
+    points = np.array([start.q, target])
+    spline, durations = time_for_limits(points, np.array([brake]), start, config)
+    return sample_output(spline, np.concatenate(([0.0], np.cumsum(durations))), config, points)
+
+
+def check_stop(acceptance: Acceptance, stop: Trajectory, spheres, dt: float) -> Verdict:
+    """The acceptance's motion check of a stop trajectory, every ``dt`` s."""
+    t = np.append(np.arange(0.0, stop.duration, dt), stop.duration)
+    return acceptance.motion(t, stop.spline(t), spheres)
+

@@ -98,7 +98,7 @@ def main() -> None:
         rows.append((ms, cpu_ms, plan.ok, cuts, av.degree, av.iterations, av.rounds, plan.min_obstacle_distance,
                      float(plain.min_obstacle_distance if plain.min_obstacle_distance is not None else np.nan)))
         if not plan.ok:
-            failures[plan.reason_code] += 1
+            failures[str(plan.reason_code)] += 1
     ms, cpu_ms, ok, cuts, degree, moves, rounds, d_min, _ = (np.array(c) for c in zip(*rows))
     print(f"{len(rows)} placements (seed {args.seed}); {int(cuts.sum())} spheres cut the curve itself")
     print("| population | placements | success | p50 ms | p95 ms | mean ms | max ms | CPU p50 ms | CPU p95 ms |")

@@ -57,18 +57,20 @@ def main() -> None:
             tangents.append(tangent)
     goals, tangents = goals[: args.goals], tangents[: args.goals]
     print(f"{len(goals)} reachable goals (seed {args.seed}; {refused} goals without a backbone redrawn)")
-    print("| plan call | p50 ms | p95 ms | mean ms | max ms |")
-    print("|---|---|---|---|---|")
+    print("| plan call | p50 ms | p95 ms | mean ms | max ms | CPU p50 ms |")
+    print("|---|---|---|---|---|---|")
     for name, call in (("backbone + curvature-torsion + E_nm", lambda g, t: core(robot, g, t)),
                        ("default: + modified method + validity",
                         lambda g, t: plan_head_pose(robot, g, t, PlanOptions(), acceptance=acceptance))):
-        times = []
+        times, cpu = [], []
         for goal, tangent in zip(goals, tangents):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             call(goal, tangent)
             times.append((time.perf_counter() - start) * 1e3)
+            cpu.append((time.process_time() - start_cpu) * 1e3)
         t = np.array(times)
-        print(f"| {name} | {np.percentile(t, 50):.3f} | {np.percentile(t, 95):.3f} | {t.mean():.3f} | {t.max():.3f} |")
+        print(f"| {name} | {np.percentile(t, 50):.3f} | {np.percentile(t, 95):.3f} | {t.mean():.3f} | {t.max():.3f} "
+              f"| {np.percentile(cpu, 50):.3f} |")
 
 if __name__ == "__main__":
     main()

@@ -365,8 +365,12 @@ def test_a_far_sphere_keeps_the_quartic_and_reports_its_distance(robot):
     plan = plan_head_pose(robot, goal, tangent, obstacles=np.array([[0.3, -0.3, 0.6, 0.05]]))
     assert plan.ok and plan.backbone.degree == 4 and plan.avoidance.iterations == 0
     np.testing.assert_allclose(plan.q, plain.q, atol=1e-12)
-    expected = link_clearances(robot, plan.discretization.frames, np.array([[0.3, -0.3, 0.6, 0.05]])).d_min
-    assert plan.min_obstacle_distance == pytest.approx(float(expected))
+    # independently: dense points on every link axis, distance to the centre minus r, R and l_t
+    pts = chain_points_from_frames(robot, plan.discretization.frames)
+    s = np.linspace(0.0, 1.0, 4001)[:, None, None]
+    dense = (pts[:-1] + s * (pts[1:] - pts[:-1])).reshape(-1, 3)
+    expected = np.linalg.norm(dense - [0.3, -0.3, 0.6], axis=1).min() - 0.05 - robot.envelope_radius - TOLERANCE_LENGTH
+    assert plan.min_obstacle_distance == pytest.approx(float(expected), abs=1e-6)
     assert math.isfinite(plan_to_dict(robot, plan)["min_obstacle_distance"])
 
 

@@ -29,6 +29,7 @@ sim_node:
     stability_rate: 25.0            # Hz, /snake_head/stability, /zmp, /support_polygon
     stability_window: 2             # steps over which one ZMP / centre-of-pressure sample is taken
     obstacle_distance_rate: 25.0    # Hz, /snake_head/min_obstacle_distance (only with obstacles)
+    robot_markers_rate: 30.0        # Hz wall clock, /snake_head/robot_markers for viewers (<= 30; 0 = off)
     obstacle_tolerance: 0.0001      # m, l_t of Algorithm 1 (the planner's tolerance length)
     frame_id: "world"               # frame of the ZMP and polygon messages
 
@@ -41,3 +42,4 @@ sim_node:
     support_polygon_topic: "/snake_head/support_polygon"
     min_obstacle_distance_topic: "/snake_head/min_obstacle_distance"
     clock_topic: "/clock"
+    robot_markers_topic: "/snake_head/robot_markers"

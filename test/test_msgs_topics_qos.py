@@ -21,6 +21,7 @@ SPEC_TOPICS = {
     "MIN_OBSTACLE_DISTANCE": "/snake_head/min_obstacle_distance",
     "OBSTACLES": "/snake_head/obstacles",
     "CLOCK": "/clock",
+    "ROBOT_MARKERS": "/snake_head/robot_markers",  # issue 14: viewers without TF
 }
 LATCHED = {"PLAN_STATUS", "BACKBONE", "PLAN_MARKERS", "OBSTACLES"}
 

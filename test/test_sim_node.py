@@ -27,8 +27,8 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, stability_from_msg, topics  # noqa: E402
-from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time  # noqa: E402
-from snake_head_planner.kinematics import chain_points  # noqa: E402
+from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time, robot_markers_from_msg  # noqa: E402
+from snake_head_planner.kinematics import chain_points, link_centres, link_frames  # noqa: E402
 from snake_head_planner.robot import load_robot  # noqa: E402
 from snake_head_planner.stability import signed_margin  # noqa: E402
 from snake_head_sim.simulation import envelope_distances  # noqa: E402
@@ -59,7 +59,9 @@ class Client:
         self.stability: list = []
         self.clock_ns = -1
         self.distances: list[float] = []
+        self.markers: list[MarkerArray] = []
         n = self.node
+        n.create_subscription(MarkerArray, topics.ROBOT_MARKERS, self.markers.append, qos.ROBOT_MARKERS_QOS)
         n.create_subscription(JointState, topics.JOINT_STATES, self.joint_states.append, qos.JOINT_STATES_QOS)
         n.create_subscription(
             Float64MultiArray, topics.STABILITY, lambda m: self.stability.append(stability_from_msg(m)), qos.STABILITY_QOS
@@ -134,6 +136,34 @@ def test_outputs_are_published_on_sim_time(sim):
     assert np.all(stamps % (10 * 1_000_000) == 0)  # 100 Hz on the 1 ms step grid
     assert client.stability and client.stability[-1].support_polygon.shape[0] >= 3
     np.testing.assert_allclose(_positions(last), POSE_A, atol=np.radians(0.2))
+
+
+def test_robot_markers_show_the_measured_links(sim):
+    """The link boxes of /snake_head/robot_markers are where the measured joint angles put them
+    (FK from the first box's frame), with the support polygon and ZMP of the stability stream."""
+    client, _, _ = sim
+    robot = load_robot()
+    assert client.spin_until(lambda: len(client.markers) >= 3, 10.0)
+    decoded = robot_markers_from_msg(client.markers[-1])
+    stamp = ns_from_time(client.markers[-1].markers[-1].header.stamp)
+    assert decoded.centres.shape == (robot.n_links, 3)
+    np.testing.assert_allclose(decoded.sizes[:, 0], robot.link_lengths)
+    np.testing.assert_allclose(decoded.sizes[:, 1:], np.broadcast_to(robot.section, (robot.n_links, 2)))
+    q = _positions(min(client.joint_states, key=lambda m: abs(_stamp(m) - stamp)))  # the pose is held
+    expected = link_frames(robot, q)
+    # the sim's base may settle a little: compare in the frame of the first box
+    base = np.eye(4)
+    x, y, z, w = decoded.quaternions[0]
+    base[:3, :3] = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    base[:3, 3] = decoded.centres[0] - base[:3, 0] * 0.5 * robot.link_lengths[0]
+    frames = link_frames(robot, q, base_frame=base)
+    np.testing.assert_allclose(decoded.centres, link_centres(robot, frames), atol=2e-4)
+    assert np.abs(decoded.centres - link_centres(robot, expected)).max() < 0.01  # near the nominal tail frame
+    assert decoded.support_polygon is not None and decoded.support_polygon.shape[0] >= 4
+    np.testing.assert_allclose(decoded.support_polygon[0], decoded.support_polygon[-1])  # closed
+    assert decoded.zmp is not None and decoded.zmp[2] == pytest.approx(robot.ground_z)
 
 
 def test_bad_trajectories_are_rejected_and_the_node_holds(sim):

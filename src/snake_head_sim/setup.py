@@ -8,6 +8,8 @@ package_name = "snake_head_sim"
 data_files = [
     ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
     ("share/" + package_name, ["package.xml"]),
+    # generated from config/robot.yaml (snake-head urdf); test_urdf_command checks it is current
+    ("share/" + package_name + "/urdf", ["urdf/snake_head.urdf"]),
 ]
 
 

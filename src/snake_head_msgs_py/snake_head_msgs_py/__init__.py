@@ -4,7 +4,8 @@ Pure conversion functions between numpy/dataclass values and standard ROS 2 mess
 (no node, no ``rclpy.init``). Modules: :mod:`.topics`, :mod:`.qos`, :mod:`.stamps`,
 :mod:`.goal`, :mod:`.obstacles`, :mod:`.stability`, :mod:`.plan_status`,
 :mod:`.trajectory`, :mod:`.joint_state`, :mod:`.geometry`, :mod:`.plan_markers`,
-:mod:`.parameters` (node parameter descriptors).
+:mod:`.parameters` (node parameter descriptors), :mod:`.robot_markers` (link boxes for
+viewers without TF).
 """
 
 from . import qos, topics
@@ -21,6 +22,7 @@ from .obstacles import (
 )
 from .parameters import parameter_default, parameter_descriptor
 from .plan_markers import plan_markers_from_msg, plan_markers_to_msg
+from .robot_markers import RobotMarkers, robot_markers_from_msg, robot_markers_to_msg
 from .plan_status import PlanStatus, plan_status_from_msg, plan_status_to_msg
 from .stability import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
 from .stamps import clock_msg, duration_from_ns, ns_from_duration, ns_from_time, time_from_ns
@@ -30,6 +32,7 @@ from .trajectory import JointTrajectoryData, joint_trajectory_from_msg, joint_tr
 __all__ = [
     "JointTrajectoryData",
     "PlanStatus",
+    "RobotMarkers",
     "STABILITY_LABELS",
     "Sphere",
     "StabilityReport",
@@ -61,6 +64,8 @@ __all__ = [
     "polygon_from_msg",
     "polygon_stamped",
     "qos",
+    "robot_markers_from_msg",
+    "robot_markers_to_msg",
     "spheres_from_marker_array",
     "spheres_to_marker_array",
     "stability_from_msg",

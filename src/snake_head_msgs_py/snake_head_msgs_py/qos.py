@@ -1,7 +1,7 @@
 """QoS profiles of SPEC §4 as named constants.
 
 * Command and stream topics (goal, joint trajectory, joint states, stability, ZMP,
-  support polygon, min obstacle distance): reliable, volatile, keep last 10.
+  support polygon, min obstacle distance, robot markers): reliable, volatile, keep last 10.
 * Latched topics (backbone, plan markers, obstacles): reliable, transient local, keep
   last 1. A late subscriber receives only the last message, so every message on these
   topics should carry the whole state (for obstacles: ``spheres_to_marker_array(...,
@@ -75,6 +75,8 @@ ZMP_QOS: Final[QoSProfile] = reliable_qos()
 SUPPORT_POLYGON_QOS: Final[QoSProfile] = reliable_qos()
 MIN_OBSTACLE_DISTANCE_QOS: Final[QoSProfile] = reliable_qos()
 OBSTACLES_QOS: Final[QoSProfile] = latched_qos()
+# a stream for viewers: reliable keep-last 10 like the other sim outputs (RViz and Foxglove match it)
+ROBOT_MARKERS_QOS: Final[QoSProfile] = reliable_qos()
 CLOCK_QOS: Final[QoSProfile] = clock_qos()
 
 QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
@@ -90,6 +92,7 @@ QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
         topics.SUPPORT_POLYGON: SUPPORT_POLYGON_QOS,
         topics.MIN_OBSTACLE_DISTANCE: MIN_OBSTACLE_DISTANCE_QOS,
         topics.OBSTACLES: OBSTACLES_QOS,
+        topics.ROBOT_MARKERS: ROBOT_MARKERS_QOS,
         topics.CLOCK: CLOCK_QOS,
     }
 )

@@ -32,6 +32,8 @@ ZMP: Final[str] = "/snake_head/zmp"
 SUPPORT_POLYGON: Final[str] = "/snake_head/support_polygon"
 MIN_OBSTACLE_DISTANCE: Final[str] = "/snake_head/min_obstacle_distance"
 OBSTACLES: Final[str] = "/snake_head/obstacles"
+ROBOT_MARKERS: Final[str] = "/snake_head/robot_markers"
+"""The sim's link boxes (and ZMP, support polygon) for viewers without TF (issue 14)."""
 CLOCK: Final[str] = "/clock"
 
 TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
@@ -47,6 +49,7 @@ TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
         SUPPORT_POLYGON: PolygonStamped,
         MIN_OBSTACLE_DISTANCE: Float64,
         OBSTACLES: MarkerArray,
+        ROBOT_MARKERS: MarkerArray,
         CLOCK: Clock,
     }
 )

@@ -43,6 +43,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("stability_rate", "Hz, rate of the stability, ZMP and support polygon messages", 0.1, 10000.0),
     ParamSpec("stability_window", "physics steps over which one ZMP / centre-of-pressure sample is taken", 1, 1000),
     ParamSpec("obstacle_distance_rate", "Hz, rate of the min obstacle distance (only with obstacles)", 0.1, 10000.0),
+    ParamSpec("robot_markers_rate", "Hz, wall-clock rate of the robot link-box markers for viewers; 0 = none",
+              0.0, 30.0),
     ParamSpec("obstacle_tolerance", "m, tolerance length l_t of Algorithm 1", 0.0, 0.1),
     ParamSpec("frame_id", "frame of the ZMP and polygon messages"),
     ParamSpec("joint_trajectory_topic", "input: trajectory_msgs/JointTrajectory"),
@@ -53,6 +55,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("support_polygon_topic", "output: geometry_msgs/PolygonStamped support polygon (Eq. 25)"),
     ParamSpec("min_obstacle_distance_topic", "output: std_msgs/Float64 min link-envelope to sphere distance"),
     ParamSpec("clock_topic", "output: rosgraph_msgs/Clock"),
+    ParamSpec("robot_markers_topic", "output: visualization_msgs/MarkerArray of link boxes, ZMP, support polygon"),
 )
 
 
@@ -68,6 +71,7 @@ class NodeConfig:
     joint_state_every: int
     clock_every: int
     obstacle_distance_every: int
+    robot_markers_rate: float  # Hz wall clock, 0 = off
     frame_id: str
     topics: Mapping[str, str]
 
@@ -134,6 +138,7 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         joint_state_every=_every(values, "joint_state_rate", dt),
         clock_every=_every(values, "clock_rate", dt),
         obstacle_distance_every=_every(values, "obstacle_distance_rate", dt),
+        robot_markers_rate=float(values["robot_markers_rate"]),  # type: ignore[arg-type]
         frame_id=str(values["frame_id"]),
         topics={p.name[: -len("_topic")]: str(values[p.name]) for p in PARAMETERS if p.name.endswith("_topic")},
     )

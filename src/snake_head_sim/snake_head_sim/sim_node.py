@@ -2,7 +2,8 @@
 
 An adapter around :class:`~snake_head_sim.simulation.Simulation`: parameters from
 ``config/sim.yaml``, trajectories and obstacles in, joint states, stability, ZMP, support
-polygon, min obstacle distance (only while there are obstacles) and ``/clock`` out. A
+polygon, min obstacle distance (only while there are obstacles), the link boxes for viewers
+(``robot_markers``, a wall-clock timer) and ``/clock`` out. A
 wall-clock timer asks a :class:`~snake_head_sim.simulation.StepPacer` how many fixed physics
 steps are due and runs them; each output is read at the step its rate falls on and stamped with
 that step's sim time, and the tick's readings are sent together when its steps are done.
@@ -25,7 +26,7 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, clock_msg, joint_state_to_msg
 from snake_head_msgs_py import joint_trajectory_from_msg, parameter_default, parameter_descriptor, point_stamped
-from snake_head_msgs_py import polygon_stamped, qos, stability_to_msg
+from snake_head_msgs_py import polygon_stamped, qos, robot_markers_to_msg, stability_to_msg
 from snake_head_planner.node_main import spin_node
 from snake_head_planner.robot import load_robot
 
@@ -72,6 +73,8 @@ class SimNode(Node):
         self._pub_polygon = self.create_publisher(PolygonStamped, names["support_polygon"], qos.SUPPORT_POLYGON_QOS)
         self._pub_distance = self.create_publisher(Float64, names["min_obstacle_distance"], qos.MIN_OBSTACLE_DISTANCE_QOS)
         self._pub_clock = self.create_publisher(Clock, names["clock"], qos.CLOCK_QOS)
+        self._pub_markers = self.create_publisher(MarkerArray, names["robot_markers"], qos.ROBOT_MARKERS_QOS)
+        self._last_stability: StabilitySample | None = None
         self.create_subscription(JointTrajectory, names["joint_trajectory"], self._on_trajectory, qos.JOINT_TRAJECTORY_QOS)
         self.create_subscription(MarkerArray, names["obstacles"], self._on_obstacles, qos.OBSTACLES_QOS)
         self._output_periods = [cfg.clock_every, cfg.joint_state_every, cfg.obstacle_distance_every]
@@ -85,6 +88,8 @@ class SimNode(Node):
         self._lag_events = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(_TICK_S, self._tick)
+        if cfg.robot_markers_rate > 0.0:
+            self.create_timer(1.0 / cfg.robot_markers_rate, self._publish_markers)
         self._capture_outputs()  # t = 0: the clock and the initial state
         self._publish_captured()
         self.get_logger().info(
@@ -188,7 +193,17 @@ class SimNode(Node):
             self._pub_clock.publish(clock_msg(self._clock_stamps[-1]))
         self._clock_stamps, self._joint_samples, self._distance_snapshots = [], [], []
 
+    def _publish_markers(self) -> None:
+        """The link boxes now, with the newest ZMP and support polygon, stamped with sim time."""
+        s, robot = self._last_stability, self._robot
+        self._pub_markers.publish(robot_markers_to_msg(
+            self._sim.link_motion().frames, robot.link_lengths, robot.section, self._sim.time_ns, self._cfg.frame_id,
+            n_base_links=robot.n_base_links, zmp=None if s is None else s.zmp,
+            support_polygon=None if s is None else s.support_polygon, ground_z=robot.ground_z,
+        ))
+
     def _publish_stability(self, s: StabilitySample) -> None:
+        self._last_stability = s
         report = StabilityReport(
             stamp_ns=s.stamp_ns, zmp=s.zmp, com=s.com, zmp_margin=s.zmp_margin, com_margin=s.com_margin,
             stable=s.stable, support_polygon=s.support_polygon, cop=s.cop, cop_margin=s.cop_margin,

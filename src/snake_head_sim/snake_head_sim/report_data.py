@@ -1,0 +1,225 @@
+"""What ``snake-head report`` reads from a bag and recomputes from it (no live nodes, no rclpy).
+
+The bag is read with the independent ``rosbags`` library (its rosbag2 reader and CDR
+deserializer, Jazzy type store); its messages are duck-typed into the ``snake_head_msgs_py``
+decoders, which only read fields. Times: every series is on the sim clock (ns), taken from the
+messages' own stamps; messages without a stamp (``Float64``, ``MarkerArray`` edits, trajectories
+as received) get the sim time at their bag log time, interpolated from the joint states' (log
+time, header stamp) pairs (identity when the bag has no joint states).
+
+Recomputed from the recorded joint states (world frame, the robot's nominal tail frame as base,
+as the planner assumes):
+
+* d_min per sphere: Algorithm 1's ``ds = |c − p| − r − R − l_t`` of the link envelope
+  (``avoidance.link_clearances``), min over links;
+* the commanded joint reference: the recorded ``JointTrajectory`` messages sampled exactly as the
+  sim samples them (:class:`~snake_head_sim.trajectory.TrajectoryReference`, each accepted at
+  its receive time, starting from the reference then in force);
+* the head tip path: forward kinematics (``kinematics.chain_points``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from snake_head_msgs_py import topics
+from snake_head_msgs_py.joint_state import joint_state_from_msg
+from snake_head_msgs_py.obstacles import apply_obstacle_markers
+from snake_head_msgs_py.stability import StabilityReport, stability_from_msg
+from snake_head_msgs_py.trajectory import joint_trajectory_from_msg
+from snake_head_planner.avoidance import TOLERANCE_LENGTH, link_clearances, sphere_array, to_spheres
+from snake_head_planner.kinematics import chain_points_from_frames, link_frames
+from snake_head_planner.robot import Robot
+
+from .trajectory import JointReference, TrajectoryReference
+
+NS_PER_S = 1_000_000_000
+# The topics the report reads, by role.
+REPORT_TOPICS = {
+    "joint_states": topics.JOINT_STATES,
+    "joint_trajectory": topics.JOINT_TRAJECTORY,
+    "stability": topics.STABILITY,
+    "obstacles": topics.OBSTACLES,
+    "min_obstacle_distance": topics.MIN_OBSTACLE_DISTANCE,
+    "plan_status": topics.PLAN_STATUS,
+}
+_LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
+
+
+@dataclass
+class RunData:
+    """One recorded run, decoded. Times in ns on the sim clock, angles rad, lengths m.
+
+    Attributes:
+        counts: messages per topic in the bag (all topics).
+        js_t: (N,) joint-state stamps; js_q: (N, J) positions in the robot's joint order.
+        js_log: (N,) their bag log times.
+        trajectories: (sim receive time ns, decoded trajectory) in bag order.
+        stability: decoded stability reports in stamp order.
+        spheres: the last obstacle set of the bag, as core spheres.
+        sim_dmin_t, sim_dmin: (K,) the sim's own min obstacle distance and its sim times.
+        statuses: plan statuses as dicts (goal, level, message, values).
+        skipped: messages that failed to decode, per topic (bad input is counted, not fatal);
+        first_error: the first decode error of each such topic.
+    """
+
+    counts: dict[str, int]
+    js_t: np.ndarray
+    js_q: np.ndarray
+    js_log: np.ndarray
+    trajectories: list = field(default_factory=list)
+    stability: list[StabilityReport] = field(default_factory=list)
+    spheres: tuple = ()
+    sim_dmin_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sim_dmin: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    statuses: list[dict] = field(default_factory=list)
+    skipped: dict[str, int] = field(default_factory=dict)
+    first_error: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def missing(self) -> list[str]:
+        """Report topics that have no message in the bag."""
+        return [t for t in REPORT_TOPICS.values() if not self.counts.get(t)]
+
+    def sim_time(self, log_ns: np.ndarray | int) -> np.ndarray:
+        """Sim time (ns) at bag log times ``log_ns`` (interpolated from the joint states)."""
+        if self.js_t.size < 2:
+            return np.asarray(log_ns, dtype=float)
+        return np.interp(np.asarray(log_ns, dtype=float), self.js_log, self.js_t)
+
+
+def _ts(stamp) -> int:
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def _plan_status(msg) -> dict:
+    values = {}
+    for kv in msg.values:
+        try:
+            values[kv.key] = float(kv.value)
+        except ValueError:
+            values[kv.key] = kv.value
+    level = msg.level if isinstance(msg.level, int) else int.from_bytes(bytes(msg.level), "little")
+    return {"goal": msg.hardware_id, "level": _LEVEL_NAMES.get(level, str(level)), "message": msg.message,
+            "values": values}
+
+
+def read_run(path: str | Path, robot: Robot) -> RunData:
+    """Decode the report topics of the rosbag2 bag (directory, or a bare ``.mcap``) at ``path``.
+
+    Raises:
+        ValueError: the bag cannot be opened or read (one line).
+    """
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    wanted = set(REPORT_TOPICS.values())
+    counts: dict[str, int] = {}
+    skipped: dict[str, int] = {}
+    first_error: dict[str, str] = {}
+    js: list[tuple[int, int, np.ndarray]] = []
+    raw_trajectories, reports, dmin, statuses = [], [], [], []
+    obstacles: dict = {}
+    try:
+        with Reader(Path(path)) as reader:
+            for conn in reader.connections:
+                counts[conn.topic] = counts.get(conn.topic, 0) + conn.msgcount
+            conns = [c for c in reader.connections if c.topic in wanted]
+            for conn, log_ns, raw in reader.messages(connections=conns):
+                try:
+                    msg = store.deserialize_cdr(raw, conn.msgtype)
+                    if conn.topic == topics.JOINT_STATES:
+                        q, _ = joint_state_from_msg(msg, robot.joint_names)
+                        js.append((_ts(msg.header.stamp), log_ns, q))
+                    elif conn.topic == topics.JOINT_TRAJECTORY:
+                        raw_trajectories.append((log_ns, joint_trajectory_from_msg(msg)))
+                    elif conn.topic == topics.STABILITY:
+                        reports.append(stability_from_msg(msg))
+                    elif conn.topic == topics.OBSTACLES:
+                        obstacles = apply_obstacle_markers(obstacles, msg, None)
+                    elif conn.topic == topics.MIN_OBSTACLE_DISTANCE:
+                        dmin.append((log_ns, float(msg.data)))
+                    elif conn.topic == topics.PLAN_STATUS:
+                        statuses.append(_plan_status(msg))
+                except (ValueError, KeyError, TypeError) as exc:  # a bad message is counted, not fatal
+                    skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
+                    first_error.setdefault(conn.topic, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+    except Exception as exc:  # rosbags raises its own ReaderError, OSError, KeyError ...
+        raise ValueError(f"cannot read bag {path}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+    js.sort(key=lambda e: e[0])
+    run = RunData(
+        counts=counts,
+        js_t=np.array([e[0] for e in js], dtype=np.int64),
+        js_q=np.array([e[2] for e in js], dtype=float).reshape(-1, robot.n_joints),
+        js_log=np.array([e[1] for e in js], dtype=np.int64),
+        stability=sorted(reports, key=lambda r: r.stamp_ns),
+        spheres=to_spheres(sorted(obstacles.values(), key=lambda s: s.id)),
+        statuses=statuses,
+        skipped=skipped,
+        first_error=first_error,
+    )
+    run.trajectories = [(int(run.sim_time(log)), data) for log, data in raw_trajectories]
+    if dmin:
+        run.sim_dmin_t = run.sim_time(np.array([d[0] for d in dmin]))
+        run.sim_dmin = np.array([d[1] for d in dmin])
+    return run
+
+
+def clearances(robot: Robot, q: np.ndarray, spheres, tolerance: float = TOLERANCE_LENGTH) -> np.ndarray:
+    """(N, M, L) link-envelope clearances ds (m, < 0: overlap) of joint states ``q`` (N, J) to the
+    spheres, Algorithm 1 (``avoidance.link_clearances``), the links at the robot's nominal base."""
+    spheres = sphere_array(spheres)
+    if q.shape[0] == 0 or spheres.shape[0] == 0:
+        return np.zeros((q.shape[0], spheres.shape[0], robot.n_links))
+    return link_clearances(robot, link_frames(robot, q), spheres, tolerance).ds
+
+
+def chain_points(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """(N, 18, 3) tail, joints and head tip of joint states ``q`` (N, J), m."""
+    return chain_points_from_frames(robot, link_frames(robot, q))
+
+
+def commanded_positions(run: RunData, robot: Robot) -> np.ndarray:
+    """(N, J) joint reference (rad) at the joint-state stamps, as the sim samples its trajectories.
+
+    Before the first trajectory the sim holds its initial pose (the first joint state). A
+    trajectory replaces the active one at its receive time, starting from the reference then in
+    force (:class:`~snake_head_sim.trajectory.TrajectoryReference`, the JTC's sampling); one
+    the sim would reject (ends in the past, unknown joints) is skipped as the sim skips it.
+    """
+    n = run.js_t.size
+    out = np.empty((n, robot.n_joints))
+    if n == 0:
+        return out
+    zero = np.zeros(robot.n_joints)
+    hold = JointReference(run.js_q[0].copy(), zero, zero)
+    active: TrajectoryReference | None = None
+    events = sorted(run.trajectories, key=lambda e: e[0])
+    k = 0
+    times_s = run.js_t / NS_PER_S
+    for i, t in enumerate(times_s):
+        while k < len(events) and events[k][0] / NS_PER_S <= t:
+            now, data = events[k][0] / NS_PER_S, events[k][1]
+            start = hold if active is None else active.sample(now)
+            origin = now if data.stamp_ns == 0 else data.stamp_ns / NS_PER_S
+            try:
+                index = [robot.joint_index(name) for name in data.joint_names]
+                active = TrajectoryReference(now, origin, start, index, data.times_s, data.positions,
+                                             data.velocities, data.accelerations)
+            except ValueError:
+                pass
+            k += 1
+        out[i] = (hold if active is None else active.sample(t)).positions
+    return out
+
+
+def first_command_index(run: RunData) -> int:
+    """Index of the first joint state at or after the first trajectory's receive time (N if none)."""
+    if not run.trajectories:
+        return run.js_t.size
+    first = min(t for t, _ in run.trajectories)
+    return int(np.searchsorted(run.js_t, first, side="left"))

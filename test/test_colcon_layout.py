@@ -34,6 +34,7 @@ def install(tmp_path_factory):
     work = tmp_path_factory.mktemp("colcon")
     shutil.copytree(ROOT / "src", work / "src", ignore=shutil.ignore_patterns("*.egg-info", "__pycache__"))
     shutil.copytree(ROOT / "config", work / "config")
+    shutil.copytree(ROOT / "launch", work / "launch")
     colcon = Path(sys.executable).parent / "colcon"
     assert colcon.exists(), "colcon must be installed in the same venv as rclpy"
     env = dict(os.environ, COLCON_LOG_PATH=str(work / "log"))
@@ -47,6 +48,9 @@ def test_every_package_is_registered(install):
         assert (install / "install" / pkg / "share" / "ament_index" / "resource_index" / "packages" / pkg).exists()
         assert (install / "install" / pkg / "share" / pkg / "package.xml").exists()
     assert (install / "install" / "snake_head_planner" / "share" / "snake_head_planner" / "config" / "robot.yaml").exists()
+    sim_share = install / "install" / "snake_head_sim" / "share" / "snake_head_sim"
+    assert (sim_share / "urdf" / "snake_head.urdf").read_text() == (ROOT / "src/snake_head_sim/urdf/snake_head.urdf").read_text()
+    assert (sim_share / "launch" / "demo.launch.py").exists()
 
 
 def test_declared_executables_are_in_lib_pkg(install):

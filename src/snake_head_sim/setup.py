@@ -1,6 +1,9 @@
 """ament_python package snake_head_sim: snake_head pybullet simulation node, obstacle node, recorder and replay, and the snake-head command"""
 
 
+import os
+from pathlib import Path
+
 from setuptools import find_packages, setup
 
 package_name = "snake_head_sim"
@@ -11,6 +14,11 @@ data_files = [
     # generated from config/robot.yaml (snake-head urdf); test_urdf_command checks it is current
     ("share/" + package_name + "/urdf", ["urdf/snake_head.urdf"]),
 ]
+# launch files live at the top of the repository (launch/), next to config/
+_here = Path(__file__).resolve().parent
+_launch = sorted((_here.parent.parent / "launch").glob("*.launch.py"))
+if _launch:
+    data_files.append(("share/" + package_name + "/launch", [os.path.relpath(p, _here) for p in _launch]))
 
 
 setup(

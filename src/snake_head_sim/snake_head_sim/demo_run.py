@@ -1,0 +1,226 @@
+"""One run of ``snake-head demo`` (see :mod:`.demo`): children up, waypoints one by one, checks.
+
+Progress goes to stdout, one line per stage and per waypoint. Every wait also watches the
+children: one that dies ends the run with its name, exit code and last log lines, and the others
+are still stopped cleanly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import demo_children as dc
+from .demo import CHILDREN, HEAD_TOL_M, PLAN_TIMEOUT_S, SETTLE_NS, TRACKING_RMS_DEG, UP_TIMEOUT_S
+
+_TRAJECTORY_WAIT_S = 10.0  # wall s between an OK status and its trajectory at most
+_TRACK_SLACK_S = 60.0  # wall s added to a trajectory's own duration (at the requested RTF) while tracking
+_LATCH_S = 1.0  # wall s to let a latched message reach subscribers that just matched
+
+
+class ChildDied(Exception):
+    """A child exited during the run (the message names it and quotes its log)."""
+
+
+@dataclass
+class Waypoint:
+    name: str
+    position: tuple
+    tangent: tuple
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+class DemoRun:
+    """Children, client, stand-ins and the waypoint loop of one demo run."""
+
+    def __init__(self, args: argparse.Namespace, robot, scenario, waypoints, domain: int) -> None:
+        self.args, self.robot, self.scenario, self.domain = args, robot, scenario, domain
+        self.goals = [Waypoint(w.name, tuple(w.position), tuple(w.tangent)) for w in waypoints]
+        if not args.no_approach and args.start_q is None:
+            a = args.approach
+            self.goals.insert(0, Waypoint("approach", tuple(a[:3]), tuple(a[3:])))
+        self.children: list[dc.Child] = []
+        self.client = None
+        self.recorder = None
+        self.foxglove = None
+
+    # ---- the run ----------------------------------------------------------------------------
+    def run(self) -> dict:
+        out = self.args.out
+        results, failures = [], []
+        try:
+            self._start()
+            for i, goal in enumerate(self.goals):
+                r = self._waypoint(i, goal)
+                results.append(r)
+                if r["failure"] and not failures:
+                    failures.append(f"waypoint {goal.name}: {r['failure']}")
+        except ChildDied as exc:
+            failures.insert(0, str(exc))
+        finally:
+            self._stop()
+        summary = self._report()
+        failures += [f for f in _final_checks(summary, self.args.no_avoidance) if f not in failures]
+        verdict = "passed" if not failures else "FAILED"
+        return {"verdict": verdict, "failures": failures, "domain": self.domain, "waypoints": results,
+                "stand_ins": [c.name for c in CHILDREN if not c.installed], "bag": str(out / "bag"),
+                "report": summary}
+
+    def _alive_or_raise(self) -> None:
+        dead = dc.first_dead(self.children)
+        if dead is not None:
+            raise ChildDied(f"{dead.spec.name} exited with code {dead.proc.returncode}: {dead.tail()}")
+
+    def _wait(self, predicate, timeout: float) -> bool:
+        def check():
+            self._alive_or_raise()
+            return predicate()
+        return self.client.spin_until(check, timeout)
+
+    def _start(self) -> None:
+        from .demo_client import DemoClient, StandInObstacles, StandInRecorder
+
+        args, env = self.args, dc.child_environment(self.domain, self.args.out / "logs" / "ros")
+        self.client = DemoClient(self.domain, self.robot.joint_names, float(self.robot.link_lengths[-1]))
+        node = self.client.node
+        installed = {c.name: c.installed for c in CHILDREN}
+        if not installed["recorder_node"]:
+            _say("recorder_node not installed (issue 12): the runner records the bag itself (stand-in)")
+            self.recorder = StandInRecorder(node, args.out / "bag")
+        if args.foxglove:
+            from .foxglove_bridge import FoxgloveBridge
+            self.foxglove = FoxgloveBridge(node, port=args.foxglove_port)
+            _say(f"Foxglove: ws://localhost:{args.foxglove_port} (layout config/foxglove/snake_head.json)")
+        _say(f"ROS domain {self.domain}; logs in {args.out / 'logs'}")
+        for spec in CHILDREN:
+            if installed[spec.name]:
+                self.children.append(dc.start_child(spec, args, env, args.out / "logs"))
+        t0 = time.monotonic()
+        c = self.client
+        if not self._wait(lambda: len(c.obs.joint_t) > 0, UP_TIMEOUT_S):
+            raise ChildDied(f"sim_node published no joint state within {UP_TIMEOUT_S:g} s: {self.children[0].tail()}")
+        _say(f"sim_node up ({time.monotonic() - t0:.1f} s)")
+        planner_up = lambda: (c.goal_pub.get_subscription_count() > 0 and c.status_sub.get_publisher_count() > 0  # noqa: E731
+                              and c.trajectory_sub.get_publisher_count() > 0)
+        if not self._wait(planner_up, UP_TIMEOUT_S):
+            raise ChildDied(f"planner_node did not match the goal topic within {UP_TIMEOUT_S:g} s: {self.children[1].tail()}")
+        _say(f"planner_node up ({time.monotonic() - t0:.1f} s)")
+        if not installed["obstacle_node"]:
+            _say(f"obstacle_node not installed (issue 12): the runner publishes the {len(self.scenario.spheres)} "
+                 "spheres itself (stand-in)")
+            obstacles = StandInObstacles(node, self.scenario.spheres)
+            self._wait(lambda: obstacles.publisher.get_subscription_count() >= 2, UP_TIMEOUT_S)
+        self._wait(lambda: False, _LATCH_S)
+
+    def _stop(self) -> None:
+        for child in reversed(self.children):
+            code = dc.stop_child(child)
+            if code != 0:
+                _say(f"{child.spec.name} stopped with code {code} (None: killed after {dc.STOP_GRACE_S:g} s)")
+        if self.client is not None:
+            self.client.spin_until(lambda: False, 0.2)  # the last messages into the bag
+        if self.foxglove is not None:
+            self.foxglove.stop()
+        if self.recorder is not None:
+            self.recorder.close()
+        if self.client is not None:
+            self.client.close()
+
+    # ---- one waypoint -----------------------------------------------------------------------
+    def _waypoint(self, i: int, goal: Waypoint) -> dict:
+        c, obs = self.client, self.client.obs
+        n_traj, n_dmin, n_zmp = len(obs.trajectories), len(obs.dmin), len(obs.zmp_margin)
+        goal_id = c.send_goal(goal.position, goal.tangent)
+        record = {"name": goal.name, "goal": goal_id, "position": goal.position, "tangent": goal.tangent,
+                  "status": None, "failure": ""}
+        self._wait(lambda: goal_id in obs.statuses, PLAN_TIMEOUT_S)
+        status = obs.statuses.get(goal_id)
+        if status is None:
+            record["failure"] = f"no plan status within {PLAN_TIMEOUT_S:g} s"
+        else:
+            record.update(status=status.level, message=status.message, planning_ms=status.values.get("planning_ms"))
+            if status.values.get("outcome") != "planned":
+                record["failure"] = f"not planned: {status.message}"
+            elif self._wait(lambda: len(obs.trajectories) > n_traj, _TRAJECTORY_WAIT_S):
+                record.update(self._track(obs.trajectories[-1][1], goal))
+                if record["head_error_sim_m"] is not None and record["head_error_sim_m"] > HEAD_TOL_M:
+                    record["failure"] = (f"head {record['head_error_sim_m'] * 1e3:.1f} mm from the goal in the sim "
+                                         f"(> {HEAD_TOL_M * 1e3:g} mm)")
+            else:
+                record["failure"] = "planned but no trajectory arrived"
+        dmin = [d for _, d in obs.dmin[n_dmin:]]
+        zmp = [z for _, z in obs.zmp_margin[n_zmp:]]
+        record["d_min_m"] = min(dmin) if dmin else None
+        record["zmp_margin_min_m"] = min(zmp) if zmp else None
+        _say(_progress_line(i, len(self.goals), record))
+        return record
+
+    def _track(self, trajectory, goal: Waypoint) -> dict:
+        """Wait until the sim clock passes the trajectory's end (+ settling); the errors then."""
+        obs = self.client.obs
+        end_ns = trajectory.stamp_ns + int(trajectory.times_ns[-1]) + SETTLE_NS
+        rtf = self.args.rtf if self.args.rtf > 0 else 1.0
+        timeout = (end_ns - (obs.joint_t[-1] if obs.joint_t else 0)) / 1e9 / rtf + _TRACK_SLACK_S
+        tracked = self._wait(lambda: bool(obs.joint_t) and obs.joint_t[-1] >= end_ns, timeout)
+        q_end = trajectory.positions[-1]
+        joint_err = float(np.degrees(np.abs(obs.joint_q[-1] - q_end).max())) if obs.joint_q else None
+        head = obs.head_sim
+        head_err = None if head is None else float(np.linalg.norm(head - np.asarray(goal.position)))
+        return {"tracked": tracked, "duration_s": float(trajectory.times_ns[-1]) / 1e9,
+                "final_joint_error_deg": joint_err, "head_error_sim_m": head_err}
+
+    # ---- after the run ----------------------------------------------------------------------
+    def _report(self) -> dict:
+        from .report import write_report
+
+        bag = self.args.out / "bag"
+        if not (bag / "metadata.yaml").exists():
+            return {"error": f"no bag at {bag}"}
+        _say("writing the report ...")
+        try:
+            return write_report(bag, self.args.out / "report", self.robot, gif=not self.args.no_gif)
+        except ValueError as exc:
+            return {"error": str(exc)}
+
+
+def _mm(value) -> str:
+    return "-" if value is None else f"{value * 1e3:.1f} mm"
+
+
+def _progress_line(i: int, n: int, r: dict) -> str:
+    ms = r.get("planning_ms")
+    parts = [f"[{i + 1}/{n}] {r['name']}: {r['status'] or 'no status'}",
+             f"planning {ms:.0f} ms" if isinstance(ms, float) else "planning -",
+             f"d_min {_mm(r['d_min_m'])}", f"ZMP margin {_mm(r['zmp_margin_min_m'])}",
+             f"head error {_mm(r.get('head_error_sim_m'))}"]
+    line = ", ".join(parts)
+    return line + (f"  FAIL: {r['failure']}" if r["failure"] else "")
+
+
+def _final_checks(summary: dict, no_avoidance: bool) -> list[str]:
+    """The run-wide checks from the report's summary (the bag), in the issue's order."""
+    if "error" in summary:
+        return [f"report: {summary['error']}"]
+    failures = []
+    d = summary["d_min"]
+    if d.get("sim_min_m") is not None and d["sim_min_m"] <= 0.0:
+        failures.append(f"the sim's min obstacle distance reached {d['sim_min_m'] * 1e3:.1f} mm")
+    if d.get("min_m") is not None and d["min_m"] <= 0.0:
+        where = f"{d['link_of_min']} into sphere {d['sphere_of_min']} at t = {d['time_of_min_s']:.2f} s"
+        failures.append(f"d_min {d['min_m'] * 1e3:.1f} mm ({where})")
+    st = summary["stability"]
+    if st.get("n_samples") and st["zmp_margin_min_m"] <= 0.0:
+        failures.append(f"ZMP left the support polygon ({st['zmp_margin_min_m'] * 1e3:.1f} mm)")
+    tr = summary["tracking"]
+    if tr.get("n_samples") and tr["rms_max_deg"] > TRACKING_RMS_DEG:
+        worst = max(tr["rms_deg"], key=tr["rms_deg"].get)
+        failures.append(f"tracking RMS {tr['rms_max_deg']:.2f} deg on {worst} (> {TRACKING_RMS_DEG:g} deg)")
+    if not st.get("n_samples") or not tr.get("n_samples"):
+        failures.append(f"the bag lacks {', '.join(summary['missing_topics']) or 'samples'}")
+    return failures

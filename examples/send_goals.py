@@ -1,0 +1,101 @@
+#!/usr/bin/env python3
+"""Drive a running snake_head suite from Python: send head goals one after the other.
+
+Copy this file and edit GOALS. For each goal it publishes a ``geometry_msgs/PoseStamped`` built
+with ``snake_head_msgs_py.goal_to_msg`` (head tip position in metres, end tangent, frame
+``world``), waits for the planner's status for that goal (``hardware_id`` = the goal's stamp),
+then, if it was planned, waits until ``/joint_states`` (sim time) has passed the end of the
+trajectory, and prints one line per goal. Exit status 0 when every goal was planned and tracked.
+
+    python examples/send_goals.py            # with sim_node and planner_node running
+    python examples/send_goals.py --goal -0.1 0.1 0.45 0 1 1 --goal -0.15 0.1 0.42 0 1 1
+"""
+
+import argparse
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from snake_head_msgs_py import goal_id_from_msg, goal_to_msg, joint_trajectory_from_msg, ns_from_time
+from snake_head_msgs_py import plan_status_from_msg, qos, topics
+
+# (position x, y, z in m; end tangent) in the world frame. From the rest pose the first goal must
+# bring the head over the base (README).
+SETTLE_NS = 500_000_000  # sim ns after a trajectory's end: the joints settle before the next goal
+
+GOALS = [
+    ((-0.1, 0.1, 0.45), (0.0, 1.0, 1.0)),
+    ((-0.15, 0.1, 0.42), (0.0, 1.0, 1.0)),
+]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--timeout", type=float, default=90.0, help="wall seconds per goal (default %(default)s)")
+    parser.add_argument("--goal", type=float, nargs=6, action="append", metavar=("X", "Y", "Z", "TX", "TY", "TZ"),
+                        help="a goal instead of GOALS (repeat for several)")
+    args = parser.parse_args()
+    goals = [(tuple(g[:3]), tuple(g[3:])) for g in args.goal] if args.goal else GOALS
+    rclpy.init()
+    node = rclpy.create_node("send_goals")
+    statuses, trajectories, clock = {}, [], {"ns": -1, "q": None}
+
+    def on_status(msg):
+        status = plan_status_from_msg(msg)
+        statuses[status.goal_id] = status
+
+    def on_joints(msg):
+        clock["ns"], clock["q"] = ns_from_time(msg.header.stamp), np.array(msg.position)
+
+    node.create_subscription(DiagnosticStatus, topics.PLAN_STATUS, on_status, qos.PLAN_STATUS_QOS)
+    node.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY,
+                             lambda m: trajectories.append(joint_trajectory_from_msg(m)), qos.JOINT_TRAJECTORY_QOS)
+    node.create_subscription(JointState, topics.JOINT_STATES, on_joints, qos.JOINT_STATES_QOS)
+    publisher = node.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
+
+    def spin_until(done, timeout):
+        deadline = time.monotonic() + timeout
+        while not done() and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        return done()
+
+    failures = 0
+    try:
+        if not spin_until(lambda: publisher.get_subscription_count() > 0 and clock["ns"] >= 0, args.timeout):
+            print("no planner listening on the goal topic, or no joint states", file=sys.stderr)
+            return 1
+        for position, tangent in goals:
+            seen = len(trajectories)
+            msg = goal_to_msg(position, tangent, time.time_ns())
+            goal_id = goal_id_from_msg(msg)
+            publisher.publish(msg)
+            if not spin_until(lambda: goal_id in statuses, args.timeout):
+                print(f"goal {position}: no plan status", file=sys.stderr)
+                return 1
+            status = statuses[goal_id]
+            line = f"goal {position} tangent {tangent}: {status.level} {status.message}"
+            if status.values.get("outcome") == "planned" and spin_until(lambda: len(trajectories) > seen, 10.0):
+                trajectory = trajectories[-1]
+                end_ns = trajectory.stamp_ns + int(trajectory.times_ns[-1]) + SETTLE_NS
+                tracked = spin_until(lambda: clock["ns"] >= end_ns, args.timeout)
+                error = np.degrees(np.abs(clock["q"] - trajectory.positions[-1]).max())
+                line += f"; {'tracked' if tracked else 'NOT tracked'} in {trajectory.times_s[-1]:.2f} s, " \
+                        f"largest joint error {error:.2f} deg"
+                failures += not tracked
+            else:
+                failures += 1
+            print(line, flush=True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0 if failures == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

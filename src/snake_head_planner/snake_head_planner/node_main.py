@@ -28,6 +28,12 @@ def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None =
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # SIGINT while a message is being taken: rclpy's handler has shut the context down and
+        # take_message fails with a pybind11 conversion error instead of ExternalShutdownException
+        # (seen when the demo stops a planner flooded by a flat-out sim). Anything else is a bug.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

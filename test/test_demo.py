@@ -161,3 +161,35 @@ def test_no_avoidance_run_collides_and_fails(tmp_path):
     summary = json.loads((out / "report" / "summary.json").read_text())
     assert summary["d_min"]["min_m"] < 0.0 and summary["d_min"]["n_collisions"] >= 1
     assert "d_min" in res.stderr or "obstacle distance" in res.stderr or "waypoint a" in res.stderr
+
+
+# ---- the pure parts -----------------------------------------------------------------------------
+def test_waypoint_selection_by_names_and_ranges():
+    from snake_head_planner.cli import CommandError
+    from snake_head_sim.demo import select_waypoints
+
+    waypoints = load_scenario(SCENARIO).waypoints
+    assert [w.name for w in select_waypoints(waypoints, "e-f2")] == ["e", "f1", "f2"]
+    assert [w.name for w in select_waypoints(waypoints, "j8,a,b-c")] == ["a", "b", "c", "j8"]  # scenario order
+    assert len(select_waypoints(waypoints, None)) == 27
+    for bad in ("f2-e", "zz", "a-b-c"):
+        with pytest.raises(CommandError):
+            select_waypoints(waypoints, bad)
+
+
+def test_final_checks_name_the_first_failure_in_the_issue_order():
+    from snake_head_sim.demo_run import _final_checks
+
+    ok_wp = {"d_min_m": 0.01, "zmp_margin_min_m": 0.012}
+    summary = {"d_min": {"min_m": 0.009, "link_of_min": "link_15", "sphere_of_min": 1, "time_of_min_s": 2.0},
+               "stability": {"n_samples": 10}, "tracking": {"n_samples": 10, "rms_max_deg": 0.4,
+                                                            "rms_deg": {"joint_1": 0.4}}, "missing_topics": []}
+    assert _final_checks(summary, [ok_wp]) == []
+    bad = {"d_min_m": -0.002, "zmp_margin_min_m": -0.001}
+    failures = _final_checks({**summary, "tracking": {"n_samples": 10, "rms_max_deg": 1.5, "rms_deg": {"joint_9": 1.5}}},
+                             [ok_wp, bad])
+    assert failures[0] == "the sim's min obstacle distance reached -2.0 mm"
+    assert failures[1].startswith("the sim's ZMP left the support polygon")
+    assert failures[2] == "tracking RMS 1.50 deg on joint_9 (> 1 deg)"
+    no_bag = _final_checks({"error": "no bag at x"}, [ok_wp])
+    assert no_bag == ["report: no bag at x"]

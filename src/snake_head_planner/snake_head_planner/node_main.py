@@ -14,6 +14,8 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+_INTERRUPTED_TAKE = "Unable to convert call argument"  # pybind11's text for an interrupted take
+
 
 def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
     """Run the node ``make_node()`` (logger ``name`` for a failed start) until shut down."""
@@ -28,11 +30,11 @@ def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None =
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RuntimeError:
-        # SIGINT while a message is being taken: rclpy's handler has shut the context down and
-        # take_message fails with a pybind11 conversion error instead of ExternalShutdownException
-        # (seen when the demo stops a planner flooded by a flat-out sim). Anything else is a bug.
-        if rclpy.ok():
+    except RuntimeError as exc:
+        # Ctrl-C landing inside take_message: pybind11 meets the pending KeyboardInterrupt while
+        # converting its arguments and raises this RuntimeError instead (seen when the demo stops
+        # a planner flooded by a flat-out sim). It is the interrupt; anything else is a bug.
+        if not str(exc).startswith(_INTERRUPTED_TAKE):
             raise
     finally:
         if node is not None:

@@ -66,7 +66,7 @@ class DemoRun:
         finally:
             self._stop()
         summary = self._report()
-        failures += [f for f in _final_checks(summary, self.args.no_avoidance) if f not in failures]
+        failures += [f for f in _final_checks(summary, results) if f not in failures]
         verdict = "passed" if not failures else "FAILED"
         return {"verdict": verdict, "failures": failures, "domain": self.domain, "waypoints": results,
                 "stand_ins": [c.name for c in CHILDREN if not c.installed], "bag": str(out / "bag"),
@@ -203,20 +203,24 @@ def _progress_line(i: int, n: int, r: dict) -> str:
     return line + (f"  FAIL: {r['failure']}" if r["failure"] else "")
 
 
-def _final_checks(summary: dict, no_avoidance: bool) -> list[str]:
-    """The run-wide checks from the report's summary (the bag), in the issue's order."""
-    if "error" in summary:
-        return [f"report: {summary['error']}"]
+def _final_checks(summary: dict, waypoints: list[dict]) -> list[str]:
+    """The run-wide checks in the issue's order: the sim's own min obstacle distance and ZMP while
+    the goals ran (the settling of the sim's initial pose before the first goal does not count),
+    then d_min recomputed from the bag and the tracking RMS of the report."""
     failures = []
+    live_dmin = [w["d_min_m"] for w in waypoints if w["d_min_m"] is not None]
+    if live_dmin and min(live_dmin) <= 0.0:
+        failures.append(f"the sim's min obstacle distance reached {min(live_dmin) * 1e3:.1f} mm")
+    live_zmp = [w["zmp_margin_min_m"] for w in waypoints if w["zmp_margin_min_m"] is not None]
+    if live_zmp and min(live_zmp) <= 0.0:
+        failures.append(f"the sim's ZMP left the support polygon ({min(live_zmp) * 1e3:.1f} mm)")
+    if "error" in summary:
+        return failures + [f"report: {summary['error']}"]
     d = summary["d_min"]
-    if d.get("sim_min_m") is not None and d["sim_min_m"] <= 0.0:
-        failures.append(f"the sim's min obstacle distance reached {d['sim_min_m'] * 1e3:.1f} mm")
     if d.get("min_m") is not None and d["min_m"] <= 0.0:
         where = f"{d['link_of_min']} into sphere {d['sphere_of_min']} at t = {d['time_of_min_s']:.2f} s"
-        failures.append(f"d_min {d['min_m'] * 1e3:.1f} mm ({where})")
+        failures.append(f"d_min {d['min_m'] * 1e3:.1f} mm recomputed from the bag ({where})")
     st = summary["stability"]
-    if st.get("n_samples") and st["zmp_margin_min_m"] <= 0.0:
-        failures.append(f"ZMP left the support polygon ({st['zmp_margin_min_m'] * 1e3:.1f} mm)")
     tr = summary["tracking"]
     if tr.get("n_samples") and tr["rms_max_deg"] > TRACKING_RMS_DEG:
         worst = max(tr["rms_deg"], key=tr["rms_deg"].get)

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from snake_head_msgs_py import topics
 from snake_head_planner.cli import CommandError
 
 from . import demo_children as dc
@@ -61,11 +62,21 @@ def _recorder_args(o) -> list[str]:  # issue 12's node: align the parameter name
     return ["--ros-args", "-p", "use_sim_time:=true", "-p", f"output:={o.out / 'bag'}", "-p", "all:=true"]
 
 
+def _planner_ready(c) -> bool:
+    return (c.goal_pub.get_subscription_count() > 0 and c.status_sub.get_publisher_count() > 0
+            and c.trajectory_sub.get_publisher_count() > 0)
+
+
 CHILDREN = (
-    dc.ChildSpec("sim_node", "snake_head_sim.sim_node", _sim_args),
-    dc.ChildSpec("planner_node", "snake_head_planner.planner_node", _planner_args),
-    dc.ChildSpec("obstacle_node", "snake_head_sim.obstacle_node", _obstacle_args),
-    dc.ChildSpec("recorder_node", "snake_head_sim.recorder_node", _recorder_args),
+    dc.ChildSpec("sim_node", "snake_head_sim.sim_node", _sim_args,
+                 lambda c: len(c.obs.joint_t) > 0, "first joint state received"),
+    dc.ChildSpec("planner_node", "snake_head_planner.planner_node", _planner_args,
+                 _planner_ready, "goal, plan status and trajectory topics matched"),
+    dc.ChildSpec("obstacle_node", "snake_head_sim.obstacle_node", _obstacle_args,
+                 lambda c: c.node.count_publishers(topics.OBSTACLES) > 0, "obstacles publisher seen"),
+    # the runner itself never subscribes to /snake_head/zmp: a subscriber there is the recorder
+    dc.ChildSpec("recorder_node", "snake_head_sim.recorder_node", _recorder_args,
+                 lambda c: c.node.count_subscribers(topics.ZMP) > 0, "recording subscriptions seen"),
 )
 """The demo's nodes, started in this order; a row whose module is not installed is stood in for."""
 

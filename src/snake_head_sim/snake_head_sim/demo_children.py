@@ -30,12 +30,16 @@ STOP_GRACE_S = 10.0  # s between SIGINT and SIGKILL (the recorder finalises its 
 
 @dataclass(frozen=True)
 class ChildSpec:
-    """One node of the demo: ``name``, the ``module`` run with ``python -m``, and ``args(options)``
-    returning its command-line arguments (``--ros-args ...``) from the demo's option namespace."""
+    """One node of the demo: ``name``, the ``module`` run with ``python -m``, ``args(options)``
+    returning its command-line arguments (``--ros-args ...``) from the demo's option namespace,
+    and ``ready(client)``: true once the node is up as seen from the runner's node (a message
+    received, or its publishers/subscriptions matched); ``up`` says what that means, in words."""
 
     name: str
     module: str
     args: Callable[[object], list[str]]
+    ready: Callable[[object], bool] = lambda _client: True
+    up: str = "started"
 
     @property
     def installed(self) -> bool:

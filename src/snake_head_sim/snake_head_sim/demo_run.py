@@ -102,15 +102,10 @@ class DemoRun:
             if installed[spec.name]:
                 self.children.append(dc.start_child(spec, args, env, args.out / "logs"))
         t0 = time.monotonic()
-        c = self.client
-        if not self._wait(lambda: len(c.obs.joint_t) > 0, UP_TIMEOUT_S):
-            raise ChildDied(f"sim_node published no joint state within {UP_TIMEOUT_S:g} s: {self.children[0].tail()}")
-        _say(f"sim_node up ({time.monotonic() - t0:.1f} s)")
-        planner_up = lambda: (c.goal_pub.get_subscription_count() > 0 and c.status_sub.get_publisher_count() > 0  # noqa: E731
-                              and c.trajectory_sub.get_publisher_count() > 0)
-        if not self._wait(planner_up, UP_TIMEOUT_S):
-            raise ChildDied(f"planner_node did not match the goal topic within {UP_TIMEOUT_S:g} s: {self.children[1].tail()}")
-        _say(f"planner_node up ({time.monotonic() - t0:.1f} s)")
+        for child in self.children:
+            if not self._wait(lambda: child.spec.ready(self.client), UP_TIMEOUT_S):
+                raise ChildDied(f"{child.spec.name} not up within {UP_TIMEOUT_S:g} s ({child.spec.up}): {child.tail()}")
+            _say(f"{child.spec.name} up: {child.spec.up} ({time.monotonic() - t0:.1f} s)")
         if not installed["obstacle_node"]:
             _say(f"obstacle_node not installed (issue 12): the runner publishes the {len(self.scenario.spheres)} "
                  "spheres itself (stand-in)")

@@ -1,0 +1,266 @@
+"""``snake-head record / replay / bag-info`` and the ``recorder_node`` executable.
+
+``record`` and ``recorder_node`` share :func:`record_until_stopped`: rclpy is started without
+its own signal handlers and SIGINT / SIGTERM only set a flag, so the loop ends between two
+callbacks and :meth:`~.recorder.Recorder.finish` drains every queue and closes the bag while
+the context is still valid. The output directory is checked (empty, writable) before anything
+subscribes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import math
+import signal
+import sys
+import threading
+import time
+
+from snake_head_planner.cli import CommandError
+from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
+
+from .reader import format_info, open_bag
+from .writer import COMPRESSIONS, BagWriter
+
+NODE_NAME = "recorder_node"
+PROGRESS_PERIOD_S = 10.0  # s between "recorded N messages" lines
+PARAMETERS = (
+    ParamSpec("output", 'bag directory (created, must be empty); "" = rosbag2_<date>'),
+    ParamSpec("topics", "topics to record"),
+    ParamSpec("all", "record every topic that appears"),
+    ParamSpec("compression", "MCAP chunk compression: zstd, lz4 or none"),
+    ParamSpec("max_bag_duration", "s of messages per .mcap file, 0 = no split", 0.0, 1e9),
+    ParamSpec("max_bag_size", "bytes per .mcap file, 0 = no split", 0, 2**62),
+    ParamSpec("queue_depth", "messages queued per topic before the oldest is dropped", 1, 10_000_000),
+)
+
+
+def default_output() -> str:
+    return f"rosbag2_{dt.datetime.now():%Y_%m_%d-%H_%M_%S}"
+
+
+def open_writer(output: str, compression: str, max_bag_duration: float, max_bag_size: int) -> BagWriter:
+    if not (math.isfinite(max_bag_duration) and max_bag_duration >= 0.0) or max_bag_size < 0:
+        raise ValueError("--max-bag-duration and --max-bag-size must be >= 0")
+    return BagWriter(output or default_output(), compression=compression, max_bag_size=int(max_bag_size),
+                     max_bag_duration_ns=round(max_bag_duration * 1e9))
+
+
+def record_until_stopped(make_node, ros_args: list[str] | None = None, progress: bool = True) -> int:
+    """Init rclpy (no signal handlers), build ``(node, recorder) = make_node()``, spin until SIGINT
+    or SIGTERM, then finish the bag. ValueError from ``make_node`` propagates (nothing recorded)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    context = rclpy.Context()
+    rclpy.init(args=ros_args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = recorder = None
+    try:
+        node, recorder = make_node(context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        next_progress = time.monotonic() + PROGRESS_PERIOD_S
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+            if progress and time.monotonic() >= next_progress:
+                node.get_logger().info(f"recorded {recorder.writer.message_count} messages on "
+                                       f"{len(recorder.topics)} topics")
+                next_progress += PROGRESS_PERIOD_S
+    finally:
+        if recorder is not None:
+            recorder.finish()
+            node.get_logger().info(f"bag {recorder.writer.directory}: {recorder.writer.message_count} messages on "
+                                   f"{len(recorder.topics)} topics")
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return 0
+
+
+# ---- snake-head record ------------------------------------------------------------------------
+def add_record_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("record", help="record topics to a rosbag2 MCAP bag (like ros2 bag record)",
+                       description="Record topics into a rosbag2 bag (metadata.yaml + MCAP) until Ctrl-C or SIGTERM.")
+    p.add_argument("--topics", nargs="+", default=None, metavar="T", help="topics to record")
+    p.add_argument("--all", action="store_true", help="record every topic, including those that appear later")
+    p.add_argument("--output", "-o", required=True, metavar="DIR", help="bag directory (created; must be empty)")
+    p.add_argument("--max-bag-duration", type=float, default=0.0, metavar="S", help="s per .mcap file (0: no split)")
+    p.add_argument("--max-bag-size", type=int, default=0, metavar="B", help="bytes per .mcap file (0: no split)")
+    p.add_argument("--compression", choices=sorted(COMPRESSIONS), default="zstd", help="MCAP chunk compression")
+    p.set_defaults(func=run_record)
+
+
+def run_record(args: argparse.Namespace) -> int:
+    if not args.all and not args.topics:
+        raise CommandError("give --topics T ... or --all")
+    try:
+        writer = open_writer(args.output, args.compression, args.max_bag_duration, args.max_bag_size)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+
+    def make(context):
+        import rclpy
+        from .recorder import Recorder
+
+        node = rclpy.create_node("snake_head_record", context=context)
+        return node, Recorder(node, writer, args.topics, args.all)
+
+    return record_until_stopped(make)
+
+
+# ---- recorder_node --------------------------------------------------------------------------
+def _recorder_node(context):
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from snake_head_msgs_py.parameters import parameter_default, parameter_descriptor
+
+    from .recorder import Recorder
+
+    defaults = ros_parameters(config_dir() / "recorder.yaml", NODE_NAME, "recorder parameter file")
+    node = Node(NODE_NAME, context=context)
+    values = {}
+    for spec in PARAMETERS:
+        default = parameter_default(spec, defaults[spec.name])
+        descriptor = parameter_descriptor(spec, default)
+        if spec.name == "topics":
+            descriptor.type = ParameterType.PARAMETER_STRING_ARRAY  # not the double array a list implies
+            value = node.declare_parameter(spec.name, list(default) or Parameter.Type.STRING_ARRAY, descriptor).value
+            values[spec.name] = list(value or [])
+        else:
+            values[spec.name] = node.declare_parameter(spec.name, default, descriptor).value
+    try:
+        if values["compression"] not in COMPRESSIONS:
+            raise ValueError(f"compression must be one of {sorted(COMPRESSIONS)}, got {values['compression']!r}")
+        writer = open_writer(values["output"], values["compression"], float(values["max_bag_duration"]),
+                             int(values["max_bag_size"]))
+        return node, Recorder(node, writer, values["topics"], bool(values["all"]), int(values["queue_depth"]))
+    except ValueError:
+        node.destroy_node()
+        raise
+
+
+def recorder_main(args: list[str] | None = None) -> None:
+    """``ros2 run snake_head_sim recorder_node``: one FATAL line and exit 1 when it cannot start."""
+    from rclpy.exceptions import ParameterException
+
+    try:
+        record_until_stopped(_recorder_node, args if args is not None else sys.argv)
+    except (ValueError, ParameterException) as exc:
+        import rclpy.logging
+
+        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
+        raise SystemExit(1) from None
+
+
+# ---- snake-head bag-info ------------------------------------------------------------------------
+def add_bag_info_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bag-info", help="describe a bag (like ros2 bag info)",
+                       description="Print a bag's files, size, duration, start and end, compression and topics.")
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.set_defaults(func=run_bag_info)
+
+
+def run_bag_info(args: argparse.Namespace) -> int:
+    try:
+        print(format_info(open_bag(args.bag)))
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    return 0
+
+
+# ---- snake-head replay ------------------------------------------------------------------------
+_WAIT_S = 10.0  # s, --wait-for-subscribers: longest wait for every topic to have a subscriber
+
+
+def add_replay_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("replay", help="replay a bag (like ros2 bag play)",
+                       description="Republish a bag's recorded bytes with each topic's recorded QoS at the "
+                                   "recorded timing. Ctrl-C stops at once.")
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
+    p.add_argument("--topics", nargs="+", default=None, metavar="T", help="replay only these topics")
+    p.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="s into the bag to start at")
+    p.add_argument("--clock", type=float, nargs="?", const=40.0, default=None, metavar="HZ",
+                   help="publish /clock from bag time (best effort, default 40 Hz)")
+    p.add_argument("--delay", type=float, default=0.0, metavar="S", help="s to wait before playing (like ros2 bag play)")
+    p.add_argument("--wait-for-subscribers", action="store_true",
+                   help=f"wait (up to {_WAIT_S:g} s) until every replayed topic has a subscriber")
+    p.set_defaults(func=run_replay)
+
+
+def _check_replay_args(args: argparse.Namespace) -> None:
+    for name in ("rate", "start_offset", "delay"):
+        value = getattr(args, name)
+        if not math.isfinite(value) or value < 0.0 or (name == "rate" and value == 0.0):
+            raise CommandError(f"--{name.replace('_', '-')} must be {'> 0' if name == 'rate' else '>= 0'}, got {value}")
+    if args.clock is not None and not (math.isfinite(args.clock) and args.clock > 0.0):
+        raise CommandError(f"--clock must be a positive rate in Hz, got {args.clock}")
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    _check_replay_args(args)
+    try:
+        bag = open_bag(args.bag)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    for note in bag.notes:
+        print(f"snake-head replay: {note}", file=sys.stderr)
+    topics = [t for t in bag.metadata.topics if not args.topics or t.name in args.topics]
+    unknown = sorted(set(args.topics or []) - {t.name for t in bag.metadata.topics})
+    if unknown:
+        raise CommandError(f"topic(s) not in the bag: {', '.join(unknown)}")
+    from .recorder import message_class
+
+    try:
+        classes = {t.name: message_class(t.type) for t in topics}
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    return _replay(args, bag, topics, classes)
+
+
+def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+    from rclpy.signals import SignalHandlerOptions
+    from snake_head_msgs_py import clock_msg, qos
+
+    from .reader import iter_messages
+    from .replay import play, replay_qos
+
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
+    node = rclpy.create_node("snake_head_replay", context=context)
+    count = 0
+    try:
+        pubs = {t.name: node.create_publisher(classes[t.name], t.name, replay_qos(t.offered_qos_profiles))
+                for t in topics}
+        clock_pub = node.create_publisher(Clock, "/clock", qos.CLOCK_QOS) if args.clock else None
+        if args.wait_for_subscribers:
+            deadline = time.monotonic() + _WAIT_S
+            while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
+                time.sleep(0.02)
+        time.sleep(args.delay)
+        origin = bag.metadata.start_ns + round(args.start_offset * 1e9)
+        total = sum(t.message_count for t in topics)
+        clock = None if clock_pub is None else (lambda ns: clock_pub.publish(clock_msg(ns)))
+        while True:
+            messages = iter_messages(bag, [t.name for t in topics], origin)
+            count += play(messages, lambda m: pubs[m.topic].publish(m.data), origin, args.rate, clock,
+                          1.0 / (args.clock or 40.0), total)
+            if not args.loop:
+                break
+        print(f"snake-head replay: {count} messages published", file=sys.stderr)
+    except KeyboardInterrupt:
+        print(f"snake-head replay: stopped after {count} messages", file=sys.stderr)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return 0

@@ -1,0 +1,279 @@
+"""Reading rosbag2/MCAP bags back: what is in them (``bag-info``) and their messages (``replay``).
+
+A bag is a directory with ``metadata.yaml`` and ``.mcap`` files, a directory of ``.mcap``
+files whose ``metadata.yaml`` is missing (it is rebuilt from the files), or one bare ``.mcap``
+file. A file that has its summary is read through it; a file without one (its recorder was
+killed, or the file was cut) is scanned record by record up to the first incomplete record:
+everything before it is used, and :attr:`FileInfo.lost_bytes` says how much after it is not.
+Errors are one-line ``ValueError``s naming the path. No ROS here.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import heapq
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+
+from snake_head_planner.config import read_yaml_file
+
+from .metadata import BagMetadata, FileRecord, TopicRecord, metadata_from_dict, parse_offered_qos, qos_summary
+
+_READ_ERRORS = (McapError, EOFError, ValueError, OSError, KeyError, IndexError)
+
+
+@dataclass(frozen=True)
+class RecordedMessage:
+    """One message as recorded: topic, type (``pkg/msg/Name``), CDR bytes, times in ns."""
+
+    topic: str
+    type: str
+    data: bytes
+    log_time_ns: int
+    publish_time_ns: int
+
+
+@dataclass
+class FileInfo:
+    """One ``.mcap`` file: its topics' counts, time span (ns), chunk compressions, and whether it
+    was complete (has its summary) or how many bytes at its end could not be read."""
+
+    path: Path
+    size: int
+    complete: bool
+    counts: dict[str, int] = field(default_factory=dict)
+    start_ns: int | None = None
+    end_ns: int | None = None
+    compression: set[str] = field(default_factory=set)
+    lost_bytes: int = 0
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+
+@dataclass
+class BagInfo:
+    """A bag: its metadata (read or rebuilt), its files, and notes on what was missing or lost."""
+
+    path: Path
+    metadata: BagMetadata
+    files: list[FileInfo]
+    notes: list[str]
+
+    @property
+    def size(self) -> int:
+        return sum(f.size for f in self.files)
+
+    def topic(self, name: str) -> TopicRecord | None:
+        return next((t for t in self.metadata.topics if t.name == name), None)
+
+
+def _channel_topics(channels: dict[int, Channel], schemas: dict[int, Schema]) -> dict[int, tuple[str, str]]:
+    return {cid: (c.topic, schemas[c.schema_id].name if c.schema_id in schemas else "") for cid, c in channels.items()}
+
+
+def _complete_file(path: Path, topics: dict[str, TopicRecord]) -> FileInfo | None:
+    """FileInfo from the summary, or None when the file has none (or it cannot be read)."""
+    try:
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+    except _READ_ERRORS:
+        return None
+    if summary is None or summary.statistics is None:
+        return None
+    info = FileInfo(path, path.stat().st_size, True)
+    names = _channel_topics(summary.channels, summary.schemas)
+    for cid, count in summary.statistics.channel_message_counts.items():
+        topic = names[cid][0]
+        info.counts[topic] = info.counts.get(topic, 0) + count
+    for cid, channel in summary.channels.items():
+        _note_topic(topics, channel, names[cid][1])
+    if summary.statistics.message_count:
+        info.start_ns, info.end_ns = summary.statistics.message_start_time, summary.statistics.message_end_time
+    info.compression = {c.compression or "none" for c in summary.chunk_indexes}
+    return info
+
+
+def _note_topic(topics: dict[str, TopicRecord], channel: Channel, type_name: str) -> None:
+    if channel.topic in topics:
+        return
+    try:
+        qos = parse_offered_qos(channel.metadata.get("offered_qos_profiles", ""))
+    except ValueError:
+        qos = []
+    topics[channel.topic] = TopicRecord(channel.topic, type_name, qos, channel.metadata.get("topic_type_hash", ""))
+
+
+class _Position:
+    """A read-only file that remembers how far it has been read."""
+
+    def __init__(self, stream) -> None:
+        self._stream, self.position = stream, 0
+
+    def read(self, n: int = -1) -> bytes:
+        data = self._stream.read(n)
+        self.position += len(data)
+        return data
+
+
+def _scan(path: Path, topics: dict[str, TopicRecord] | None = None) -> Iterator[tuple[FileInfo, RecordedMessage | None]]:
+    """Read ``path`` record by record up to the first incomplete one; yields (info so far, message)
+    per message and once at the end (message None) with ``lost_bytes`` set."""
+    info = FileInfo(path, path.stat().st_size, False)
+    topics = {} if topics is None else topics
+    channels: dict[int, Channel] = {}
+    schemas: dict[int, Schema] = {}
+    good = 0
+    with open(path, "rb") as raw:
+        stream = _Position(raw)
+        try:
+            for record in StreamReader(stream, skip_magic=False, emit_chunks=False).records:
+                good = stream.position
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                    _note_topic(topics, record, schemas[record.schema_id].name if record.schema_id in schemas else "")
+                elif isinstance(record, Message) and record.channel_id in channels:
+                    channel = channels[record.channel_id]
+                    type_name = schemas[channel.schema_id].name if channel.schema_id in schemas else ""
+                    info.counts[channel.topic] = info.counts.get(channel.topic, 0) + 1
+                    info.start_ns = record.log_time if info.start_ns is None else min(info.start_ns, record.log_time)
+                    info.end_ns = record.log_time if info.end_ns is None else max(info.end_ns, record.log_time)
+                    yield info, RecordedMessage(channel.topic, type_name, bytes(record.data), record.log_time,
+                                                record.publish_time)
+            good = info.size
+        except _READ_ERRORS:
+            pass
+    info.lost_bytes = info.size - good
+    yield info, None
+
+
+def _mcap_files(path: Path) -> tuple[Path, list[Path], BagMetadata | None]:
+    if not path.exists():
+        raise ValueError(f"{path}: no such file or directory")
+    if path.is_file():
+        if path.suffix != ".mcap":
+            raise ValueError(f"{path}: not a bag (a directory with metadata.yaml or an .mcap file)")
+        return path.parent, [path], None
+    meta_path = path / "metadata.yaml"
+    if meta_path.is_file():
+        meta = metadata_from_dict(read_yaml_file(meta_path, "bag metadata"), str(meta_path))
+        if meta.files and not all(f.path.endswith(".mcap") for f in meta.files):
+            raise ValueError(f"{meta_path}: only MCAP storage is supported, files {[f.path for f in meta.files]}")
+        files = [path / f.path for f in meta.files]
+        missing = [str(f) for f in files if not f.is_file()]
+        if missing:
+            raise ValueError(f"{meta_path}: listed file(s) missing: {', '.join(missing)}")
+        return path, files, meta
+    files = sorted(path.glob("*.mcap"), key=lambda p: (len(p.name), p.name))
+    if not files:
+        raise ValueError(f"{path}: no bag here (neither metadata.yaml nor .mcap files)")
+    return path, files, None
+
+
+def open_bag(path: str | Path) -> BagInfo:
+    """Read what a bag holds (module docstring); ValueError with one line for anything that is
+    not a readable bag."""
+    root, paths, meta = _mcap_files(Path(path))
+    topics: dict[str, TopicRecord] = {t.name: t for t in meta.topics} if meta else {}
+    files, notes = [], []
+    for file_path in paths:
+        info = _complete_file(file_path, topics)
+        if info is None:
+            for info, _ in _scan(file_path, topics):
+                pass
+            if info.message_count == 0 and info.lost_bytes == info.size:
+                raise ValueError(f"{file_path}: not an MCAP file (or nothing in it is readable)")
+            notes.append(f"{file_path.name}: incomplete (no summary; the recorder was killed or the file was cut): "
+                         f"{info.message_count} messages readable, last {info.lost_bytes} bytes unreadable")
+        files.append(info)
+    rebuilt = BagMetadata(topics=list(topics.values()))
+    for info in files:
+        record = FileRecord(info.path.name)
+        if info.message_count:
+            record.add(info.start_ns, 0)
+            record.add(info.end_ns, info.message_count)
+        rebuilt.files.append(record)
+    for topic in rebuilt.topics:
+        topic.message_count = sum(f.counts.get(topic.name, 0) for f in files)
+    if meta is None:
+        notes.append("no metadata.yaml: rebuilt from the .mcap files")
+    elif meta.message_count != rebuilt.message_count:
+        notes.append(f"metadata.yaml lists {meta.message_count} messages, the files hold {rebuilt.message_count}")
+    if meta is not None:
+        rebuilt.ros_distro, rebuilt.custom_data = meta.ros_distro, meta.custom_data
+        rebuilt.compression_format, rebuilt.compression_mode = meta.compression_format, meta.compression_mode
+    return BagInfo(root if Path(path).is_dir() else Path(path), rebuilt, files, notes)
+
+
+def _file_messages(info: FileInfo, topics: set[str] | None, start_ns: int) -> Iterator[RecordedMessage]:
+    if info.complete:
+        with open(info.path, "rb") as stream:
+            reader = make_reader(stream)
+            summary = reader.get_summary()
+            kinds = _channel_topics(summary.channels, summary.schemas)
+            for _schema, channel, msg in reader.iter_messages(topics=sorted(topics) if topics else None,
+                                                              start_time=start_ns, log_time_order=True):
+                yield RecordedMessage(channel.topic, kinds[channel.id][1], bytes(msg.data), msg.log_time,
+                                      msg.publish_time)
+        return
+    buffered = [m for _, m in _scan(info.path) if m is not None and m.log_time_ns >= start_ns
+                and (not topics or m.topic in topics)]
+    yield from sorted(buffered, key=lambda m: m.log_time_ns)
+
+
+def iter_messages(bag: BagInfo, topics: Iterable[str] | None = None, start_ns: int = 0) -> Iterator[RecordedMessage]:
+    """Messages of ``topics`` (all when None) with log time >= ``start_ns``, in log-time order
+    across the bag's files."""
+    wanted = set(topics) if topics else None
+    return heapq.merge(*(_file_messages(f, wanted, start_ns) for f in bag.files), key=lambda m: m.log_time_ns)
+
+
+def _stamp(ns: int) -> str:
+    when = dt.datetime.fromtimestamp(ns / 1e9, tz=dt.timezone.utc)
+    return f"{when:%b %d %Y %H:%M:%S}.{ns % 1_000_000_000:09d} ({ns // 1_000_000_000}.{ns % 1_000_000_000:09d})"
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{n} B"
+        n /= 1024
+    return f"{n} B"
+
+
+def format_info(bag: BagInfo) -> str:
+    """The bag described like ``ros2 bag info`` (plus chunk compression, QoS and any losses)."""
+    meta = bag.metadata
+    chunks = sorted(set().union(*(f.compression for f in bag.files))) or ["none"]
+    pad = " " * 19
+    lines = [
+        f"Files:             {(chr(10) + pad).join(f.path.name for f in bag.files)}",
+        f"Bag size:          {_size(bag.size)}",
+        "Storage id:        mcap",
+        f"ROS Distro:        {meta.ros_distro or 'unknown'}",
+        f"Duration:          {meta.duration_ns / 1e9:.9f}s",
+        f"Start:             {_stamp(meta.start_ns)}",
+        f"End:               {_stamp(meta.end_ns)}",
+        f"Messages:          {meta.message_count}",
+        f"Compression:       {meta.compression_format or ', '.join(chunks)} "
+        f"({'rosbag2 ' + meta.compression_mode if meta.compression_format else 'MCAP chunks'})",
+    ]
+    for i, t in enumerate(meta.topics):
+        qos = "; ".join(qos_summary(p) for p in t.offered_qos_profiles) or "unknown"
+        head = "Topic information: " if i == 0 else pad
+        lines.append(f"{head}Topic: {t.name} | Type: {t.type} | Count: {t.message_count} | "
+                     f"Serialization Format: {t.serialization_format} | QoS: {qos}")
+    if not meta.topics:
+        lines.append("Topic information: ")
+    lines += ["Service:           0", "Service information: "]
+    lines += [f"Warning:           {note}" for note in bag.notes]
+    return "\n".join(lines)

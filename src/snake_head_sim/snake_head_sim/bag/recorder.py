@@ -1,0 +1,136 @@
+"""The recorder as a ROS node: raw subscriptions whose bytes go into a :class:`~.writer.BagWriter`.
+
+Topics are found in the ROS graph (every ``discovery_period_s``): with ``all_topics`` every
+topic that appears, otherwise the listed ones as soon as a publisher offers them. Each is
+subscribed with ``raw=True`` — the serialized bytes are written as received, never
+deserialized — with the reliability and durability all its publishers offer (as rosbag2 adapts
+its requests) and a deep keep-last queue, so that a burst waits in the queue rather than being
+dropped. A callback takes every message already queued on its subscription, not just one, so
+the executor's per-callback cost does not cap the rate. ``log_time`` is the middleware's
+receive time, ``publish_time`` its source time stamp.
+
+Stopping (:meth:`Recorder.finish`): every subscription's queue is drained into the bag before
+the writer closes, so a SIGINT or SIGTERM loses nothing that the recorder's reader received.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from . import msgdefs
+from .metadata import qos_to_dict
+from .writer import BagWriter
+
+DEFAULT_QUEUE_DEPTH = 10_000  # messages queued per topic before the oldest is dropped
+DISCOVERY_PERIOD_S = 0.1  # s between looks at the graph for new topics
+POLL_PERIOD_S = 0.1  # s between checks for a chunk that waited long enough (BagWriter.poll)
+_HIDDEN = ("/rosout", "/parameter_events")
+
+
+def message_class(type_name: str) -> type:
+    """The Python message class of ``pkg/msg/Name``; ValueError when it is not installed."""
+    package, name = msgdefs.normalize_type(type_name)
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError):
+        raise ValueError(f"unknown message type {package}/msg/{name} (no Python package {package})") from None
+
+
+def subscription_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:
+    """What to ask for so that every publisher matches and nothing it keeps is missed: reliable
+    and transient local only when all offers are."""
+    reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+class Recorder:
+    """Records topics of ``node``'s graph into ``writer`` (see the module docstring).
+
+    Args:
+        node: the node that subscribes (its executor runs the callbacks).
+        writer: an open bag writer; closed by :meth:`finish`.
+        topics: topic names to record; ignored when ``all_topics``.
+        all_topics: record every topic that appears (except /rosout, /parameter_events).
+        queue_depth: keep-last depth of every subscription.
+    """
+
+    def __init__(self, node: Node, writer: BagWriter, topics: list[str] | None = None, all_topics: bool = False,
+                 queue_depth: int = DEFAULT_QUEUE_DEPTH) -> None:
+        if not all_topics and not topics:
+            raise ValueError("give topics to record, or all topics")
+        self.node, self.writer = node, writer
+        self._wanted = None if all_topics else {t if t.startswith("/") else "/" + t for t in topics or []}
+        self._depth = queue_depth
+        self._subs: dict[str, tuple[object, int]] = {}  # topic -> (subscription, writer topic index)
+        self._refused: set[str] = set()
+        self.received = 0
+        self._discover()
+        self._timers = [node.create_timer(DISCOVERY_PERIOD_S, self._discover), node.create_timer(POLL_PERIOD_S, writer.poll)]
+
+    def _discover(self) -> None:
+        for name, types in self.node.get_topic_names_and_types():
+            if name in self._subs or name in self._refused or name in _HIDDEN:
+                continue
+            if self._wanted is not None and name not in self._wanted:
+                continue
+            infos = [i for i in self.node.get_publishers_info_by_topic(name) if i.node_name != self.node.get_name()]
+            if not infos:
+                continue
+            self._subscribe(name, types[0], [i.qos_profile for i in infos])
+
+    def _subscribe(self, name: str, type_name: str, offered: list[QoSProfile]) -> None:
+        try:
+            cls = message_class(type_name)
+            index = self.writer.add_topic(name, type_name, [qos_to_dict(p) for p in offered])
+        except ValueError as exc:
+            self._refused.add(name)
+            self.node.get_logger().warning(f"not recording {name}: {exc}")
+            return
+        holder: list = []
+
+        def on_message(data: bytes, info: dict) -> None:
+            self._write(index, data, info)
+            self._drain(holder[0], index)
+
+        sub = self.node.create_subscription(cls, name, on_message, subscription_qos(offered, self._depth), raw=True)
+        holder.append(sub)
+        self._subs[name] = (sub, index)
+        self.node.get_logger().info(f"recording {name} ({type_name})")
+
+    def _write(self, index: int, data: bytes, info: dict) -> None:
+        received = int(info.get("received_timestamp") or 0) or time.time_ns()
+        self.writer.write(index, data, received, int(info.get("source_timestamp") or 0))
+        self.received += 1
+
+    def _drain(self, sub, index: int) -> int:
+        """Write every message already queued on ``sub``; how many."""
+        n = 0
+        with sub.handle:
+            while True:
+                taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    return n
+                self._write(index, taken[0], taken[1])
+                n += 1
+
+    @property
+    def topics(self) -> list[str]:
+        return sorted(self._subs)
+
+    def finish(self) -> None:
+        """Drain every queue into the bag, then close the bag (summary, metadata.yaml)."""
+        for sub, index in self._subs.values():
+            try:
+                self._drain(sub, index)
+            except Exception as exc:  # noqa: BLE001 - a dead handle must not cost the other topics' data
+                self.node.get_logger().warning(f"could not drain {sub.topic_name}: {exc}")
+        self.writer.close()

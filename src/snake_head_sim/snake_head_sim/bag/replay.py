@@ -1,0 +1,68 @@
+"""Replaying a bag: recorded bytes republished with each topic's recorded QoS at the recorded
+timing (``snake-head replay``, like ``ros2 bag play``).
+
+:func:`play` is the timing loop and knows nothing of ROS: message *k* is handed to ``publish``
+at wall time ``t0 + (log_time_k − origin) / rate`` (monotonic clock; it sleeps in between, in
+slices of at most :data:`_SLICE_S` so that ``/clock`` keeps its rate), and ``clock(bag_time)``
+is called every ``clock_period_s`` with the bag time of that instant. :func:`replay_qos`
+turns a recorded QoS mapping back into a profile.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Iterable, Mapping
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .reader import RecordedMessage
+
+_SLICE_S = 0.05  # s, longest single sleep (keeps /clock on time and progress lines coming)
+PROGRESS_PERIOD_S = 5.0  # s between progress lines on stderr
+DEFAULT_CLOCK_HZ = 40.0  # rosbag2 play --clock's default rate
+
+
+def replay_qos(offered: list[Mapping]) -> QoSProfile:
+    """The profile to publish a topic with: its first recorded offer's reliability, durability
+    and history (reliable, volatile, keep last 10 when nothing was recorded)."""
+    p = offered[0] if offered else {}
+    history = HistoryPolicy.KEEP_ALL if p.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST
+    return QoSProfile(
+        history=history, depth=max(1, int(p.get("depth", 10) or 10)),
+        reliability=ReliabilityPolicy.BEST_EFFORT if p.get("reliability") == "best_effort"
+        else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if p.get("durability") == "transient_local"
+        else DurabilityPolicy.VOLATILE,
+    )
+
+
+def play(messages: Iterable[RecordedMessage], publish: Callable[[RecordedMessage], None], origin_ns: int,
+         rate: float = 1.0, clock: Callable[[int], None] | None = None, clock_period_s: float = 1 / DEFAULT_CLOCK_HZ,
+         total: int | None = None) -> int:
+    """Hand every message to ``publish`` at its recorded offset from ``origin_ns`` divided by
+    ``rate``; the number published. Ctrl-C (KeyboardInterrupt) propagates at once."""
+    if not rate > 0.0:
+        raise ValueError(f"rate must be > 0, got {rate}")
+    t0 = time.monotonic()
+    next_clock, next_progress, count = t0, t0 + PROGRESS_PERIOD_S, 0
+    for msg in messages:
+        target = t0 + (msg.log_time_ns - origin_ns) / 1e9 / rate
+        while True:
+            now = time.monotonic()
+            if clock is not None and now >= next_clock:
+                clock(origin_ns + round((now - t0) * rate * 1e9))
+                # a late tick is not repeated to catch up: /clock readers keep the newest only
+                next_clock = next_clock + clock_period_s if next_clock + clock_period_s > now else now + clock_period_s
+            if now >= next_progress:
+                of = f"/{total}" if total is not None else ""
+                print(f"replay: {count}{of} messages, bag time {(msg.log_time_ns - origin_ns) / 1e9:.1f} s",
+                      file=sys.stderr, flush=True)
+                next_progress += PROGRESS_PERIOD_S
+            if now >= target:
+                break
+            wake = min(target, next_clock) if clock is not None else target
+            time.sleep(min(max(wake - now, 0.0), _SLICE_S))
+        publish(msg)
+        count += 1
+    return count

@@ -1,0 +1,104 @@
+"""``obstacle_node``: streams sphere obstacles on ``/snake_head/obstacles`` (SPEC §4, issue 12).
+
+An adapter around :mod:`.obstacle_motion`: the spheres of ``obstacles_file`` are published as
+a latched MarkerArray (reliable, transient local, SPHERE markers) once when none moves, and at
+``rate`` Hz (node clock, so ``use_sim_time`` moves them in sim time) while any does. Every
+message carries the whole set, preceded by a DELETE for each id the previous message had and
+this one has not (the first message starts with a DELETEALL instead). Setting ``obstacles_file`` at run time reloads it; a file that cannot be used
+(missing, bad YAML, NaN, radius <= 0, duplicate ids, a sphere in the base) is refused with one
+line naming the file and the entry, and the node keeps publishing its last good set.
+"""
+
+from __future__ import annotations
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from visualization_msgs.msg import MarkerArray
+
+from snake_head_msgs_py import qos
+from snake_head_msgs_py.obstacles import Sphere as SphereMsg
+from snake_head_msgs_py.obstacles import delete_sphere_marker, spheres_to_marker_array
+from snake_head_msgs_py.parameters import parameter_default, parameter_descriptor
+from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
+from snake_head_planner.node_main import spin_node
+from snake_head_planner.robot import load_robot
+
+from .obstacle_motion import MovingSphere, load_obstacles, spheres_at
+
+NODE_NAME = "obstacle_node"
+PARAMETERS = (
+    ParamSpec("obstacles_file", 'scenario or sphere list file; "" = no obstacles; set it to reload', read_only=False),
+    ParamSpec("rate", "Hz, publishing rate while a sphere moves", 0.1, 1000.0),
+    ParamSpec("robot_file", 'robot description for the base check; "" = config/robot.yaml'),
+    ParamSpec("frame_id", "frame of the sphere markers"),
+    ParamSpec("obstacles_topic", "output: visualization_msgs/MarkerArray of SPHERE markers"),
+)
+
+
+class ObstacleNode(Node):
+    """Publishes the obstacle file's spheres; see the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        defaults = ros_parameters(config_dir() / "obstacle_node.yaml", NODE_NAME, "obstacle parameter file")
+        for spec in PARAMETERS:
+            default = parameter_default(spec, defaults[spec.name])
+            self.declare_parameter(spec.name, default, parameter_descriptor(spec, default))
+        self._robot = load_robot(self._p("robot_file") or None)
+        self._frame = self._p("frame_id")
+        self._pub = self.create_publisher(MarkerArray, self._p("obstacles_topic"), qos.OBSTACLES_QOS)
+        self._obstacles: tuple[MovingSphere, ...] = ()
+        self._sent_ids: set[int] | None = None  # ids of the last message; None before the first
+        self._start_ns = self.get_clock().now().nanoseconds
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(1.0 / self._p("rate"), self._tick)
+        self._load(self._p("obstacles_file"))
+        self._publish()
+
+    def _p(self, name: str):
+        return self.get_parameter(name).value
+
+    def _load(self, path: str) -> str | None:
+        """Take the obstacles of ``path`` (none for ""); the error line (set kept) or None."""
+        try:
+            obstacles = load_obstacles(path, self._robot) if path else ()
+        except ValueError as exc:
+            self.get_logger().error(f"{exc}; keeping the last good set of {len(self._obstacles)} sphere(s)")
+            return str(exc)
+        self._obstacles, self._start_ns = obstacles, self.get_clock().now().nanoseconds
+        moving = sum(ob.moves for ob in obstacles)
+        self.get_logger().info(f"{len(obstacles)} sphere(s) from {path or 'nothing'}, {moving} moving")
+        return None
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == "obstacles_file":
+                error = self._load(str(p.value))
+                if error is not None:
+                    return SetParametersResult(successful=False, reason=error)
+                self._publish()
+        return SetParametersResult(successful=True)
+
+    def _tick(self) -> None:
+        if any(ob.moves for ob in self._obstacles):
+            self._publish()
+
+    def _publish(self) -> None:
+        now = self.get_clock().now().nanoseconds
+        spheres = spheres_at(self._obstacles, (now - self._start_ns) * 1e-9)
+        # The first message clears what an earlier run of the node may have left with the receivers.
+        msg = spheres_to_marker_array([SphereMsg(s.id, s.centre, s.radius) for s in spheres], now, self._frame,
+                                      replace_all=self._sent_ids is None)
+        ids = {s.id for s in spheres}
+        removed = sorted((self._sent_ids or set()) - ids)
+        msg.markers[:0] = [delete_sphere_marker(i, now, self._frame) for i in removed]
+        self._pub.publish(msg)
+        self._sent_ids = ids
+
+
+def main(args: list[str] | None = None) -> None:
+    spin_node(ObstacleNode, NODE_NAME, args)
+
+
+if __name__ == "__main__":
+    main()

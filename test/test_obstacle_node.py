@@ -1,0 +1,229 @@
+"""obstacle_node as a real process on an isolated ROS domain: moving spheres on the wire, reload
+by parameter, bad files refused while the last good set stays published; with the sim node its
+min_obstacle_distance follows a moving sphere."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ros_env import isolated_domain, spin_until, stop_process
+from snake_head_msgs_py import qos, topics
+from snake_head_msgs_py.obstacles import spheres_from_marker_array
+from snake_head_msgs_py.stamps import ns_from_time
+from snake_head_planner.config import config_dir, ros_parameters
+from snake_head_planner.kinematics import chain_points
+from snake_head_planner.robot import load_robot
+
+DISCOVERY_S = 15.0  # s: discovery can take ~3 s, and the node imports scipy first
+RATE = 20.0  # Hz, the obstacle node's rate in these tests
+V = np.array([0.0, 0.0, 0.05])  # m/s, the moving sphere's velocity (straight up)
+STILL = "- {id: 1, centre: [0.0, 0.6, 0.5], radius: 0.05}\n- {id: 2, centre: [0.3, 0.6, 0.5], radius: 0.04}\n"
+MOVING = ("- {id: 1, centre: [0.0, 0.6, 0.5], radius: 0.05}\n"
+          "- {id: 3, centre: [0.2, 0.5, 0.3], radius: 0.03, velocity: [0.0, 0.0, 0.05]}\n"
+          "- {id: 4, centre: [0.4, 0.6, 0.5], radius: 0.03, waypoints: [[0.4, 1.0, 0.5]], period: 2.0}\n")
+
+
+def start_obstacle_node(env: dict, log, *params: str) -> subprocess.Popen:
+    args = [a for p in params for a in ("-p", p)]
+    return subprocess.Popen([sys.executable, "-m", "snake_head_sim.obstacle_node", "--ros-args", *args],
+                            env=env, stdout=log, stderr=subprocess.STDOUT)
+
+
+class Client:
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("obstacle_test", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.arrays: list[MarkerArray] = []
+        self.sub = self.subscribe(self.arrays)
+        self.params = self.node.create_client(SetParameters, "/obstacle_node/set_parameters")
+
+    def subscribe(self, into: list):
+        return self.node.create_subscription(MarkerArray, topics.OBSTACLES, into.append, qos.OBSTACLES_QOS)
+
+    def spin_until(self, predicate, timeout: float = 10.0) -> bool:
+        return spin_until(self.executor, predicate, timeout)
+
+    def set_file(self, path) -> tuple[bool, str]:
+        """Set obstacles_file through the parameter service: (successful, reason)."""
+        assert self.spin_until(self.params.service_is_ready, DISCOVERY_S)
+        value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(path))
+        future = self.params.call_async(SetParameters.Request(parameters=[ParameterMsg(name="obstacles_file",
+                                                                                       value=value)]))
+        assert self.spin_until(future.done, 10.0)
+        result = future.result().results[0]
+        return result.successful, result.reason
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros(tmp_path):
+    with isolated_domain(tmp_path / "ros_log") as (domain, env):
+        client = Client(domain)
+        try:
+            yield client, env
+        finally:
+            client.close()
+
+
+def _centres(msg: MarkerArray) -> dict[int, np.ndarray]:
+    return {s.id: np.array(s.centre) for s in spheres_from_marker_array(msg)}
+
+
+def test_moving_spheres_stream_and_a_reload_deletes_removed_ids(ros, tmp_path):
+    client, env = ros
+    still, moving = tmp_path / "still.yaml", tmp_path / "moving.yaml"
+    still.write_text(STILL)
+    moving.write_text(MOVING)
+    with open(tmp_path / "node.log", "w") as log:
+        proc = start_obstacle_node(env, log, f"obstacles_file:={still}", f"rate:={RATE}")
+        try:
+            assert client.spin_until(lambda: client.arrays, DISCOVERY_S), "no obstacles published"
+            first = client.arrays[0]
+            assert first.markers[0].action == Marker.DELETEALL  # a fresh node clears what an old one left
+            assert sorted(_centres(first)) == [1, 2]
+            np.testing.assert_allclose(_centres(first)[2], [0.3, 0.6, 0.5])
+            client.spin_until(lambda: False, 1.0)
+            assert len(client.arrays) == 1  # nothing moves: published once, latched
+
+            assert client.set_file(moving) == (True, "")
+            assert client.spin_until(lambda: len(client.arrays) >= 1 + 2 * int(RATE), 15.0)  # two seconds of motion
+            k = next(i for i, a in enumerate(client.arrays) if 3 in _centres(a))
+            assert all(sorted(_centres(a)) == [1, 2] for a in client.arrays[:k])  # before: the still set only
+            reload = client.arrays[k]
+            deletes = [m.id for m in reload.markers if m.action == Marker.DELETE]
+            assert deletes == [2]  # id 2 is gone
+            assert sorted(_centres(reload)) == [1, 3, 4]
+            stream = client.arrays[k:]
+            stamps_ns = np.array([ns_from_time(a.markers[-1].header.stamp) for a in stream], dtype=np.int64)
+            stamps = (stamps_ns - stamps_ns[0]) * 1e-9  # s since the first (epoch seconds lose digits)
+            c3 = np.array([_centres(a)[3] for a in stream])
+            # straight up at V, by the node's own stamps (independent of when the test received them)
+            np.testing.assert_allclose(c3 - c3[0], np.outer(stamps - stamps[0], V), atol=1e-9)
+            assert np.median(np.diff(stamps)) == pytest.approx(1.0 / RATE, rel=0.2)
+            c4 = np.array([_centres(a)[4] for a in stream])
+            # the loop from (0.4, 0.6, 0.5) to (0.4, 1.0, 0.5) and back: x and z fixed, y in range
+            assert np.allclose(c4[:, [0, 2]], [0.4, 0.5]) and np.all((c4[:, 1] >= 0.6 - 1e-12) & (c4[:, 1] <= 1.0))
+            assert np.ptp(c4[:, 1]) > 0.3  # it really runs round (2 s of a 2 s lap)
+            np.testing.assert_allclose([_centres(a)[1] for a in stream], [[0.0, 0.6, 0.5]] * len(stream))
+        finally:
+            stop_process(proc)
+    assert proc.returncode == 0
+
+
+BAD_FILES = {
+    "bad_yaml": ("- {id: 1, centre: [0, 0.6, 0.5]\n", "not valid YAML"),
+    "nan": ("- {id: 1, centre: [0, 0.6, .nan], radius: 0.05}\n", "spheres[0]"),
+    "radius": ("- {id: 1, centre: [0, 0.6, 0.5], radius: 0.05}\n- {id: 2, centre: [0, 0.7, 0.5], radius: 0}\n",
+               "spheres[1]"),
+    "duplicate": ("- {id: 1, centre: [0, 0.6, 0.5], radius: 0.05}\n- {id: 1, centre: [0, 0.9, 0.5], radius: 0.05}\n",
+                  "repeated"),
+    "in_base": ("- {id: 5, centre: [0.0, 0.0, 0.0], radius: 0.03}\n", "sphere 5 overlaps the base part"),
+}
+
+
+def test_bad_files_are_refused_and_the_last_good_set_stays(ros, tmp_path):
+    client, env = ros
+    good = tmp_path / "good.yaml"
+    good.write_text(STILL)
+    with open(tmp_path / "node.log", "w") as log:
+        proc = start_obstacle_node(env, log, f"obstacles_file:={good}")
+        try:
+            assert client.spin_until(lambda: client.arrays, DISCOVERY_S)
+            for name, (text, words) in BAD_FILES.items():
+                path = tmp_path / f"{name}.yaml"
+                path.write_text(text)
+                ok, reason = client.set_file(path)
+                assert not ok and str(path) in reason and words in reason and "\n" not in reason, (name, reason)
+            ok, reason = client.set_file(tmp_path / "missing.yaml")
+            assert not ok and "cannot read obstacle file" in reason and "missing.yaml" in reason
+            assert proc.poll() is None  # still up
+            late: list[MarkerArray] = []
+            client.subscribe(late)  # a late subscriber gets the last good set (transient local)
+            assert client.spin_until(lambda: late, DISCOVERY_S)
+            assert sorted(_centres(late[-1])) == [1, 2]
+            assert len(client.arrays) == 1  # nothing was published for the refused files
+        finally:
+            stop_process(proc)
+    text = (tmp_path / "node.log").read_text()
+    assert text.count("keeping the last good set of 2 sphere(s)") == len(BAD_FILES) + 1
+    assert "Traceback" not in text
+
+
+def _envelope_clearance(robot, points: np.ndarray, centre: np.ndarray, radius: float, tolerance: float) -> float:
+    """min over links of |closest point on the link axis - centre| - r - R - l_t (Algorithm 1),
+    computed here point by point."""
+    best = np.inf
+    for a, b in zip(points[:-1], points[1:]):
+        t = np.clip(np.dot(centre - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(a + t * (b - a) - centre)))
+    return best - radius - robot.envelope_radius - tolerance
+
+
+def test_sim_min_obstacle_distance_follows_a_moving_sphere(ros, tmp_path):
+    client, env = ros
+    robot = load_robot()
+    tolerance = ros_parameters(config_dir() / "sim.yaml", "sim_node", "sim")["obstacle_tolerance"]
+    # a sphere rising at V above the middle of the upper part lying on the ground
+    path = tmp_path / "rising.yaml"
+    path.write_text("- {id: 3, centre: [-0.55, -0.15, 0.08], radius: 0.03, velocity: [0.0, 0.0, 0.05]}\n")
+    distances: list[tuple[int, float]] = []
+    joints: list[JointState] = []
+    clock = [-1]
+    n = client.node
+    n.create_subscription(Float64, topics.MIN_OBSTACLE_DISTANCE, lambda m: distances.append((clock[0], m.data)),
+                          qos.MIN_OBSTACLE_DISTANCE_QOS)
+    n.create_subscription(JointState, topics.JOINT_STATES, joints.append, qos.JOINT_STATES_QOS)
+    n.create_subscription(Clock, topics.CLOCK, lambda m: clock.__setitem__(0, ns_from_time(m.clock)), qos.CLOCK_QOS)
+    with open(tmp_path / "sim.log", "w") as sim_log, open(tmp_path / "obstacle.log", "w") as ob_log:
+        sim = subprocess.Popen([sys.executable, "-m", "snake_head_sim.sim_node"], env=env, stdout=sim_log,
+                               stderr=subprocess.STDOUT)
+        obstacles = None
+        try:
+            assert client.spin_until(lambda: joints and clock[0] > 0, 30.0), "sim did not start"
+            obstacles = start_obstacle_node(env, ob_log, f"obstacles_file:={path}", f"rate:={RATE}",
+                                            "use_sim_time:=true")
+            assert client.spin_until(lambda: len(client.arrays) > 5 and len(distances) > 50, 60.0)
+            client.spin_until(lambda: False, 2.0)
+        finally:
+            if obstacles is not None:
+                stop_process(obstacles)
+            stop_process(sim)
+    # the sphere's centre over sim time, from the obstacle node's stamped messages (use_sim_time)
+    stamps = np.array([ns_from_time(a.markers[-1].header.stamp) for a in client.arrays], dtype=float)
+    heights = np.array([_centres(a)[3][2] for a in client.arrays])
+    assert np.all(np.diff(heights) > 0.0)
+    q = np.array(joints[-1].position)
+    points = chain_points(robot, q)
+    samples = [(t, d) for t, d in distances if stamps[0] <= t <= stamps[-1]]
+    assert len(samples) > 20
+    errors = []
+    for t, d in samples:
+        # the sim uses the last marker it has taken: the one stamped at or before t, or the one before
+        # that when the newest was still on its way
+        k = int(np.searchsorted(stamps, t, side="right")) - 1
+        candidates = [_envelope_clearance(robot, points, np.array([-0.55, -0.15, heights[j]]), 0.03, tolerance)
+                      for j in (k, k - 1) if j >= 0]
+        errors.append(min(abs(d - e) for e in candidates))
+    errors = np.array(errors)
+    # the sim's pybullet links rest within a millimetre or two of the kinematic chain
+    assert np.median(errors) < 2e-3 and errors.max() < 4e-3, errors.max()
+    assert samples[-1][1] - samples[0][1] > 0.05  # it follows the sphere up

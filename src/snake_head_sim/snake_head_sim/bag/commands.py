@@ -177,6 +177,7 @@ def run_bag_info(args: argparse.Namespace) -> int:
 
 # ---- snake-head replay ------------------------------------------------------------------------
 _WAIT_S = 10.0  # s, --wait-for-subscribers: longest wait for every topic to have a subscriber
+_ACK_S = 2.0  # s, longest wait at the end for subscribers to acknowledge the last messages
 
 
 def add_replay_parser(sub: argparse._SubParsersAction) -> None:
@@ -211,8 +212,6 @@ def run_replay(args: argparse.Namespace) -> int:
         bag = open_bag(args.bag)
     except ValueError as exc:
         raise CommandError(str(exc)) from None
-    for note in bag.notes:
-        print(f"snake-head replay: {note}", file=sys.stderr)
     topics = [t for t in bag.metadata.topics if not args.topics or t.name in args.topics]
     unknown = sorted(set(args.topics or []) - {t.name for t in bag.metadata.topics})
     if unknown:
@@ -223,11 +222,14 @@ def run_replay(args: argparse.Namespace) -> int:
         classes = {t.name: message_class(t.type) for t in topics}
     except ValueError as exc:
         raise CommandError(str(exc)) from None
+    for note in bag.notes:
+        print(f"snake-head replay: {note}", file=sys.stderr)
     return _replay(args, bag, topics, classes)
 
 
 def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
     import rclpy
+    from rclpy.duration import Duration
     from rosgraph_msgs.msg import Clock
     from rclpy.signals import SignalHandlerOptions
     from snake_head_msgs_py import clock_msg, qos
@@ -257,6 +259,9 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
                           1.0 / (args.clock or 40.0), total)
             if not args.loop:
                 break
+        # the last messages must reach the subscribers before the publishers go (reliable ones)
+        for pub in pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=_ACK_S))
         print(f"snake-head replay: {count} messages published", file=sys.stderr)
     except KeyboardInterrupt:
         print(f"snake-head replay: stopped after {count} messages", file=sys.stderr)

@@ -204,9 +204,9 @@ def open_bag(path: str | Path) -> BagInfo:
         rebuilt.files.append(record)
     for topic in rebuilt.topics:
         topic.message_count = sum(f.counts.get(topic.name, 0) for f in files)
-    if meta is None:
+    if meta is None and Path(path).is_dir():
         notes.append("no metadata.yaml: rebuilt from the .mcap files")
-    elif meta.message_count != rebuilt.message_count:
+    elif meta is not None and meta.message_count != rebuilt.message_count:
         notes.append(f"metadata.yaml lists {meta.message_count} messages, the files hold {rebuilt.message_count}")
     if meta is not None:
         rebuilt.ros_distro, rebuilt.custom_data = meta.ros_distro, meta.custom_data

@@ -20,16 +20,23 @@ from .reader import RecordedMessage
 
 _SLICE_S = 0.05  # s, longest single sleep (keeps /clock on time and progress lines coming)
 PROGRESS_PERIOD_S = 5.0  # s between progress lines on stderr
+VOLATILE_MIN_DEPTH = 1000  # messages a volatile topic's replay publisher keeps at least
 DEFAULT_CLOCK_HZ = 40.0  # rosbag2 play --clock's default rate
 
 
 def replay_qos(offered: list[Mapping]) -> QoSProfile:
     """The profile to publish a topic with: its first recorded offer's reliability, durability
-    and history (reliable, volatile, keep last 10 when nothing was recorded)."""
+    and history (reliable, volatile, keep last 10 when nothing was recorded). A volatile topic's
+    writer keeps at least :data:`VOLATILE_MIN_DEPTH` messages: for matched readers that is only
+    buffering (the graph reports offers with depth 0, and a burst replayed through a depth of 10
+    loses messages before a reader has acknowledged them); a latched topic keeps its depth,
+    which decides what late subscribers get."""
     p = offered[0] if offered else {}
     history = HistoryPolicy.KEEP_ALL if p.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST
+    latched = p.get("durability") == "transient_local"
+    depth = max(1, int(p.get("depth", 10) or 10))
     return QoSProfile(
-        history=history, depth=max(1, int(p.get("depth", 10) or 10)),
+        history=history, depth=depth if latched else max(depth, VOLATILE_MIN_DEPTH),
         reliability=ReliabilityPolicy.BEST_EFFORT if p.get("reliability") == "best_effort"
         else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if p.get("durability") == "transient_local"

@@ -1,0 +1,203 @@
+"""snake-head replay and bag-info on bags written here: order, content, QoS and timing of the
+republished bytes, --rate / --topics / --start-offset / --clock, Ctrl-C, and bad input."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from mcap.writer import Writer
+from mcap_ros2._dynamic import serialize_dynamic
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from bag_check import SNAKE_HEAD
+from ros_env import isolated_domain, spin_until
+from snake_head_msgs_py import qos, topics
+from snake_head_sim.bag import msgdefs
+from snake_head_sim.bag.writer import BagWriter
+
+T0 = 1_700_000_000_000_000_000  # ns, the bag's first log time
+N = 2000  # joint states in the timing bag (issue 12: over 2,000 messages)
+STEP_NS = 2_000_000  # ns between recorded joint states: 4 s of bag
+# Loose bounds for a loaded, shared 2-core machine (the test runs next to other suites): the
+# 5 ms p95 / 2 % figures of the issue are measured by bench/replay.py, not asserted here.
+P95_BOUND_S = 0.05
+RATE2_REL_TOL = 0.10
+LATCHED = {"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local"}
+STREAM = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
+
+
+def _encoder(type_name: str):
+    return serialize_dynamic(type_name, msgdefs.message_definition(type_name))[type_name]
+
+
+def write_bag(path: Path, n: int = N, step_ns: int = STEP_NS, payload: int = 0) -> list[float]:
+    """A bag of ``n`` numbered joint states (position[0] = k, ``payload`` efforts) at irregular
+    multiples of ``step_ns``, plus one latched obstacle array; the recorded offsets (s)."""
+    js = _encoder("sensor_msgs/msg/JointState")
+    markers = _encoder("visualization_msgs/msg/MarkerArray")
+    rng = np.random.default_rng(12)
+    offsets = np.cumsum(rng.integers(1, 3, size=n)) * step_ns // 2  # irregular: 1 or 2 half-steps
+    with BagWriter(path) as writer:
+        j = writer.add_topic(topics.JOINT_STATES, "sensor_msgs/msg/JointState", [STREAM])
+        m = writer.add_topic(topics.OBSTACLES, "visualization_msgs/msg/MarkerArray", [LATCHED])
+        writer.write(m, markers({"markers": []}), T0)
+        for k, off in enumerate(offsets):
+            writer.write(j, js({"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "w"}, "name": ["a"],
+                                "position": [float(k)], "velocity": [], "effort": [0.5 * k] * payload}),
+                         T0 + int(off))
+    return [off * 1e-9 for off in offsets]
+
+
+class Listener:
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("replay_test", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        # (middleware receive time in s, number): when it arrived, however late the test takes it
+        self.joints: list[tuple[float, int]] = []
+        self.obstacles: list[MarkerArray] = []
+        self.clock: list[int] = []
+        self.node.create_subscription(JointState, topics.JOINT_STATES,
+                                      lambda m, info: self.joints.append((info["received_timestamp"] * 1e-9,
+                                                                          int(m.position[0]))),
+                                      qos.reliable_qos(10_000))  # a slow test must not drop any
+        self.node.create_subscription(MarkerArray, topics.OBSTACLES, self.obstacles.append, qos.OBSTACLES_QOS)
+        self.node.create_subscription(Clock, topics.CLOCK,
+                                      lambda m: self.clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
+                                      qos.CLOCK_QOS)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros(tmp_path):
+    with isolated_domain(tmp_path / "ros_log") as (domain, env):
+        listener = Listener(domain)
+        try:
+            yield listener, env
+        finally:
+            listener.close()
+
+
+def replay(env: dict, listener: Listener, *args: str, until=None, timeout: float = 60.0) -> tuple[int, str]:
+    proc = subprocess.Popen([SNAKE_HEAD, "replay", *args, "--wait-for-subscribers"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    spin_until(listener.executor, lambda: proc.poll() is not None or (until is not None and until()), timeout)
+    if until is not None and proc.poll() is None:
+        return proc, ""
+    spin_until(listener.executor, lambda: False, 0.3)  # the last messages in flight
+    _, err = proc.communicate(timeout=30)
+    return proc.returncode, err
+
+
+def test_replay_republishes_everything_in_order_at_the_recorded_timing(ros, tmp_path):
+    listener, env = ros
+    bag = tmp_path / "bag"
+    recorded = write_bag(bag)
+    code, err = replay(env, listener, str(bag))
+    assert code == 0, err
+    assert [k for _, k in listener.joints] == list(range(N))
+    assert len(listener.obstacles) == 1  # through a transient-local subscription: recorded QoS kept
+    times = np.array([t for t, _ in listener.joints])
+    actual = times - times[0]
+    expected = np.array(recorded) - recorded[0]
+    p95 = float(np.percentile(np.abs(actual - expected), 95))
+    assert p95 <= P95_BOUND_S, p95
+
+
+def test_rate_two_halves_the_duration(ros, tmp_path):
+    listener, env = ros
+    bag = tmp_path / "bag"
+    recorded = write_bag(bag, n=400, step_ns=10_000_000)  # 4 s of bag
+    code, err = replay(env, listener, str(bag), "--rate", "2")
+    assert code == 0, err
+    assert len(listener.joints) == 400
+    duration = listener.joints[-1][0] - listener.joints[0][0]
+    assert duration == pytest.approx((recorded[-1] - recorded[0]) / 2, rel=RATE2_REL_TOL)
+
+
+def test_topics_start_offset_and_clock(ros, tmp_path):
+    listener, env = ros
+    bag = tmp_path / "bag"
+    recorded = write_bag(bag, n=300, step_ns=10_000_000)
+    code, err = replay(env, listener, str(bag), "--topics", topics.JOINT_STATES, "--start-offset", "1.0",
+                       "--clock", "50", "--rate", "2")
+    assert code == 0, err
+    assert not listener.obstacles  # not among --topics
+    first = next(k for k, off in enumerate(recorded) if off >= 1.0)
+    assert [k for _, k in listener.joints] == list(range(first, 300))
+    assert len(listener.clock) > 10
+    clock = np.array(listener.clock)
+    assert np.all(np.diff(clock) > 0)
+    assert T0 + 1e9 - 1e8 <= clock[0] and clock[-1] <= T0 + recorded[-1] * 1e9 + 1e8
+
+
+def test_ctrl_c_stops_at_once(ros, tmp_path):
+    listener, env = ros
+    bag = tmp_path / "bag"
+    write_bag(bag, n=200, step_ns=200_000_000)  # 20 s of bag
+    proc, _ = replay(env, listener, str(bag), until=lambda: len(listener.joints) >= 3)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=10)
+    assert time.monotonic() - sent < 2.0
+    assert proc.returncode == 0 and "stopped after" in err and "Traceback" not in err
+
+
+def _fails_in_one_line(*args: str) -> str:
+    out = subprocess.run([SNAKE_HEAD, *args], capture_output=True, text=True, timeout=60)
+    assert out.returncode != 0 and out.stderr.count("\n") == 1 and "Traceback" not in out.stderr, out.stderr
+    return out.stderr
+
+
+def test_bad_bags_fail_in_one_line(tmp_path):
+    assert "no such file" in _fails_in_one_line("replay", str(tmp_path / "missing"))
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert "no bag here" in _fails_in_one_line("replay", str(empty))
+    corrupt = tmp_path / "corrupt"
+    corrupt.mkdir()
+    (corrupt / "corrupt_0.mcap").write_bytes(np.random.default_rng(3).bytes(5000))
+    for command in ("replay", "bag-info"):
+        assert "not an MCAP file" in _fails_in_one_line(command, str(corrupt))
+    unknown = tmp_path / "unknown.mcap"
+    with open(unknown, "wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="ros2")
+        schema = writer.register_schema("foo_msgs/msg/Bar", "ros2msg", b"int32 x\n")
+        channel = writer.register_channel("/foo", "cdr", schema)
+        writer.add_message(channel, log_time=T0, data=b"\x00\x01\x00\x00\x05\x00\x00\x00", publish_time=T0)
+        writer.finish()
+    assert "unknown message type foo_msgs/msg/Bar" in _fails_in_one_line("replay", str(unknown))
+
+
+def test_truncated_bag_replays_what_is_readable_and_says_what_was_lost(ros, tmp_path):
+    listener, env = ros
+    bag = tmp_path / "bag"
+    write_bag(bag, n=3000, step_ns=1_000_000, payload=300)  # 2.4 KB a message: 7 MB, several chunks
+    (path,) = bag.glob("*.mcap")
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) * 2 // 3])  # cut inside a chunk or its indexes
+    info = subprocess.run([SNAKE_HEAD, "bag-info", str(bag)], capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0 and "incomplete" in info.stdout, info.stderr
+    readable = int(info.stdout.split("Messages:")[1].split()[0])
+    assert 0 < readable < 3001
+    code, err = replay(env, listener, str(bag), "--rate", "3")
+    assert code == 0, err
+    assert "incomplete" in err and "bytes unreadable" in err
+    assert "metadata.yaml lists 3001 messages" in err
+    numbers = [k for _, k in listener.joints]
+    assert numbers == list(range(len(numbers))) and len(numbers) + 1 == readable  # plus the obstacle array

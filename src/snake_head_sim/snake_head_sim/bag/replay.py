@@ -10,14 +10,18 @@ turns a recorded QoS mapping back into a profile.
 
 from __future__ import annotations
 
+import itertools
+import queue
 import sys
+import threading
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .reader import RecordedMessage
 
+PREFETCH_DEPTH = 10_000  # messages read ahead of the one due
 _SLICE_S = 0.05  # s, longest single sleep (keeps /clock on time and progress lines coming)
 PROGRESS_PERIOD_S = 5.0  # s between progress lines on stderr
 VOLATILE_MIN_DEPTH = 1000  # messages a volatile topic's replay publisher keeps at least
@@ -44,6 +48,38 @@ def replay_qos(offered: list[Mapping]) -> QoSProfile:
     )
 
 
+def prefetch(items: Iterable[RecordedMessage], depth: int = PREFETCH_DEPTH) -> Iterator[RecordedMessage]:
+    """``items`` read ahead on a thread, so that reading and decompressing the next chunk does not
+    delay the message that is due (zstd and lz4 release the GIL)."""
+    buffer: queue.Queue = queue.Queue(maxsize=depth)
+    done = object()
+    stop = threading.Event()
+
+    def fill() -> None:
+        try:
+            for item in items:
+                while not stop.is_set():
+                    try:
+                        buffer.put(item, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set():
+                    return
+        except Exception as exc:  # noqa: BLE001 - handed to the reader below
+            buffer.put(exc)
+        buffer.put(done)
+
+    threading.Thread(target=fill, name="replay-prefetch", daemon=True).start()
+    try:
+        while (item := buffer.get()) is not done:
+            if isinstance(item, Exception):
+                raise item
+            yield item
+    finally:
+        stop.set()
+
+
 def play(messages: Iterable[RecordedMessage], publish: Callable[[RecordedMessage], None], origin_ns: int,
          rate: float = 1.0, clock: Callable[[int], None] | None = None, clock_period_s: float = 1 / DEFAULT_CLOCK_HZ,
          total: int | None = None) -> int:
@@ -51,9 +87,14 @@ def play(messages: Iterable[RecordedMessage], publish: Callable[[RecordedMessage
     ``rate``; the number published. Ctrl-C (KeyboardInterrupt) propagates at once."""
     if not rate > 0.0:
         raise ValueError(f"rate must be > 0, got {rate}")
+    messages = prefetch(messages)
+    first = next(messages, None)
+    if first is None:
+        return 0
+    # the schedule starts once the first message is in hand (opening the bag is not bag time)
     t0 = time.monotonic()
     next_clock, next_progress, count = t0, t0 + PROGRESS_PERIOD_S, 0
-    for msg in messages:
+    for msg in itertools.chain([first], messages):
         target = t0 + (msg.log_time_ns - origin_ns) / 1e9 / rate
         while True:
             now = time.monotonic()

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import signal
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -25,7 +26,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
@@ -248,3 +249,34 @@ def test_non_empty_or_unwritable_output_refused_before_subscribing(tmp_path):
         assert out.returncode == 1
         assert out.stderr.count("\n") == 1 and words in out.stderr, out.stderr
     assert sorted(p.name for p in full.iterdir()) == ["x"]
+
+
+def _recorder_node(env: dict, *params: str) -> subprocess.Popen:
+    args = [a for p in params for a in ("-p", p)]
+    return subprocess.Popen([sys.executable, "-m", "snake_head_sim.bag.commands", "--ros-args", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_recorder_node_takes_its_parameters_and_refuses_a_used_directory(ros, tmp_path):
+    client, env = ros
+    bag = tmp_path / "node_bag"
+    pub = client.node.create_publisher(Float64, "/bench/value", qos.reliable_qos())
+    proc = _recorder_node(env, f"output:={bag}", "topics:=[/bench/value]", "compression:=lz4")
+    try:
+        assert wait_matched(client.executor, [pub]), "recorder_node did not subscribe"
+        for k in range(10):
+            pub.publish(Float64(data=float(k)))
+        assert pub.wait_for_all_acked(Duration(seconds=ACK_S))
+    finally:
+        code, err = end(proc, signal.SIGTERM)
+    assert code == 0, err
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as reader:
+        assert [store.deserialize_cdr(raw, c.msgtype).data for c, _, raw in reader.messages()] == list(range(10))
+    with open(next(bag.glob("*.mcap")), "rb") as stream:
+        assert {c.compression for c in make_reader(stream).get_summary().chunk_indexes} == {"lz4"}
+    again = _recorder_node(env, f"output:={bag}")
+    out, err = again.communicate(timeout=60)
+    assert again.returncode == 1
+    lines = [line for line in (out + err).splitlines() if line.strip()]
+    assert len(lines) == 1 and "FATAL" in lines[0] and "not empty" in lines[0], lines

@@ -269,3 +269,7 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     return 0
+
+
+if __name__ == "__main__":
+    recorder_main()

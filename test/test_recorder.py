@@ -280,3 +280,24 @@ def test_recorder_node_takes_its_parameters_and_refuses_a_used_directory(ros, tm
     assert again.returncode == 1
     lines = [line for line in (out + err).splitlines() if line.strip()]
     assert len(lines) == 1 and "FATAL" in lines[0] and "not empty" in lines[0], lines
+
+
+def test_all_records_topics_that_appear_later(ros, tmp_path):
+    client, env = ros
+    bag = tmp_path / "bag"
+    proc = start_recorder(bag, env, "--all")
+    try:
+        early = client.node.create_publisher(Float64, "/early", qos.reliable_qos())
+        assert wait_matched(client.executor, [early])
+        early.publish(Float64(data=1.0))
+        late = client.node.create_publisher(MarkerArray, "/late/markers", qos.OBSTACLES_QOS)
+        assert wait_matched(client.executor, [late])
+        late.publish(spheres_to_marker_array([Sphere(3, (0.0, 0.5, 0.4), 0.05)]))
+        assert early.wait_for_all_acked(Duration(seconds=ACK_S)) and late.wait_for_all_acked(Duration(seconds=ACK_S))
+    finally:
+        code, err = end(proc)
+    assert code == 0, err
+    info = open_bag(bag)
+    counts = {t.name: t.message_count for t in info.metadata.topics}
+    assert counts.get("/early") == 1 and counts.get("/late/markers") == 1, counts
+    assert "/rosout" not in counts and "/parameter_events" not in counts

@@ -20,7 +20,7 @@ import time
 from snake_head_planner.cli import CommandError
 from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
 
-from .reader import format_info, open_bag
+from .reader import READ_ERRORS, format_info, open_bag
 from .writer import COMPRESSIONS, BagWriter
 
 NODE_NAME = "recorder_node"
@@ -240,7 +240,12 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
     node = rclpy.create_node("snake_head_replay", context=context)
-    count = 0
+    published = [0]  # messages handed to the middleware so far (for the last line)
+
+    def publish(msg) -> None:
+        pubs[msg.topic].publish(msg.data)
+        published[0] += 1
+
     try:
         pubs = {t.name: node.create_publisher(classes[t.name], t.name, replay_qos(t.offered_qos_profiles))
                 for t in topics}
@@ -254,17 +259,19 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
         total = sum(t.message_count for t in topics)
         clock = None if clock_pub is None else (lambda ns: clock_pub.publish(clock_msg(ns)))
         while True:
-            messages = iter_messages(bag, [t.name for t in topics], origin)
-            count += play(messages, lambda m: pubs[m.topic].publish(m.data), origin, args.rate, clock,
-                          1.0 / (args.clock or 40.0), total)
-            if not args.loop:
+            n = play(iter_messages(bag, [t.name for t in topics], origin), publish, origin, args.rate, clock,
+                     1.0 / (args.clock or 40.0), total)
+            if not args.loop or n == 0:  # an empty selection would loop without end
                 break
         # the last messages must reach the subscribers before the publishers go (reliable ones)
         for pub in pubs.values():
             pub.wait_for_all_acked(Duration(seconds=_ACK_S))
-        print(f"snake-head replay: {count} messages published", file=sys.stderr)
+        print(f"snake-head replay: {published[0]} messages published", file=sys.stderr)
     except KeyboardInterrupt:
-        print(f"snake-head replay: stopped after {count} messages", file=sys.stderr)
+        print(f"snake-head replay: stopped after {published[0]} messages", file=sys.stderr)
+    except READ_ERRORS as exc:  # a chunk that passed the first look but cannot be read
+        raise CommandError(f"{bag.path}: unreadable data after {published[0]} messages "
+                           f"({type(exc).__name__}: {exc})") from None
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -25,7 +25,7 @@ from snake_head_planner.config import read_yaml_file
 
 from .metadata import BagMetadata, FileRecord, TopicRecord, metadata_from_dict, parse_offered_qos, qos_summary
 
-_READ_ERRORS = (McapError, EOFError, ValueError, OSError, KeyError, IndexError)
+READ_ERRORS = (McapError, EOFError, ValueError, OSError, KeyError, IndexError)
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ def _complete_file(path: Path, topics: dict[str, TopicRecord]) -> FileInfo | Non
     try:
         with open(path, "rb") as stream:
             summary = make_reader(stream).get_summary()
-    except _READ_ERRORS:
+    except READ_ERRORS:
         return None
     if summary is None or summary.statistics is None:
         return None
@@ -150,7 +150,7 @@ def _scan(path: Path, topics: dict[str, TopicRecord] | None = None) -> Iterator[
                     yield info, RecordedMessage(channel.topic, type_name, bytes(record.data), record.log_time,
                                                 record.publish_time)
             good = info.size
-        except _READ_ERRORS:
+        except READ_ERRORS:
             pass
     info.lost_bytes = info.size - good
     yield info, None

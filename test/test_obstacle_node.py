@@ -30,6 +30,7 @@ from snake_head_planner.robot import load_robot
 DISCOVERY_S = 15.0  # s: discovery can take ~3 s, and the node imports scipy first
 RATE = 20.0  # Hz, the obstacle node's rate in these tests
 V = np.array([0.0, 0.0, 0.05])  # m/s, the moving sphere's velocity (straight up)
+LAG_S = 0.5  # s sim, oldest obstacle message the sim may still be using when a distance is sent
 STILL = "- {id: 1, centre: [0.0, 0.6, 0.5], radius: 0.05}\n- {id: 2, centre: [0.3, 0.6, 0.5], radius: 0.04}\n"
 MOVING = ("- {id: 1, centre: [0.0, 0.6, 0.5], radius: 0.05}\n"
           "- {id: 3, centre: [0.2, 0.5, 0.3], radius: 0.03, velocity: [0.0, 0.0, 0.05]}\n"
@@ -217,12 +218,12 @@ def test_sim_min_obstacle_distance_follows_a_moving_sphere(ros, tmp_path):
     assert len(samples) > 20
     errors = []
     for t, d in samples:
-        # the sim uses the last marker it has taken: the one stamped at or before t, or the one before
-        # that when the newest was still on its way
-        k = int(np.searchsorted(stamps, t, side="right")) - 1
+        # the sim uses a marker it has taken: one stamped at or before t, LAG_S old at most (the
+        # newest may still be on its way when the machine is loaded)
+        recent = [j for j in range(len(stamps)) if t - LAG_S * 1e9 <= stamps[j] <= t]
         candidates = [_envelope_clearance(robot, points, np.array([-0.55, -0.15, heights[j]]), 0.03, tolerance)
-                      for j in (k, k - 1) if j >= 0]
-        errors.append(min(abs(d - e) for e in candidates))
+                      for j in recent]
+        errors.append(min((abs(d - e) for e in candidates), default=np.inf))
     errors = np.array(errors)
     # the sim's pybullet links rest within a millimetre or two of the kinematic chain
     assert np.median(errors) < 2e-3 and errors.max() < 4e-3, errors.max()

@@ -2,7 +2,8 @@
 
 An adapter around :mod:`.obstacle_motion`: the spheres of ``obstacles_file`` are published as
 a latched MarkerArray (reliable, transient local, SPHERE markers) once when none moves, and at
-``rate`` Hz (node clock, so ``use_sim_time`` moves them in sim time) while any does. Every
+``rate`` Hz (node clock, so ``use_sim_time`` moves them in sim time, from the first /clock on)
+while any does; a file's motions start (t = 0) at its first message. Every
 message carries the whole set, preceded by a DELETE for each id the previous message had and
 this one has not (the first message starts with a DELETEALL instead). Setting ``obstacles_file`` at run time reloads it; a file that cannot be used
 (missing, bad YAML, NaN, radius <= 0, duplicate ids, a sphere in the base) is refused with one
@@ -49,7 +50,8 @@ class ObstacleNode(Node):
         self._pub = self.create_publisher(MarkerArray, self._p("obstacles_topic"), qos.OBSTACLES_QOS)
         self._obstacles: tuple[MovingSphere, ...] = ()
         self._sent_ids: set[int] | None = None  # ids of the last message; None before the first
-        self._start_ns = self.get_clock().now().nanoseconds
+        self._start_ns: int | None = None  # clock time of t = 0 of the motions; set at the first publish
+        self._dirty = True  # a loaded set not published yet
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0 / self._p("rate"), self._tick)
         self._load(self._p("obstacles_file"))
@@ -65,7 +67,7 @@ class ObstacleNode(Node):
         except ValueError as exc:
             self.get_logger().error(f"{exc}; keeping the last good set of {len(self._obstacles)} sphere(s)")
             return str(exc)
-        self._obstacles, self._start_ns = obstacles, self.get_clock().now().nanoseconds
+        self._obstacles, self._start_ns, self._dirty = obstacles, None, True
         moving = sum(ob.moves for ob in obstacles)
         self.get_logger().info(f"{len(obstacles)} sphere(s) from {path or 'nothing'}, {moving} moving")
         return None
@@ -80,11 +82,15 @@ class ObstacleNode(Node):
         return SetParametersResult(successful=True)
 
     def _tick(self) -> None:
-        if any(ob.moves for ob in self._obstacles):
+        if self._dirty or any(ob.moves for ob in self._obstacles):
             self._publish()
 
     def _publish(self) -> None:
         now = self.get_clock().now().nanoseconds
+        if now == 0:  # use_sim_time and no /clock yet: the motions start with the clock
+            return
+        if self._start_ns is None:
+            self._start_ns = now
         spheres = spheres_at(self._obstacles, (now - self._start_ns) * 1e-9)
         # The first message clears what an earlier run of the node may have left with the receivers.
         msg = spheres_to_marker_array([SphereMsg(s.id, s.centre, s.radius) for s in spheres], now, self._frame,
@@ -93,7 +99,7 @@ class ObstacleNode(Node):
         removed = sorted((self._sent_ids or set()) - ids)
         msg.markers[:0] = [delete_sphere_marker(i, now, self._frame) for i in removed]
         self._pub.publish(msg)
-        self._sent_ids = ids
+        self._sent_ids, self._dirty = ids, False
 
 
 def main(args: list[str] | None = None) -> None:

@@ -27,7 +27,7 @@ setup(
             "snake-head = snake_head_sim.cli:main",
             "sim_node = snake_head_sim.sim_node:main",
             "obstacle_node = snake_head_sim.obstacle_node:main",
-            "recorder_node = snake_head_sim.bag.commands:recorder_main",
+            "recorder_node = snake_head_sim.recorder_node:main",
         ]
     },
 )

@@ -277,6 +277,3 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
         rclpy.try_shutdown(context=context)
     return 0
 
-
-if __name__ == "__main__":
-    recorder_main()

@@ -21,9 +21,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ros_env import isolated_domain, spin_until, stop_process
 from snake_head_msgs_py import qos, topics
-from snake_head_msgs_py.obstacles import spheres_from_marker_array
+from snake_head_msgs_py.obstacles import apply_obstacle_markers, spheres_from_marker_array
 from snake_head_msgs_py.stamps import ns_from_time
-from snake_head_planner.config import config_dir, ros_parameters
+from snake_head_planner.avoidance import TOLERANCE_LENGTH
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.robot import load_robot
 
@@ -55,7 +55,8 @@ class Client:
         self.params = self.node.create_client(SetParameters, "/obstacle_node/set_parameters")
 
     def subscribe(self, into: list):
-        return self.node.create_subscription(MarkerArray, topics.OBSTACLES, into.append, qos.OBSTACLES_QOS)
+        # transient local like the nodes, but deep: the test looks at every message, not just the newest
+        return self.node.create_subscription(MarkerArray, topics.OBSTACLES, into.append, qos.latched_qos(1000))
 
     def spin_until(self, predicate, timeout: float = 10.0) -> bool:
         return spin_until(self.executor, predicate, timeout)
@@ -110,8 +111,10 @@ def test_moving_spheres_stream_and_a_reload_deletes_removed_ids(ros, tmp_path):
             k = next(i for i, a in enumerate(client.arrays) if 3 in _centres(a))
             assert all(sorted(_centres(a)) == [1, 2] for a in client.arrays[:k])  # before: the still set only
             reload = client.arrays[k]
-            deletes = [m.id for m in reload.markers if m.action == Marker.DELETE]
-            assert deletes == [2]  # id 2 is gone
+            actions = [(m.action, m.id) for m in reload.markers[:2]]
+            assert actions == [(Marker.DELETE, 2), (Marker.DELETEALL, 0)]  # id 2 is gone, then the whole set
+            stale = {9: None, 1: None, 2: None}  # whatever a reader held, it ends with exactly the new set
+            assert sorted(apply_obstacle_markers(stale, reload)) == [1, 3, 4]
             assert sorted(_centres(reload)) == [1, 3, 4]
             stream = client.arrays[k:]
             stamps_ns = np.array([ns_from_time(a.markers[-1].header.stamp) for a in stream], dtype=np.int64)
@@ -182,7 +185,7 @@ def _envelope_clearance(robot, points: np.ndarray, centre: np.ndarray, radius: f
 def test_sim_min_obstacle_distance_follows_a_moving_sphere(ros, tmp_path):
     client, env = ros
     robot = load_robot()
-    tolerance = ros_parameters(config_dir() / "sim.yaml", "sim_node", "sim")["obstacle_tolerance"]
+    tolerance = TOLERANCE_LENGTH  # l_t of Algorithm 1, the sim's too (0.1 mm: far below the bounds below)
     # a sphere rising at V above the middle of the upper part lying on the ground
     path = tmp_path / "rising.yaml"
     path.write_text("- {id: 3, centre: [-0.55, -0.15, 0.08], radius: 0.03, velocity: [0.0, 0.0, 0.05]}\n")

@@ -4,8 +4,10 @@ An adapter around :mod:`.obstacle_motion`: the spheres of ``obstacles_file`` are
 a latched MarkerArray (reliable, transient local, SPHERE markers) once when none moves, and at
 ``rate`` Hz (node clock, so ``use_sim_time`` moves them in sim time, from the first /clock on)
 while any does; a file's motions start (t = 0) at its first message. Every
-message carries the whole set, preceded by a DELETE for each id the previous message had and
-this one has not (the first message starts with a DELETEALL instead). Setting ``obstacles_file`` at run time reloads it; a file that cannot be used
+message carries the whole set after a DELETEALL (the topic keeps one message: a reader that
+falls behind gets only the newest, which must hold the full state), preceded by a DELETE for
+each id the previous message had and this one has not, so that a reader of the stream or the
+bag sees which spheres went away. Setting ``obstacles_file`` at run time reloads it; a file that cannot be used
 (missing, bad YAML, NaN, radius <= 0, duplicate ids, a sphere in the base) is refused with one
 line naming the file and the entry, and the node keeps publishing its last good set.
 """
@@ -92,9 +94,10 @@ class ObstacleNode(Node):
         if self._start_ns is None:
             self._start_ns = now
         spheres = spheres_at(self._obstacles, (now - self._start_ns) * 1e-9)
-        # The first message clears what an earlier run of the node may have left with the receivers.
+        # DELETEALL + the whole set: the topic keeps one message, so a reader that falls behind sees
+        # only the newest and must get the full state from it (and nothing an earlier run left).
         msg = spheres_to_marker_array([SphereMsg(s.id, s.centre, s.radius) for s in spheres], now, self._frame,
-                                      replace_all=self._sent_ids is None)
+                                      replace_all=True)
         ids = {s.id for s in spheres}
         removed = sorted((self._sent_ids or set()) - ids)
         msg.markers[:0] = [delete_sphere_marker(i, now, self._frame) for i in removed]

@@ -39,7 +39,7 @@ def generate_launch_description():
                           "avoidance": ParameterValue(LaunchConfiguration("avoidance"), value_type=bool)}]),
         # issue 12's nodes; their parameter names follow that issue's config files
         Node(package="snake_head_sim", executable="obstacle_node", name="obstacle_node", output="screen",
-             parameters=[{"use_sim_time": True, "scenario_file": scenario}]),
+             parameters=[{"use_sim_time": True, "obstacles_file": scenario}]),
         Node(package="snake_head_sim", executable="recorder_node", name="recorder_node", output="screen",
              parameters=[{"use_sim_time": True, "output": LaunchConfiguration("bag")}]),
     ])

@@ -10,8 +10,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch" / "demo.launch.py"
-# issue 12's nodes, not on this branch yet: tolerated while absent, checked once declared
-PENDING = {("snake_head_sim", "obstacle_node"), ("snake_head_sim", "recorder_node")}
+NODES = {("snake_head_sim", "sim_node"), ("snake_head_planner", "planner_node"), ("snake_head_sim", "obstacle_node"),
+         ("snake_head_sim", "recorder_node")}
 
 
 def _entry_points(package: str) -> set[str]:
@@ -46,13 +46,9 @@ def test_launch_file_parses_and_defines_generate_launch_description():
 
 def test_every_executable_is_an_entry_point_of_its_package():
     nodes = _nodes(ast.parse(LAUNCH.read_text()))
-    assert {(n["package"], n["executable"]) for n in nodes} >= {("snake_head_sim", "sim_node"),
-                                                                ("snake_head_planner", "planner_node")} | PENDING
+    assert {(n["package"], n["executable"]) for n in nodes} == NODES
     for n in nodes:
-        declared = _entry_points(n["package"])
-        if (n["package"], n["executable"]) in PENDING and n["executable"] not in declared:
-            continue
-        assert n["executable"] in declared, n
+        assert n["executable"] in _entry_points(n["package"]), n
 
 
 def test_every_parameter_file_exists_in_config():

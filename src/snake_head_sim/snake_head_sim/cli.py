@@ -16,6 +16,7 @@ from snake_head_planner.goal_command import add_goal_parser
 from snake_head_sim.demo import add_demo_parser
 from snake_head_sim.report import add_report_parser
 from snake_head_sim.urdf_command import add_urdf_parser
+from snake_head_sim.bag.commands import add_bag_info_parser, add_record_parser, add_replay_parser
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -34,6 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_urdf_parser(sub)
     add_report_parser(sub)
     add_demo_parser(sub)
+    add_record_parser(sub)
+    add_replay_parser(sub)
+    add_bag_info_parser(sub)
     return parser
 
 

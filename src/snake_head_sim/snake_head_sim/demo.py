@@ -54,11 +54,11 @@ def _planner_args(o) -> list[str]:
             "-p", f"avoidance:={'false' if o.no_avoidance else 'true'}"]
 
 
-def _obstacle_args(o) -> list[str]:  # issue 12's node: align the parameter names when it lands
-    return ["--ros-args", "-p", "use_sim_time:=true", "-p", f"scenario_file:={o.scenario}"]
+def _obstacle_args(o) -> list[str]:
+    return ["--ros-args", "-p", "use_sim_time:=true", "-p", f"obstacles_file:={o.scenario}"]
 
 
-def _recorder_args(o) -> list[str]:  # issue 12's node: align the parameter names when it lands
+def _recorder_args(o) -> list[str]:
     return ["--ros-args", "-p", "use_sim_time:=true", "-p", f"output:={o.out / 'bag'}", "-p", "all:=true"]
 
 

@@ -219,15 +219,18 @@ def test_sim_min_obstacle_distance_follows_a_moving_sphere(ros, tmp_path):
     points = chain_points(robot, q)
     samples = [(t, d) for t, d in distances if stamps[0] <= t <= stamps[-1]]
     assert len(samples) > 20
-    errors = []
+    errors, used = [], []
     for t, d in samples:
-        # the sim uses a marker it has taken: one stamped at or before t, LAG_S old at most (the
-        # newest may still be on its way when the machine is loaded)
-        recent = [j for j in range(len(stamps)) if t - LAG_S * 1e9 <= stamps[j] <= t]
-        candidates = [_envelope_clearance(robot, points, np.array([-0.55, -0.15, heights[j]]), 0.03, tolerance)
-                      for j in recent]
-        errors.append(min((abs(d - e) for e in candidates), default=np.inf))
+        # the sim uses an obstacle message it has taken, LAG_S old at most; the test's own /clock
+        # reading may lag as much (best effort, keep last 1, a busy test), so look on both sides
+        recent = [j for j in range(len(stamps)) if abs(stamps[j] - t) <= LAG_S * 1e9]
+        misfit = [abs(d - _envelope_clearance(robot, points, np.array([-0.55, -0.15, heights[j]]), 0.03, tolerance))
+                  for j in recent]
+        best = int(np.argmin(misfit)) if misfit else None
+        errors.append(np.inf if best is None else misfit[best])
+        used.append(-1 if best is None else recent[best])
     errors = np.array(errors)
     # the sim's pybullet links rest within a millimetre or two of the kinematic chain
     assert np.median(errors) < 2e-3 and errors.max() < 4e-3, errors.max()
-    assert samples[-1][1] - samples[0][1] > 0.05  # it follows the sphere up
+    assert np.all(np.diff(used) >= 0) and used[-1] - used[0] > 10  # it follows the sphere, in order
+    assert samples[-1][1] - samples[0][1] > 0.05  # up by more than 5 cm

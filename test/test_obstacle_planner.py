@@ -17,6 +17,7 @@ from snake_head_planner.plan import plan_head_pose
 from test_planner_node import GOAL_B, START_GOAL, Harness, _check_trajectory, _head_tip
 
 CROSS_S = 0.6  # s after the reload at which the sphere's centre is on the head's path
+V_LIMIT, A_LIMIT = 0.3, 1.0  # rad/s, rad/s^2: slower than config/planner.yaml
 RADIUS = 0.03  # m
 
 
@@ -27,9 +28,7 @@ def start_q(robot):
     return plan.q
 
 
-def _set_file(harness: Harness, path) -> bool:
-    client = harness.node.create_client(SetParameters, "/obstacle_node/set_parameters")
-    assert harness.spin_until(client.service_is_ready, 15.0)
+def _set_file(harness: Harness, client, path) -> bool:
     value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(path))
     future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name="obstacles_file", value=value)]))
     assert harness.spin_until(future.done, 10.0)
@@ -41,8 +40,11 @@ def test_a_sphere_crossing_the_running_motion_replans_or_stops_it(robot, start_q
     far.write_text("- {id: 7, centre: [1.5, 1.5, 0.5], radius: 0.03}\n")
     with isolated_domain(tmp_path / "ros_log") as (domain, env), \
             open(tmp_path / "planner.log", "w") as planner_log, open(tmp_path / "obstacle.log", "w") as ob_log:
-        planner = subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node"], env=env,
-                                   stdout=planner_log, stderr=subprocess.STDOUT)
+        # slow joints (a motion of several seconds): the sphere must meet the motion while it runs,
+        # on a machine whose load stretches every step of the test
+        planner = subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node", "--ros-args",
+                                    "-p", f"joint_velocity_limit:={V_LIMIT}", "-p", f"joint_acceleration_limit:={A_LIMIT}"],
+                                   env=env, stdout=planner_log, stderr=subprocess.STDOUT)
         obstacles = subprocess.Popen([sys.executable, "-m", "snake_head_sim.obstacle_node", "--ros-args",
                                       "-p", f"obstacles_file:={far}", "-p", "rate:=20.0"], env=env,
                                      stdout=ob_log, stderr=subprocess.STDOUT)
@@ -50,21 +52,23 @@ def test_a_sphere_crossing_the_running_motion_replans_or_stops_it(robot, start_q
         try:
             harness = Harness(domain, robot, env)
             harness.wait_matched()
+            params = harness.node.create_client(SetParameters, "/obstacle_node/set_parameters")
+            assert harness.spin_until(params.service_is_ready, 15.0), "no obstacle node"
             harness.send_joint_state(start_q)
             goal_id = harness.send_goal(*GOAL_B)
             assert harness.status_for(goal_id).level == "OK"
             assert harness.spin_until(lambda: len(harness.trajectories) == 1)
             old = _check_trajectory(robot, harness.trajectories[0])
             # the sphere starts 0.3 m to the side of the head's path at 80 % of the motion and
-            # crosses it CROSS_S after the reload, going on at the same speed
+            # swings through it and back, CROSS_S after the reload and every 2 CROSS_S after that
             target = _head_tip(robot, old.positions[int(0.8 * (old.times_s.size - 1))])
             start = target + np.array([0.3, 0.0, 0.0])
-            velocity = (target - start) / CROSS_S
             moving = tmp_path / "moving.yaml"
             moving.write_text(f"- {{id: 7, centre: {start.tolist()}, radius: {RADIUS}, "
-                              f"velocity: {velocity.tolist()}}}\n")
+                              f"waypoints: [{target.tolist()}], period: {2 * CROSS_S}}}\n")
             before = len(harness.statuses)
-            assert _set_file(harness, moving)
+            assert old.times_s[-1] > 3.0 * CROSS_S  # the motion outlasts the first crossing well
+            assert _set_file(harness, params, moving)
             assert harness.spin_until(lambda: len(harness.trajectories) == 2, 15.0), "no replan and no stop"
             assert harness.spin_until(lambda: any(s.goal_id == goal_id for s in harness.statuses[before:]))
             status = [s for s in harness.statuses[before:] if s.goal_id == goal_id][-1]

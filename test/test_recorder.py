@@ -13,11 +13,11 @@ import pytest
 import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
+from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
@@ -31,7 +31,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
 from bag_check import SNAKE_HEAD, end, first_difference, plain, start_recorder, wait_matched
-from ros_env import isolated_domain
+from ros_env import isolated_domain, spin_until
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, topics
 from snake_head_sim.bag import msgdefs
 from snake_head_sim.bag.reader import open_bag
@@ -157,9 +157,9 @@ def test_every_type_reads_back_equal_with_rosbags_and_mcap(ros, tmp_path):
     assert got == expected, first_difference(got, expected)
 
 
-def _numbered(client: Client, env: dict, bag: Path, sig: int, *args: str) -> tuple[int, str]:
-    """Publish N numbered joint states while a recorder runs, wait until all are acknowledged,
-    then send ``sig`` to the recorder; (exit status, stderr)."""
+def _numbered(client: Client, env: dict, bag: Path, sig: int, *args: str, ready=None) -> tuple[int, str]:
+    """Publish N numbered joint states while a recorder runs, wait until all are acknowledged
+    (and ``ready()``, when given, holds), then send ``sig`` to the recorder; (exit status, stderr)."""
     profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=N, reliability=ReliabilityPolicy.RELIABLE)
     pub = client.node.create_publisher(JointState, topics.JOINT_STATES, profile)
     proc = start_recorder(bag, env, "--topics", topics.JOINT_STATES, *args)
@@ -169,11 +169,30 @@ def _numbered(client: Client, env: dict, bag: Path, sig: int, *args: str) -> tup
         for k in range(N):
             pub.publish(JointState(name=names, position=[float(k)] * 16, velocity=[0.0] * 16, effort=[0.0] * 16))
         assert pub.wait_for_all_acked(Duration(seconds=ACK_S))
+        if ready is not None:
+            assert spin_until(client.executor, ready, ACK_S), "the recorder did not get its messages on disk"
     except BaseException:
         proc.kill()
         proc.communicate()
         raise
     return end(proc, sig)
+
+
+def _joint_state_size() -> int:
+    """Bytes of one numbered 16-joint joint state in CDR (mcap_ros2's encoder, not rclpy's)."""
+    name = "sensor_msgs/msg/JointState"
+    encode = serialize_dynamic(name, msgdefs.message_definition(name))[name]
+    return len(encode({"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+                       "name": [f"joint_{i + 1}" for i in range(16)], "position": [1.0] * 16,
+                       "velocity": [0.0] * 16, "effort": [0.0] * 16}))
+
+
+def _listed(bag: Path) -> int:
+    """Messages metadata.yaml says are on disk (0 before it exists)."""
+    try:
+        return int(yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["message_count"])
+    except (OSError, TypeError, KeyError):
+        return 0
 
 
 def _numbers_rosbags(bag: Path) -> list[int]:
@@ -206,7 +225,12 @@ def test_no_message_lost_when_stopped(ros, tmp_path, sig):
 def test_sigkill_loses_at_most_the_last_chunk(ros, tmp_path):
     client, env = ros
     bag = tmp_path / "bag"
-    code, _ = _numbered(client, env, bag, signal.SIGKILL)
+    # Acknowledged is not yet taken: a loaded recorder may still hold messages in its queue, and a
+    # SIGKILL loses those as well. So kill it once metadata.yaml (kept current, one rewrite per
+    # finished chunk) says all but at most one chunk's worth are on disk.
+    per_chunk = CHUNK // _joint_state_size() + 1  # messages one chunk holds at most
+    on_disk = lambda: _listed(bag) >= N - per_chunk  # noqa: E731
+    code, _ = _numbered(client, env, bag, signal.SIGKILL, ready=on_disk)
     assert code == -signal.SIGKILL
     (path,) = bag.glob("*.mcap")
     numbers, sizes = [], []
@@ -224,7 +248,7 @@ def test_sigkill_loses_at_most_the_last_chunk(ros, tmp_path):
                     sizes.append(len(record.data))
         except McapError:  # the end of a killed file is cut: read up to there
             pass
-    per_chunk = CHUNK // min(sizes) + 1  # messages one chunk holds at most
+    assert min(sizes) == _joint_state_size()
     assert numbers == list(range(len(numbers)))  # a gap-free prefix
     assert N - len(numbers) <= per_chunk  # at most one chunk lost
     info = open_bag(bag)

@@ -13,6 +13,7 @@ import sys
 from snake_head_planner.cli import CommandError, add_plan_parser
 from snake_head_planner.scenario_command import add_scenario_parser
 from snake_head_planner.goal_command import add_goal_parser
+from snake_head_planner.studies_command import add_studies_parsers
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_plan_parser(sub)
     add_scenario_parser(sub)
     add_goal_parser(sub)
+    add_studies_parsers(sub)
     return parser
 
 

@@ -89,14 +89,21 @@ def curve_goals(robot: Robot, n0: int, n1: int, indices: FloatArray) -> tuple[Fl
     return grid[indices // n1], dirs[indices % n1]
 
 
-def base_support_polygon(robot: Robot) -> FloatArray:
-    """(K, 2) the support polygon of Eq. (25): hull (CCW) of the tail point and base joints of
-    the base arc's discretization (shared by every workspace curve), m."""
+_SHARED_BASE_TOL = 1e-12  # m: base joints of a batch that agree this well are one base
+
+
+def base_support_polygon(robot: Robot, frames: FloatArray) -> FloatArray:
+    """(K, 2) the support polygon of Eq. (25): hull (CCW) of the tail point and the base joints
+    of the chains (N, 17, 4, 4) — one base for the whole batch (the base arc's discretization
+    does not depend on the goal), checked; m."""
     from scipy.spatial import ConvexHull  # lazy: scipy.spatial costs start-up time
 
-    arc = base_arc(robot)
-    pts = arc.point_at_arclength(robot.joint_arclengths[: robot.n_base_links + 1])[:, :2]
-    return pts[ConvexHull(pts).vertices]
+    pts = frames[:, : robot.n_base_links + 1, :2, 3]  # link origins: the tail point, joints 1..n_base
+    spread = float(np.abs(pts - pts[:1]).max()) if pts.shape[0] else 0.0
+    if spread > _SHARED_BASE_TOL:
+        raise ValueError(f"the batch's base joints differ by {spread:.3g} m; the shared Eq. (25) polygon needs one base")
+    base = pts[0]
+    return base[ConvexHull(base).vertices]
 
 
 @dataclass(frozen=True)
@@ -132,7 +139,7 @@ def check_curves(robot: Robot, q: FloatArray, frames: FloatArray, model: SelfCol
     nb = robot.n_base_links
     n = q.shape[0]
     com = centre_of_mass(robot, frames)
-    base_margin = signed_margin(base_support_polygon(robot), com[:, :2])
+    base_margin = signed_margin(base_support_polygon(robot, frames), com[:, :2])
     centre_plane = robot.ground_z + 0.5 * robot.section[1]  # the centre line of a link lying flat
     centroids_ok = link_centres(robot, frames)[:, nb:, 2].min(axis=1) >= centre_plane - CONTACT_TOL
     limits_ok = robot.limit_violation(q).max(axis=1) <= JOINT_LIMIT_TOL

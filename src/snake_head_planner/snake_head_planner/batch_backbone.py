@@ -163,22 +163,23 @@ def solve_lambdas(
 
 
 def _refine_adaptive(fixed, goals, tangents, lo, hi, length):
-    """Roots in [lo, hi] on rules of _REFINE_PIECES pieces, doubled (up to
-    bezier._ARC_MAX_SUBINTERVALS) for the curves whose length at the root still changes by more
-    than bezier._ARC_TOL on doubling — near-cusp curves, as ``bezier.arc_length`` does."""
+    """Roots in [lo, hi] as ``bezier.arc_length`` would give them: Newton on the rule of
+    2 × 16 pieces, accepted where it agrees with the 16-piece rule to bezier._ARC_TOL at the
+    root (arc_length returns the finer estimate then), else on 64 pieces checked against 32,
+    and so on up to bezier._ARC_MAX_SUBINTERVALS (near-cusp curves)."""
     pieces = _REFINE_PIECES
     todo = np.arange(lo.size)
     roots = np.empty(lo.size)
     good = np.ones(lo.size, bool)
+    coarser = _length_terms(fixed, goals, tangents, pieces // 2)
     while todo.size:
         terms = _length_terms(fixed, goals[todo], tangents[todo], pieces)
         r, ok = _refine(terms, lo[todo], hi[todo], length)
         roots[todo], good[todo] = r, ok
         if 2 * pieces > bezier._ARC_MAX_SUBINTERVALS:
             break
-        finer = _length_terms(fixed, goals[todo], tangents[todo], 2 * pieces)
-        moved = np.abs(_length_and_slope(finer, r)[0] - _length_and_slope(terms, r)[0]) > bezier._ARC_TOL
-        todo = todo[moved & ok]
+        moved = np.abs(_length_and_slope(terms, r)[0] - _length_and_slope(coarser, r)[0]) > bezier._ARC_TOL
+        todo, coarser = todo[moved & ok], tuple(a[moved & ok] for a in terms[:2]) + terms[2:]
         pieces *= 2
     return roots, good
 
@@ -269,6 +270,7 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray) -> FloatArray:
     base = np.take_along_axis(table, j, axis=1)
     span = np.take_along_axis(table, j + 1, axis=1) - base
     anchor = grid[j]
+    # first guess: linear in the piece, as bezier.parameters_at_arclength (same iterates, same t)
     t = anchor + h * np.divide(s - base, span, out=np.full_like(s, 0.5), where=span > 0)
     # Newton on the still unconverged entries only (a few near-cusp ones need many steps)
     shape = t.shape

@@ -46,6 +46,9 @@ def add_workspace_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=("bezier", "spiral"), default="bezier")
     p.add_argument("--n0", type=int, default=15_708, help="grid points in the hemisphere (default %(default)s)")
     p.add_argument("--n1", type=int, default=20, help="tangent directions per grid point (default %(default)s)")
+    p.add_argument("--centre", nargs=3, type=float, default=None, metavar=("X", "Y", "Z"),
+                   help="centre of the hemisphere, m (default P0, the base arc's end; the paper prints "
+                        "P0 = -0.2051 0.0066 0, which in this frame is the base arc's centre)")
     p.add_argument("--conditions", choices=("paper", "full"), default="paper",
                    help="paper: the paper's three conditions; full: plus joint limits and the planner's support "
                         "polygon and ground check (both are computed and stored either way)")
@@ -113,7 +116,7 @@ def run_workspace_command(args: argparse.Namespace) -> int:
     try:
         s = run_workspace(text, args.out, n0=args.n0, n1=args.n1, conditions=args.conditions, workers=workers,
                           scheduler=args.scheduler, overwrite=args.overwrite, progress=not args.no_progress,
-                          plots=not args.no_plots)
+                          plots=not args.no_plots, centre=None if args.centre is None else tuple(args.centre))
     except (StudyError, OSError) as exc:
         raise CommandError(str(exc)) from None
     _print(args, s, [

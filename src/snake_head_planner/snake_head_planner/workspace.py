@@ -77,12 +77,14 @@ def sphere_directions(n1: int) -> FloatArray:
     return np.stack((rho * np.cos(lon), rho * np.sin(lon), z), axis=1)
 
 
-def curve_goals(robot: Robot, n0: int, n1: int, indices: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Goal points (N, 3) and unit tangents (N, 3) of curves ``indices`` (N,) of an (n0, n1) study."""
+def curve_goals(robot: Robot, n0: int, n1: int, indices: FloatArray,
+                centre: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
+    """Goal points (N, 3) and unit tangents (N, 3) of curves ``indices`` (N,) of an (n0, n1)
+    study; ``centre`` (3,) m of the hemisphere, default P0 (the base arc's end)."""
     indices = np.asarray(indices, dtype=np.int64)
     if indices.size and (indices.min() < 0 or indices.max() >= n0 * n1):
         raise ValueError(f"curve indices must be in [0, {n0 * n1}), got {indices.min()}..{indices.max()}")
-    p0 = base_arc(robot).end
+    p0 = base_arc(robot).end if centre is None else np.asarray(centre, dtype=float)
     grid = hemisphere_grid(n0, robot.upper_length, p0)
     dirs = sphere_directions(n1)
     # a point on the r1 sphere minus its centre, over r1: the unit direction itself
@@ -184,12 +186,13 @@ def empty_columns(n: int) -> dict:
     return out
 
 
-def workspace_chunk(robot: Robot, n0: int, n1: int, indices: FloatArray, k: float | None = None) -> dict:
+def workspace_chunk(robot: Robot, n0: int, n1: int, indices: FloatArray, k: float | None = None,
+                    centre: FloatArray | None = None) -> dict:
     """Solve, discretize and check curves ``indices`` of an (n0, n1) study: a dict of the
     :data:`COLUMNS` arrays (unsolved curves: NaN numbers, False flags, status ≠ 0)."""
     indices = np.asarray(indices, dtype=np.int64)
     n = indices.size
-    goals, tangents = curve_goals(robot, n0, n1, indices)
+    goals, tangents = curve_goals(robot, n0, n1, indices, centre)
     lam, status = bb.solve_lambdas(robot, goals, tangents, k=k)
     out = empty_columns(n)
     out.update(curve=indices, grid_index=indices // n1, direction_index=indices % n1, goal=goals,
@@ -233,8 +236,8 @@ def hull_volume(points: FloatArray) -> float:
         return 0.0
 
 
-def workspace_task(robot_text: str, n0: int, n1: int, lo: int, hi: int) -> dict:
+def workspace_task(robot_text: str, n0: int, n1: int, lo: int, hi: int, centre: tuple | None = None) -> dict:
     """A runner chunk: :func:`workspace_chunk` of curves ``lo .. hi − 1`` (studies_runner)."""
     from .studies_runner import robot_of
 
-    return workspace_chunk(robot_of(robot_text), n0, n1, np.arange(lo, hi))
+    return workspace_chunk(robot_of(robot_text), n0, n1, np.arange(lo, hi), centre=centre)

@@ -24,15 +24,15 @@ SUMMARY_FILE = "summary.json"
 CHUNK_CURVES = 2000  # curves per chunk: ~1 s of work, ~0.8 MB of results
 
 
-def workspace_identity(robot_text: str, n0: int, n1: int, chunk: int) -> dict:
+def workspace_identity(robot_text: str, n0: int, n1: int, chunk: int, centre: tuple | None = None) -> dict:
     """What makes two workspace runs the same study (the resumable chunks depend on it)."""
     return {"study": "workspace", "method": "bezier", "n0": n0, "n1": n1, "chunk_curves": chunk,
-            "robot": digest(robot_text), "version": 1}
+            "centre": None if centre is None else list(centre), "robot": digest(robot_text), "version": 1}
 
 
-def workspace_chunks(n0: int, n1: int, chunk: int = CHUNK_CURVES) -> list[Chunk]:
+def workspace_chunks(n0: int, n1: int, chunk: int = CHUNK_CURVES, centre: tuple | None = None) -> list[Chunk]:
     total = n0 * n1
-    return [Chunk(key=f"ws_{lo:09d}", fn=ws.workspace_task, args=(n0, n1, lo, min(lo + chunk, total)),
+    return [Chunk(key=f"ws_{lo:09d}", fn=ws.workspace_task, args=(n0, n1, lo, min(lo + chunk, total), centre),
                   size=min(lo + chunk, total) - lo)
             for lo in range(0, total, chunk)]
 
@@ -50,19 +50,21 @@ def run_workspace(
     chunk: int = CHUNK_CURVES,
     progress: bool = True,
     plots: bool = True,
+    centre: tuple | None = None,
 ) -> dict:
-    """Run (or resume) the Bézier workspace study; returns the summary (SPEC §5 fields)."""
+    """Run (or resume) the Bézier workspace study; returns the summary (SPEC §5 fields).
+    ``centre``: (x, y, z) m of the hemisphere, default P0 (the base arc's end)."""
     if conditions not in ws.CONDITIONS:
         raise ValueError(f"conditions must be one of {ws.CONDITIONS}, got {conditions!r}")
     start = time.perf_counter()
     out = Path(out)
-    chunk_dir = prepare_out_dir(out, workspace_identity(robot_text, n0, n1, chunk), overwrite)
-    results, resumed = run_chunks(workspace_chunks(n0, n1, chunk), robot_text, chunk_dir, workers=workers,
+    chunk_dir = prepare_out_dir(out, workspace_identity(robot_text, n0, n1, chunk, centre), overwrite)
+    results, resumed = run_chunks(workspace_chunks(n0, n1, chunk, centre), robot_text, chunk_dir, workers=workers,
                                   scheduler=scheduler, desc="workspace", progress=progress)
     cols = concatenate(results)
     write_columns(out / RESULT_FILE, cols, {"n0": n0, "n1": n1, "robot": digest(robot_text)})
     summary = summarize(robot_text, cols, conditions)
-    summary.update(n0=n0, n1=n1, chunks=len(results), chunks_resumed=resumed, workers=workers,
+    summary.update(n0=n0, n1=n1, centre=None if centre is None else list(centre), chunks=len(results), chunks_resumed=resumed, workers=workers,
                    scheduler=scheduler, result_file=str(out / RESULT_FILE))
     if plots:
         summary["plots"] = _plots(cols, conditions, out, summary)

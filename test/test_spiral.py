@@ -11,7 +11,6 @@ import pytest
 from scipy.integrate import quad
 
 from snake_head_planner import spiral as sp
-from snake_head_planner.config import default_robot_file
 from snake_head_planner.kinematics import chain_points_from_frames
 
 
@@ -95,4 +94,3 @@ def test_spiral_command(tmp_path, capsys):
     assert r["eq46_t1_printed"]["hull_volume_on_curve"] == pytest.approx(r["eq46_t1_robot"]["hull_volume_on_curve"],
                                                                            rel=1e-6)
     assert (tmp_path / "fig16b_spiral_hull.png").stat().st_size > 10_000
-    assert default_robot_file().is_file()

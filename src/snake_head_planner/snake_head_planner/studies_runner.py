@@ -15,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import pickle
 import shutil
 import sys
 from collections.abc import Callable, Iterable
@@ -136,6 +137,8 @@ def run_chunks(
             results[chunk.key] = loaded
     resumed = len(results)
     todo = [c for c in chunks if c.key not in results]
+    # connect first: an unreachable scheduler is one line on stderr, no progress bar before it
+    connection = _connect(scheduler, workers) if (scheduler is not None and todo) else None
     bar = _progress(sum(c.size for c in chunks), desc, progress)
     bar.update(sum(c.size for c in chunks if c.key in results))
 
@@ -147,8 +150,8 @@ def run_chunks(
     try:
         if not todo:
             pass
-        elif scheduler is not None:
-            _run_dask(todo, robot_text, workers, scheduler, done)
+        elif connection is not None:
+            _run_dask(todo, robot_text, connection, done)
         elif workers <= 1:
             for chunk in todo:
                 done(chunk, chunk.fn(robot_text, *chunk.args))
@@ -175,27 +178,33 @@ def _run_pool(todo: Iterable[Chunk], robot_text: str, workers: int, done) -> Non
             raise
 
 
-def _run_dask(todo: list[Chunk], robot_text: str, workers: int, scheduler: str, done) -> None:
+def _connect(scheduler: str, workers: int):
+    """(client, cluster or None) for a scheduler address or ``"local"`` (a LocalCluster)."""
     try:
-        from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+        from dask.distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - dask is in requirements.txt
         raise StudyError(f"--scheduler needs dask.distributed ({exc})") from None
-    cluster = None
     try:
         if scheduler == LOCAL:
             cluster = LocalCluster(n_workers=max(workers, 1), threads_per_worker=1, processes=True,
                                    dashboard_address=None)
-            client = Client(cluster)
-        else:
-            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+            return Client(cluster), cluster
+        return Client(scheduler, timeout=SCHEDULER_TIMEOUT), None
     except (OSError, TimeoutError, ValueError) as exc:
         raise StudyError(f"cannot reach the Dask scheduler {scheduler!r} within "
                          f"{SCHEDULER_TIMEOUT:.0f} s ({type(exc).__name__})") from None
+
+
+def _run_dask(todo: list[Chunk], robot_text: str, connection, done) -> None:
+    from dask.distributed import as_completed as dask_completed
+
+    client, cluster = connection
     try:
         futures = {}
         for c in todo:
-            futures[client.submit(c.fn, robot_text, *c.args, key=f"{c.key}-{digest([c.key, robot_text])}",
-                                  pure=True, retries=2)] = c
+            # the key names the chunk's whole input, so two studies never share a cached result
+            ident = hashlib.sha256(pickle.dumps((c.fn.__qualname__, robot_text, c.args))).hexdigest()[:16]
+            futures[client.submit(c.fn, robot_text, *c.args, key=f"{c.key}-{ident}", pure=True, retries=2)] = c
         for future in dask_completed(list(futures)):
             done(futures[future], future.result())
     finally:

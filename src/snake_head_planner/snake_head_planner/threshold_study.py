@@ -178,7 +178,7 @@ def run_threshold_study(
     valid = np.flatnonzero(cols[f"valid_{conditions}"])
     if n_curves > valid.size:
         raise StudyError(f"--curves {n_curves} is more than the {valid.size} valid curves of {ws_file}")
-    rows = np.sort(np.random.default_rng(seed).choice(valid, size=n_curves, replace=False))
+    rows = draw_curves(valid, n_curves, seed)  # row i of the workspace file is curve i
     log10_t = threshold_values(cols["local_energy"][rows], robot.n_base_links, n_thresholds)
     identity = {"study": "threshold-study", "curves": n_curves, "thresholds": n_thresholds, "seed": seed,
                 "conditions": conditions, "workspace": digest(cols["curve"][rows].tolist()),

@@ -40,7 +40,6 @@ N0_PAPER = 15_708  # grid points in the hemisphere (Sec. 3.1.2)
 N1_PAPER = 20  # tangent directions per grid point
 R1_PAPER = 0.01  # m, radius of the direction sphere around each grid point
 CONDITIONS = ("paper", "full")
-MAX_CURVES = 50_000_000  # a larger study is a typo, not a plan (≈ 160x the paper's)
 # generalised golden ratio of Roberts' R3 sequence: the real root of x^4 = x + 1
 _R3_PHI = 1.2207440846057596
 

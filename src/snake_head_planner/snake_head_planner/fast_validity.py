@@ -1,0 +1,367 @@
+"""State validity for a sampling planner's inner loop: one bool per configuration, fast.
+
+:class:`FastValidity` answers the question of :func:`validity.check_configuration` (plus the
+trajectory's centre-of-mass margin and the obstacle clearance of Algorithm 1) with a plain
+``True``/``False`` and no diagnostics, about 10-20x faster, cheap tests first:
+
+1. joint limits (tolerance :data:`validity.JOINT_LIMIT_TOL`);
+2. forward kinematics for one state in plain numpy; the frames of links 1..8 depend only on
+   joints 1..7 and are cached per distinct base (a joint-space planner holds the base);
+3. the upper part clear of the ground: the lowest corner of a box ``[0, l] x [-w/2, w/2] x
+   [-h/2, h/2]`` with world rotation R lies ``min(0, l R_zx) - w/2 |R_zy| - h/2 |R_zz|`` below
+   its origin (exactly the minimum over the 8 corners);
+4. obstacle clearance ``d - r_i - R - l_t`` (``avoidance.link_clearances``) of every link
+   segment and sphere;
+5. the centre of mass (Eq. 26) inside the support polygon (``stability.support_polygon``:
+   the tail and base joints plus chain points still on the ground) by more than the margin.
+   A convex polygon containing another gives every inner point at least the same distance to
+   its boundary, so a CoM inside the base joints' polygon (cached per base) by more than the
+   margin passes without the full hull; otherwise the hull is computed once per distinct set
+   of ground points (cached) and the margin is the smallest distance to its edge lines;
+6. self-collision of non-adjacent link boxes, in three stages of growing cost, each
+   conservative (the box lies inside a capsule of radius rho = half its section diagonal
+   around its axis segment, so ``d_axis - 2 rho <= d_box``): link centres farther apart than
+   the half lengths plus ``2 rho`` cannot touch; of the rest, segment (capsule) distances
+   above ``2 rho`` cannot; the few remaining pairs get the exact separating-axis test of two
+   boxes (15 axes; a pair collides when every axis' gap is below ``-CONTACT_TOL``, as
+   ``validity.SelfCollisionModel`` decides it).
+
+Every comparison keeps a round-off slack of :data:`_SLACK` on the refusing side, so the fast
+check never calls a state valid that the full check refuses (it may refuse states within
+1e-12 m of a boundary that the full check accepts).
+
+An instance keeps caches and its own :class:`validity.SelfCollisionModel` (for
+:meth:`FastValidity.explain`): use one instance per thread.
+
+Positions in the world frame (z up, base centre line in z = 0), metres; angles in radians.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import stability, validity
+from .avoidance import TOLERANCE_LENGTH
+from .kinematics import axis_rotations
+from .robot import Robot
+from .types import FloatArray, JointVector
+
+# m (or rad for limits): refusing-side slack that covers the round-off by which this module's
+# arithmetic may differ from validity's / stability's on the same state (~1e-16 m)
+_SLACK = 1e-12
+_CACHE_SIZE = 4096  # distinct bases / ground-point sets kept before a cache is cleared
+_PARALLEL_TOL = 1e-12  # as validity: sin^2 below which two axes count as parallel
+_NEXT = np.array([1, 2, 0])
+_NEXT2 = np.array([2, 0, 1])
+
+
+class FastValidity:
+    """Validity of whole-robot joint vectors (16,) rad, built once per robot and settings.
+
+    Args:
+        robot: the robot.
+        com_margin: m, the centre of mass must lie more than this inside the support polygon
+            (0: strictly inside, as ``check_configuration``; the trajectory uses its
+            ``zmp_margin``).
+        ground_tolerance: m, the upper part's lowest box corner may be this far below the
+            ground surface (``validity.CONTACT_TOL``).
+        joint_limit_tolerance: rad beyond a limit still accepted (``validity.JOINT_LIMIT_TOL``).
+        obstacle_clearance: m, smallest accepted d_min (Algorithm 1) to any sphere.
+        obstacle_tolerance: m, the l_t of d_min (``avoidance.TOLERANCE_LENGTH``).
+        spheres: (M, 4) default ``[x, y, z, radius]`` obstacles, m (a call may pass others).
+        base_frame: (4, 4) world pose of link_1; default the robot's tail frame.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        com_margin: float = 0.0,
+        ground_tolerance: float = validity.CONTACT_TOL,
+        joint_limit_tolerance: float = validity.JOINT_LIMIT_TOL,
+        obstacle_clearance: float = 0.0,
+        obstacle_tolerance: float = TOLERANCE_LENGTH,
+        spheres: FloatArray | None = None,
+        base_frame: FloatArray | None = None,
+    ) -> None:
+        for name, value in (("com_margin", com_margin), ("ground_tolerance", ground_tolerance),
+                            ("joint_limit_tolerance", joint_limit_tolerance),
+                            ("obstacle_clearance", obstacle_clearance), ("obstacle_tolerance", obstacle_tolerance)):
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        self.robot = robot
+        self.com_margin = float(com_margin)
+        self.ground_tolerance = float(ground_tolerance)
+        self.joint_limit_tolerance = float(joint_limit_tolerance)
+        self.obstacle_clearance = float(obstacle_clearance)
+        self.obstacle_tolerance = float(obstacle_tolerance)
+        self.spheres = self._sphere_rows(spheres)
+        self.model = validity.SelfCollisionModel(robot)  # this instance's own FCL objects
+        self._base = robot.tail_frame if base_frame is None else np.array(base_frame, dtype=float)
+        if self._base.shape != (4, 4):
+            raise ValueError(f"base_frame must be (4, 4), got shape {self._base.shape}")
+        n, nb = robot.n_links, robot.n_base_links
+        self._nb = nb
+        self._lengths = np.array(robot.link_lengths, dtype=float)
+        self._half = 0.5 * self._lengths
+        self._lower = robot.lower_limits - self.joint_limit_tolerance
+        self._upper = robot.upper_limits + self.joint_limit_tolerance
+        self._mass = robot.link_masses / robot.total_mass
+        w, h = robot.section
+        self._half_w, self._half_h = 0.5 * w, 0.5 * h
+        self._rho = 0.5 * math.hypot(w, h)
+        self._half_extents = np.column_stack((self._half, np.tile([0.5 * w, 0.5 * h], (n, 1))))
+        pairs = self.model.pairs
+        upper = pairs[:, 1] >= nb  # pairs with an upper link; base/base pairs are judged per base
+        self._pa, self._pb = pairs[upper, 0], pairs[upper, 1]
+        self._base_pairs = pairs[~upper]
+        self._reach = self._half[self._pa] + self._half[self._pb] + 2.0 * self._rho  # centre bound, m
+        self._quarters = (np.arange(1, 8, 2) / 8.0)[None, :, None] * self._lengths[:, None, None]  # (17, 4, 1)
+        self._ball_reach = (self._lengths[self._pa] + self._lengths[self._pb]) / 8.0 + 2.0 * self._rho
+        self._ground_limit = robot.ground_z - self.ground_tolerance + _SLACK  # lowest corner z allowed
+        self._contact_height = stability.CONTACT_HEIGHT - _SLACK  # fewer contacts = smaller polygon
+        u = robot.joint_axes
+        self._k = np.zeros((robot.n_joints, 3, 3))  # cross-product matrices of the joint axes
+        self._k[:, 0, 1], self._k[:, 0, 2], self._k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
+        self._k -= np.swapaxes(self._k, 1, 2)
+        self._k2 = self._k @ self._k
+        self._eye = np.eye(3)
+        self._base_cache: dict[bytes, tuple] = {}
+        self._polygon_cache: dict[bytes, tuple] = {}
+
+    # ---- public ---------------------------------------------------------------------------
+
+    def is_valid(self, q: JointVector, spheres: FloatArray | None = None) -> bool:
+        """Whether joint angles ``q`` (16,) rad are valid; ``spheres`` (M, 4) m replace the
+        default obstacles (an empty array: none). Non-finite or misshapen ``q``: False."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.robot.n_joints,) or not np.all(np.isfinite(q)):
+            return False
+        if (q < self._lower).any() or (q > self._upper).any():
+            return False
+        rot, origin, (base_polygon, base_free) = self._forward(q)
+        if not base_free:
+            return False
+        nb = self._nb
+        corner = self._lengths[nb:] * rot[nb:, 2, 0]
+        lowest = origin[nb:, 2] + np.minimum(corner, 0.0) - self._half_w * np.abs(rot[nb:, 2, 1]) \
+            - self._half_h * np.abs(rot[nb:, 2, 2])
+        if lowest.min() < self._ground_limit:
+            return False
+        axis = rot[:, :, 0]
+        points = np.empty((origin.shape[0] + 1, 3))  # (18, 3) chain points: tail, joints, head tip
+        points[:-1] = origin
+        points[-1] = origin[-1] + axis[-1] * self._lengths[-1]
+        spheres = self.spheres if spheres is None else self._sphere_rows(spheres)
+        if spheres.shape[0] and not self._clear_of(points, spheres):
+            return False
+        centres = origin + axis * self._half[:, None]
+        if not self._stable(points, self._mass @ centres, base_polygon):
+            return False
+        return not self._self_collides(rot, centres, origin, points)
+
+    def valid_many(self, q: FloatArray, spheres: FloatArray | None = None) -> FloatArray:
+        """(N,) bool :meth:`is_valid` of each row of ``q`` (N, 16) rad."""
+        q = np.asarray(q, dtype=float).reshape(-1, self.robot.n_joints)
+        return np.array([self.is_valid(row, spheres) for row in q], dtype=bool)
+
+    def explain(self, q: JointVector) -> validity.ConfigurationValidity:
+        """The full :func:`validity.check_configuration` of ``q`` with this instance's model
+        (diagnostics for a refused state; obstacles and the margin are not part of it)."""
+        return validity.check_configuration(self.robot, q, self._base, model=self.model)
+
+    # ---- steps -----------------------------------------------------------------------------
+
+    @staticmethod
+    def _sphere_rows(spheres: FloatArray | None) -> FloatArray:
+        if spheres is None:
+            return np.empty((0, 4))
+        rows = np.asarray(spheres, dtype=float).reshape(-1, 4)
+        if not np.all(np.isfinite(rows)) or np.any(rows[:, 3] <= 0.0):
+            raise ValueError(f"spheres must be finite [x, y, z, radius > 0] rows, got {rows!r}")
+        return rows
+
+    def _base_part(self, q: JointVector) -> tuple:
+        """Cached per joints 1..nb-1: link rotations (nb, 3, 3), origins (nb + 1, 3), the base
+        joints' polygon entry, and whether the base links' own non-adjacent pairs are free."""
+        nb = self._nb
+        key = q[: nb - 1].tobytes()
+        hit = self._base_cache.get(key)
+        if hit is not None:
+            return hit
+        robot = self.robot
+        rot = np.empty((nb, 3, 3))
+        rot[0] = self._base[:3, :3]
+        turns = axis_rotations(robot.joint_axes[: nb - 1], q[: nb - 1])
+        for i in range(1, nb):
+            rot[i] = rot[i - 1] @ turns[i - 1]
+        steps = rot[:, :, 0] * self._lengths[:nb, None]
+        origin = np.vstack((self._base[:3, 3], self._base[:3, 3] + np.cumsum(steps, axis=0)))
+        rot.setflags(write=False)
+        polygon = _polygon_entry(stability.support_polygon(robot, _pad_points(origin, robot)))
+        a, b = self._base_pairs[:, 0], self._base_pairs[:, 1]
+        centres = origin[:nb] + rot[:, :, 0] * self._half[:nb, None]
+        base_free = not np.any(_separating_gaps(rot, centres, self._half_extents, a, b) < -validity.CONTACT_TOL + _SLACK)
+        if len(self._base_cache) >= _CACHE_SIZE:
+            self._base_cache.clear()
+        hit = (rot, origin, polygon, base_free)
+        self._base_cache[key] = hit
+        return hit
+
+    def _forward(self, q: JointVector) -> tuple[FloatArray, FloatArray, tuple]:
+        """(17, 3, 3) link rotations, (17, 3) link origins (world), and the base's (polygon
+        entry, whether its own link pairs are free)."""
+        nb, n = self._nb, self.robot.n_links
+        base_rot, base_origin, polygon, base_free = self._base_part(q)
+        # Rodrigues, R = I + sin(q) K + (1 - cos(q)) K^2 with each joint's cross-product matrix K
+        angle = q[nb - 1 :, None, None]
+        turns = self._eye + np.sin(angle) * self._k[nb - 1 :] + (1.0 - np.cos(angle)) * self._k2[nb - 1 :]
+        rot = np.empty((n, 3, 3))
+        rot[:nb] = base_rot
+        r = base_rot[-1]
+        for i in range(nb, n):
+            r = r @ turns[i - nb]
+            rot[i] = r
+        origin = np.empty((n, 3))
+        origin[: nb + 1] = base_origin
+        origin[nb + 1 :] = base_origin[-1] + np.cumsum(rot[nb:-1, :, 0] * self._lengths[nb:-1, None], axis=0)
+        return rot, origin, (polygon, base_free)
+
+    def _clear_of(self, points: FloatArray, spheres: FloatArray) -> bool:
+        """d_min of Algorithm 1 (link segments (17,) against spheres (M,)) >= the clearance."""
+        start, seg = points[:-1], np.diff(points, axis=0)  # (17, 3)
+        rel = spheres[:, None, :3] - start  # (M, 17, 3)
+        t = np.clip(np.einsum("mkc,kc->mk", rel, seg) / np.einsum("kc,kc->k", seg, seg), 0.0, 1.0)
+        gap = rel - t[..., None] * seg
+        d = np.sqrt(np.einsum("mkc,mkc->mk", gap, gap))
+        ds = d - spheres[:, 3, None] - self.robot.envelope_radius - self.obstacle_tolerance
+        return bool(ds.min() >= self.obstacle_clearance + _SLACK)
+
+    def _stable(self, points: FloatArray, com: FloatArray, base_polygon: tuple) -> bool:
+        """CoM ground projection more than ``com_margin`` inside the support polygon."""
+        need = self.com_margin + _SLACK
+        xy = com[:2]
+        if _inner_margin(base_polygon, xy) > need:
+            return True  # the full polygon contains the base one
+        nb = self._nb
+        on_ground = np.flatnonzero(points[nb + 1 :, 2] <= self._contact_height)
+        if on_ground.size == 0:
+            entry = base_polygon
+        else:
+            ground = np.vstack((points[: nb + 1, :2], points[nb + 1 + on_ground, :2]))
+            key = ground.tobytes()
+            entry = self._polygon_cache.get(key)
+            if entry is None:
+                entry = _polygon_entry(stability.support_polygon(self.robot, _pad_points(ground, self.robot)))
+                if len(self._polygon_cache) >= _CACHE_SIZE:
+                    self._polygon_cache.clear()
+                self._polygon_cache[key] = entry
+        margin = _inner_margin(entry, xy)
+        if margin <= 0.0:  # outside or on the boundary: the true margin is <= 0
+            if need > 0.0:
+                return False
+            margin = float(stability.signed_margin(entry[0], xy))
+        return margin > need
+
+    def _self_collides(self, rot: FloatArray, centres: FloatArray, origin: FloatArray, points: FloatArray) -> bool:
+        """Whether two non-adjacent link boxes overlap by more than ``validity.CONTACT_TOL``."""
+        a, b = self._pa, self._pb
+        axis = rot[:, :, 0]
+        gap = centres[a] - centres[b]
+        near = np.flatnonzero(np.einsum("kc,kc->k", gap, gap) < self._reach**2)
+        if near.size == 0:
+            return False
+        a, b = a[near], b[near]
+        # each quarter of a link's capsule lies in a ball of radius l/8 + rho about its middle
+        balls = origin[:, None, :] + axis[:, None, :] * self._quarters  # (17, 4, 3)
+        diff = balls[a][:, :, None, :] - balls[b][:, None, :, :]  # (K, 4, 4, 3)
+        near = np.einsum("kijc,kijc->kij", diff, diff).reshape(a.shape[0], -1).min(axis=1) < self._ball_reach[near] ** 2
+        if not near.any():
+            return False
+        a, b = a[near], b[near]
+        d_axis = _segment_distances(points[a], points[a + 1], points[b], points[b + 1])
+        close = d_axis - 2.0 * self._rho < 0.0  # a capsule gap >= 0 means no box overlap
+        if not close.any():
+            return False
+        a, b = a[close], b[close]
+        gaps = _separating_gaps(rot, centres, self._half_extents, a, b)
+        return bool(np.any(gaps < -validity.CONTACT_TOL + _SLACK))
+
+
+def _pad_points(ground: FloatArray, robot: Robot) -> FloatArray:
+    """(18, 3) chain points whose ground contacts (``stability.ground_contact_mask``) are
+    exactly ``ground`` (K, 2 or 3): the base points first, the others at z = 0, the rest of
+    the chain high above the ground."""
+    pts = np.full((robot.n_links + 1, 3), 1.0)  # m: far above CONTACT_HEIGHT
+    k = ground.shape[0]
+    pts[:k, :2] = ground[:, :2]
+    pts[:k, 2] = 0.0
+    return pts
+
+
+def _polygon_entry(polygon: FloatArray) -> tuple:
+    """(polygon (K, 2), inward unit normals (K, 2) or None, offsets (K,)) of a CCW polygon."""
+    if polygon.shape[0] < 3:
+        return polygon, None, None
+    edge = np.roll(polygon, -1, axis=0) - polygon
+    normal = np.column_stack((-edge[:, 1], edge[:, 0])) / np.linalg.norm(edge, axis=1)[:, None]
+    return polygon, normal, np.einsum("kc,kc->k", normal, polygon)
+
+
+def _inner_margin(entry: tuple, xy: FloatArray) -> float:
+    """Distance of ``xy`` (2,) to the nearest edge line of the polygon: its distance to the
+    boundary when it is inside (> 0), <= 0 otherwise (-inf for a degenerate polygon)."""
+    _, normal, offset = entry
+    if normal is None:
+        return -math.inf
+    return float((normal @ xy - offset).min())
+
+
+def _unit_clip(x: FloatArray) -> FloatArray:
+    """``x`` clipped to [0, 1] (two ufunc calls: np.clip's wrapper costs more than the work)."""
+    return np.minimum(np.maximum(x, 0.0), 1.0)
+
+
+def _segment_distances(p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: FloatArray) -> FloatArray:
+    """(K,) distances between segments [p1, q1] and [p2, q2] (K, 3) (Ericson, Real-Time
+    Collision Detection, Sec. 5.1.9; the same clamping as ``validity``). The five dot products
+    come from one Gram matrix of (d1, d2, r); segments have positive lengths."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    v = np.stack((d1, d2, r), axis=1)  # (K, 3 vectors, 3)
+    g = v @ v.transpose(0, 2, 1)
+    a, b, c, e, f = g[:, 0, 0], g[:, 0, 1], g[:, 0, 2], g[:, 1, 1], g[:, 1, 2]
+    denom = a * e - b * b
+    skew = denom > _PARALLEL_TOL * a * e
+    # parallel axes: any s works; s = 0 and the clamping below find the closest pair
+    s = np.where(skew, _unit_clip((b * f - c * e) / np.where(skew, denom, 1.0)), 0.0)
+    t = (b * s + f) / e
+    s = np.where(t < 0.0, _unit_clip(-c / a), np.where(t > 1.0, _unit_clip((b - c) / a), s))
+    t = _unit_clip(t)
+    gap = r + s[:, None] * d1 - t[:, None] * d2
+    return np.sqrt((gap * gap).sum(axis=1))
+
+
+def _separating_gaps(rot: FloatArray, centres: FloatArray, half: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    """(K,) largest gap between boxes a and b (K,) over the 15 separating axes, m (Gottschalk's
+    OBB test): < 0 exactly when the boxes overlap, then by the overlap's depth or less.
+
+    Args:
+        rot: (17, 3, 3) box rotations; centres: (17, 3) box centres; half: (17, 3) half extents.
+    """
+    rot_a = rot[a]
+    r = np.swapaxes(rot_a, 1, 2) @ rot[b]  # (K, 3, 3) b's axes in a's frame
+    t = np.einsum("kci,kc->ki", rot_a, centres[b] - centres[a])  # (K, 3)
+    ha, hb = half[a], half[b]
+    ar = np.abs(r)
+    gap_a = np.abs(t) - ha - np.einsum("kij,kj->ki", ar, hb)
+    gap_b = np.abs(np.einsum("ki,kij->kj", t, r)) - np.einsum("ki,kij->kj", ha, ar) - hb
+    i1, i2 = _NEXT[:, None], _NEXT2[:, None]
+    j1, j2 = _NEXT[None, :], _NEXT2[None, :]
+    ii, jj = np.arange(3)[:, None], np.arange(3)[None, :]
+    centre_sep = np.abs(t[:, i2] * r[:, i1, jj] - t[:, i1] * r[:, i2, jj])
+    reach = ha[:, i1] * ar[:, i2, jj] + ha[:, i2] * ar[:, i1, jj] + hb[:, j1] * ar[:, ii, j2] + hb[:, j2] * ar[:, ii, j1]
+    sin2 = 1.0 - r * r
+    ok = sin2 > _PARALLEL_TOL
+    gap_x = np.where(ok, (centre_sep - reach) / np.sqrt(np.where(ok, sin2, 1.0)), -np.inf)
+    return np.maximum(np.maximum(gap_a.max(axis=1), gap_b.max(axis=1)), gap_x.reshape(len(a), 9).max(axis=1))

@@ -51,6 +51,9 @@ from .types import FloatArray, JointVector
 # m (or rad for limits): refusing-side slack that covers the round-off by which this module's
 # arithmetic may differ from validity's / stability's on the same state (~1e-16 m)
 _SLACK = 1e-12
+# relative area (2 A / span^2) below which a hull counts as a sliver: stability's own
+# degenerate handling (a segment) applies, as its SVD spread test would decide
+_SLIVER = 1e-6
 _CACHE_SIZE = 4096  # distinct bases / ground-point sets kept before a cache is cleared
 _PARALLEL_TOL = 1e-12  # as validity: sin^2 below which two axes count as parallel
 _NEXT = np.array([1, 2, 0])
@@ -253,7 +256,10 @@ class FastValidity:
             key = ground.tobytes()
             entry = self._polygon_cache.get(key)
             if entry is None:
-                entry = _polygon_entry(stability.support_polygon(self.robot, _pad_points(ground, self.robot)))
+                hull = _hull_ccw(ground)
+                if hull is None:  # (nearly) collinear: the stability module's own degenerate hull
+                    hull = stability.support_polygon(self.robot, _pad_points(ground, self.robot))
+                entry = _polygon_entry(hull)
                 if len(self._polygon_cache) >= _CACHE_SIZE:
                     self._polygon_cache.clear()
                 self._polygon_cache[key] = entry
@@ -300,22 +306,60 @@ def _pad_points(ground: FloatArray, robot: Robot) -> FloatArray:
     return pts
 
 
-def _polygon_entry(polygon: FloatArray) -> tuple:
-    """(polygon (K, 2), inward unit normals (K, 2) or None, offsets (K,)) of a CCW polygon."""
-    if polygon.shape[0] < 3:
-        return polygon, None, None
-    edge = np.roll(polygon, -1, axis=0) - polygon
-    normal = np.column_stack((-edge[:, 1], edge[:, 0])) / np.linalg.norm(edge, axis=1)[:, None]
-    return polygon, normal, np.einsum("kc,kc->k", normal, polygon)
+def _cross(o: tuple, a: tuple, b: tuple) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _hull_ccw(points: FloatArray) -> list[tuple] | None:
+    """Convex hull of (N, 2) points as a counter-clockwise list of (x, y) (Andrew's monotone
+    chain in plain Python, faster than Qhull's set-up for the <= 18 chain points); None when
+    it has fewer than 3 vertices or a sliver's area (left to ``stability.support_polygon``)."""
+    pts = sorted(set(map(tuple, points.tolist())))
+    if len(pts) < 3:
+        return None
+    lower: list[tuple] = []
+    for p in pts:
+        while len(lower) >= 2 and _cross(lower[-2], lower[-1], p) <= 0.0:
+            lower.pop()
+        lower.append(p)
+    upper: list[tuple] = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and _cross(upper[-2], upper[-1], p) <= 0.0:
+            upper.pop()
+        upper.append(p)
+    hull = lower[:-1] + upper[:-1]
+    if len(hull) < 3:
+        return None
+    xs, ys = [p[0] for p in hull], [p[1] for p in hull]
+    span = max(max(xs) - min(xs), max(ys) - min(ys))
+    area2 = sum(_cross(hull[0], hull[k], hull[k + 1]) for k in range(1, len(hull) - 1))
+    return hull if area2 > _SLIVER * span * span else None
+
+
+def _polygon_entry(polygon) -> tuple:
+    """(polygon (K, 2) array, edge lines [(n_x, n_y, offset), ...] with inward unit normals, or
+    None for a degenerate polygon) of a CCW polygon given as an array or a list of (x, y)."""
+    pts = polygon if isinstance(polygon, list) else np.asarray(polygon, dtype=float).tolist()
+    poly = np.array(pts, dtype=float).reshape(-1, 2)
+    if len(pts) < 3:
+        return poly, None
+    lines = []
+    for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1]):
+        ex, ey = x1 - x0, y1 - y0
+        norm = math.hypot(ex, ey)
+        nx, ny = -ey / norm, ex / norm
+        lines.append((nx, ny, nx * x0 + ny * y0))
+    return poly, lines
 
 
 def _inner_margin(entry: tuple, xy: FloatArray) -> float:
     """Distance of ``xy`` (2,) to the nearest edge line of the polygon: its distance to the
     boundary when it is inside (> 0), <= 0 otherwise (-inf for a degenerate polygon)."""
-    _, normal, offset = entry
-    if normal is None:
+    lines = entry[1]
+    if lines is None:
         return -math.inf
-    return float((normal @ xy - offset).min())
+    x, y = float(xy[0]), float(xy[1])
+    return min(nx * x + ny * y - off for nx, ny, off in lines)
 
 
 def _unit_clip(x: FloatArray) -> FloatArray:

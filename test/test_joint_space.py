@@ -1,0 +1,182 @@
+"""Joint-space planning with OMPL from the rest pose to goals the head path refuses.
+
+The paths are judged by the full validity check (validity.check_configuration, FCL and the
+hull), not by the fast check the planner used, at every waypoint and half-way between the
+states the planner checked along each segment.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from snake_head_planner import validity
+from snake_head_planner.fast_validity import FastValidity
+from snake_head_planner.joint_space import (
+    default_moving_joints,
+    grounded,
+    motion_step,
+    plan_joint_motion,
+    plan_joint_path,
+)
+from snake_head_planner.kinematics import chain_points
+from snake_head_planner.plan import plan_head_pose
+from snake_head_planner.trajectory import plan_trajectory, rest_state
+
+COM_MARGIN = 0.005  # m, the planner node's zmp_margin
+# Goals (head tip m, tangent) statically valid by plan_head_pose whose straight head path from
+# rest is refused as unstable: the first is reached by straight joint-space segments through
+# the lift-off state, the second needs RRTConnect after it.
+GOALS = {
+    "straight": ([-0.6049, 0.0409, 0.291], [-0.6443, -0.3762, -0.6659]),
+    "rrt": ([-0.7486, -0.184, 0.1778], [-0.6243, -0.7809, 0.0192]),
+}
+
+
+@pytest.fixture(scope="module")
+def checker(robot):
+    return FastValidity(robot, com_margin=COM_MARGIN)
+
+
+def _full_ok(robot, model, q):
+    v = validity.check_configuration(robot, q, model=model)
+    return v.valid and v.stability.margin > COM_MARGIN, v.reasons
+
+
+def _assert_dense_valid(robot, path, step):
+    model = validity.SelfCollisionModel(robot)
+    for q in path:
+        ok, why = _full_ok(robot, model, q)
+        assert ok, why
+    checked = 0
+    for a, b in zip(path[:-1], path[1:]):
+        count = max(1, math.ceil(np.linalg.norm(b - a) / step))
+        for u in (np.arange(count) + 0.5) / count:  # half-way between the planner's checks
+            ok, why = _full_ok(robot, model, a + u * (b - a))
+            assert ok, (u, why)
+            checked += 1
+    return checked
+
+
+@pytest.mark.parametrize("name", sorted(GOALS))
+def test_path_from_rest_to_a_goal_the_head_path_refuses(robot, checker, name):
+    position, tangent = GOALS[name]
+    rest = rest_state(robot)
+    assert plan_trajectory(robot, rest, position, tangent).reason_code == "unstable"
+    goal = plan_head_pose(robot, position, tangent)
+    assert goal.ok
+    assert grounded(robot, rest.q, COM_MARGIN)
+    path, info = plan_joint_motion(robot, rest.q, goal.q, checker.is_valid, com_margin=COM_MARGIN,
+                                   planning_time=30.0, seed=1)
+    assert info.ok, info.reason
+    assert np.array_equal(path[0], rest.q) and np.array_equal(path[-1], goal.q)
+    assert np.allclose(path[:, :7], rest.q[:7], atol=1e-9)  # the base stays on its arc
+    assert info.length == pytest.approx(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    # the head ends where plan_head_pose put it
+    assert np.allclose(chain_points(robot, path[-1])[-1], goal.link_points[-1], atol=1e-12)
+    assert _assert_dense_valid(robot, path, info.step) > 100
+
+
+def test_same_seed_same_path(robot, checker):
+    position, tangent = GOALS["rrt"]
+    goal = plan_head_pose(robot, position, tangent)
+    rest = rest_state(robot)
+    a, _ = plan_joint_motion(robot, rest.q, goal.q, checker.is_valid, com_margin=COM_MARGIN, planning_time=30.0, seed=1)
+    b, _ = plan_joint_motion(robot, rest.q, goal.q, checker.is_valid, com_margin=COM_MARGIN, planning_time=30.0, seed=1)
+    assert a is not None and np.array_equal(a, b)
+
+
+def test_no_path_within_a_tiny_budget(robot, checker):
+    # Straight from rest in nine joints: the straight segment lifts the flat upper part (unstable)
+    # and RRTConnect cannot cross the slab of stable flat states in a millisecond.
+    position, tangent = GOALS["straight"]
+    goal = plan_head_pose(robot, position, tangent)
+    path, info = plan_joint_path(robot, rest_state(robot).q, goal.q, checker.is_valid, planning_time=1e-3, seed=1)
+    assert path is None
+    assert info.status == "no_path"
+    assert "no joint-space path found in" in info.reason and "budget 0.001 s" in info.reason
+    assert 0.0 < info.seconds < 5.0
+
+
+def test_invalid_end_states_are_reported(robot, checker):
+    rest = rest_state(robot).q
+    below = rest.copy()
+    below[8] = -0.3  # joint_9 pitches the upper part into the ground
+    path, info = plan_joint_path(robot, below, rest, checker.is_valid, planning_time=0.1)
+    assert path is None and info.status == "invalid_start"
+    path, info = plan_joint_path(robot, rest, below, checker.is_valid, planning_time=0.1)
+    assert path is None and info.status == "invalid_goal"
+
+
+def test_bad_arguments_raise(robot, checker):
+    rest = rest_state(robot).q
+    moved_base = rest.copy()
+    moved_base[2] += 0.1
+    with pytest.raises(ValueError, match="joint_3 is held"):
+        plan_joint_path(robot, rest, moved_base, checker.is_valid)
+    for budget in (0.0, -1.0, float("nan"), 1e6):
+        with pytest.raises(ValueError, match="planning_time"):
+            plan_joint_path(robot, rest, rest, checker.is_valid, planning_time=budget)
+    with pytest.raises(ValueError, match="unknown planner"):
+        plan_joint_path(robot, rest, rest, checker.is_valid, planner="Dijkstra")
+    with pytest.raises(ValueError, match="resolution"):
+        plan_joint_path(robot, rest, rest, checker.is_valid, resolution=0.0)
+
+
+def test_motion_step_bounds_the_link_displacement(robot):
+    """No box corner moves more than the resolution between states one step apart (random
+    directions and configurations, corners from the link frames)."""
+    from snake_head_planner.kinematics import link_frames
+    from snake_head_planner.validity import box_corners
+
+    moving = np.array(default_moving_joints(robot))
+    step = motion_step(robot, moving, 0.002)
+    corners = box_corners(robot)
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for _ in range(300):
+        q = rng.uniform(robot.lower_limits, robot.upper_limits)
+        d = np.zeros(robot.n_joints)
+        d[moving] = rng.normal(size=moving.size)
+        d *= step / np.linalg.norm(d)
+        pts = [np.einsum("jab,jkb->jka", f[:, :3, :3], corners) + f[:, None, :3, 3] for f in link_frames(robot, np.stack((q, q + d)))]
+        worst = max(worst, float(np.linalg.norm(pts[1] - pts[0], axis=-1).max()))
+    assert 0.0002 < worst <= 0.002
+
+
+def test_no_leak_warnings_at_exit(tmp_path):
+    script = (
+        "from snake_head_planner.robot import load_robot\n"
+        "from snake_head_planner.joint_space import plan_joint_path\n"
+        "from snake_head_planner.trajectory import rest_state\n"
+        "r = load_robot(); q = rest_state(r).q; g = q.copy(); g[7] = 0.3\n"
+        "def valid(x):\n"
+        "    return abs(x[7] - 0.15) > 0.05 or x[9] > 0.2\n"
+        "path, info = plan_joint_path(r, q, g, valid, planning_time=2.0)\n"
+        "print(info.status)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
+    assert "leak" not in out.stderr, out.stderr
+
+
+@pytest.mark.parametrize("width, found", [(1.05, False), (0.0, True)])
+def test_a_band_one_step_wide_cannot_be_stepped_over(robot, width, found):
+    """Joint_10 must cross [0.1, 0.1 + width * step] rad to reach the goal; a band wider than
+    the motion step spans every dimension, so no valid path exists and none may be returned."""
+    rest = rest_state(robot).q
+    goal = rest.copy()
+    goal[9] = 0.5
+    step = motion_step(robot, default_moving_joints(robot), 0.002)
+
+    def valid(q):
+        return not (0.1 < q[9] < 0.1 + width * step)
+
+    path, info = plan_joint_path(robot, rest, goal, valid, planning_time=1.0, seed=2)
+    assert (path is not None) == found, info
+    assert info.step == step

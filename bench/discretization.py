@@ -125,9 +125,11 @@ def main() -> None:
     parser.add_argument("--goals", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ceilings", action="store_true", help="also study what bounds the hard-curve reduction")
+    parser.add_argument("--loose-head", action="store_true",
+                        help="head constraint off (tolerances 1 m / 180 deg): the fit before issue 11")
     args = parser.parse_args()
     robot = load_robot()
-    options = ModifiedOptions()
+    options = ModifiedOptions(head_tolerance=1.0, head_angle_tolerance=math.pi) if args.loose_head else ModifiedOptions()
     rng = np.random.default_rng(args.seed)
     p0 = base_arc(robot).end
     backbones = []
@@ -154,6 +156,7 @@ def main() -> None:
             "tip_lsq": head_errors(robot, bb, q_lsq),
             "valid_ct": check_configuration(robot, ct.q).valid, "valid_mod": check_configuration(robot, mod.q).valid,
             "over": info.first_link is not None, "ms": ms, "cpu_ms": cpu_ms,
+            "met": info.head_met, "refits": info.head_refits,
         })
         if ct.error >= HARD_E_NM:
             hard_cases.append((bb, samples, ct, info, q_lsq))
@@ -180,6 +183,21 @@ def main() -> None:
     line("plain LSQ, 9 upper joints (Eq. 17)", col["e_lsq"], col["tip_lsq"], None)
     line("modified (Eq. 17 as printed)", col["e_mod"], col["tip_mod"], col["valid_mod"])
     line("modified (s(t_m) convention)", col["e_mod_stm"], col["tip_mod"], col["valid_mod"])
+    met = col["met"]
+    tips, angles = col["tip_mod"][:, 0] * 1e3, col["tip_mod"][:, 1]
+    within = (tips <= options.head_tolerance * 1e3 + 1e-9) & (angles <= math.degrees(options.head_angle_tolerance) + 1e-9)
+    print()
+    print(f"head constraint (tolerance {options.head_tolerance * 1e3:g} mm / {math.degrees(options.head_angle_tolerance):g} deg): "
+          f"{met.sum()} met ({np.sum(within & met)} of them within tolerance measured on the chain), "
+          f"{(~met).sum()} head_unreachable; refits median {np.median(col['refits']):.0f}, max {col['refits'].max()}")
+    if (~met).any():
+        print(f"  unreachable misses: tip median {np.median(tips[~met]):.2f} mm, max {tips[~met].max():.1f} mm; "
+              f"angle median {np.median(angles[~met]):.2f} deg, max {angles[~met].max():.1f} deg")
+    if met.any():
+        e_met = col["e_mod_stm"][met]
+        red = col["e_ct"][met & hard] / col["e_mod_stm"][met & hard]
+        print(f"  met goals: E_nm (s(t_m)) median {np.median(e_met):.5f}, hard-curve reduction median "
+              f"{np.median(red) if red.size else float('nan'):.2f}x over {red.size} hard curves")
     print()
     print(f"modified-method latency: p50 {np.percentile(col['ms'], 50):.1f} ms, p95 {np.percentile(col['ms'], 95):.1f} ms, "
           f"max {col['ms'].max():.1f} ms; CPU time p50 {np.percentile(col['cpu_ms'], 50):.1f} ms, "

@@ -50,16 +50,67 @@ def test_first_link_over_threshold():
     assert first_link_over_threshold(energy, 10.0) is None
 
 
+# tolerances no fit misses: the head constraint never refits
+LOOSE_HEAD = dict(head_tolerance=1.0, head_angle_tolerance=math.pi)
+
+
 def test_never_worse_than_curvature_torsion_within_limits(robot, fits):
     """Where the curvature–torsion angles respect the joint limits, the modified fit's E_nm
-    (s(t_m) convention) is never larger (the bounded fit cannot use angles beyond 99°)."""
+    (s(t_m) convention) is never larger (the bounded fit cannot use angles beyond 99°) — with
+    the head free to miss its tolerance; the constraint may cost E_nm (the CT head misses)."""
     compared = 0
     for bb, samples, ct, mod, info in fits:
         if np.any(robot.limit_violation(ct.q) > 0):
             continue
         compared += 1
-        assert info.error_stm <= ct.error + 1e-12
+        _, loose = discretize_modified(robot, bb, samples, ModifiedOptions(**LOOSE_HEAD))
+        assert loose.error_stm <= ct.error + 1e-12
+        assert loose.head_refits == 0
     assert compared >= 20
+
+
+def _head_pose_errors(robot, bb, frames):
+    tip = chain_points_from_frames(robot, frames)[-1]
+    return float(np.linalg.norm(tip - bb.goal)), math.acos(np.clip(frames[-1, :3, 0] @ bb.tangent, -1.0, 1.0))
+
+
+def test_head_constraint_met_within_tolerance(robot, fits):
+    """Every fit that reports the head met is within 1 mm and 2 degrees, measured on its chain;
+    the reported errors are the chain's; most goals are met."""
+    options = ModifiedOptions()
+    met = 0
+    for bb, samples, ct, mod, info in fits:
+        tip, angle = _head_pose_errors(robot, bb, mod.frames)
+        assert info.head_error == pytest.approx(tip, abs=1e-12)
+        assert info.head_angle_error == pytest.approx(angle, abs=1e-9)
+        assert info.head_met == (tip <= options.head_tolerance and angle <= options.head_angle_tolerance)
+        met += info.head_met
+    assert met >= 0.8 * len(fits)
+
+
+def test_head_constraint_tightens_with_the_tolerance(robot, fits):
+    bb, samples, _, _, _ = next(f for f in fits if f[4].head_met)
+    _, tight = discretize_modified(robot, bb, samples, ModifiedOptions(head_tolerance=1e-4,
+                                                                       head_angle_tolerance=math.radians(0.2)))
+    if tight.head_met:
+        assert tight.head_error <= 1e-4 and tight.head_angle_error <= math.radians(0.2)
+
+
+def test_head_refused_when_the_chain_cannot_reach(robot, backbone):
+    """With joints limited to +-10 deg the nearly straight upper part cannot put its head on a
+    goal the backbone curls to: not met, and the misses are the chain's own."""
+    import dataclasses
+
+    stiff = dataclasses.replace(robot, lower_limits=np.full(robot.n_joints, -math.radians(10)),
+                                upper_limits=np.full(robot.n_joints, math.radians(10)))
+    samples = sample_backbone(stiff, backbone)
+    mod, info = discretize_modified(stiff, backbone, samples, gate=False)
+    tip, angle = _head_pose_errors(stiff, backbone, mod.frames)
+    assert not info.head_met
+    assert info.head_error == pytest.approx(tip, abs=1e-12) and tip > 0.05
+    assert info.head_angle_error == pytest.approx(angle, abs=1e-9)
+    assert info.head_refits >= 1
+    assert np.all(np.abs(mod.q[robot.n_base_links - 1 :]) <= math.radians(10) + 1e-9)
 
 
 def test_optimised_angles_respect_limits_and_base_is_untouched(robot, fits):
@@ -110,7 +161,7 @@ def test_head_tangent_term_turns_the_head_towards_r_a(robot, fits):
     bb, samples, ct, mod, info = fits[0]
     angles = []
     for weight in (0.0, 1.0, 5.0):
-        m, _ = discretize_modified(robot, bb, samples, ModifiedOptions(head_tangent_weight=weight))
+        m, _ = discretize_modified(robot, bb, samples, ModifiedOptions(head_tangent_weight=weight, **LOOSE_HEAD))
         angles.append(math.acos(np.clip(m.frames[-1, :3, 0] @ bb.tangent, -1, 1)))
     assert angles[2] <= angles[1] + 1e-9 and angles[1] <= angles[0] + 1e-9
     assert angles[2] < angles[0]
@@ -138,7 +189,8 @@ def test_any_window_size(robot, backbone, window):
 
 
 @pytest.mark.parametrize("kwargs", [{"energy_threshold": 0}, {"energy_threshold": math.nan}, {"window": 0},
-                                    {"window": 1.5}, {"head_tangent_weight": -1}])
+                                    {"window": 1.5}, {"head_tangent_weight": -1}, {"head_tolerance": 0},
+                                    {"head_angle_tolerance": -1.0}, {"head_tolerance": math.inf}])
 def test_bad_options(kwargs):
     with pytest.raises(ValueError):
         ModifiedOptions(**kwargs)
@@ -147,6 +199,15 @@ def test_bad_options(kwargs):
 def test_high_threshold_keeps_curvature_torsion(robot, backbone):
     samples = sample_backbone(robot, backbone)
     ct = discretize_curvature_torsion(robot, backbone, samples)
-    mod, info = discretize_modified(robot, backbone, samples, ModifiedOptions(energy_threshold=1e12))
+    mod, info = discretize_modified(robot, backbone, samples, ModifiedOptions(energy_threshold=1e12, **LOOSE_HEAD))
     assert mod.method == "curvature_torsion" and info.first_link is None
     np.testing.assert_array_equal(mod.q, ct.q)
+
+
+def test_below_threshold_the_head_constraint_still_optimises(robot, backbone):
+    """Curvature–torsion angles that miss the head pose are not kept below E_t."""
+    samples = sample_backbone(robot, backbone)
+    ct = discretize_curvature_torsion(robot, backbone, samples)
+    assert _head_pose_errors(robot, backbone, ct.frames)[0] > 1e-3
+    mod, info = discretize_modified(robot, backbone, samples, ModifiedOptions(energy_threshold=1e12))
+    assert mod.method == "modified" and info.head_met

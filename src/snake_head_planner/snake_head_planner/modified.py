@@ -14,6 +14,8 @@ ordered; ``t ≤ 1`` is a hinge penalty (a point past the end of the curve is pu
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,6 +42,11 @@ _KNOT_PAST_END_WEIGHT = 10.0
 _FTOL = 1e-8
 _XTOL = 1e-8
 _MAX_NFEV = 200
+# Head constraint continuation: each refit multiplies the pull of a missed head term by
+# _HEAD_GROWTH, at most _HEAD_STEPS times (5 -> 5 * 4^6 = 20480: a 1 mm miss then weighs as
+# much as 20 m of link end points off the curve, far beyond any E_nm trade)
+_HEAD_GROWTH = 4.0
+_HEAD_STEPS = 6
 
 
 @dataclass(frozen=True)
@@ -56,17 +63,25 @@ class ModifiedOptions:
     head_position_weight: float = 5.0
     head_tangent_weight: float = 1.0  # beyond the paper: head link along r_a (0 = paper)
     global_refine: bool = True  # beyond the paper: refit all windows together, from their result
-    midpoint_weight: float = 0.0  # beyond the paper: link midpoints onto their knot spans' middle
+    # the head pose as a constraint: a fit whose head tip misses the goal by more than
+    # head_tolerance (m) or whose head link is more than head_angle_tolerance (rad) off r_a is
+    # refitted with that pull 4x stronger, until met (see discretize_modified)
+    head_tolerance: float = 1e-3
+    head_angle_tolerance: float = math.radians(2.0)
 
     def __post_init__(self) -> None:
         if not (self.energy_threshold > 0 and np.isfinite(self.energy_threshold)):
             raise ValueError(f"energy threshold must be a positive number (1/m), got {self.energy_threshold}")
         if int(self.window) != self.window or self.window < 1:
             raise ValueError(f"window m0 must be a positive whole number of links, got {self.window}")
-        for name in ("head_position_weight", "head_tangent_weight", "midpoint_weight"):
+        for name in ("head_position_weight", "head_tangent_weight"):
             value = getattr(self, name)
             if not (value >= 0 and np.isfinite(value)):
                 raise ValueError(f"{name} must be >= 0, got {value}")
+        for name in ("head_tolerance", "head_angle_tolerance"):
+            value = getattr(self, name)
+            if not (value > 0 and np.isfinite(value)):
+                raise ValueError(f"{name} must be a positive number, got {value}")
 
 
 def first_link_over_threshold(local_energy: FloatArray, threshold: float) -> int | None:
@@ -100,18 +115,10 @@ def _window_fit(
         qq[joints] = x[:n]
         return qq, t_start + np.cumsum(x[n:])
 
-    # Residual points: chain combinations A @ pts against the curve at t_start + B @ δ, weighted.
-    # Rows: each link's end point at its knot; with midpoint_weight > 0 also each link's
-    # midpoint at the middle parameter of its knot span (keeps a chord from cutting a bend).
-    eye = np.eye(robot.n_links + 1)
-    tri = np.tril(np.ones((n, n)))  # t_i depends on δ_1..δ_i
-    tri_start = np.vstack((np.zeros((1, n)), tri[:-1]))  # t_{i-1}
-    a_rows, b_rows, w_rows = [eye[ends]], [tri], [np.ones(n)]
-    if options.midpoint_weight > 0:
-        a_rows.append(0.5 * (eye[ends - 1] + eye[ends]))
-        b_rows.append(0.5 * (tri_start + tri))
-        w_rows.append(np.full(n, options.midpoint_weight))
-    a_mat, b_mat, w_vec = np.vstack(a_rows), np.vstack(b_rows), np.concatenate(w_rows)[:, None]
+    # Residual points: chain combinations A @ pts (each link's end point) against the curve at
+    # their knots t_start + B @ δ.
+    a_mat = np.eye(robot.n_links + 1)[ends]
+    b_mat = np.tril(np.ones((n, n)))  # t_i depends on δ_1..δ_i
     n_pts = a_mat.shape[0]
     moves = np.arange(robot.n_links + 1)[None, :] > joints[:, None] + 1  # joint j moves points after it
 
@@ -121,7 +128,7 @@ def _window_fit(
         pts = chain_points_from_frames(robot, frames)
         tr = t_start + b_mat @ x[n:]
         tc = np.clip(tr, 0.0, 1.0)
-        res = [(w_vec * (a_mat @ pts - bezier.evaluate(ctrl, tc))).ravel()]
+        res = [(a_mat @ pts - bezier.evaluate(ctrl, tc)).ravel()]
         past = max(t[-1] - 1.0, 0.0)
         res.append([_KNOT_PAST_END_WEIGHT * past])
         head_axis = frames[-1, :3, 0]
@@ -134,9 +141,9 @@ def _window_fit(
         arm = pts[None, :, :] - pts[joints + 1][:, None, :]  # (n, 18, 3)
         dpts = cross(np.broadcast_to(omega[:, None, :], arm.shape), arm) * moves[..., None]
         jac = np.zeros((r.size, 2 * n))
-        jac[: 3 * n_pts, :n] = (w_vec[None] * (a_mat @ dpts)).transpose(1, 2, 0).reshape(3 * n_pts, n)
+        jac[: 3 * n_pts, :n] = (a_mat @ dpts).transpose(1, 2, 0).reshape(3 * n_pts, n)
         dc = bezier.evaluate(d1_ctrl, tc) * ((tr >= 0.0) & (tr <= 1.0))[:, None]  # dC/dt, (rows, 3)
-        jac[: 3 * n_pts, n:] = -(w_vec[..., None] * dc[:, :, None] * b_mat[:, None, :]).reshape(3 * n_pts, n)
+        jac[: 3 * n_pts, n:] = -(dc[:, :, None] * b_mat[:, None, :]).reshape(3 * n_pts, n)
         if past > 0:
             jac[3 * n_pts, n:] = _KNOT_PAST_END_WEIGHT
         if last:
@@ -183,6 +190,10 @@ class ModifiedResult:
     s_tm: float  # m, arc length from the tail to the last knot C(t_m)
     error_stm: float  # E_nm with L replaced by s(t_m) (Sec. 2.3.2)
     at_limit: tuple[str, ...]  # joints the optimiser left on a limit (bound active)
+    head_error: float = 0.0  # m, head tip to the goal point
+    head_angle_error: float = 0.0  # rad, head link axis to the goal tangent r_a
+    head_met: bool = True  # both within ModifiedOptions' head_tolerance / head_angle_tolerance
+    head_refits: int = 0  # continuation refits the head constraint took
 
 
 def discretize_modified(
@@ -211,7 +222,10 @@ def discretize_modified(
     energy = ct.local_energy  # Eq. (23), already computed with the curvature–torsion angles
     n_k = first_link_over_threshold(energy, options.energy_threshold)
     if n_k is None and gate:
-        return ct, ModifiedResult(None, np.empty(0), robot.total_length, ct.error, ())
+        tip, angle = _head_errors(robot, backbone, ct.frames)
+        if _head_ok(tip, angle, options):
+            return ct, ModifiedResult(None, np.empty(0), robot.total_length, ct.error, (), tip, angle, True)
+        # the head pose is a constraint: optimise even below E_t when the angles miss it
     nb = robot.n_base_links
     n_k = nb + 1 if n_k is None else n_k
     n_k = max(n_k, nb + 1)  # the base arc is exact for curvature–torsion; windows start upstairs
@@ -221,43 +235,21 @@ def discretize_modified(
         if warm.shape != q.shape or not np.all(np.isfinite(warm)):
             raise ValueError(f"initial_q must be {q.shape[0]} finite joint angles, got shape {warm.shape}")
         q[n_k - 2 :] = warm[n_k - 2 :]
-    ctrl = backbone.control_points
-    # initial knots: the curve parameters at the chain's own arc lengths s_i; knot k of
-    # samples.knot_parameters sits at s_{nb + k}
-    knots0 = samples.knot_parameters
-    start_link = n_k
-    t_first = t_start = float(samples.knot_parameters[start_link - 1 - nb])
-    knots = []
-    if initial_q is not None and options.global_refine:
-        # a warm start (the previous keyframe, the previous avoidance candidate) already is
-        # the initial guess the windows exist to provide: go straight to the joint fit
-        start_link = robot.n_links + 1
-        knots = list(np.maximum.accumulate(np.maximum(knots0[n_k - nb :], t_first)))
-    while start_link <= robot.n_links:
-        stop = min(start_link + options.window - 1, robot.n_links)
-        links = range(start_link, stop + 1)
-        is_last = stop == robot.n_links
-        guess = knots0[start_link - nb : stop - nb + 1]
-        guess = np.maximum.accumulate(np.maximum(guess, t_start))
-        q, t = _window_fit(robot, ctrl, q, links, t_start, guess,
-                           backbone.goal if is_last else None, backbone.tangent if is_last else None, options)
-        knots.extend(t.tolist())
-        t_start = float(t[-1])
-        start_link = stop + 1
+    q, knots, t_first = _windows(robot, backbone, samples, options, q, n_k, warm_start=initial_q is not None)
     if options.global_refine:
         # greedy windows cannot undo the drift of early ones; one joint fit of every optimised
         # link from the windows' result removes it (the head terms then reach the goal)
-        q, t = _window_fit(robot, ctrl, q, range(n_k, robot.n_links + 1), t_first, np.array(knots),
-                           backbone.goal, backbone.tangent, options)
-        knots = t.tolist()
+        q, knots = _window_fit(robot, backbone.control_points, q, range(n_k, robot.n_links + 1), t_first,
+                               np.array(knots), backbone.goal, backbone.tangent, options)
     best = _scored(robot, backbone, samples, q, np.array(knots), n_k)
     if best[2] > ct.error and options.global_refine:
         # rare (about 1 goal in 300): the windows led the fit into a worse basin than the
         # curvature-torsion angles themselves; refit everything from those angles instead
-        q2, t2 = _window_fit(robot, ctrl, ct.q.copy(), range(n_k, robot.n_links + 1), t_first,
+        q2, t2 = _window_fit(robot, backbone.control_points, ct.q.copy(), range(n_k, robot.n_links + 1), t_first,
                              samples.knot_parameters[n_k - nb :], backbone.goal, backbone.tangent, options)
         other = _scored(robot, backbone, samples, q2, t2, n_k)
         best = min(best, other, key=lambda c: c[2])
+    best, tip, angle, refits = _meet_head(robot, backbone, samples, options, best, n_k, t_first)
     q, knots, error_stm, frames, s_tm = best
     tol = JOINT_LIMIT_TOL  # a bound the fit ended on counts as active
     at_limit = tuple(robot.joint_names[j] for j in range(n_k - 2, robot.n_joints)
@@ -269,7 +261,72 @@ def discretize_modified(
         local_energy=energy,
         frames=frames,
     )
-    return disc, ModifiedResult(n_k, knots, s_tm, error_stm, at_limit)
+    return disc, ModifiedResult(n_k, knots, s_tm, error_stm, at_limit, tip, angle, _head_ok(tip, angle, options), refits)
+
+
+def _windows(robot, backbone, samples, options, q, n_k, warm_start):
+    """Fit windows of m0 links in turn from link n_k: (q, knots of links n_k..17, t of the
+    first fitted link's start). With a warm start (and global_refine) only the knots."""
+    nb = robot.n_base_links
+    knots0 = samples.knot_parameters  # knot k sits at s_{nb + k}
+    start_link = n_k
+    t_first = t_start = float(knots0[start_link - 1 - nb])
+    knots = []
+    if warm_start and options.global_refine:
+        # a warm start (the previous keyframe, the previous avoidance candidate) already is
+        # the initial guess the windows exist to provide: go straight to the joint fit
+        return q, list(np.maximum.accumulate(np.maximum(knots0[n_k - nb :], t_first))), t_first
+    while start_link <= robot.n_links:
+        stop = min(start_link + options.window - 1, robot.n_links)
+        is_last = stop == robot.n_links
+        guess = np.maximum.accumulate(np.maximum(knots0[start_link - nb : stop - nb + 1], t_start))
+        q, t = _window_fit(robot, backbone.control_points, q, range(start_link, stop + 1), t_start, guess,
+                           backbone.goal if is_last else None, backbone.tangent if is_last else None, options)
+        knots.extend(t.tolist())
+        t_start = float(t[-1])
+        start_link = stop + 1
+    return q, knots, t_first
+
+
+def _head_errors(robot: Robot, backbone: Backbone, frames: FloatArray) -> tuple[float, float]:
+    """(head tip to goal, m; head link to r_a, rad) of link frames (17, 4, 4)."""
+    tip = frames[-1, :3, 3] + frames[-1, :3, 0] * robot.link_lengths[-1]
+    angle = math.acos(float(np.clip(frames[-1, :3, 0] @ backbone.tangent, -1.0, 1.0)))
+    return float(np.linalg.norm(tip - backbone.goal)), angle
+
+
+def _head_ok(tip: float, angle: float, options: ModifiedOptions) -> bool:
+    return tip <= options.head_tolerance and angle <= options.head_angle_tolerance
+
+
+def _meet_head(robot, backbone, samples, options, best, n_k, t_first):
+    """The head pose as a constraint, by continuation on the joint fit's penalty weights.
+
+    While the head tip misses the goal by more than ``head_tolerance`` (or the head link
+    r_a by more than ``head_angle_tolerance``), the fit of every optimised link is redone
+    from the last one with that term's weight multiplied by _HEAD_GROWTH: each refit gives
+    up only as much E_nm as the stronger pull needs, and the first fit within tolerance is
+    kept (a quadratic penalty's minimiser approaches the constrained minimum of E_nm as the
+    weight grows). Returns (scored fit, tip error m, angle error rad, refits); when no
+    weight meets the tolerance, the last fit (the closest the joint limits allow).
+    """
+    tip, angle = _head_errors(robot, backbone, best[3])
+    w_pos, w_tan = options.head_position_weight, options.head_tangent_weight
+    refits = 0
+    while not _head_ok(tip, angle, options) and refits < _HEAD_STEPS:
+        grow_pos = tip > options.head_tolerance and w_pos > 0.0
+        grow_tan = angle > options.head_angle_tolerance and w_tan > 0.0
+        if not (grow_pos or grow_tan):
+            break  # the missed term is switched off (weight 0): nothing to strengthen
+        w_pos *= _HEAD_GROWTH if grow_pos else 1.0
+        w_tan *= _HEAD_GROWTH if grow_tan else 1.0
+        stronger = dataclasses.replace(options, head_position_weight=w_pos, head_tangent_weight=w_tan)
+        q, t = _window_fit(robot, backbone.control_points, best[0], range(n_k, robot.n_links + 1), t_first,
+                           best[1], backbone.goal, backbone.tangent, stronger)
+        best = _scored(robot, backbone, samples, q, t, n_k)
+        tip, angle = _head_errors(robot, backbone, best[3])
+        refits += 1
+    return best, tip, angle, refits
 
 
 def _scored(robot: Robot, backbone: Backbone, samples: BackboneSamples, q: JointVector, knots: FloatArray, n_k: int):

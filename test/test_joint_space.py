@@ -17,6 +17,7 @@ import pytest
 from snake_head_planner import validity
 from snake_head_planner.fast_validity import FastValidity
 from snake_head_planner.joint_space import (
+    DEFAULT_RESOLUTION,
     default_moving_joints,
     grounded,
     motion_step,
@@ -172,7 +173,7 @@ def test_a_band_one_step_wide_cannot_be_stepped_over(robot, width, found):
     rest = rest_state(robot).q
     goal = rest.copy()
     goal[9] = 0.5
-    step = motion_step(robot, default_moving_joints(robot), 0.002)
+    step = motion_step(robot, default_moving_joints(robot), DEFAULT_RESOLUTION)
 
     def valid(q):
         return not (0.1 < q[9] < 0.1 + width * step)

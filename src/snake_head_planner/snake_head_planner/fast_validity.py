@@ -105,7 +105,8 @@ class FastValidity:
         if self._base.shape != (4, 4):
             raise ValueError(f"base_frame must be (4, 4), got shape {self._base.shape}")
         n, nb = robot.n_links, robot.n_base_links
-        self._nb = nb
+        self._nb, self._n = nb, n
+        self._shape = (robot.n_joints,)
         self._lengths = np.array(robot.link_lengths, dtype=float)
         self._half = 0.5 * self._lengths
         self._lower = robot.lower_limits - self.joint_limit_tolerance
@@ -121,7 +122,8 @@ class FastValidity:
         self._base_pairs = pairs[~upper]
         self._reach = self._half[self._pa] + self._half[self._pb] + 2.0 * self._rho  # centre bound, m
         self._quarters = (np.arange(1, 8, 2) / 8.0)[None, :, None] * self._lengths[:, None, None]  # (17, 4, 1)
-        self._ball_reach = (self._lengths[self._pa] + self._lengths[self._pb]) / 8.0 + 2.0 * self._rho
+        self._reach2 = self._reach**2
+        self._ball_reach2 = ((self._lengths[self._pa] + self._lengths[self._pb]) / 8.0 + 2.0 * self._rho) ** 2
         self._ground_limit = robot.ground_z - self.ground_tolerance + _SLACK  # lowest corner z allowed
         self._contact_height = stability.CONTACT_HEIGHT - _SLACK  # fewer contacts = smaller polygon
         u = robot.joint_axes
@@ -139,7 +141,7 @@ class FastValidity:
         """Whether joint angles ``q`` (16,) rad are valid; ``spheres`` (M, 4) m replace the
         default obstacles (an empty array: none). Non-finite or misshapen ``q``: False."""
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.robot.n_joints,) or not np.all(np.isfinite(q)):
+        if q.shape != self._shape or not np.isfinite(q).all():
             return False
         if (q < self._lower).any() or (q > self._upper).any():
             return False
@@ -215,7 +217,7 @@ class FastValidity:
     def _forward(self, q: JointVector) -> tuple[FloatArray, FloatArray, tuple]:
         """(17, 3, 3) link rotations, (17, 3) link origins (world), and the base's (polygon
         entry, whether its own link pairs are free)."""
-        nb, n = self._nb, self.robot.n_links
+        nb, n = self._nb, self._n
         base_rot, base_origin, polygon, base_free = self._base_part(q)
         # Rodrigues, R = I + sin(q) K + (1 - cos(q)) K^2 with each joint's cross-product matrix K
         angle = q[nb - 1 :, None, None]
@@ -267,7 +269,7 @@ class FastValidity:
         if margin <= 0.0:  # outside or on the boundary: the true margin is <= 0
             if need > 0.0:
                 return False
-            margin = float(stability.signed_margin(entry[0], xy))
+            margin = float(stability.signed_margin(np.asarray(entry[0], dtype=float).reshape(-1, 2), xy))
         return margin > need
 
     def _self_collides(self, rot: FloatArray, centres: FloatArray, origin: FloatArray, points: FloatArray) -> bool:
@@ -275,14 +277,14 @@ class FastValidity:
         a, b = self._pa, self._pb
         axis = rot[:, :, 0]
         gap = centres[a] - centres[b]
-        near = np.flatnonzero(np.einsum("kc,kc->k", gap, gap) < self._reach**2)
+        near = np.flatnonzero(np.einsum("kc,kc->k", gap, gap) < self._reach2)
         if near.size == 0:
             return False
         a, b = a[near], b[near]
         # each quarter of a link's capsule lies in a ball of radius l/8 + rho about its middle
         balls = origin[:, None, :] + axis[:, None, :] * self._quarters  # (17, 4, 3)
         diff = balls[a][:, :, None, :] - balls[b][:, None, :, :]  # (K, 4, 4, 3)
-        near = np.einsum("kijc,kijc->kij", diff, diff).reshape(a.shape[0], -1).min(axis=1) < self._ball_reach[near] ** 2
+        near = np.einsum("kijc,kijc->kij", diff, diff).reshape(a.shape[0], -1).min(axis=1) < self._ball_reach2[near]
         if not near.any():
             return False
         a, b = a[near], b[near]
@@ -306,10 +308,6 @@ def _pad_points(ground: FloatArray, robot: Robot) -> FloatArray:
     return pts
 
 
-def _cross(o: tuple, a: tuple, b: tuple) -> float:
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-
 def _hull_ccw(points: FloatArray) -> list[tuple] | None:
     """Convex hull of (N, 2) points as a counter-clockwise list of (x, y) (Andrew's monotone
     chain in plain Python, faster than Qhull's set-up for the <= 18 chain points); None when
@@ -317,39 +315,39 @@ def _hull_ccw(points: FloatArray) -> list[tuple] | None:
     pts = sorted(set(map(tuple, points.tolist())))
     if len(pts) < 3:
         return None
-    lower: list[tuple] = []
-    for p in pts:
-        while len(lower) >= 2 and _cross(lower[-2], lower[-1], p) <= 0.0:
-            lower.pop()
-        lower.append(p)
-    upper: list[tuple] = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and _cross(upper[-2], upper[-1], p) <= 0.0:
-            upper.pop()
-        upper.append(p)
-    hull = lower[:-1] + upper[:-1]
+    chains = []
+    for seq in (pts, pts[::-1]):
+        chain: list[tuple] = []
+        for px, py in seq:
+            while len(chain) >= 2:
+                (ox, oy), (ax, ay) = chain[-2], chain[-1]
+                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > 0.0:
+                    break
+                chain.pop()
+            chain.append((px, py))
+        chains.append(chain[:-1])
+    hull = chains[0] + chains[1]
     if len(hull) < 3:
         return None
     xs, ys = [p[0] for p in hull], [p[1] for p in hull]
     span = max(max(xs) - min(xs), max(ys) - min(ys))
-    area2 = sum(_cross(hull[0], hull[k], hull[k + 1]) for k in range(1, len(hull) - 1))
+    area2 = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(hull, hull[1:] + hull[:1]))
     return hull if area2 > _SLIVER * span * span else None
 
 
 def _polygon_entry(polygon) -> tuple:
-    """(polygon (K, 2) array, edge lines [(n_x, n_y, offset), ...] with inward unit normals, or
-    None for a degenerate polygon) of a CCW polygon given as an array or a list of (x, y)."""
+    """(polygon (K, 2) array or list of (x, y), edge lines [(n_x, n_y, offset), ...] with inward
+    unit normals, or None for a degenerate polygon) of a CCW polygon."""
     pts = polygon if isinstance(polygon, list) else np.asarray(polygon, dtype=float).tolist()
-    poly = np.array(pts, dtype=float).reshape(-1, 2)
     if len(pts) < 3:
-        return poly, None
+        return polygon, None
     lines = []
     for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1]):
         ex, ey = x1 - x0, y1 - y0
         norm = math.hypot(ex, ey)
         nx, ny = -ey / norm, ex / norm
         lines.append((nx, ny, nx * x0 + ny * y0))
-    return poly, lines
+    return polygon, lines
 
 
 def _inner_margin(entry: tuple, xy: FloatArray) -> float:

@@ -50,12 +50,17 @@ from .types import FloatArray, JointVector
 
 PLANNERS = ("RRTConnect", "RRT", "BKPIECE1", "LBKPIECE1", "KPIECE1", "PRM")
 DEFAULT_PLANNER = "RRTConnect"
-DEFAULT_RESOLUTION = 0.002  # m, largest link-point displacement between checked states
+# m, largest link-point displacement between checked states: half the smallest feature a motion
+# must not jump, 1 cm (the 43 mm link section, the paper's 5 cm spheres are far larger; the
+# timed trajectory's dense check looks again). bench/reach.py: 2 mm costs 2x the time of 5 mm.
+DEFAULT_RESOLUTION = 0.005
 DEFAULT_PLANNING_TIME = 2.0  # s
 # rad: held joints of start and goal may differ by round-off (the base arc discretized once per
 # plan and once for the rest pose agree to ~1e-16 rad); the path's last state is the goal itself
 _HELD_TOL = 1e-9
+_MIN_SOLVE_TIME = 1e-3  # s, what the sampling planner gets when the straight check used the budget
 _LIFT_SAMPLES = 2000  # yaw configurations drawn for a lift-off state
+_LIFT_TRIES = 8  # lift-off states tried for a straight lift to the goal
 _LIFT_EXTRA = 0.01  # m of CoM margin beyond the validity's, room for the CoM to move while lifting
 
 
@@ -157,7 +162,8 @@ def plan_joint_path(
         moving_joints: 0-based indices of the joints planned for (default
             :func:`default_moving_joints`); the others are held at the start's values and
             must equal the goal's (to 1e-9 rad).
-        planning_time: s, budget for planning and simplification together.
+        planning_time: s, wall-clock budget of the straight-segment check and the sampling
+            planner together (the shortcut after it is bounded by its step count, ~0.1-0.5 s).
         seed: OMPL's random seed (same seed, same machine load: same path for RRTConnect).
         planner: one of :data:`PLANNERS`.
         resolution: m, largest link-point displacement between checked states (see
@@ -185,7 +191,7 @@ def plan_joint_path(
         q[idx] = values
         try:
             return bool(is_valid(q))
-        except (ValueError, ArithmeticError, IndexError):  # a checker that fails refuses the state
+        except (ValueError, TypeError, ArithmeticError, IndexError):  # a failing checker refuses the state
             return False
 
     def info(status: str, reason: str, simplify: float = 0.0, length: float = 0.0) -> JointPathInfo:
@@ -195,19 +201,15 @@ def plan_joint_path(
         return None, info("invalid_start", "the start configuration is not valid")
     if not full_valid(goal[idx]):
         return None, info("invalid_goal", "the goal configuration is not valid")
-    if segment_valid(start, goal, step, is_valid_counted(full_valid, start, idx)):
+    if segment_valid(start, goal, step, lambda q: full_valid(q[idx])):
         return np.stack((start, goal)), info("ok", "", 0.0, float(np.linalg.norm(goal - start)))
-    path, simplify = _solve(robot, start, goal, idx, full_valid, planning_time, seed, planner, step)
+    left = max(planning_time - (time.perf_counter() - t0), _MIN_SOLVE_TIME)
+    path, simplify = _solve(robot, start, goal, idx, full_valid, left, seed, planner, step)
     if path is None:
         spent = time.perf_counter() - t0
         return None, info("no_path", f"no joint-space path found in {spent:.2f} s (budget {planning_time:.3g} s)")
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     return path, info("ok", "", simplify, length)
-
-
-def is_valid_counted(full_valid, start: JointVector, idx: FloatArray) -> Callable[[JointVector], bool]:
-    """A whole-vector check through ``full_valid`` (which takes the moving joints' values)."""
-    return lambda q: full_valid(q[idx])
 
 
 def segment_valid(a: JointVector, b: JointVector, step: float, is_valid: Callable[[JointVector], bool]) -> bool:
@@ -293,23 +295,25 @@ def grounded(robot: Robot, q: JointVector, com_margin: float) -> bool:
     return on_ground and float(base_polygon_margins(robot, q[None])[0]) <= com_margin
 
 
-def lift_off_state(
+def lift_off_states(
     robot: Robot, start_q: JointVector, goal_q: JointVector, is_valid: Callable[[JointVector], bool],
-    com_margin: float, seed: int, samples: int = _LIFT_SAMPLES,
-) -> JointVector | None:
-    """A valid state with the start's pitch joints (the upper part as flat as at the start) and
-    sampled upper yaw joints whose CoM is ``com_margin + _LIFT_EXTRA`` inside the base joints'
-    polygon, nearest the goal's yaw angles; None if none of ``samples`` qualifies."""
+    com_margin: float, seed: int, count: int = _LIFT_TRIES, samples: int = _LIFT_SAMPLES,
+) -> list[JointVector]:
+    """Up to ``count`` valid states with the start's pitch joints (the upper part as flat as at
+    the start) and sampled upper yaw joints whose CoM is ``com_margin + _LIFT_EXTRA`` inside
+    the base joints' polygon, nearest the goal's yaw angles first (of ``samples`` drawn)."""
     rng = np.random.default_rng(seed)
     yaw = np.array([j for j in default_moving_joints(robot) if robot.joint_types[j] == "yaw"])
     q = np.tile(np.asarray(start_q, dtype=float), (samples, 1))
     q[:, yaw] = rng.uniform(robot.lower_limits[yaw], robot.upper_limits[yaw], (samples, yaw.size))
-    keep = base_polygon_margins(robot, q) > com_margin + _LIFT_EXTRA
-    q = q[keep]
+    q = q[base_polygon_margins(robot, q) > com_margin + _LIFT_EXTRA]
+    out = []
     for row in q[np.argsort(np.linalg.norm(q[:, yaw] - np.asarray(goal_q)[yaw], axis=1))]:
+        if len(out) == count:
+            break
         if is_valid(row):
-            return row
-    return None
+            out.append(row)
+    return out
 
 
 def plan_joint_motion(
@@ -329,18 +333,23 @@ def plan_joint_motion(
     lifted state near the start is stable and the stable flat states are a thin slab (chain
     points within ``stability.CONTACT_HEIGHT`` of the ground) that random sampling never
     hits. Then the motion goes in two phases: the yaw joints alone swing the flat upper part
-    to a :func:`lift_off_state` (pitch held, a 5-D plan), and from there all nine joints
-    lift it to the goal. ``com_margin`` is the validity's CoM margin (m).
+    to one of the :func:`lift_off_states` (pitch held, a 5-D plan) — the first from which a
+    straight lift reaches the goal, else the nearest —, and from there all nine joints lift it
+    to the goal. ``com_margin`` is the validity's CoM margin (m).
     """
     t0 = time.perf_counter()
     start = np.asarray(start_q, dtype=float)
     if not grounded(robot, start, com_margin):
         return plan_joint_path(robot, start, goal_q, is_valid, None, planning_time, seed, planner, resolution)
-    mid = lift_off_state(robot, start, goal_q, is_valid, com_margin, seed)
-    if mid is None:
+    candidates = lift_off_states(robot, start, goal_q, is_valid, com_margin, seed)
+    if not candidates:
         step = motion_step(robot, default_moving_joints(robot), resolution)
         return None, JointPathInfo("no_path", "no valid lift-off state: the flat upper part cannot be swung "
                                    "over the base", planner, time.perf_counter() - t0, 0.0, step, 0, 0.0)
+    # a lift-off state from which the goal is a straight lift spares the sampling planner
+    step = motion_step(robot, default_moving_joints(robot), resolution)
+    goal = np.asarray(goal_q, dtype=float)
+    mid = next((c for c in candidates if segment_valid(c, goal, step, is_valid)), candidates[0])
     yaw = [j for j in default_moving_joints(robot) if robot.joint_types[j] == "yaw"]
     first, a = plan_joint_path(robot, start, mid, is_valid, yaw, planning_time, seed, planner, resolution)
     left = planning_time - (time.perf_counter() - t0)

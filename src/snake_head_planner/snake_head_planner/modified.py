@@ -250,6 +250,20 @@ def discretize_modified(
         other = _scored(robot, backbone, samples, q2, t2, n_k)
         best = min(best, other, key=lambda c: c[2])
     best, tip, angle, refits = _meet_head(robot, backbone, samples, options, best, n_k, t_first)
+    if not _head_ok(tip, angle, options) and options.global_refine:
+        # the continuation can stall in the basin the E_nm fit chose (about 1 miss in 4 in
+        # bench/discretization.py): one more fit at the strongest pull from the
+        # curvature-torsion angles (clipped to the limits)
+        strong = dataclasses.replace(options, head_position_weight=options.head_position_weight * _HEAD_GROWTH**_HEAD_STEPS,
+                                     head_tangent_weight=options.head_tangent_weight * _HEAD_GROWTH**_HEAD_STEPS)
+        q3, t3 = _window_fit(robot, backbone.control_points, np.clip(ct.q, robot.lower_limits, robot.upper_limits),
+                             range(n_k, robot.n_links + 1), t_first, samples.knot_parameters[n_k - nb :],
+                             backbone.goal, backbone.tangent, strong)
+        alt = _scored(robot, backbone, samples, q3, t3, n_k)
+        alt_tip, alt_angle = _head_errors(robot, backbone, alt[3])
+        refits += 1
+        if _head_ok(alt_tip, alt_angle, options):
+            best, tip, angle = alt, alt_tip, alt_angle
     q, knots, error_stm, frames, s_tm = best
     tol = JOINT_LIMIT_TOL  # a bound the fit ended on counts as active
     at_limit = tuple(robot.joint_names[j] for j in range(n_k - 2, robot.n_joints)

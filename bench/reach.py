@@ -1,0 +1,150 @@
+"""Reach from the rest pose: fast vs full state validity, OMPL joint-space paths, planners.
+
+Not a test: `./dev run python bench/reach.py [--goals 200] [--seed 0] [--planning-time 2]
+[--compare 30] [--planners RRTConnect,BKPIECE1,LBKPIECE1,KPIECE1,RRT] [--resolution 0.005]`.
+
+Goals: head tip 0.3-0.72 m from P0 (upper half space), random tangents, kept when
+`plan_head_pose` calls them valid (limits, self-collision, ground, CoM inside the support).
+For each: the straight head path from rest (`trajectory.plan_trajectory`, today's pipeline)
+and the joint-space path (`joint_space.plan_joint_motion` with `FastValidity` and the node's
+5 mm CoM margin). The path is not yet time-scaled or tracked in the sim: that comes with the
+pipeline integration (issue 11, phase 2).
+
+1. per-state validity time, fast vs `validity.check_configuration`, on states sampled as in
+   test/test_fast_validity.py (around rest, curled, anything), split by the answer;
+2. OMPL success and time from rest over all goals with the default planner;
+3. a planner comparison on the first `--compare` goals.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+from snake_head_planner import validity
+from snake_head_planner.backbone import base_arc
+from snake_head_planner.discretization import rest_joint_positions
+from snake_head_planner.fast_validity import FastValidity
+from snake_head_planner.joint_space import DEFAULT_PLANNER, DEFAULT_RESOLUTION, plan_joint_motion
+from snake_head_planner.plan import plan_head_pose
+from snake_head_planner.robot import load_robot
+from snake_head_planner.trajectory import plan_trajectory, rest_state
+
+COM_MARGIN = 0.005  # m, config/planner.yaml zmp_margin
+
+
+def random_goals(robot, rng, n):
+    """(position, tangent, plan) of n goals valid by plan_head_pose and with the CoM more than
+    the node's margin inside the support (the trajectory refuses the others' goal state)."""
+    p0 = base_arc(robot).end
+    margin = FastValidity(robot, com_margin=COM_MARGIN)
+    out, drawn = [], 0
+    with tqdm(total=n, desc="goals", file=sys.stderr) as bar:
+        while len(out) < n:
+            drawn += 1
+            rho, az, el = rng.uniform(0.3, 0.72), rng.uniform(0, 2 * np.pi), rng.uniform(0.05, np.pi / 2)
+            goal = p0 + rho * np.array([np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), np.sin(el)])
+            tangent = rng.normal(size=3)
+            tangent /= np.linalg.norm(tangent)
+            plan = plan_head_pose(robot, goal, tangent)
+            if plan.ok and margin.is_valid(plan.q):
+                out.append((goal, tangent, plan))
+                bar.update()
+    return out, drawn
+
+
+def validity_timing(robot, rng, n=3000):
+    rest = rest_joint_positions(robot)
+    q = np.tile(rest, (n, 1))
+    k = n // 3
+    q[:k, 7:] += rng.uniform(-1, 1, (k, 9)) * rng.uniform(0, 1, (k, 1)) ** 2 * 1.7
+    q[k : 2 * k, 7:] = rng.uniform(-1, 1, (k, 9)) * robot.upper_limits[7:]
+    q[2 * k :, 7:] += rng.uniform(-1, 1, (n - 2 * k, 9)) * 0.6
+    fast = FastValidity(robot, com_margin=0.0)
+    model = validity.SelfCollisionModel(robot)
+    for row in q[:50]:  # warm-up: caches, imports
+        fast.is_valid(row)
+    t_fast, t_full, answer = [], [], []
+    for row in tqdm(q, desc="validity timing", file=sys.stderr):
+        t0 = time.process_time()
+        ok = fast.is_valid(row)
+        t1 = time.process_time()
+        full = validity.check_configuration(robot, row, model=model).valid
+        t2 = time.process_time()
+        if ok and not full:
+            raise SystemExit(f"fast check called a refused state valid: {row.tolist()}")
+        t_fast.append(t1 - t0)
+        t_full.append(t2 - t1)
+        answer.append(full)
+    t_fast, t_full, answer = np.array(t_fast) * 1e6, np.array(t_full) * 1e6, np.array(answer)
+    print(f"## per-state validity (CPU time, {n} states, {answer.mean():.0%} valid)")
+    print("| states | fast mean us | full mean us | speed-up |")
+    print("|---|---|---|---|")
+    for name, sel in (("valid", answer), ("refused", ~answer), ("all", np.ones_like(answer))):
+        print(f"| {name} ({sel.sum()}) | {t_fast[sel].mean():.1f} | {t_full[sel].mean():.1f} | "
+              f"{t_full[sel].mean() / t_fast[sel].mean():.1f}x |")
+
+
+def plan_all(robot, goals, planner, planning_time, seed, resolution, desc):
+    rest = rest_state(robot)
+    checker = FastValidity(robot, com_margin=COM_MARGIN)
+    rows = []
+    for i, (_, _, plan) in enumerate(tqdm(goals, desc=desc, file=sys.stderr)):
+        path, info = plan_joint_motion(robot, rest.q, plan.q, checker.is_valid, com_margin=COM_MARGIN,
+                                       planning_time=planning_time, seed=seed + i, planner=planner,
+                                       resolution=resolution)
+        rows.append((info.ok, info.seconds, info.validity_checks, 0 if path is None else len(path)))
+    ok = np.array([r[0] for r in rows])
+    sec = np.array([r[1] for r in rows])
+    return ok, sec, np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--goals", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--planning-time", type=float, default=2.0)
+    parser.add_argument("--resolution", type=float, default=DEFAULT_RESOLUTION, help="m (joint_space)")
+    parser.add_argument("--compare", type=int, default=30, help="goals for the planner comparison (0: none)")
+    parser.add_argument("--planners", default="RRTConnect,BKPIECE1,LBKPIECE1,KPIECE1,RRT")
+    args = parser.parse_args()
+    robot = load_robot()
+    rng = np.random.default_rng(args.seed)
+    validity_timing(robot, rng)
+    goals, drawn = random_goals(robot, rng, args.goals)
+    rest = rest_state(robot)
+    head_ok = np.array([plan_trajectory(robot, rest, g, t).ok
+                        for g, t, _ in tqdm(goals, desc="head path from rest", file=sys.stderr)])
+    ok, sec, checks, waypoints = plan_all(robot, goals, DEFAULT_PLANNER, args.planning_time, args.seed,
+                                          args.resolution, "joint space from rest")
+    print()
+    print(f"## from rest: {len(goals)} goals valid by plan_head_pose with a {COM_MARGIN * 1e3:g} mm CoM margin "
+          f"(of {drawn} drawn), seed {args.seed}, "
+          f"budget {args.planning_time:g} s, resolution {args.resolution * 1e3:g} mm")
+    print("| motion | success | time p50 s | time p95 s | time max s |")
+    print("|---|---|---|---|---|")
+    print(f"| head path (plan_trajectory) | {head_ok.mean():.1%} | | | |")
+    print(f"| joint space ({DEFAULT_PLANNER}, plan_joint_motion) | {ok.mean():.1%} | {np.percentile(sec[ok], 50):.2f} | "
+          f"{np.percentile(sec[ok], 95):.2f} | {sec[ok].max():.2f} |")
+    print(f"| head path or joint space | {(ok | head_ok).mean():.1%} | | | |")
+    print(f"validity checks per plan: median {np.median(checks):.0f}; waypoints median {np.median(waypoints[ok]):.0f}; "
+          f"straight segments only (3 waypoints): {np.mean(waypoints[ok] == 3):.0%} of the paths")
+    if args.compare > 0:
+        sub = goals[: args.compare]
+        print()
+        print(f"## planner comparison, first {len(sub)} goals, budget {args.planning_time:g} s")
+        print("| planner | success | time p50 s | time p95 s | checks median |")
+        print("|---|---|---|---|---|")
+        for name in args.planners.split(","):
+            ok, sec, checks, _ = plan_all(robot, sub, name, args.planning_time, args.seed, args.resolution, name)
+            p50 = np.percentile(sec[ok], 50) if ok.any() else float("nan")
+            p95 = np.percentile(sec[ok], 95) if ok.any() else float("nan")
+            print(f"| {name} | {ok.mean():.1%} | {p50:.2f} | {p95:.2f} | {np.median(checks):.0f} |")
+
+
+if __name__ == "__main__":
+    main()

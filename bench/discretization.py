@@ -125,11 +125,11 @@ def main() -> None:
     parser.add_argument("--goals", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ceilings", action="store_true", help="also study what bounds the hard-curve reduction")
-    parser.add_argument("--loose-head", action="store_true",
-                        help="head constraint off (tolerances 1 m / 180 deg): the fit before issue 11")
+    parser.add_argument("--head-constraint", action="store_true",
+                        help="the head pose as a constraint (1 mm / 2 deg, issue 11); default off, the weighted pull")
     args = parser.parse_args()
     robot = load_robot()
-    options = ModifiedOptions(head_tolerance=1.0, head_angle_tolerance=math.pi) if args.loose_head else ModifiedOptions()
+    options = ModifiedOptions(head_constraint=args.head_constraint)
     rng = np.random.default_rng(args.seed)
     p0 = base_arc(robot).end
     backbones = []
@@ -187,8 +187,8 @@ def main() -> None:
     tips, angles = col["tip_mod"][:, 0] * 1e3, col["tip_mod"][:, 1]
     within = (tips <= options.head_tolerance * 1e3 + 1e-9) & (angles <= math.degrees(options.head_angle_tolerance) + 1e-9)
     print()
-    print(f"head constraint (tolerance {options.head_tolerance * 1e3:g} mm / {math.degrees(options.head_angle_tolerance):g} deg): "
-          f"{met.sum()} met ({np.sum(within & met)} of them within tolerance measured on the chain), "
+    print(f"head constraint {'on' if options.head_constraint else 'off'} (tolerance {options.head_tolerance * 1e3:g} mm / "
+          f"{math.degrees(options.head_angle_tolerance):g} deg): {met.sum()} met ({np.sum(within & met)} of them within tolerance measured on the chain), "
           f"{(~met).sum()} head_unreachable; refits median {np.median(col['refits']):.0f}, max {col['refits'].max()}")
     if (~met).any():
         print(f"  unreachable misses: tip median {np.median(tips[~met]):.2f} mm, max {tips[~met].max():.1f} mm; "

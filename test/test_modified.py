@@ -44,6 +44,12 @@ def fits(robot):
     return result
 
 
+@pytest.fixture(scope="module")
+def head_fits(robot, fits):
+    """The same goals with the head pose as a constraint."""
+    return [(bb, samples, ct, *discretize_modified(robot, bb, samples, HEAD)) for bb, samples, ct, _, _ in fits]
+
+
 def test_first_link_over_threshold():
     energy = np.array([1.0, 2.0, 2.3, 5.0])
     assert first_link_over_threshold(energy, 2.25) == 3
@@ -51,7 +57,8 @@ def test_first_link_over_threshold():
 
 
 # tolerances no fit misses: the head constraint never refits
-LOOSE_HEAD = dict(head_tolerance=1.0, head_angle_tolerance=math.pi)
+LOOSE_HEAD = dict(head_constraint=True, head_tolerance=1.0, head_angle_tolerance=math.pi)
+HEAD = ModifiedOptions(head_constraint=True)
 
 
 def test_never_worse_than_curvature_torsion_within_limits(robot, fits):
@@ -74,23 +81,30 @@ def _head_pose_errors(robot, bb, frames):
     return float(np.linalg.norm(tip - bb.goal)), math.acos(np.clip(frames[-1, :3, 0] @ bb.tangent, -1.0, 1.0))
 
 
-def test_head_constraint_met_within_tolerance(robot, fits):
+def test_head_constraint_met_within_tolerance(robot, head_fits):
     """Every fit that reports the head met is within 1 mm and 2 degrees, measured on its chain;
     the reported errors are the chain's; most goals are met."""
-    options = ModifiedOptions()
+    options = HEAD
     met = 0
-    for bb, samples, ct, mod, info in fits:
+    for bb, samples, ct, mod, info in head_fits:
         tip, angle = _head_pose_errors(robot, bb, mod.frames)
         assert info.head_error == pytest.approx(tip, abs=1e-12)
         assert info.head_angle_error == pytest.approx(angle, abs=1e-9)
         assert info.head_met == (tip <= options.head_tolerance and angle <= options.head_angle_tolerance)
         met += info.head_met
-    assert met >= 0.8 * len(fits)
+    assert met >= 0.8 * len(head_fits)
 
 
-def test_head_constraint_tightens_with_the_tolerance(robot, fits):
-    bb, samples, _, _, _ = next(f for f in fits if f[4].head_met)
-    _, tight = discretize_modified(robot, bb, samples, ModifiedOptions(head_tolerance=1e-4,
+def test_head_errors_are_reported_without_the_constraint(robot, fits):
+    for bb, samples, ct, mod, info in fits:
+        tip, angle = _head_pose_errors(robot, bb, mod.frames)
+        assert info.head_error == pytest.approx(tip, abs=1e-12) and info.head_refits == 0
+        assert info.head_met == (tip <= 1e-3 and angle <= math.radians(2.0))
+
+
+def test_head_constraint_tightens_with_the_tolerance(robot, head_fits):
+    bb, samples, _, _, _ = next(f for f in head_fits if f[4].head_met)
+    _, tight = discretize_modified(robot, bb, samples, ModifiedOptions(head_constraint=True, head_tolerance=1e-4,
                                                                        head_angle_tolerance=math.radians(0.2)))
     if tight.head_met:
         assert tight.head_error <= 1e-4 and tight.head_angle_error <= math.radians(0.2)
@@ -104,7 +118,7 @@ def test_head_refused_when_the_chain_cannot_reach(robot, backbone):
     stiff = dataclasses.replace(robot, lower_limits=np.full(robot.n_joints, -math.radians(10)),
                                 upper_limits=np.full(robot.n_joints, math.radians(10)))
     samples = sample_backbone(stiff, backbone)
-    mod, info = discretize_modified(stiff, backbone, samples, gate=False)
+    mod, info = discretize_modified(stiff, backbone, samples, HEAD, gate=False)
     tip, angle = _head_pose_errors(stiff, backbone, mod.frames)
     assert not info.head_met
     assert info.head_error == pytest.approx(tip, abs=1e-12) and tip > 0.05
@@ -209,5 +223,5 @@ def test_below_threshold_the_head_constraint_still_optimises(robot, backbone):
     samples = sample_backbone(robot, backbone)
     ct = discretize_curvature_torsion(robot, backbone, samples)
     assert _head_pose_errors(robot, backbone, ct.frames)[0] > 1e-3
-    mod, info = discretize_modified(robot, backbone, samples, ModifiedOptions(energy_threshold=1e12))
+    mod, info = discretize_modified(robot, backbone, samples, ModifiedOptions(energy_threshold=1e12, head_constraint=True))
     assert mod.method == "modified" and info.head_met

@@ -63,9 +63,13 @@ class ModifiedOptions:
     head_position_weight: float = 5.0
     head_tangent_weight: float = 1.0  # beyond the paper: head link along r_a (0 = paper)
     global_refine: bool = True  # beyond the paper: refit all windows together, from their result
-    # the head pose as a constraint: a fit whose head tip misses the goal by more than
-    # head_tolerance (m) or whose head link is more than head_angle_tolerance (rad) off r_a is
-    # refitted with that pull 4x stronger, until met (see discretize_modified)
+    # the head pose as a constraint (issue 11): a fit whose head tip misses the goal by more
+    # than head_tolerance (m) or whose head link is more than head_angle_tolerance (rad) off
+    # r_a is refitted with that pull 4x stronger, until met (see discretize_modified). Off by
+    # default until the planner refuses head_unreachable: with it on, the avoidance's first
+    # (cold) fit is pulled harder onto the head pose and one of test_avoidance's seeded
+    # spheres is no longer avoided. The errors and head_met are reported either way.
+    head_constraint: bool = False
     head_tolerance: float = 1e-3
     head_angle_tolerance: float = math.radians(2.0)
 
@@ -214,6 +218,12 @@ def discretize_modified(
         gate: the paper's energy gate; False optimises from the first upper link even when
             no local energy exceeds E_t (``--method modified``).
 
+    With ``head_constraint`` the head pose is a constraint (``head_tolerance``,
+    ``head_angle_tolerance``) of cold starts with ``global_refine``: a warm-started fit (an intermediate trajectory
+    keyframe, an obstacle avoidance candidate moving the curve) or a one-fit estimate keeps
+    the weighted pull, whose chain follows the curve's moves; its head errors are reported
+    all the same (``head_met``).
+
     Returns the Discretization (method "modified", or "curvature_torsion" when no local
     energy exceeds E_t) and the details of the fit.
     """
@@ -223,7 +233,7 @@ def discretize_modified(
     n_k = first_link_over_threshold(energy, options.energy_threshold)
     if n_k is None and gate:
         tip, angle = _head_errors(robot, backbone, ct.frames)
-        if _head_ok(tip, angle, options):
+        if _head_ok(tip, angle, options) or not (options.head_constraint and initial_q is None and options.global_refine):
             return ct, ModifiedResult(None, np.empty(0), robot.total_length, ct.error, (), tip, angle, True)
         # the head pose is a constraint: optimise even below E_t when the angles miss it
     nb = robot.n_base_links
@@ -249,8 +259,12 @@ def discretize_modified(
                              samples.knot_parameters[n_k - nb :], backbone.goal, backbone.tangent, options)
         other = _scored(robot, backbone, samples, q2, t2, n_k)
         best = min(best, other, key=lambda c: c[2])
-    best, tip, angle, refits = _meet_head(robot, backbone, samples, options, best, n_k, t_first)
-    if not _head_ok(tip, angle, options) and options.global_refine:
+    tip, angle = _head_errors(robot, backbone, best[3])
+    refits = 0
+    constrain = options.head_constraint and initial_q is None and options.global_refine
+    if constrain:
+        best, tip, angle, refits = _meet_head(robot, backbone, samples, options, best, n_k, t_first)
+    if constrain and not _head_ok(tip, angle, options):
         # the continuation can stall in the basin the E_nm fit chose (about 1 miss in 4 in
         # bench/discretization.py): one more fit at the strongest pull from the
         # curvature-torsion angles (clipped to the limits)

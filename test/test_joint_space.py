@@ -111,6 +111,14 @@ def test_invalid_end_states_are_reported(robot, checker):
     assert path is None and info.status == "invalid_start"
     path, info = plan_joint_path(robot, rest, below, checker.is_valid, planning_time=0.1)
     assert path is None and info.status == "invalid_goal"
+    path, info = plan_joint_motion(robot, rest, below, checker.is_valid, com_margin=COM_MARGIN, planning_time=0.1)
+    assert path is None and info.status == "invalid_goal" and info.validity_checks == 2
+
+    def broken(q):
+        raise ValueError("checker failed")
+
+    path, info = plan_joint_motion(robot, rest, rest, broken, planning_time=0.1)
+    assert path is None and info.status == "invalid_start"
 
 
 def test_bad_arguments_raise(robot, checker):

@@ -58,6 +58,8 @@ DEFAULT_PLANNING_TIME = 2.0  # s
 # rad: held joints of start and goal may differ by round-off (the base arc discretized once per
 # plan and once for the rest pose agree to ~1e-16 rad); the path's last state is the goal itself
 _HELD_TOL = 1e-9
+# a validity checker that raises one of these refuses the state instead of ending the plan
+_CHECKER_ERRORS = (ValueError, TypeError, ArithmeticError, IndexError)
 _MIN_SOLVE_TIME = 1e-3  # s, what the sampling planner gets when the straight check used the budget
 _LIFT_SAMPLES = 2000  # yaw configurations drawn for a lift-off state
 _LIFT_TRIES = 8  # lift-off states tried for a straight lift to the goal
@@ -191,7 +193,7 @@ def plan_joint_path(
         q[idx] = values
         try:
             return bool(is_valid(q))
-        except (ValueError, TypeError, ArithmeticError, IndexError):  # a failing checker refuses the state
+        except _CHECKER_ERRORS:
             return False
 
     def info(status: str, reason: str, simplify: float = 0.0, length: float = 0.0) -> JointPathInfo:
@@ -341,30 +343,47 @@ def plan_joint_motion(
     start = np.asarray(start_q, dtype=float)
     if not grounded(robot, start, com_margin):
         return plan_joint_path(robot, start, goal_q, is_valid, None, planning_time, seed, planner, resolution)
-    candidates = lift_off_states(robot, start, goal_q, is_valid, com_margin, seed)
-    if not candidates:
-        step = motion_step(robot, default_moving_joints(robot), resolution)
-        return None, JointPathInfo("no_path", "no valid lift-off state: the flat upper part cannot be swung "
-                                   "over the base", planner, time.perf_counter() - t0, 0.0, step, 0, 0.0)
-    # a lift-off state from which the goal is a straight lift spares the sampling planner
-    step = motion_step(robot, default_moving_joints(robot), resolution)
     goal = np.asarray(goal_q, dtype=float)
-    mid = next((c for c in candidates if segment_valid(c, goal, step, is_valid)), candidates[0])
+    step = motion_step(robot, default_moving_joints(robot), resolution)
+    calls = [0]
+
+    def counted(q: JointVector) -> bool:
+        calls[0] += 1
+        try:
+            return bool(is_valid(q))
+        except _CHECKER_ERRORS:
+            return False
+
+    def info(status: str, reason: str = "", simplify: float = 0.0, length: float = 0.0) -> JointPathInfo:
+        spent = time.perf_counter() - t0
+        if status == "no_path" and not reason:
+            reason = f"no joint-space path found in {spent:.2f} s (budget {planning_time:.3g} s)"
+        return JointPathInfo(status, reason, planner, spent, simplify, step, calls[0], length)
+
+    if not counted(start):
+        return None, info("invalid_start", "the start configuration is not valid")
+    if not counted(goal):
+        return None, info("invalid_goal", "the goal configuration is not valid")
+    candidates = lift_off_states(robot, start, goal, counted, com_margin, seed)
+    if not candidates:
+        return None, info("no_path", "no valid lift-off state: the flat upper part cannot be swung over the base")
+    # a lift-off state from which the goal is a straight lift spares the sampling planner
+    straight = next((c for c in candidates if segment_valid(c, goal, step, counted)), None)
+    mid = candidates[0] if straight is None else straight
     yaw = [j for j in default_moving_joints(robot) if robot.joint_types[j] == "yaw"]
-    first, a = plan_joint_path(robot, start, mid, is_valid, yaw, planning_time, seed, planner, resolution)
-    left = planning_time - (time.perf_counter() - t0)
-    if first is None or left <= 0.0:
-        return None, _merged(a, a, t0, "no_path" if first is None or left <= 0.0 else a.status, planning_time)
-    second, b = plan_joint_path(robot, mid, goal_q, is_valid, None, left, seed + 1, planner, resolution)
-    if second is None:
-        return None, _merged(a, b, t0, b.status, planning_time)
+    first, a = plan_joint_path(robot, start, mid, counted, yaw, planning_time, seed, planner, resolution)
+    if first is None:
+        return None, info("no_path")
+    simplify = a.simplify_seconds
+    if straight is not None:
+        second = np.stack((mid, goal))
+    else:
+        left = planning_time - (time.perf_counter() - t0)
+        if left <= 0.0:
+            return None, info("no_path")
+        second, b = plan_joint_path(robot, mid, goal, counted, None, left, seed + 1, planner, resolution)
+        if second is None:
+            return None, info("no_path")
+        simplify += b.simplify_seconds
     path = np.vstack((first, second[1:]))
-    return path, _merged(a, b, t0, "ok", planning_time, float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
-
-
-def _merged(a: JointPathInfo, b: JointPathInfo, t0: float, status: str, budget: float, length: float = 0.0):
-    spent = time.perf_counter() - t0
-    reason = "" if status == "ok" else f"no joint-space path found in {spent:.2f} s (budget {budget:.3g} s)"
-    checks = a.validity_checks + (b.validity_checks if b is not a else 0)
-    simplify = a.simplify_seconds + (b.simplify_seconds if b is not a else 0.0)
-    return JointPathInfo(status, reason, a.planner, spent, simplify, min(a.step, b.step), checks, length)
+    return path, info("ok", "", simplify, float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))

@@ -24,7 +24,9 @@ and the dense check are the trajectory pipeline's.
   kind that can be stepped over; the dense check of the timed trajectory looks again.
 * **Planner:** chosen by measurement in ``bench/reach.py`` (RRTConnect by default), seeded
   with ``ompl.util.RNG.setSeed``, after a check of the straight segment (often enough
-  valid); the path is shortcut (OMPL's ``reduceVertices`` and ``ropeShortcutPath``).
+  valid); the path is shortcut with OMPL's ``reduceVertices`` (bounded by its step count).
+* **From a flat upper part** (:func:`plan_joint_motion`): swing it on the ground to a
+  lift-off state over the base, then lift (see there).
 
 OMPL is imported on first use (it costs start-up time); its log is silenced, and every OMPL
 object is released before returning (nanobind reports objects still alive at interpreter

@@ -135,5 +135,7 @@ def test_bad_input_is_invalid_not_an_exception(robot):
 
 def test_instances_do_not_share_collision_objects(robot):
     a, b = FastValidity(robot), FastValidity(robot)
+    assert isinstance(a.model, validity.SelfCollisionModel)
     assert a.model is not b.model
-    assert a.model is not validity.collision_model(robot)
+    rest = rest_joint_positions(robot)
+    assert a.explain(rest).valid and a.explain(rest).self_collision.min_distance > 0.0

@@ -16,6 +16,8 @@ none for "no link over E_t". This is exact, not an approximation.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from .backbone import build_backbone
@@ -71,10 +73,7 @@ def curve_errors(robot: Robot, goal: FloatArray, tangent: FloatArray, thresholds
     fits = 0
     for key in np.unique(keys[keys > 0]):
         members = keys == key
-        opts = ModifiedOptions(energy_threshold=float(thresholds[members][0]), window=base.window,
-                               head_position_weight=base.head_position_weight,
-                               head_tangent_weight=base.head_tangent_weight, global_refine=base.global_refine,
-                               midpoint_weight=base.midpoint_weight)
+        opts = dataclasses.replace(base, energy_threshold=float(thresholds[members][0]))
         disc, res = discretize_modified(robot, backbone, samples, opts)
         stm[members], eq17[members] = res.error_stm, disc.error
         fits += 1

@@ -24,6 +24,13 @@ planner_node:
     max_slowdown: 8.0               # 1, largest time stretch the ZMP may ask before a goal is refused
     replan_lead: 0.3                # s, a goal while moving splices onto the old trajectory this far ahead
 
+    # --- reaching the goal ---
+    head_tolerance: 0.001           # m, the head tip must end this close to the goal, else head_unreachable
+    head_angle_tolerance: 0.0349066 # rad (2 deg), the head link this close to the goal tangent
+    joint_space: true               # when the head path is refused (unstable, ground, collisions): plan in joint space
+    planning_time: 2.0              # s, budget of the joint-space planner (OMPL RRTConnect, joints 8-16)
+    seed: 1                         # random seed of the joint-space planner: the same goal gives the same path
+
     # --- obstacles ---
     avoidance: true                 # plan around sphere obstacles and refuse motions that touch them
     obstacle_clearance: 0.0         # m, smallest accepted d_min (link envelope to sphere surface)

@@ -36,7 +36,7 @@ from snake_head_planner.backbone import (
 )
 from snake_head_planner.discretization import sample_backbone
 from snake_head_planner.kinematics import chain_points_from_frames
-from snake_head_planner.modified import discretize_modified
+from snake_head_planner.modified import ModifiedOptions, discretize_modified
 from snake_head_planner.plan import PlanOptions, plan_head_pose, plan_to_dict
 from snake_head_planner.validity import check_configuration
 

@@ -239,6 +239,21 @@ def test_without_joint_states_the_motion_starts_at_rest(harness, robot):
     np.testing.assert_allclose(traj.positions[0], rest_joint_positions(robot), atol=1e-9)
 
 
+def test_a_goal_from_rest_that_the_head_path_refuses_gets_a_joint_space_trajectory(harness, robot):
+    """From the measured rest pose the straight head path to GOAL_B tips the robot (unstable):
+    the node plans in joint space (OMPL) and publishes a checked trajectory to the goal."""
+    rest = rest_joint_positions(robot)
+    harness.send_joint_state(rest)
+    goal_id = harness.send_goal(*GOAL_B)
+    status = harness.status_for(goal_id, timeout=30.0)
+    assert status.level == "OK", status.message
+    assert status.values["motion"] == "joint_space" and status.values["joint_space_ms"] > 0.0
+    assert harness.spin_until(lambda: harness.trajectories)
+    traj = _check_trajectory(robot, harness.trajectories[-1])
+    np.testing.assert_allclose(traj.positions[0], rest, atol=1e-9)
+    assert np.linalg.norm(_head_tip(robot, traj.positions[-1]) - GOAL_B[0]) <= 1e-3 + 1e-9
+
+
 def test_bad_input_is_refused_and_the_node_keeps_serving(harness, robot, start_q):
     nan_goal = goal_to_msg(GOAL_B[0], GOAL_B[1])
     nan_goal.pose.position.y = float("nan")

@@ -234,16 +234,44 @@ def test_a_motion_resting_on_a_joint_limit_is_not_refused_for_round_off(robot, s
     assert np.all(np.abs(q) <= robot.upper_limits + 1e-9)
 
 
-def test_from_rest_some_goals_are_stable_and_others_refused(robot):
+def test_from_rest_the_head_path_or_else_a_joint_space_path_reaches_the_goal(robot):
     rest = tj.rest_state(robot)
     raised = tj.plan_trajectory(robot, rest, *START_GOAL, CONFIG)
     assert raised.ok, raised.reason
+    assert raised.motion == "head_path" and raised.joint_path is None
     _assert_valid_motion(robot, raised.trajectory, rest)
     assert raised.min_com_margin > CONFIG.zmp_margin and raised.min_zmp_margin >= CONFIG.zmp_margin
-    # Lifting the flat upper part, which lies beyond the base, takes the centre of mass out of
-    # the support polygon on the way to this goal: the planner says so instead of tipping over.
+    # Lifting the flat upper part along the straight head path, while it lies beyond the base,
+    # takes the centre of mass out of the support polygon on the way to this goal ...
+    head_only = tj.plan_trajectory(robot, rest, *GOAL_B, dataclasses.replace(CONFIG, joint_space=False))
+    assert not head_only.ok and head_only.reason_code == "unstable"
+    # ... a joint-space path (OMPL) swings the head over the base first
     result = tj.plan_trajectory(robot, rest, *GOAL_B, CONFIG)
-    assert not result.ok and result.reason_code == "unstable"
+    assert result.ok, result.reason
+    assert result.motion == "joint_space" and result.joint_path.ok
+    _assert_valid_motion(robot, result.trajectory, rest)
+    np.testing.assert_allclose(result.trajectory.positions[-1], result.goal_plan.q, atol=1e-9)
+    assert result.min_zmp_margin >= CONFIG.zmp_margin
+    # independently of the planner's checks: the statically judged CoM margin at 200 samples
+    t = np.linspace(0.0, result.trajectory.duration, 200)
+    margins = [stability.static_stability(robot, q).margin for q in result.trajectory.spline(t)]
+    assert min(margins) > CONFIG.zmp_margin
+
+
+def test_no_path_within_a_tiny_budget_is_refused_with_its_code(robot):
+    """From rest to GOAL_B, a sphere where the unobstructed joint-space motion passes half-way
+    (clear of start and goal) makes the straight segments invalid: within 1 ms the search finds
+    nothing, and the refusal says so and why the head path failed."""
+    rest = tj.rest_state(robot)
+    free = tj.plan_trajectory(robot, rest, *GOAL_B, CONFIG)
+    assert free.ok and free.motion == "joint_space"
+    middle = chain_points(robot, free.trajectory.spline(0.5 * free.trajectory.duration))[14]
+    sphere = np.array([[*middle, 0.03]])
+    config = dataclasses.replace(CONFIG, planning_time=0.001)
+    result = tj.plan_trajectory(robot, rest, *GOAL_B, config, obstacles=sphere)
+    assert not result.ok and result.reason_code == "no_path" and result.trajectory is None
+    assert "no joint-space path" in result.reason and "head path was refused (unstable" in result.reason
+    assert result.joint_path is not None and result.joint_path.status == "no_path"
 
 
 def test_obstacles_are_refused_with_avoidance_and_reported_without(robot, start, result_b):
@@ -356,3 +384,34 @@ def test_a_start_faster_than_the_limits_is_planned_without_exceeding_it(robot):
 def test_velocity_limit_above_the_robots_is_refused(robot, start):
     result = tj.plan_trajectory(robot, start, *START_GOAL, tj.TrajectoryConfig(velocity_limit=10.0))
     assert not result.ok and result.reason_code == "bad_input" and "robot.yaml" in result.reason
+
+
+def test_trajectory_command_prints_the_node_core_result_as_json(tmp_path):
+    """``snake-head trajectory`` from rest: the joint-space fallback for GOAL_B, the head path
+    for START_GOAL; a start-state file; a refused goal exits 1 with one line."""
+    import json
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "trajectory", *args],
+                              capture_output=True, text=True, timeout=120)
+
+    res = run("--position", *map(str, GOAL_B[0]), "--tangent", *map(str, GOAL_B[1]), "--json", "--points")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["status"] == "ok" and out["reason_code"] == "" and out["motion"] == "joint_space"
+    assert out["head_position_error"] <= 1e-3 and out["points"][-1]["t"] == pytest.approx(out["duration"])
+    robot = load_robot()
+    q_end = np.array(out["points"][-1]["q"])
+    assert np.linalg.norm(chain_points(robot, q_end)[-1] - GOAL_B[0]) <= 1e-3 + 1e-9
+    start = tmp_path / "start.json"
+    start.write_text(json.dumps({"q": out["points"][-1]["q"]}))
+    res = run("--position", *map(str, START_GOAL[0]), "--tangent", *map(str, START_GOAL[1]), "--from", str(start),
+              "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["motion"] in ("head_path", "joint_space")
+    res = run("--position", "2", "0", "0.3", "--tangent", "1", "0", "0")
+    assert res.returncode == 1 and len(res.stderr.strip().splitlines()) == 1 and "unreachable" in res.stderr
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"q": [1, 2]}')
+    res = run("--position", *map(str, START_GOAL[0]), "--tangent", *map(str, START_GOAL[1]), "--from", str(bad))
+    assert res.returncode == 1 and "16 finite numbers" in res.stderr and len(res.stderr.strip().splitlines()) == 1

@@ -32,12 +32,12 @@ import numpy as np
 from . import tolerances
 from .clearance import link_clearances, sphere_array, to_spheres
 from .collision import SelfCollisionModel
+from .fast_validity import FastValidity
 from .kinematics import link_frames
 from .reasons import ReasonCode
 from .robot import Robot
 from .types import FloatArray, JointVector
-from .stability import static_margins_from_frames
-from .validity import ConfigurationValidity, check_configuration, check_configurations, link_ground_clearance
+from .validity import ConfigurationValidity, check_configuration, check_configurations
 
 
 @dataclass(frozen=True)
@@ -114,6 +114,7 @@ class Acceptance:
         self.zmp_margin = float(zmp_margin)
         self.obstacle_clearance = float(obstacle_clearance)
         self.model = SelfCollisionModel(robot) if model is None else model
+        self._fast: FastValidity | None = None
 
     def with_margins(self, **margins: float) -> Acceptance:
         """A copy with other margins (``com_margin=``, ...), sharing the collision model."""
@@ -213,21 +214,21 @@ class Acceptance:
         reasons = tuple((c, text) for c in _ORDER for text in failed.get(c, ()))
         return Verdict(reasons[0][0], "; ".join(text for _, text in reasons), values, v, reasons)
 
+    def fast(self) -> FastValidity:
+        """The cheap path for a sampling planner's inner loop: a
+        :class:`~.fast_validity.FastValidity` with these tolerances and margins (its own caches
+        and collision model: one per thread). It never calls a state valid that :meth:`state`
+        refuses (test_fast_validity: 10,000 boundary-heavy states)."""
+        return FastValidity(self.robot, com_margin=self.com_margin, ground_tolerance=self.contact_tol,
+                            joint_limit_tolerance=self.joint_limit_tol, obstacle_clearance=self.obstacle_clearance,
+                            obstacle_tolerance=self.tolerance_length)
+
     def state_ok(self, q: JointVector, spheres: FloatArray | None = None) -> bool:
-        """:meth:`state`'s answer alone, cheap tests first (the inner loop of a sampling
-        planner): limits, then one FK, ground, centre of mass and obstacles in numpy, and the
-        self-collision model last. ``spheres`` as an (M, 4) array."""
-        q = np.asarray(q, dtype=float)
-        if not np.all(np.isfinite(q)) or self.robot.limit_violation(q).max() > self.joint_limit_tol:
-            return False
-        frames = link_frames(self.robot, q)
-        if link_ground_clearance(self.robot, frames)[self.robot.n_base_links:].min() < -self.contact_tol:
-            return False
-        if not static_margins_from_frames(self.robot, frames)[1] > self.com_margin:
-            return False
-        if spheres is not None and len(spheres) and not self.obstacle_ok(float(self.d_min(frames, spheres))):
-            return False
-        return not self.model.check(frames).self_collision
+        """:meth:`state`'s answer alone, by :meth:`fast` (built on first use); ``spheres`` as
+        an (M, 4) array."""
+        if self._fast is None:
+            self._fast = self.fast()
+        return self._fast.is_valid(q, None if spheres is None else as_sphere_array(spheres))
 
     # ---- motions ------------------------------------------------------------------------------
     def motion(self, t: FloatArray, q: FloatArray, spheres: object = (), frames: FloatArray | None = None) -> Verdict:

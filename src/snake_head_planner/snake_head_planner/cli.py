@@ -42,12 +42,32 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
                    help="local-energy threshold E_t of the modified method, 1/m (default %(default)s)")
     p.add_argument("--window", type=int, default=ModifiedOptions.window, metavar="M0",
                    help="links fitted at a time by the modified method (default %(default)s)")
+    add_head_arguments(p)
     p.add_argument("--obstacles", type=Path, metavar="FILE",
                    help="YAML list of spheres {id, centre: [x, y, z], radius} (m, world frame), or a scenario "
                         "file: plan around them by degree elevation (Algorithm 1)")
     p.add_argument("--robot", type=Path, default=None, help="robot description (default config/robot.yaml)")
     p.add_argument("--json", action="store_true", help="print the SPEC §5 JSON object")
     p.set_defaults(func=run_plan)
+
+
+def add_head_arguments(p: argparse.ArgumentParser) -> None:
+    """The head-pose constraint's options (plan and trajectory commands)."""
+    p.add_argument("--head-tolerance", type=float, default=1e-3, metavar="M",
+                   help="the head tip must end within this of the goal, m, else head_unreachable (default %(default)s)")
+    p.add_argument("--head-angle-tolerance", type=float, default=2.0, metavar="DEG",
+                   help="the head link within this of the goal tangent, degrees (default %(default)s)")
+    p.add_argument("--no-head-constraint", action="store_true",
+                   help="the paper's weighted head pull only: report the head error instead of refusing it")
+
+
+def head_options(args: argparse.Namespace) -> dict:
+    """ModifiedOptions keywords of the head-constraint options; CommandError for bad values."""
+    for name, value in (("--head-tolerance", args.head_tolerance), ("--head-angle-tolerance", args.head_angle_tolerance)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise CommandError(f"{name} must be a positive number, got {value}")
+    return {"head_constraint": not args.no_head_constraint, "head_tolerance": args.head_tolerance,
+            "head_angle_tolerance": math.radians(args.head_angle_tolerance)}
 
 
 def _options(args: argparse.Namespace, robot: Robot) -> PlanOptions:
@@ -57,7 +77,7 @@ def _options(args: argparse.Namespace, robot: Robot) -> PlanOptions:
     if not 1 <= args.window <= n_upper:
         raise CommandError(f"--window must be 1..{n_upper} links (the upper part has {n_upper}), got {args.window}")
     try:
-        modified = ModifiedOptions(energy_threshold=args.energy_threshold, window=args.window)
+        modified = ModifiedOptions(energy_threshold=args.energy_threshold, window=args.window, **head_options(args))
     except ValueError as exc:
         raise CommandError(str(exc)) from None
     obstacles = ()

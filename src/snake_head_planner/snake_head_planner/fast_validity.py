@@ -43,7 +43,7 @@ import math
 import numpy as np
 
 from . import stability, validity
-from .avoidance import TOLERANCE_LENGTH
+from .tolerances import TOLERANCE_LENGTH
 from .fast_geometry import hull_ccw, segment_distances, separating_gaps
 from .kinematics import axis_rotations
 from .robot import Robot

@@ -31,6 +31,12 @@ PARAMETERS = (  # descriptions with units and bounds; defaults: config/planner.y
     ParamSpec("replan_lead", "s, how far ahead a new goal splices onto the running trajectory", 0.0, 5.0, False),
     ParamSpec("avoidance", "plan around obstacles and refuse motions that touch them", read_only=False),
     ParamSpec("obstacle_clearance", "m, smallest accepted link-to-sphere d_min", -1.0, 1.0, False),
+    ParamSpec("joint_space", "plan in joint space (OMPL) when the head path is refused", read_only=False),
+    ParamSpec("planning_time", "s, budget of the joint-space planner", 0.01, 60.0, False),
+    ParamSpec("seed", "random seed of the joint-space planner (repeatable plans)", 0, 2_147_483_647, False),
+    ParamSpec("head_tolerance", "m, largest head-tip miss of the goal before it is head_unreachable", 1e-6, 0.1),
+    ParamSpec("head_angle_tolerance", "rad, largest head-link angle to the goal tangent before head_unreachable",
+              1e-5, 0.5),
     *(ParamSpec(f"{t}_topic", f"{t.replace('_', ' ')} topic name") for t in TOPICS),
 )
 

@@ -6,6 +6,7 @@ over the core's functions.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -36,6 +37,8 @@ class PlanOptions:
 
     k: float | None = None  # m, predefined |P4 − P3| picking the arc-length root; None = L_upper / 4
     method: str = "auto"
+    # with modified.head_constraint the head pose is a constraint of cold-started plans (the CLI
+    # and the planner node turn it on; the scenario's keyframes keep the weighted pull of Fig. 21)
     modified: ModifiedOptions = field(default_factory=ModifiedOptions)
     initial_q: JointVector | None = None  # (16,) rad, warm start (previous keyframe)
     # sphere obstacles (world frame): Sphere objects, anything with centre/radius, or (M, 4) rows
@@ -162,10 +165,19 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
     verdict = acceptance.state(disc.q, spheres, frames=disc.frames, obstacle_ds=clearance)
     reasons = [(avoidance.message if avoidance is not None else f"{text} (avoidance off)") if code is ReasonCode.OBSTACLE
                else text for code, text in verdict.reasons]
+    code = verdict.code
+    reshaped = avoidance is not None and avoidance.backbone.degree > 4
+    if _head_constrained(options, reshaped) and modified is not None and not modified.head_met:
+        m = options.modified
+        reasons.insert(0, f"the chain cannot put the head on the goal pose: the tip misses it by "
+                          f"{modified.head_error * 1e3:.2f} mm (tolerance {m.head_tolerance * 1e3:.2f} mm), the head link "
+                          f"the tangent by {math.degrees(modified.head_angle_error):.2f} deg (tolerance "
+                          f"{math.degrees(m.head_angle_tolerance):.2f} deg)")
+        code = ReasonCode.HEAD_UNREACHABLE
     return Plan(
-        status="ok" if verdict.ok else "error",
+        status="error" if reasons else "ok",
         reason="; ".join(reasons),
-        reason_code=verdict.code,
+        reason_code=code,
         goal=backbone.goal,
         tangent=backbone.tangent,
         backbone=backbone,
@@ -179,6 +191,15 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
         avoidance=avoidance,
         verdict=verdict,
     )
+
+
+def _head_constrained(options: PlanOptions, reshaped: bool) -> bool:
+    """Whether the plan holds the head pose as a constraint (issue 11): the modified method with
+    ``head_constraint``, from a cold start (a keyframe warm-started from the previous one is an
+    intermediate pose), and not a curve reshaped around spheres (the avoidance's candidates are
+    warm-started fits with the weighted pull: their head error is reported, not refused)."""
+    return (options.method != "curvature_torsion" and options.modified.head_constraint
+            and options.initial_q is None and not reshaped)
 
 
 def _finite_or_none(value) -> FloatArray | None:

@@ -157,7 +157,7 @@ class PlannerNode(Node):
             late = 0.0 if origin is None else max(self._now() - origin, 0.0)
             self._publish(result.trajectory, result.goal_plan, goal_id, origin, position, tangent)
             traj = result.trajectory
-            text = f"{note}: {traj.duration:.2f} s through {traj.keyframes.shape[0] - 1} keyframes"
+            text = f"{note} ({result.motion}): {traj.duration:.2f} s through {traj.keyframes.shape[0] - 1} waypoints"
             text += f", spliced {late * 1e3:.0f} ms late" if late > 0.0 else ""
             self._status(OK, text, goal_id, {**values, "outcome": "planned", "splice_late_s": late})
         elif report_refusal:

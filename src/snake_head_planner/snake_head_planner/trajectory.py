@@ -26,6 +26,7 @@ Units: rad, rad/s, rad/s², seconds, metres; world frame (z up, base centre line
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -34,8 +35,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import bezier
-from .acceptance import Acceptance, as_sphere_array
+from .acceptance import Acceptance, Verdict, as_sphere_array
 from .backbone import Backbone
+from .joint_space import DEFAULT_PLANNING_TIME, JointPathInfo, default_moving_joints, plan_joint_motion
 from .head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
 from .modified import ModifiedOptions
 from .plan import Plan, PlanOptions
@@ -50,12 +52,15 @@ from .replan import (  # noqa: F401 - replanning while moving, re-exported
     stop_trajectory,
 )
 from .robot import Robot
-from .timing import ZMP_OVERSAMPLE, MotionState, Trajectory, sample_output, time_for_zmp  # noqa: F401
+from .timing import ZMP_OVERSAMPLE, MotionState, Timed, Trajectory, sample_output, time_for_zmp  # noqa: F401
 from .types import FloatArray, Points
 
 # A start state faster than this many times the robot's hardware velocity limit is not a
 # state the robot can be in: refused as bad input rather than planned from.
 _START_SPEED_FACTOR = 1.5
+HEAD_PATH, JOINT_SPACE = "head_path", "joint_space"  # the two motions of a trajectory
+# Refusals of the head path that a joint-space path may avoid (a bad goal or timing does not go away)
+_JOINT_SPACE_CODES = (ReasonCode.UNSTABLE, ReasonCode.GROUND, ReasonCode.SELF_COLLISION, ReasonCode.OBSTACLE)
 
 
 @dataclass(frozen=True)
@@ -73,9 +78,20 @@ class TrajectoryConfig:
     obstacle_clearance: float = 0.0  # m, d_min must stay above this (link envelope to sphere)
     avoidance: bool = True  # plan around obstacles and refuse motions that touch them
     plan_options: PlanOptions = field(default_factory=PlanOptions)  # how keyframes are planned
+    joint_space: bool = True  # plan in joint space (OMPL) when the head path is refused
+    planning_time: float = DEFAULT_PLANNING_TIME  # s, budget of the joint-space planner
+    seed: int = 1  # the joint-space planner's random seed (repeatable plans)
+    resolution: float = 0.005  # m, largest link-point travel between checked states of a joint-space edge
+    waypoint_step: float = 0.1  # rad, largest joint step between the timed waypoints of a joint-space path
     def __post_init__(self) -> None:
         for name in ("velocity_limit", "acceleration_limit", "keyframe_spacing", "keyframe_angle",
                      "check_dt", "output_dt"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if not (math.isfinite(self.planning_time) and 0.0 < self.planning_time <= 600.0):
+            raise ValueError(f"planning_time must be in (0, 600] s, got {self.planning_time!r}")
+        for name in ("resolution", "waypoint_step"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
@@ -115,6 +131,8 @@ class TrajectoryResult:
     min_ground_clearance: float | None = None  # m, lowest upper-part box corner above the ground
     min_obstacle_distance: float | None = None  # m, d_min; None without obstacles
     planning_ms: float = 0.0
+    motion: str = ""  # "head_path" (the paper's keyframes) or "joint_space" (the OMPL fallback)
+    joint_path: JointPathInfo | None = None  # what the joint-space planner did, when it was asked
 
     @property
     def ok(self) -> bool:
@@ -170,24 +188,83 @@ def plan_trajectory(
     keys = plan_keyframes(robot, start.q, goal_plan, config, core_obstacles, acceptance)
     common = dict(goal_plan=goal_plan, head_positions=keys.tips, head_tangents=keys.tangents,
                   keyframes_dropped=keys.dropped)
-    try:
-        timed = time_for_zmp(keys.points, start, config, robot, acceptance.zmp_margin)
-    except Refusal as exc:
-        return TrajectoryResult("error", str(exc), exc.code, planning_ms=_ms(t0), **common)
-    keep = np.unique(np.append(np.arange(0, timed.t.shape[0], ZMP_OVERSAMPLE), timed.t.shape[0] - 1))
     judged = spheres if config.avoidance else np.zeros((0, 4))
-    verdict = acceptance.motion(timed.t[keep], timed.q[keep], judged, frames=timed.frames[keep])
+    timed, verdict = _timed_and_checked(robot, keys.points, start, config, acceptance, judged)
+    motion, joint_info = HEAD_PATH, None
+    if not verdict.ok and config.joint_space and verdict.code in _JOINT_SPACE_CODES:
+        # the paper's keyframed head path is refused: plan in joint space instead (issue 11)
+        head_refusal = verdict
+        points, joint_info = _joint_space_points(robot, start, goal_plan.q, config, acceptance, judged)
+        if points is None:
+            reason = f"{joint_info.reason}; the head path was refused ({head_refusal.code}: {head_refusal.message})"
+            return TrajectoryResult("error", reason, ReasonCode.NO_PATH, planning_ms=_ms(t0), joint_path=joint_info,
+                                    **common)
+        motion, keys = JOINT_SPACE, dataclasses.replace(keys, points=points)
+        timed, verdict = _timed_and_checked(robot, points, start, config, acceptance, judged)
     if not verdict.ok:
-        return TrajectoryResult("error", verdict.message, verdict.code, planning_ms=_ms(t0), **common)
+        return TrajectoryResult("error", verdict.message, verdict.code, planning_ms=_ms(t0), motion=motion,
+                                joint_path=joint_info, **common)
     d_obs = verdict.values.get("min_obstacle_distance")
     if d_obs is None and spheres.shape[0]:  # avoidance off: measured, not judged
-        d_obs = float(acceptance.d_min(timed.frames[keep], spheres).min())
+        d_obs = float(acceptance.d_min(timed.frames, spheres).min())
     return TrajectoryResult(
         "ok", "", ReasonCode.OK, trajectory=sample_output(timed.spline, timed.knots, config, keys.points),
         min_zmp_margin=float(timed.zmp_margin.min()), min_com_margin=float(timed.com_margin.min()),
         slowdown=timed.slowdown, planning_ms=_ms(t0), min_self_distance=verdict.values["min_self_distance"],
-        min_ground_clearance=verdict.values["upper_min_clearance"], min_obstacle_distance=d_obs, **common,
+        min_ground_clearance=verdict.values["upper_min_clearance"], min_obstacle_distance=d_obs, motion=motion,
+        joint_path=joint_info, **common,
     )
+
+
+def _timed_and_checked(robot: Robot, points: FloatArray, start: MotionState, config: TrajectoryConfig,
+                       acceptance: Acceptance, spheres: FloatArray) -> tuple[Timed | None, Verdict]:
+    """Time ``points`` (K, 16) (rate limits, ZMP slow-down) and judge the timed motion every
+    ``check_dt`` (limits, self-collision, ground, obstacles): ``(timed, verdict)``."""
+    try:
+        timed = time_for_zmp(points, start, config, robot, acceptance.zmp_margin)
+    except Refusal as exc:
+        return None, Verdict(exc.code, str(exc))
+    keep = np.unique(np.append(np.arange(0, timed.t.shape[0], ZMP_OVERSAMPLE), timed.t.shape[0] - 1))
+    checked = dataclasses.replace(timed, frames=timed.frames[keep])
+    verdict = acceptance.motion(timed.t[keep], timed.q[keep], spheres, frames=checked.frames)
+    return checked, verdict
+
+
+def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, config: TrajectoryConfig,
+                        acceptance: Acceptance, spheres: FloatArray) -> tuple[FloatArray | None, JointPathInfo]:
+    """Waypoints (K, 16) rad of a joint-space path from ``start`` to ``goal_q`` by OMPL
+    (:func:`.joint_space.plan_joint_motion`, state validity = the acceptance's fast check),
+    densified to ``config.waypoint_step`` rad so the timing's quintic stays on the checked
+    segments; None and why when no path is found within ``config.planning_time``.
+
+    The base joints are held (the base lies on its arc; joints 8-16 move): a measured start
+    whose base differs from the goal's by the sim's tracking error keeps its own base along the
+    path, and the last waypoint is the goal configuration itself (the timing's dense check
+    judges that last small step)."""
+    checker = acceptance.fast()
+    moving = default_moving_joints(robot)
+    held = np.setdiff1d(np.arange(robot.n_joints), moving)
+    target = np.asarray(goal_q, dtype=float).copy()
+    target[held] = start.q[held]
+    path, info = plan_joint_motion(robot, start.q, target, lambda q: checker.is_valid(q, spheres),
+                                   com_margin=acceptance.com_margin, planning_time=config.planning_time,
+                                   seed=config.seed, resolution=config.resolution)
+    if path is None:
+        return None, info
+    if np.abs(path[-1] - goal_q).max() > 0.0:
+        path = np.vstack((path, goal_q))
+    return densify(path, config.waypoint_step), info
+
+
+def densify(path: FloatArray, step: float) -> FloatArray:
+    """(K', 16) the waypoints of ``path`` (K, 16) rad with points inserted on each straight
+    segment so that no joint moves more than ``step`` rad between consecutive ones."""
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        count = max(1, math.ceil(float(np.abs(b - a).max()) / step))
+        u = np.arange(1, count + 1)[:, None] / count
+        out.append(a + u * (b - a))
+    return np.concatenate(out)
 
 
 def _bad_start(robot: Robot, start: MotionState) -> str:
@@ -212,15 +289,21 @@ def config_from_parameters(p: Mapping[str, object]) -> TrajectoryConfig:
         keyframe_spacing=p["keyframe_spacing"], keyframe_angle=p["keyframe_angle"], check_dt=p["check_dt"],
         output_dt=p["output_dt"], zmp_margin=p["zmp_margin"], max_slowdown=p["max_slowdown"],
         obstacle_clearance=p["obstacle_clearance"], avoidance=bool(p["avoidance"]),
-        plan_options=plan_options(p["method"], p["k"] or None, p["energy_threshold"], p["window"]),
+        plan_options=plan_options(p["method"], p["k"] or None, p["energy_threshold"], p["window"],
+                                  p["head_tolerance"], p["head_angle_tolerance"]),
+        joint_space=bool(p["joint_space"]), planning_time=p["planning_time"], seed=int(p["seed"]),
     )
 
 
 
 
-def plan_options(method: str, k: float | None, energy_threshold: float, window: int) -> PlanOptions:
-    """:class:`PlanOptions` for keyframes from the node's settings."""
-    return PlanOptions(k=k, method=method, modified=ModifiedOptions(energy_threshold=energy_threshold, window=window))
+def plan_options(method: str, k: float | None, energy_threshold: float, window: int,
+                 head_tolerance: float = 1e-3, head_angle_tolerance: float = math.radians(2.0)) -> PlanOptions:
+    """:class:`PlanOptions` for keyframes from the node's settings (the goal's head pose a
+    constraint within ``head_tolerance`` m and ``head_angle_tolerance`` rad)."""
+    return PlanOptions(k=k, method=method, modified=ModifiedOptions(
+        energy_threshold=energy_threshold, window=window, head_constraint=True, head_tolerance=head_tolerance,
+        head_angle_tolerance=head_angle_tolerance))
 
 
 def result_values(result: TrajectoryResult) -> dict[str, float | str]:
@@ -231,6 +314,10 @@ def result_values(result: TrajectoryResult) -> dict[str, float | str]:
     smallest margin, ``planning_ms``), the others with their unit in the key.
     """
     values: dict[str, float | str] = {"reason_code": result.reason_code, "planning_ms": result.planning_ms}
+    if result.motion:
+        values["motion"] = result.motion
+    if result.joint_path is not None:
+        values["joint_space_ms"] = result.joint_path.seconds * 1e3
     plan = result.goal_plan
     if plan is not None and plan.discretization is not None:
         values.update(
@@ -238,6 +325,7 @@ def result_values(result: TrajectoryResult) -> dict[str, float | str]:
             discretization_error=plan.discretization.error,
             energy_max=float(plan.discretization.local_energy.max()),
             head_error_m=float(plan.head_error),
+            head_angle_error_rad=float(plan.head_angle_error),
         )
     numbers = {
         "stability_margin": result.min_zmp_margin,

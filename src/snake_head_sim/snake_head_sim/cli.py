@@ -13,6 +13,7 @@ import sys
 from snake_head_planner.cli import CommandError, add_plan_parser
 from snake_head_planner.scenario_command import add_scenario_parser
 from snake_head_planner.goal_command import add_goal_parser
+from snake_head_planner.trajectory_command import add_trajectory_parser
 from snake_head_sim.demo import add_demo_parser
 from snake_head_sim.report import add_report_parser
 from snake_head_sim.urdf_command import add_urdf_parser
@@ -33,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_plan_parser(sub)
     add_scenario_parser(sub)
     add_goal_parser(sub)
+    add_trajectory_parser(sub)
     add_urdf_parser(sub)
     add_report_parser(sub)
     add_demo_parser(sub)

@@ -177,6 +177,7 @@ def run_bag_info(args: argparse.Namespace) -> int:
 
 # ---- snake-head replay ------------------------------------------------------------------------
 _WAIT_S = 10.0  # s, --wait-for-subscribers: longest wait for every topic to have a subscriber
+_SETTLE_S = 0.5  # s, after the match: the subscribers' side of discovery (seen lagging under load)
 _ACK_S = 2.0  # s, longest wait at the end for subscribers to acknowledge the last messages
 
 
@@ -193,7 +194,8 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
                    help="publish /clock from bag time (best effort, default 40 Hz)")
     p.add_argument("--delay", type=float, default=0.0, metavar="S", help="s to wait before playing (like ros2 bag play)")
     p.add_argument("--wait-for-subscribers", action="store_true",
-                   help=f"wait (up to {_WAIT_S:g} s) until every replayed topic has a subscriber")
+                   help=f"wait (up to {_WAIT_S:g} s) until every replayed topic has a subscriber, "
+                        f"then {_SETTLE_S:g} s for their side of discovery")
     p.set_defaults(func=run_replay)
 
 
@@ -254,6 +256,8 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
             deadline = time.monotonic() + _WAIT_S
             while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
                 time.sleep(0.02)
+            # a volatile reader drops what arrives before its own side has matched this writer
+            time.sleep(_SETTLE_S)
         time.sleep(args.delay)
         origin = bag.metadata.start_ns + round(args.start_offset * 1e9)
         total = sum(t.message_count for t in topics)

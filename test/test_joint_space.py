@@ -26,7 +26,7 @@ from snake_head_planner.joint_space import (
 )
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.plan import plan_head_pose
-from snake_head_planner.trajectory import plan_trajectory, rest_state
+from snake_head_planner.trajectory import TrajectoryConfig, plan_trajectory, rest_state
 
 COM_MARGIN = 0.005  # m, the planner node's zmp_margin
 # Goals (head tip m, tangent) statically valid by plan_head_pose whose straight head path from
@@ -67,7 +67,8 @@ def _assert_dense_valid(robot, path, step):
 def test_path_from_rest_to_a_goal_the_head_path_refuses(robot, checker, name):
     position, tangent = GOALS[name]
     rest = rest_state(robot)
-    assert plan_trajectory(robot, rest, position, tangent).reason_code == "unstable"
+    head_only = TrajectoryConfig(joint_space=False)  # the paper's head path alone
+    assert plan_trajectory(robot, rest, position, tangent, head_only).reason_code == "unstable"
     goal = plan_head_pose(robot, position, tangent)
     assert goal.ok
     assert grounded(robot, rest.q, COM_MARGIN)

@@ -221,7 +221,7 @@ def _file_messages(info: FileInfo, topics: set[str] | None, start_ns: int) -> It
             summary = reader.get_summary()
             kinds = _channel_topics(summary.channels, summary.schemas)
             for _schema, channel, msg in reader.iter_messages(topics=sorted(topics) if topics else None,
-                                                              start_time=start_ns, log_time_order=True):
+                                                              starting_at=start_ns, log_time_order=True):
                 yield RecordedMessage(channel.topic, kinds[channel.id][1], bytes(msg.data), msg.log_time,
                                       msg.publish_time)
         return

@@ -51,7 +51,7 @@ def test_batched_backbones_match_the_per_goal_solver_and_discretization(robot):
         try:
             ref = build_backbone(robot, goals[i], tangents[i])
         except PlanningError as exc:
-            assert bb.STATUS_NAMES[int(status[i])] == exc.reason
+            assert bb.STATUS_NAMES[int(status[i])] == exc.code
             continue
         assert status[i] == bb.SOLVED
         k = int(np.searchsorted(ok, i))

@@ -218,8 +218,11 @@ class Acceptance:
         """The cheap path for a sampling planner's inner loop: a
         :class:`~.fast_validity.FastValidity` with these tolerances and margins (its own caches
         and collision model: one per thread). It never calls a state valid that :meth:`state`
-        refuses (test_fast_validity: 10,000 boundary-heavy states)."""
-        return FastValidity(self.robot, com_margin=self.com_margin, ground_tolerance=self.contact_tol,
+        refuses (test_fast_validity: 10,000 boundary-heavy states). Its states are those of a
+        motion (a sampling planner's path): the ground may be grazed by ``ground_graze``, as
+        the dense check of a motion allows, so a measured start with the sim's contact noise
+        is not refused."""
+        return FastValidity(self.robot, com_margin=self.com_margin, ground_tolerance=self.ground_graze,
                             joint_limit_tolerance=self.joint_limit_tol, obstacle_clearance=self.obstacle_clearance,
                             obstacle_tolerance=self.tolerance_length)
 

@@ -24,9 +24,16 @@ planner_node:
     max_slowdown: 8.0               # 1, largest time stretch the ZMP may ask before a goal is refused
     replan_lead: 0.3                # s, a goal while moving splices onto the old trajectory this far ahead
 
+    # --- robot state and goal streams ---
+    max_state_age: 0.5              # s (steady clock), oldest joint state a goal may be planned from;
+                                    # none that fresh -> the goal is refused (no_state); the sim sends 100 Hz
+    min_goal_hold: 0.5              # s (steady clock), a goal that became motion runs this long before
+                                    # the next (newest) goal is planned; goals waiting meanwhile are superseded
+
     # --- obstacles ---
     avoidance: true                 # plan around sphere obstacles and refuse motions that touch them
     obstacle_clearance: 0.0         # m, smallest accepted d_min (link envelope to sphere surface)
+    max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
 
     # --- topics (read-only) ---
     goal_topic: "/snake_head/goal"

@@ -31,6 +31,10 @@ robot:
   joint_limit_deg: 99         # deg, symmetric limit of every joint (Table I)
   joint_effort_limit: 5.0     # N m: stable planner poses need up to 4.2 N m (joint_9), see urdf.py
   joint_velocity_limit: 3.0   # rad/s, hardware-style limit used by URDF and planner defaults
+  # rad/s^2, hardware-style limit: the sim refuses trajectories beyond it (with the velocity
+  # limit, over the whole reference including the catch-up from its current reference to the
+  # first point, ~3 rad/s^2 for 1 mrad in 45 ms); the planner plans at 2 rad/s^2 (planner.yaml)
+  joint_acceleration_limit: 30.0
   joint_types: [pitch, yaw]   # repeated: joint_1 pitch, joint_2 yaw, joint_3 pitch, ...
   axes:                       # joint axis in the parent link frame, by joint type
     pitch: [0.0, -1.0, 0.0]

@@ -30,6 +30,7 @@ sim_node:
     stability_window: 2             # steps over which one ZMP / centre-of-pressure sample is taken
     obstacle_distance_rate: 25.0    # Hz, /snake_head/min_obstacle_distance (only with obstacles)
     frame_id: "world"               # frame of the ZMP and polygon messages
+    max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
 
     # --- topics (read-only) ---
     joint_trajectory_topic: "/snake_head/joint_trajectory"
@@ -40,3 +41,4 @@ sim_node:
     support_polygon_topic: "/snake_head/support_polygon"
     min_obstacle_distance_topic: "/snake_head/min_obstacle_distance"
     clock_topic: "/clock"
+    sim_status_topic: "/snake_head/sim_status"   # physics watchdog trips (ERROR), latched

@@ -79,7 +79,7 @@ class Harness:
         self.paths: list[Path] = []
         self.markers: list[MarkerArray] = []
         self.subs = [
-            self.node.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self.trajectories.append,
+            self.node.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
                                           qos.JOINT_TRAJECTORY_QOS),
             self.node.create_subscription(DiagnosticStatus, topics.PLAN_STATUS,
                                           lambda m: self.statuses.append(plan_status_from_msg(m)), qos.PLAN_STATUS_QOS),
@@ -88,7 +88,14 @@ class Harness:
         ]
         self._stamp = time.time_ns()
         self._joint_state = None
+        self._following = None  # (decoded trajectory, stamp ns) the fake robot executes
         self.node.create_timer(0.02, self._republish)
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        """Record it; once joint states are being sent, execute it perfectly, as a sim would."""
+        self.trajectories.append(msg)
+        if self._joint_state is not None:
+            self._following = (joint_trajectory_from_msg(msg, self.robot.joint_names), ns_from_time(msg.header.stamp))
 
     def spin_until(self, predicate, timeout: float = REPLY_TIMEOUT) -> bool:
         return spin_until(self.executor, predicate, timeout, step=0.02)
@@ -104,11 +111,17 @@ class Harness:
         """Publish this joint state from now on at 50 Hz, as a sim would, and give the node
         half a second of them before the next goal (messages on two topics have no order)."""
         names = self.robot.joint_names if names is None else names
+        self._following = None
         self._joint_state = joint_state_to_msg(names, q, np.zeros(len(q)))
         self._republish()
         self.spin_until(lambda: False, 0.5)
 
     def _republish(self) -> None:
+        if self._following is not None:
+            traj, stamp = self._following
+            t = min(max((time.time_ns() - stamp) * 1e-9, 0.0), traj.times_s[-1])
+            q, qd, _ = _hermite(traj, t)
+            self._joint_state = joint_state_to_msg(self.robot.joint_names, q, qd)
         if self._joint_state is not None:
             self.joint_pub.publish(self._joint_state)
 
@@ -230,16 +243,24 @@ def test_goal_from_the_joint_state_gives_a_checked_trajectory(harness, robot, st
     assert np.linalg.norm(shown["links"][-1] - GOAL_B[0]) <= status.values["head_error_m"] + 1e-6
 
 
-def test_without_joint_states_the_motion_starts_at_rest(harness, robot):
+def test_without_joint_states_a_goal_is_refused_never_planned_from_rest(harness, robot):
+    # issue 13 finding 5: it used to be planned from the assumed rest pose ("OK planned")
+    goal_id = harness.send_goal(*START_GOAL)
+    status = harness.status_for(goal_id, timeout=20.0)
+    assert status.level == "ERROR" and status.values["reason_code"] == "no_state", status.message
+    assert "no joint state from the robot for" in status.message
+    harness.send_joint_state(rest_joint_positions(robot))
     goal_id = harness.send_goal(*START_GOAL)
     status = harness.status_for(goal_id, timeout=20.0)
     assert status.level == "OK", status.message
+    assert 0.0 <= status.values["state_age_s"] <= 0.5  # max_state_age of config/planner.yaml
     assert harness.spin_until(lambda: harness.trajectories)
     traj = _check_trajectory(robot, harness.trajectories[-1])
     np.testing.assert_allclose(traj.positions[0], rest_joint_positions(robot), atol=1e-9)
 
 
 def test_bad_input_is_refused_and_the_node_keeps_serving(harness, robot, start_q):
+    harness.send_joint_state(start_q)
     nan_goal = goal_to_msg(GOAL_B[0], GOAL_B[1])
     nan_goal.pose.position.y = float("nan")
     inf_goal = goal_to_msg(GOAL_B[0], GOAL_B[1])
@@ -337,13 +358,23 @@ def _goal_command(env: dict, *args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=60)
 
 
+def _goal_command_spinning(harness, *args: str) -> subprocess.CompletedProcess:
+    """:func:`_goal_command` while the harness keeps publishing joint states (the planner
+    refuses goals without a fresh one)."""
+    proc = subprocess.Popen([sys.executable, "-m", "snake_head_planner.goal_command", *args], env=harness.env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    harness.spin_until(lambda: proc.poll() is not None, 60.0)
+    out, err = proc.communicate(timeout=10)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
 def test_goal_command_prints_the_status_and_exits_from_it(harness, start_q):
     harness.send_joint_state(start_q)
-    ok = _goal_command(harness.env, "--position", *map(str, GOAL_B[0]), "--tangent", *map(str, GOAL_B[1]),
+    ok = _goal_command_spinning(harness, "--position", *map(str, GOAL_B[0]), "--tangent", *map(str, GOAL_B[1]),
                        "--timeout", "20")
     assert ok.returncode == 0, ok.stderr
     assert ok.stdout.startswith("OK: planned") and "discretization_error" in ok.stdout
-    refused = _goal_command(harness.env, "--position", "2", "2", "0.5", "--tangent", "0", "0", "1", "--timeout", "20")
+    refused = _goal_command_spinning(harness, "--position", "2", "2", "0.5", "--tangent", "0", "0", "1", "--timeout", "20")
     assert refused.returncode == 1 and refused.stdout.startswith("ERROR:")
     assert len(refused.stderr.strip().splitlines()) == 1 and "unreachable" in refused.stderr
 

@@ -7,11 +7,15 @@ margins, and owns every tolerance of :mod:`.tolerances` and every margin:
 * ``contact_tol`` (m): a configuration may touch the ground or itself, not penetrate;
 * ``ground_graze`` (m): a sampled *motion* may dip this far where it lifts a link lying flat;
 * ``contact_height`` (m): a chain point this close to the base plane rests on the ground;
+* ``contact_hold`` (m): ... and one of a *measured* start this close keeps its support while it
+  rises less than ``contact_height`` (the hysteresis of the one contact model, sized to the
+  sim: :mod:`.tolerances`);
 * ``tolerance_length`` (m): l_t of Algorithm 1 in every d_min;
 * ``com_margin`` (m): a state's centre of mass must lie more than this inside the support
   polygon (0 for a plan's static validity, the planner's ``zmp_margin`` for its keyframes);
 * ``zmp_margin`` (m): the planned ZMP's smallest distance inside the support polygon;
-* ``obstacle_clearance`` (m): the smallest accepted d_min (Sec. 4.2: collision when <= 0).
+* ``obstacle_clearance`` (m): the smallest accepted d_min (Sec. 4.2: collision when <= 0);
+* ``max_obstacles``: the most spheres a set may hold (a setting, like the margins).
 
 The planning façade, the trajectory's keyframes and dense check, the obstacle avoidance, the
 sim's trajectory gate and sphere placement, and a sampling planner's validity checker all ask
@@ -82,6 +86,8 @@ def _sphere_ids(spheres: object, arr: FloatArray) -> list[int]:
     return [s.id for s in to_spheres(spheres)]
 
 
+DEFAULT_MAX_OBSTACLES = 256  # spheres; planner.yaml / sim.yaml max_obstacles
+
 _ORDER = (ReasonCode.OBSTACLE, ReasonCode.JOINT_LIMITS, ReasonCode.SELF_COLLISION, ReasonCode.GROUND,
           ReasonCode.UNSTABLE)
 
@@ -99,20 +105,25 @@ class Acceptance:
     contact_tol = tolerances.CONTACT_TOL
     ground_graze = tolerances.GROUND_GRAZE
     contact_height = tolerances.CONTACT_HEIGHT
+    contact_hold = tolerances.CONTACT_HOLD
     tolerance_length = tolerances.TOLERANCE_LENGTH
 
     def __init__(self, robot: Robot, com_margin: float = 0.0, zmp_margin: float = 0.0,
-                 obstacle_clearance: float = 0.0, model: SelfCollisionModel | None = None) -> None:
+                 obstacle_clearance: float = 0.0, model: SelfCollisionModel | None = None,
+                 max_obstacles: int = DEFAULT_MAX_OBSTACLES) -> None:
         for name, value in (("com_margin", com_margin), ("zmp_margin", zmp_margin),
                             ("obstacle_clearance", obstacle_clearance)):
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be a finite length (m), got {value!r}")
+        if isinstance(max_obstacles, bool) or not isinstance(max_obstacles, (int, np.integer)) or max_obstacles < 0:
+            raise ValueError(f"max_obstacles must be a whole number >= 0, got {max_obstacles!r}")
         if model is not None and model.robot is not robot:
             raise ValueError("the collision model belongs to another robot")
         self.robot = robot
         self.com_margin = float(com_margin)
         self.zmp_margin = float(zmp_margin)
         self.obstacle_clearance = float(obstacle_clearance)
+        self.max_obstacles = int(max_obstacles)
         self.model = SelfCollisionModel(robot) if model is None else model
 
     def with_margins(self, **margins: float) -> Acceptance:
@@ -122,11 +133,11 @@ class Acceptance:
         unknown = set(margins) - set(current)
         if unknown:
             raise ValueError(f"unknown margins {sorted(unknown)}")
-        return Acceptance(self.robot, **{**current, **margins}, model=self.model)
+        return Acceptance(self.robot, **{**current, **margins}, model=self.model, max_obstacles=self.max_obstacles)
 
     def tolerances(self) -> dict[str, float]:
         """Every tolerance and margin by name (m or rad)."""
-        names = ("joint_limit_tol", "contact_tol", "ground_graze", "contact_height", "tolerance_length",
+        names = ("joint_limit_tol", "contact_tol", "ground_graze", "contact_height", "contact_hold", "tolerance_length",
                  "com_margin", "zmp_margin", "obstacle_clearance")
         return {n: float(getattr(self, n)) for n in names}
 
@@ -148,12 +159,18 @@ class Acceptance:
         """d_min above the clearance (Sec. 4.2: the robot collides when d_min <= 0)."""
         return bool(d_min > self.obstacle_clearance)
 
-    def spheres_clear(self, frames: FloatArray, spheres: object) -> Verdict:
+    def spheres_clear(self, frames: FloatArray | None, spheres: object) -> Verdict:
         """May these spheres be placed with the robot at link ``frames`` (17, 4, 4)? Refused
         (``bad_input``) when a sphere overlaps a link envelope (d_min <= 0): the physics would
-        fling the links out of it, and no plan could start."""
+        fling the links out of it, and no plan could start. Refused too: more than
+        ``max_obstacles`` spheres (the planner's checks and the sim's distances scale with
+        their number). The planner and the sim both place spheres through this one check.
+        ``frames`` None (no measured state yet): only the count is judged."""
         arr = as_sphere_array(spheres)
-        if arr.shape[0] == 0:
+        if arr.shape[0] > self.max_obstacles:
+            return Verdict(ReasonCode.BAD_INPUT, f"{arr.shape[0]} spheres exceed max_obstacles = {self.max_obstacles}: "
+                                                 f"the set is refused", {"n_obstacles": float(arr.shape[0])})
+        if arr.shape[0] == 0 or frames is None:
             return Verdict(ReasonCode.OK)
         ds = self.obstacle_clearances(frames, arr)
         k, j = np.unravel_index(int(np.argmin(ds)), ds.shape)

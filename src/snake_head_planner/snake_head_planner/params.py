@@ -31,6 +31,10 @@ PARAMETERS = (  # descriptions with units and bounds; defaults: config/planner.y
     ParamSpec("replan_lead", "s, how far ahead a new goal splices onto the running trajectory", 0.0, 5.0, False),
     ParamSpec("avoidance", "plan around obstacles and refuse motions that touch them", read_only=False),
     ParamSpec("obstacle_clearance", "m, smallest accepted link-to-sphere d_min", -1.0, 1.0, False),
+    ParamSpec("max_obstacles", "most spheres an obstacle set may hold; a larger set is refused", 0, 100000, False),
+    ParamSpec("max_state_age", "s (steady clock), oldest joint state a goal may be planned from", 1e-3, 60.0, False),
+    ParamSpec("min_goal_hold", "s (steady clock), shortest time a committed goal runs before the next plan",
+              0.0, 60.0, False),
     *(ParamSpec(f"{t}_topic", f"{t.replace('_', ' ')} topic name") for t in TOPICS),
 )
 

@@ -4,9 +4,12 @@ Subscribes the goal (PoseStamped), ``/joint_states`` and the obstacles (MarkerAr
 publishes the JointTrajectory, the goal's backbone (Path), plan markers (control points,
 curve, links) and one plan status per goal (``hardware_id`` = goal id, ``values["outcome"]``
 = planned / refused / superseded / stopped). Planning runs on a worker thread so that the
-executor keeps taking messages: the newest goal wins, and a goal still waiting when a newer
-one arrives, or whose plan finishes after a newer one arrived, is answered WARN
-"superseded" and never published. A trajectory's header stamp is the clock time of its
+executor keeps taking messages. Goal streams follow :mod:`.goal_policy`: a finished plan is
+published, a goal still waiting when a newer one arrives is answered WARN "superseded" (logged
+at most once a second), and a goal that became motion runs ``min_goal_hold`` s before the
+newest is planned. Plans start only from a joint state at most ``max_state_age`` s old, and a
+new time base (a restarted sim) drops the running trajectory (:mod:`.robot_state`); the status
+names the state planned from. A trajectory's header stamp is the clock time of its
 time_from_start 0: the publishing time from a standing start, the splice time (``replan_lead``
 ahead, on the running trajectory) for a goal while moving, so the receiver switches over
 seamlessly.
@@ -15,6 +18,7 @@ seamlessly.
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -30,16 +34,22 @@ from snake_head_msgs_py.obstacles import apply_obstacle_markers
 from snake_head_msgs_py.parameters import parameter_default, parameter_descriptor
 from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
+from snake_head_msgs_py.stamps import ns_from_time
 from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from . import trajectory as tj
+from .goal_policy import CommitPolicy
+from .kinematics import link_frames
 from .node_main import spin_node
 from .params import NODE_NAME, PARAMETERS, load_defaults
+from .reasons import ReasonCode
 from .robot import load_robot
+from .robot_state import RobotStateMonitor, StateSample, splice_or_measured
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
+_LOG_THROTTLE_S = 1.0  # s, repeated warnings (superseded goals, bad joint states) at most this often
 
 
 class PlannerNode(Node):
@@ -50,6 +60,8 @@ class PlannerNode(Node):
             default = parameter_default(spec, defaults[spec.name])
             self.declare_parameter(spec.name, default, parameter_descriptor(spec, default))
         self.robot = load_robot(self._p("robot_file") or None)
+        self._state = RobotStateMonitor(self._p("max_state_age"), time.monotonic())
+        self._policy = CommitPolicy(self._p("min_goal_hold"))
         self._read_config()
         self.add_post_set_parameters_callback(lambda _changed: self._read_config())
         pub = lambda kind, topic, profile: self.create_publisher(kind, self._p(f"{topic}_topic"), profile)  # noqa: E731
@@ -62,8 +74,8 @@ class PlannerNode(Node):
         self.create_subscription(MarkerArray, self._p("obstacles_topic"), self._on_obstacles, qos.OBSTACLES_QOS)
         self._cv = threading.Condition()
         self._pending = None  # (goal id, position, tangent) of the newest goal not yet planned
-        self._obstacles_changed = self._joint_state_bad = False
-        self._running, self._measured, self._active, self._spheres = True, None, None, {}
+        self._obstacles_changed, self._bad_state, self._epoch = False, ("", -np.inf), 0
+        self._running, self._active, self._spheres = True, None, {}
         self._worker = threading.Thread(target=self._work, name="planner", daemon=True)
         self._worker.start()
 
@@ -73,15 +85,20 @@ class PlannerNode(Node):
     def _read_config(self) -> None:
         """Settings and the acceptance built from them (one collision model for the node's life)."""
         config = tj.config_from_parameters({spec.name: self._p(spec.name) for spec in PARAMETERS})
+        self._state.set_max_state_age(self._p("max_state_age"))
+        self._policy.set_min_goal_hold(self._p("min_goal_hold"))
         model = getattr(self, "acceptance", None)
         self.config, self.acceptance = config, config.acceptance(self.robot, None if model is None else model.model)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _status(self, level: str, message: str, goal_id: str, values: dict) -> None:
+    def _status(self, level: str, message: str, goal_id: str, values: dict, throttled: bool = False) -> None:
         text = f"goal {goal_id or '-'}: {message}"
-        if level == OK:  # one call per severity: rclpy fixes a call site's severity on first use
+        if throttled:  # a call site of its own: rclpy keeps one throttle per call site
+            self.get_logger().warning(f"{text} ({self._policy.superseded} superseded so far)",
+                                      throttle_duration_sec=_LOG_THROTTLE_S)
+        elif level == OK:  # one call per severity: rclpy fixes a call site's severity on first use
             self.get_logger().info(text)
         elif level == WARN:
             self.get_logger().warning(text)
@@ -99,26 +116,45 @@ class PlannerNode(Node):
             return
         with self._cv:
             if self._pending is not None:
-                self._status(WARN, f"superseded by goal {goal_id}", self._pending[0], {"outcome": "superseded"})
+                self._policy.superseded += 1
+                self._status(WARN, f"superseded by goal {goal_id}", self._pending[0], {"outcome": "superseded"}, True)
             self._pending = (goal_id, position, tangent)
             self._cv.notify()
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: JointState, info: dict | None = None) -> None:
         try:
             q, qd = joint_state_from_msg(msg, self.robot.joint_names)
         except ValueError as exc:
-            if not self._joint_state_bad:  # one status per run of bad messages, not one per message
+            now = time.monotonic()  # the same fault at most once a second, whatever good states come between
+            if str(exc) != self._bad_state[0] or now - self._bad_state[1] >= _LOG_THROTTLE_S:
+                self._bad_state = (str(exc), now)
                 self._status(ERROR, f"joint states refused: {exc}", "", _BAD_INPUT)
-            self._joint_state_bad = True
             return
-        self._joint_state_bad = False
-        self._measured = tj.MotionState(q, np.zeros_like(q) if qd is None else qd, np.zeros_like(q))
+        state = tj.MotionState(q, np.zeros_like(q) if qd is None else qd, np.zeros_like(q))
+        sequence = None if info is None else info.get("publication_sequence_number")
+        reset = self._state.update(StateSample(state, ns_from_time(msg.header.stamp), time.monotonic(), sequence))
+        if reset:
+            self._new_time_base(reset)
+
+    def _new_time_base(self, why: str) -> None:
+        """A restarted sim or a clock jump: the running trajectory was timed on the old clock."""
+        with self._cv:
+            dropped, self._active, self._epoch = self._active, None, self._epoch + 1
+            self._policy.released()
+        if dropped is not None:
+            self.get_logger().warning(f"new time base ({why}): dropped the active trajectory of goal "
+                                      f"{dropped.goal_id}", throttle_duration_sec=_LOG_THROTTLE_S)
 
     def _on_obstacles(self, msg: MarkerArray) -> None:
         try:
             spheres = apply_obstacle_markers(self._spheres, msg)
+            last = self._state.last  # judged where the robot was last measured, like the sim
+            frames = None if last is None else link_frames(self.robot, last.state.q)
+            verdict = self.acceptance.spheres_clear(frames, list(spheres.values()))
+            if not verdict.ok:
+                raise ValueError(verdict.message)
         except ValueError as exc:
-            self.get_logger().error(f"obstacles refused: {exc}")
+            self._status(ERROR, f"obstacles refused, keeping the previous {len(self._spheres)}: {exc}", "", _BAD_INPUT)
             return
         with self._cv:
             self._spheres, self._obstacles_changed = spheres, True
@@ -131,6 +167,10 @@ class PlannerNode(Node):
                 self._cv.wait_for(lambda: not self._running or self._pending is not None or self._obstacles_changed)
                 if not self._running:
                     return
+                hold = self._policy.wait(time.monotonic())
+                if hold > 0.0 and not self._obstacles_changed:  # the committed goal runs min_goal_hold first
+                    self._cv.wait(timeout=hold)
+                    continue
                 goal, self._pending = self._pending, None
                 recheck, self._obstacles_changed = self._obstacles_changed, False
             try:
@@ -142,17 +182,28 @@ class PlannerNode(Node):
                 self._status(ERROR, f"internal error: {exc!r}", "" if goal is None else goal[0], {"outcome": "refused"})
 
     def _plan(self, goal_id: str, position, tangent, note: str = "planned", report_refusal: bool = True):
-        """Plan and publish a goal; the result, None when superseded."""
+        """Plan and publish a goal from a fresh measured state; the result, None when not planned."""
         config, acceptance, spheres = self.config, self.acceptance, list(self._spheres.values())
-        start, origin = tj.replan_start(self._active, self._measured, self.robot, self._now(), self._p("replan_lead"))
-        result = tj.plan_trajectory(self.robot, start, position, tangent, config, spheres, acceptance)
-        values = tj.result_values(result)
-        with self._cv:
-            newer = None if self._pending is None else self._pending[0]
-        if newer is not None:
-            self._status(WARN, f"superseded while planning by goal {newer}", goal_id,
-                         {**values, "outcome": "superseded"})
+        sample, why = self._state.fresh(time.monotonic())
+        if sample is None:
+            self._status(ERROR, f"refused ({ReasonCode.NO_STATE}): {why}", goal_id,
+                         {"outcome": "refused", "reason_code": ReasonCode.NO_STATE})
             return None
+        jump = self._state.note_clock(self._now())
+        if jump:
+            self._new_time_base(jump)
+        now, epoch, age = self._now(), self._epoch, sample.age(time.monotonic())
+        active = splice_or_measured(self._active, sample.state, now - age)
+        start, origin = tj.replan_start(active, sample.state, self.robot, now, self._p("replan_lead"))
+        result = tj.plan_trajectory(self.robot, start, position, tangent, config, spheres, acceptance)
+        values = {**tj.result_values(result), "state_stamp_s": sample.stamp_ns * 1e-9, "state_age_s": age,
+                  "spliced": float(origin is not None)}
+        with self._cv:
+            if epoch != self._epoch:  # a new time base while planning: plan again from the new state
+                self._pending = self._pending or (goal_id, position, tangent)
+                self._cv.notify()
+                return None
+        note = f"{note} from the joint state of {sample.stamp_ns * 1e-9:.3f} s ({age * 1e3:.0f} ms old)"
         if result.ok:
             late = 0.0 if origin is None else max(self._now() - origin, 0.0)
             self._publish(result.trajectory, result.goal_plan, goal_id, origin, position, tangent)
@@ -171,7 +222,8 @@ class PlannerNode(Node):
             return
         result = self._plan(active.goal_id, active.position, active.tangent, "replanned for new obstacles", False)
         if result is not None and not result.ok:
-            start, origin = tj.replan_start(active, self._measured, self.robot, self._now(), self._p("replan_lead"))
+            start, origin = tj.replan_start(active, active.state_at_time(self._now()), self.robot, self._now(),
+                                            self._p("replan_lead"))
             stop = tj.stop_trajectory(self.robot, start, config)
             verdict = tj.check_stop(self.acceptance, stop, spheres, config.check_dt)
             self._publish(stop, None, active.goal_id, origin, active.position, active.tangent)
@@ -185,6 +237,7 @@ class PlannerNode(Node):
         origin = self._now() if origin is None else origin
         stamp_ns = round(origin * 1e9)
         self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
+        self._policy.committed(time.monotonic())
         self._trajectory_pub.publish(joint_trajectory_to_msg(
             self.robot.joint_names, traj.times, traj.positions, traj.velocities, traj.accelerations, stamp_ns))
         if plan is not None and plan.backbone is not None:

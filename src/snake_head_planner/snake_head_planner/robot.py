@@ -43,6 +43,7 @@ class Robot:
     base_central_angle: float  # rad, Eq. (7): pi
     ground_z: float  # m, ground surface height (the base centre line is at z = 0)
     rest_positions: FloatArray | None = field(default=None)  # (16,) rad or None = computed
+    acceleration_limit: float = 30.0  # rad/s^2, every joint (robot.yaml joint_acceleration_limit)
 
     # ---- derived quantities -------------------------------------------------------------
     @property
@@ -174,6 +175,7 @@ def robot_from_dict(doc: dict) -> Robot:
             upper_limits=np.full(n_joints, limit),
             effort_limit=float(r["joint_effort_limit"]),
             velocity_limit=float(r["joint_velocity_limit"]),
+            acceleration_limit=float(r.get("joint_acceleration_limit", 30.0)),
             envelope_radius=float(r["link_envelope_radius"]),
             tail_position=_vector(base, "tail_position", 3),
             tail_heading=math.radians(float(base["tail_link_heading_deg"])),

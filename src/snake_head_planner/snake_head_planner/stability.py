@@ -16,7 +16,7 @@ import numpy as np
 
 from .kinematics import chain_points_from_frames, link_centres, link_frames
 from .robot import Robot
-from .tolerances import CONTACT_HEIGHT
+from .tolerances import CONTACT_HEIGHT, CONTACT_HOLD
 from .types import FloatArray
 from .zmp import (  # noqa: F401 - the ZMP half of Sec. 2.4, re-exported
     GRAVITY,
@@ -78,12 +78,15 @@ def support_points(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
     return _chain_points(robot, frames_or_points)[..., : robot.n_base_links + 1, :2]
 
 
-def ground_contact_mask(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
+def ground_contact_mask(robot: Robot, frames_or_points: FloatArray, height: FloatArray | float = CONTACT_HEIGHT
+                        ) -> FloatArray:
     """(..., 18) bool: the chain points that rest on the ground — the tail and base joints
-    (Eq. 25) always, and any upper joint or the head tip within CONTACT_HEIGHT of the base
-    plane z = 0 (an upper part still lying on the ground, as at rest, supports the robot)."""
+    (Eq. 25) always, and any upper joint or the head tip within ``height`` (m, default
+    CONTACT_HEIGHT; an (18,) array gives each point its own, see :func:`held_contact_heights`)
+    of the base plane z = 0 (an upper part still lying on the ground, as at rest, supports the
+    robot)."""
     pts = _chain_points(robot, frames_or_points)
-    mask = pts[..., 2] <= CONTACT_HEIGHT
+    mask = pts[..., 2] <= np.asarray(height, dtype=float)
     mask[..., : robot.n_base_links + 1] = True
     return mask
 
@@ -199,8 +202,18 @@ def static_stability(robot: Robot, q: FloatArray, base_frame: FloatArray | None 
     return static_stability_from_frames(robot, link_frames(robot, q, base_frame))
 
 
+def held_contact_heights(robot: Robot, start_frames_or_points: FloatArray) -> FloatArray:
+    """(18,) m: per chain point, the height below which it rests on the ground along a motion
+    from a *measured* start (the contact model's hysteresis, tolerances.CONTACT_HOLD): a point
+    measured within CONTACT_HOLD of the base plane keeps its support until it rises
+    CONTACT_HEIGHT above its measured height; the others use CONTACT_HEIGHT."""
+    z = _chain_points(robot, start_frames_or_points)[..., 2]
+    return np.where(z <= CONTACT_HOLD, np.maximum(z, 0.0) + CONTACT_HEIGHT, CONTACT_HEIGHT)
+
+
 def support_margins(
-    robot: Robot, frames: FloatArray, ground_points: FloatArray, key_grid: float = 1e-12
+    robot: Robot, frames: FloatArray, ground_points: FloatArray, key_grid: float = 1e-12,
+    contact_height: FloatArray | float = CONTACT_HEIGHT,
 ) -> FloatArray:
     """Signed margins (...), m (> 0 inside), of ground points (..., 2) to the support polygon
     (:func:`support_polygon`) of each configuration's link frames (..., 17, 4, 4).
@@ -209,11 +222,12 @@ def support_margins(
     agree on a ``key_grid`` (m) grid share a hull. The default only absorbs float noise in the
     FK (the workspace study shares one base over its raised configurations: a handful of
     hulls for any batch size); a coarser grid trades exactness for fewer hulls.
+    ``contact_height``: as for :func:`ground_contact_mask`.
     """
     pts = chain_points_from_frames(robot, np.asarray(frames, dtype=float))
     batch = pts.shape[:-2]
     flat_pts = pts.reshape((-1,) + pts.shape[-2:])
-    flat_mask = ground_contact_mask(robot, flat_pts)
+    flat_mask = ground_contact_mask(robot, flat_pts, contact_height)
     flat_xy = np.asarray(ground_points, dtype=float).reshape(-1, 2)
     margins = np.empty(flat_pts.shape[0])
     # points off the ground are zeroed so they do not split groups

@@ -240,10 +240,14 @@ class Timed:
 def time_for_zmp(points: FloatArray, start: MotionState, config, robot: Robot, zmp_margin: float) -> Timed:
     """Rate-limited timing of ``points`` (K, 16) rad (start first), slowed down segment by
     segment until the planned ZMP keeps ``zmp_margin`` (m) inside the support polygon.
+    ``points[0]`` is the start, a measured state: its contact points are held
+    (:func:`.stability.held_contact_heights`, the contact model's hysteresis).
 
     Raises :class:`~.reasons.Refusal` ("unstable", "timing") when no timing does."""
     durations = _initial_durations(points, config)
     stretch = np.ones(durations.shape[0])
+    # the start is a measured state: points it rests on keep their support (contact hysteresis)
+    held = stability.held_contact_heights(robot, link_frames(robot, points[0]))
     for iteration in range(_MAX_ZMP_ITERATIONS):
         spline, durations = time_for_limits(points, durations, start, config)
         knots = np.concatenate(([0.0], np.cumsum(durations)))
@@ -259,7 +263,7 @@ def time_for_zmp(points: FloatArray, start: MotionState, config, robot: Robot, z
         # well under a millimetre in between), the ZMP and CoM tested at every fine sample
         hull_frames = frames[(np.arange(t.shape[0]) // ZMP_OVERSAMPLE) * ZMP_OVERSAMPLE]
         both = stability.support_margins(robot, np.concatenate((hull_frames, hull_frames)), np.concatenate((zmp, com)),
-                                        key_grid=_POLYGON_KEY_GRID)
+                                        key_grid=_POLYGON_KEY_GRID, contact_height=held)
         m_zmp, m_com = both[: t.shape[0]], both[t.shape[0]:]
         timed = Timed(spline, knots, t, q, frames, m_zmp, m_com, float(stretch.max()))
         bad = m_zmp < zmp_margin

@@ -12,9 +12,17 @@ from __future__ import annotations
 # ~1e-16 m; 1e-9 m is far below any mechanical tolerance.
 CONTACT_TOL = 1e-9
 
-# m. A *motion* may graze the ground by this much between its samples where it lifts a link
-# lying flat (the interpolated chain dips ~1e-7 m there); far below any contact model's slop.
-GROUND_GRAZE = 1e-5
+# m. The sim's contact noise as the planner sees it: the forward kinematics of *measured*
+# joint angles of a chain resting on the ground put its upper part up to 21 µm below the
+# ground surface (40 readings at rest, 25 ms apart, pybullet at 1 kHz, issue 13; the contact
+# solver lets boxes sink 10-17 µm and the joints sag with it).
+MEASURED_CONTACT_NOISE = 2.2e-5
+
+# m. A *motion* may graze the ground by this much: between its samples where it lifts a link
+# lying flat (the interpolated chain dips ~1e-7 m there), and at its start, which is a measured
+# state: about 5x the measured contact noise, still far below a link's 43 mm section (a
+# 10 µm tolerance refused 2 of 5 goals from rest in a fresh sim).
+GROUND_GRAZE = 5.0 * MEASURED_CONTACT_NOISE
 
 # rad. Angles meant to sit on a limit (the modified fit's active bounds, the quintic through
 # them, a trajectory message's float round trip) land a few ulp beyond it; 1e-9 rad is far
@@ -26,7 +34,15 @@ JOINT_LIMIT_TOL = 1e-9
 # a raised one leaves it at once.
 CONTACT_HEIGHT = 1e-3
 
+# m. Hysteresis of the contact model for a measured start state: a chain point measured within
+# this height of the base plane is taken as resting on the ground (the sim's contact solver
+# says so: after an executed goal joint 9 read 2.1 mm up by the planner's kinematics while the
+# sim still had it on the ground), and keeps that support along a motion until it has risen
+# CONTACT_HEIGHT above where it was measured. About 2x the largest gap seen.
+CONTACT_HOLD = 5e-3
+
 # m, l_t of Algorithm 1 (the paper's Sec. 4.2): d_min = d - r_i - R - l_t.
 TOLERANCE_LENGTH = 1e-4
 
-__all__ = ["CONTACT_HEIGHT", "CONTACT_TOL", "GROUND_GRAZE", "JOINT_LIMIT_TOL", "TOLERANCE_LENGTH"]
+__all__ = ["CONTACT_HEIGHT", "CONTACT_HOLD", "CONTACT_TOL", "GROUND_GRAZE", "JOINT_LIMIT_TOL",
+           "MEASURED_CONTACT_NOISE", "TOLERANCE_LENGTH"]

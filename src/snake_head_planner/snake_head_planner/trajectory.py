@@ -72,6 +72,7 @@ class TrajectoryConfig:
     max_slowdown: float = 8.0  # largest time stretch of a segment for the ZMP before refusing
     obstacle_clearance: float = 0.0  # m, d_min must stay above this (link envelope to sphere)
     avoidance: bool = True  # plan around obstacles and refuse motions that touch them
+    max_obstacles: int = 256  # most spheres an obstacle set may hold (Acceptance.spheres_clear)
     plan_options: PlanOptions = field(default_factory=PlanOptions)  # how keyframes are planned
     def __post_init__(self) -> None:
         for name in ("velocity_limit", "acceleration_limit", "keyframe_spacing", "keyframe_angle",
@@ -90,7 +91,7 @@ class TrajectoryConfig:
         """The :class:`~.acceptance.Acceptance` of these settings (``model``: a collision
         model to share)."""
         return Acceptance(robot, com_margin=self.zmp_margin, zmp_margin=self.zmp_margin,
-                          obstacle_clearance=self.obstacle_clearance, model=model)
+                          obstacle_clearance=self.obstacle_clearance, model=model, max_obstacles=self.max_obstacles)
 
 
 @dataclass(frozen=True)
@@ -212,6 +213,7 @@ def config_from_parameters(p: Mapping[str, object]) -> TrajectoryConfig:
         keyframe_spacing=p["keyframe_spacing"], keyframe_angle=p["keyframe_angle"], check_dt=p["check_dt"],
         output_dt=p["output_dt"], zmp_margin=p["zmp_margin"], max_slowdown=p["max_slowdown"],
         obstacle_clearance=p["obstacle_clearance"], avoidance=bool(p["avoidance"]),
+        max_obstacles=int(p.get("max_obstacles", 256)),
         plan_options=plan_options(p["method"], p["k"] or None, p["energy_threshold"], p["window"]),
     )
 

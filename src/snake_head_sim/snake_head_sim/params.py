@@ -44,6 +44,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("stability_window", "physics steps over which one ZMP / centre-of-pressure sample is taken", 1, 1000),
     ParamSpec("obstacle_distance_rate", "Hz, rate of the min obstacle distance (only with obstacles)", 0.1, 10000.0),
     ParamSpec("frame_id", "frame of the ZMP and polygon messages"),
+    ParamSpec("max_obstacles", "most spheres an obstacle set may hold; a larger set is refused", 0, 100000),
     ParamSpec("joint_trajectory_topic", "input: trajectory_msgs/JointTrajectory"),
     ParamSpec("obstacles_topic", "input: visualization_msgs/MarkerArray of SPHERE obstacles"),
     ParamSpec("joint_states_topic", "output: sensor_msgs/JointState"),
@@ -52,6 +53,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("support_polygon_topic", "output: geometry_msgs/PolygonStamped support polygon (Eq. 25)"),
     ParamSpec("min_obstacle_distance_topic", "output: std_msgs/Float64 min link-envelope to sphere distance"),
     ParamSpec("clock_topic", "output: rosgraph_msgs/Clock"),
+    ParamSpec("sim_status_topic", "output: diagnostic_msgs/DiagnosticStatus of the physics watchdog"),
 )
 
 
@@ -119,6 +121,7 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         model_period=int(values["model_period"]),  # type: ignore[arg-type]
         stability_period=_every(values, "stability_rate", dt),
         stability_window=int(values["stability_window"]),  # type: ignore[arg-type]
+        max_obstacles=int(values["max_obstacles"]),  # type: ignore[arg-type]
     )
     q0 = tuple(float(v) for v in values["initial_joint_positions"])  # type: ignore[union-attr]
     if not all(math.isfinite(v) for v in q0):

@@ -285,6 +285,11 @@ class SnakeWorld:
         frame[:3, 3] = np.asarray(pos) - frame[:3, 0] * self._half_lengths[0, 0]
         return frame
 
+    def base_velocity(self) -> tuple[FloatArray, FloatArray]:
+        """Linear (3,) m/s and angular (3,) rad/s velocity of link_1's centre of mass."""
+        lin, ang = pybullet.getBaseVelocity(self.body, physicsClientId=self._client)
+        return np.asarray(lin, dtype=float), np.asarray(ang, dtype=float)
+
     def mass_matrix(self, q: FloatArray) -> FloatArray:
         """(6 + 16, 6 + 16) floating-base mass matrix at joint angles ``q``, kg and kg m^2.
 
@@ -307,7 +312,9 @@ class SnakeWorld:
         """Make the static sphere bodies match ``spheres``: id -> (centre (3,) m, radius m).
 
         New ids are added, moved ones teleported, a changed radius rebuilds the body, missing
-        ids are removed.
+        ids are removed. Only the spheres the robot could touch should be passed (the
+        caller culls far ones: every body costs the broadphase, 10,000 of them slowed the
+        sim to 0.07x real time).
         """
         cid = self._client
         for sid in [s for s in self._spheres if s not in spheres]:

@@ -2,7 +2,8 @@
 
 An adapter around :class:`~snake_head_sim.simulation.Simulation`: parameters from
 ``config/sim.yaml``, trajectories and obstacles in, joint states, stability, ZMP, support
-polygon, min obstacle distance (only while there are obstacles) and ``/clock`` out. A
+polygon, min obstacle distance (only while there are obstacles), physics watchdog trips
+(``sim_status``, DiagnosticStatus ERROR, one ERROR log line each) and ``/clock`` out. A
 wall-clock timer asks a :class:`~snake_head_sim.simulation.StepPacer` how many fixed physics
 steps are due and runs them; each output is read at the step its rate falls on and stamped with
 that step's sim time, and the tick's readings are sent together when its steps are done.
@@ -13,6 +14,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PolygonStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -72,6 +74,7 @@ class SimNode(Node):
         self._pub_polygon = self.create_publisher(PolygonStamped, names["support_polygon"], qos.SUPPORT_POLYGON_QOS)
         self._pub_distance = self.create_publisher(Float64, names["min_obstacle_distance"], qos.MIN_OBSTACLE_DISTANCE_QOS)
         self._pub_clock = self.create_publisher(Clock, names["clock"], qos.CLOCK_QOS)
+        self._pub_status = self.create_publisher(DiagnosticStatus, names["sim_status"], qos.PLAN_STATUS_QOS)
         self.create_subscription(JointTrajectory, names["joint_trajectory"], self._on_trajectory, qos.JOINT_TRAJECTORY_QOS)
         self.create_subscription(MarkerArray, names["obstacles"], self._on_obstacles, qos.OBSTACLES_QOS)
         self._output_periods = [cfg.clock_every, cfg.joint_state_every, cfg.obstacle_distance_every]
@@ -136,12 +139,23 @@ class SimNode(Node):
                 self._capture_outputs()
         self._pacer.done(n)
         self._publish_captured()
+        for event in sim.watchdog.drain():
+            self._report_watchdog(event)
         if self._pacer.lag_events != self._lag_events:
             self._lag_events = self._pacer.lag_events
             self.get_logger().warning(
                 f"simulation cannot keep real-time factor {self._pacer.real_time_factor:g}: dropped its backlog",
                 throttle_duration_sec=5.0,
             )
+
+    def _report_watchdog(self, event) -> None:
+        text = (f"physics watchdog at t = {event.stamp_ns * 1e-9:.3f} s: {event.reason}; reset the robot to its "
+                f"last sane state at rest and dropped the trajectory")
+        self.get_logger().error(text)
+        values = {"stamp_ns": str(event.stamp_ns), "trips": str(self._sim.watchdog.trips),
+                  "reset_to": " ".join(f"{v:.6f}" for v in event.reset_to)}
+        self._pub_status.publish(DiagnosticStatus(level=DiagnosticStatus.ERROR, name=NODE_NAME, message=text,
+                                                  values=[KeyValue(key=k, value=v) for k, v in values.items()]))
 
     # ---- outputs ------------------------------------------------------------------------
     def _capture_outputs(self) -> None:

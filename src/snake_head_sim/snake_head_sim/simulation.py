@@ -25,26 +25,29 @@ step count. The node (:mod:`.sim_node`) and the bench drive this class; it never
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from snake_head_planner import stability
 from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.clearance import segment_clearances
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.kinematics import chain_points_from_frames, link_centres, link_frames
 from snake_head_planner.robot import Robot
 from snake_head_planner.types import FloatArray
 
 from . import control
-from .contact_hull import hull_ccw
 from .pacer import StepPacer  # noqa: F401 - the node paces a Simulation with it
-from .physics import JointStates, LinkMotion, SnakeWorld, WorldParams, contacts_from
+from .physics import JointStates, LinkMotion, SnakeWorld, WorldParams
+from .stability_window import NS_PER_S, StabilitySample, Window, envelope_distances, finish_window  # noqa: F401
 from .trajectory import JointReference, TrajectoryReference, validate_points
+from .watchdog import SANE_EVERY, Watchdog
 
-NS_PER_S = 1_000_000_000
 _POLYGON_MOVE_TOL = 1e-4  # m, ground points moving less than this keep the cached support polygon
+# m, spheres farther than this from every link centre (beyond the robot's length, so the chain
+# cannot reach them before the next cull) are left out of the physics; distances still count them
+_CULL_MARGIN = 0.25
+_RECULL_MOVE = 0.1  # m, the base moving this far since the last cull culls again
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,7 @@ class SimParams:
             matrices (>= 1).
         stability_period: steps between stability samples (0: none).
         stability_window: steps over which one stability sample is measured (>= 1).
+        max_obstacles: the most spheres a set may hold (:meth:`.Acceptance.spheres_clear`).
     """
 
     world: WorldParams
@@ -73,6 +77,7 @@ class SimParams:
     model_period: int
     stability_period: int
     stability_window: int
+    max_obstacles: int = 256
 
     def __post_init__(self) -> None:
         if self.model_period < 1:
@@ -82,55 +87,6 @@ class SimParams:
                 f"stability_window must be in 1..stability_period, got {self.stability_window} "
                 f"with period {self.stability_period}"
             )
-
-
-@dataclass(frozen=True)
-class StabilitySample:
-    """One stability measurement (world frame, m); field meanings as StabilityReport's.
-
-    Attributes:
-        stamp_ns: sim time at the end of the window, ns.
-        zmp: (2,) Eqs. 41-42. com: (2,) centre-of-mass ground projection.
-        zmp_margin, com_margin: signed distances to ``support_polygon`` (> 0 inside).
-        stable: both margins > 0 (the paper's criterion, Sec. 2.4).
-        support_polygon: (K, 2) the core's support polygon, CCW: Eq. 25's base joints, widened
-            by upper joints still lying on the ground.
-        cop: (2,) centre of pressure of the contact forces (NaN without contact).
-        cop_margin: signed distance of ``cop`` to ``contact_polygon`` (NaN without contact).
-        contact_polygon: (M, 2) hull of the contact points, CCW.
-    """
-
-    stamp_ns: int
-    zmp: FloatArray
-    com: FloatArray
-    zmp_margin: float
-    com_margin: float
-    stable: bool
-    support_polygon: FloatArray
-    cop: FloatArray
-    cop_margin: float
-    contact_polygon: FloatArray
-
-
-def envelope_distances(
-    chain_points: FloatArray, centres: FloatArray, radii: FloatArray, envelope_radius: float, tolerance: float
-) -> FloatArray:
-    """Algorithm 1's ds(i, j) = |c_i - p(i, j)| - r_i - R - l_t for every sphere i and link j:
-    (S, L) m (< 0: the envelope overlaps the sphere), the planner's own computation
-    (``avoidance.segment_clearances``) for link end points (L + 1, 3), centres (S, 3), radii (S,)."""
-    spheres = np.column_stack((np.asarray(centres, dtype=float).reshape(-1, 3), np.asarray(radii, dtype=float)))
-    return segment_clearances(chain_points[:-1], chain_points[1:], spheres, envelope_radius, tolerance).ds
-
-
-@dataclass
-class _Window:
-    """Raw pybullet readings of one stability window (decoded by Simulation._finish_window)."""
-
-    t0_ns: int
-    start: tuple  # read_links(velocities=True) at the window start
-    contacts: list = field(default_factory=list)  # read_contacts() of every step inside it
-    t1_ns: int = 0
-    end: tuple | None = None  # read_links(velocities=True) at its end
 
 
 class Simulation:
@@ -154,7 +110,7 @@ class Simulation:
         q0 = rest_joint_positions(robot) if q0 is None else np.asarray(q0, dtype=float)
         if q0.shape != (robot.n_joints,) or not np.all(np.isfinite(q0)):
             raise ValueError(f"initial joint positions must be {robot.n_joints} finite angles (rad), got {q0.tolist()}")
-        self.acceptance = Acceptance(robot)
+        self.acceptance = Acceptance(robot, max_obstacles=params.max_obstacles)
         if robot.limit_violation(q0).max() > self.acceptance.joint_limit_tol:
             raise ValueError(f"initial joint positions {np.round(q0, 4).tolist()} rad are outside the joint limits")
         base = robot.tail_frame if base_frame is None else np.asarray(base_frame, dtype=float)
@@ -175,10 +131,12 @@ class Simulation:
         self._trajectory: TrajectoryReference | None = None
         self._reference = self._hold
         self._feedforward = np.zeros(robot.n_joints)
-        self._window: _Window | None = None
-        self._closed_windows: list[_Window] = []
+        self._window: Window | None = None
+        self._closed_windows: list[Window] = []
         self._stability: StabilitySample | None = None
         self._spheres: dict[int, tuple[FloatArray, float]] = {}
+        self._cull_base = np.full(3, np.inf)  # link_1 position at the last cull
+        self.watchdog = Watchdog(robot, q0, base)
         self._polygon_points: FloatArray | None = None
         self._polygon = np.zeros((0, 2))
         # The first window ends at step stability_period, later ones every period after it.
@@ -239,7 +197,9 @@ class Simulation:
         origin = now if stamp_ns == 0 else stamp_ns / NS_PER_S
         validate_points(self.robot.joint_names, names, times, positions, velocities, accelerations,
                         limits=(self.robot.lower_limits, self.robot.upper_limits),
-                        limit_tol=self.acceptance.joint_limit_tol, origin=origin, now=now)
+                        limit_tol=self.acceptance.joint_limit_tol, origin=origin, now=now,
+                        rate_limits=(self.robot.velocity_limit, self.robot.acceleration_limit),
+                        start_state=self._reference)
         index = [self.robot.joint_index(n) for n in names]
         trajectory = TrajectoryReference(
             now, origin, self._reference, index, times, positions, velocities, accelerations
@@ -260,7 +220,23 @@ class Simulation:
             if not verdict.ok:
                 raise ValueError(verdict.message)
         self._spheres = new
-        self.world.set_spheres(self._spheres)
+        self._cull()
+
+    def _cull(self) -> None:
+        """Put only the spheres the robot could reach into the physics (``_CULL_MARGIN``)."""
+        centres = link_centres(self.robot, self.world.link_motion_from(self.world.read_links(velocities=False)).frames)
+        self._cull_base = centres[0].copy()
+        reach = float(self.robot.link_lengths.sum()) + _CULL_MARGIN
+        near = {}
+        for k, (c, r) in self._spheres.items():
+            if np.linalg.norm(centres - c, axis=1).min() - r < reach:
+                near[k] = (c, r)
+        self.world.set_spheres(near)
+
+    @property
+    def physical_sphere_ids(self) -> tuple[int, ...]:
+        """Ids of the spheres in the physics (the others are too far to matter)."""
+        return self.world.sphere_ids
 
     # ---- stepping -----------------------------------------------------------------------
     def reference(self) -> JointReference:
@@ -281,6 +257,8 @@ class Simulation:
                 self._hold = self._reference
                 self._trajectory = None
         js = self.world.joint_states()
+        if not self._watchdog(js):
+            js = self.world.joint_states()
         if self._steps % params.model_period == 0:
             self.gains = self._gains(js.positions)
             if params.gravity_compensation:
@@ -292,6 +270,38 @@ class Simulation:
         self.world.step(torques)
         self._steps += 1
         self._stability_bookkeeping()
+
+    # ---- watchdog -----------------------------------------------------------------------
+    def _watchdog(self, js: JointStates) -> bool:
+        """Check the state before a step (:mod:`.watchdog`); on a fault reset to the last sane
+        state and return False."""
+        dog = self.watchdog
+        reason = dog.joint_fault(js.positions, js.velocities)
+        if not reason and self._steps % self.params.model_period == 0:
+            frame = self.world.base_frame()
+            reason = dog.base_fault(frame, self.world.base_velocity()[0])
+            if not reason and self._steps % SANE_EVERY == 0:
+                dog.passed(js.positions, frame)
+                if self._spheres and np.linalg.norm(frame[:3, 3] - self._cull_base) > _RECULL_MOVE:
+                    self._cull()
+        if not reason:
+            return True
+        self._reset_to_sane()
+        dog.tripped(self.time_ns, reason)
+        return False
+
+    def _reset_to_sane(self) -> None:
+        """Reset (not hold): a flung or NaN state cannot be held (the PD would push with its
+        full effort toward a reference the links are metres or radians away from), so the
+        robot is put back at rest in the last sane state and holds it; the trajectory is
+        dropped and the stability window spanning the jump discarded."""
+        q, base = self.watchdog.sane
+        self.world.reset(q, base)
+        zero = np.zeros(self.robot.n_joints)
+        self._hold = self._reference = JointReference(q.copy(), zero, zero.copy())
+        self._trajectory = None
+        self._window = None
+        self.gains = self._gains(q)
 
     def _gains(self, q: FloatArray) -> control.Gains:
         inertia = control.joint_space_inertia(self.world.mass_matrix(q))
@@ -381,7 +391,7 @@ class Simulation:
         return self._polygon
 
     def _start_window(self) -> None:
-        self._window = _Window(t0_ns=self.time_ns, start=self.world.read_links(velocities=True))
+        self._window = Window(t0_ns=self.time_ns, start=self.world.read_links(velocities=True))
         self._window_end = self._steps + self.params.stability_window
         self._next_window = self._steps + self.params.stability_period
 
@@ -398,41 +408,6 @@ class Simulation:
         if self._steps == self._next_window:
             self._start_window()
 
-    def _finish_window(self, window: _Window) -> StabilitySample:
-        robot, world = self.robot, self.world
-        start = world.link_motion_from(window.start, frames=False)
-        end = world.link_motion_from(window.end)
-        p_lin, p_ang = stability.momenta(  # Eqs. 29-33 at both ends in one batched call
-            robot.link_masses, self._inertias,
-            np.stack((start.state.com, end.state.com)), np.stack((start.state.rotation, end.state.rotation)),
-            np.stack((start.velocity, end.velocity)), np.stack((start.omega, end.omega)),
-        )
-        rate = np.concatenate((p_lin[1] - p_lin[0], p_ang[1] - p_ang[0])) / ((window.t1_ns - window.t0_ns) / NS_PER_S)
-        masses = robot.link_masses
-        com = 0.5 * (masses @ start.state.com + masses @ end.state.com) / robot.total_mass
-        zmp = stability.zmp_from_momentum_rates(
-            robot.total_mass, com, rate[:3], rate[3:], g=self.params.world.gravity, p_z=robot.ground_z
-        )
-        polygon = self._support_polygon(end.frames)
-        zmp_margin, com_margin = (float(m) for m in stability.signed_margin(polygon, np.stack((zmp, com[:2]))))
-        contacts = [contacts_from(raw) for raw in window.contacts]
-        points = np.concatenate([c.points for c in contacts])
-        forces = np.concatenate([c.forces for c in contacts])
-        contact_polygon = hull_ccw(points[:, :2])
-        if forces.sum() > 0.0 and contact_polygon.shape[0] > 0:
-            cop = forces @ points[:, :2] / forces.sum()
-            cop_margin = float(stability.signed_margin(contact_polygon, cop))
-        else:
-            cop, cop_margin = np.full(2, np.nan), float("nan")
-        return StabilitySample(
-            stamp_ns=window.t1_ns,
-            zmp=zmp,
-            com=com[:2].copy(),
-            zmp_margin=zmp_margin,
-            com_margin=com_margin,
-            stable=zmp_margin > 0.0 and com_margin > 0.0,
-            support_polygon=polygon,
-            cop=cop,
-            cop_margin=cop_margin,
-            contact_polygon=contact_polygon,
-        )
+    def _finish_window(self, window: Window) -> StabilitySample:
+        return finish_window(self.robot, self.world, self._inertias, window, self.params.world.gravity,
+                             self._support_polygon)

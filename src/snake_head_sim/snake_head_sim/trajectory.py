@@ -22,6 +22,11 @@ from snake_head_planner.tolerances import JOINT_LIMIT_TOL
 from snake_head_planner.types import FloatArray
 
 _TIME_TOL = 1e-9  # s, segments shorter than this are jumps (far below the 1 ms physics step)
+# Samples per segment of the rate check: a quintic's speed peaks once and its acceleration at
+# most twice per segment, so 32 samples see them within ~0.5 % (the planner's own trajectories
+# stay at 1/3 of the velocity limit and 1/15 of the acceleration limit).
+_RATE_SAMPLES = 32
+_RATE_TOL = 1e-3  # relative overshoot of a rate limit accepted (sampled peaks, float round trip)
 
 
 @dataclass(frozen=True)
@@ -44,6 +49,8 @@ def validate_points(
     limit_tol: float = JOINT_LIMIT_TOL,
     origin: float | None = None,
     now: float | None = None,
+    rate_limits: tuple[float, float] | None = None,
+    start_state: JointReference | None = None,
 ) -> None:
     """The one gate of a commanded trajectory (like ros2_controllers' ``validate_trajectory_msg``):
     raise ValueError, naming the fault, for a trajectory the controller must reject.
@@ -60,6 +67,11 @@ def validate_points(
             are refused, never clamped.
         origin, now: s, the clock time the point times count from and the time now: a
             trajectory whose last point lies in the past is refused.
+        rate_limits: (velocity rad/s, acceleration rad/s²) of every joint (robot.yaml); with
+            ``start_state`` (the reference now, all joints), ``origin`` and ``now``, the whole
+            reference the controller would follow — the segment from the current reference to
+            the first point ahead included — is sampled densely and refused where a joint
+            exceeds either (a point 0.01 s after a far one asks 100 rad/s: issue 13).
     """
     if len(names) == 0:
         raise ValueError("trajectory names no joints")
@@ -104,6 +116,24 @@ def validate_points(
             )
     if origin is not None and now is not None and origin + times[-1] < now - _TIME_TOL:
         raise ValueError(f"trajectory ends in the past: last point at {origin + times[-1]:.6f} s, now {now:.6f} s")
+    if rate_limits is not None and start_state is not None and origin is not None and now is not None:
+        index = [list(known_names).index(n) for n in names]
+        reference = TrajectoryReference(now, origin, start_state, index, times, positions, velocities, accelerations)
+        _check_rates(reference, rate_limits, known_names)
+
+
+def _check_rates(reference: TrajectoryReference, rate_limits: tuple[float, float], names: Sequence[str]) -> None:
+    """ValueError where ``reference`` exceeds (velocity, acceleration) limits, sampled
+    ``_RATE_SAMPLES`` times per segment, all at once."""
+    t = reference.dense_times(_RATE_SAMPLES)
+    _, qd, qdd = reference.sample_many(t)
+    for label, values, limit, unit in (("speed", qd, rate_limits[0], "rad/s"),
+                                       ("acceleration", qdd, rate_limits[1], "rad/s^2")):
+        peak = np.abs(values)
+        if peak.max() > limit * (1.0 + _RATE_TOL):
+            k, j = np.unravel_index(int(np.argmax(peak)), peak.shape)
+            raise ValueError(f"trajectory asks {names[j]!r} for a {label} of {values[k, j]:.4g} {unit} at "
+                             f"t = {t[k]:.3f} s, beyond the robot's {limit:g} {unit} (robot.yaml)")
 
 
 def _segment(
@@ -189,6 +219,34 @@ class TrajectoryReference:
         self._acc = np.vstack((start_state.accelerations, acc[first:]))
         self.start_time = float(start_time)
         self.end_time = float(self._times[-1])
+
+    def dense_times(self, per_segment: int) -> FloatArray:
+        """(S * per_segment + 1,) s: ``per_segment`` equal steps over each segment, its end last."""
+        a, b = self._times[:-1], self._times[1:]
+        u = np.arange(per_segment) / per_segment
+        return np.append((a[:, None] + (b - a)[:, None] * u).ravel(), self._times[-1])
+
+    def sample_many(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Reference at sim times ``t`` (T,) s, vectorised: (T, 16) positions rad, velocities
+        rad/s, accelerations rad/s² (as :meth:`sample` at each time)."""
+        t = np.asarray(t, dtype=float)
+        times = self._times
+        k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, max(times.size - 2, 0))
+        if times.size < 2:
+            k = np.zeros(t.shape, dtype=int)
+        k1 = np.minimum(k + 1, times.size - 1)
+        duration = (times[k1] - times[k])[:, None]
+        jump = duration[:, 0] <= _TIME_TOL
+        safe = np.where(duration > _TIME_TOL, duration, 1.0)
+        local = np.clip(t - times[k], 0.0, None)[:, None]
+        q, qd, qdd = (np.broadcast_to(np.asarray(v, dtype=float), local.shape[:1] + self._pos.shape[1:]).copy()
+                      for v in _segment(local, safe, self._pos[k], self._vel[k], self._acc[k],
+                                        self._pos[k1], self._vel[k1], self._acc[k1], self._degree))
+        before, after = t <= times[0], t >= times[-1]
+        q[jump], qd[jump], qdd[jump] = self._pos[k1][jump], self._vel[k1][jump], self._acc[k1][jump]
+        q[before], qd[before], qdd[before] = self._pos[0], self._vel[0], self._acc[0]
+        q[after], qd[after], qdd[after] = self._pos[-1], 0.0, 0.0
+        return q, qd, qdd
 
     @property
     def degree(self) -> int:

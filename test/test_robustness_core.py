@@ -1,0 +1,229 @@
+"""Issue 13 without ROS: the planner's state and goal policies, the sim's rate gate, physics
+watchdog and sphere culling, the sphere cap, and the one contact model's tolerances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet
+import pytest
+
+from snake_head_planner import tolerances
+from snake_head_planner import trajectory as tj
+from snake_head_planner.acceptance import Acceptance
+from snake_head_planner.goal_policy import CommitPolicy
+from snake_head_planner.kinematics import chain_points, link_frames
+from snake_head_planner.reasons import ReasonCode
+from snake_head_planner.robot_state import RobotStateMonitor, StateSample, splice_or_measured
+from snake_head_planner.stability import held_contact_heights, support_margins
+from snake_head_sim.params import load_defaults, node_config
+from snake_head_sim.simulation import Simulation
+from snake_head_sim.trajectory import JointReference, TrajectoryReference, validate_points
+
+NAMES = tuple(f"joint_{i}" for i in range(1, 17))
+
+
+@pytest.fixture(scope="module")
+def sim_params():
+    return node_config(load_defaults()).sim
+
+
+def _sample(q, stamp_ns, received, sequence=None):
+    return StateSample(tj.MotionState.at_rest(q), stamp_ns, received, sequence)
+
+
+# ---- planner: robot state -------------------------------------------------------------------------
+
+
+def test_no_or_stale_state_is_refused_with_its_age():
+    monitor = RobotStateMonitor(0.5, started=100.0)
+    sample, why = monitor.fresh(102.25)
+    assert sample is None and why.startswith("no joint state from the robot for 2.2 s")
+    assert monitor.update(_sample(np.zeros(16), 10, 103.0)) == ""
+    sample, why = monitor.fresh(103.4)
+    assert why == "" and sample.stamp_ns == 10 and sample.age(103.4) == pytest.approx(0.4)
+    sample, why = monitor.fresh(103.75)
+    assert sample is None and "for 0.8 s" in why and "max_state_age 0.5" in why
+    with pytest.raises(ValueError, match="max_state_age"):
+        monitor.set_max_state_age(0.0)
+
+
+def test_stamps_going_back_or_a_restarted_publisher_start_a_new_time_base():
+    monitor = RobotStateMonitor(0.5, started=0.0)
+    q = np.zeros(16)
+    assert monitor.update(_sample(q, 5_000_000_000, 1.0, 500)) == ""
+    assert monitor.update(_sample(q, 5_010_000_000, 1.01, 501)) == ""
+    assert monitor.update(_sample(q, 5_010_000_000, 1.02, 502)) == ""  # equal stamps: same time base
+    why = monitor.update(_sample(q, 20_000_000, 1.03, 1))  # a restarted sim: clock and sequence from 0
+    assert "went back 4.990 s" in why
+    assert monitor.update(_sample(q, 30_000_000, 1.04, 7)) == ""
+    assert "restarted (sequence 1 after 7)" in monitor.update(_sample(q, 40_000_000, 1.05, 1))
+    assert monitor.note_clock(10.0) == "" and monitor.note_clock(10.5) == ""
+    assert "went back 9.500 s" in monitor.note_clock(1.0)
+
+
+def test_a_splice_needs_the_running_trajectory_to_agree_with_the_measured_state(robot):
+    start = tj.rest_state(robot)
+    result = tj.plan_trajectory(robot, start, [-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
+    assert result.ok, result.reason
+    active = tj.ActiveTrajectory(10.0, result.trajectory, "g", np.zeros(3), np.zeros(3))
+    on_it = tj.MotionState.at_rest(active.state_at_time(11.0).q + 0.05)
+    assert splice_or_measured(active, on_it, 11.0) is active
+    # the issue's restart: the measured state is the new sim's rest pose, far from the old motion
+    assert splice_or_measured(active, start, 11.0 + result.trajectory.duration * 0.5) is None
+    assert splice_or_measured(None, start, 11.0) is None
+
+
+# ---- planner: goal streams ---------------------------------------------------------------------------
+
+
+def test_a_committed_goal_is_held_min_goal_hold_before_the_next_plan():
+    policy = CommitPolicy(0.5)
+    assert policy.wait(0.0) == 0.0  # nothing committed: plan at once
+    policy.committed(10.0)
+    assert policy.wait(10.2) == pytest.approx(0.3)
+    assert policy.wait(10.6) == 0.0
+    policy.committed(11.0)
+    policy.released()  # a new time base: the held motion is gone
+    assert policy.wait(11.1) == 0.0
+    with pytest.raises(ValueError):
+        CommitPolicy(-1.0)
+
+
+# ---- sim: the one trajectory gate checks rates ---------------------------------------------------------
+
+
+def test_the_gate_refuses_the_issues_100_rad_s_point_and_keeps_slow_ones(robot):
+    now, limits = 5.0, (robot.lower_limits, robot.upper_limits)
+    start = JointReference(np.zeros(16), np.zeros(16), np.zeros(16))
+    rates = (robot.velocity_limit, robot.acceleration_limit)
+    for sign in (1.0, -1.0):
+        with pytest.raises(ValueError, match="speed of .* beyond the robot's 3 rad/s"):
+            validate_points(NAMES, NAMES, [0.01], [sign * 0.99 * robot.upper_limits], None, None, limits,
+                            origin=now, now=now, rate_limits=rates, start_state=start)
+    # a quintic rest-to-rest move of 0.5 rad: peak speed 1.875 x 0.5 / T, acceleration 5.77 x 0.5 / T^2
+    for duration, ok in ((0.5, True), (0.25, False)):  # 1.9 rad/s, 11.5 rad/s^2 | 3.75 rad/s
+        args = (NAMES, NAMES, [duration], [np.full(16, 0.5)], [np.zeros(16)], [np.zeros(16)], limits)
+        kwargs = dict(origin=now, now=now, rate_limits=rates, start_state=start)
+        if ok:
+            validate_points(*args, **kwargs)
+        else:
+            with pytest.raises(ValueError, match="speed"):
+                validate_points(*args, **kwargs)
+    with pytest.raises(ValueError, match="acceleration of"):  # 0.2 rad in 0.2 s: 28.9 -> 2 x 28.9 rad/s^2
+        validate_points(NAMES, NAMES, [0.15], [np.full(16, 0.2)], [np.zeros(16)], [np.zeros(16)], limits,
+                        origin=now, now=now, rate_limits=(10.0, robot.acceleration_limit), start_state=start)
+
+
+def test_the_gate_samples_the_initial_segment_from_the_current_reference(robot):
+    """The first point is slow and close to itself, but the current reference is far from it."""
+    limits, rates = (robot.lower_limits, robot.upper_limits), (robot.velocity_limit, robot.acceleration_limit)
+    far = JointReference(np.full(16, 1.0), np.zeros(16), np.zeros(16))
+    near = JointReference(np.zeros(16), np.zeros(16), np.zeros(16))
+    times, pos = [0.1, 2.0], [np.zeros(16), np.zeros(16)]
+    validate_points(NAMES, NAMES, times, pos, None, None, limits, origin=0.0, now=0.0, rate_limits=rates,
+                    start_state=near)
+    with pytest.raises(ValueError, match="speed of -?10 rad/s"):  # 1 rad in 0.1 s, linear
+        validate_points(NAMES, NAMES, times, pos, None, None, limits, origin=0.0, now=0.0, rate_limits=rates,
+                        start_state=far)
+
+
+def test_vectorised_reference_sampling_matches_the_scalar_one():
+    rng = np.random.default_rng(3)
+    start = JointReference(rng.normal(size=16), rng.normal(size=16), rng.normal(size=16))
+    p, v, a = (rng.normal(size=(4, 16)) for _ in range(3))
+    for fields in ((p, v, a), (p, v, None), (p, None, None)):
+        ref = TrajectoryReference(0.3, 0.2, start, range(16), [0.05, 0.4, 0.9, 1.5], *fields)
+        t = np.linspace(0.0, 2.0, 173)
+        q, qd, qdd = ref.sample_many(t)
+        for i in range(t.size):
+            one = ref.sample(t[i])
+            np.testing.assert_allclose([q[i], qd[i], qdd[i]], [one.positions, one.velocities, one.accelerations],
+                                       atol=1e-9)
+
+
+# ---- sim: watchdog and sphere culling ------------------------------------------------------------------
+
+
+def test_the_watchdog_resets_a_flung_or_nan_robot_to_its_last_sane_state(robot, sim_params):
+    with Simulation(robot, sim_params) as sim:
+        sim.step(300)
+        sane = sim.joint_states().positions.copy()
+        pybullet.resetJointState(sim.world.body, 9, 0.3, 100.0, physicsClientId=sim.world.client)
+        sim.step(1)
+        events = sim.watchdog.drain()
+        assert len(events) == 1 and "joint_10 at 100 rad/s" in events[0].reason
+        np.testing.assert_allclose(events[0].reset_to, sane, atol=1e-3)
+        pybullet.resetJointState(sim.world.body, 3, float("nan"), 0.0, physicsClientId=sim.world.client)
+        sim.step(400)
+        assert [e.reason for e in sim.watchdog.drain()] == ["joint state not finite"]
+        js = sim.joint_states()
+        assert np.all(np.isfinite(js.positions)) and np.abs(js.velocities).max() < 0.05
+        np.testing.assert_allclose(js.positions, sane, atol=5e-3)
+        sample = sim.stability()
+        assert sample.stable and np.linalg.norm(sample.zmp - sample.com) < 0.01
+        assert sim.watchdog.trips == 2
+
+
+def test_far_spheres_are_culled_from_the_physics_near_ones_kept(robot, sim_params):
+    params = type(sim_params)(**{**sim_params.__dict__, "max_obstacles": 2000})
+    rng = np.random.default_rng(7)
+    centres = rng.uniform(-40.0, 40.0, (1000, 3))
+    centres = centres[np.linalg.norm(centres, axis=1) > 3.0]
+    spheres = {i: (c, 0.05) for i, c in enumerate(centres)}
+    spheres[5000] = (np.array([0.5, 0.5, 0.5]), 0.05)
+    with Simulation(robot, params) as sim:
+        sim.set_obstacles(spheres)
+        assert sim.physical_sphere_ids == (5000,)
+        head = sim.link_motion().frames[-1, :3, 3]
+        expected = min(np.linalg.norm(head - c) for c, _ in spheres.values())
+        assert sim.min_obstacle_distance() <= expected  # every sphere still counts in the distances
+
+
+def test_more_spheres_than_max_obstacles_are_refused_by_planner_and_sim_alike(robot, sim_params):
+    far = [{"id": i, "centre": [10.0 + i, 10.0, 0.5], "radius": 0.05} for i in range(257)]
+    frames = link_frames(robot, tj.rest_state(robot).q)
+    verdict = Acceptance(robot).spheres_clear(frames, far)
+    assert verdict.code is ReasonCode.BAD_INPUT and "257 spheres exceed max_obstacles = 256" in verdict.message
+    assert Acceptance(robot).spheres_clear(frames, far[:256]).ok
+    with Simulation(robot, sim_params) as sim:
+        with pytest.raises(ValueError, match="257 spheres exceed max_obstacles = 256"):
+            sim.set_obstacles({s["id"]: (np.array(s["centre"]), s["radius"]) for s in far})
+        assert sim.physical_sphere_ids == ()
+
+
+# ---- one contact model -----------------------------------------------------------------------------------
+
+
+def test_the_ground_tolerance_covers_the_measured_contact_noise(robot, sim_params):
+    """The planner's kinematics of measured joint angles at rest dips below the ground by the
+    contact noise; the motion tolerance must cover it with margin (it refused 2 of 5 goals)."""
+    from snake_head_planner.validity import link_ground_clearance
+
+    with Simulation(robot, sim_params) as sim:
+        lows = []
+        for _ in range(20):
+            sim.step(25)
+            frames = link_frames(robot, sim.joint_states().positions)
+            lows.append(link_ground_clearance(robot, frames)[robot.n_base_links:].min())
+    assert -min(lows) < 2.0 * tolerances.MEASURED_CONTACT_NOISE
+    assert tolerances.GROUND_GRAZE >= 3.0 * -min(lows)
+    assert Acceptance(robot).ground_graze == tolerances.GROUND_GRAZE
+
+
+def test_support_measured_a_few_mm_up_is_held_until_the_point_really_rises(robot):
+    q = tj.rest_state(robot).q.copy()
+    q[8] = 0.015  # joint_9 pitches up: joints 10, 11, 12 read 1.3, 2.6, 3.9 mm above the ground
+    pts = chain_points(robot, q)
+    assert tolerances.CONTACT_HEIGHT < pts[12, 2] < tolerances.CONTACT_HOLD < pts[13, 2]
+    held = held_contact_heights(robot, pts)
+    np.testing.assert_allclose(held[10:13], pts[10:13, 2] + tolerances.CONTACT_HEIGHT)
+    assert np.all(held[13:] == tolerances.CONTACT_HEIGHT) and np.all(held[:9] >= tolerances.CONTACT_HEIGHT)
+    frames = link_frames(robot, q)[None]
+    outer = pts[12, :2][None]  # only the upper part lying (nearly) on the ground supports this point
+    assert support_margins(robot, frames, outer)[0] < -0.01
+    assert support_margins(robot, frames, outer, contact_height=held)[0] == pytest.approx(0.0, abs=1e-9)
+    # the same point raised 1 mm more than it was measured loses the held support
+    q2 = q.copy()
+    q2[8] = 0.015 * (pts[12, 2] + 1.2e-3) / pts[12, 2]
+    frames2 = link_frames(robot, q2)[None]
+    assert support_margins(robot, frames2, chain_points(robot, q2)[12, :2][None], contact_height=held)[0] < -0.01

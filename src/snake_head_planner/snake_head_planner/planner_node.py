@@ -121,7 +121,7 @@ class PlannerNode(Node):
             self._pending = (goal_id, position, tangent)
             self._cv.notify()
 
-    def _on_joint_state(self, msg: JointState, info: dict | None = None) -> None:
+    def _on_joint_state(self, msg: JointState, info: dict) -> None:
         try:
             q, qd = joint_state_from_msg(msg, self.robot.joint_names)
         except ValueError as exc:

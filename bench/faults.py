@@ -1,0 +1,286 @@
+"""Issue 13's fault table: restarts, goal streams, measured-state noise, many spheres.
+
+Starts the sim and planner nodes (``use_sim_time``) on their own ROS domain and prints one table:
+
+* sim restart (kill -9) x N: the next goal is planned from the new sim's state;
+* planner kill -9 / restart x N: the sim holds meanwhile, the new planner plans from the
+  measured state;
+* 100 Hz goals for 10 s, three rounds: the robot reaches the last goal; log lines; planner RSS
+  before and after each round;
+* 20 goals executed in the sim core, each planned from the measured state: refusals for noise;
+* 1,000 and 10,000 far spheres: sim stepping speed relative to none (sim core);
+* with ``--soak MINUTES`` (not in CI): goals every 2 s to random valid poses through the sim:
+  node deaths, RSS of both nodes per minute, sim clock drift against the wall clock.
+
+    python bench/faults.py [--rounds 5] [--only restart,planner,stream,sequence,spheres] [--soak 10] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+
+from ros_env import isolated_domain  # noqa: E402
+from ros_system import Graph, System, rss_mb  # noqa: E402
+from snake_head_msgs_py import ns_from_time  # noqa: E402
+from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
+from snake_head_planner import trajectory as tj  # noqa: E402
+from snake_head_planner.kinematics import chain_points  # noqa: E402
+from snake_head_planner.plan import plan_head_pose  # noqa: E402
+from snake_head_planner.reasons import ReasonCode  # noqa: E402
+from snake_head_planner.robot import load_robot  # noqa: E402
+from snake_head_sim.params import load_defaults, node_config  # noqa: E402
+from snake_head_sim.simulation import Simulation  # noqa: E402
+
+README_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
+GOAL_B = ([-0.35, 0.15, 0.55], [0.0, 1.0, 1.0])
+GOALS = [README_GOAL, GOAL_B, ([-0.15, 0.2, 0.25], [0.0, 1.0, 0.0]), ([-0.1, -0.1, 0.55], [0.0, 0.0, 1.0]),
+         ([-0.2, 0.05, 0.40], [1.0, 0.0, 0.0])]
+
+
+def log(text: str) -> None:
+    print(f"[faults] {text}", file=sys.stderr, flush=True)
+
+
+def _planned_trajectory(g: Graph, goal, n_before: int):
+    """Send ``goal`` until planned (retrying a no_state refusal); (status, decoded trajectory)."""
+    for _ in range(10):
+        status = g.status_for(g.send_goal(*goal))
+        if status.level == "OK":
+            assert g.spin_until(lambda: len(g.trajectories) > n_before, 20.0)
+            return status, joint_trajectory_from_msg(g.trajectories[-1])
+        if status.values.get("reason_code") != ReasonCode.NO_STATE:
+            return status, None
+        g.spin_for(0.5)
+    return status, None
+
+
+def sim_restarts(system: System, n: int) -> dict:
+    g, ok, devs = system.graph, 0, []
+    for i in range(n):
+        status, traj = _planned_trajectory(g, README_GOAL, len(g.trajectories))
+        g.spin_for(1.0)
+        system.kill("sim")
+        last = ns_from_time(g.joint_states[-1].header.stamp)
+        system.start_sim()
+        g.spin_until(lambda: ns_from_time(g.joint_states[-1].header.stamp) < last, 30.0)
+        g.spin_for(0.5)
+        measured = g.measured()
+        status, traj = _planned_trajectory(g, GOALS[i % 2], len(g.trajectories))
+        dev = np.inf if traj is None else float(np.abs(traj.positions[0] - measured).max())
+        devs.append(dev)
+        ok += int(traj is not None and dev <= 0.01)
+        log(f"sim restart {i + 1}/{n}: {status.level} {status.message[:80]}, first point {dev:.4f} rad off")
+        g.spin_for(0.5 if traj is None else traj.times_s[-1] + 0.5)
+    return {"ok": ok, "n": n, "max_first_point_rad": max(devs)}
+
+
+def planner_restarts(system: System, n: int) -> dict:
+    g, ok, devs, held = system.graph, 0, [], []
+    for i in range(n):
+        status, traj = _planned_trajectory(g, GOALS[i % 3], len(g.trajectories))
+        g.spin_for((traj.times_s[-1] if traj is not None else 0.0) + 0.5)
+        system.kill("planner")
+        before, k0 = g.measured(), len(g.joint_states)
+        g.spin_for(2.0)
+        dead = list(g.joint_states)[k0:]
+        held.append(max(float(np.abs(np.array(m.position) - before).max()) for m in dead))
+        system.start_planner()
+        measured = g.measured()
+        status, traj = _planned_trajectory(g, GOALS[(i + 1) % 3], len(g.trajectories))
+        dev = np.inf if traj is None else float(np.abs(traj.positions[0] - measured).max())
+        devs.append(dev)
+        ok += int(traj is not None and dev <= 0.01)
+        log(f"planner restart {i + 1}/{n}: sim moved {held[-1]:.4f} rad while it was dead, new plan "
+            f"{status.level}, first point {dev:.4f} rad off")
+    return {"ok": ok, "n": n, "max_first_point_rad": max(devs), "max_drift_while_dead_rad": max(held)}
+
+
+def goal_stream(system: System, robot, seconds: float, rate: float, rounds: int) -> dict:
+    g, out = system.graph, {"rss_mb": [rss_mb(system.planner.pid)], "rounds": []}
+    for r in range(rounds):
+        a, b = (np.array(README_GOAL[0]), np.array(GOAL_B[0]))[:: 1 if r % 2 == 0 else -1]
+        lines0, n0, start, k, first = len(system.planner_log().splitlines()), len(g.trajectories), time.monotonic(), 0, None
+        ids = []
+        while (now := time.monotonic() - start) < seconds:
+            if now >= k / rate:
+                ids.append(g.send_goal(a + (b - a) * min(now / (0.6 * seconds), 1.0), README_GOAL[1]))
+                k += 1
+            if first is None and len(g.trajectories) > n0:
+                first = now
+            g.executor.spin_once(timeout_sec=0.002)
+        during = len(g.trajectories) - n0
+        last = g.status_for(ids[-1], 30.0)
+        traj = joint_trajectory_from_msg(g.trajectories[-1])
+        g.spin_for(traj.times_s[-1] + 1.5)
+        tip_error = float(np.linalg.norm(chain_points(robot, g.measured())[-1] - b))
+        lines = len(system.planner_log().splitlines()) - lines0
+        out["rss_mb"].append(rss_mb(system.planner.pid))
+        out["rounds"].append({"goals": k, "first_motion_s": first, "trajectories_during": during,
+                              "last_goal": last.level, "tip_error_m": tip_error, "log_lines": lines})
+        log(f"stream round {r + 1}: {k} goals, first motion {first} s, {during} trajectories during it, last goal "
+            f"{last.level}, tip {tip_error * 1e3:.1f} mm from it, {lines} log lines, RSS {out['rss_mb'][-1]:.1f} MB")
+    return out
+
+
+def executed_sequence(robot, n: int = 20) -> dict:
+    config = tj.TrajectoryConfig()
+    acceptance, noise, planned = config.acceptance(robot), 0, 0
+    with Simulation(robot, node_config(load_defaults()).sim) as sim:
+        sim.step(500)
+        for k in range(n):
+            js, sample = sim.joint_states(), sim.stability()
+            start = tj.MotionState(js.positions, js.velocities, np.zeros(robot.n_joints))
+            result = tj.plan_trajectory(robot, start, *GOALS[k % len(GOALS)], config, None, acceptance)
+            if not result.ok:
+                noise += int(result.reason_code in (ReasonCode.GROUND, ReasonCode.UNSTABLE) and sample.stable)
+                log(f"sequence goal {k + 1}: refused ({result.reason_code}) {result.reason}")
+                continue
+            planned += 1
+            t = result.trajectory
+            sim.accept_trajectory(robot.joint_names, t.times, t.positions, t.velocities, t.accelerations)
+            sim.step(int(round((t.duration + 0.8) / sim.params.world.time_step)))
+    return {"planned": planned, "n": n, "noise_refusals": noise}
+
+
+def sphere_speed(robot, counts=(1000, 10000), steps: int = 2000) -> dict:
+    base = node_config(load_defaults()).sim
+    params = type(base)(**{**base.__dict__, "max_obstacles": max(counts)})
+    rng = np.random.default_rng(0)
+    out = {}
+
+    def steps_per_s(spheres, cull: bool) -> float:
+        with Simulation(robot, params) as sim:
+            sim.step(200)
+            if spheres:
+                sim.set_obstacles(spheres)
+                if not cull:
+                    sim.world.set_spheres(spheres)  # every sphere in the physics, for reference
+            t0 = time.perf_counter()
+            sim.step(steps)
+            return steps / (time.perf_counter() - t0)
+
+    bare = steps_per_s({}, True)
+    for n in counts:
+        centres = rng.uniform(-30.0, 30.0, (n, 3)) + np.array([0.0, 0.0, 30.5])  # all above and around, far
+        centres[:, 2] = np.abs(centres[:, 2]) + 2.0
+        spheres = {i: (c, 0.05) for i, c in enumerate(centres)}
+        out[n] = {"culled": steps_per_s(spheres, True) / bare, "all_in_physics": steps_per_s(spheres, False) / bare}
+        log(f"{n} spheres: {out[n]['culled']:.2f}x culled, {out[n]['all_in_physics']:.2f}x all in the physics")
+    return {"bare_steps_per_s": bare, "ratios": out}
+
+
+def _random_goals(robot, n: int, seed: int = 1) -> list:
+    rng, goals = np.random.default_rng(seed), []
+    while len(goals) < n:
+        position = rng.uniform([-0.35, -0.1, 0.25], [0.0, 0.25, 0.55])
+        tangent = rng.normal(size=3)
+        tangent[2] = abs(tangent[2])
+        if plan_head_pose(robot, position, tangent).ok:
+            goals.append((position.tolist(), (tangent / np.linalg.norm(tangent)).tolist()))
+    return goals
+
+
+def soak(system: System, robot, minutes: float) -> dict:
+    g, goals = system.graph, _random_goals(robot, 40)
+    start, wall0, sim0 = time.monotonic(), time.monotonic(), ns_from_time(g.joint_states[-1].header.stamp)
+    rss = {"sim": [rss_mb(system.sim.pid)], "planner": [rss_mb(system.planner.pid)]}
+    k, outcomes = 0, {}
+    while time.monotonic() - start < minutes * 60.0:
+        status = g.status_for(g.send_goal(*goals[k % len(goals)]))
+        outcomes[status.level] = outcomes.get(status.level, 0) + 1
+        k += 1
+        g.spin_until(lambda: time.monotonic() - start >= 2.0 * k, 5.0)
+        if k % 30 == 0:
+            rss["sim"].append(rss_mb(system.sim.pid))
+            rss["planner"].append(rss_mb(system.planner.pid))
+            log(f"soak {k * 2 / 60:.0f} min: {outcomes}, RSS sim {rss['sim'][-1]:.1f} planner {rss['planner'][-1]:.1f} MB")
+        if system.sim.poll() is not None or system.planner.poll() is not None:
+            break
+    sim_s = (ns_from_time(g.joint_states[-1].header.stamp) - sim0) * 1e-9
+    drift = sim_s / (time.monotonic() - wall0) - 1.0
+    deaths = int(system.sim.poll() is not None) + int(system.planner.poll() is not None)
+    growth = {n: max(v[1:]) - min(v[1:]) if len(v) > 2 else float("nan") for n, v in rss.items()}
+    return {"goals": k, "outcomes": outcomes, "deaths": deaths, "rss_mb": rss, "rss_range_after_1_min_mb": growth,
+            "sim_clock_drift": drift}
+
+
+def _table(results: dict) -> str:
+    rows = [("check", "target", "result")]
+    if "restart" in results:
+        r = results["restart"]
+        rows.append((f"sim restart x{r['n']}: next goal from the new state", f"{r['n']}/{r['n']}, <= 0.01 rad",
+                     f"{r['ok']}/{r['n']}, max {r['max_first_point_rad']:.4f} rad"))
+    if "planner" in results:
+        r = results["planner"]
+        rows.append((f"planner kill -9/restart x{r['n']}", "sim holds; plan from measured",
+                     f"{r['ok']}/{r['n']}, first point <= {r['max_first_point_rad']:.4f} rad, sim moved "
+                     f"<= {r['max_drift_while_dead_rad']:.4f} rad while it was dead"))
+    if "stream" in results:
+        r, rss = results["stream"], results["stream"]["rss_mb"]
+        worst = max(x["tip_error_m"] for x in r["rounds"])
+        rows.append(("100 Hz goals 10 s x3: last goal reached", "tip < 2 cm", f"max {worst * 1e3:.1f} mm"))
+        rows.append(("  first motion / log lines per round", "during the stream / few",
+                     ", ".join(f"{x['first_motion_s']:.2f} s / {x['log_lines']}" for x in r["rounds"])))
+        rows.append(("  planner RSS per round (MB)", "<= 1 MB after round 1",
+                     " -> ".join(f"{v:.1f}" for v in rss) + f" (+{rss[-1] - rss[1]:.2f} after round 1)"))
+    if "sequence" in results:
+        r = results["sequence"]
+        rows.append((f"{r['n']}-goal executed sequence", "0 noise refusals",
+                     f"{r['noise_refusals']} noise refusals, {r['planned']}/{r['n']} planned"))
+    if "spheres" in results:
+        for n, r in results["spheres"]["ratios"].items():
+            rows.append((f"{n} far spheres: sim speed", ">= 0.9x", f"{r['culled']:.2f}x (all in pybullet: "
+                                                                   f"{r['all_in_physics']:.2f}x)"))
+    if "soak" in results:
+        r = results["soak"]
+        rows.append((f"soak {r['goals']} goals", "no death, RSS flat 5 MB, drift < 1 %",
+                     f"{r['deaths']} deaths, RSS range sim {r['rss_range_after_1_min_mb']['sim']:.1f} / planner "
+                     f"{r['rss_range_after_1_min_mb']['planner']:.1f} MB, drift {r['sim_clock_drift'] * 100:+.2f} %"))
+    widths = [max(len(row[i]) for row in rows) for i in range(3)]
+    return "\n".join(" | ".join(c.ljust(w) for c, w in zip(row, widths)) for row in rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=5, help="sim and planner restarts each")
+    parser.add_argument("--only", default="restart,planner,stream,sequence,spheres")
+    parser.add_argument("--soak", type=float, default=0.0, help="minutes of soak (0: none)")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    only, robot, results = set(args.only.split(",")), load_robot(), {}
+    with tempfile.TemporaryDirectory() as tmp, isolated_domain(Path(tmp) / "ros_log") as (domain, env):
+        graph = Graph(domain)
+        system = System(env, Path(tmp), graph)
+        try:
+            if only & {"restart", "planner", "stream"} or args.soak:
+                system.start_sim()
+                system.start_planner()
+            if "restart" in only:
+                results["restart"] = sim_restarts(system, args.rounds)
+            if "planner" in only:
+                results["planner"] = planner_restarts(system, args.rounds)
+            if "stream" in only:
+                results["stream"] = goal_stream(system, robot, 10.0, 100.0, 3)
+            if args.soak:
+                results["soak"] = soak(system, robot, args.soak)
+        finally:
+            system.close()
+            graph.close()
+    if "sequence" in only:
+        results["sequence"] = executed_sequence(robot)
+    if "spheres" in only:
+        results["spheres"] = sphere_speed(robot)
+    print(json.dumps(results, indent=2, default=float) if args.json else _table(results))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""Both nodes as real processes on an isolated ROS domain, and the test's side of the graph:
+shared by the fault tests (test_faults.py) and the fault bench (bench/faults.py).
+
+:class:`System` starts, kills (``kill -9`` by pid) and restarts the sim and planner nodes, each
+with its own log file; :class:`Graph` publishes goals and trajectories and keeps what the nodes
+publish (bounded). Every wait is on a condition with a timeout.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from collections import deque
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from ros_env import spin_until, stop_process
+from snake_head_msgs_py import qos, stability_from_msg, topics
+from snake_head_msgs_py.goal import goal_to_msg
+from snake_head_msgs_py.plan_status import plan_status_from_msg
+
+START_S = 40.0  # s for a node to start and match (imports, discovery; the machine is loaded)
+REPLY_S = 20.0  # s for a plan status
+
+
+def rss_mb(pid: int) -> float:
+    """Resident set size of process ``pid``, MB (Linux /proc)."""
+    with open(f"/proc/{pid}/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024.0
+
+
+class Graph:
+    """The test's side: goals and trajectories out; joint states, stability, statuses in."""
+
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("faults_test", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.joint_states: deque[JointState] = deque(maxlen=2000)
+        self.stability: deque = deque(maxlen=500)
+        self.statuses: list = []
+        self.trajectories: list[JointTrajectory] = []
+        n = self.node
+        self.js_sub = n.create_subscription(JointState, topics.JOINT_STATES, lambda m: self.joint_states.append(m),
+                                            qos.JOINT_STATES_QOS)
+        n.create_subscription(Float64MultiArray, topics.STABILITY, lambda m: self.stability.append(stability_from_msg(m)),
+                              qos.STABILITY_QOS)
+        self.status_sub = n.create_subscription(DiagnosticStatus, topics.PLAN_STATUS,
+                                                lambda m: self.statuses.append(plan_status_from_msg(m)), qos.PLAN_STATUS_QOS)
+        n.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self.trajectories.append, qos.JOINT_TRAJECTORY_QOS)
+        self.goal_pub = n.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
+        self.trajectory_pub = n.create_publisher(JointTrajectory, topics.JOINT_TRAJECTORY, qos.JOINT_TRAJECTORY_QOS)
+        self._stamp = time.time_ns()
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        return spin_until(self.executor, predicate, timeout, step=0.01)
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def send_goal(self, position, tangent) -> str:
+        self._stamp += 1_000_000
+        self.goal_pub.publish(goal_to_msg(position, tangent, self._stamp))
+        return str(self._stamp)
+
+    def status_for(self, goal_id: str, timeout: float = REPLY_S):
+        found = lambda: [s for s in self.statuses if s.goal_id == goal_id]  # noqa: E731
+        assert self.spin_until(lambda: bool(found()), timeout), f"no plan status for goal {goal_id}"
+        return found()[-1]
+
+    def measured(self) -> np.ndarray:
+        return np.array(self.joint_states[-1].position)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+class System:
+    """Starts, kills and restarts the sim and planner nodes (by their own pids)."""
+
+    def __init__(self, env: dict, tmp_path, graph: Graph) -> None:
+        self.env, self.tmp, self.graph = env, tmp_path, graph
+        self.sim = self.planner = None
+        self._logs: list = []
+        self.runs = 0
+
+    def _start(self, module: str, *ros_args: str) -> subprocess.Popen:
+        self.runs += 1
+        log = open(self.tmp / f"{module.rsplit('.', 1)[-1]}_{self.runs}.log", "w")
+        self._logs.append(log)
+        args = [sys.executable, "-m", module] + (["--ros-args", *ros_args] if ros_args else [])
+        return subprocess.Popen(args, env=self.env, stdout=log, stderr=subprocess.STDOUT)
+
+    def start_sim(self) -> None:
+        g = self.graph
+        before = len(g.joint_states)
+        self.sim = self._start("snake_head_sim.sim_node")
+        assert g.spin_until(lambda: len(g.joint_states) > before + 20, START_S), "no joint states from the sim"
+
+    def start_planner(self) -> None:
+        g = self.graph
+        self.planner = self._start("snake_head_planner.planner_node", "-p", "use_sim_time:=true")
+        # matched with the test, and subscribed to the joint states (beside the test itself)
+        assert g.spin_until(lambda: g.goal_pub.get_subscription_count() > 0
+                            and g.status_sub.get_publisher_count() > 0
+                            and g.node.count_subscribers(topics.JOINT_STATES) >= 2, START_S), "planner not up"
+        g.spin_for(0.5 if self.sim else 0.0)  # a few joint states for it
+
+    def kill(self, name: str) -> None:
+        proc = getattr(self, name)
+        proc.kill()  # kill -9, as in the issue
+        proc.wait(timeout=20)
+        setattr(self, name, None)
+
+    def planner_log(self) -> str:
+        return "".join(p.read_text(errors="replace") for p in sorted(self.tmp.glob("planner_node_*.log")))
+
+    def close(self) -> None:
+        for proc in (self.sim, self.planner):
+            if proc is not None:
+                stop_process(proc)
+        for log in self._logs:
+            log.close()

@@ -1,0 +1,157 @@
+"""Issue 13 findings 1, 2, 4 and 5 over DDS, as the issue reproduced them: the sim and planner
+nodes as real processes on an isolated ROS domain (finding 3 is test_goal_sequence.py, the
+watchdog and sphere culling are test_robustness_core.py).
+
+Every wait is on a condition with a generous timeout: the machine is a loaded 2-core VM.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+import rclpy  # noqa: F401,E402  (ROS is installed wherever the suite runs: never skipped)
+
+from ros_env import isolated_domain  # noqa: E402
+from ros_system import REPLY_S, START_S, Graph, System  # noqa: E402
+from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time  # noqa: E402
+from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
+from snake_head_planner.discretization import rest_joint_positions  # noqa: E402
+from snake_head_planner.kinematics import chain_points  # noqa: E402
+
+README_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
+GOAL_B = ([-0.35, 0.15, 0.55], [0.0, 1.0, 1.0])
+FIRST_POINT_TOL = 0.01  # rad, a new trajectory starts at the measured state (issue 13)
+
+
+@pytest.fixture
+def system(tmp_path):
+    with isolated_domain(tmp_path / "ros_log") as (domain, env):
+        graph = Graph(domain)
+        system = System(env, tmp_path, graph)
+        try:
+            yield system
+        finally:
+            system.close()
+            graph.close()
+
+
+def _first_point(msg: JointTrajectory) -> tuple[np.ndarray, np.ndarray]:
+    traj = joint_trajectory_from_msg(msg)
+    return traj.positions[0], traj.velocities[0]
+
+
+def _max_speed(msgs) -> float:
+    return max(float(np.abs(np.array(m.velocity)).max()) for m in msgs)
+
+
+def test_finding_1_a_restarted_sim_gets_a_trajectory_from_its_own_state(system, robot):
+    g = system.graph
+    system.start_sim()
+    system.start_planner()
+    first = g.send_goal(*README_GOAL)
+    assert g.status_for(first).level == "OK"
+    assert g.spin_until(lambda: g.trajectories, REPLY_S)
+    g.spin_for(1.0)  # moving
+    system.kill("sim")
+    last_stamp = ns_from_time(g.joint_states[-1].header.stamp)
+    system.start_sim()  # its clock starts at 0 again
+    assert g.spin_until(lambda: ns_from_time(g.joint_states[-1].header.stamp) < last_stamp, START_S)
+    g.spin_for(0.5)
+    n_traj = len(g.trajectories)
+    second = g.send_goal(*README_GOAL)
+    status = g.status_for(second)
+    assert status.level == "OK", status.message
+    assert status.values["spliced"] == 0.0 and status.values["state_stamp_s"] < last_stamp * 1e-9
+    assert g.spin_until(lambda: len(g.trajectories) > n_traj, REPLY_S)
+    q0, qd0 = _first_point(g.trajectories[-1])
+    rest = rest_joint_positions(robot)
+    assert np.abs(q0 - g.measured()).max() < FIRST_POINT_TOL + 0.01  # the robot barely moves at rest
+    assert np.abs(q0 - rest).max() < 0.02 and np.abs(qd0).max() < 0.01  # from the new sim, at rest
+    start = len(g.joint_states)
+    g.spin_for(3.0)
+    assert _max_speed(list(g.joint_states)[start:]) < 1.5  # planned at 1 rad/s: nothing flung
+    assert all(s.stable for s in list(g.stability)[-20:])
+
+
+def test_finding_2_an_impossible_trajectory_is_refused_and_the_sim_holds(system, robot):
+    g = system.graph
+    system.start_sim()
+    assert g.spin_until(lambda: g.trajectory_pub.get_subscription_count() > 0, START_S)
+    start = len(g.joint_states)
+    for sign in (1.0, -1.0):
+        g.trajectory_pub.publish(joint_trajectory_to_msg(robot.joint_names, [0.01],
+                                                          [sign * 0.99 * robot.upper_limits]))
+        g.spin_for(1.0)
+    g.spin_for(1.0)
+    assert _max_speed(list(g.joint_states)[start:]) < 0.1
+    np.testing.assert_allclose(g.measured(), rest_joint_positions(robot), atol=0.01)
+    assert all(s.stable for s in list(g.stability)[-20:])
+    log = (system.tmp / "sim_node_1.log").read_text(errors="replace")
+    assert log.count("rejected joint trajectory") == 2 and "beyond the robot's 3 rad/s" in log
+
+
+def test_finding_4_a_100_hz_goal_stream_moves_the_robot_and_logs_little(system, robot):
+    g = system.graph
+    system.start_sim()
+    system.start_planner()
+    t_end, rate, n_traj_during = 10.0, 100.0, None
+    a, b = np.array(README_GOAL[0]), np.array(GOAL_B[0])
+    start, ids, first_motion = time.monotonic(), [], None
+    js0 = g.measured()
+    k = 0
+    while (now := time.monotonic() - start) < t_end:
+        if now >= k / rate:
+            goal = a + (b - a) * min(now / (0.6 * t_end), 1.0)  # dragged to B, then held there
+            ids.append(g.send_goal(goal, README_GOAL[1]))
+            k += 1
+        if first_motion is None and g.trajectories:
+            first_motion = now
+        g.executor.spin_once(timeout_sec=0.002)
+    n_traj_during = len(g.trajectories)
+    moved_during = float(np.abs(g.measured() - js0).max())
+    assert k >= 0.8 * rate * t_end
+    assert first_motion is not None and first_motion < 3.0, "nothing became motion during the stream"
+    assert n_traj_during >= 3 and moved_during > 0.3
+    last = g.status_for(ids[-1], 30.0)
+    assert last.level == "OK" and last.values["outcome"] == "planned", last.message
+    traj = joint_trajectory_from_msg(g.trajectories[-1])
+    g.spin_for(traj.times_s[-1] + 2.0)
+    tip = chain_points(robot, g.measured())[-1]
+    assert np.linalg.norm(tip - b) < 0.03  # reached the latest goal
+    superseded = [line for line in system.planner_log().splitlines() if "superseded" in line]
+    assert len(superseded) <= 2 * t_end + 10, f"{len(superseded)} superseded log lines in {t_end:g} s"
+
+
+def test_finding_5_no_sim_or_a_restarted_planner_never_plans_from_an_assumed_pose(system, robot):
+    g = system.graph
+    system.start_planner()  # no sim at all
+    refused = g.status_for(g.send_goal(*README_GOAL))
+    assert refused.level == "ERROR" and refused.values["reason_code"] == "no_state", refused.message
+    system.start_sim()
+    raised = g.status_for(g.send_goal(*README_GOAL))
+    assert raised.level == "OK", raised.message
+    assert g.spin_until(lambda: g.trajectories, REPLY_S)
+    g.spin_for(joint_trajectory_from_msg(g.trajectories[-1]).times_s[-1] + 1.0)
+    q_raised = g.measured()
+    assert np.abs(q_raised - rest_joint_positions(robot)).max() > 0.3
+    system.kill("planner")
+    system.start_planner()
+    n_traj = len(g.trajectories)
+    for _ in range(5):  # right after the restart: refused (no state yet) or planned from the robot
+        status = g.status_for(g.send_goal(*GOAL_B))
+        if status.level == "OK":
+            break
+        assert status.values["reason_code"] == "no_state", status.message
+        g.spin_for(0.5)
+    assert status.level == "OK", status.message
+    assert g.spin_until(lambda: len(g.trajectories) > n_traj, REPLY_S)
+    q0, _ = _first_point(g.trajectories[-1])
+    assert np.abs(q0 - q_raised).max() < FIRST_POINT_TOL + 0.01
+    system.kill("sim")
+    g.spin_for(1.5)  # beyond max_state_age (0.5 s)
+    stale = g.status_for(g.send_goal(*README_GOAL))
+    assert stale.level == "ERROR" and stale.values["reason_code"] == "no_state", stale.message
+    assert "no joint state from the robot for" in stale.message

@@ -51,16 +51,11 @@ def log(text: str) -> None:
 
 
 def _planned_trajectory(g: Graph, goal, n_before: int):
-    """Send ``goal`` until planned (retrying a no_state refusal); (status, decoded trajectory)."""
-    for _ in range(10):
-        status = g.status_for(g.send_goal(*goal))
-        if status.level == "OK":
-            assert g.spin_until(lambda: len(g.trajectories) > n_before, 20.0)
-            return status, joint_trajectory_from_msg(g.trajectories[-1])
-        if status.values.get("reason_code") != ReasonCode.NO_STATE:
-            return status, None
-        g.spin_for(0.5)
-    return status, None
+    """Plan ``goal`` (retrying a no_state refusal); (status, decoded trajectory or None)."""
+    status = g.plan(*goal)
+    if status.level != "OK" or not g.spin_until(lambda: len(g.trajectories) > n_before, 20.0):
+        return status, None
+    return status, joint_trajectory_from_msg(g.trajectories[-1])
 
 
 def sim_restarts(system: System, n: int) -> dict:

@@ -78,6 +78,16 @@ class Graph:
         assert self.spin_until(lambda: bool(found()), timeout), f"no plan status for goal {goal_id}"
         return found()[-1]
 
+    def plan(self, position, tangent, tries: int = 10):
+        """Send a goal until it is not refused for want of a joint state (a node that just
+        started may not have matched its peer yet); its last status."""
+        for _ in range(tries):
+            status = self.status_for(self.send_goal(position, tangent))
+            if status.values.get("reason_code") != "no_state":
+                return status
+            self.spin_for(0.5)
+        return status
+
     def measured(self) -> np.ndarray:
         return np.array(self.joint_states[-1].position)
 
@@ -109,13 +119,21 @@ class System:
         assert g.spin_until(lambda: len(g.joint_states) > before + 20, START_S), "no joint states from the sim"
 
     def start_planner(self) -> None:
+        """Start a planner and wait until *its* endpoints are on the graph: a killed planner's
+        stay listed until their DDS lease ends, so counts alone would not tell."""
         g = self.graph
+        old = {topic: self._gids(topic) for topic in (topics.GOAL, topics.PLAN_STATUS, topics.JOINT_STATES)}
         self.planner = self._start("snake_head_planner.planner_node", "-p", "use_sim_time:=true")
-        # matched with the test, and subscribed to the joint states (beside the test itself)
+        assert g.spin_until(lambda: all(self._gids(t) - old[t] for t in old), START_S), "planner not up"
         assert g.spin_until(lambda: g.goal_pub.get_subscription_count() > 0
-                            and g.status_sub.get_publisher_count() > 0
-                            and g.node.count_subscribers(topics.JOINT_STATES) >= 2, START_S), "planner not up"
-        g.spin_for(0.5 if self.sim else 0.0)  # a few joint states for it
+                            and g.status_sub.get_publisher_count() > 0, START_S), "planner not matched"
+        g.spin_for(1.0)  # matching both ways, and a few joint states for it
+
+    def _gids(self, topic: str) -> set:
+        """GIDs of the planner's endpoints on ``topic`` (publishers and subscriptions)."""
+        n = self.graph.node
+        infos = n.get_publishers_info_by_topic(topic) + n.get_subscriptions_info_by_topic(topic)
+        return {bytes(i.endpoint_gid) for i in infos if i.node_name == "planner_node"}
 
     def kill(self, name: str) -> None:
         proc = getattr(self, name)

@@ -51,8 +51,8 @@ def test_finding_1_a_restarted_sim_gets_a_trajectory_from_its_own_state(system, 
     g = system.graph
     system.start_sim()
     system.start_planner()
-    first = g.send_goal(*README_GOAL)
-    assert g.status_for(first).level == "OK"
+    first = g.plan(*README_GOAL)
+    assert first.level == "OK", first.message
     assert g.spin_until(lambda: g.trajectories, REPLY_S)
     g.spin_for(1.0)  # moving
     system.kill("sim")
@@ -61,8 +61,7 @@ def test_finding_1_a_restarted_sim_gets_a_trajectory_from_its_own_state(system, 
     assert g.spin_until(lambda: ns_from_time(g.joint_states[-1].header.stamp) < last_stamp, START_S)
     g.spin_for(0.5)
     n_traj = len(g.trajectories)
-    second = g.send_goal(*README_GOAL)
-    status = g.status_for(second)
+    status = g.plan(*README_GOAL)
     assert status.level == "OK", status.message
     assert status.values["spliced"] == 0.0 and status.values["state_stamp_s"] < last_stamp * 1e-9
     assert g.spin_until(lambda: len(g.trajectories) > n_traj, REPLY_S)
@@ -131,7 +130,7 @@ def test_finding_5_no_sim_or_a_restarted_planner_never_plans_from_an_assumed_pos
     refused = g.status_for(g.send_goal(*README_GOAL))
     assert refused.level == "ERROR" and refused.values["reason_code"] == "no_state", refused.message
     system.start_sim()
-    raised = g.status_for(g.send_goal(*README_GOAL))
+    raised = g.plan(*README_GOAL)
     assert raised.level == "OK", raised.message
     assert g.spin_until(lambda: g.trajectories, REPLY_S)
     g.spin_for(joint_trajectory_from_msg(g.trajectories[-1]).times_s[-1] + 1.0)
@@ -140,12 +139,7 @@ def test_finding_5_no_sim_or_a_restarted_planner_never_plans_from_an_assumed_pos
     system.kill("planner")
     system.start_planner()
     n_traj = len(g.trajectories)
-    for _ in range(5):  # right after the restart: refused (no state yet) or planned from the robot
-        status = g.status_for(g.send_goal(*GOAL_B))
-        if status.level == "OK":
-            break
-        assert status.values["reason_code"] == "no_state", status.message
-        g.spin_for(0.5)
+    status = g.plan(*GOAL_B)  # right after the restart: refused (no state yet) or planned from the robot
     assert status.level == "OK", status.message
     assert g.spin_until(lambda: len(g.trajectories) > n_traj, REPLY_S)
     q0, _ = _first_point(g.trajectories[-1])

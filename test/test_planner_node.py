@@ -339,6 +339,7 @@ def test_an_obstacle_on_the_running_motion_replans_or_stops_it(harness, robot, s
     assert harness.status_for(goal_id).level == "OK"
     assert harness.spin_until(lambda: len(harness.trajectories) == 1)
     old = _check_trajectory(robot, harness.trajectories[0])
+    harness.spin_until(lambda: False, 0.5)  # it starts replan_lead (0.3 s) after publishing: let it run
     # a sphere on the head's path near the end of the motion
     centre = _head_tip(robot, old.positions[int(0.8 * (old.times_s.size - 1))])
     before = len(harness.statuses)

@@ -233,8 +233,12 @@ class PlannerNode(Node):
                          {**tj.result_values(result), "outcome": "stopped"})
 
     def _publish(self, traj: tj.Trajectory, plan, goal_id: str, origin, position, tangent) -> None:
-        """Send a trajectory (and the goal plan's backbone and markers, if given) and make it the active one."""
-        origin = self._now() if origin is None else origin
+        """Send a trajectory (and the goal plan's backbone and markers, if given) and make it the active one.
+
+        From a standing start (``origin`` None) it begins ``replan_lead`` s from now, like a
+        splice: a trajectory stamped "now" arrives late, and the sim, having passed its first
+        points, would jump to a moving point in a few ms (its gate refuses that: ~100 rad/s²)."""
+        origin = self._now() + self._p("replan_lead") if origin is None else origin
         stamp_ns = round(origin * 1e9)
         self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
         self._policy.committed(time.monotonic())

@@ -44,7 +44,8 @@ class ActiveTrajectory:
         return self.origin + self.trajectory.duration
 
     def state_at_time(self, clock: float) -> MotionState:
-        return self.trajectory.state_at(clock - self.origin)
+        """The state at clock time ``clock`` (s): the start before ``origin``, the end after."""
+        return self.trajectory.state_at(min(max(clock - self.origin, 0.0), self.trajectory.duration))
 
 
 def replan_start(

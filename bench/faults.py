@@ -69,7 +69,7 @@ def sim_restarts(system: System, n: int) -> dict:
         g.spin_until(lambda: ns_from_time(g.joint_states[-1].header.stamp) < last, 30.0)
         g.spin_for(0.5)
         measured = g.measured()
-        status, traj = _planned_trajectory(g, GOALS[i % 2], len(g.trajectories))
+        status, traj = _planned_trajectory(g, README_GOAL, len(g.trajectories))  # from rest, as in the issue
         dev = np.inf if traj is None else float(np.abs(traj.positions[0] - measured).max())
         devs.append(dev)
         ok += int(traj is not None and dev <= 0.01)
@@ -84,9 +84,9 @@ def planner_restarts(system: System, n: int) -> dict:
         status, traj = _planned_trajectory(g, GOALS[i % 3], len(g.trajectories))
         g.spin_for((traj.times_s[-1] if traj is not None else 0.0) + 0.5)
         system.kill("planner")
-        before, k0 = g.measured(), len(g.joint_states)
+        before, k0 = g.measured(), g.n_joint_states
         g.spin_for(2.0)
-        dead = list(g.joint_states)[k0:]
+        dead = g.joint_states_since(k0)
         held.append(max(float(np.abs(np.array(m.position) - before).max()) for m in dead))
         system.start_planner()
         measured = g.measured()

@@ -21,6 +21,7 @@ sim_node:
     pd_min_stiffness: 30.0          # N m/rad, diagonal floor of the PD stiffness matrix
     gravity_compensation: true      # add the gravity torques of the model/ground-support model
     contact_band: 0.001             # m, a box corner below this height above the ground supports
+                                    # (= the planner's CONTACT_HEIGHT, tolerances.py: one contact model)
     model_period: 10                # steps between updates of the PD gains and gravity torques
 
     # --- outputs (read-only) ---

@@ -46,12 +46,13 @@ class Graph:
         self.node = rclpy.create_node("faults_test", context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.joint_states: deque[JointState] = deque(maxlen=2000)
+        self.joint_states: deque[JointState] = deque(maxlen=2000)  # the newest (bounded: soaks run long)
+        self.n_joint_states = 0  # received in all
         self.stability: deque = deque(maxlen=500)
         self.statuses: list = []
         self.trajectories: list[JointTrajectory] = []
         n = self.node
-        self.js_sub = n.create_subscription(JointState, topics.JOINT_STATES, lambda m: self.joint_states.append(m),
+        self.js_sub = n.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_state,
                                             qos.JOINT_STATES_QOS)
         n.create_subscription(Float64MultiArray, topics.STABILITY, lambda m: self.stability.append(stability_from_msg(m)),
                               qos.STABILITY_QOS)
@@ -61,6 +62,15 @@ class Graph:
         self.goal_pub = n.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
         self.trajectory_pub = n.create_publisher(JointTrajectory, topics.JOINT_TRAJECTORY, qos.JOINT_TRAJECTORY_QOS)
         self._stamp = time.time_ns()
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        self.joint_states.append(msg)
+        self.n_joint_states += 1
+
+    def joint_states_since(self, count: int) -> list[JointState]:
+        """The joint states received after the ``count``-th (as many as are kept)."""
+        new = min(self.n_joint_states - count, len(self.joint_states))
+        return list(self.joint_states)[len(self.joint_states) - new:] if new > 0 else []
 
     def spin_until(self, predicate, timeout: float) -> bool:
         return spin_until(self.executor, predicate, timeout, step=0.01)
@@ -114,9 +124,9 @@ class System:
 
     def start_sim(self) -> None:
         g = self.graph
-        before = len(g.joint_states)
+        before = g.n_joint_states
         self.sim = self._start("snake_head_sim.sim_node")
-        assert g.spin_until(lambda: len(g.joint_states) > before + 20, START_S), "no joint states from the sim"
+        assert g.spin_until(lambda: g.n_joint_states > before + 20, START_S), "no joint states from the sim"
 
     def start_planner(self) -> None:
         """Start a planner and wait until *its* endpoints are on the graph: a killed planner's

@@ -14,7 +14,7 @@ import pytest
 
 import rclpy  # noqa: F401,E402  (ROS is installed wherever the suite runs: never skipped)
 
-from ros_env import isolated_domain  # noqa: E402
+from ros_env import isolated_domain, spin_until  # noqa: E402
 from ros_system import REPLY_S, START_S, Graph, System  # noqa: E402
 from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time  # noqa: E402
 from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
@@ -69,9 +69,9 @@ def test_finding_1_a_restarted_sim_gets_a_trajectory_from_its_own_state(system, 
     rest = rest_joint_positions(robot)
     assert np.abs(q0 - g.measured()).max() < FIRST_POINT_TOL + 0.01  # the robot barely moves at rest
     assert np.abs(q0 - rest).max() < 0.02 and np.abs(qd0).max() < 0.01  # from the new sim, at rest
-    start = len(g.joint_states)
+    start = g.n_joint_states
     g.spin_for(3.0)
-    assert _max_speed(list(g.joint_states)[start:]) < 1.5  # planned at 1 rad/s: nothing flung
+    assert _max_speed(g.joint_states_since(start)) < 1.5  # planned at 1 rad/s: nothing flung
     assert all(s.stable for s in list(g.stability)[-20:])
 
 
@@ -79,13 +79,13 @@ def test_finding_2_an_impossible_trajectory_is_refused_and_the_sim_holds(system,
     g = system.graph
     system.start_sim()
     assert g.spin_until(lambda: g.trajectory_pub.get_subscription_count() > 0, START_S)
-    start = len(g.joint_states)
+    start = g.n_joint_states
     for sign in (1.0, -1.0):
         g.trajectory_pub.publish(joint_trajectory_to_msg(robot.joint_names, [0.01],
                                                           [sign * 0.99 * robot.upper_limits]))
         g.spin_for(1.0)
     g.spin_for(1.0)
-    assert _max_speed(list(g.joint_states)[start:]) < 0.1
+    assert _max_speed(g.joint_states_since(start)) < 0.1
     np.testing.assert_allclose(g.measured(), rest_joint_positions(robot), atol=0.01)
     assert all(s.stable for s in list(g.stability)[-20:])
     log = (system.tmp / "sim_node_1.log").read_text(errors="replace")
@@ -149,3 +149,37 @@ def test_finding_5_no_sim_or_a_restarted_planner_never_plans_from_an_assumed_pos
     stale = g.status_for(g.send_goal(*README_GOAL))
     assert stale.level == "ERROR" and stale.values["reason_code"] == "no_state", stale.message
     assert "no joint state from the robot for" in stale.message
+
+
+def test_a_watchdog_trip_is_reported_once_on_sim_status(tmp_path, robot):
+    """The node side of the physics watchdog (the core is test_robustness_core.py): a joint
+    flung to 100 rad/s in the running node gives one ERROR status with the state it reset to."""
+    import pybullet
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+    from snake_head_msgs_py import qos
+    from snake_head_sim.sim_node import SimNode
+
+    with isolated_domain(tmp_path / "ros_log") as (domain, _):
+        rclpy.init(domain_id=domain)
+        try:
+            sim, listener = SimNode(), rclpy.create_node("watchdog_test")
+            got: list = []
+            listener.create_subscription(DiagnosticStatus, "/snake_head/sim_status", got.append, qos.PLAN_STATUS_QOS)
+            executor = SingleThreadedExecutor()
+            executor.add_node(sim)
+            executor.add_node(listener)
+            assert spin_until(executor, lambda: sim._sim.time > 0.3, 20.0)
+            pybullet.resetJointState(sim._sim.world.body, 9, 0.3, 100.0, physicsClientId=sim._sim.world.client)
+            assert spin_until(executor, lambda: got, 20.0)
+            spin_until(executor, lambda: False, 0.5)
+            assert len(got) == 1 and got[0].level == DiagnosticStatus.ERROR
+            assert "joint_10 at 100 rad/s" in got[0].message and "reset the robot" in got[0].message
+            values = {kv.key: kv.value for kv in got[0].values}
+            reset_to = np.array(values["reset_to"].split(), dtype=float)
+            np.testing.assert_allclose(reset_to, rest_joint_positions(robot), atol=0.01)
+            np.testing.assert_allclose(sim._sim.joint_states().positions, reset_to, atol=0.01)
+            sim.destroy_node()
+            listener.destroy_node()
+        finally:
+            rclpy.try_shutdown()

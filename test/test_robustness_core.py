@@ -194,6 +194,11 @@ def test_more_spheres_than_max_obstacles_are_refused_by_planner_and_sim_alike(ro
 # ---- one contact model -----------------------------------------------------------------------------------
 
 
+def test_planner_and_sim_share_the_on_the_ground_height(sim_params):
+    """The sim's support band (gravity compensation) is the planner's CONTACT_HEIGHT."""
+    assert sim_params.contact_band == tolerances.CONTACT_HEIGHT
+
+
 def test_the_ground_tolerance_covers_the_measured_contact_noise(robot, sim_params):
     """The planner's kinematics of measured joint angles at rest dips below the ground by the
     contact noise; the motion tolerance must cover it with margin (it refused 2 of 5 goals)."""

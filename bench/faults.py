@@ -233,8 +233,8 @@ def _table(results: dict) -> str:
                      f"{r['noise_refusals']} noise refusals, {r['planned']}/{r['n']} planned"))
     if "spheres" in results:
         for n, r in results["spheres"]["ratios"].items():
-            rows.append((f"{n} far spheres: sim speed", ">= 0.9x", f"{r['culled']:.2f}x (all in pybullet: "
-                                                                   f"{r['all_in_physics']:.2f}x)"))
+            rows.append((f"{n} far spheres: sim speed", ">= 0.9x" if int(n) <= 1000 else "-",
+                         f"{r['culled']:.2f}x (all in pybullet: {r['all_in_physics']:.2f}x)"))
     if "soak" in results:
         r = results["soak"]
         rows.append((f"soak {r['goals']} goals", "no death, RSS flat 5 MB, drift < 1 %",

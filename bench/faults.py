@@ -191,7 +191,8 @@ def soak(system: System, robot, minutes: float) -> dict:
     k, outcomes = 0, {}
     while time.monotonic() - start < minutes * 60.0:
         status = g.status_for(g.send_goal(*goals[k % len(goals)]))
-        outcomes[status.level] = outcomes.get(status.level, 0) + 1
+        key = status.values.get("reason_code") or "planned"
+        outcomes[key] = outcomes.get(key, 0) + 1
         k += 1
         g.spin_until(lambda: time.monotonic() - start >= 2.0 * k, 5.0)
         if k % 30 == 0:
@@ -249,10 +250,13 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5, help="sim and planner restarts each")
     parser.add_argument("--only", default="restart,planner,stream,sequence,spheres")
     parser.add_argument("--soak", type=float, default=0.0, help="minutes of soak (0: none)")
+    parser.add_argument("--logs", help="keep the node logs in this folder (default: a temporary one)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     only, robot, results = set(args.only.split(",")), load_robot(), {}
-    with tempfile.TemporaryDirectory() as tmp, isolated_domain(Path(tmp) / "ros_log") as (domain, env):
+    with tempfile.TemporaryDirectory() as scratch, isolated_domain(Path(args.logs or scratch) / "ros_log") as (domain, env):
+        tmp = args.logs or scratch
+        Path(tmp).mkdir(parents=True, exist_ok=True)
         graph = Graph(domain)
         system = System(env, Path(tmp), graph)
         try:

@@ -13,7 +13,7 @@ from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.goal_policy import CommitPolicy
 from snake_head_planner.kinematics import chain_points, link_frames
 from snake_head_planner.reasons import ReasonCode
-from snake_head_planner.robot_state import RobotStateMonitor, StateSample, splice_or_measured
+from snake_head_planner.robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
 from snake_head_planner.stability import held_contact_heights, support_margins
 from snake_head_sim.params import load_defaults, node_config
 from snake_head_sim.simulation import Simulation
@@ -71,6 +71,20 @@ def test_a_splice_needs_the_running_trajectory_to_agree_with_the_measured_state(
     # the issue's restart: the measured state is the new sim's rest pose, far from the old motion
     assert splice_or_measured(active, start, 11.0 + result.trajectory.duration * 0.5) is None
     assert splice_or_measured(None, start, 11.0) is None
+
+
+def test_a_measured_angle_a_hair_beyond_its_limit_is_put_on_it(robot):
+    """The soak's dead end: a joint tracked 3.1e-7 rad past its limit refused every later goal."""
+    q = tj.rest_state(robot).q.copy()
+    q[10] = robot.upper_limits[10] + 3.1e-7
+    state = tj.MotionState.at_rest(q)
+    assert not Acceptance(robot).state_ok(q)
+    clipped = clip_measured(robot, state)
+    assert clipped.q[10] == robot.upper_limits[10] and np.array_equal(np.delete(clipped.q, 10), np.delete(q, 10))
+    assert clip_measured(robot, tj.rest_state(robot)).q is not None
+    far = q.copy()
+    far[10] = robot.upper_limits[10] + 0.01  # a real violation stays for the planner to refuse
+    assert clip_measured(robot, tj.MotionState.at_rest(far)).q[10] == far[10]
 
 
 # ---- planner: goal streams ---------------------------------------------------------------------------

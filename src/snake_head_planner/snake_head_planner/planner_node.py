@@ -46,7 +46,7 @@ from .node_main import spin_node
 from .params import NODE_NAME, PARAMETERS, load_defaults
 from .reasons import ReasonCode
 from .robot import load_robot
-from .robot_state import RobotStateMonitor, StateSample, splice_or_measured
+from .robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
 _LOG_THROTTLE_S = 1.0  # s, repeated warnings (superseded goals, bad joint states) at most this often
@@ -193,8 +193,9 @@ class PlannerNode(Node):
         if jump:
             self._new_time_base(jump)
         now, epoch, age = self._now(), self._epoch, sample.age(time.monotonic())
-        active = splice_or_measured(self._active, sample.state, now - age)
-        start, origin = tj.replan_start(active, sample.state, self.robot, now, self._p("replan_lead"))
+        measured = clip_measured(self.robot, sample.state)
+        active = splice_or_measured(self._active, measured, now - age)
+        start, origin = tj.replan_start(active, measured, self.robot, now, self._p("replan_lead"))
         result = tj.plan_trajectory(self.robot, start, position, tangent, config, spheres, acceptance)
         values = {**tj.result_values(result), "state_stamp_s": sample.stamp_ns * 1e-9, "state_age_s": age,
                   "spliced": float(origin is not None)}

@@ -27,7 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .replan import ActiveTrajectory
+from .robot import Robot
 from .timing import MotionState
+from .tolerances import MEASURED_JOINT_TOL
 
 # rad. A running trajectory whose state now differs from the measured one by more than this is
 # not where the robot is (a sim reset it, another node moved it): a new plan starts from the
@@ -108,6 +110,18 @@ class RobotStateMonitor:
             return None, (f"no joint state from the robot for {age:.1f} s "
                           f"(max_state_age {self.max_state_age:g} s)")
         return last, ""
+
+
+def clip_measured(robot: Robot, state: MotionState, tol: float = MEASURED_JOINT_TOL) -> MotionState:
+    """``state`` with angles at most ``tol`` rad beyond a joint limit put on it (tracking
+    overshoot of a joint held on its limit); angles farther out are left for the planner to
+    refuse."""
+    q = np.asarray(state.q, dtype=float)
+    clipped = np.clip(q, robot.lower_limits, robot.upper_limits)
+    near = np.abs(clipped - q) <= tol
+    if np.array_equal(clipped, q) or not near.all():
+        return state
+    return MotionState(clipped, state.qd, state.qdd)
 
 
 def splice_or_measured(active: ActiveTrajectory | None, measured: MotionState, now: float,

@@ -29,6 +29,12 @@ GROUND_GRAZE = 5.0 * MEASURED_CONTACT_NOISE
 # below any real violation. The planner's checks and the sim's trajectory gate both use it.
 JOINT_LIMIT_TOL = 1e-9
 
+# rad. A *measured* angle this far beyond a joint limit is taken as on it (clipped before
+# planning): a joint planned onto its limit (the modified fit's active bounds) is tracked by the
+# sim with a tiny overshoot — 3.1e-7 rad in the 10-minute soak, which then refused every later
+# goal ("leaves the joint limits by 3.1e-07 rad at t = 0.00 s"). Far below any real violation.
+MEASURED_JOINT_TOL = 1e-3
+
 # m. A chain point (on the link centre line) this close to the base plane z = 0 rests on the
 # ground and widens the support polygon; a link lying flat has its centre line exactly there,
 # a raised one leaves it at once.
@@ -45,4 +51,4 @@ CONTACT_HOLD = 5e-3
 TOLERANCE_LENGTH = 1e-4
 
 __all__ = ["CONTACT_HEIGHT", "CONTACT_HOLD", "CONTACT_TOL", "GROUND_GRAZE", "JOINT_LIMIT_TOL",
-           "MEASURED_CONTACT_NOISE", "TOLERANCE_LENGTH"]
+           "MEASURED_CONTACT_NOISE", "MEASURED_JOINT_TOL", "TOLERANCE_LENGTH"]

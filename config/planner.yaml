@@ -31,9 +31,16 @@ planner_node:
     planning_time: 2.0              # s, budget of the joint-space planner (OMPL RRTConnect, joints 8-16)
     seed: 1                         # random seed of the joint-space planner: the same goal gives the same path
 
+    # --- robot state and goal streams ---
+    max_state_age: 0.5              # s (steady clock), oldest joint state a goal may be planned from;
+                                    # none that fresh -> the goal is refused (no_state); the sim sends 100 Hz
+    min_goal_hold: 0.5              # s (steady clock), a goal that became motion runs this long before
+                                    # the next (newest) goal is planned; goals waiting meanwhile are superseded
+
     # --- obstacles ---
     avoidance: true                 # plan around sphere obstacles and refuse motions that touch them
     obstacle_clearance: 0.0         # m, smallest accepted d_min (link envelope to sphere surface)
+    max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
 
     # --- topics (read-only) ---
     goal_topic: "/snake_head/goal"

@@ -21,6 +21,7 @@ sim_node:
     pd_min_stiffness: 30.0          # N m/rad, diagonal floor of the PD stiffness matrix
     gravity_compensation: true      # add the gravity torques of the model/ground-support model
     contact_band: 0.001             # m, a box corner below this height above the ground supports
+                                    # (= the planner's CONTACT_HEIGHT, tolerances.py: one contact model)
     model_period: 10                # steps between updates of the PD gains and gravity torques
 
     # --- outputs (read-only) ---
@@ -31,6 +32,7 @@ sim_node:
     obstacle_distance_rate: 25.0    # Hz, /snake_head/min_obstacle_distance (only with obstacles)
     robot_markers_rate: 30.0        # Hz wall clock, /snake_head/robot_markers for viewers (<= 30; 0 = off)
     frame_id: "world"               # frame of the ZMP and polygon messages
+    max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
 
     # --- topics (read-only) ---
     joint_trajectory_topic: "/snake_head/joint_trajectory"
@@ -42,3 +44,4 @@ sim_node:
     min_obstacle_distance_topic: "/snake_head/min_obstacle_distance"
     clock_topic: "/clock"
     robot_markers_topic: "/snake_head/robot_markers"
+    sim_status_topic: "/snake_head/sim_status"   # physics watchdog trips (ERROR), latched

@@ -37,6 +37,10 @@ PARAMETERS = (  # descriptions with units and bounds; defaults: config/planner.y
     ParamSpec("head_tolerance", "m, largest head-tip miss of the goal before it is head_unreachable", 1e-6, 0.1),
     ParamSpec("head_angle_tolerance", "rad, largest head-link angle to the goal tangent before head_unreachable",
               1e-5, 0.5),
+    ParamSpec("max_obstacles", "most spheres an obstacle set may hold; a larger set is refused", 0, 100000, False),
+    ParamSpec("max_state_age", "s (steady clock), oldest joint state a goal may be planned from", 1e-3, 60.0, False),
+    ParamSpec("min_goal_hold", "s (steady clock), shortest time a committed goal runs before the next plan",
+              0.0, 60.0, False),
     *(ParamSpec(f"{t}_topic", f"{t.replace('_', ' ')} topic name") for t in TOPICS),
 )
 

@@ -77,6 +77,7 @@ class TrajectoryConfig:
     max_slowdown: float = 8.0  # largest time stretch of a segment for the ZMP before refusing
     obstacle_clearance: float = 0.0  # m, d_min must stay above this (link envelope to sphere)
     avoidance: bool = True  # plan around obstacles and refuse motions that touch them
+    max_obstacles: int = 256  # most spheres an obstacle set may hold (Acceptance.spheres_clear)
     plan_options: PlanOptions = field(default_factory=PlanOptions)  # how keyframes are planned
     joint_space: bool = True  # plan in joint space (OMPL) when the head path is refused
     planning_time: float = DEFAULT_PLANNING_TIME  # s, budget of the joint-space planner
@@ -106,7 +107,7 @@ class TrajectoryConfig:
         """The :class:`~.acceptance.Acceptance` of these settings (``model``: a collision
         model to share)."""
         return Acceptance(robot, com_margin=self.zmp_margin, zmp_margin=self.zmp_margin,
-                          obstacle_clearance=self.obstacle_clearance, model=model)
+                          obstacle_clearance=self.obstacle_clearance, model=model, max_obstacles=self.max_obstacles)
 
 
 @dataclass(frozen=True)
@@ -289,6 +290,7 @@ def config_from_parameters(p: Mapping[str, object]) -> TrajectoryConfig:
         keyframe_spacing=p["keyframe_spacing"], keyframe_angle=p["keyframe_angle"], check_dt=p["check_dt"],
         output_dt=p["output_dt"], zmp_margin=p["zmp_margin"], max_slowdown=p["max_slowdown"],
         obstacle_clearance=p["obstacle_clearance"], avoidance=bool(p["avoidance"]),
+        max_obstacles=int(p.get("max_obstacles", 256)),
         plan_options=plan_options(p["method"], p["k"] or None, p["energy_threshold"], p["window"],
                                   p["head_tolerance"], p["head_angle_tolerance"]),
         joint_space=bool(p["joint_space"]), planning_time=p["planning_time"], seed=int(p["seed"]),

@@ -46,6 +46,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("robot_markers_rate", "Hz, wall-clock rate of the robot link-box markers for viewers; 0 = none",
               0.0, 30.0),
     ParamSpec("frame_id", "frame of the ZMP and polygon messages"),
+    ParamSpec("max_obstacles", "most spheres an obstacle set may hold; a larger set is refused", 0, 100000),
     ParamSpec("joint_trajectory_topic", "input: trajectory_msgs/JointTrajectory"),
     ParamSpec("obstacles_topic", "input: visualization_msgs/MarkerArray of SPHERE obstacles"),
     ParamSpec("joint_states_topic", "output: sensor_msgs/JointState"),
@@ -55,6 +56,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("min_obstacle_distance_topic", "output: std_msgs/Float64 min link-envelope to sphere distance"),
     ParamSpec("clock_topic", "output: rosgraph_msgs/Clock"),
     ParamSpec("robot_markers_topic", "output: visualization_msgs/MarkerArray of link boxes, ZMP, support polygon"),
+    ParamSpec("sim_status_topic", "output: diagnostic_msgs/DiagnosticStatus of the physics watchdog"),
 )
 
 
@@ -123,6 +125,7 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         model_period=int(values["model_period"]),  # type: ignore[arg-type]
         stability_period=_every(values, "stability_rate", dt),
         stability_window=int(values["stability_window"]),  # type: ignore[arg-type]
+        max_obstacles=int(values["max_obstacles"]),  # type: ignore[arg-type]
     )
     q0 = tuple(float(v) for v in values["initial_joint_positions"])  # type: ignore[union-attr]
     if not all(math.isfinite(v) for v in q0):

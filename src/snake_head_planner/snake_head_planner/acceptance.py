@@ -231,15 +231,16 @@ class Acceptance:
         reasons = tuple((c, text) for c in _ORDER for text in failed.get(c, ()))
         return Verdict(reasons[0][0], "; ".join(text for _, text in reasons), values, v, reasons)
 
-    def fast(self) -> FastValidity:
+    def fast(self, motion: bool = True) -> FastValidity:
         """The cheap path for a sampling planner's inner loop: a
         :class:`~.fast_validity.FastValidity` with these tolerances and margins (its own caches
         and collision model: one per thread). It never calls a state valid that :meth:`state`
         refuses (test_fast_validity: 10,000 boundary-heavy states). Its states are those of a
         motion (a sampling planner's path): the ground may be grazed by ``ground_graze``, as
         the dense check of a motion allows, so a measured start with the sim's contact noise
-        is not refused."""
-        return FastValidity(self.robot, com_margin=self.com_margin, ground_tolerance=self.ground_graze,
+        is not refused; ``motion=False`` judges a state as :meth:`state` does (contact only)."""
+        return FastValidity(self.robot, com_margin=self.com_margin,
+                            ground_tolerance=self.ground_graze if motion else self.contact_tol,
                             joint_limit_tolerance=self.joint_limit_tol, obstacle_clearance=self.obstacle_clearance,
                             obstacle_tolerance=self.tolerance_length)
 
@@ -247,7 +248,7 @@ class Acceptance:
         """:meth:`state`'s answer alone, by :meth:`fast` (built on first use); ``spheres`` as
         an (M, 4) array."""
         if self._fast is None:
-            self._fast = self.fast()
+            self._fast = self.fast(motion=False)
         return self._fast.is_valid(q, None if spheres is None else as_sphere_array(spheres))
 
     # ---- motions ------------------------------------------------------------------------------

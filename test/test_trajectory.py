@@ -415,3 +415,23 @@ def test_trajectory_command_prints_the_node_core_result_as_json(tmp_path):
     bad.write_text('{"q": [1, 2]}')
     res = run("--position", *map(str, START_GOAL[0]), "--tangent", *map(str, START_GOAL[1]), "--from", str(bad))
     assert res.returncode == 1 and "16 finite numbers" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_a_measured_start_sunk_into_the_ground_is_planned_from_and_never_sinks_deeper(robot):
+    """The sim's contacts sink ~0.5 mm under load: a measured start whose upper part lies that
+    far below the ground (here joint 9 pitched down a little from rest) is planned from, and the
+    motion goes no deeper than the start (plus the graze) at any sample."""
+    from snake_head_planner.acceptance import start_penetration
+    from snake_head_planner.validity import link_ground_clearance
+
+    q = tj.rest_state(robot).q.copy()
+    q[8] = -0.001  # rad: links 10..17 tilt into the ground about joint 9
+    acceptance = CONFIG.acceptance(robot)
+    depth = -link_ground_clearance(robot, link_frames(robot, q))[robot.n_base_links:].min()
+    assert 3e-4 < depth < 3e-3
+    assert start_penetration(acceptance, q) == pytest.approx(depth - acceptance.ground_graze)
+    result = tj.plan_trajectory(robot, tj.MotionState.at_rest(q), *START_GOAL, CONFIG, acceptance=acceptance)
+    assert result.ok, result.reason
+    t = np.linspace(0.0, result.trajectory.duration, 300)
+    lowest = link_ground_clearance(robot, link_frames(robot, result.trajectory.spline(t)))[:, robot.n_base_links:].min()
+    assert lowest >= -depth - 1e-9

@@ -41,7 +41,7 @@ from .kinematics import link_frames
 from .reasons import ReasonCode
 from .robot import Robot
 from .types import FloatArray, JointVector
-from .validity import ConfigurationValidity, check_configuration, check_configurations
+from .validity import ConfigurationValidity, check_configuration, check_configurations, link_ground_clearance
 
 
 @dataclass(frozen=True)
@@ -231,7 +231,7 @@ class Acceptance:
         reasons = tuple((c, text) for c in _ORDER for text in failed.get(c, ()))
         return Verdict(reasons[0][0], "; ".join(text for _, text in reasons), values, v, reasons)
 
-    def fast(self, motion: bool = True) -> FastValidity:
+    def fast(self, motion: bool = True, ground_allowance: float = 0.0) -> FastValidity:
         """The cheap path for a sampling planner's inner loop: a
         :class:`~.fast_validity.FastValidity` with these tolerances and margins (its own caches
         and collision model: one per thread). It never calls a state valid that :meth:`state`
@@ -240,7 +240,7 @@ class Acceptance:
         the dense check of a motion allows, so a measured start with the sim's contact noise
         is not refused; ``motion=False`` judges a state as :meth:`state` does (contact only)."""
         return FastValidity(self.robot, com_margin=self.com_margin,
-                            ground_tolerance=self.ground_graze if motion else self.contact_tol,
+                            ground_tolerance=self.ground_graze + ground_allowance if motion else self.contact_tol,
                             joint_limit_tolerance=self.joint_limit_tol, obstacle_clearance=self.obstacle_clearance,
                             obstacle_tolerance=self.tolerance_length)
 
@@ -252,12 +252,15 @@ class Acceptance:
         return self._fast.is_valid(q, None if spheres is None else as_sphere_array(spheres))
 
     # ---- motions ------------------------------------------------------------------------------
-    def motion(self, t: FloatArray, q: FloatArray, spheres: object = (), frames: FloatArray | None = None) -> Verdict:
+    def motion(self, t: FloatArray, q: FloatArray, spheres: object = (), frames: FloatArray | None = None,
+               ground_allowance: float = 0.0) -> Verdict:
         """A sampled motion: joint limits, self-collision, the upper part no more than
         ``ground_graze`` below the ground, and d_min above ``obstacle_clearance``, at every
         sample ``q`` (T, 16) rad at times ``t`` (T,) s. (The ZMP is judged by the timing,
         which slows a motion down until it keeps ``zmp_margin``.) The first failing sample
-        refuses it, with its time."""
+        refuses it, with its time. ``ground_allowance`` (m) deepens the graze for a motion that
+        starts from a measured state already that far below the ground (see
+        :func:`start_penetration`)."""
         t = np.asarray(t, dtype=float)
         q = np.asarray(q, dtype=float)
         batch = check_configurations(self.robot, q, self_collision="all", model=self.model)
@@ -273,7 +276,7 @@ class Acceptance:
             i = int(np.flatnonzero(bad)[0])
             return Verdict(ReasonCode.SELF_COLLISION, f"self-collision ({batch.min_self_distance[i]:.3g} m) at "
                            f"t = {t[i]:.2f} s", {**values, "t": float(t[i])})
-        bad = batch.upper_min_clearance < -self.ground_graze
+        bad = batch.upper_min_clearance < -(self.ground_graze + ground_allowance)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             return Verdict(ReasonCode.GROUND, f"the upper part goes {-batch.upper_min_clearance[i]:.3g} m below the "
@@ -289,3 +292,12 @@ class Acceptance:
                                f"t = {t[i]:.2f} s (needs > {self.obstacle_clearance:.3g} m)", {**values, "t": float(t[i])})
         return Verdict(ReasonCode.OK, values=values)
 
+
+def start_penetration(acceptance: Acceptance, q: JointVector) -> float:
+    """How far (m, >= 0) the upper part of a measured start ``q`` (16,) lies below the ground
+    surface beyond the motion's graze, by the planner's kinematics: the sim's contacts sink
+    under load (0.5-0.7 mm measured under a raised head) and the planner cannot see the base's
+    real pose. A motion from there may not go deeper than that (plus the graze), and is not
+    refused for starting where the robot already is."""
+    clearance = link_ground_clearance(acceptance.robot, link_frames(acceptance.robot, q))
+    return max(0.0, -float(clearance[acceptance.robot.n_base_links:].min()) - acceptance.ground_graze)

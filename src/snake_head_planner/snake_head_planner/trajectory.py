@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import bezier
-from .acceptance import Acceptance, Verdict, as_sphere_array
+from .acceptance import Acceptance, Verdict, as_sphere_array, start_penetration
 from .backbone import Backbone
 from .joint_space import DEFAULT_PLANNING_TIME, JointPathInfo, default_moving_joints, plan_joint_motion
 from .head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
@@ -190,18 +190,19 @@ def plan_trajectory(
     common = dict(goal_plan=goal_plan, head_positions=keys.tips, head_tangents=keys.tangents,
                   keyframes_dropped=keys.dropped)
     judged = spheres if config.avoidance else np.zeros((0, 4))
-    timed, verdict = _timed_and_checked(robot, keys.points, start, config, acceptance, judged)
+    sunk = start_penetration(acceptance, start.q)
+    timed, verdict = _timed_and_checked(robot, keys.points, start, config, acceptance, judged, sunk)
     motion, joint_info = HEAD_PATH, None
     if not verdict.ok and config.joint_space and verdict.code in _JOINT_SPACE_CODES:
         # the paper's keyframed head path is refused: plan in joint space instead (issue 11)
         head_refusal = verdict
-        points, joint_info = _joint_space_points(robot, start, goal_plan.q, config, acceptance, judged)
+        points, joint_info = _joint_space_points(robot, start, goal_plan.q, config, acceptance, judged, sunk)
         if points is None:
             reason = f"{joint_info.reason}; the head path was refused ({head_refusal.code}: {head_refusal.message})"
             return TrajectoryResult("error", reason, ReasonCode.NO_PATH, planning_ms=_ms(t0), joint_path=joint_info,
                                     **common)
         motion, keys = JOINT_SPACE, dataclasses.replace(keys, points=points)
-        timed, verdict = _timed_and_checked(robot, points, start, config, acceptance, judged)
+        timed, verdict = _timed_and_checked(robot, points, start, config, acceptance, judged, sunk)
     if not verdict.ok:
         return TrajectoryResult("error", verdict.message, verdict.code, planning_ms=_ms(t0), motion=motion,
                                 joint_path=joint_info, **common)
@@ -218,21 +219,22 @@ def plan_trajectory(
 
 
 def _timed_and_checked(robot: Robot, points: FloatArray, start: MotionState, config: TrajectoryConfig,
-                       acceptance: Acceptance, spheres: FloatArray) -> tuple[Timed | None, Verdict]:
+                       acceptance: Acceptance, spheres: FloatArray, sunk: float) -> tuple[Timed | None, Verdict]:
     """Time ``points`` (K, 16) (rate limits, ZMP slow-down) and judge the timed motion every
-    ``check_dt`` (limits, self-collision, ground, obstacles): ``(timed, verdict)``."""
+    ``check_dt`` (limits, self-collision, ground — no deeper than the start has ``sunk``, m —,
+    obstacles): ``(timed, verdict)``."""
     try:
         timed = time_for_zmp(points, start, config, robot, acceptance.zmp_margin)
     except Refusal as exc:
         return None, Verdict(exc.code, str(exc))
     keep = np.unique(np.append(np.arange(0, timed.t.shape[0], ZMP_OVERSAMPLE), timed.t.shape[0] - 1))
     checked = dataclasses.replace(timed, frames=timed.frames[keep])
-    verdict = acceptance.motion(timed.t[keep], timed.q[keep], spheres, frames=checked.frames)
+    verdict = acceptance.motion(timed.t[keep], timed.q[keep], spheres, frames=checked.frames, ground_allowance=sunk)
     return checked, verdict
 
 
 def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, config: TrajectoryConfig,
-                        acceptance: Acceptance, spheres: FloatArray) -> tuple[FloatArray | None, JointPathInfo]:
+                        acceptance: Acceptance, spheres: FloatArray, sunk: float) -> tuple[FloatArray | None, JointPathInfo]:
     """Waypoints (K, 16) rad of a joint-space path from ``start`` to ``goal_q`` by OMPL
     (:func:`.joint_space.plan_joint_motion`, state validity = the acceptance's fast check),
     densified to ``config.waypoint_step`` rad so the timing's quintic stays on the checked
@@ -242,7 +244,7 @@ def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, co
     whose base differs from the goal's by the sim's tracking error keeps its own base along the
     path, and the last waypoint is the goal configuration itself (the timing's dense check
     judges that last small step)."""
-    checker = acceptance.fast()
+    checker = acceptance.fast(ground_allowance=sunk)
     moving = default_moving_joints(robot)
     held = np.setdiff1d(np.arange(robot.n_joints), moving)
     target = np.asarray(goal_q, dtype=float).copy()

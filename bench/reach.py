@@ -1,19 +1,27 @@
-"""Reach from the rest pose: fast vs full state validity, OMPL joint-space paths, planners.
+"""Reach: fast vs full state validity, OMPL joint-space paths, the trajectory pipeline, the sim.
 
-Not a test: `./dev run python bench/reach.py [--goals 200] [--seed 0] [--planning-time 2]
-[--compare 30] [--planners RRTConnect,BKPIECE1,LBKPIECE1,KPIECE1,RRT] [--resolution 0.005]`.
+Not a test: `./dev run python bench/reach.py [--parts validity,ompl,compare,rest,pairs,track]
+[--goals 200] [--pairs 200] [--track 50] [--seed 0] [--planning-time 2] [--compare 30]
+[--planners RRTConnect,BKPIECE1,LBKPIECE1,KPIECE1,RRT] [--resolution 0.005]`.
 
-Goals: head tip 0.3-0.72 m from P0 (upper half space), random tangents, kept when
-`plan_head_pose` calls them valid (limits, self-collision, ground, CoM inside the support).
-For each: the straight head path from rest (`trajectory.plan_trajectory`, today's pipeline)
-and the joint-space path (`joint_space.plan_joint_motion` with `FastValidity` and the node's
-5 mm CoM margin). The path is not yet time-scaled or tracked in the sim: that comes with the
-pipeline integration (issue 11, phase 2).
+Goals (seeded): head tip 0.3-0.72 m from P0 = `backbone.base_arc(robot).end` (upper half space),
+random tangents, kept when `plan_head_pose` calls them valid with the trajectory's acceptance
+(`TrajectoryConfig().acceptance(robot)`: limits, self-collision, ground, CoM 5 mm inside the
+support, the planner node's margin).
 
-1. per-state validity time, fast vs `validity.check_configuration`, on states sampled as in
-   test/test_fast_validity.py (around rest, curled, anything), split by the answer;
-2. OMPL success and time from rest over all goals with the default planner;
-3. a planner comparison on the first `--compare` goals.
+Parts (`--parts`, default all; each prints its own table):
+- validity: per-state validity time, fast vs `validity.check_configuration`, on states sampled
+  as in test/test_fast_validity.py (around rest, curled, anything), split by the answer;
+- ompl: `joint_space.plan_joint_motion` alone from rest over all goals (no time scaling);
+- compare: a planner comparison on the first `--compare` goals;
+- rest: the whole pipeline, `trajectory.plan_trajectory` from `rest_state` (head path first,
+  the OMPL joint-space fallback when it is refused): success, motion, refusal codes,
+  goal -> trajectory time;
+- pairs: the same between `--pairs` random valid -> valid pairs (start: a goal's configuration
+  at rest);
+- track (needs rest): the first `--track` from-rest trajectories run in the sim core
+  (`bench/reach_track.py`): base slide, sim ZMP / contact CoP margins, final head tip error,
+  ground clearance.
 """
 
 from __future__ import annotations
@@ -32,16 +40,20 @@ from snake_head_planner.fast_validity import FastValidity
 from snake_head_planner.joint_space import DEFAULT_PLANNER, DEFAULT_RESOLUTION, plan_joint_motion
 from snake_head_planner.plan import plan_head_pose
 from snake_head_planner.robot import load_robot
-from snake_head_planner.trajectory import plan_trajectory, rest_state
+from snake_head_planner.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
 
-COM_MARGIN = 0.005  # m, config/planner.yaml zmp_margin
+from reach_pipeline import pipeline_table, plan_pipeline, random_pairs
+from reach_track import track_table, track_trajectories
+
+COM_MARGIN = TrajectoryConfig().zmp_margin  # m, the node's margin (config/planner.yaml zmp_margin)
+PARTS = ("validity", "ompl", "compare", "rest", "pairs", "track")
 
 
 def random_goals(robot, rng, n):
-    """(position, tangent, plan) of n goals valid by plan_head_pose and with the CoM more than
-    the node's margin inside the support (the trajectory refuses the others' goal state)."""
+    """(position, tangent, plan) of n goals valid by plan_head_pose with the trajectory's
+    acceptance (the CoM the node's margin inside the support), and how many were drawn."""
     p0 = base_arc(robot).end
-    margin = FastValidity(robot, com_margin=COM_MARGIN)
+    acceptance = TrajectoryConfig().acceptance(robot)
     out, drawn = [], 0
     with tqdm(total=n, desc="goals", file=sys.stderr) as bar:
         while len(out) < n:
@@ -50,8 +62,8 @@ def random_goals(robot, rng, n):
             goal = p0 + rho * np.array([np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), np.sin(el)])
             tangent = rng.normal(size=3)
             tangent /= np.linalg.norm(tangent)
-            plan = plan_head_pose(robot, goal, tangent)
-            if plan.ok and margin.is_valid(plan.q):
+            plan = plan_head_pose(robot, goal, tangent, acceptance=acceptance)
+            if plan.ok:
                 out.append((goal, tangent, plan))
                 bar.update()
     return out, drawn
@@ -103,47 +115,92 @@ def plan_all(robot, goals, planner, planning_time, seed, resolution, desc):
     return ok, sec, np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--goals", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--planning-time", type=float, default=2.0)
-    parser.add_argument("--resolution", type=float, default=DEFAULT_RESOLUTION, help="m (joint_space)")
-    parser.add_argument("--compare", type=int, default=30, help="goals for the planner comparison (0: none)")
-    parser.add_argument("--planners", default="RRTConnect,BKPIECE1,LBKPIECE1,KPIECE1,RRT")
-    args = parser.parse_args()
-    robot = load_robot()
-    rng = np.random.default_rng(args.seed)
-    validity_timing(robot, rng)
-    goals, drawn = random_goals(robot, rng, args.goals)
+def ompl_from_rest(robot, goals, drawn, args) -> None:
+    """Part "ompl": the joint-space planner alone from rest, and the head path beside it."""
     rest = rest_state(robot)
-    head_ok = np.array([plan_trajectory(robot, rest, g, t).ok
+    head_ok = np.array([plan_trajectory(robot, rest, g, t, TrajectoryConfig(joint_space=False)).ok
                         for g, t, _ in tqdm(goals, desc="head path from rest", file=sys.stderr)])
     ok, sec, checks, waypoints = plan_all(robot, goals, DEFAULT_PLANNER, args.planning_time, args.seed,
                                           args.resolution, "joint space from rest")
     print()
-    print(f"## from rest: {len(goals)} goals valid by plan_head_pose with a {COM_MARGIN * 1e3:g} mm CoM margin "
-          f"(of {drawn} drawn), seed {args.seed}, "
+    print(f"## OMPL alone from rest: {len(goals)} goals valid by plan_head_pose with a {COM_MARGIN * 1e3:g} mm "
+          f"CoM margin (of {drawn} drawn), seed {args.seed}, "
           f"budget {args.planning_time:g} s, resolution {args.resolution * 1e3:g} mm")
     print("| motion | success | time p50 s | time p95 s | time max s |")
     print("|---|---|---|---|---|")
-    print(f"| head path (plan_trajectory) | {head_ok.mean():.1%} | | | |")
+    print(f"| head path only (plan_trajectory, joint_space=False) | {head_ok.mean():.1%} | | | |")
     print(f"| joint space ({DEFAULT_PLANNER}, plan_joint_motion) | {ok.mean():.1%} | {np.percentile(sec[ok], 50):.2f} | "
           f"{np.percentile(sec[ok], 95):.2f} | {sec[ok].max():.2f} |")
     print(f"| head path or joint space | {(ok | head_ok).mean():.1%} | | | |")
     print(f"validity checks per plan: median {np.median(checks):.0f}; waypoints median {np.median(waypoints[ok]):.0f}; "
           f"straight segments only (3 waypoints): {np.mean(waypoints[ok] == 3):.0%} of the paths")
-    if args.compare > 0:
-        sub = goals[: args.compare]
-        print()
-        print(f"## planner comparison, first {len(sub)} goals, budget {args.planning_time:g} s")
-        print("| planner | success | time p50 s | time p95 s | checks median |")
-        print("|---|---|---|---|---|")
-        for name in args.planners.split(","):
-            ok, sec, checks, _ = plan_all(robot, sub, name, args.planning_time, args.seed, args.resolution, name)
-            p50 = np.percentile(sec[ok], 50) if ok.any() else float("nan")
-            p95 = np.percentile(sec[ok], 95) if ok.any() else float("nan")
-            print(f"| {name} | {ok.mean():.1%} | {p50:.2f} | {p95:.2f} | {np.median(checks):.0f} |")
+
+
+def planner_comparison(robot, goals, args) -> None:
+    """Part "compare": OMPL planners on the first ``--compare`` goals."""
+    sub = goals[: args.compare]
+    print()
+    print(f"## planner comparison, first {len(sub)} goals, budget {args.planning_time:g} s")
+    print("| planner | success | time p50 s | time p95 s | checks median |")
+    print("|---|---|---|---|---|")
+    for name in args.planners.split(","):
+        ok, sec, checks, _ = plan_all(robot, sub, name, args.planning_time, args.seed, args.resolution, name)
+        p50 = np.percentile(sec[ok], 50) if ok.any() else float("nan")
+        p95 = np.percentile(sec[ok], 95) if ok.any() else float("nan")
+        print(f"| {name} | {ok.mean():.1%} | {p50:.2f} | {p95:.2f} | {np.median(checks):.0f} |")
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--parts", default=",".join(PARTS), help=f"comma-separated subset of {','.join(PARTS)}")
+    parser.add_argument("--goals", type=int, default=200, help="seeded statically valid goals")
+    parser.add_argument("--pairs", type=int, default=200, help="random valid -> valid pairs (part pairs)")
+    parser.add_argument("--track", type=int, default=50, help="from-rest trajectories run in the sim (part track)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--planning-time", type=float, default=2.0, help="s, the joint-space budget")
+    parser.add_argument("--resolution", type=float, default=DEFAULT_RESOLUTION, help="m (joint_space)")
+    parser.add_argument("--compare", type=int, default=30, help="goals for the planner comparison (0: none)")
+    parser.add_argument("--planners", default="RRTConnect,BKPIECE1,LBKPIECE1,KPIECE1,RRT")
+    args = parser.parse_args(argv)
+    parts = [p for p in args.parts.split(",") if p]
+    bad = sorted(set(parts) - set(PARTS))
+    if bad:
+        parser.error(f"unknown part(s) {','.join(bad)}; choose from {','.join(PARTS)}")
+    if "track" in parts and "rest" not in parts:
+        parser.error("part track runs the from-rest trajectories: add rest to --parts")
+    if min(args.goals, args.pairs, args.track) < 0 or args.goals < 2 or args.planning_time <= 0:
+        parser.error("--goals must be >= 2, --pairs and --track >= 0, --planning-time > 0")
+    args.parts = parts
+    return args
+
+
+def main(argv=None) -> None:
+    args = parse_args(argv)
+    robot = load_robot()
+    # One generator per purpose: a part run alone sees the same goals and pairs as in a full run.
+    if "validity" in args.parts:
+        validity_timing(robot, np.random.default_rng([args.seed, 1]))
+    if set(args.parts) == {"validity"}:
+        return
+    goals, drawn = random_goals(robot, np.random.default_rng([args.seed, 0]), args.goals)
+    print(f"\ngoals: {len(goals)} valid of {drawn} drawn (seed {args.seed})")
+    if "ompl" in args.parts:
+        ompl_from_rest(robot, goals, drawn, args)
+    if "compare" in args.parts and args.compare > 0:
+        planner_comparison(robot, goals, args)
+    config = TrajectoryConfig(planning_time=args.planning_time, resolution=args.resolution)
+    if "rest" in args.parts:
+        rest = rest_state(robot)
+        runs = plan_pipeline(robot, [(rest, g, t) for g, t, _ in goals], config, "pipeline from rest")
+        pipeline_table(f"from rest, {len(goals)} goals", runs, config)
+        if "track" in args.parts and args.track > 0:
+            done = [(r.result.trajectory, g) for r, (g, _, _) in zip(runs, goals) if r.result.ok]
+            track_table(robot, track_trajectories(robot, done[: args.track]), len(done))
+    if "pairs" in args.parts and args.pairs > 0:
+        pairs = random_pairs(goals, args.pairs, np.random.default_rng([args.seed, 2]))
+        cases = [(MotionState.at_rest(goals[i][2].q), goals[j][0], goals[j][1]) for i, j in pairs]
+        runs = plan_pipeline(robot, cases, config, "pipeline valid -> valid")
+        pipeline_table(f"valid -> valid, {len(cases)} random pairs of the goals", runs, config)
 
 
 if __name__ == "__main__":

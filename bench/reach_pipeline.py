@@ -83,6 +83,12 @@ def pipeline_table(title: str, runs: list[Run], config) -> None:
         js = np.array([r.result.joint_path.seconds for r in tried])
         print(f"joint-space planner asked for {len(tried)} goals: its own time p50 {np.percentile(js, 50):.2f} s, "
               f"p95 {np.percentile(js, 95):.2f} s")
+        split = np.array([(r.result.goal_plan.planning_ms / 1e3, r.result.joint_path.seconds, r.result.planning_ms / 1e3)
+                          for r in tried if r.result.goal_plan is not None]).reshape(-1, 3)
+        rest = split[:, 2] - split[:, 0] - split[:, 1]
+        print(f"  wall-time split of the {len(split)} with a goal plan (p50): goal configuration {_pct(split[:, 0], 50)} s, "
+              f"joint-space planner {_pct(split[:, 1], 50)} s, the rest (head-path keyframes, the refused head path's "
+              f"timing and dense check, the joint path's) {_pct(rest, 50)} s (p95 {_pct(rest, 95)} s)")
     durations = np.array([r.result.trajectory.duration for r in runs if r.result.ok])
     if durations.size:
         print(f"trajectory duration p50 {np.percentile(durations, 50):.1f} s, p95 {np.percentile(durations, 95):.1f} s, "

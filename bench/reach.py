@@ -1,7 +1,7 @@
 """Reach: fast vs full state validity, OMPL joint-space paths, the trajectory pipeline, the sim.
 
 Not a test: `./dev run python bench/reach.py [--parts validity,ompl,compare,rest,pairs,track]
-[--goals 200] [--pairs 200] [--track 50] [--seed 0] [--planning-time 2] [--compare 30]
+[--goals 200] [--pairs 200] [--track 50] [--upper-friction MU] [--seed 0] [--planning-time 2] [--compare 30]
 [--planners RRTConnect,BKPIECE1,LBKPIECE1,KPIECE1,RRT] [--resolution 0.005]`.
 
 Goals (seeded): head tip 0.3-0.72 m from P0 = `backbone.base_arc(robot).end` (upper half space),
@@ -21,7 +21,8 @@ Parts (`--parts`, default all; each prints its own table):
   at rest);
 - track (needs rest): the first `--track` from-rest trajectories run in the sim core
   (`bench/reach_track.py`): base slide, sim ZMP / contact CoP margins, final head tip error,
-  ground clearance.
+  ground clearance; ``--upper-friction 0`` (a diagnosis) makes the upper part frictionless in
+  the sim, which shows what drives the base slide.
 """
 
 from __future__ import annotations
@@ -156,6 +157,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--goals", type=int, default=200, help="seeded statically valid goals")
     parser.add_argument("--pairs", type=int, default=200, help="random valid -> valid pairs (part pairs)")
     parser.add_argument("--track", type=int, default=50, help="from-rest trajectories run in the sim (part track)")
+    parser.add_argument("--upper-friction", type=float, default=None,
+                        help="diagnosis of the base slide: friction coefficient of links 8-17 in the sim (part track)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--planning-time", type=float, default=2.0, help="s, the joint-space budget")
     parser.add_argument("--resolution", type=float, default=DEFAULT_RESOLUTION, help="m (joint_space)")
@@ -195,7 +198,8 @@ def main(argv=None) -> None:
         pipeline_table(f"from rest, {len(goals)} goals", runs, config)
         if "track" in args.parts and args.track > 0:
             done = [(r.result.trajectory, g) for r, (g, _, _) in zip(runs, goals) if r.result.ok]
-            track_table(robot, track_trajectories(robot, done[: args.track]), len(done))
+            tracked = track_trajectories(robot, done[: args.track], args.upper_friction)
+            track_table(robot, tracked, len(done), args.upper_friction)
     if "pairs" in args.parts and args.pairs > 0:
         pairs = random_pairs(goals, args.pairs, np.random.default_rng([args.seed, 2]))
         cases = [(MotionState.at_rest(goals[i][2].q), goals[j][0], goals[j][1]) for i, j in pairs]

@@ -23,6 +23,7 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
+import pybullet
 from tqdm import tqdm
 
 from snake_head_planner.kinematics import chain_points, chain_points_from_frames
@@ -82,11 +83,21 @@ def _upper_load(sim: Simulation, n_base_links: int) -> float:
     return float(forces[links >= n_base_links - 1].sum() / forces.sum())
 
 
-def track(robot, params, trajectory, goal: np.ndarray) -> TrackResult:
+def _set_upper_friction(sim: Simulation, robot, mu: float) -> None:
+    """Diagnosis only: Coulomb friction ``mu`` of links n_base_links+1..17 (the ground keeps its own;
+    pybullet combines the two by product)."""
+    for link in range(robot.n_base_links - 1, robot.n_links - 1):
+        pybullet.changeDynamics(sim.world.body, link, lateralFriction=mu, physicsClientId=sim.world.client)
+
+
+def track(robot, params, trajectory, goal: np.ndarray, upper_friction: float | None = None) -> TrackResult:
     """Run ``trajectory`` (:class:`snake_head_planner.timing.Trajectory`, from its first point at
-    rest) in a fresh sim and measure it against ``goal`` (3,) m, world frame."""
+    rest) in a fresh sim and measure it against ``goal`` (3,) m, world frame.
+    ``upper_friction``: a diagnosis, the upper part's friction coefficient instead of sim.yaml's."""
     chunk = max(1, params.stability_period)
     with Simulation(robot, params, q0=trajectory.positions[0]) as sim:
+        if upper_friction is not None:
+            _set_upper_friction(sim, robot, upper_friction)
         sim.step(int(round(SETTLE_S / params.world.time_step)))
         sim.stability_samples()  # the settling transient is not the trajectory's
         base0 = sim.world.base_frame()
@@ -134,10 +145,10 @@ def track(robot, params, trajectory, goal: np.ndarray) -> TrackResult:
     )
 
 
-def track_trajectories(robot, cases: list) -> list[TrackResult]:
+def track_trajectories(robot, cases: list, upper_friction: float | None = None) -> list[TrackResult]:
     """:func:`track` for every (trajectory, goal) case, with a progress bar."""
     params = sim_params()
-    return [track(robot, params, traj, np.asarray(goal, float))
+    return [track(robot, params, traj, np.asarray(goal, float), upper_friction)
             for traj, goal in tqdm(cases, desc="sim tracking", file=sys.stderr)]
 
 
@@ -148,7 +159,7 @@ def _row(name: str, values: np.ndarray, scale: float, passed: np.ndarray | None,
             f"{np.nanmin(v):.2f} | {ok} | {target} |")
 
 
-def track_table(robot, results: list[TrackResult], available: int) -> None:
+def track_table(robot, results: list[TrackResult], available: int, upper_friction: float | None = None) -> None:
     """Print the tracking table (mm; pass counts against issue 11's targets)."""
     if not results:
         print("\n## sim tracking: no trajectory to track")
@@ -156,7 +167,8 @@ def track_table(robot, results: list[TrackResult], available: int) -> None:
     f = {name: np.array([getattr(r, name) for r in results]) for name in TrackResult.__dataclass_fields__}
     print()
     print(f"## sim tracking: {len(results)} of the {available} from-rest trajectories in the sim core "
-          f"(config/sim.yaml defaults), settle {SETTLE_S:g} s, run to the end + {AFTER_S:g} s")
+          f"(config/sim.yaml defaults{'' if upper_friction is None else f'; DIAGNOSIS: upper-part friction {upper_friction:g}'}), "
+          f"settle {SETTLE_S:g} s, run to the end + {AFTER_S:g} s")
     print("| quantity (mm) | p50 | p95 | max | min | pass | target |")
     print("|---|---|---|---|---|---|---|")
     print(_row("base slide, max over run", f["slide_max"], 1e3, f["slide_max"] <= SLIDE_LIMIT, "<= 5 mm"))

@@ -130,11 +130,12 @@ def ompl_from_rest(robot, goals, drawn, args) -> None:
     print("| motion | success | time p50 s | time p95 s | time max s |")
     print("|---|---|---|---|---|")
     print(f"| head path only (plan_trajectory, joint_space=False) | {head_ok.mean():.1%} | | | |")
-    print(f"| joint space ({DEFAULT_PLANNER}, plan_joint_motion) | {ok.mean():.1%} | {np.percentile(sec[ok], 50):.2f} | "
-          f"{np.percentile(sec[ok], 95):.2f} | {sec[ok].max():.2f} |")
+    p50, p95, top = (np.percentile(sec[ok], 50), np.percentile(sec[ok], 95), sec[ok].max()) if ok.any() else (np.nan,) * 3
+    print(f"| joint space ({DEFAULT_PLANNER}, plan_joint_motion) | {ok.mean():.1%} | {p50:.2f} | {p95:.2f} | {top:.2f} |")
     print(f"| head path or joint space | {(ok | head_ok).mean():.1%} | | | |")
-    print(f"validity checks per plan: median {np.median(checks):.0f}; waypoints median {np.median(waypoints[ok]):.0f}; "
-          f"straight segments only (3 waypoints): {np.mean(waypoints[ok] == 3):.0%} of the paths")
+    if ok.any():
+        print(f"validity checks per plan: median {np.median(checks):.0f}; waypoints median {np.median(waypoints[ok]):.0f}; "
+              f"straight segments only (3 waypoints): {np.mean(waypoints[ok] == 3):.0%} of the paths")
 
 
 def planner_comparison(robot, goals, args) -> None:

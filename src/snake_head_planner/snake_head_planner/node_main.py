@@ -33,8 +33,10 @@ def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None =
     except RuntimeError as exc:
         # Ctrl-C landing inside take_message: pybind11 meets the pending KeyboardInterrupt while
         # converting its arguments and raises this RuntimeError instead (seen when the demo stops
-        # a planner flooded by a flat-out sim). It is the interrupt; anything else is a bug.
-        if not str(exc).startswith(_INTERRUPTED_TAKE):
+        # a planner flooded by a flat-out sim); or a timer that publishes after SIGINT/SIGTERM
+        # shut the context down ("publisher's context is invalid", the sim's marker timer). Both
+        # are the shutdown; a RuntimeError while the context is still up is a bug.
+        if rclpy.ok() and not str(exc).startswith(_INTERRUPTED_TAKE):
             raise
     finally:
         if node is not None:

@@ -69,3 +69,39 @@ def stop_process(proc: subprocess.Popen, timeout: float = 10.0) -> None:
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
+
+
+class ClientNode:
+    """The test's own rclpy node, on a context of its own in ``domain``, with an executor to
+    spin it (subclasses add their publishers and subscriptions)."""
+
+    def __init__(self, domain: int, name: str) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, predicate: Callable[[], object], timeout: float = 10.0) -> bool:
+        return spin_until(self.executor, predicate, timeout)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@contextmanager
+def client_in_domain(tmp_path: Path, make: Callable[[int], ClientNode]) -> Iterator[tuple[ClientNode, dict]]:
+    """``(make(domain), environment for child processes)`` in an isolated domain; the node is
+    closed at exit (the body of a test's ``ros`` fixture)."""
+    with isolated_domain(tmp_path / "ros_log") as (domain, env):
+        node = make(domain)
+        try:
+            yield node, env
+        finally:
+            node.close()

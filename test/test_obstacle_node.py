@@ -9,17 +9,16 @@ import sys
 
 import numpy as np
 import pytest
-import rclpy
+import rclpy  # noqa: F401 - ROS is installed wherever this suite runs: fail at collection, never skip
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ros_env import isolated_domain, spin_until, stop_process
+from ros_env import ClientNode, stop_process, client_in_domain
 from snake_head_msgs_py import qos, topics
 from snake_head_msgs_py.obstacles import apply_obstacle_markers, spheres_from_marker_array
 from snake_head_msgs_py.stamps import ns_from_time
@@ -43,13 +42,9 @@ def start_obstacle_node(env: dict, log, *params: str) -> subprocess.Popen:
                             env=env, stdout=log, stderr=subprocess.STDOUT)
 
 
-class Client:
+class Client(ClientNode):
     def __init__(self, domain: int) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node("obstacle_test", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__(domain, "obstacle_test")
         self.arrays: list[MarkerArray] = []
         self.sub = self.subscribe(self.arrays)
         self.params = self.node.create_client(SetParameters, "/obstacle_node/set_parameters")
@@ -57,9 +52,6 @@ class Client:
     def subscribe(self, into: list):
         # transient local like the nodes, but deep: the test looks at every message, not just the newest
         return self.node.create_subscription(MarkerArray, topics.OBSTACLES, into.append, qos.latched_qos(1000))
-
-    def spin_until(self, predicate, timeout: float = 10.0) -> bool:
-        return spin_until(self.executor, predicate, timeout)
 
     def set_file(self, path) -> tuple[bool, str]:
         """Set obstacles_file through the parameter service: (successful, reason)."""
@@ -71,19 +63,11 @@ class Client:
         result = future.result().results[0]
         return result.successful, result.reason
 
-    def close(self) -> None:
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
 
 @pytest.fixture
 def ros(tmp_path):
-    with isolated_domain(tmp_path / "ros_log") as (domain, env):
-        client = Client(domain)
-        try:
-            yield client, env
-        finally:
-            client.close()
+    with client_in_domain(tmp_path, Client) as pair:
+        yield pair
 
 
 def _centres(msg: MarkerArray) -> dict[int, np.ndarray]:

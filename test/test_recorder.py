@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-import rclpy
+import rclpy  # noqa: F401 - ROS is installed wherever this suite runs: fail at collection, never skip
 import yaml
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from mcap.exceptions import McapError
@@ -20,7 +20,6 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -31,7 +30,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
 from bag_check import SNAKE_HEAD, end, first_difference, plain, start_recorder, wait_matched
-from ros_env import isolated_domain, spin_until
+from ros_env import ClientNode, spin_until, client_in_domain
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, topics
 from snake_head_sim.bag import msgdefs
 from snake_head_sim.bag.reader import open_bag
@@ -71,27 +70,15 @@ def _sample_messages() -> dict[str, tuple[type, QoSProfile, list]]:
     }
 
 
-class Client:
+class Client(ClientNode):
     def __init__(self, domain: int) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node("recorder_test", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        super().__init__(domain, "recorder_test")
 
 
 @pytest.fixture
 def ros(tmp_path):
-    with isolated_domain(tmp_path / "ros_log") as (domain, env):
-        client = Client(domain)
-        try:
-            yield client, env
-        finally:
-            client.close()
+    with client_in_domain(tmp_path, Client) as pair:
+        yield pair
 
 
 def test_schema_hashes_match_the_installed_type_hashes():

@@ -10,16 +10,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
+import rclpy  # noqa: F401 - ROS is installed wherever this suite runs: fail at collection, never skip
 from mcap.writer import Writer
 from mcap_ros2._dynamic import serialize_dynamic
-from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from bag_check import SNAKE_HEAD
-from ros_env import isolated_domain, spin_until
+from ros_env import ClientNode, spin_until, client_in_domain
 from snake_head_msgs_py import qos, topics
 from snake_head_sim.bag import msgdefs
 from snake_head_sim.bag.writer import BagWriter
@@ -57,13 +56,9 @@ def write_bag(path: Path, n: int = N, step_ns: int = STEP_NS, payload: int = 0) 
     return [off * 1e-9 for off in offsets]
 
 
-class Listener:
+class Listener(ClientNode):
     def __init__(self, domain: int) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node("replay_test", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__(domain, "replay_test")
         # (middleware receive time in s, number): when it arrived, however late the test takes it
         self.joints: list[tuple[float, int]] = []
         self.obstacles: list[MarkerArray] = []
@@ -77,19 +72,11 @@ class Listener:
                                       lambda m: self.clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
                                       qos.CLOCK_QOS)
 
-    def close(self) -> None:
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
 
 @pytest.fixture
 def ros(tmp_path):
-    with isolated_domain(tmp_path / "ros_log") as (domain, env):
-        listener = Listener(domain)
-        try:
-            yield listener, env
-        finally:
-            listener.close()
+    with client_in_domain(tmp_path, Listener) as pair:
+        yield pair
 
 
 def replay(env: dict, listener: Listener, *args: str, until=None, timeout: float = 60.0) -> tuple[int, str]:

@@ -5,18 +5,14 @@ ending a child node by its own pid."""
 
 from __future__ import annotations
 
-import fcntl
-import os
 import signal
 import subprocess
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-_FIRST, _COUNT = 1, 101  # Fast DDS domains 1..101; 0 (the default) is never used by tests
-_LOCK_DIR = Path(tempfile.gettempdir())
+from snake_head_sim.demo_children import child_environment, free_domain
 
 
 @contextmanager
@@ -25,27 +21,11 @@ def isolated_domain(log_dir: Path) -> Iterator[tuple[int, dict]]:
 
     The in-process rclpy context of the test uses the same domain through
     ``rclpy.init(domain_id=...)``; the environment sets ROS_DOMAIN_ID, ROS_LOG_DIR and
-    localhost-only discovery for the children.
+    localhost-only discovery for the children (the demo's own pool and environment).
     """
-    start = os.getpid() % _COUNT
-    for k in range(_COUNT):
-        domain = _FIRST + (start + k) % _COUNT
-        handle = open(_LOCK_DIR / f"snake_head_ros_domain_{domain}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        try:
-            log_dir.mkdir(parents=True, exist_ok=True)
-            env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(log_dir),
-                       ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-            env.setdefault("AMENT_PREFIX_PATH", os.environ.get("VIRTUAL_ENV", ""))
-            yield domain, env
-        finally:
-            handle.close()
-        return
-    raise RuntimeError(f"no free ROS domain id in {_FIRST}..{_FIRST + _COUNT - 1}")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    with free_domain() as domain:
+        yield domain, child_environment(domain, log_dir)
 
 
 def spin_until(executor, predicate: Callable[[], object], timeout: float, step: float = 0.01) -> bool:

@@ -23,7 +23,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-_DOMAIN_FIRST, _DOMAIN_COUNT = 1, 101  # the test suite's pool (ros_env.py): shared locks, no clash
+_DOMAIN_FIRST, _DOMAIN_COUNT = 1, 101  # Fast DDS domains 1..101 (0, the default, never): the demo and the tests share the pool
 _LOG_TAIL_LINES = 12  # lines of a dead child's log shown to the user
 STOP_GRACE_S = 10.0  # s between SIGINT and SIGKILL (the recorder finalises its bag on SIGINT)
 
@@ -68,11 +68,19 @@ class Child:
 
 @contextmanager
 def private_domain() -> Iterator[int]:
-    """Yield a ROS domain id for the demo: ``$ROS_DOMAIN_ID`` when set, else a free id of the
-    pool held by an exclusive lock file until exit. RuntimeError when every id is taken."""
+    """Yield a ROS domain id for the demo: ``$ROS_DOMAIN_ID`` when set, else :func:`free_domain`."""
     if os.environ.get("ROS_DOMAIN_ID", "").strip():
         yield int(os.environ["ROS_DOMAIN_ID"])
         return
+    with free_domain() as domain:
+        yield domain
+
+
+@contextmanager
+def free_domain() -> Iterator[int]:
+    """Yield a free ROS domain id of the pool, held by an exclusive lock file until exit (the
+    demo and the test suite share the pool, so concurrent runs never meet). RuntimeError when
+    every id is taken."""
     lock_dir = Path(tempfile.gettempdir())
     start = os.getpid() % _DOMAIN_COUNT
     for k in range(_DOMAIN_COUNT):

@@ -35,6 +35,9 @@ GOALS = [
 ]
 
 
+NO_STATE_RETRIES = 10  # goals re-sent 0.5 s apart while the planner has no joint state yet
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--timeout", type=float, default=90.0, help="wall seconds per goal (default %(default)s)")
@@ -72,13 +75,18 @@ def main() -> int:
             return 1
         for position, tangent in goals:
             seen = len(trajectories)
-            msg = goal_to_msg(position, tangent, time.time_ns())
-            goal_id = goal_id_from_msg(msg)
-            publisher.publish(msg)
-            if not spin_until(lambda: goal_id in statuses, args.timeout):
-                print(f"goal {position}: no plan status", file=sys.stderr)
-                return 1
-            status = statuses[goal_id]
+            for _attempt in range(NO_STATE_RETRIES):
+                msg = goal_to_msg(position, tangent, time.time_ns())
+                goal_id = goal_id_from_msg(msg)
+                publisher.publish(msg)
+                if not spin_until(lambda: goal_id in statuses, args.timeout):
+                    print(f"goal {position}: no plan status", file=sys.stderr)
+                    return 1
+                status = statuses[goal_id]
+                # right after start-up the planner may not have the robot's joint state yet
+                if status.values.get("reason_code") != "no_state":
+                    break
+                spin_until(lambda: False, 0.5)
             line = f"goal {position} tangent {tangent}: {status.level} {status.message}"
             if status.values.get("outcome") == "planned" and spin_until(lambda: len(trajectories) > seen, 10.0):
                 trajectory = trajectories[-1]

@@ -38,7 +38,6 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
-from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, topics  # noqa: E402
 from snake_head_planner.config import config_dir, ros_parameters  # noqa: E402

@@ -109,15 +109,23 @@ def spheres_from_list(entries: object, where: str = "spheres") -> tuple[Sphere, 
         raise ValueError(f"{where}: {exc}") from None
 
 
+def sphere_entries(path: str | Path, name: str | None = None) -> object:
+    """The sphere entries of a YAML file, unchecked: the file's list of ``{id, centre, radius}``
+    or the ``spheres:`` of a mapping (a scenario file). One-line ValueError starting with
+    ``name`` (default the path) when the file is neither."""
+    doc = read_yaml_file(path, "obstacle file")
+    if isinstance(doc, Mapping):
+        if "spheres" not in doc:
+            raise ValueError(f"{path if name is None else name}: expected a list of spheres or a mapping with 'spheres'")
+        doc = doc["spheres"]
+    return doc
+
+
 def load_spheres(path: str | Path) -> tuple[Sphere, ...]:
     """Spheres of a YAML file: a list of ``{id, centre, radius}`` or a mapping with ``spheres:``
     (a scenario file). ValueError with a one-line reason for a malformed file."""
     path = Path(path)
-    doc = read_yaml_file(path, "obstacle file")
-    if isinstance(doc, Mapping):
-        if "spheres" not in doc:
-            raise ValueError(f"{path}: expected a list of spheres or a mapping with 'spheres'")
-        doc = doc["spheres"]
+    doc = sphere_entries(path)
     try:
         return spheres_from_list(doc)
     except ValueError as exc:

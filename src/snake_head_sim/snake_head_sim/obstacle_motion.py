@@ -24,9 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from snake_head_planner.avoidance import Sphere, base_chain_points, chain_clearances, sphere_array
-from snake_head_planner.config import read_yaml_file
 from snake_head_planner.robot import Robot
-from snake_head_planner.scenario import spheres_from_list
+from snake_head_planner.scenario import sphere_entries, spheres_from_list
 
 _MOTION_KEYS = ("velocity", "waypoints", "period")
 _LOOP_SAMPLES = 50  # points per loop segment at which the base overlap is checked
@@ -129,11 +128,7 @@ def load_obstacles(path: str | Path, robot: Robot) -> tuple[MovingSphere, ...]:
     """The moving spheres of an obstacle or scenario file, checked against the robot's base;
     one-line ValueError naming the file and the entry."""
     path = Path(path)
-    doc = read_yaml_file(path, "obstacle file")
-    if isinstance(doc, Mapping):
-        if "spheres" not in doc:
-            raise ValueError(f"obstacle file {path}: expected a list of spheres or a mapping with 'spheres'")
-        doc = doc["spheres"]
+    doc = sphere_entries(path, f"obstacle file {path}")
     try:
         obstacles = obstacles_from_list(doc)
         check_clear_of_base(robot, obstacles)

@@ -7,6 +7,7 @@ import json
 import socket
 import struct
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -31,12 +32,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _client(port: int, result: dict, done: threading.Event) -> None:
-    """Subscribe to /snake_head/robot_markers and keep the first binary message data frame."""
+def _client(port: int, result: dict, subscribed: threading.Event, done: threading.Event) -> None:
+    """Subscribe to /snake_head/robot_markers and keep the first binary message data frame.
+
+    ``done`` is set as soon as the frame (or an error) is in ``result``, before the close handshake:
+    the test does not wait on the client's goodbye."""
     try:
-        with connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, open_timeout=10) as ws:
+        with connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS, open_timeout=20, close_timeout=2) as ws:
             channel = None
-            while not done.is_set():
+            while True:
                 frame = ws.recv(timeout=20)
                 if isinstance(frame, str):
                     op = json.loads(frame)
@@ -46,13 +50,16 @@ def _client(port: int, result: dict, done: threading.Event) -> None:
                             if ch["topic"] == topics.ROBOT_MARKERS and channel is None:
                                 channel = ch["id"]
                                 ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channel}]}))
+                                subscribed.set()
                 elif frame[0] == 0x01:  # message data: opcode, subscription id, log time, payload
                     sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
                     result.update(sub_id=sub_id, log_time=log_time, payload=bytes(frame[13:]))
+                    done.set()
                     return
     except Exception as exc:  # reported by the test
         result["error"] = repr(exc)
     finally:
+        subscribed.set()
         done.set()
 
 
@@ -74,12 +81,18 @@ def test_a_websocket_client_receives_robot_markers(tmp_path):
                 FoxgloveBridge(node, port=port)
             pub = node.create_publisher(MarkerArray, topics.ROBOT_MARKERS, qos.ROBOT_MARKERS_QOS)
             result: dict = {}
-            done = threading.Event()
-            thread = threading.Thread(target=_client, args=(port, result, done), daemon=True)
+            subscribed, done = threading.Event(), threading.Event()
+            thread = threading.Thread(target=_client, args=(port, result, subscribed, done), daemon=True)
             thread.start()
+            # the client's handshake runs on a Python thread: wait for it without publishing (a
+            # publishing loop would keep the GIL busy and starve it), then publish a few times a second
+            assert spin_until(executor, subscribed.is_set, 30.0, step=0.1), "the client never subscribed"
+            last = [0.0]
 
             def published() -> bool:
-                pub.publish(msg)
+                if time.monotonic() - last[0] > 0.2:
+                    pub.publish(msg)
+                    last[0] = time.monotonic()
                 return done.is_set()
 
             assert spin_until(executor, published, 30.0, step=0.05), "no message reached the client"

@@ -18,8 +18,9 @@ from snake_head_planner import validity
 from snake_head_planner.fast_validity import FastValidity
 from snake_head_planner.joint_space import (
     DEFAULT_RESOLUTION,
+    MotionChecks,
     default_moving_joints,
-    grounded,
+    motion_checks,
     motion_step,
     plan_joint_motion,
     plan_joint_path,
@@ -30,8 +31,7 @@ from snake_head_planner.trajectory import TrajectoryConfig, plan_trajectory, res
 
 COM_MARGIN = 0.005  # m, the planner node's zmp_margin
 # Goals (head tip m, tangent) statically valid by plan_head_pose whose straight head path from
-# rest is refused as unstable: the first is reached by straight joint-space segments through
-# the lift-off state, the second needs RRTConnect after it.
+# rest is refused as unstable (from rest, both go through the lift of the flat upper part).
 GOALS = {
     "straight": ([-0.6049, 0.0409, 0.291], [-0.6443, -0.3762, -0.6659]),
     "rrt": ([-0.7486, -0.184, 0.1778], [-0.6243, -0.7809, 0.0192]),
@@ -41,6 +41,29 @@ GOALS = {
 @pytest.fixture(scope="module")
 def checker(robot):
     return FastValidity(robot, com_margin=COM_MARGIN)
+
+
+@pytest.fixture(scope="module")
+def checks(robot):
+    return motion_checks(TrajectoryConfig().acceptance(robot))
+
+
+def _assert_drags_nothing(robot, path, step):
+    """Independently of ground_contact: every chain point from joint 10 to the head tip that
+    lies within 5 mm of the base plane at two consecutive states (every ``step`` rad) moves
+    less than 1 mm along the ground over such a stretch."""
+    dense = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        count = max(1, math.ceil(np.linalg.norm(b - a) / step))
+        dense.append(a + (b - a) * (np.arange(1, count + 1)[:, None] / count))
+    q = np.concatenate(dense)
+    pts = np.array([chain_points(robot, row) for row in q])[:, robot.n_base_links + 2 :]
+    slide = np.zeros(pts.shape[1])
+    for i in range(1, len(q)):
+        rest = (pts[i - 1, :, 2] <= 0.005) & (pts[i, :, 2] <= 0.005)
+        slide = np.where(rest, slide + np.linalg.norm(pts[i, :, :2] - pts[i - 1, :, :2], axis=1), 0.0)
+        assert slide.max() <= 1e-3, (i, slide.max())
+    return q
 
 
 def _full_ok(robot, model, q):
@@ -64,16 +87,14 @@ def _assert_dense_valid(robot, path, step):
 
 
 @pytest.mark.parametrize("name", sorted(GOALS))
-def test_path_from_rest_to_a_goal_the_head_path_refuses(robot, checker, name):
+def test_path_from_rest_to_a_goal_the_head_path_refuses(robot, checks, name):
     position, tangent = GOALS[name]
     rest = rest_state(robot)
     head_only = TrajectoryConfig(joint_space=False)  # the paper's head path alone
     assert plan_trajectory(robot, rest, position, tangent, head_only).reason_code == "unstable"
     goal = plan_head_pose(robot, position, tangent)
     assert goal.ok
-    assert grounded(robot, rest.q, COM_MARGIN)
-    path, info = plan_joint_motion(robot, rest.q, goal.q, checker.is_valid, com_margin=COM_MARGIN,
-                                   planning_time=30.0, seed=1)
+    path, info = plan_joint_motion(robot, rest.q, goal.q, checks, planning_time=30.0, seed=1)
     assert info.ok, info.reason
     assert np.array_equal(path[0], rest.q) and np.array_equal(path[-1], goal.q)
     assert np.allclose(path[:, :7], rest.q[:7], atol=1e-9)  # the base stays on its arc
@@ -81,14 +102,40 @@ def test_path_from_rest_to_a_goal_the_head_path_refuses(robot, checker, name):
     # the head ends where plan_head_pose put it
     assert np.allclose(chain_points(robot, path[-1])[-1], goal.link_points[-1], atol=1e-12)
     assert _assert_dense_valid(robot, path, info.step) > 100
+    # the flat upper part is lifted, not swung along the ground: no resting point is dragged,
+    # and at some state everything beyond joint 9 is in the air
+    dense = _assert_drags_nothing(robot, path, info.step)
+    heights = np.array([chain_points(robot, row)[robot.n_base_links + 2 :, 2] for row in dense])
+    assert heights[0].max() < 1e-9 and (heights.min(axis=1) > 0.005).any()
 
 
-def test_same_seed_same_path(robot, checker):
+def test_a_yaw_swing_of_the_flat_upper_part_is_refused_as_a_drag(robot):
+    """The motion the planner used to make from rest: the yaw joints swing the upper part on the
+    ground (it slid the sim's base 0.3 m). The acceptance refuses it, naming the point."""
+    from snake_head_planner.trajectory import TrajectoryConfig as Config
+
+    acceptance = Config().acceptance(robot)
+    rest = rest_state(robot).q
+    swung = rest.copy()
+    swung[9] = 0.3  # joint_10 (yaw) turns links 11-17 on the ground
+    q = rest + np.linspace(0.0, 1.0, 50)[:, None] * (swung - rest)
+    verdict = acceptance.motion(np.linspace(0.0, 1.0, 50), q)
+    assert verdict.code == "ground" and "dragged" in verdict.message, verdict.message
+    # the worst point, the head tip, moves on an arc of 0.3 rad about joint 10
+    reach = np.linalg.norm(chain_points(robot, rest)[-1] - chain_points(robot, rest)[10])
+    assert verdict.values["slide"] == pytest.approx(0.3 * reach, rel=1e-3)
+    lifted = rest.copy()
+    lifted[14] = 0.3  # joint_15 (pitch) lifts links 16-17: a pivot, not a drag
+    q = rest + np.linspace(0.0, 1.0, 50)[:, None] * (lifted - rest)
+    assert acceptance.motion(np.linspace(0.0, 1.0, 50), q).ok
+
+
+def test_same_seed_same_path(robot, checks):
     position, tangent = GOALS["rrt"]
     goal = plan_head_pose(robot, position, tangent)
     rest = rest_state(robot)
-    a, _ = plan_joint_motion(robot, rest.q, goal.q, checker.is_valid, com_margin=COM_MARGIN, planning_time=30.0, seed=1)
-    b, _ = plan_joint_motion(robot, rest.q, goal.q, checker.is_valid, com_margin=COM_MARGIN, planning_time=30.0, seed=1)
+    a, _ = plan_joint_motion(robot, rest.q, goal.q, checks, planning_time=30.0, seed=1)
+    b, _ = plan_joint_motion(robot, rest.q, goal.q, checks, planning_time=30.0, seed=1)
     assert a is not None and np.array_equal(a, b)
 
 
@@ -112,13 +159,14 @@ def test_invalid_end_states_are_reported(robot, checker):
     assert path is None and info.status == "invalid_start"
     path, info = plan_joint_path(robot, rest, below, checker.is_valid, planning_time=0.1)
     assert path is None and info.status == "invalid_goal"
-    path, info = plan_joint_motion(robot, rest, below, checker.is_valid, com_margin=COM_MARGIN, planning_time=0.1)
+    checks = MotionChecks(checker.is_valid, checker.is_valid, checker.is_valid)
+    path, info = plan_joint_motion(robot, rest, below, checks, planning_time=0.1)
     assert path is None and info.status == "invalid_goal" and info.validity_checks == 2
 
     def broken(q):
         raise ValueError("checker failed")
 
-    path, info = plan_joint_motion(robot, rest, rest, broken, planning_time=0.1)
+    path, info = plan_joint_motion(robot, rest, rest, MotionChecks(broken, broken, broken), planning_time=0.1)
     assert path is None and info.status == "invalid_start"
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import subprocess
 import sys
@@ -12,6 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from snake_head_planner.tolerances import JOINT_LIMIT_TOL
 from snake_head_planner import stability, trajectory as tj
 from snake_head_planner.kinematics import chain_points, link_frames
 from snake_head_planner.backbone import build_backbone
@@ -69,7 +71,8 @@ def _assert_valid_motion(robot, traj: tj.Trajectory, start: tj.MotionState, conf
     np.testing.assert_array_equal(traj.velocities[-1], 0.0)
     np.testing.assert_array_equal(traj.accelerations[-1], 0.0)
     _, q, qd, qdd = _dense(traj)
-    assert np.all(robot.limit_violation(q) == 0.0)
+    # a joint resting on its limit (a lift folds joint 11 onto 99 deg) may land round-off beyond
+    assert np.all(robot.limit_violation(q) <= JOINT_LIMIT_TOL)
     assert np.abs(qd).max() <= config.velocity_limit * (1 + RATE_TOL)
     assert np.abs(qdd).max() <= config.acceleration_limit * (1 + RATE_TOL)
     # the output points are samples of the spline
@@ -236,16 +239,19 @@ def test_a_motion_resting_on_a_joint_limit_is_not_refused_for_round_off(robot, s
 
 def test_from_rest_the_head_path_or_else_a_joint_space_path_reaches_the_goal(robot):
     rest = tj.rest_state(robot)
+    # From rest the straight head path drags the flat upper part along the ground (that slid
+    # the sim's base): refused as "ground" ...
+    head_only = tj.plan_trajectory(robot, rest, *START_GOAL, dataclasses.replace(CONFIG, joint_space=False))
+    assert not head_only.ok and head_only.reason_code == "ground" and "dragged" in head_only.reason
     raised = tj.plan_trajectory(robot, rest, *START_GOAL, CONFIG)
     assert raised.ok, raised.reason
-    assert raised.motion == "head_path" and raised.joint_path is None
+    assert raised.motion == "joint_space" and raised.joint_path.ok
     _assert_valid_motion(robot, raised.trajectory, rest)
     assert raised.min_com_margin > CONFIG.zmp_margin and raised.min_zmp_margin >= CONFIG.zmp_margin
-    # Lifting the flat upper part along the straight head path, while it lies beyond the base,
-    # takes the centre of mass out of the support polygon on the way to this goal ...
+    # ... or, to this goal, it takes the centre of mass out of the support polygon ...
     head_only = tj.plan_trajectory(robot, rest, *GOAL_B, dataclasses.replace(CONFIG, joint_space=False))
     assert not head_only.ok and head_only.reason_code == "unstable"
-    # ... a joint-space path (OMPL) swings the head over the base first
+    # ... a joint-space path (OMPL) lifts the upper part off the ground first
     result = tj.plan_trajectory(robot, rest, *GOAL_B, CONFIG)
     assert result.ok, result.reason
     assert result.motion == "joint_space" and result.joint_path.ok
@@ -270,7 +276,9 @@ def test_no_path_within_a_tiny_budget_is_refused_with_its_code(robot):
     config = dataclasses.replace(CONFIG, planning_time=0.001)
     result = tj.plan_trajectory(robot, rest, *GOAL_B, config, obstacles=sphere)
     assert not result.ok and result.reason_code == "no_path" and result.trajectory is None
-    assert "no joint-space path" in result.reason and "head path was refused (unstable" in result.reason
+    # the lift of the flat upper part (or the motion in the air) is what found nothing
+    assert re.search(r"^no (joint-space path|lift of the links resting on the ground at the start) found in", result.reason)
+    assert "budget 0.001 s" in result.reason and "head path was refused (unstable" in result.reason
     assert result.joint_path is not None and result.joint_path.status == "no_path"
 
 

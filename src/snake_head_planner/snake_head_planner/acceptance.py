@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import tolerances
+from . import ground_contact, tolerances
 from .clearance import link_clearances, sphere_array, to_spheres
 from .collision import SelfCollisionModel
 from .fast_validity import FastValidity
@@ -231,16 +231,19 @@ class Acceptance:
         reasons = tuple((c, text) for c in _ORDER for text in failed.get(c, ()))
         return Verdict(reasons[0][0], "; ".join(text for _, text in reasons), values, v, reasons)
 
-    def fast(self, motion: bool = True, ground_allowance: float = 0.0) -> FastValidity:
+    def fast(self, motion: bool = True, ground_allowance: float = 0.0, clear_height: float | None = None) -> FastValidity:
         """The cheap path for a sampling planner's inner loop: a
         :class:`~.fast_validity.FastValidity` with these tolerances and margins (its own caches
         and collision model: one per thread). It never calls a state valid that :meth:`state`
         refuses (test_fast_validity: 10,000 boundary-heavy states). Its states are those of a
         motion (a sampling planner's path): the ground may be grazed by ``ground_graze``, as
         the dense check of a motion allows, so a measured start with the sim's contact noise
-        is not refused; ``motion=False`` judges a state as :meth:`state` does (contact only)."""
-        return FastValidity(self.robot, com_margin=self.com_margin,
-                            ground_tolerance=self.ground_graze + ground_allowance if motion else self.contact_tol,
+        is not refused; ``motion=False`` judges a state as :meth:`state` does (contact only).
+        ``clear_height`` (m): links 10-17 must be that far off the ground (a motion in the air).
+        (``contact_tol`` is added to the graze: the fast kinematics and :func:`start_penetration`
+        round a sunk start's depth differently in the last bits.)"""
+        return FastValidity(self.robot, com_margin=self.com_margin, clear_height=clear_height,
+                            ground_tolerance=self.ground_graze + ground_allowance + self.contact_tol if motion else self.contact_tol,
                             joint_limit_tolerance=self.joint_limit_tol, obstacle_clearance=self.obstacle_clearance,
                             obstacle_tolerance=self.tolerance_length)
 
@@ -255,7 +258,8 @@ class Acceptance:
     def motion(self, t: FloatArray, q: FloatArray, spheres: object = (), frames: FloatArray | None = None,
                ground_allowance: float = 0.0) -> Verdict:
         """A sampled motion: joint limits, self-collision, the upper part no more than
-        ``ground_graze`` below the ground, and d_min above ``obstacle_clearance``, at every
+        ``ground_graze`` below the ground, no resting link dragged along it
+        (:func:`.ground_contact.slides`), and d_min above ``obstacle_clearance``, at every
         sample ``q`` (T, 16) rad at times ``t`` (T,) s. (The ZMP is judged by the timing,
         which slows a motion down until it keeps ``zmp_margin``.) The first failing sample
         refuses it, with its time. ``ground_allowance`` (m) deepens the graze for a motion that
@@ -281,9 +285,16 @@ class Acceptance:
             i = int(np.flatnonzero(bad)[0])
             return Verdict(ReasonCode.GROUND, f"the upper part goes {-batch.upper_min_clearance[i]:.3g} m below the "
                            f"ground at t = {t[i]:.2f} s", {**values, "t": float(t[i])})
+        frames = link_frames(self.robot, q) if frames is None else frames
+        slide = ground_contact.slides(self.robot, q, frames)
+        if slide is not None:
+            k, distance, i = slide
+            return Verdict(ReasonCode.GROUND, f"{ground_contact.point_name(self.robot, k)} rests on the ground and would "
+                           f"be dragged {distance * 1e3:.1f} mm along it from t = {t[i]:.2f} s (lift it first)",
+                           {**values, "t": float(t[i]), "slide": distance})
         arr = as_sphere_array(spheres)
         if arr.shape[0]:
-            d = self.d_min(link_frames(self.robot, q) if frames is None else frames, arr)
+            d = self.d_min(frames, arr)
             values["min_obstacle_distance"] = float(d.min())
             bad = d <= self.obstacle_clearance
             if bad.any():

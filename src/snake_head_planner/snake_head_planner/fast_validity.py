@@ -70,6 +70,9 @@ class FastValidity:
         obstacle_tolerance: m, the l_t of d_min (``avoidance.TOLERANCE_LENGTH``).
         spheres: (M, 4) default ``[x, y, z, radius]`` obstacles, m (a call may pass others).
         base_frame: (4, 4) world pose of link_1; default the robot's tail frame.
+        clear_height: m, if given, the chain points from joint 10 to the head tip must lie
+            this far above the base plane: the states of a motion "in the air", where nothing
+            rests on the ground to be dragged (:mod:`.ground_contact`).
     """
 
     def __init__(
@@ -82,6 +85,7 @@ class FastValidity:
         obstacle_tolerance: float = TOLERANCE_LENGTH,
         spheres: FloatArray | None = None,
         base_frame: FloatArray | None = None,
+        clear_height: float | None = None,
     ) -> None:
         for name, value in (("com_margin", com_margin), ("ground_tolerance", ground_tolerance),
                             ("joint_limit_tolerance", joint_limit_tolerance),
@@ -120,6 +124,10 @@ class FastValidity:
         self._reach2 = self._reach**2
         self._ball_reach2 = ((self._lengths[self._pa] + self._lengths[self._pb]) / 8.0 + 2.0 * self._rho) ** 2
         self._ground_limit = robot.ground_z - self.ground_tolerance + _SLACK  # lowest corner z allowed
+        if clear_height is not None and not (math.isfinite(clear_height) and clear_height > 0.0):
+            raise ValueError(f"clear_height must be a positive length (m), got {clear_height!r}")
+        self.clear_height = clear_height
+        self._clear_limit = -math.inf if clear_height is None else clear_height + _SLACK
         self._contact_height = stability.CONTACT_HEIGHT - _SLACK  # fewer contacts = smaller polygon
         u = robot.joint_axes
         self._k = np.zeros((robot.n_joints, 3, 3))  # cross-product matrices of the joint axes
@@ -153,6 +161,8 @@ class FastValidity:
         points = np.empty((origin.shape[0] + 1, 3))  # (18, 3) chain points: tail, joints, head tip
         points[:-1] = origin
         points[-1] = origin[-1] + axis[-1] * self._lengths[-1]
+        if points[nb + 2 :, 2].min() < self._clear_limit:
+            return False
         spheres = self.spheres if spheres is None else self._sphere_rows(spheres)
         if spheres.shape[0] and not self._clear_of(points, spheres):
             return False

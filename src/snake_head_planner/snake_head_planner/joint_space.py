@@ -2,8 +2,8 @@
 
 The fallback for goals whose straight head path (the paper's keyframes, Fig. 21) is refused:
 from the rest pose, lifting the flat upper part while it lies beyond the half-disc base tips
-the centre of mass out of the support; a path in joint space can first swing the head over
-the base. :func:`plan_joint_path` returns waypoints only; time scaling, the ZMP slow-down
+the centre of mass out of the support; a path in joint space can first curl it up over the
+links still on the ground. :func:`plan_joint_path` returns waypoints only; time scaling, the ZMP slow-down
 and the dense check are the trajectory pipeline's.
 
 * **State space:** the moving joints (default joint_8..joint_16: the upper part and the yaw
@@ -25,8 +25,9 @@ and the dense check are the trajectory pipeline's.
 * **Planner:** chosen by measurement in ``bench/reach.py`` (RRTConnect by default), seeded
   with ``ompl.util.RNG.setSeed``, after a check of the straight segment (often enough
   valid); the path is shortcut with OMPL's ``reduceVertices`` (bounded by its step count).
-* **From a flat upper part** (:func:`plan_joint_motion`): swing it on the ground to a
-  lift-off state over the base, then lift (see there).
+* **Links resting on the ground** (:func:`plan_joint_motion`, :mod:`.ground_contact`): lifted
+  first by the pitch joints alone, then the motion in the air, then set down at the goal; a
+  resting link is never dragged (that slid the sim's base by 0.3 m).
 
 OMPL is imported on first use (it costs start-up time); its log is silenced, and every OMPL
 object is released before returning (nanobind reports objects still alive at interpreter
@@ -38,6 +39,7 @@ Units: rad; seconds.
 from __future__ import annotations
 
 import gc
+import heapq
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -45,8 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import stability
-from .kinematics import chain_points_from_frames, link_frames
+from . import ground_contact, tolerances
 from .robot import Robot
 from .types import FloatArray, JointVector
 
@@ -63,9 +64,9 @@ _HELD_TOL = 1e-9
 # a validity checker that raises one of these refuses the state instead of ending the plan
 _CHECKER_ERRORS = (ValueError, TypeError, ArithmeticError, IndexError)
 _MIN_SOLVE_TIME = 1e-3  # s, what the sampling planner gets when the straight check used the budget
-_LIFT_SAMPLES = 2000  # yaw configurations drawn for a lift-off state
-_LIFT_TRIES = 8  # lift-off states tried for a straight lift to the goal
-_LIFT_EXTRA = 0.01  # m of CoM margin beyond the validity's, room for the CoM to move while lifting
+# rad, grid step of the pitch joints on a lift off the ground: 99 deg / 9, so a joint reaches
+# its limit in nine steps; each step is checked every `step` rad like any edge
+LIFT_STEP = math.radians(11.0)
 
 
 @dataclass(frozen=True)
@@ -277,84 +278,181 @@ def _solve(robot, start, goal, idx, full_valid, planning_time, seed, planner, st
         gc.collect()  # the checker closure and the setup reference each other
 
 
-# ---- from a flat upper part: swing it over the base on the ground, then lift -----------------
+# ---- resting links: lift them off the ground, move in the air, set them down -------------------
 
 
-def base_polygon_margins(robot: Robot, q: FloatArray) -> FloatArray:
-    """(N,) signed distance (m, > 0 inside) of the centre of mass of each q (N, 16) to the
-    polygon of the tail and base joints alone (Eq. 25): a state with a positive margin stays
-    statically stable however its upper part is lifted, as long as the CoM stays put."""
-    frames = link_frames(robot, q)
-    points = chain_points_from_frames(robot, frames[0]).copy()
-    points[robot.n_base_links + 1 :, 2] = 1.0  # m, far above the ground: base support only
-    polygon = stability.support_polygon(robot, points)
-    return stability.signed_margin(polygon, stability.centre_of_mass(robot, frames)[..., :2])
+@dataclass(frozen=True)
+class MotionChecks:
+    """State validity for the three parts of a joint-space motion, each ``q (16,) -> bool``.
+
+    Attributes:
+        state: any state (the planner's margins); the start and goal are judged by it.
+        air: a state of the motion between the lifts: ``state`` and links 10-17 clear of the
+            ground by ``CONTACT_HOLD`` (nothing rests on the ground that the motion could drag).
+        lift: a state of a lift off the ground (or of the set-down at the goal): ``state`` with
+            the centre of mass ``LIFT_MARGIN`` further inside the support polygon.
+    """
+
+    state: Callable[[JointVector], bool]
+    air: Callable[[JointVector], bool]
+    lift: Callable[[JointVector], bool]
 
 
-def grounded(robot: Robot, q: JointVector, com_margin: float) -> bool:
-    """Whether lifting the upper part of ``q`` would tip the robot: an upper chain point rests
-    on the ground and the CoM is not ``com_margin`` inside the base joints' polygon."""
-    points = chain_points_from_frames(robot, link_frames(robot, q))
-    on_ground = bool(np.any(points[robot.n_base_links + 1 :, 2] <= stability.CONTACT_HEIGHT))
-    return on_ground and float(base_polygon_margins(robot, q[None])[0]) <= com_margin
+def motion_checks(acceptance, spheres: FloatArray | None = None, ground_allowance: float = 0.0) -> MotionChecks:
+    """:class:`MotionChecks` from an :class:`~.acceptance.Acceptance` (its fast checks, the
+    ground grazed by ``ground_allowance`` m more for a measured start) and spheres (M, 4)."""
+    state = acceptance.fast(ground_allowance=ground_allowance)
+    air = acceptance.fast(ground_allowance=ground_allowance, clear_height=tolerances.CONTACT_HOLD)
+    lift = acceptance.with_margins(com_margin=acceptance.com_margin + tolerances.LIFT_MARGIN).fast(
+        ground_allowance=ground_allowance)
+    rows = np.zeros((0, 4)) if spheres is None else np.asarray(spheres, dtype=float)
+    return MotionChecks(state=lambda q: state.is_valid(q, rows), air=lambda q: air.is_valid(q, rows),
+                        lift=lambda q: lift.is_valid(q, rows))
 
 
-def lift_off_states(
-    robot: Robot, start_q: JointVector, goal_q: JointVector, is_valid: Callable[[JointVector], bool],
-    com_margin: float, seed: int, count: int = _LIFT_TRIES, samples: int = _LIFT_SAMPLES,
-) -> list[JointVector]:
-    """Up to ``count`` valid states with the start's pitch joints (the upper part as flat as at
-    the start) and sampled upper yaw joints whose CoM is ``com_margin + _LIFT_EXTRA`` inside
-    the base joints' polygon, nearest the goal's yaw angles first (of ``samples`` drawn)."""
-    rng = np.random.default_rng(seed)
-    yaw = np.array([j for j in default_moving_joints(robot) if robot.joint_types[j] == "yaw"])
-    q = np.tile(np.asarray(start_q, dtype=float), (samples, 1))
-    q[:, yaw] = rng.uniform(robot.lower_limits[yaw], robot.upper_limits[yaw], (samples, yaw.size))
-    q = q[base_polygon_margins(robot, q) > com_margin + _LIFT_EXTRA]
-    out = []
-    for row in q[np.argsort(np.linalg.norm(q[:, yaw] - np.asarray(goal_q)[yaw], axis=1))]:
-        if len(out) == count:
-            break
-        if is_valid(row):
-            out.append(row)
-    return out
+def _guarded(check: Callable[[JointVector], bool], calls: list[int]) -> Callable[[JointVector], bool]:
+    """``check`` counted in ``calls[0]``, an exception of the checker counting as invalid."""
+
+    def guarded(q: JointVector) -> bool:
+        calls[0] += 1
+        try:
+            return bool(check(q))
+        except _CHECKER_ERRORS:
+            return False
+
+    return guarded
+
+
+_LIFT_CACHE: dict[bytes, FloatArray] = {}  # start bytes -> lift path (the rest pose's, mostly)
+_LIFT_CACHE_SIZE = 16
+
+
+def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, deadline: float) -> FloatArray | None:
+    """A path (K, 16) rad from ``q0`` that lifts every resting link 10-17 off the ground
+    (:mod:`.ground_contact`), moving the upper pitch joints alone, to a state ``checks.air``
+    accepts; None if none is found before ``deadline`` (``time.perf_counter()``).
+
+    Sampling cannot do this: the stable states with links resting on the ground are a slab
+    one contact height thick. A lazy Dijkstra search does, on the grid ``q0 + k LIFT_STEP`` of
+    the pitch joints (joints 9, 11, 13, 15; the yaw joints keep ``q0``'s angles, so in the
+    rest pose the upper part curls up in its vertical plane, folding over the links still on
+    the ground): states by ``checks.lift``, the fewest grid steps first; the edges of a found
+    path are then checked every ``step`` rad and for sliding links, a failed edge removed and
+    the search repeated. The rest pose's lift is found once and kept (checked again on reuse).
+    """
+    q0 = np.asarray(q0, dtype=float)
+    key = q0.tobytes()
+    kept = _LIFT_CACHE.get(key)
+    if kept is not None and _lift_edges_ok(robot, kept, checks.lift, step) and checks.air(kept[-1]):
+        return kept
+    moving = default_moving_joints(robot)
+    pitch = np.array([j for j in moving if robot.joint_types[j] == "pitch"])
+    low = np.ceil((robot.lower_limits[pitch] - q0[pitch]) / LIFT_STEP - 1e-9).astype(int)
+    high = np.floor((robot.upper_limits[pitch] - q0[pitch]) / LIFT_STEP + 1e-9).astype(int)
+
+    def state(node: tuple[int, ...]) -> JointVector:
+        q = q0.copy()
+        q[pitch] = np.clip(q[pitch] + LIFT_STEP * np.array(node), robot.lower_limits[pitch], robot.upper_limits[pitch])
+        return q
+
+    origin = (0,) * pitch.size
+    valid: dict[tuple[int, ...], bool] = {}
+    resting: dict[tuple[int, ...], int] = {origin: int(ground_contact.resting_points(robot, q0).sum())}
+    bad_edges: set[tuple] = set()
+    good_edges: set[tuple] = set()  # half-way state checked
+    while time.perf_counter() < deadline:
+        steps, prev, queue, found = {origin: 0}, {}, [(resting[origin], 0, origin)], None
+        while queue and time.perf_counter() < deadline:
+            _, d, node = heapq.heappop(queue)
+            if d > steps[node]:
+                continue
+            if node != origin and resting[node] == 0 and checks.air(state(node)):
+                found = node
+                break
+            for k in range(pitch.size):
+                for sign in (1, -1):
+                    nxt = node[:k] + (node[k] + sign,) + node[k + 1 :]
+                    if not low[k] <= nxt[k] <= high[k] or (node, nxt) in bad_edges or steps.get(nxt, d + 2) <= d + 1:
+                        continue
+                    if nxt not in valid:
+                        q = state(nxt)
+                        valid[nxt] = checks.lift(q)
+                        if valid[nxt]:
+                            resting[nxt] = int(ground_contact.resting_points(robot, q).sum())
+                    if valid[nxt] and (node, nxt) not in good_edges:
+                        # half-way first: most edges that fail, fail there
+                        if not checks.lift(0.5 * (state(node) + state(nxt))):
+                            bad_edges.add((node, nxt))
+                            continue
+                        good_edges.add((node, nxt))
+                    if valid[nxt]:
+                        steps[nxt], prev[nxt] = d + 1, node
+                        # best first: a step costs 1, a point still on the ground 1 (A* with an
+                        # inadmissible heuristic: a short lift fast, not the shortest)
+                        heapq.heappush(queue, (d + 1 + resting[nxt], d + 1, nxt))
+        if found is None:
+            return None
+        nodes = [found]
+        while nodes[-1] in prev:
+            nodes.append(prev[nodes[-1]])
+        nodes.reverse()
+        path = np.array([state(n) for n in nodes])
+        bad = _first_bad_edge(robot, path, checks.lift, step)
+        if bad is None:
+            if len(_LIFT_CACHE) >= _LIFT_CACHE_SIZE:
+                _LIFT_CACHE.clear()
+            _LIFT_CACHE[key] = path
+            return path
+        bad_edges.add((nodes[bad], nodes[bad + 1]))
+    return None
+
+
+def _edge_samples(a: JointVector, b: JointVector, step: float) -> FloatArray:
+    count = max(1, math.ceil(float(np.linalg.norm(b - a)) / step))
+    return a + (b - a) * (np.arange(count + 1)[:, None] / count)
+
+
+def _first_bad_edge(robot: Robot, path: FloatArray, is_valid: Callable[[JointVector], bool], step: float) -> int | None:
+    """Index of the first edge of ``path`` with an invalid state every ``step`` rad or a
+    sliding link (:func:`.ground_contact.slides`), else None."""
+    for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+        if not segment_valid(a, b, step, is_valid) or ground_contact.slides(robot, _edge_samples(a, b, step)):
+            return i
+    return None
+
+
+def _lift_edges_ok(robot: Robot, path: FloatArray, is_valid: Callable[[JointVector], bool], step: float) -> bool:
+    return _first_bad_edge(robot, path, is_valid, step) is None
 
 
 def plan_joint_motion(
     robot: Robot,
     start_q: JointVector,
     goal_q: JointVector,
-    is_valid: Callable[[JointVector], bool],
-    com_margin: float = 0.0,
+    checks: MotionChecks,
     planning_time: float = DEFAULT_PLANNING_TIME,
     seed: int = 1,
     planner: str = DEFAULT_PLANNER,
     resolution: float = DEFAULT_RESOLUTION,
 ) -> tuple[FloatArray | None, JointPathInfo]:
-    """:func:`plan_joint_path` over joint_8..joint_16, through a lift-off state when needed.
+    """A joint-space motion over joint_8..joint_16 that drags no link along the ground.
 
-    From a start whose upper part lies on the ground beyond the base (the rest pose), no
-    lifted state near the start is stable and the stable flat states are a thin slab (chain
-    points within ``stability.CONTACT_HEIGHT`` of the ground) that random sampling never
-    hits. Then the motion goes in two phases: the yaw joints alone swing the flat upper part
-    to one of the :func:`lift_off_states` (pitch held, a 5-D plan) — the first from which a
-    straight lift reaches the goal, else the nearest —, and from there all nine joints lift it
-    to the goal. ``com_margin`` is the validity's CoM margin (m).
+    In three parts (:mod:`.ground_contact`): the links resting on the ground at the start
+    (the whole flat upper part in the rest pose) are lifted by the pitch joints alone
+    (:func:`lift_path`); :func:`plan_joint_path` moves the robot in the air (``checks.air``:
+    links 10-17 clear of the ground) to the goal with its resting links lifted; they are set
+    down by the reverse of the goal's own lift. ``planning_time`` (s) bounds the three.
+
+    Returns:
+        ``(path (K, 16) rad or None, info)`` as :func:`plan_joint_path`; the lifts' states
+        and checks are counted in ``info``.
     """
     t0 = time.perf_counter()
-    start = np.asarray(start_q, dtype=float)
-    if not grounded(robot, start, com_margin):
-        return plan_joint_path(robot, start, goal_q, is_valid, None, planning_time, seed, planner, resolution)
-    goal = np.asarray(goal_q, dtype=float)
-    step = motion_step(robot, default_moving_joints(robot), resolution)
+    start, goal, moving = _check_arguments(robot, start_q, goal_q, default_moving_joints(robot), planning_time, planner)
+    step = motion_step(robot, moving, resolution)
+    deadline = t0 + planning_time
     calls = [0]
-
-    def counted(q: JointVector) -> bool:
-        calls[0] += 1
-        try:
-            return bool(is_valid(q))
-        except _CHECKER_ERRORS:
-            return False
+    guarded = MotionChecks(*(_guarded(c, calls) for c in (checks.state, checks.air, checks.lift)))
 
     def info(status: str, reason: str = "", simplify: float = 0.0, length: float = 0.0) -> JointPathInfo:
         spent = time.perf_counter() - t0
@@ -362,30 +460,26 @@ def plan_joint_motion(
             reason = f"no joint-space path found in {spent:.2f} s (budget {planning_time:.3g} s)"
         return JointPathInfo(status, reason, planner, spent, simplify, step, calls[0], length)
 
-    if not counted(start):
+    if not guarded.state(start):
         return None, info("invalid_start", "the start configuration is not valid")
-    if not counted(goal):
+    if not guarded.state(goal):
         return None, info("invalid_goal", "the goal configuration is not valid")
-    candidates = lift_off_states(robot, start, goal, counted, com_margin, seed)
-    if not candidates:
-        return None, info("no_path", "no valid lift-off state: the flat upper part cannot be swung over the base")
-    # a lift-off state from which the goal is a straight lift spares the sampling planner
-    straight = next((c for c in candidates if segment_valid(c, goal, step, counted)), None)
-    mid = candidates[0] if straight is None else straight
-    yaw = [j for j in default_moving_joints(robot) if robot.joint_types[j] == "yaw"]
-    first, a = plan_joint_path(robot, start, mid, counted, yaw, planning_time, seed, planner, resolution)
-    if first is None:
+    ends = []
+    for name, q in (("start", start), ("goal", goal)):
+        lift = lift_path(robot, q, guarded, step, deadline) if ground_contact.any_resting(robot, q) else q[None]
+        if lift is None:
+            spent = time.perf_counter() - t0
+            return None, info("no_path", f"no lift of the links resting on the ground at the {name} found in "
+                                         f"{spent:.2f} s (budget {planning_time:.3g} s)")
+        ends.append(lift)
+    up, down = ends[0], ends[1][::-1]
+    left = deadline - time.perf_counter()
+    if left <= 0.0:
         return None, info("no_path")
-    simplify = a.simplify_seconds
-    if straight is not None:
-        second = np.stack((mid, goal))
-    else:
-        left = planning_time - (time.perf_counter() - t0)
-        if left <= 0.0:
-            return None, info("no_path")
-        second, b = plan_joint_path(robot, mid, goal, counted, None, left, seed + 1, planner, resolution)
-        if second is None:
-            return None, info("no_path")
-        simplify += b.simplify_seconds
-    path = np.vstack((first, second[1:]))
-    return path, info("ok", "", simplify, float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
+    middle, part = plan_joint_path(robot, up[-1], down[0], guarded.air, None, max(left, _MIN_SOLVE_TIME), seed,
+                                   planner, resolution)
+    if middle is None:
+        return None, info("no_path") if part.status == "no_path" else info(
+            "no_path", f"the lifted {'start' if part.status == 'invalid_start' else 'goal'} is not valid in the air")
+    path = np.vstack((up, middle[1:], down[1:]))
+    return path, info("ok", "", part.simplify_seconds, float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))

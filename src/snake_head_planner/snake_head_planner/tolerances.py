@@ -47,8 +47,19 @@ CONTACT_HEIGHT = 1e-3
 # CONTACT_HEIGHT above where it was measured. About 2x the largest gap seen.
 CONTACT_HOLD = 5e-3
 
+# m. A link resting on the ground (within CONTACT_HOLD) may move this far along it over the
+# samples on which it rests: enough for a link pivoting up about its end (its far end moves
+# 0.14 mm by the time it is 5 mm up), far below the drag that slides the base (ground_contact).
+SLIDE_TOL = 1e-3
+
+# m. A motion lifting links off the ground keeps the centre of mass this much further inside the
+# support polygon than the planner's margin: where the last resting links leave the ground their
+# load passes to the base in one jolt, and the sim's ZMP (by momentum rates, one 40 ms window)
+# dropped 24 mm below the CoM margin there (bench/reach.py, part track).
+LIFT_MARGIN = 0.015
+
 # m, l_t of Algorithm 1 (the paper's Sec. 4.2): d_min = d - r_i - R - l_t.
 TOLERANCE_LENGTH = 1e-4
 
 __all__ = ["CONTACT_HEIGHT", "CONTACT_HOLD", "CONTACT_TOL", "GROUND_GRAZE", "JOINT_LIMIT_TOL",
-           "MEASURED_CONTACT_NOISE", "MEASURED_JOINT_TOL", "TOLERANCE_LENGTH"]
+           "LIFT_MARGIN", "MEASURED_CONTACT_NOISE", "MEASURED_JOINT_TOL", "SLIDE_TOL", "TOLERANCE_LENGTH"]

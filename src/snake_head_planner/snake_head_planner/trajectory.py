@@ -37,7 +37,7 @@ import numpy as np
 from . import bezier
 from .acceptance import Acceptance, Verdict, as_sphere_array, start_penetration
 from .backbone import Backbone
-from .joint_space import DEFAULT_PLANNING_TIME, JointPathInfo, default_moving_joints, plan_joint_motion
+from .joint_space import DEFAULT_PLANNING_TIME, JointPathInfo, default_moving_joints, motion_checks, plan_joint_motion
 from .head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
 from .modified import ModifiedOptions
 from .plan import Plan, PlanOptions
@@ -236,7 +236,7 @@ def _timed_and_checked(robot: Robot, points: FloatArray, start: MotionState, con
 def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, config: TrajectoryConfig,
                         acceptance: Acceptance, spheres: FloatArray, sunk: float) -> tuple[FloatArray | None, JointPathInfo]:
     """Waypoints (K, 16) rad of a joint-space path from ``start`` to ``goal_q`` by OMPL
-    (:func:`.joint_space.plan_joint_motion`, state validity = the acceptance's fast check),
+    (:func:`.joint_space.plan_joint_motion`, state validity = the acceptance's fast checks),
     densified to ``config.waypoint_step`` rad so the timing's quintic stays on the checked
     segments; None and why when no path is found within ``config.planning_time``.
 
@@ -244,14 +244,12 @@ def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, co
     whose base differs from the goal's by the sim's tracking error keeps its own base along the
     path, and the last waypoint is the goal configuration itself (the timing's dense check
     judges that last small step)."""
-    checker = acceptance.fast(ground_allowance=sunk)
     moving = default_moving_joints(robot)
     held = np.setdiff1d(np.arange(robot.n_joints), moving)
     target = np.asarray(goal_q, dtype=float).copy()
     target[held] = start.q[held]
-    path, info = plan_joint_motion(robot, start.q, target, lambda q: checker.is_valid(q, spheres),
-                                   com_margin=acceptance.com_margin, planning_time=config.planning_time,
-                                   seed=config.seed, resolution=config.resolution)
+    path, info = plan_joint_motion(robot, start.q, target, motion_checks(acceptance, spheres, sunk),
+                                   planning_time=config.planning_time, seed=config.seed, resolution=config.resolution)
     if path is None:
         return None, info
     if np.abs(path[-1] - goal_q).max() > 0.0:

@@ -38,7 +38,7 @@ from snake_head_planner import validity
 from snake_head_planner.backbone import base_arc
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.joint_space import DEFAULT_PLANNER, DEFAULT_RESOLUTION, plan_joint_motion
+from snake_head_planner.joint_space import DEFAULT_PLANNER, DEFAULT_RESOLUTION, motion_checks, plan_joint_motion
 from snake_head_planner.plan import plan_head_pose
 from snake_head_planner.robot import load_robot
 from snake_head_planner.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
@@ -104,11 +104,10 @@ def validity_timing(robot, rng, n=3000):
 
 def plan_all(robot, goals, planner, planning_time, seed, resolution, desc):
     rest = rest_state(robot)
-    checker = FastValidity(robot, com_margin=COM_MARGIN)
+    checks = motion_checks(TrajectoryConfig().acceptance(robot))
     rows = []
     for i, (_, _, plan) in enumerate(tqdm(goals, desc=desc, file=sys.stderr)):
-        path, info = plan_joint_motion(robot, rest.q, plan.q, checker.is_valid, com_margin=COM_MARGIN,
-                                       planning_time=planning_time, seed=seed + i, planner=planner,
+        path, info = plan_joint_motion(robot, rest.q, plan.q, checks, planning_time=planning_time, seed=seed + i, planner=planner,
                                        resolution=resolution)
         rows.append((info.ok, info.seconds, info.validity_checks, 0 if path is None else len(path)))
     ok = np.array([r[0] for r in rows])

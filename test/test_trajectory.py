@@ -13,7 +13,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from snake_head_planner.tolerances import JOINT_LIMIT_TOL
 from snake_head_planner import stability, trajectory as tj
 from snake_head_planner.kinematics import chain_points, link_frames
 from snake_head_planner.backbone import build_backbone
@@ -71,8 +70,7 @@ def _assert_valid_motion(robot, traj: tj.Trajectory, start: tj.MotionState, conf
     np.testing.assert_array_equal(traj.velocities[-1], 0.0)
     np.testing.assert_array_equal(traj.accelerations[-1], 0.0)
     _, q, qd, qdd = _dense(traj)
-    # a joint resting on its limit (a lift folds joint 11 onto 99 deg) may land round-off beyond
-    assert np.all(robot.limit_violation(q) <= JOINT_LIMIT_TOL)
+    assert np.all(robot.limit_violation(q) == 0.0)
     assert np.abs(qd).max() <= config.velocity_limit * (1 + RATE_TOL)
     assert np.abs(qdd).max() <= config.acceleration_limit * (1 + RATE_TOL)
     # the output points are samples of the spline

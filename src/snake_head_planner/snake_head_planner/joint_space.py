@@ -67,6 +67,9 @@ _MIN_SOLVE_TIME = 1e-3  # s, what the sampling planner gets when the straight ch
 # rad, grid step of the pitch joints on a lift off the ground: 99 deg / 9, so a joint reaches
 # its limit in nine steps; each step is checked every `step` rad like any edge
 LIFT_STEP = math.radians(11.0)
+# rad: a lift state on a joint limit sits this far inside it, so that the timing's quintic
+# through two such states (a joint held on its limit) does not land round-off beyond it
+_LIMIT_INSET = 1e-9
 
 
 @dataclass(frozen=True)
@@ -352,7 +355,8 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
 
     def state(node: tuple[int, ...]) -> JointVector:
         q = q0.copy()
-        q[pitch] = np.clip(q[pitch] + LIFT_STEP * np.array(node), robot.lower_limits[pitch], robot.upper_limits[pitch])
+        q[pitch] = np.clip(q[pitch] + LIFT_STEP * np.array(node), robot.lower_limits[pitch] + _LIMIT_INSET,
+                           robot.upper_limits[pitch] - _LIMIT_INSET)
         return q
 
     origin = (0,) * pitch.size

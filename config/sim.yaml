@@ -19,6 +19,8 @@ sim_node:
     pd_frequency: 12.0              # Hz, natural frequency of the joint-space PD loop
     pd_damping_ratio: 1.0           # 1, damping ratio of the PD loop
     pd_min_stiffness: 30.0          # N m/rad, diagonal floor of the PD stiffness matrix
+    pd_integral_time: 0.5           # s, integral action tau_I += Kp e dt / T_i (<= 30 % of the effort
+                                    # limit): removes the static error the gravity model leaves; 0 = PD
     gravity_compensation: true      # add the gravity torques of the model/ground-support model
     contact_band: 0.001             # m, a box corner below this height above the ground supports
                                     # (= the planner's CONTACT_HEIGHT, tolerances.py: one contact model)

@@ -64,6 +64,11 @@ _HELD_TOL = 1e-9
 # a validity checker that raises one of these refuses the state instead of ending the plan
 _CHECKER_ERRORS = (ValueError, TypeError, ArithmeticError, IndexError)
 _MIN_SOLVE_TIME = 1e-3  # s, what the sampling planner gets when the straight check used the budget
+# m, how far joints 10..tip stay above the ground in the air: twice the height below which a
+# point rests (tolerances.CONTACT_HOLD), so that the timed quintic, which rounds the corners of
+# the path, does not dip a point back into "resting" while the motion in the air turns it (at
+# 1x a spliced stream goal was refused for dragging joint_11 1.1 mm where the lift ends)
+AIR_CLEARANCE = 2.0 * tolerances.CONTACT_HOLD
 # rad, grid step of the pitch joints on a lift off the ground: 99 deg / 9, so a joint reaches
 # its limit in nine steps; each step is checked every `step` rad like any edge
 LIFT_STEP = math.radians(11.0)
@@ -291,7 +296,7 @@ class MotionChecks:
     Attributes:
         state: any state (the planner's margins); the start and goal are judged by it.
         air: a state of the motion between the lifts: ``state`` and links 10-17 clear of the
-            ground by ``CONTACT_HOLD`` (nothing rests on the ground that the motion could drag).
+            ground by ``AIR_CLEARANCE`` (nothing rests on the ground that the motion could drag).
         lift: a state of a lift off the ground (or of the set-down at the goal): ``state`` with
             the centre of mass ``LIFT_MARGIN`` further inside the support polygon.
     """
@@ -305,7 +310,7 @@ def motion_checks(acceptance, spheres: FloatArray | None = None, ground_allowanc
     """:class:`MotionChecks` from an :class:`~.acceptance.Acceptance` (its fast checks, the
     ground grazed by ``ground_allowance`` m more for a measured start) and spheres (M, 4)."""
     state = acceptance.fast(ground_allowance=ground_allowance)
-    air = acceptance.fast(ground_allowance=ground_allowance, clear_height=tolerances.CONTACT_HOLD)
+    air = acceptance.fast(ground_allowance=ground_allowance, clear_height=AIR_CLEARANCE)
     lift = acceptance.with_margins(com_margin=acceptance.com_margin + tolerances.LIFT_MARGIN).fast(
         ground_allowance=ground_allowance)
     rows = np.zeros((0, 4)) if spheres is None else np.asarray(spheres, dtype=float)
@@ -326,8 +331,11 @@ def _guarded(check: Callable[[JointVector], bool], calls: list[int]) -> Callable
     return guarded
 
 
-_LIFT_CACHE: dict[bytes, FloatArray] = {}  # start bytes -> lift path (the rest pose's, mostly)
+# lifts found so far, (start, path): the rest pose's, mostly. A start within _REUSE_TOL of a kept
+# one (a measured rest pose: the sim's joints sag by ~1e-5 rad) reuses its grid steps.
+_LIFT_CACHE: list[tuple[FloatArray, FloatArray]] = []
 _LIFT_CACHE_SIZE = 16
+_REUSE_TOL = 0.01  # rad
 
 
 def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, deadline: float) -> FloatArray | None:
@@ -341,13 +349,16 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
     rest pose the upper part curls up in its vertical plane, folding over the links still on
     the ground): states by ``checks.lift``, the fewest grid steps first; the edges of a found
     path are then checked every ``step`` rad and for sliding links, a failed edge removed and
-    the search repeated. The rest pose's lift is found once and kept (checked again on reuse).
+    the search repeated. A lift found is kept and reused, checked again, for starts within
+    0.01 rad of its own (the measured rest pose).
     """
     q0 = np.asarray(q0, dtype=float)
-    key = q0.tobytes()
-    kept = _LIFT_CACHE.get(key)
-    if kept is not None and _lift_edges_ok(robot, kept, checks.lift, step) and checks.air(kept[-1]):
-        return kept
+    for start, kept in _LIFT_CACHE:
+        if np.abs(start - q0).max() <= _REUSE_TOL:
+            reused = np.clip(kept + (q0 - start), robot.lower_limits + _LIMIT_INSET, robot.upper_limits - _LIMIT_INSET)
+            reused[0] = q0
+            if _lift_edges_ok(robot, reused, checks.lift, step) and checks.air(reused[-1]):
+                return reused
     moving = default_moving_joints(robot)
     pitch = np.array([j for j in moving if robot.joint_types[j] == "pitch"])
     low = np.ceil((robot.lower_limits[pitch] - q0[pitch]) / LIFT_STEP - 1e-9).astype(int)
@@ -404,8 +415,8 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
         bad = _first_bad_edge(robot, path, checks.lift, step)
         if bad is None:
             if len(_LIFT_CACHE) >= _LIFT_CACHE_SIZE:
-                _LIFT_CACHE.clear()
-            _LIFT_CACHE[key] = path
+                _LIFT_CACHE.pop(0)
+            _LIFT_CACHE.append((q0.copy(), path))
             return path
         bad_edges.add((nodes[bad], nodes[bad + 1]))
     return None

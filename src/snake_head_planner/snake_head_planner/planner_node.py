@@ -63,6 +63,10 @@ class PlannerNode(Node):
         self._state = RobotStateMonitor(self._p("max_state_age"), time.monotonic())
         self._policy = CommitPolicy(self._p("min_goal_hold"))
         self._read_config()
+        # before any goal can arrive: the rest pose's lift off the ground (~1 s, then kept), so the
+        # first goal from rest does not spend its planning_time on it
+        if not tj.prepare(self.robot, self.config, self.acceptance):
+            self.get_logger().warning("no lift of the rest pose found at start-up; a goal from rest will search for it")
         self.add_post_set_parameters_callback(lambda _changed: self._read_config())
         pub = lambda kind, topic, profile: self.create_publisher(kind, self._p(f"{topic}_topic"), profile)  # noqa: E731
         self._trajectory_pub = pub(JointTrajectory, "trajectory", qos.JOINT_TRAJECTORY_QOS)

@@ -37,7 +37,8 @@ import numpy as np
 from . import bezier
 from .acceptance import Acceptance, Verdict, as_sphere_array, start_penetration
 from .backbone import Backbone
-from .joint_space import DEFAULT_PLANNING_TIME, JointPathInfo, default_moving_joints, motion_checks, plan_joint_motion
+from .joint_space import (DEFAULT_PLANNING_TIME, JointPathInfo, default_moving_joints, lift_path, motion_checks,
+                          motion_step, plan_joint_motion)
 from .head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
 from .modified import ModifiedOptions
 from .plan import Plan, PlanOptions
@@ -255,6 +256,16 @@ def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, co
     if np.abs(path[-1] - goal_q).max() > 0.0:
         path = np.vstack((path, goal_q))
     return densify(path, config.waypoint_step), info
+
+
+def prepare(robot: Robot, config: TrajectoryConfig, acceptance: Acceptance, seconds: float = 30.0) -> bool:
+    """Find the rest pose's lift off the ground once (:func:`.joint_space.lift_path` keeps it),
+    so that the first goal from rest does not spend its ``planning_time`` on it (0.6-2 s on this
+    machine, more under load). Whether it was found within ``seconds``."""
+    rest = rest_state(robot).q
+    step = motion_step(robot, default_moving_joints(robot), config.resolution)
+    checks = motion_checks(acceptance)
+    return lift_path(robot, rest, checks, step, time.perf_counter() + seconds) is not None
 
 
 def densify(path: FloatArray, step: float) -> FloatArray:

@@ -35,6 +35,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("pd_frequency", "Hz, natural frequency of the joint-space PD loop", 0.1, 100.0),
     ParamSpec("pd_damping_ratio", "damping ratio of the joint-space PD loop", 0.0, 10.0),
     ParamSpec("pd_min_stiffness", "N m/rad, diagonal floor of the PD stiffness matrix", 0.0, 1000.0),
+    ParamSpec("pd_integral_time", "s, integral time of the loop's integral action; 0 = a pure PD", 0.0, 1000.0),
     ParamSpec("gravity_compensation", "add gravity torques from the model and its ground-support model"),
     ParamSpec("contact_band", "m, a box corner below this height above the ground supports", 1e-5, 0.05),
     ParamSpec("model_period", "physics steps between updates of the PD gains and gravity torques", 1, 1000),
@@ -126,6 +127,7 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         stability_period=_every(values, "stability_rate", dt),
         stability_window=int(values["stability_window"]),  # type: ignore[arg-type]
         max_obstacles=int(values["max_obstacles"]),  # type: ignore[arg-type]
+        pd_integral_time=float(values["pd_integral_time"]),  # type: ignore[arg-type]
     )
     q0 = tuple(float(v) for v in values["initial_joint_positions"])  # type: ignore[union-attr]
     if not all(math.isfinite(v) for v in q0):

@@ -48,6 +48,7 @@ _POLYGON_MOVE_TOL = 1e-4  # m, ground points moving less than this keep the cach
 # cannot reach them before the next cull) are left out of the physics; distances still count them
 _CULL_MARGIN = 0.25
 _RECULL_MOVE = 0.1  # m, the base moving this far since the last cull culls again
+INTEGRAL_SHARE = 0.3  # of the effort limit: the most torque the integral action may add per joint
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,11 @@ class SimParams:
         stability_period: steps between stability samples (0: none).
         stability_window: steps over which one stability sample is measured (>= 1).
         max_obstacles: the most spheres a set may hold (:meth:`.Acceptance.spheres_clear`).
+        pd_integral_time: s, integral time ``T_i`` of the loop's integral action (0: a pure PD):
+            ``tau_I += Kp (q_ref - q) dt / T_i``, each joint's ``tau_I`` held within
+            ``INTEGRAL_SHARE`` of the effort limit. It removes the static error the gravity
+            model's ground pressure leaves (joint 7 stayed 0.78 deg off holding the base flat
+            under a raised head: 6 mm at the head).
     """
 
     world: WorldParams
@@ -78,6 +84,7 @@ class SimParams:
     stability_period: int
     stability_window: int
     max_obstacles: int = 256
+    pd_integral_time: float = 0.0
 
     def __post_init__(self) -> None:
         if self.model_period < 1:
@@ -131,6 +138,7 @@ class Simulation:
         self._trajectory: TrajectoryReference | None = None
         self._reference = self._hold
         self._feedforward = np.zeros(robot.n_joints)
+        self._integral = np.zeros(robot.n_joints)  # N m, the integral action's torque
         self._window: Window | None = None
         self._closed_windows: list[Window] = []
         self._stability: StabilitySample | None = None
@@ -264,8 +272,12 @@ class Simulation:
             if params.gravity_compensation:
                 self._feedforward = self._gravity_feedforward()
         ref = self._reference
+        if params.pd_integral_time > 0.0:
+            cap = INTEGRAL_SHARE * self.robot.effort_limit
+            step = self.gains.kp @ (ref.positions - js.positions) * (params.world.time_step / params.pd_integral_time)
+            self._integral = np.clip(self._integral + step, -cap, cap)
         torques = control.pd_torques(
-            self.gains, js.positions, js.velocities, ref.positions, ref.velocities, self._feedforward
+            self.gains, js.positions, js.velocities, ref.positions, ref.velocities, self._feedforward + self._integral
         )
         self.world.step(torques)
         self._steps += 1
@@ -301,6 +313,7 @@ class Simulation:
         self._hold = self._reference = JointReference(q.copy(), zero, zero.copy())
         self._trajectory = None
         self._window = None
+        self._integral = zero.copy()
         self.gains = self._gains(q)
 
     def _gains(self, q: FloatArray) -> control.Gains:

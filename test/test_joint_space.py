@@ -91,7 +91,8 @@ def test_path_from_rest_to_a_goal_the_head_path_refuses(robot, checks, name):
     position, tangent = GOALS[name]
     rest = rest_state(robot)
     head_only = TrajectoryConfig(joint_space=False)  # the paper's head path alone
-    assert plan_trajectory(robot, rest, position, tangent, head_only).reason_code == "unstable"
+    head = plan_trajectory(robot, rest, position, tangent, head_only)
+    assert head.reason_code in ("unstable", "ground"), head.reason  # tips over, or drags the flat part
     goal = plan_head_pose(robot, position, tangent)
     assert goal.ok
     path, info = plan_joint_motion(robot, rest.q, goal.q, checks, planning_time=30.0, seed=1)

@@ -246,9 +246,10 @@ def test_from_rest_the_head_path_or_else_a_joint_space_path_reaches_the_goal(rob
     assert raised.motion == "joint_space" and raised.joint_path.ok
     _assert_valid_motion(robot, raised.trajectory, rest)
     assert raised.min_com_margin > CONFIG.zmp_margin and raised.min_zmp_margin >= CONFIG.zmp_margin
-    # ... or, to this goal, it takes the centre of mass out of the support polygon ...
+    # ... to this goal too (its keyframes drag joint 11 before the centre of mass leaves the
+    # support polygon further along) ...
     head_only = tj.plan_trajectory(robot, rest, *GOAL_B, dataclasses.replace(CONFIG, joint_space=False))
-    assert not head_only.ok and head_only.reason_code == "unstable"
+    assert not head_only.ok and head_only.reason_code == "ground" and "keyframes" in head_only.reason
     # ... a joint-space path (OMPL) lifts the upper part off the ground first
     result = tj.plan_trajectory(robot, rest, *GOAL_B, CONFIG)
     assert result.ok, result.reason
@@ -276,7 +277,7 @@ def test_no_path_within_a_tiny_budget_is_refused_with_its_code(robot):
     assert not result.ok and result.reason_code == "no_path" and result.trajectory is None
     # the lift of the flat upper part (or the motion in the air) is what found nothing
     assert re.search(r"^no (joint-space path|lift of the links resting on the ground at the start) found in", result.reason)
-    assert "budget 0.001 s" in result.reason and "head path was refused (unstable" in result.reason
+    assert "budget 0.001 s" in result.reason and "head path was refused (ground" in result.reason
     assert result.joint_path is not None and result.joint_path.status == "no_path"
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import ground_contact
 from .acceptance import Acceptance
 from .kinematics import chain_points_from_frames, link_frames
 from .plan import Plan, PlanOptions, plan_head_pose
@@ -94,12 +95,31 @@ def plan_keyframe(robot: Robot, position: Vec3, tangent: Vec3, options: PlanOpti
 class Keyframes:
     """The keyframes of a head path: ``points`` (K + 1, 16) rad, the start first and the goal
     configuration last; the head path's tips (K, 3) m and tangents (K, 3) after the start;
-    why each dropped intermediate keyframe failed."""
+    why each dropped intermediate keyframe failed; ``dragged``: why the path was given up early
+    ("" if not): its keyframes already drag a resting link along the ground, which no timing of
+    them could mend (:mod:`.ground_contact`; from rest this is the first keyframe)."""
 
     points: FloatArray
     tips: Points
     tangents: Points
     dropped: tuple[str, ...]
+    dragged: str = ""
+
+
+_DRAG_STEP = 0.05  # rad, the keyframes' straight segments sampled this finely for the drag check
+
+
+def _drag(robot: Robot, keyframes: list[JointVector]) -> str:
+    """Why the straight segments through ``keyframes`` drag a resting point ("" if not)."""
+    dense = [keyframes[0][None]]
+    for a, b in zip(keyframes[:-1], keyframes[1:]):
+        count = max(1, math.ceil(float(np.abs(b - a).max()) / _DRAG_STEP))
+        dense.append(a + (b - a) * (np.arange(1, count + 1)[:, None] / count))
+    slide = ground_contact.slides(robot, np.concatenate(dense))
+    if slide is None:
+        return ""
+    return (f"{ground_contact.point_name(robot, slide[0])} rests on the ground and would be dragged "
+            f"{slide[1] * 1e3:.1f} mm along it by the head path's keyframes (lift it first)")
 
 
 def plan_keyframes(robot: Robot, start_q: JointVector, goal_plan: Plan, config, obstacles,
@@ -115,6 +135,9 @@ def plan_keyframes(robot: Robot, start_q: JointVector, goal_plan: Plan, config, 
         if p.ok:
             keyframes.append(p.q)
             previous = p.q
+            dragged = _drag(robot, keyframes[-2:]) if ground_contact.any_resting(robot, keyframes[-2]) else ""
+            if dragged:  # given up: the joint-space motion lifts the resting links first
+                return Keyframes(np.array(keyframes), tips, tangents, tuple(dropped), dragged)
         else:
             dropped.append(f"keyframe {i + 1}/{tips.shape[0]}: {p.reason}")
     keyframes.append(goal_plan.q)

@@ -192,7 +192,10 @@ def plan_trajectory(
                   keyframes_dropped=keys.dropped)
     judged = spheres if config.avoidance else np.zeros((0, 4))
     sunk = start_penetration(acceptance, start.q)
-    timed, verdict = _timed_and_checked(robot, keys.points, start, config, acceptance, judged, sunk)
+    if keys.dragged:  # the keyframes drag a resting link: no timing of them helps
+        timed, verdict = None, Verdict(ReasonCode.GROUND, keys.dragged)
+    else:
+        timed, verdict = _timed_and_checked(robot, keys.points, start, config, acceptance, judged, sunk)
     motion, joint_info = HEAD_PATH, None
     if not verdict.ok and config.joint_space and verdict.code in _JOINT_SPACE_CODES:
         # the paper's keyframed head path is refused: plan in joint space instead (issue 11)

@@ -63,15 +63,17 @@ def _recorder_args(o) -> list[str]:
 
 
 def _planner_ready(c) -> bool:
+    # and the planner's /joint_states subscription seen beside the runner's own: a goal sent
+    # before the planner has a joint state is refused no_state
     return (c.goal_pub.get_subscription_count() > 0 and c.status_sub.get_publisher_count() > 0
-            and c.trajectory_sub.get_publisher_count() > 0)
+            and c.trajectory_sub.get_publisher_count() > 0 and c.node.count_subscribers(topics.JOINT_STATES) >= 2)
 
 
 CHILDREN = (
     dc.ChildSpec("sim_node", "snake_head_sim.sim_node", _sim_args,
                  lambda c: len(c.obs.joint_t) > 0, "first joint state received"),
     dc.ChildSpec("planner_node", "snake_head_planner.planner_node", _planner_args,
-                 _planner_ready, "goal, plan status and trajectory topics matched"),
+                 _planner_ready, "goal, plan status, trajectory and joint state topics matched"),
     dc.ChildSpec("obstacle_node", "snake_head_sim.obstacle_node", _obstacle_args,
                  lambda c: c.node.count_publishers(topics.OBSTACLES) > 0, "obstacles publisher seen"),
     # the runner itself never subscribes to /snake_head/zmp: a subscriber there is the recorder

@@ -72,9 +72,11 @@ AIR_CLEARANCE = 2.0 * tolerances.CONTACT_HOLD
 # rad, grid step of the pitch joints on a lift off the ground: 99 deg / 9, so a joint reaches
 # its limit in nine steps; each step is checked every `step` rad like any edge
 LIFT_STEP = math.radians(11.0)
-# rad: a lift state on a joint limit sits this far inside it, so that the timing's quintic
-# through two such states (a joint held on its limit) does not land round-off beyond it
-_LIMIT_INSET = 1e-9
+# rad: lift states stay this far inside the joint limits. A goal that supersedes a running lift
+# splices onto it while a joint is still moving toward its next grid state; on a limit, any
+# new motion from there overshot it (0.18 mrad, refused), and the quintic through two states
+# on a limit landed round-off beyond it
+_LIMIT_INSET = math.radians(3.0)
 
 
 @dataclass(frozen=True)
@@ -349,16 +351,15 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
     rest pose the upper part curls up in its vertical plane, folding over the links still on
     the ground): states by ``checks.lift``, the fewest grid steps first; the edges of a found
     path are then checked every ``step`` rad and for sliding links, a failed edge removed and
-    the search repeated. A lift found is kept and reused, checked again, for starts within
-    0.01 rad of its own (the measured rest pose).
+    the search repeated. A lift found is kept and reused, checked again, from any start within
+    0.01 rad of it (the measured rest pose, or a state part-way along it: a new goal spliced onto
+    a running lift).
     """
     q0 = np.asarray(q0, dtype=float)
-    for start, kept in _LIFT_CACHE:
-        if np.abs(start - q0).max() <= _REUSE_TOL:
-            reused = np.clip(kept + (q0 - start), robot.lower_limits + _LIMIT_INSET, robot.upper_limits - _LIMIT_INSET)
-            reused[0] = q0
-            if _lift_edges_ok(robot, reused, checks.lift, step) and checks.air(reused[-1]):
-                return reused
+    for _, kept in _LIFT_CACHE:
+        reused = _rest_of_lift(robot, kept, q0)
+        if reused is not None and _lift_edges_ok(robot, reused, checks.lift, step) and checks.air(reused[-1]):
+            return reused
     moving = default_moving_joints(robot)
     pitch = np.array([j for j in moving if robot.joint_types[j] == "pitch"])
     low = np.ceil((robot.lower_limits[pitch] - q0[pitch]) / LIFT_STEP - 1e-9).astype(int)
@@ -420,6 +421,24 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
             return path
         bad_edges.add((nodes[bad], nodes[bad + 1]))
     return None
+
+
+def _rest_of_lift(robot: Robot, kept: FloatArray, q0: JointVector) -> FloatArray | None:
+    """The part of a kept lift ``kept`` (K, 16) still ahead of ``q0``, moved by ``q0``'s offset
+    from it, with ``q0`` first; None if ``q0`` is more than ``_REUSE_TOL`` (max-abs) from every
+    segment of it. A measured rest pose lies near its start; a goal that supersedes a running
+    lift splices onto it part-way."""
+    a, b = kept[:-1], kept[1:]
+    d = b - a
+    u = np.clip(np.einsum("kj,kj->k", q0 - a, d) / np.maximum(np.einsum("kj,kj->k", d, d), 1e-30), 0.0, 1.0)
+    nearest = a + u[:, None] * d
+    gap = np.abs(q0 - nearest).max(axis=1)
+    k = int(np.argmin(gap))
+    if gap[k] > _REUSE_TOL:
+        return None
+    ahead = kept[k + 1 :] + (q0 - nearest[k])
+    ahead = np.clip(ahead, robot.lower_limits + _LIMIT_INSET, robot.upper_limits - _LIMIT_INSET)
+    return np.vstack((q0, ahead))
 
 
 def _edge_samples(a: JointVector, b: JointVector, step: float) -> FloatArray:

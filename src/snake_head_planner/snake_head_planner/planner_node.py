@@ -49,6 +49,10 @@ from .robot import load_robot
 from .robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
+_LEAD_FACTOR = 1.5  # a splice lies this many times the longest recent planning time ahead, at least
+_PLANNING_MEMORY = 5  # plans remembered for it
+_PREFIX_DT = 0.05  # s, spacing of the old motion's points sent ahead of a far splice
+_MAX_SPLICE_WAIT_S = 10.0  # s, at most this long waiting for a published splice point to pass
 _LOG_THROTTLE_S = 1.0  # s, repeated warnings (superseded goals, bad joint states) at most this often
 
 
@@ -80,6 +84,8 @@ class PlannerNode(Node):
         self._pending = None  # (goal id, position, tangent) of the newest goal not yet planned
         self._obstacles_changed, self._bad_state, self._epoch = False, ("", -np.inf), 0
         self._running, self._active, self._spheres = True, None, {}
+        self._planning_s: list[float] = []  # s, wall time of the last plans (the splice lead)
+        self._splice_due = -np.inf  # steady-clock s when the last published motion's new part begins
         self._worker = threading.Thread(target=self._work, name="planner", daemon=True)
         self._worker.start()
 
@@ -145,6 +151,7 @@ class PlannerNode(Node):
         with self._cv:
             dropped, self._active, self._epoch = self._active, None, self._epoch + 1
             self._policy.released()
+            self._splice_due = -np.inf
         if dropped is not None:
             self.get_logger().warning(f"new time base ({why}): dropped the active trajectory of goal "
                                       f"{dropped.goal_id}", throttle_duration_sec=_LOG_THROTTLE_S)
@@ -172,6 +179,9 @@ class PlannerNode(Node):
                 if not self._running:
                     return
                 hold = self._policy.wait(time.monotonic())
+                # and the published motion has begun (its new part): the next splice lies on it. In
+                # steady time: a dead sim stops the ROS clock, the wait must still end
+                hold = max(hold, self._splice_due - time.monotonic())
                 if hold > 0.0 and not self._obstacles_changed:  # the committed goal runs min_goal_hold first
                     self._cv.wait(timeout=hold)
                     continue
@@ -199,8 +209,14 @@ class PlannerNode(Node):
         now, epoch, age = self._now(), self._epoch, sample.age(time.monotonic())
         measured = clip_measured(self.robot, sample.state)
         active = splice_or_measured(self._active, measured, now - age)
-        start, origin = tj.replan_start(active, measured, self.robot, now, self._p("replan_lead"))
+        # the splice lies far enough ahead to cover planning: replan_lead, or more when recent plans
+        # took longer (a joint-space plan takes 1-3 s; a splice planned late starts in the past and
+        # the sim refuses it, so the goal was lost)
+        lead = max(self._p("replan_lead"), _LEAD_FACTOR * max(self._planning_s, default=0.0))
+        start, origin = tj.replan_start(active, measured, self.robot, now, lead)
+        t_plan = time.monotonic()
         result = tj.plan_trajectory(self.robot, start, position, tangent, config, spheres, acceptance)
+        self._planning_s = (self._planning_s + [time.monotonic() - t_plan])[-_PLANNING_MEMORY:]
         values = {**tj.result_values(result), "state_stamp_s": sample.stamp_ns * 1e-9, "state_age_s": age,
                   "spliced": float(origin is not None)}
         with self._cv:
@@ -243,12 +259,27 @@ class PlannerNode(Node):
         From a standing start (``origin`` None) it begins ``replan_lead`` s from now, like a
         splice: a trajectory stamped "now" arrives late, and the sim, having passed its first
         points, would jump to a moving point in a few ms (its gate refuses that: ~100 rad/s²)."""
-        origin = self._now() + self._p("replan_lead") if origin is None else origin
-        stamp_ns = round(origin * 1e9)
+        send_at = self._now() + self._p("replan_lead")
+        origin = send_at if origin is None else origin
+        previous = self._active
         self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
+        self._splice_due = time.monotonic() + min(max(origin - self._now(), 0.0), _MAX_SPLICE_WAIT_S)
         self._policy.committed(time.monotonic())
-        self._trajectory_pub.publish(joint_trajectory_to_msg(
-            self.robot.joint_names, traj.times, traj.positions, traj.velocities, traj.accelerations, stamp_ns))
+        times, q, qd, qdd = traj.times, traj.positions, traj.velocities, traj.accelerations
+        start = origin
+        if previous is not None and origin > send_at + _PREFIX_DT:
+            # a splice further ahead than the delivery lead (a long plan): the sim replaces its
+            # trajectory on arrival (as ros2_controllers' JTC does), so the message carries the old
+            # motion up to the splice, sampled, and the new one after it
+            t_old = np.arange(send_at, origin - 0.5 * _PREFIX_DT, _PREFIX_DT)
+            old = [previous.state_at_time(t) for t in t_old]
+            times = np.concatenate((t_old - send_at, times + (origin - send_at)))
+            q = np.vstack([[s.q for s in old], q])
+            qd = np.vstack([[s.qd for s in old], qd])
+            qdd = np.vstack([[s.qdd for s in old], qdd])
+            start = send_at
+        stamp_ns = round(start * 1e9)
+        self._trajectory_pub.publish(joint_trajectory_to_msg(self.robot.joint_names, times, q, qd, qdd, stamp_ns))
         if plan is not None and plan.backbone is not None:
             polyline = tj.backbone_polyline(plan.backbone)
             self._backbone_pub.publish(path_to_msg(polyline, stamp_ns))

@@ -8,6 +8,7 @@ states the planner checked along each segment.
 from __future__ import annotations
 
 import math
+import time
 import subprocess
 import sys
 
@@ -239,3 +240,20 @@ def test_a_band_one_step_wide_cannot_be_stepped_over(robot, width, found):
     path, info = plan_joint_path(robot, rest, goal, valid, planning_time=1.0, seed=2)
     assert (path is not None) == found, info
     assert info.step == step
+
+
+def test_a_lift_is_reused_from_a_state_part_way_along_it(robot, checks):
+    """A goal that supersedes a running lift splices onto it: the rest of the kept lift is
+    reused from there (it ends in the air, starts exactly at the given state), and a state far
+    from any kept lift gets a lift of its own."""
+    from snake_head_planner.joint_space import lift_path
+
+    rest = rest_state(robot).q
+    step = motion_step(robot, default_moving_joints(robot), DEFAULT_RESOLUTION)
+    full = lift_path(robot, rest, checks, step, time.perf_counter() + 30.0)
+    assert full is not None and len(full) >= 3 and checks.air(full[-1])
+    mid = 0.5 * (full[1] + full[2])
+    rest_of = lift_path(robot, mid, checks, step, time.perf_counter() + 30.0)
+    assert rest_of is not None and np.array_equal(rest_of[0], mid)
+    assert len(rest_of) == len(full) - 1 and np.allclose(rest_of[1:], full[2:], atol=1e-12)
+    _assert_drags_nothing(robot, rest_of, step)

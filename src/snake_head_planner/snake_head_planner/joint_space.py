@@ -333,9 +333,9 @@ def _guarded(check: Callable[[JointVector], bool], calls: list[int]) -> Callable
     return guarded
 
 
-# lifts found so far, (start, path): the rest pose's, mostly. A start within _REUSE_TOL of a kept
-# one (a measured rest pose: the sim's joints sag by ~1e-5 rad) reuses its grid steps.
-_LIFT_CACHE: list[tuple[FloatArray, FloatArray]] = []
+# lifts found so far (K, 16): the rest pose's, mostly. A start within _REUSE_TOL of one (a measured
+# rest pose: the sim's joints sag by ~1e-5 rad; a state part-way along it) reuses its grid steps.
+_LIFT_CACHE: list[FloatArray] = []
 _LIFT_CACHE_SIZE = 16
 _REUSE_TOL = 0.01  # rad
 
@@ -356,9 +356,9 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
     a running lift).
     """
     q0 = np.asarray(q0, dtype=float)
-    for _, kept in _LIFT_CACHE:
+    for kept in _LIFT_CACHE:
         reused = _rest_of_lift(robot, kept, q0)
-        if reused is not None and _lift_edges_ok(robot, reused, checks.lift, step) and checks.air(reused[-1]):
+        if reused is not None and _first_bad_edge(robot, reused, checks.lift, step) is None and checks.air(reused[-1]):
             return reused
     moving = default_moving_joints(robot)
     pitch = np.array([j for j in moving if robot.joint_types[j] == "pitch"])
@@ -417,7 +417,7 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
         if bad is None:
             if len(_LIFT_CACHE) >= _LIFT_CACHE_SIZE:
                 _LIFT_CACHE.pop(0)
-            _LIFT_CACHE.append((q0.copy(), path))
+            _LIFT_CACHE.append(path)
             return path
         bad_edges.add((nodes[bad], nodes[bad + 1]))
     return None
@@ -454,9 +454,6 @@ def _first_bad_edge(robot: Robot, path: FloatArray, is_valid: Callable[[JointVec
             return i
     return None
 
-
-def _lift_edges_ok(robot: Robot, path: FloatArray, is_valid: Callable[[JointVector], bool], step: float) -> bool:
-    return _first_bad_edge(robot, path, is_valid, step) is None
 
 
 def plan_joint_motion(

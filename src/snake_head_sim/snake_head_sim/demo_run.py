@@ -18,6 +18,7 @@ from .demo import CHILDREN, HEAD_TOL_M, PLAN_TIMEOUT_S, SETTLE_NS, TRACKING_RMS_
 
 _TRAJECTORY_WAIT_S = 10.0  # wall s between an OK status and its trajectory at most
 _TRACK_SLACK_S = 60.0  # wall s added to a trajectory's own duration (at the requested RTF) while tracking
+_NO_STATE_RETRIES = 10  # a goal refused no_state is sent again, 0.5 s apart, this many times at most
 _LATCH_S = 1.0  # wall s to let a latched message reach subscribers that just matched
 
 
@@ -131,11 +132,17 @@ class DemoRun:
     def _waypoint(self, i: int, goal: Waypoint) -> dict:
         c, obs = self.client, self.client.obs
         n_traj, n_dmin, n_zmp = len(obs.trajectories), len(obs.dmin), len(obs.zmp_margin)
-        goal_id = c.send_goal(goal.position, goal.tangent)
+        for _attempt in range(_NO_STATE_RETRIES):
+            goal_id = c.send_goal(goal.position, goal.tangent)
+            self._wait(lambda: goal_id in obs.statuses, PLAN_TIMEOUT_S)
+            status = obs.statuses.get(goal_id)
+            # the planner's /joint_states may match the sim a little after its goal topic (DDS
+            # discovery): right after start-up a goal can be refused no_state; send it again
+            if status is None or status.values.get("reason_code") != "no_state":
+                break
+            self._wait(lambda: False, 0.5)
         record = {"name": goal.name, "goal": goal_id, "position": goal.position, "tangent": goal.tangent,
                   "status": None, "failure": ""}
-        self._wait(lambda: goal_id in obs.statuses, PLAN_TIMEOUT_S)
-        status = obs.statuses.get(goal_id)
         if status is None:
             record["failure"] = f"no plan status within {PLAN_TIMEOUT_S:g} s"
         else:

@@ -45,6 +45,7 @@ planner_node:
     # --- topics (read-only) ---
     goal_topic: "/snake_head/goal"
     joint_states_topic: "/joint_states"
+    base_pose_topic: "/snake_head/base_pose"   # link_1's measured frame; none = the modelled pose
     obstacles_topic: "/snake_head/obstacles"
     trajectory_topic: "/snake_head/joint_trajectory"
     plan_status_topic: "/snake_head/plan_status"

@@ -16,7 +16,9 @@ sim_node:
     max_steps_per_tick: 100         # steps simulated per executor turn at most (keeps callbacks flowing)
 
     # --- joint control (read-only) ---
-    pd_frequency: 12.0              # Hz, natural frequency of the joint-space PD loop
+    pd_frequency: 20.0              # Hz, natural frequency of the joint-space PD loop (12 Hz let the
+                                    # base yaw joints give 0.8 deg to the raised part's reaction and
+                                    # a link brush a sphere in the demo; 20 Hz: 0.46 deg, d_min > 0)
     pd_damping_ratio: 1.0           # 1, damping ratio of the PD loop
     pd_min_stiffness: 30.0          # N m/rad, diagonal floor of the PD stiffness matrix
     pd_integral_time: 0.5           # s, integral action tau_I += Kp e dt / T_i (<= 30 % of the effort
@@ -46,4 +48,5 @@ sim_node:
     min_obstacle_distance_topic: "/snake_head/min_obstacle_distance"
     clock_topic: "/clock"
     robot_markers_topic: "/snake_head/robot_markers"
+    base_pose_topic: "/snake_head/base_pose"     # link_1's measured frame, with each joint state
     sim_status_topic: "/snake_head/sim_status"   # physics watchdog trips (ERROR), latched

@@ -85,8 +85,26 @@ def _bag_messages(bag: Path, topic: str) -> list:
         return [(m.log_time, d) for _, _, m, d in reader.iter_decoded_messages(topics=[topic])]
 
 
-def _dmin_by_hand(robot, q, spheres) -> float:
-    pts = chain_points(robot, q)
+def _base_frames(bag: Path, stamps: list[int]) -> np.ndarray:
+    """(N, 4, 4) link_1 frames of /snake_head/base_pose at the joint-state ``stamps`` (scipy's
+    quaternion conversion, not the codec's)."""
+    from scipy.spatial.transform import Rotation
+
+    by_stamp = {}
+    for _, m in _bag_messages(bag, "/snake_head/base_pose"):
+        f = np.eye(4)
+        o, p = m.pose.orientation, m.pose.position
+        f[:3, :3] = Rotation.from_quat([o.x, o.y, o.z, o.w]).as_matrix()
+        f[:3, 3] = (p.x, p.y, p.z)
+        by_stamp[m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec] = f
+    assert sum(t in by_stamp for t in stamps) >= 0.9 * len(stamps)  # sent with every joint state
+    return np.array([by_stamp.get(t, np.full((4, 4), np.nan)) for t in stamps])
+
+
+def _dmin_by_hand(robot, q, base, spheres) -> float:
+    if np.isnan(base).any():
+        return np.inf
+    pts = chain_points(robot, q, base)
     best = np.inf
     for s in spheres:
         c = np.asarray(s.centre)
@@ -133,7 +151,8 @@ def test_reduced_demo_bag_and_report_match_a_recomputation(reduced):
     assert {"dmin.png", "stability.png", "stability_top.png", "tracking.png", "head_path.png"} <= set(summary["plots"])
     for name in summary["plots"]:
         assert (out / "report" / name).stat().st_size > 5000
-    by_hand = min(_dmin_by_hand(robot, qi, scenario.spheres) for qi in q[::3])
+    base = _base_frames(out / "bag", [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for _, m in joints])
+    by_hand = min(_dmin_by_hand(robot, qi, bi, scenario.spheres) for qi, bi in zip(q[::3], base[::3]))
     assert summary["d_min"]["min_m"] == pytest.approx(by_hand, abs=1e-3)  # the issue's 1 mm
     sim = [m.data for _, m in _bag_messages(out / "bag", "/snake_head/min_obstacle_distance")]
     assert summary["d_min"]["sim_min_m"] == pytest.approx(min(sim))

@@ -22,6 +22,7 @@ SPEC_TOPICS = {
     "OBSTACLES": "/snake_head/obstacles",
     "CLOCK": "/clock",
     "ROBOT_MARKERS": "/snake_head/robot_markers",  # issue 14: viewers without TF
+    "BASE_POSE": "/snake_head/base_pose",  # issue 14: the planner aims from where the base is
 }
 LATCHED = {"PLAN_STATUS", "BACKBONE", "PLAN_MARKERS", "OBSTACLES"}
 

@@ -23,6 +23,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import qos, topics  # noqa: E402
+from snake_head_msgs_py.geometry import base_pose_to_msg  # noqa: E402
 from snake_head_msgs_py.goal import goal_to_msg  # noqa: E402
 from snake_head_msgs_py.joint_state import joint_state_to_msg  # noqa: E402
 from snake_head_msgs_py.obstacles import Sphere, spheres_to_marker_array  # noqa: E402
@@ -74,6 +75,8 @@ class Harness:
         self.goal_pub = self.node.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
         self.joint_pub = self.node.create_publisher(JointState, topics.JOINT_STATES, qos.JOINT_STATES_QOS)
         self.obstacle_pub = self.node.create_publisher(MarkerArray, topics.OBSTACLES, qos.OBSTACLES_QOS)
+        self.base_pub = self.node.create_publisher(PoseStamped, topics.BASE_POSE, qos.BASE_POSE_QOS)
+        self.base_pose = None  # (4, 4) link_1 frame published with every joint state, once set
         self.trajectories: list[JointTrajectory] = []
         self.statuses: list = []
         self.paths: list[Path] = []
@@ -124,6 +127,8 @@ class Harness:
             self._joint_state = joint_state_to_msg(self.robot.joint_names, q, qd)
         if self._joint_state is not None:
             self.joint_pub.publish(self._joint_state)
+            if self.base_pose is not None:
+                self.base_pub.publish(base_pose_to_msg(self.base_pose))
 
     def send_goal(self, position, tangent, frame_id: str = "world") -> str:
         self._stamp += 1_000_000
@@ -241,6 +246,33 @@ def test_goal_from_the_joint_state_gives_a_checked_trajectory(harness, robot, st
     np.testing.assert_allclose(shown["backbone"][-1], GOAL_B[0], atol=1e-9)
     assert shown["links"].shape == (18, 3)
     assert np.linalg.norm(shown["links"][-1] - GOAL_B[0]) <= status.values["head_error_m"] + 1e-6
+
+
+def test_a_goal_is_aimed_from_the_measured_base_pose(harness, robot, start_q):
+    # issue 14: the base slips ~1 deg over the demo; the goal is in the world, not on the model
+    yaw = np.radians(2.0)
+    measured = np.eye(4)
+    measured[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+    measured[:2, 3] = (0.003, -0.002)
+    measured = measured @ robot.tail_frame
+    harness.base_pose = measured
+    harness.send_joint_state(start_q)
+    goal_id = harness.send_goal(*GOAL_B)
+    status = harness.status_for(goal_id)
+    assert status.level == "OK", status.message
+    assert "deg from its modelled pose" in status.message
+    assert status.values["base_yaw_rad"] == pytest.approx(-yaw, abs=1e-9)
+    assert harness.spin_until(lambda: harness.trajectories and harness.paths)
+    traj = _check_trajectory(robot, harness.trajectories[-1])
+    tip = chain_points(robot, traj.positions[-1], measured)[-1]  # the robot where it is
+    assert np.linalg.norm(tip - GOAL_B[0]) <= status.values["head_error_m"] + 1e-6
+    assert np.linalg.norm(_head_tip(robot, traj.positions[-1]) - GOAL_B[0]) > 5e-3  # the model's would miss
+    last = harness.paths[-1].poses[-1].pose.position  # the backbone is shown in the world
+    np.testing.assert_allclose([last.x, last.y, last.z], GOAL_B[0], atol=1e-9)
+    bad = measured.copy()
+    bad[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # on its side
+    harness.base_pose = bad
+    assert harness.spin_until(lambda: any("base pose refused" in s.message for s in harness.statuses))
 
 
 def test_without_joint_states_a_goal_is_refused_never_planned_from_rest(harness, robot):

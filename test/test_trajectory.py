@@ -328,9 +328,17 @@ def test_rate_limits_hold_between_the_check_samples(robot, result_b):
 
 def test_replan_start_after_the_end_uses_the_measured_state(robot, result_b):
     active = tj.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
-    measured = tj.MotionState.at_rest(result_b.trajectory.positions[-1] + 0.01)
-    state, origin = tj.replan_start(active, measured, robot, result_b.trajectory.duration - 0.1, 0.3)
-    assert state is measured and origin is None
+    q = result_b.trajectory.positions[-1] + 0.01
+    settling = tj.MotionState(q, np.full(16, 0.1), np.full(16, 2.0))  # the loop settling after a motion
+    state, origin = tj.replan_start(active, settling, robot, result_b.trajectory.duration - 0.1, 0.3)
+    assert origin is None
+    np.testing.assert_array_equal(state.q, q)  # at the measured positions, at rest: the hold reference's
+    np.testing.assert_array_equal(state.qd, 0.0)
+    np.testing.assert_array_equal(state.qdd, 0.0)
+    flung = tj.MotionState(q, np.full(16, 2.0 * robot.velocity_limit), np.zeros(16))
+    state, _ = tj.replan_start(None, flung, robot, 0.0, 0.3)
+    assert state is flung  # kept for plan_trajectory to refuse as too fast
+    assert tj.plan_trajectory(robot, state, *GOAL_B, CONFIG).reason_code == "bad_input"
     state, origin = tj.replan_start(None, None, robot, 0.0, 0.3)
     np.testing.assert_allclose(state.q, tj.rest_state(robot).q)
 

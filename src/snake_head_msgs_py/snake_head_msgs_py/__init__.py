@@ -9,7 +9,16 @@ viewers without TF).
 """
 
 from . import qos, topics
-from .geometry import path_from_msg, path_to_msg, point_from_msg, point_stamped, polygon_from_msg, polygon_stamped
+from .geometry import (
+    base_pose_from_msg,
+    base_pose_to_msg,
+    path_from_msg,
+    path_to_msg,
+    point_from_msg,
+    point_stamped,
+    polygon_from_msg,
+    polygon_stamped,
+)
 from .goal import goal_from_msg, goal_id_from_msg, goal_to_msg
 from .joint_state import joint_state_from_msg, joint_state_to_msg
 from .obstacles import (
@@ -38,6 +47,8 @@ __all__ = [
     "StabilityReport",
     "WORLD_FRAME",
     "apply_obstacle_markers",
+    "base_pose_from_msg",
+    "base_pose_to_msg",
     "clock_msg",
     "delete_sphere_marker",
     "duration_from_ns",

@@ -10,7 +10,8 @@ from geometry_msgs.msg import Point, Point32, PointStamped, Polygon, PolygonStam
 from nav_msgs.msg import Path
 
 from . import _checks
-from .goal import MIN_TANGENT_NORM, quaternion_from_x_axis, quaternion_msg
+from .goal import MIN_TANGENT_NORM, quaternion_from_x_axis, quaternion_msg, unit_quaternion_from_msg
+from .robot_markers import quaternions_from_matrices
 from .stamps import make_header
 from .topics import WORLD_FRAME
 from .types import FloatArray, Points, Vec3
@@ -127,3 +128,33 @@ def polygon_from_msg(msg: PolygonStamped, expected_frame: str | None = WORLD_FRA
     _checks.frame(msg.header.frame_id, expected_frame, "polygon")
     xyz = np.array([[p.x, p.y, p.z] for p in msg.polygon.points], dtype=np.float64).reshape(-1, 3)
     return _checks.float_array(xyz, "polygon vertices", (None, 3))
+
+
+def matrix_from_quaternion(q: object) -> FloatArray:
+    """(3, 3) rotation matrix of the unit quaternion ``q`` (x, y, z, w)."""
+    x, y, z, w = (float(c) for c in _checks.float_array(q, "quaternion", (4,)))
+    return np.array([
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+    ])
+
+
+def base_pose_to_msg(frame: object, stamp_ns: int = 0, frame_id: str = WORLD_FRAME) -> PoseStamped:
+    """Encode the measured pose of link_1's frame (``/snake_head/base_pose``): a (4, 4)
+    homogeneous transform, metres, in ``frame_id``."""
+    f = _checks.float_array(frame, "base frame", (4, 4))
+    q = quaternions_from_matrices(f[:3, :3])
+    pose = Pose(position=Point(x=float(f[0, 3]), y=float(f[1, 3]), z=float(f[2, 3])), orientation=quaternion_msg(q))
+    return PoseStamped(header=make_header(stamp_ns, frame_id), pose=pose)
+
+
+def base_pose_from_msg(msg: PoseStamped, expected_frame: str | None = WORLD_FRAME) -> FloatArray:
+    """Decode ``/snake_head/base_pose`` into a (4, 4) transform (a non-unit quaternion is
+    normalised). Raises ``ValueError`` for another frame, NaN/inf or a zero quaternion."""
+    _checks.frame(msg.header.frame_id, expected_frame, "base pose")
+    p = msg.pose.position
+    frame = np.eye(4)
+    frame[:3, 3] = _checks.float_array([p.x, p.y, p.z], "base position", (3,))
+    frame[:3, :3] = matrix_from_quaternion(unit_quaternion_from_msg(msg.pose.orientation, "base orientation"))
+    return frame

@@ -77,6 +77,7 @@ MIN_OBSTACLE_DISTANCE_QOS: Final[QoSProfile] = reliable_qos()
 OBSTACLES_QOS: Final[QoSProfile] = latched_qos()
 # a stream for viewers: reliable keep-last 10 like the other sim outputs (RViz and Foxglove match it)
 ROBOT_MARKERS_QOS: Final[QoSProfile] = reliable_qos()
+BASE_POSE_QOS: Final[QoSProfile] = reliable_qos()
 CLOCK_QOS: Final[QoSProfile] = clock_qos()
 
 QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
@@ -93,6 +94,7 @@ QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
         topics.MIN_OBSTACLE_DISTANCE: MIN_OBSTACLE_DISTANCE_QOS,
         topics.OBSTACLES: OBSTACLES_QOS,
         topics.ROBOT_MARKERS: ROBOT_MARKERS_QOS,
+        topics.BASE_POSE: BASE_POSE_QOS,
         topics.CLOCK: CLOCK_QOS,
     }
 )

@@ -34,6 +34,9 @@ MIN_OBSTACLE_DISTANCE: Final[str] = "/snake_head/min_obstacle_distance"
 OBSTACLES: Final[str] = "/snake_head/obstacles"
 ROBOT_MARKERS: Final[str] = "/snake_head/robot_markers"
 """The sim's link boxes (and ZMP, support polygon) for viewers without TF (issue 14)."""
+BASE_POSE: Final[str] = "/snake_head/base_pose"
+"""The measured pose of link_1's frame in ``world`` (the sim's ground truth; a real robot's localisation):
+the planner aims goals from where the base is (issue 14: the base slips ~1 deg over the demo)."""
 CLOCK: Final[str] = "/clock"
 
 TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
@@ -50,6 +53,7 @@ TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
         MIN_OBSTACLE_DISTANCE: Float64,
         OBSTACLES: MarkerArray,
         ROBOT_MARKERS: MarkerArray,
+        BASE_POSE: PoseStamped,
         CLOCK: Clock,
     }
 )

@@ -1,6 +1,8 @@
 """Planner node: head goals in, checked joint trajectories out (SPEC §4; the core is :mod:`.trajectory`).
 
-Subscribes the goal (PoseStamped), ``/joint_states`` and the obstacles (MarkerArray);
+Subscribes the goal (PoseStamped), ``/joint_states``, the measured base pose (PoseStamped of
+link_1's frame: goals and spheres are aimed from where the base is, :mod:`.base_pose`; the
+modelled pose until one arrives) and the obstacles (MarkerArray);
 publishes the JointTrajectory, the goal's backbone (Path), plan markers (control points,
 curve, links) and one plan status per goal (``hardware_id`` = goal id, ``values["outcome"]``
 = planned / refused / superseded / stopped). Planning runs on a worker thread so that the
@@ -27,7 +29,7 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from snake_head_msgs_py import qos
-from snake_head_msgs_py.geometry import path_to_msg
+from snake_head_msgs_py.geometry import base_pose_from_msg, path_to_msg
 from snake_head_msgs_py.goal import goal_from_msg, goal_id_from_msg
 from snake_head_msgs_py.joint_state import joint_state_from_msg
 from snake_head_msgs_py.obstacles import apply_obstacle_markers
@@ -40,6 +42,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from . import trajectory as tj
+from .base_pose import BaseOffset
 from .goal_policy import CommitPolicy
 from .kinematics import link_frames
 from .node_main import spin_node
@@ -79,11 +82,13 @@ class PlannerNode(Node):
         self._markers_pub = pub(MarkerArray, "plan_markers", qos.PLAN_MARKERS_QOS)
         self.create_subscription(PoseStamped, self._p("goal_topic"), self._on_goal, qos.GOAL_QOS)
         self.create_subscription(JointState, self._p("joint_states_topic"), self._on_joint_state, qos.JOINT_STATES_QOS)
+        self.create_subscription(PoseStamped, self._p("base_pose_topic"), self._on_base_pose, qos.BASE_POSE_QOS)
         self.create_subscription(MarkerArray, self._p("obstacles_topic"), self._on_obstacles, qos.OBSTACLES_QOS)
         self._cv = threading.Condition()
         self._pending = None  # (goal id, position, tangent) of the newest goal not yet planned
         self._obstacles_changed, self._bad_state, self._epoch = False, ("", -np.inf), 0
         self._running, self._active, self._spheres = True, None, {}
+        self._base, self._bad_base = None, ("", -np.inf)  # newest measured link_1 frame (4, 4), world
         self._planning_s: list[float] = []  # s, wall time of the last plans (the splice lead)
         self._splice_due = -np.inf  # steady-clock s when the last published motion's new part begins
         self._worker = threading.Thread(target=self._work, name="planner", daemon=True)
@@ -146,10 +151,27 @@ class PlannerNode(Node):
         if reset:
             self._new_time_base(reset)
 
+    def _on_base_pose(self, msg: PoseStamped) -> None:
+        try:
+            frame = base_pose_from_msg(msg)
+            BaseOffset.of_robot(self.robot, frame)  # refuses a base not lying on the ground
+        except ValueError as exc:
+            now = time.monotonic()
+            if str(exc) != self._bad_base[0] or now - self._bad_base[1] >= _LOG_THROTTLE_S:
+                self._bad_base = (str(exc), now)
+                self._status(ERROR, f"base pose refused: {exc}", "", _BAD_INPUT)
+            return
+        self._base = frame
+
+    def _offset(self) -> BaseOffset:
+        """World -> planning frame from the newest measured base pose (identity without one)."""
+        return BaseOffset.of_robot(self.robot, self._base)
+
     def _new_time_base(self, why: str) -> None:
         """A restarted sim or a clock jump: the running trajectory was timed on the old clock."""
         with self._cv:
             dropped, self._active, self._epoch = self._active, None, self._epoch + 1
+            self._base = None  # the restarted robot's own pose follows
             self._policy.released()
             self._splice_due = -np.inf
         if dropped is not None:
@@ -160,7 +182,7 @@ class PlannerNode(Node):
         try:
             spheres = apply_obstacle_markers(self._spheres, msg)
             last = self._state.last  # judged where the robot was last measured, like the sim
-            frames = None if last is None else link_frames(self.robot, last.state.q)
+            frames = None if last is None else link_frames(self.robot, last.state.q, self._base)
             verdict = self.acceptance.spheres_clear(frames, list(spheres.values()))
             if not verdict.ok:
                 raise ValueError(verdict.message)
@@ -197,7 +219,8 @@ class PlannerNode(Node):
 
     def _plan(self, goal_id: str, position, tangent, note: str = "planned", report_refusal: bool = True):
         """Plan and publish a goal from a fresh measured state; the result, None when not planned."""
-        config, acceptance, spheres = self.config, self.acceptance, list(self._spheres.values())
+        config, acceptance, offset = self.config, self.acceptance, self._offset()
+        spheres = offset.spheres(list(self._spheres.values()))  # all in the planning frame
         sample, why = self._state.fresh(time.monotonic())
         if sample is None:
             self._status(ERROR, f"refused ({ReasonCode.NO_STATE}): {why}", goal_id,
@@ -215,19 +238,21 @@ class PlannerNode(Node):
         lead = max(self._p("replan_lead"), _LEAD_FACTOR * max(self._planning_s, default=0.0))
         start, origin = tj.replan_start(active, measured, self.robot, now, lead)
         t_plan = time.monotonic()
-        result = tj.plan_trajectory(self.robot, start, position, tangent, config, spheres, acceptance)
+        result = tj.plan_trajectory(self.robot, start, offset.points(position), offset.vectors(tangent), config,
+                                    spheres, acceptance)
         self._planning_s = (self._planning_s + [time.monotonic() - t_plan])[-_PLANNING_MEMORY:]
         values = {**tj.result_values(result), "state_stamp_s": sample.stamp_ns * 1e-9, "state_age_s": age,
-                  "spliced": float(origin is not None)}
+                  "spliced": float(origin is not None), "base_shift_m": offset.shift, "base_yaw_rad": offset.yaw}
         with self._cv:
             if epoch != self._epoch:  # a new time base while planning: plan again from the new state
                 self._pending = self._pending or (goal_id, position, tangent)
                 self._cv.notify()
                 return None
         note = f"{note} from the joint state of {sample.stamp_ns * 1e-9:.3f} s ({age * 1e3:.0f} ms old)"
+        note += "" if offset.is_identity else f", {offset.describe()}"
         if result.ok:
             late = 0.0 if origin is None else max(self._now() - origin, 0.0)
-            self._publish(result.trajectory, result.goal_plan, goal_id, origin, position, tangent)
+            self._publish(result.trajectory, result.goal_plan, goal_id, origin, position, tangent, offset)
             traj = result.trajectory
             text = f"{note} ({result.motion}): {traj.duration:.2f} s through {traj.keyframes.shape[0] - 1} waypoints"
             text += f", spliced {late * 1e3:.0f} ms late" if late > 0.0 else ""
@@ -238,7 +263,8 @@ class PlannerNode(Node):
         return result
 
     def _recheck(self) -> None:
-        active, config, spheres = self._active, self.config, list(self._spheres.values())
+        active, config, offset = self._active, self.config, self._offset()
+        spheres = offset.spheres(list(self._spheres.values()))
         if not tj.needs_replan(self.acceptance, active, self._now(), spheres, config.avoidance):
             return
         result = self._plan(active.goal_id, active.position, active.tangent, "replanned for new obstacles", False)
@@ -253,8 +279,10 @@ class PlannerNode(Node):
                                 f"({result.reason_code}: {result.reason}){text}", active.goal_id,
                          {**tj.result_values(result), "outcome": "stopped"})
 
-    def _publish(self, traj: tj.Trajectory, plan, goal_id: str, origin, position, tangent) -> None:
-        """Send a trajectory (and the goal plan's backbone and markers, if given) and make it the active one.
+    def _publish(self, traj: tj.Trajectory, plan, goal_id: str, origin, position, tangent,
+                 offset: BaseOffset | None = None) -> None:
+        """Send a trajectory (and the goal plan's backbone and markers, if given, planned in the
+        frame of ``offset``, shown in the world) and make it the active one.
 
         From a standing start (``origin`` None) it begins ``replan_lead`` s from now, like a
         splice: a trajectory stamped "now" arrives late, and the sim, having passed its first
@@ -281,10 +309,11 @@ class PlannerNode(Node):
         stamp_ns = round(start * 1e9)
         self._trajectory_pub.publish(joint_trajectory_to_msg(self.robot.joint_names, times, q, qd, qdd, stamp_ns))
         if plan is not None and plan.backbone is not None:
-            polyline = tj.backbone_polyline(plan.backbone)
+            world = (offset or BaseOffset()).points_to_world
+            polyline = world(tj.backbone_polyline(plan.backbone))
             self._backbone_pub.publish(path_to_msg(polyline, stamp_ns))
-            self._markers_pub.publish(plan_markers_to_msg(plan.backbone.control_points, polyline, plan.link_points,
-                                                          stamp_ns))
+            self._markers_pub.publish(plan_markers_to_msg(world(plan.backbone.control_points), polyline,
+                                                          world(plan.link_points), stamp_ns))
 
     def destroy_node(self) -> None:
         with self._cv:

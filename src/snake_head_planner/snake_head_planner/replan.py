@@ -24,6 +24,11 @@ from .timing import MIN_SEGMENT, MotionState, Trajectory, sample_output, time_fo
 from .types import FloatArray, Vec3
 
 
+# A start state faster than this many times the velocity limit is refused (a flung robot,
+# issue 13), never smoothed over.
+START_SPEED_FACTOR = 1.5
+
+
 def rest_state(robot: Robot) -> MotionState:
     """The rest configuration of ``config/robot.yaml`` at rest."""
     return MotionState.at_rest(rest_joint_positions(robot))
@@ -55,13 +60,22 @@ def replan_start(
 
     While the active trajectory still moves at ``now + lead`` s the new one starts there, on
     it (position, velocity and acceleration continuous), and must begin at that clock time.
-    Otherwise it starts from the measured state (the rest configuration when none has
-    arrived) whenever it is sent (None). ``lead`` must cover planning and delivery.
+    Otherwise it starts whenever it is sent (None), at rest at the measured positions (the
+    rest configuration when none has arrived): the robot then holds a reference at rest, and
+    the measured velocity is its loop settling (0.1 rad/s seen on a base joint 0.3 s after a
+    motion ended), not a motion anyone commanded; carried into the new trajectory it sank a
+    resting link 0.13-0.16 mm into the ground within 0.1 s and the demo's goals were refused.
+    A measured speed above ``START_SPEED_FACTOR`` x the limit is kept, for the planner to
+    refuse (a flung robot). ``lead`` must cover planning and delivery.
     """
     switch = now + lead
     if active is not None and switch < active.end:
         return active.state_at_time(switch), switch
-    return (measured if measured is not None else rest_state(robot)), None
+    if measured is None:
+        return rest_state(robot), None
+    if np.abs(measured.qd).max() > START_SPEED_FACTOR * robot.velocity_limit:
+        return measured, None
+    return MotionState.at_rest(measured.q), None
 
 
 def remaining_clearance(acceptance: Acceptance, active: ActiveTrajectory, now: float, spheres: FloatArray,

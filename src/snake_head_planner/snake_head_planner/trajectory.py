@@ -44,6 +44,7 @@ from .modified import ModifiedOptions
 from .plan import Plan, PlanOptions
 from .reasons import ReasonCode, Refusal
 from .replan import (  # noqa: F401 - replanning while moving, re-exported
+    START_SPEED_FACTOR,
     ActiveTrajectory,
     check_stop,
     needs_replan,
@@ -56,9 +57,6 @@ from .robot import Robot
 from .timing import ZMP_OVERSAMPLE, MotionState, Timed, Trajectory, sample_output, time_for_zmp  # noqa: F401
 from .types import FloatArray, Points
 
-# A start state faster than this many times the robot's hardware velocity limit is not a
-# state the robot can be in: refused as bad input rather than planned from.
-_START_SPEED_FACTOR = 1.5
 HEAD_PATH, JOINT_SPACE = "head_path", "joint_space"  # the two motions of a trajectory
 # Refusals of the head path that a joint-space path may avoid (a bad goal or timing does not go away)
 _JOINT_SPACE_CODES = (ReasonCode.UNSTABLE, ReasonCode.GROUND, ReasonCode.SELF_COLLISION, ReasonCode.OBSTACLE)
@@ -288,11 +286,11 @@ def _bad_start(robot: Robot, start: MotionState) -> str:
         value = np.asarray(getattr(start, name), dtype=float)
         if value.shape != (robot.n_joints,) or not np.all(np.isfinite(value)):
             return f"start state {name} must be {robot.n_joints} finite numbers"
-    fast = np.abs(start.qd) > _START_SPEED_FACTOR * robot.velocity_limit
+    fast = np.abs(start.qd) > START_SPEED_FACTOR * robot.velocity_limit
     if np.any(fast):
         j = int(np.argmax(np.abs(start.qd)))
         return (f"start state too fast: {robot.joint_names[j]} at {start.qd[j]:.3g} rad/s, above "
-                f"{_START_SPEED_FACTOR} x the robot's {robot.velocity_limit:.3g} rad/s limit")
+                f"{START_SPEED_FACTOR} x the robot's {robot.velocity_limit:.3g} rad/s limit")
     return ""
 
 

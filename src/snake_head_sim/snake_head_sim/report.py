@@ -127,10 +127,11 @@ def _plan_statuses(run: rd.RunData) -> list[dict]:
 
 def summarize(run: rd.RunData, robot: Robot) -> tuple[dict, dict]:
     """(summary, arrays for the plots) of one run; lengths m, times s (sim), angles deg."""
-    ds = rd.clearances(robot, run.js_q, run.spheres)
+    base = run.js_base if run.js_base.shape[0] == run.js_q.shape[0] else None
+    ds = rd.clearances(robot, run.js_q, run.spheres, base=base)
     first = rd.first_command_index(run)
     error = (run.js_q - rd.commanded_positions(run, robot))[first:] if run.trajectories else np.zeros((0, 16))
-    chains = rd.chain_points(robot, run.js_q) if run.js_q.shape[0] else np.zeros((0, robot.n_links + 1, 3))
+    chains = rd.chain_points(robot, run.js_q, base) if run.js_q.shape[0] else np.zeros((0, robot.n_links + 1, 3))
     head = chains[:, -1] if chains.shape[0] else np.zeros((0, 3))
     summary = {
         "topics": dict(sorted(run.counts.items())),
@@ -138,6 +139,8 @@ def summarize(run: rd.RunData, robot: Robot) -> tuple[dict, dict]:
         "undecodable_messages": run.skipped,
         "undecodable_first_error": run.first_error,
         "duration_s": float((run.js_t[-1] - run.js_t[0]) / rd.NS_PER_S) if run.js_t.size else None,
+        "base_pose": (f"measured (/snake_head/base_pose) for {run.base_measured} of {run.js_q.shape[0]} joint states"
+                      if run.base_measured else "modelled (no /snake_head/base_pose in the bag)"),
         "spheres": [{"id": s.id, "centre": list(s.centre), "radius": s.radius} for s in run.spheres],
         "d_min": dmin_summary(run, robot, ds),
         "stability": stability_summary(run),

@@ -7,8 +7,9 @@ messages' own stamps; messages without a stamp (``Float64``, ``MarkerArray`` edi
 as received) get the sim time at their bag log time, interpolated from the joint states' (log
 time, header stamp) pairs (identity when the bag has no joint states).
 
-Recomputed from the recorded joint states (world frame, the robot's nominal tail frame as base,
-as the planner assumes):
+Recomputed from the recorded joint states, with the chain placed at the recorded base pose
+(``/snake_head/base_pose``, link_1's measured frame, published with each joint state; the robot's
+modelled tail frame for a joint state without one, e.g. a bag from an older sim):
 
 * d_min per sphere: Algorithm 1's ``ds = |c − p| − r − R − l_t`` of the link envelope
   (``avoidance.link_clearances``), min over links;
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from snake_head_msgs_py import topics
+from snake_head_msgs_py.geometry import base_pose_from_msg
 from snake_head_msgs_py.joint_state import joint_state_from_msg
 from snake_head_msgs_py.obstacles import apply_obstacle_markers
 from snake_head_msgs_py.stability import StabilityReport, stability_from_msg
@@ -46,6 +48,8 @@ REPORT_TOPICS = {
     "min_obstacle_distance": topics.MIN_OBSTACLE_DISTANCE,
     "plan_status": topics.PLAN_STATUS,
 }
+# Read when present: without it the chain is placed at the modelled base pose.
+BASE_POSE_TOPIC = topics.BASE_POSE
 _LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 
 
@@ -57,6 +61,10 @@ class RunData:
         counts: messages per topic in the bag (all topics).
         js_t: (N,) joint-state stamps; js_q: (N, J) positions in the robot's joint order.
         js_log: (N,) their bag log times.
+        js_base: (N, 4, 4) link_1's frame at each joint state: the newest base pose stamped at
+            or before it (the sim sends one with each joint state; the last joint state of a bag
+            may have lost its pair), the modelled one before the first; base_measured: how many
+            joint states had a base pose of their own stamp.
         trajectories: (sim receive time ns, decoded trajectory) in bag order.
         stability: decoded stability reports in stamp order.
         spheres: the last obstacle set of the bag, as core spheres.
@@ -70,6 +78,8 @@ class RunData:
     js_t: np.ndarray
     js_q: np.ndarray
     js_log: np.ndarray
+    js_base: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
+    base_measured: int = 0
     trajectories: list = field(default_factory=list)
     stability: list[StabilityReport] = field(default_factory=list)
     spheres: tuple = ()
@@ -107,6 +117,15 @@ def _plan_status(msg) -> dict:
             "values": values}
 
 
+def _base_at(bases: dict[int, np.ndarray], stamps: list[int], modelled: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) the newest of ``bases`` (stamp ns -> frame) at or before each stamp; ``modelled`` before any."""
+    if not bases:
+        return np.broadcast_to(modelled, (len(stamps), 4, 4)).copy()
+    keys = np.array(sorted(bases), dtype=np.int64)
+    frames = np.concatenate(([modelled], [bases[k] for k in keys]))
+    return frames[np.searchsorted(keys, np.asarray(stamps, dtype=np.int64), side="right")]
+
+
 def read_run(path: str | Path, robot: Robot) -> RunData:
     """Decode the report topics of the rosbag2 bag (directory, or a bare ``.mcap``) at ``path``.
 
@@ -117,12 +136,13 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
     from rosbags.typesys import Stores, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
-    wanted = set(REPORT_TOPICS.values())
+    wanted = set(REPORT_TOPICS.values()) | {BASE_POSE_TOPIC}
     counts: dict[str, int] = {}
     skipped: dict[str, int] = {}
     first_error: dict[str, str] = {}
     js: list[tuple[int, int, np.ndarray]] = []
     raw_trajectories, reports, dmin, statuses = [], [], [], []
+    bases: dict[int, np.ndarray] = {}  # stamp ns -> link_1 frame
     obstacles: dict = {}
     try:
         with Reader(Path(path)) as reader:
@@ -145,17 +165,22 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
                         dmin.append((log_ns, float(msg.data)))
                     elif conn.topic == topics.PLAN_STATUS:
                         statuses.append(_plan_status(msg))
+                    elif conn.topic == BASE_POSE_TOPIC:
+                        bases[_ts(msg.header.stamp)] = base_pose_from_msg(msg)
                 except (ValueError, KeyError, TypeError) as exc:  # a bad message is counted, not fatal
                     skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
                     first_error.setdefault(conn.topic, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     except Exception as exc:  # rosbags raises its own ReaderError, OSError, KeyError ...
         raise ValueError(f"cannot read bag {path}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
     js.sort(key=lambda e: e[0])
+    js_base = _base_at(bases, [e[0] for e in js], robot.tail_frame)
     run = RunData(
         counts=counts,
         js_t=np.array([e[0] for e in js], dtype=np.int64),
         js_q=np.array([e[2] for e in js], dtype=float).reshape(-1, robot.n_joints),
         js_log=np.array([e[1] for e in js], dtype=np.int64),
+        js_base=js_base,
+        base_measured=sum(e[0] in bases for e in js),
         stability=sorted(reports, key=lambda r: r.stamp_ns),
         spheres=to_spheres(sorted(obstacles.values(), key=lambda s: s.id)),
         statuses=statuses,
@@ -169,18 +194,20 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
     return run
 
 
-def clearances(robot: Robot, q: np.ndarray, spheres, tolerance: float = TOLERANCE_LENGTH) -> np.ndarray:
+def clearances(robot: Robot, q: np.ndarray, spheres, tolerance: float = TOLERANCE_LENGTH,
+               base: np.ndarray | None = None) -> np.ndarray:
     """(N, M, L) link-envelope clearances ds (m, < 0: overlap) of joint states ``q`` (N, J) to the
-    spheres, Algorithm 1 (``avoidance.link_clearances``), the links at the robot's nominal base."""
+    spheres, Algorithm 1 (``avoidance.link_clearances``), link_1 at ``base`` ((N, 4, 4); None:
+    the modelled tail frame)."""
     spheres = sphere_array(spheres)
     if q.shape[0] == 0 or spheres.shape[0] == 0:
         return np.zeros((q.shape[0], spheres.shape[0], robot.n_links))
-    return link_clearances(robot, link_frames(robot, q), spheres, tolerance).ds
+    return link_clearances(robot, link_frames(robot, q, base), spheres, tolerance).ds
 
 
-def chain_points(robot: Robot, q: np.ndarray) -> np.ndarray:
-    """(N, 18, 3) tail, joints and head tip of joint states ``q`` (N, J), m."""
-    return chain_points_from_frames(robot, link_frames(robot, q))
+def chain_points(robot: Robot, q: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+    """(N, 18, 3) tail, joints and head tip of joint states ``q`` (N, J), m, link_1 at ``base``."""
+    return chain_points_from_frames(robot, link_frames(robot, q, base))
 
 
 def commanded_positions(run: RunData, robot: Robot) -> np.ndarray:

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, PolygonStamped
+from geometry_msgs.msg import PointStamped, PolygonStamped, PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -26,7 +26,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, clock_msg, joint_state_to_msg
+from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, base_pose_to_msg, clock_msg, joint_state_to_msg
 from snake_head_msgs_py import joint_trajectory_from_msg, parameter_default, parameter_descriptor, point_stamped
 from snake_head_msgs_py import polygon_stamped, qos, robot_markers_to_msg, stability_to_msg
 from snake_head_planner.node_main import spin_node
@@ -76,6 +76,7 @@ class SimNode(Node):
         self._pub_distance = self.create_publisher(Float64, names["min_obstacle_distance"], qos.MIN_OBSTACLE_DISTANCE_QOS)
         self._pub_clock = self.create_publisher(Clock, names["clock"], qos.CLOCK_QOS)
         self._pub_markers = self.create_publisher(MarkerArray, names["robot_markers"], qos.ROBOT_MARKERS_QOS)
+        self._pub_base = self.create_publisher(PoseStamped, names["base_pose"], qos.BASE_POSE_QOS)
         self._last_stability: StabilitySample | None = None
         self._pub_status = self.create_publisher(DiagnosticStatus, names["sim_status"], qos.PLAN_STATUS_QOS)
         self.create_subscription(JointTrajectory, names["joint_trajectory"], self._on_trajectory, qos.JOINT_TRAJECTORY_QOS)
@@ -175,16 +176,17 @@ class SimNode(Node):
         if steps % cfg.clock_every == 0:
             self._clock_stamps.append(stamp)
         if steps % cfg.joint_state_every == 0:
-            self._joint_samples.append((stamp, sim.joint_states()))
+            self._joint_samples.append((stamp, sim.joint_states(), sim.world.base_frame()))
         if self._spheres and steps % cfg.obstacle_distance_every == 0:
             self._distance_snapshots.append(sim.link_snapshot())
 
     def _publish_captured(self) -> None:
         """Send the readings of the last tick, /clock last: every message stamped up to a clock
         value has been sent when that clock value is."""
-        for stamp, js in self._joint_samples:
+        for stamp, js, base in self._joint_samples:
             msg = joint_state_to_msg(self._robot.joint_names, js.positions, js.velocities, js.efforts, stamp)
             self._pub_joints.publish(msg)
+            self._pub_base.publish(base_pose_to_msg(base, stamp, self._cfg.frame_id))
         # A free fall (Mg + dP_z/dt ~ 0) or a blown-up simulation has no ZMP: say so and go on
         # stepping rather than let the exception end the node.
         try:

@@ -326,6 +326,29 @@ def test_rate_limits_hold_between_the_check_samples(robot, result_b):
     assert np.abs(result.trajectory.spline(t, 2)).max() <= CONFIG.acceleration_limit * (1 + RATE_TOL)
 
 
+def test_a_far_splice_message_carries_the_old_motion_up_to_it(robot, result_b):
+    from snake_head_planner.replan import PREFIX_DT, outgoing, splice_lead
+
+    old = tj.ActiveTrajectory(10.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    new = result_b.trajectory
+    near = outgoing(new, 12.0, 12.0 - 0.01, old)  # within one prefix step: the new motion alone
+    assert near.start == 12.0 and near.times is new.times
+    send_at, origin = 10.4, 11.3  # a plan that took longer than the delivery lead
+    far = outgoing(new, origin, send_at, old)
+    assert far.start == send_at
+    n_old = far.times.size - new.times.size
+    assert n_old == round((origin - send_at) / PREFIX_DT)
+    np.testing.assert_allclose(far.times[:n_old], np.arange(n_old) * PREFIX_DT, atol=1e-12)
+    np.testing.assert_allclose(far.times[n_old:], new.times + (origin - send_at), atol=1e-12)
+    assert np.all(np.diff(far.times) > 0.0)
+    for k in (0, n_old - 1):  # the old motion where the receiver would be at those clock times
+        ref = result_b.trajectory.state_at(send_at + far.times[k] - 10.0)
+        np.testing.assert_allclose(far.q[k], ref.q, atol=1e-12)
+        np.testing.assert_allclose(far.qd[k], ref.qd, atol=1e-12)
+    np.testing.assert_array_equal(far.q[n_old:], new.positions)
+    assert splice_lead(0.3, []) == 0.3 and splice_lead(0.3, [0.1, 2.0, 0.5]) == pytest.approx(3.0)
+
+
 def test_replan_start_after_the_end_uses_the_measured_state(robot, result_b):
     active = tj.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
     q = result_b.trajectory.positions[-1] + 0.01

@@ -49,12 +49,11 @@ from .node_main import spin_node
 from .params import NODE_NAME, PARAMETERS, load_defaults
 from .reasons import ReasonCode
 from .robot import load_robot
+from .replan import outgoing, splice_lead
 from .robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
-_LEAD_FACTOR = 1.5  # a splice lies this many times the longest recent planning time ahead, at least
-_PLANNING_MEMORY = 5  # plans remembered for it
-_PREFIX_DT = 0.05  # s, spacing of the old motion's points sent ahead of a far splice
+_PLANNING_MEMORY = 5  # plans remembered for the splice lead (replan.splice_lead)
 _MAX_SPLICE_WAIT_S = 10.0  # s, at most this long waiting for a published splice point to pass
 _LOG_THROTTLE_S = 1.0  # s, repeated warnings (superseded goals, bad joint states) at most this often
 
@@ -86,9 +85,10 @@ class PlannerNode(Node):
         self.create_subscription(MarkerArray, self._p("obstacles_topic"), self._on_obstacles, qos.OBSTACLES_QOS)
         self._cv = threading.Condition()
         self._pending = None  # (goal id, position, tangent) of the newest goal not yet planned
-        self._obstacles_changed, self._bad_state, self._epoch = False, ("", -np.inf), 0
+        self._obstacles_changed, self._epoch = False, 0
+        self._refused: dict[str, tuple[str, float]] = {}  # stream -> (last fault, steady s reported)
         self._running, self._active, self._spheres = True, None, {}
-        self._base, self._bad_base = None, ("", -np.inf)  # newest measured link_1 frame (4, 4), world
+        self._base = None  # newest measured link_1 frame (4, 4), world
         self._planning_s: list[float] = []  # s, wall time of the last plans (the splice lead)
         self._splice_due = -np.inf  # steady-clock s when the last published motion's new part begins
         self._worker = threading.Thread(target=self._work, name="planner", daemon=True)
@@ -140,10 +140,7 @@ class PlannerNode(Node):
         try:
             q, qd = joint_state_from_msg(msg, self.robot.joint_names)
         except ValueError as exc:
-            now = time.monotonic()  # the same fault at most once a second, whatever good states come between
-            if str(exc) != self._bad_state[0] or now - self._bad_state[1] >= _LOG_THROTTLE_S:
-                self._bad_state = (str(exc), now)
-                self._status(ERROR, f"joint states refused: {exc}", "", _BAD_INPUT)
+            self._refuse_stream("joint states", exc)
             return
         state = tj.MotionState(q, np.zeros_like(q) if qd is None else qd, np.zeros_like(q))
         sequence = None if info is None else info.get("publication_sequence_number")
@@ -156,12 +153,17 @@ class PlannerNode(Node):
             frame = base_pose_from_msg(msg)
             BaseOffset.of_robot(self.robot, frame)  # refuses a base not lying on the ground
         except ValueError as exc:
-            now = time.monotonic()
-            if str(exc) != self._bad_base[0] or now - self._bad_base[1] >= _LOG_THROTTLE_S:
-                self._bad_base = (str(exc), now)
-                self._status(ERROR, f"base pose refused: {exc}", "", _BAD_INPUT)
+            self._refuse_stream("base pose", exc)
             return
         self._base = frame
+
+    def _refuse_stream(self, stream: str, exc: ValueError) -> None:
+        """ERROR status for a bad message of a stream: the same fault at most once a second,
+        whatever good messages come between."""
+        now, (last, when) = time.monotonic(), self._refused.get(stream, ("", -np.inf))
+        if str(exc) != last or now - when >= _LOG_THROTTLE_S:
+            self._refused[stream] = (str(exc), now)
+            self._status(ERROR, f"{stream} refused: {exc}", "", _BAD_INPUT)
 
     def _offset(self) -> BaseOffset:
         """World -> planning frame from the newest measured base pose (identity without one)."""
@@ -232,10 +234,7 @@ class PlannerNode(Node):
         now, epoch, age = self._now(), self._epoch, sample.age(time.monotonic())
         measured = clip_measured(self.robot, sample.state)
         active = splice_or_measured(self._active, measured, now - age)
-        # the splice lies far enough ahead to cover planning: replan_lead, or more when recent plans
-        # took longer (a joint-space plan takes 1-3 s; a splice planned late starts in the past and
-        # the sim refuses it, so the goal was lost)
-        lead = max(self._p("replan_lead"), _LEAD_FACTOR * max(self._planning_s, default=0.0))
+        lead = splice_lead(self._p("replan_lead"), self._planning_s)  # covers the planning
         start, origin = tj.replan_start(active, measured, self.robot, now, lead)
         t_plan = time.monotonic()
         result = tj.plan_trajectory(self.robot, start, offset.points(position), offset.vectors(tangent), config,
@@ -293,21 +292,10 @@ class PlannerNode(Node):
         self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
         self._splice_due = time.monotonic() + min(max(origin - self._now(), 0.0), _MAX_SPLICE_WAIT_S)
         self._policy.committed(time.monotonic())
-        times, q, qd, qdd = traj.times, traj.positions, traj.velocities, traj.accelerations
-        start = origin
-        if previous is not None and origin > send_at + _PREFIX_DT:
-            # a splice further ahead than the delivery lead (a long plan): the sim replaces its
-            # trajectory on arrival (as ros2_controllers' JTC does), so the message carries the old
-            # motion up to the splice, sampled, and the new one after it
-            t_old = np.arange(send_at, origin - 0.5 * _PREFIX_DT, _PREFIX_DT)
-            old = [previous.state_at_time(t) for t in t_old]
-            times = np.concatenate((t_old - send_at, times + (origin - send_at)))
-            q = np.vstack([[s.q for s in old], q])
-            qd = np.vstack([[s.qd for s in old], qd])
-            qdd = np.vstack([[s.qdd for s in old], qdd])
-            start = send_at
-        stamp_ns = round(start * 1e9)
-        self._trajectory_pub.publish(joint_trajectory_to_msg(self.robot.joint_names, times, q, qd, qdd, stamp_ns))
+        out = outgoing(traj, origin, send_at, previous)  # a far splice carries the old motion up to it
+        stamp_ns = round(out.start * 1e9)
+        self._trajectory_pub.publish(joint_trajectory_to_msg(self.robot.joint_names, out.times, out.q, out.qd,
+                                                             out.qdd, stamp_ns))
         if plan is not None and plan.backbone is not None:
             world = (offset or BaseOffset()).points_to_world
             polyline = world(tj.backbone_polyline(plan.backbone))

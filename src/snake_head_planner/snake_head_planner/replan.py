@@ -12,6 +12,7 @@ Units: rad, rad/s, rad/s², seconds (clock times on the planner's clock), metres
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,6 +77,52 @@ def replan_start(
     if np.abs(measured.qd).max() > START_SPEED_FACTOR * robot.velocity_limit:
         return measured, None
     return MotionState.at_rest(measured.q), None
+
+
+# A splice lies this many times the longest recent planning time ahead, at least (a splice
+# planned later than its start is refused by the sim and the goal lost).
+LEAD_FACTOR = 1.5
+PREFIX_DT = 0.05  # s, spacing of the old motion's points sent ahead of a far splice
+
+
+def splice_lead(replan_lead: float, planning_times: Sequence[float]) -> float:
+    """s ahead of now that a new goal splices onto the running trajectory: ``replan_lead``, or
+    :data:`LEAD_FACTOR` x the longest recent planning time when plans took longer (a
+    joint-space plan takes 1-3 s)."""
+    return max(replan_lead, LEAD_FACTOR * max(planning_times, default=0.0))
+
+
+@dataclass(frozen=True)
+class Outgoing:
+    """The points of a trajectory message: ``start`` (clock s of time_from_start 0), ``times``
+    (N,) s from it, ``q``, ``qd``, ``qdd`` (N, 16)."""
+
+    start: float
+    times: FloatArray
+    q: FloatArray
+    qd: FloatArray
+    qdd: FloatArray
+
+
+def outgoing(traj: Trajectory, origin: float, send_at: float, previous: ActiveTrajectory | None,
+             dt: float = PREFIX_DT) -> Outgoing:
+    """The message for ``traj`` starting at clock time ``origin``, sent to arrive by ``send_at``.
+
+    A receiver replaces its trajectory on arrival (as ros2_controllers' JTC does), so a splice
+    further ahead than ``send_at`` + ``dt`` (a long plan) carries the old motion (``previous``)
+    up to it, sampled every ``dt`` s from ``send_at``, and the new one after it; otherwise the
+    message is ``traj`` itself from ``origin``.
+    """
+    times, q, qd, qdd = traj.times, traj.positions, traj.velocities, traj.accelerations
+    if previous is None or origin <= send_at + dt:
+        return Outgoing(origin, times, q, qd, qdd)
+    t_old = np.arange(send_at, origin - 0.5 * dt, dt)
+    old = [previous.state_at_time(t) for t in t_old]
+    return Outgoing(
+        send_at, np.concatenate((t_old - send_at, times + (origin - send_at))),
+        np.vstack([[s.q for s in old], q]), np.vstack([[s.qd for s in old], qd]),
+        np.vstack([[s.qdd for s in old], qdd]),
+    )
 
 
 def remaining_clearance(acceptance: Acceptance, active: ActiveTrajectory, now: float, spheres: FloatArray,

@@ -107,6 +107,27 @@ def test_condition_sets_match_independent_checks(robot):
     assert 0 < checks.valid_paper.sum() < disc.q.shape[0]
 
 
+def test_project_margins_equal_support_margins_bit_for_bit(robot):
+    from snake_head_planner.stability import support_margins
+
+    goals, tangents = ws.curve_goals(robot, N0, 20, np.arange(0, 4000, 3))
+    lam, status = bb.solve_lambdas(robot, goals, tangents)
+    ok = status == bb.SOLVED
+    frames = bb.discretize_batch(robot, bb.upper_control_points(robot, goals[ok], tangents[ok], lam[ok])).frames
+    com = centre_of_mass(robot, frames)[:, :2]
+    rng = np.random.default_rng(1)
+    for xy in (com, com + rng.normal(scale=0.05, size=com.shape)):
+        np.testing.assert_array_equal(ws.project_margins(robot, frames, xy), support_margins(robot, frames, xy))
+    # uncertain hulls go to support_polygon: an upper joint put on the ground exactly on the line
+    # of a base hull edge, and another 1e-12 m off a base corner
+    pts_frames = frames[:3].copy()
+    corner = pts_frames[0, 0, :3, 3]
+    pts_frames[1, -1, :3, 3] = [corner[0] + 1e-12, corner[1], 0.0]
+    pts_frames[2, -1, :3, 3] = [corner[0], corner[1] - 0.3, 0.0]
+    np.testing.assert_array_equal(ws.project_margins(robot, pts_frames, com[:3]),
+                                  support_margins(robot, pts_frames, com[:3]))
+
+
 def test_hull_volume_of_known_point_sets():
     rng = np.random.default_rng(0)
     cube = np.array([[x, y, z] for x in (0, 2) for y in (0, 2) for z in (0, 2)], float)

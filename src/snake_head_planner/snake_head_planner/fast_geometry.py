@@ -93,3 +93,43 @@ def separating_gaps(rot: FloatArray, centres: FloatArray, half: FloatArray, a: F
     ok = sin2 > _PARALLEL_TOL
     gap_x = np.where(ok, (centre_sep - reach) / np.sqrt(np.where(ok, sin2, 1.0)), -np.inf)
     return np.maximum(np.maximum(gap_a.max(axis=1), gap_b.max(axis=1)), gap_x.reshape(len(a), 9).max(axis=1))
+
+
+def certified_hull_edges(points: FloatArray, present: FloatArray, tol: float) -> tuple[FloatArray, FloatArray]:
+    """Convex hulls of many small 2-D point sets at once, with a certificate.
+
+    Args:
+        points: (M, P, 2) points, m; present: (M, P) bool, which of them belong to each set;
+        tol: m, the clearance asked of every hull edge.
+
+    Returns:
+        edges (M, P, P) bool: i -> j is a counter-clockwise hull edge of set m, and certain
+        (M,) bool: every other point of the set lies more than ``tol`` to the left of every
+        edge's line, or on it to rounding (within one ulp of the coordinates, far below Qhull's
+        own rounding bound) and inside the edge by more than ``tol``; and the edges close one
+        polygon of >= 3 vertices with a thick area. No near-collinear vertex, duplicate or
+        point near the boundary: Qhull returns exactly these vertices (collinear points on an
+        edge are no vertices there either). Sets not certain are left to such code.
+    """
+    d = points[:, None, :, :] - points[:, :, None, :]  # d[m, i, j] = p_j - p_i
+    # cross[m, i, j, k] > 0: k strictly left of i -> j; along: (p_k - p_i) . (p_j - p_i)
+    cross = d[:, :, :, None, 0] * d[:, :, None, :, 1] - d[:, :, :, None, 1] * d[:, :, None, :, 0]
+    along = d[:, :, :, None, 0] * d[:, :, None, :, 0] + d[:, :, :, None, 1] * d[:, :, None, :, 1]
+    length = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)[..., None]  # (M, P, P, 1)
+    scale = np.abs(np.where(present[..., None], points, 0.0)).max(axis=(1, 2))[:, None, None, None]
+    on_line = (np.abs(cross) <= np.finfo(float).eps * scale * length) & (along > tol * length) & (
+        along < length * (length - tol))
+    p = points.shape[1]
+    eye = np.eye(p, dtype=bool)
+    skip = ~present[:, None, None, :] | eye[None, :, None, :] | eye[None, None, :, :]
+    clear = np.all((cross > tol * length) | on_line | skip, axis=-1)
+    edges = clear & present[:, :, None] & present[:, None, :] & ~eye
+    out_deg, in_deg = edges.sum(axis=2), edges.sum(axis=1)
+    n_edges = out_deg.sum(axis=1)
+    closed = np.all(out_deg == in_deg, axis=1) & (n_edges >= 3)
+    # twice the area (shoelace over the edges) against the spread: not a sliver
+    area2 = np.where(edges, points[:, :, None, 0] * points[:, None, :, 1] - points[:, None, :, 0] * points[:, :, None, 1],
+                     0.0).sum(axis=(1, 2))
+    big = np.where(present[..., None], points, np.nan)
+    span = np.nanmax(np.nanmax(big, axis=1) - np.nanmin(big, axis=1), axis=1)
+    return edges, closed & (area2 > _SLIVER * span * span)

@@ -12,6 +12,7 @@ Dask is imported only when a scheduler is asked for: the core stays light.
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import os
@@ -21,6 +22,7 @@ import sys
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
 from multiprocessing import get_context
@@ -59,6 +61,60 @@ def _robot_from_text(text: str) -> Robot:
 def robot_of(robot_text: str) -> Robot:
     """The Robot of a robot.yaml text (cached per process: workers rebuild it once)."""
     return _robot_from_text(robot_text)
+
+
+# (set, get) thread-count functions of the OpenBLAS builds numpy and scipy ship or link
+_BLAS_THREAD_FUNCTIONS = (("scipy_openblas_set_num_threads64_", "scipy_openblas_get_num_threads64_"),
+                          ("scipy_openblas_set_num_threads", "scipy_openblas_get_num_threads"),
+                          ("openblas_set_num_threads64_", "openblas_get_num_threads64_"),
+                          ("openblas_set_num_threads", "openblas_get_num_threads"))
+
+
+@lru_cache(maxsize=1)
+def _blas_thread_controls() -> tuple:
+    """(set, get) ctypes functions of every OpenBLAS loaded in this process (none off Linux)."""
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = sorted({line.split()[-1] for line in maps if "openblas" in line.rsplit("/", 1)[-1].lower()
+                            and ".so" in line})
+    except OSError:
+        return ()
+    found = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path, mode=getattr(os, "RTLD_NOLOAD", 0) | os.RTLD_LOCAL)
+        except OSError:
+            continue
+        for set_name, get_name in _BLAS_THREAD_FUNCTIONS:
+            if hasattr(lib, set_name) and hasattr(lib, get_name):
+                setter, getter = getattr(lib, set_name), getattr(lib, get_name)
+                setter.argtypes, setter.restype, getter.argtypes, getter.restype = [ctypes.c_int], None, [], ctypes.c_int
+                found.append((setter, getter))
+                break
+    return tuple(found)
+
+
+@contextmanager
+def single_threaded_blas():
+    """OpenBLAS on one thread inside the block (restored after). A chunk's matrix products are
+    small (3 x 3 to 2000 x 128): two BLAS threads per process cost ~60 % more CPU for no
+    speed-up, and --workers N processes already use the cores. Results do not depend on it."""
+    controls = _blas_thread_controls()
+    before = [get() for _, get in controls]
+    for set_threads, _ in controls:
+        set_threads(1)
+    try:
+        yield
+    finally:
+        for (set_threads, _), n in zip(controls, before):
+            set_threads(n)
+
+
+def call_chunk(fn: Callable[..., dict], *args) -> dict:
+    """``fn(*args)`` with BLAS on one thread: how every chunk runs, here, on worker processes
+    and on Dask workers (numpy, imported above, has loaded its OpenBLAS by now)."""
+    with single_threaded_blas():
+        return fn(*args)
 
 
 def digest(obj) -> str:
@@ -154,7 +210,7 @@ def run_chunks(
             _run_dask(todo, robot_text, connection, done)
         elif workers <= 1:
             for chunk in todo:
-                done(chunk, chunk.fn(robot_text, *chunk.args))
+                done(chunk, call_chunk(chunk.fn, robot_text, *chunk.args))
         else:
             _run_pool(todo, robot_text, workers, done)
     finally:
@@ -165,7 +221,7 @@ def run_chunks(
 def _run_pool(todo: Iterable[Chunk], robot_text: str, workers: int, done) -> None:
     # spawn: workers start clean (no copied locks or threads), exactly like Dask's processes
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(c.fn, robot_text, *c.args): c for c in todo}
+        futures = {pool.submit(call_chunk, c.fn, robot_text, *c.args): c for c in todo}
         try:
             for future in as_completed(futures):
                 done(futures[future], future.result())
@@ -204,7 +260,8 @@ def _run_dask(todo: list[Chunk], robot_text: str, connection, done) -> None:
         for c in todo:
             # the key names the chunk's whole input, so two studies never share a cached result
             ident = hashlib.sha256(pickle.dumps((c.fn.__qualname__, robot_text, c.args))).hexdigest()[:16]
-            futures[client.submit(c.fn, robot_text, *c.args, key=f"{c.key}-{ident}", pure=True, retries=2)] = c
+            futures[client.submit(call_chunk, c.fn, robot_text, *c.args, key=f"{c.key}-{ident}", pure=True,
+                                  retries=2)] = c
         for future in dask_completed(list(futures)):
             done(futures[future], future.result())
     finally:

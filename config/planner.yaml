@@ -34,6 +34,9 @@ planner_node:
     # --- robot state and goal streams ---
     max_state_age: 0.5              # s (steady clock), oldest joint state a goal may be planned from;
                                     # none that fresh -> the goal is refused (no_state); the sim sends 100 Hz
+    correction_tolerance: 0.003     # m, a motion that ends (settled 0.3 s) with the head farther than this
+                                    # from its goal (measured joints at the measured base pose: the base
+                                    # slips while the raised part moves) is re-aimed once; 0 = never
     min_goal_hold: 0.5              # s (steady clock), a goal that became motion runs this long before
                                     # the next (newest) goal is planned; goals waiting meanwhile are superseded
 

@@ -275,6 +275,30 @@ def test_a_goal_is_aimed_from_the_measured_base_pose(harness, robot, start_q):
     assert harness.spin_until(lambda: any("base pose refused" in s.message for s in harness.statuses))
 
 
+def test_a_motion_that_ends_off_the_goal_is_re_aimed_once(harness, robot, start_q):
+    # issue 14: the base slips while the raised part moves; only a plan made after the motion sees it
+    harness.send_joint_state(start_q)
+    goal_id = harness.send_goal(*GOAL_B)
+    assert harness.status_for(goal_id).level == "OK"
+    assert harness.spin_until(lambda: len(harness.trajectories) == 1)
+    slipped = np.eye(4)
+    slipped[:2, 3] = (0.006, 0.0)  # the whole robot 6 mm along x (> the 3 mm correction_tolerance)
+    harness.base_pose = slipped @ robot.tail_frame  # the fake robot now executes it perfectly, 6 mm off
+    duration = joint_trajectory_from_msg(harness.trajectories[0]).times_s[-1]
+    corrected = lambda: [s for s in harness.statuses if s.goal_id == goal_id and "correction" in s.values]  # noqa: E731
+    assert harness.spin_until(corrected, duration + REPLY_TIMEOUT), [s.message for s in harness.statuses]
+    status = corrected()[0]
+    assert status.level == "OK" and status.values["missed_by_m"] == pytest.approx(0.006, abs=2e-3)
+    assert "corrected (the head ended" in status.message
+    assert harness.spin_until(lambda: len(harness.trajectories) == 2)
+    final = joint_trajectory_from_msg(harness.trajectories[1], robot.joint_names).positions[-1]
+    tip = chain_points(robot, final, harness.base_pose)[-1]
+    assert np.linalg.norm(tip - GOAL_B[0]) <= status.values["head_error_m"] + 1e-6
+    # once only: the second motion ends on the goal and nothing more is sent
+    assert not harness.spin_until(lambda: len(harness.trajectories) > 2,
+                                  joint_trajectory_from_msg(harness.trajectories[1]).times_s[-1] + 2.0)
+
+
 def test_without_joint_states_a_goal_is_refused_never_planned_from_rest(harness, robot):
     # issue 13 finding 5: it used to be planned from the assumed rest pose ("OK planned")
     goal_id = harness.send_goal(*START_GOAL)

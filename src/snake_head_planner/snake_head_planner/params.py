@@ -39,6 +39,8 @@ PARAMETERS = (  # descriptions with units and bounds; defaults: config/planner.y
               1e-5, 0.5),
     ParamSpec("max_obstacles", "most spheres an obstacle set may hold; a larger set is refused", 0, 100000, False),
     ParamSpec("max_state_age", "s (steady clock), oldest joint state a goal may be planned from", 1e-3, 60.0, False),
+    ParamSpec("correction_tolerance", "m, a motion ending with the head farther from its goal is re-aimed once "
+              "(measured joints and base pose); 0 = never", 0.0, 0.1, False),
     ParamSpec("min_goal_hold", "s (steady clock), shortest time a committed goal runs before the next plan",
               0.0, 60.0, False),
     *(ParamSpec(f"{t}_topic", f"{t.replace('_', ' ')} topic name") for t in TOPICS),

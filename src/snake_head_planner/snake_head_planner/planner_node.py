@@ -44,7 +44,7 @@ from visualization_msgs.msg import MarkerArray
 from . import trajectory as tj
 from .base_pose import BaseOffset
 from .goal_policy import CommitPolicy
-from .kinematics import link_frames
+from .kinematics import chain_points_from_frames, link_frames
 from .node_main import spin_node
 from .params import NODE_NAME, PARAMETERS, load_defaults
 from .reasons import ReasonCode
@@ -55,6 +55,7 @@ from .robot_state import RobotStateMonitor, StateSample, clip_measured, splice_o
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
 _PLANNING_MEMORY = 5  # plans remembered for the splice lead (replan.splice_lead)
 _MAX_SPLICE_WAIT_S = 10.0  # s, at most this long waiting for a published splice point to pass
+_SETTLE_S = 0.3  # s (node clock) after a motion's end before the head is judged against its goal
 _LOG_THROTTLE_S = 1.0  # s, repeated warnings (superseded goals, bad joint states) at most this often
 
 
@@ -89,6 +90,8 @@ class PlannerNode(Node):
         self._refused: dict[str, tuple[str, float]] = {}  # stream -> (last fault, steady s reported)
         self._running, self._active, self._spheres = True, None, {}
         self._base = None  # newest measured link_1 frame (4, 4), world
+        # the re-aim after a motion: the active trajectory due for / last given a judgement, the goal re-aimed
+        self._judge_due, self._judged, self._corrected = None, None, ""
         self._planning_s: list[float] = []  # s, wall time of the last plans (the splice lead)
         self._splice_due = -np.inf  # steady-clock s when the last published motion's new part begins
         self._worker = threading.Thread(target=self._work, name="planner", daemon=True)
@@ -147,6 +150,11 @@ class PlannerNode(Node):
         reset = self._state.update(StateSample(state, ns_from_time(msg.header.stamp), time.monotonic(), sequence))
         if reset:
             self._new_time_base(reset)
+        active = self._active
+        if active is not None and self._judged is not active and self._now() >= active.end + _SETTLE_S:
+            with self._cv:  # the motion has settled: is the head where it was sent?
+                self._judged = self._judge_due = active
+                self._cv.notify()
 
     def _on_base_pose(self, msg: PoseStamped) -> None:
         try:
@@ -199,7 +207,8 @@ class PlannerNode(Node):
     def _work(self) -> None:
         while True:
             with self._cv:
-                self._cv.wait_for(lambda: not self._running or self._pending is not None or self._obstacles_changed)
+                self._cv.wait_for(lambda: not self._running or self._pending is not None or self._obstacles_changed
+                                  or self._judge_due is not None)
                 if not self._running:
                     return
                 hold = self._policy.wait(time.monotonic())
@@ -211,15 +220,35 @@ class PlannerNode(Node):
                     continue
                 goal, self._pending = self._pending, None
                 recheck, self._obstacles_changed = self._obstacles_changed, False
+                judge, self._judge_due = self._judge_due, None
             try:
                 if goal is not None:
                     self._plan(*goal)  # plans with the new obstacles too
                 elif recheck:
                     self._recheck()
+                elif judge is not None:
+                    self._correct(judge)
             except Exception as exc:  # noqa: BLE001 - a bug in one plan must not stop the node serving
                 self._status(ERROR, f"internal error: {exc!r}", "" if goal is None else goal[0], {"outcome": "refused"})
 
-    def _plan(self, goal_id: str, position, tangent, note: str = "planned", report_refusal: bool = True):
+    def _correct(self, judged: tj.ActiveTrajectory) -> None:
+        """Re-aim once when a motion ended with the head more than ``correction_tolerance`` from
+        its goal (measured joints at the measured base pose): the base slips under the raised
+        part while it moves (0.3-0.8 deg in one demo motion), which only a plan made after the
+        motion sees. The new plan answers the same goal id, ``values["correction"]`` = 1."""
+        active, last, tol = self._active, self._state.last, self._p("correction_tolerance")
+        if active is not judged or last is None or tol <= 0.0 or self._corrected == active.goal_id:
+            return  # a newer motion runs, no state, off, or re-aimed once already
+        tip = link_frames(self.robot, last.state.q, self._base)
+        miss = float(np.linalg.norm(chain_points_from_frames(self.robot, tip)[-1] - active.position))
+        if miss > tol:
+            self._corrected = active.goal_id
+            self._plan(active.goal_id, active.position, active.tangent,
+                       f"corrected (the head ended {miss * 1e3:.1f} mm from the goal)", extra={"correction": 1.0,
+                                                                                            "missed_by_m": miss})
+
+    def _plan(self, goal_id: str, position, tangent, note: str = "planned", report_refusal: bool = True,
+              extra: dict | None = None):
         """Plan and publish a goal from a fresh measured state; the result, None when not planned."""
         config, acceptance, offset = self.config, self.acceptance, self._offset()
         spheres = offset.spheres(list(self._spheres.values()))  # all in the planning frame
@@ -241,7 +270,8 @@ class PlannerNode(Node):
                                     spheres, acceptance)
         self._planning_s = (self._planning_s + [time.monotonic() - t_plan])[-_PLANNING_MEMORY:]
         values = {**tj.result_values(result), "state_stamp_s": sample.stamp_ns * 1e-9, "state_age_s": age,
-                  "spliced": float(origin is not None), "base_shift_m": offset.shift, "base_yaw_rad": offset.yaw}
+                  "spliced": float(origin is not None), "base_shift_m": offset.shift, "base_yaw_rad": offset.yaw,
+                  **(extra or {})}
         with self._cv:
             if epoch != self._epoch:  # a new time base while planning: plan again from the new state
                 self._pending = self._pending or (goal_id, position, tangent)
@@ -290,6 +320,8 @@ class PlannerNode(Node):
         origin = send_at if origin is None else origin
         previous = self._active
         self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
+        if plan is None:  # a stop is not judged against the goal it gave up
+            self._judged = self._active
         self._splice_due = time.monotonic() + min(max(origin - self._now(), 0.0), _MAX_SPLICE_WAIT_S)
         self._policy.committed(time.monotonic())
         out = outgoing(traj, origin, send_at, previous)  # a far splice carries the old motion up to it

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from snake_head_planner.params import load_defaults as planner_defaults
+
 from . import demo_children as dc
 from .demo import CHILDREN, HEAD_TOL_M, PLAN_TIMEOUT_S, SETTLE_NS, TRACKING_RMS_DEG, UP_TIMEOUT_S
 
@@ -20,6 +22,9 @@ _TRAJECTORY_WAIT_S = 10.0  # wall s between an OK status and its trajectory at m
 _TRACK_SLACK_S = 60.0  # wall s added to a trajectory's own duration (at the requested RTF) while tracking
 _NO_STATE_RETRIES = 10  # a goal refused no_state is sent again, 0.5 s apart, this many times at most
 _LATCH_S = 1.0  # wall s to let a latched message reach subscribers that just matched
+# m: the planner re-aims a goal whose motion ended with the head farther than this (its default)
+_CORRECTION_TOL_M = float(planner_defaults()["correction_tolerance"])
+_CORRECTION_WAIT_S = 5.0  # wall s for that plan's status (it is judged 0.3 s after the motion's end)
 
 
 class ChildDied(Exception):
@@ -151,6 +156,7 @@ class DemoRun:
                 record["failure"] = f"not planned: {status.message}"
             elif self._wait(lambda: len(obs.trajectories) > n_traj, _TRAJECTORY_WAIT_S):
                 record.update(self._track(obs.trajectories[-1][1], goal))
+                record.update(self._correction(goal_id, goal, record))
                 if record["head_error_sim_m"] is not None and record["head_error_sim_m"] > HEAD_TOL_M:
                     record["failure"] = (f"head {record['head_error_sim_m'] * 1e3:.1f} mm from the goal in the sim "
                                          f"(> {HEAD_TOL_M * 1e3:g} mm)")
@@ -162,6 +168,19 @@ class DemoRun:
         record["zmp_margin_min_m"] = min(zmp) if zmp else None
         _say(_progress_line(i, len(self.goals), record))
         return record
+
+    def _correction(self, goal_id: str, goal: Waypoint, record: dict) -> dict:
+        """The planner re-aims a goal once when its motion ended with the head farther than its
+        ``correction_tolerance`` (config/planner.yaml) from it: wait for that plan and track it."""
+        obs, miss = self.client.obs, record.get("head_error_sim_m")
+        if miss is None or miss <= _CORRECTION_TOL_M:
+            return {}
+        n_traj = len(obs.trajectories)
+        corrected = lambda: obs.statuses[goal_id].values.get("correction") is not None  # noqa: E731
+        if not (self._wait(corrected, _CORRECTION_WAIT_S) and obs.statuses[goal_id].values.get("outcome") == "planned"
+                and self._wait(lambda: len(obs.trajectories) > n_traj, _TRAJECTORY_WAIT_S)):
+            return {"corrected": False, "head_error_before_correction_m": miss}
+        return {**self._track(obs.trajectories[-1][1], goal), "corrected": True, "head_error_before_correction_m": miss}
 
     def _track(self, trajectory, goal: Waypoint) -> dict:
         """Wait until the sim clock passes the trajectory's end (+ settling); the errors then."""
@@ -200,7 +219,8 @@ def _progress_line(i: int, n: int, r: dict) -> str:
     parts = [f"[{i + 1}/{n}] {r['name']}: {r['status'] or 'no status'}",
              f"planning {ms:.0f} ms" if isinstance(ms, float) else "planning -",
              f"d_min {_mm(r['d_min_m'])}", f"ZMP margin {_mm(r['zmp_margin_min_m'])}",
-             f"head error {_mm(r.get('head_error_sim_m'))}"]
+             f"head error {_mm(r.get('head_error_sim_m'))}"
+             + (f" (re-aimed after {_mm(r['head_error_before_correction_m'])})" if r.get("corrected") else "")]
     line = ", ".join(parts)
     return line + (f"  FAIL: {r['failure']}" if r["failure"] else "")
 

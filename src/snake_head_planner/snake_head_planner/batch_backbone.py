@@ -25,7 +25,7 @@ from math import comb
 
 import numpy as np
 
-from . import bezier, geometry
+from . import bezier, fast_geometry, geometry
 from .backbone import BaseArc, base_arc, continuity_control_points
 from .discretization import NODES_PER_LINK
 from .kinematics import chain_points_from_frames, link_frames
@@ -36,7 +36,7 @@ from .types import FloatArray
 _REACH_MARGIN = 1e-6  # m
 _LAMBDA_MIN = 1e-6  # m
 _ROOT_GRID = 48
-_LENGTH_BLOCK = 64  # goals per block of the grid lengths
+_LENGTH_BLOCK = 16  # goals per block of the grid lengths (16 x 63 x 128 values: 1 MB)
 _BRACKET_PIECES = 16  # composite Gauss-Legendre pieces of the cheap (bracketing) length
 _REFINE_PIECES = 32  # pieces of the accurate length the roots are refined on
 _ROOT_TOL = 1e-13  # m, |L(λ) − length| at which a root is final
@@ -63,6 +63,33 @@ def _bernstein_any(degree: int, t: FloatArray) -> FloatArray:
     return coeff * t**i * (1.0 - t) ** (degree - i)
 
 
+def _bernstein_family(degree: int, t: FloatArray) -> list[FloatArray]:
+    """``[_bernstein_any(d, t) for d in degree, degree − 1, ..., 1]``, bit for bit, from one set
+    of powers: t^i and (1 − t)^i by the same pow calls, once instead of once per degree
+    (t^0 = 1 and t^1 = t are what pow gives), the products in the same order; pow of arrays
+    was a fifth of the discretization's time."""
+    t = np.asarray(t, dtype=float)[..., None]
+    s = 1.0 - t
+    high = np.arange(2, degree + 1)  # the broadcasting of _bernstein_any's t**i
+    t_high, s_high = t**high, s**high
+    t_pow = [None, t[..., 0]] + [t_high[..., i] for i in range(degree - 1)]
+    s_pow = [None, s[..., 0]] + [s_high[..., i] for i in range(degree - 1)]
+    out = []
+    for d in range(degree, 0, -1):
+        basis = np.empty(t.shape[:-1] + (d + 1,))
+        for k in range(d + 1):
+            col = basis[..., k]
+            coeff = float(comb(d, k))
+            if k == 0:  # (coeff t^0) (1 - t)^d = (1 - t)^d
+                col[...] = s_pow[d]
+                continue
+            np.multiply(coeff, t_pow[k], out=col)
+            if k < d:
+                col *= s_pow[d - k]
+        out.append(basis)
+    return out
+
+
 def _length_terms(fixed: FloatArray, goals: FloatArray, tangents: FloatArray, pieces: int):
     """(α, β, γ, weights) with ``|C'(t_j)|² = α_j + 2 λ β_j + λ² γ_j`` at the nodes t_j of a
     composite Gauss–Legendre rule of ``pieces`` pieces on [0, 1]: α, β (N, J), γ and weights (J,)."""
@@ -78,23 +105,49 @@ def _length_terms(fixed: FloatArray, goals: FloatArray, tangents: FloatArray, pi
     return alpha, beta, w * w, ww
 
 
-def _lengths(terms, lam: FloatArray) -> FloatArray:
-    """Arc lengths (N, G) at λ (N, G) from :func:`_length_terms`."""
+def _lengths(terms, grid: FloatArray) -> FloatArray:
+    """Arc lengths (N, G) at the λ values ``grid`` (G,) (the same for every row) from
+    :func:`_length_terms`: ``sqrt(α + λ (2β + λγ))`` at every node, then the weights."""
     alpha, beta, gamma, ww = terms
-    out = np.empty(lam.shape)
-    for lo in range(0, lam.shape[0], _LENGTH_BLOCK):  # blocks that stay in cache
+    n = alpha.shape[0]
+    out = np.empty((n, grid.size))
+    lam_gamma = grid[:, None] * gamma  # (G, J): λγ is the same for every row
+    beta2 = 2.0 * beta
+    lam = grid[None, :, None]
+    for lo in range(0, n, _LENGTH_BLOCK):  # blocks that stay in cache, arithmetic in place
         b = slice(lo, lo + _LENGTH_BLOCK)
-        sq = alpha[b, None, :] + lam[b, :, None] * (2.0 * beta[b, None, :] + lam[b, :, None] * gamma)
-        out[b] = np.sqrt(np.maximum(sq, 0.0, out=sq), out=sq) @ ww
+        sq = beta2[b, None, :] + lam_gamma
+        sq *= lam
+        sq += alpha[b, None, :]
+        np.maximum(sq, 0.0, out=sq)
+        out[b] = np.sqrt(sq, out=sq) @ ww
     return out
+
+
+def _length_at(terms, lam: FloatArray) -> FloatArray:
+    """L(λ) (M,) for one λ per row of the terms (:func:`_length_and_slope` without the slope)."""
+    alpha, beta, gamma, ww = terms
+    lam = lam[:, None]
+    root = 2.0 * beta + lam * gamma
+    root *= lam
+    root += alpha
+    np.maximum(root, 1e-300, out=root)
+    return np.sqrt(root, out=root) @ ww
 
 
 def _length_and_slope(terms, lam: FloatArray) -> tuple[FloatArray, FloatArray]:
     """L(λ) and dL/dλ, each (M,), for one λ per row of the terms."""
     alpha, beta, gamma, ww = terms
-    sq = np.maximum(alpha + lam[:, None] * (2.0 * beta + lam[:, None] * gamma), 1e-300)
-    root = np.sqrt(sq)
-    return root @ ww, ((beta + lam[:, None] * gamma) / root) @ ww
+    lam = lam[:, None]
+    lam_gamma = lam * gamma
+    root = 2.0 * beta + lam_gamma  # in place from here: sqrt(max(α + λ (2β + λγ), 1e-300))
+    root *= lam
+    root += alpha
+    np.maximum(root, 1e-300, out=root)
+    np.sqrt(root, out=root)
+    lam_gamma += beta
+    lam_gamma /= root
+    return root @ ww, lam_gamma @ ww
 
 
 def lambda_grid(length: float, k: float, top_scale: float = 1.0) -> FloatArray:
@@ -139,7 +192,7 @@ def solve_lambdas(
         grid = lambda_grid(length, k, scale)
         sub = tuple(a[todo] for a in coarse[:2]) + coarse[2:]
         grids[todo] = grid
-        values[todo] = _lengths(sub, np.broadcast_to(grid, (todo.size, grid.size))) - length
+        values[todo] = _lengths(sub, grid) - length
         todo = todo[values[todo, -1] <= 0]
         if todo.size == 0:
             break
@@ -178,7 +231,7 @@ def _refine_adaptive(fixed, goals, tangents, lo, hi, length):
         roots[todo], good[todo] = r, ok
         if 2 * pieces > bezier._ARC_MAX_SUBINTERVALS:
             break
-        moved = np.abs(_length_and_slope(terms, r)[0] - _length_and_slope(coarser, r)[0]) > bezier._ARC_TOL
+        moved = np.abs(_length_at(terms, r) - _length_at(coarser, r)) > bezier._ARC_TOL
         todo, coarser = todo[moved & ok], tuple(a[moved & ok] for a in terms[:2]) + terms[2:]
         pieces *= 2
     return roots, good
@@ -188,8 +241,8 @@ def _refine(terms, lo: FloatArray, hi: FloatArray, length: float) -> tuple[Float
     """Roots of L(λ) = length in [lo, hi] (M,) by Newton steps kept inside a shrinking bracket
     (bisection when a step leaves it). Returns (roots, ok) where ok means the accurate length
     changes sign over the bracket (the cheap one did: a near-tangent pair may not)."""
-    f_lo = _length_and_slope(terms, lo)[0] - length
-    f_hi = _length_and_slope(terms, hi)[0] - length
+    f_lo = _length_at(terms, lo) - length
+    f_hi = _length_at(terms, hi) - length
     ok = np.sign(f_lo) * np.sign(f_hi) <= 0
     rising = f_hi > f_lo
     # start at the secant point of the bracket; iterate on the unconverged rows only
@@ -246,10 +299,13 @@ def _speed2_coefficients(hodo: FloatArray) -> FloatArray:
 def _speed_at(coef: FloatArray, t: FloatArray) -> FloatArray:
     """|C'(t)| (N, ...) from :func:`_speed2_coefficients` (N, 7) at parameters t (N, ...) (Horner)."""
     c = coef.reshape(coef.shape[:1] + (1,) * (t.ndim - 1) + (7,))
-    v = c[..., 6]
-    for m in range(5, -1, -1):
-        v = v * t + c[..., m]
-    return np.sqrt(np.maximum(v, 0.0))
+    v = np.multiply(c[..., 6], t)  # in place from here: the same operations, no temporaries
+    v += c[..., 5]
+    for m in range(4, -1, -1):
+        v *= t
+        v += c[..., m]
+    np.maximum(v, 0.0, out=v)
+    return np.sqrt(v, out=v)
 
 
 def parameters_at_arclength(ctrl: FloatArray, s: FloatArray) -> FloatArray:
@@ -272,27 +328,31 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray) -> FloatArray:
     anchor = grid[j]
     # first guess: linear in the piece, as bezier.parameters_at_arclength (same iterates, same t)
     t = anchor + h * np.divide(s - base, span, out=np.full_like(s, 0.5), where=span > 0)
-    # Newton on the still unconverged entries only (a few near-cusp ones need many steps)
+    # Newton on the still unconverged entries only (a few near-cusp ones need many steps); the
+    # entries still iterating are kept packed (compressed as they finish, not gathered by index)
     shape = t.shape
-    rows = np.broadcast_to(np.arange(shape[0])[:, None], shape).ravel()
-    t, anchor, base, s = t.ravel(), anchor.ravel(), base.ravel(), s.ravel()
-    lo, hi = anchor.copy(), grid[j + 1].ravel()
+    out = np.empty(t.size)
     active = np.arange(t.size)
+    ta, aa, ba, sa = t.ravel(), anchor.ravel(), base.ravel(), s.ravel()
+    la, ha = aa.copy(), grid[j + 1].ravel()
+    ra = np.repeat(coef, shape[1], axis=0)  # (K, 7) each entry's speed polynomial
     for _ in range(_INVERSE_MAX_ITER):
-        ta, aa, ra = t[active], anchor[active], coef[rows[active]]
-        inner = aa[:, None] + (ta - aa)[:, None] * x  # (K, 8)
-        f = base[active] + (_speed_at(ra, inner) @ w) * (ta - aa) - s[active]
-        lo[active] = np.where(f < 0, ta, lo[active])
-        hi[active] = np.where(f > 0, ta, hi[active])
-        go = (np.abs(f) > _INVERSE_TOL) & (hi[active] - lo[active] > _BRACKET_EPS)
-        active, ta, f, ra = active[go], ta[go], f[go], ra[go]
+        width = ta - aa
+        inner = aa[:, None] + width[:, None] * x  # (K, 8)
+        f = ba + (_speed_at(ra, inner) @ w) * width - sa
+        la = np.where(f < 0, ta, la)
+        ha = np.where(f > 0, ta, ha)
+        go = (np.abs(f) > _INVERSE_TOL) & (ha - la > _BRACKET_EPS)
+        if not go.all():
+            out[active[~go]] = ta[~go]
+            active, ta, aa, ba, sa, la, ha, ra, f = (a[go] for a in (active, ta, aa, ba, sa, la, ha, ra, f))
         if active.size == 0:
             break
         v = _speed_at(ra, ta)
         newton = ta - np.divide(f, v, out=np.full_like(ta, np.inf), where=v > 0)
-        la, ha = lo[active], hi[active]
-        t[active] = np.where((newton > la) & (newton < ha), newton, 0.5 * (la + ha))
-    return t.reshape(shape)
+        ta = np.where((newton > la) & (newton < ha), newton, 0.5 * (la + ha))
+    out[active] = ta
+    return out.reshape(shape)
 
 
 def _piece_lengths(coef: FloatArray, grid: FloatArray) -> FloatArray:
@@ -362,12 +422,12 @@ def discretize_batch(robot: Robot, ctrl: FloatArray, nodes: int = NODES_PER_LINK
     s_up = s_up.ravel()[:-nodes] - arc.length
     upper_len = robot.upper_length
     t_up = parameters_at_arclength(ctrl, np.broadcast_to(np.clip(s_up, 0.0, upper_len), (n, s_up.size)))
-    d0, d1, d2, d3 = (_bernstein_any(c.shape[1] - 1, t_up) @ c
-                      for c in (ctrl, bezier.hodograph(ctrl), bezier.hodograph(bezier.hodograph(ctrl)),
-                                bezier.hodograph(bezier.hodograph(bezier.hodograph(ctrl)))))
+    h1 = bezier.hodograph(ctrl)
+    h2 = bezier.hodograph(h1)
+    d0, d1, d2, d3 = (basis @ c for basis, c in zip(_bernstein_family(4, t_up), (ctrl, h1, h2, bezier.hodograph(h2))))
     tan = d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
     r0 = arc.normal - np.einsum("nd,d->n", tan[:, 0], arc.normal)[:, None] * tan[:, 0]
-    yaw = geometry.rotation_minimizing_frames(d0, tan, r0 / np.linalg.norm(r0, axis=-1, keepdims=True))
+    yaw = fast_geometry.rotation_minimizing_frames(d0, tan, r0 / np.linalg.norm(r0, axis=-1, keepdims=True))
     node_idx = (np.arange(n_up)[:, None] * (nodes + 1) + 1 + np.arange(nodes)).ravel()
     kv, ka, ta = geometry.invariants(d1[:, node_idx], d2[:, node_idx], d3[:, node_idx])
     tn, yn = tan[:, node_idx], yaw[:, node_idx]

@@ -133,3 +133,39 @@ def certified_hull_edges(points: FloatArray, present: FloatArray, tol: float) ->
     big = np.where(present[..., None], points, np.nan)
     span = np.nanmax(np.nanmax(big, axis=1) - np.nanmin(big, axis=1), axis=1)
     return edges, closed & (area2 > _SLIVER * span * span)
+
+
+def rotation_minimizing_frames(points: FloatArray, tangents: FloatArray, r0: FloatArray) -> FloatArray:
+    """``geometry.rotation_minimizing_frames`` for a batch (N, M, 3) of curves, r0 (N, 3): the
+    same double reflection (Wang et al. 2008), each step's two reflections applied to the
+    reference vector directly (r − 2 (v·r)/(v·v) v, twice) instead of building the 3 × 3 maps
+    and multiplying them (two tiny BLAS products per step and curve); the values agree to rounding.
+    """
+    v1 = np.diff(points, axis=-2)  # (N, M - 1, 3)
+    c1 = np.einsum("nmi,nmi->nm", v1, v1)
+    c1 = np.where(c1 > 0, c1, 1.0)
+    t0 = tangents[:, :-1]
+    t_l = t0 - ((2.0 / c1) * np.einsum("nmi,nmi->nm", v1, t0))[..., None] * v1
+    v2 = tangents[:, 1:] - t_l
+    c2 = np.einsum("nmi,nmi->nm", v2, v2)
+    c2 = np.where(c2 > 0, c2, 1.0)
+    # per step, components as contiguous (N,) rows
+    a1 = np.ascontiguousarray((2.0 / c1).T)  # (M - 1, N)
+    a2 = np.ascontiguousarray((2.0 / c2).T)
+    p1 = np.ascontiguousarray(np.moveaxis(v1, (1, 2), (0, 1)))  # (M - 1, 3, N)
+    p2 = np.ascontiguousarray(np.moveaxis(v2, (1, 2), (0, 1)))
+    m = points.shape[1]
+    out = np.empty((m, 3, points.shape[0]))
+    r = np.array(np.asarray(r0, dtype=float).T)  # (3, N)
+    out[0] = r
+    dot = np.empty(points.shape[0])
+    tmp = np.empty(points.shape[0])
+    for i in range(m - 1):
+        for v, a in ((p1[i], a1[i]), (p2[i], a2[i])):
+            np.multiply(v[0], r[0], out=dot)
+            dot += np.multiply(v[1], r[1], out=tmp)
+            dot += np.multiply(v[2], r[2], out=tmp)
+            dot *= a
+            r -= dot * v
+        out[i + 1] = r
+    return np.moveaxis(out, (0, 1), (1, 2))

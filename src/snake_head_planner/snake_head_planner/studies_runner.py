@@ -110,9 +110,33 @@ def single_threaded_blas():
             set_threads(n)
 
 
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc mallopt parameters
+_MMAP_THRESHOLD = 32 << 20  # bytes: arrays below this come from the heap (glibc's largest default)
+_TRIM_THRESHOLD = 1 << 30  # bytes of free heap kept instead of given back to the system
+
+
+@lru_cache(maxsize=1)
+def keep_freed_memory() -> bool:
+    """Let glibc's malloc keep freed arrays for reuse (once per process; False off glibc).
+
+    A chunk allocates and frees arrays of 1-30 MB hundreds of times; by default glibc hands
+    them to the system and back (mmap, or a heap trimmed on every free), and each page is
+    faulted in and zeroed again: 450,000 page faults for 40,000 curves, a third of the CPU
+    time. With these thresholds the heap keeps them (peak memory ~+60 MB a process)."""
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD)) and bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD))
+
+
 def call_chunk(fn: Callable[..., dict], *args) -> dict:
-    """``fn(*args)`` with BLAS on one thread: how every chunk runs, here, on worker processes
-    and on Dask workers (numpy, imported above, has loaded its OpenBLAS by now)."""
+    """``fn(*args)`` as every chunk runs, here, on worker processes and on Dask workers: BLAS on
+    one thread (numpy, imported above, has loaded its OpenBLAS by now), malloc keeping freed
+    memory (:func:`keep_freed_memory`)."""
+    keep_freed_memory()
     with single_threaded_blas():
         return fn(*args)
 

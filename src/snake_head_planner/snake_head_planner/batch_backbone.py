@@ -36,6 +36,7 @@ from .types import FloatArray
 _REACH_MARGIN = 1e-6  # m
 _LAMBDA_MIN = 1e-6  # m
 _ROOT_GRID = 48
+_QUADRATURE_BLOCK = 8192  # entries per block of the arc-length inversion's quadratures (8 x 8192: 512 kB)
 _LENGTH_BLOCK = 16  # goals per block of the grid lengths (16 x 63 x 128 values: 1 MB)
 _BRACKET_PIECES = 16  # composite Gauss-Legendre pieces of the cheap (bracketing) length
 _REFINE_PIECES = 32  # pieces of the accurate length the roots are refined on
@@ -308,6 +309,36 @@ def _speed_at(coef: FloatArray, t: FloatArray) -> FloatArray:
     return np.sqrt(v, out=v)
 
 
+def _speed_rows(coef_t: FloatArray, t: FloatArray) -> FloatArray:
+    """|C'(t)| (..., K) from coefficients by row (7, K) at parameters t (..., K): the operations
+    of :func:`_speed_at`, on contiguous rows."""
+    v = np.multiply(coef_t[6], t)
+    v += coef_t[5]
+    for m in range(4, -1, -1):
+        v *= t
+        v += coef_t[m]
+    np.maximum(v, 0.0, out=v)
+    return np.sqrt(v, out=v)
+
+
+def _speed_quadrature(coef_t: FloatArray, start: FloatArray, width: FloatArray, x: FloatArray,
+                      w: FloatArray) -> FloatArray:
+    """(K,) the Gauss–Legendre sum ``sum_k w_k |C'(start + width x_k)|`` of every entry (times
+    width: ∫ |C'| over [start, start + width]), coefficients by row (7, K).
+
+    The values of ``_speed_at(coef, start[:, None] + width[:, None] * x) @ w``, bit for bit:
+    the nodes are evaluated node by node over blocks of entries that stay in cache (the
+    (K, 8) layout made every operation an 8-long inner loop), the weighted sum is the same
+    matrix-vector product (blocks of a multiple of 16 rows)."""
+    out = np.empty(start.size)
+    for lo in range(0, start.size, _QUADRATURE_BLOCK):
+        b = slice(lo, lo + _QUADRATURE_BLOCK)
+        inner = np.multiply(x[:, None], width[b])  # (8, B)
+        inner += start[b]
+        out[b] = np.ascontiguousarray(_speed_rows(coef_t[:, b], inner).T) @ w
+    return out
+
+
 def parameters_at_arclength(ctrl: FloatArray, s: FloatArray) -> FloatArray:
     """Parameters t (N, M) with arc length S(t) = s (N, M) on each quartic (N, 5, 3).
 
@@ -335,20 +366,20 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray) -> FloatArray:
     active = np.arange(t.size)
     ta, aa, ba, sa = t.ravel(), anchor.ravel(), base.ravel(), s.ravel()
     la, ha = aa.copy(), grid[j + 1].ravel()
-    ra = np.repeat(coef, shape[1], axis=0)  # (K, 7) each entry's speed polynomial
+    ra = np.repeat(coef.T, shape[1], axis=1)  # (7, K): each entry's speed polynomial, by coefficient
     for _ in range(_INVERSE_MAX_ITER):
         width = ta - aa
-        inner = aa[:, None] + width[:, None] * x  # (K, 8)
-        f = ba + (_speed_at(ra, inner) @ w) * width - sa
+        f = ba + _speed_quadrature(ra, aa, width, x, w) * width - sa
         la = np.where(f < 0, ta, la)
         ha = np.where(f > 0, ta, ha)
         go = (np.abs(f) > _INVERSE_TOL) & (ha - la > _BRACKET_EPS)
         if not go.all():
             out[active[~go]] = ta[~go]
-            active, ta, aa, ba, sa, la, ha, ra, f = (a[go] for a in (active, ta, aa, ba, sa, la, ha, ra, f))
+            active, ta, aa, ba, sa, la, ha, f = (a[go] for a in (active, ta, aa, ba, sa, la, ha, f))
+            ra = ra[:, go]
         if active.size == 0:
             break
-        v = _speed_at(ra, ta)
+        v = _speed_rows(ra, ta)
         newton = ta - np.divide(f, v, out=np.full_like(ta, np.inf), where=v > 0)
         ta = np.where((newton > la) & (newton < ha), newton, 0.5 * (la + ha))
     out[active] = ta

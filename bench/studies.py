@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 
+from snake_head_planner import batch_backbone as bb
 from snake_head_planner import threshold_study as ts
 from snake_head_planner import workspace as ws
 from snake_head_planner import workspace_study
@@ -28,7 +30,38 @@ from snake_head_planner.config import default_robot_file
 from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
 from snake_head_planner.modified import ModifiedOptions, discretize_modified
 from snake_head_planner.robot import load_robot
+from snake_head_planner.studies_runner import keep_freed_memory, single_threaded_blas
 from snake_head_planner.validity import check_configuration
+
+
+def cpu_seconds() -> float:
+    """CPU time (user + system) of this process and of its finished children (worker processes), s."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def cpu_breakdown(robot, n0: int, n1: int, count: int = 20_000, chunk: int = 2000) -> dict:
+    """CPU ms per curve of the batched stages (solve, discretize, check) over the study's first
+    ``count`` curves in chunks of ``chunk``, run as a study chunk runs (one BLAS thread, malloc
+    keeping freed memory)."""
+    keep_freed_memory()
+    spent = {"solve": 0.0, "discretize": 0.0, "check": 0.0}
+    model = ws.SelfCollisionModel(robot)
+    with single_threaded_blas():
+        ws.workspace_chunk(robot, n0, n1, np.arange(min(200, count)))  # warm caches and imports
+        for lo in range(0, count, chunk):
+            t0 = time.process_time()
+            goals, tangents = ws.curve_goals(robot, n0, n1, np.arange(lo, min(lo + chunk, count)))
+            lam, status = bb.solve_lambdas(robot, goals, tangents)
+            t1 = time.process_time()
+            ok = status == bb.SOLVED
+            disc = bb.discretize_batch(robot, bb.upper_control_points(robot, goals[ok], tangents[ok], lam[ok]))
+            t2 = time.process_time()
+            ws.check_curves(robot, disc.q, disc.frames, model)
+            t3 = time.process_time()
+            for name, dt in zip(spent, (t1 - t0, t2 - t1, t3 - t2)):
+                spent[name] += dt
+    return {name: 1000.0 * dt / count for name, dt in spent.items()}
 
 
 def naive_workspace(robot, n0: int, n1: int, count: int) -> float:
@@ -115,12 +148,20 @@ def main() -> None:
     n = args.n0 * args.n1
     print(f"workspace study: n0 = {args.n0:,}, n1 = {args.n1} -> {n:,} curves, {args.workers} workers")
     earlier = _earlier_seconds(args.out / "workspace")
+    cpu0 = cpu_seconds()
     s = workspace_study.run_workspace(text, args.out / "workspace", n0=args.n0, n1=args.n1, workers=args.workers,
                                       overwrite=True)
+    cpu = cpu_seconds() - cpu0
+    print(f"workspace: {s['seconds']:.1f} s wall, {cpu:.1f} s CPU (this process and its workers; "
+          f"{s['chunks_resumed']} of {s['chunks']} chunks resumed)")
+    stages = cpu_breakdown(robot, args.n0, args.n1, min(20_000, n))
+    print("CPU a curve, one process: " + ", ".join(f"{k} {v:.3f} ms" for k, v in stages.items())
+          + f", total {sum(stages.values()):.3f} ms -> {sum(stages.values()) * n / 1000:.0f} s of CPU for {n:,} curves")
     per_curve = naive_workspace(robot, args.n0, args.n1, args.naive)
     rows = [("workspace (both condition sets)", *_timed(s, earlier), per_curve * n, n)]
     summary = {"workspace": {k: s[k] for k in ("n_curves", "n_valid", "valid_fraction", "hull_volume",
                                                  "hull_volume_goals", "n_valid_by_conditions", "seconds")}}
+    summary["workspace"].update(cpu_seconds=cpu, cpu_ms_per_curve=stages)
     full = workspace_study.summarize(text, read_columns(args.out / "workspace" / workspace_study.RESULT_FILE)[0], "full")
     summary["workspace_full"] = {k: full[k] for k in ("n_valid", "valid_fraction", "hull_volume")}
     if not args.skip_threshold:

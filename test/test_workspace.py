@@ -64,6 +64,35 @@ def test_batched_backbones_match_the_per_goal_solver_and_discretization(robot):
     assert solved >= 50 and solved < goals.shape[0]  # both solved and refused goals were compared
 
 
+def test_batched_kernels_match_their_references(robot):
+    from snake_head_planner import fast_geometry, geometry
+
+    rng = np.random.default_rng(5)
+    t = rng.random((50, 82))
+    t[0, :3] = [0.0, 1.0, 0.5]
+    for d, basis in zip(range(4, 0, -1), bb._bernstein_family(4, t)):
+        np.testing.assert_array_equal(basis, bb._bernstein_any(d, t))  # bit for bit
+    # the Bishop frame by reflections applied to the vector = the one by 3 x 3 maps, to rounding
+    goals, tangents = _random_goals(robot, 40, seed=8)
+    lam, status = bb.solve_lambdas(robot, goals, tangents)
+    ok = status == bb.SOLVED
+    ctrl = bb.upper_control_points(robot, goals[ok], tangents[ok], lam[ok])
+    tt = np.broadcast_to(np.linspace(0.0, 1.0, 82), (ctrl.shape[0], 82))
+    from snake_head_planner import bezier
+    pts = bb._bernstein_any(4, tt) @ ctrl
+    d1 = bb._bernstein_any(3, tt) @ bezier.hodograph(ctrl)
+    tan = d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
+    r0 = geometry.cross(tan[:, 0], np.array([0.0, 0.0, 1.0]))
+    r0 /= np.linalg.norm(r0, axis=-1, keepdims=True)
+    np.testing.assert_allclose(fast_geometry.rotation_minimizing_frames(pts, tan, r0),
+                               geometry.rotation_minimizing_frames(pts, tan, r0), atol=1e-13)
+    # the arc-length inversion's packed, blocked Newton = the per-entry rule it restates
+    s = np.broadcast_to(np.linspace(0.0, robot.upper_length, 82), (ctrl.shape[0], 82))
+    t_up = bb.parameters_at_arclength(ctrl, s)
+    for i in range(0, ctrl.shape[0], 7):
+        np.testing.assert_allclose(t_up[i], bezier.parameters_at_arclength(ctrl[i], s[i]), atol=1e-12)
+
+
 def test_hemisphere_grid_fills_the_hemisphere_evenly(robot):
     centre = base_arc(robot).end
     r0 = robot.upper_length

@@ -128,8 +128,8 @@ def certified_hull_edges(points: FloatArray, present: FloatArray, tol: float) ->
     n_edges = out_deg.sum(axis=1)
     closed = np.all(out_deg == in_deg, axis=1) & (n_edges >= 3)
     # twice the area (shoelace over the edges) against the spread: not a sliver
-    area2 = np.where(edges, points[:, :, None, 0] * points[:, None, :, 1] - points[:, None, :, 0] * points[:, :, None, 1],
-                     0.0).sum(axis=(1, 2))
+    shoelace = points[:, :, None, 0] * points[:, None, :, 1] - points[:, None, :, 0] * points[:, :, None, 1]
+    area2 = np.where(edges, shoelace, 0.0).sum(axis=(1, 2))
     big = np.where(present[..., None], points, np.nan)
     span = np.nanmax(np.nanmax(big, axis=1) - np.nanmin(big, axis=1), axis=1)
     return edges, closed & (area2 > _SLIVER * span * span)

@@ -88,7 +88,8 @@ def _blas_thread_controls() -> tuple:
         for set_name, get_name in _BLAS_THREAD_FUNCTIONS:
             if hasattr(lib, set_name) and hasattr(lib, get_name):
                 setter, getter = getattr(lib, set_name), getattr(lib, get_name)
-                setter.argtypes, setter.restype, getter.argtypes, getter.restype = [ctypes.c_int], None, [], ctypes.c_int
+                setter.argtypes, setter.restype = [ctypes.c_int], None
+                getter.argtypes, getter.restype = [], ctypes.c_int
                 found.append((setter, getter))
                 break
     return tuple(found)

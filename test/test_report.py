@@ -166,3 +166,26 @@ def test_unreadable_bag_is_one_line(tmp_path):
                           "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
     assert res.returncode == 1 and len(res.stderr.strip().splitlines()) == 1
     assert res.stderr.startswith("snake-head report: cannot read bag")
+
+
+def test_a_trajectory_the_sim_rejected_is_not_the_commanded_motion():
+    # the sim says which trajectory it rejected (sim_status, rejected_trajectory_stamp_ns); the
+    # report's commanded reference holds on then, as the sim did, instead of counting its
+    # motion as tracking error (a demo run under load showed 1.7 deg "error" for a rejected one)
+    from snake_head_msgs_py.trajectory import JointTrajectoryData
+    from snake_head_sim import report_data as rd
+
+    robot = load_robot()
+    q0 = rest_state(robot).q
+    t_ns = np.arange(0, 3_000_000_000, 10_000_000, dtype=np.int64)
+    run = rd.RunData(counts={}, js_t=t_ns, js_q=np.tile(q0, (t_ns.size, 1)), js_log=t_ns)
+    target = q0.copy()
+    target[8] += 0.2
+    times = np.array([0, 1_000_000_000], dtype=np.int64)
+    moving = JointTrajectoryData(tuple(robot.joint_names), times, np.vstack((q0, target)), np.zeros((2, 16)),
+                                 np.zeros((2, 16)), 500_000_000, "")
+    run.trajectories = [(400_000_000, moving)]
+    followed = rd.commanded_positions(run, robot)
+    assert followed[-1, 8] == pytest.approx(target[8])
+    run.rejected = {500_000_000}
+    np.testing.assert_array_equal(rd.commanded_positions(run, robot), run.js_q)

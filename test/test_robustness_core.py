@@ -71,6 +71,10 @@ def test_a_splice_needs_the_running_trajectory_to_agree_with_the_measured_state(
     # the restart: the measured state is the new sim's rest pose, far from the old motion
     assert splice_or_measured(active, start, 11.0 + result.trajectory.duration * 0.5) is None
     assert splice_or_measured(None, start, 11.0) is None
+    # ended: the robot holds the last point; a measured state far from it (a reset) is planned from
+    end = 10.0 + result.trajectory.duration + 5.0
+    assert splice_or_measured(active, tj.MotionState.at_rest(result.trajectory.positions[-1] + 0.05), end) is active
+    assert splice_or_measured(active, start, end) is None
 
 
 def test_a_measured_angle_a_hair_beyond_its_limit_is_put_on_it(robot):

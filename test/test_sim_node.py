@@ -17,6 +17,8 @@ import numpy as np
 import pytest
 
 import rclpy  # noqa: E402  (ROS is installed wherever the suite runs: never skipped)
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import PoseStamped  # noqa: E402
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -26,6 +28,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
+from snake_head_msgs_py import base_pose_from_msg  # noqa: E402
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, stability_from_msg, topics  # noqa: E402
 from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time, robot_markers_from_msg  # noqa: E402
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames  # noqa: E402
@@ -60,7 +63,11 @@ class Client:
         self.clock_ns = -1
         self.distances: list[float] = []
         self.markers: list[MarkerArray] = []
+        self.sim_status: list = []
+        self.base_poses: list = []
         n = self.node
+        n.create_subscription(DiagnosticStatus, "/snake_head/sim_status", self.sim_status.append, qos.PLAN_STATUS_QOS)
+        n.create_subscription(PoseStamped, topics.BASE_POSE, self.base_poses.append, qos.BASE_POSE_QOS)
         n.create_subscription(MarkerArray, topics.ROBOT_MARKERS, self.markers.append, qos.ROBOT_MARKERS_QOS)
         n.create_subscription(JointState, topics.JOINT_STATES, self.joint_states.append, qos.JOINT_STATES_QOS)
         n.create_subscription(
@@ -136,6 +143,11 @@ def test_outputs_are_published_on_sim_time(sim):
     assert np.all(stamps % (10 * 1_000_000) == 0)  # 100 Hz on the 1 ms step grid
     assert client.stability and client.stability[-1].support_polygon.shape[0] >= 3
     np.testing.assert_allclose(_positions(last), POSE_A, atol=np.radians(0.2))
+    # the base pose comes with every joint state, the same stamp, link_1 where the robot was put
+    base = {_stamp(m): m for m in client.base_poses}
+    assert sum(_stamp(m) in base for m in client.joint_states) >= len(client.joint_states) - 2
+    frame = base_pose_from_msg(client.base_poses[-1])
+    np.testing.assert_allclose(frame[:3, 3], load_robot().tail_frame[:3, 3], atol=2e-3)
 
 
 def test_robot_markers_show_the_measured_links(sim):
@@ -181,6 +193,12 @@ def test_bad_trajectories_are_rejected_and_the_node_holds(sim):
     for msg in bad:
         client.trajectory.publish(msg)
     assert client.spin_until(lambda: log.read_text().count("rejected joint trajectory") >= len(bad), 10.0), log.read_text()
+    # and on sim_status, named by the trajectory's header stamp (the report skips exactly those)
+    assert client.spin_until(lambda: sum("rejected joint trajectory" in m.message for m in client.sim_status) >= len(bad),
+                             10.0)
+    rejected = [m for m in client.sim_status if "rejected joint trajectory" in m.message]
+    assert all(m.level == DiagnosticStatus.WARN and {kv.key for kv in m.values} >= {"rejected_trajectory_stamp_ns"}
+               for m in rejected)
     client.spin_sim(0.5)
     assert proc.poll() is None
     np.testing.assert_allclose(_positions(client.joint_states[-1]), POSE_A, atol=np.radians(0.2))

@@ -263,6 +263,22 @@ def test_from_rest_the_head_path_or_else_a_joint_space_path_reaches_the_goal(rob
     assert min(margins) > CONFIG.zmp_margin
 
 
+def test_links_leave_the_ground_at_a_share_of_the_acceleration_limit(robot):
+    # the lift-off jolt (tolerances.CONTACT_ACCELERATION_SHARE): wherever a chain point from joint
+    # 10 on lies within CONTACT_HOLD of the ground, judged here from the chain's own heights
+    from snake_head_planner.tolerances import CONTACT_ACCELERATION_SHARE, CONTACT_HOLD
+
+    result = tj.plan_trajectory(robot, tj.rest_state(robot), *START_GOAL, CONFIG)
+    assert result.ok and result.motion == "joint_space"
+    t = np.arange(0.0, result.trajectory.duration, 0.005)
+    q, qdd = result.trajectory.spline(t), result.trajectory.spline(t, 2)
+    low = chain_points(robot, q)[:, 10:, 2].min(axis=1) <= CONTACT_HOLD
+    assert low.any() and (~low).any()
+    peak = np.abs(qdd).max(axis=1)
+    assert peak[low].max() <= CONTACT_ACCELERATION_SHARE * CONFIG.acceleration_limit * (1 + RATE_TOL)
+    assert peak[~low].max() > CONTACT_ACCELERATION_SHARE * CONFIG.acceleration_limit  # in the air: the full limit
+
+
 def test_no_path_within_a_tiny_budget_is_refused_with_its_code(robot):
     """From rest to GOAL_B, a sphere where the unobstructed joint-space motion passes half-way
     (clear of start and goal) makes the straight segments invalid: within 1 ms the search finds
@@ -355,9 +371,13 @@ def test_replan_start_after_the_end_uses_the_measured_state(robot, result_b):
     settling = tj.MotionState(q, np.full(16, 0.1), np.full(16, 2.0))  # the loop settling after a motion
     state, origin = tj.replan_start(active, settling, robot, result_b.trajectory.duration - 0.1, 0.3)
     assert origin is None
-    np.testing.assert_array_equal(state.q, q)  # at the measured positions, at rest: the hold reference's
+    # at rest on the last point, where the receiver holds (not 0.01 rad off, where it was measured)
+    np.testing.assert_array_equal(state.q, result_b.trajectory.positions[-1])
     np.testing.assert_array_equal(state.qd, 0.0)
     np.testing.assert_array_equal(state.qdd, 0.0)
+    state, _ = tj.replan_start(None, settling, robot, 0.0, 0.3)  # no trajectory of its own: measured, at rest
+    np.testing.assert_array_equal(state.q, q)
+    np.testing.assert_array_equal(state.qd, 0.0)
     flung = tj.MotionState(q, np.full(16, 2.0 * robot.velocity_limit), np.zeros(16))
     state, _ = tj.replan_start(None, flung, robot, 0.0, 0.3)
     assert state is flung  # kept for plan_trajectory to refuse as too fast

@@ -61,13 +61,17 @@ def replan_start(
 
     While the active trajectory still moves at ``now + lead`` s the new one starts there, on
     it (position, velocity and acceleration continuous), and must begin at that clock time.
-    Otherwise it starts whenever it is sent (None), at rest at the measured positions (the
-    rest configuration when none has arrived): the robot then holds a reference at rest, and
-    the measured velocity is its loop settling (0.1 rad/s seen on a base joint 0.3 s after a
-    motion ended), not a motion anyone commanded; carried into the new trajectory it sank a
-    resting link 0.13-0.16 mm into the ground within 0.1 s and the demo's goals were refused.
-    A measured speed above ``START_SPEED_FACTOR`` x the limit is kept, for the planner to
-    refuse (a flung robot). ``lead`` must cover planning and delivery.
+    Otherwise it starts whenever it is sent (None), at rest: where the robot holds. After the
+    planner's own trajectory ended that is its last point, the receiver's hold reference (a
+    JTC holds the last point), so the new motion begins exactly on the reference whenever it
+    arrives: from the measured positions instead, the tracking error between them made a
+    trajectory delivered late under load jump (the sim refused 700 rad/s^2). Without one (a
+    restarted planner or sim) it is the measured positions at rest (the rest configuration
+    when none has arrived): the measured velocity there is the loop settling (0.1 rad/s seen
+    on a base joint 0.3 s after a motion ended), and carried into the new trajectory it sank
+    a resting link 0.13-0.16 mm into the ground. A measured speed above
+    ``START_SPEED_FACTOR`` x the limit is kept, for the planner to refuse (a flung robot).
+    ``lead`` must cover planning and delivery.
     """
     switch = now + lead
     if active is not None and switch < active.end:
@@ -76,6 +80,8 @@ def replan_start(
         return rest_state(robot), None
     if np.abs(measured.qd).max() > START_SPEED_FACTOR * robot.velocity_limit:
         return measured, None
+    if active is not None:
+        return MotionState.at_rest(active.trajectory.positions[-1]), None
     return MotionState.at_rest(measured.q), None
 
 

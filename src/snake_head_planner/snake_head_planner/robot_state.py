@@ -13,8 +13,8 @@ and answers the two questions of the planner node:
   state from the robot for 3.2 s"), judged by its arrival time on a steady clock: with
   ``use_sim_time`` the node's clock stops with a dead sim, so a sim-time age would never grow.
 
-:func:`splice_or_measured` guards the splice itself: a new trajectory starts on the running one
-only while that one agrees with the measured state.
+:func:`splice_or_measured` guards the splice itself: a new trajectory starts on the running (or
+held) one only while that one agrees with the measured state.
 
 No ROS here: stamps are integer ns (the message header), arrival times steady-clock seconds.
 """
@@ -126,10 +126,10 @@ def clip_measured(robot: Robot, state: MotionState, tol: float = MEASURED_JOINT_
 
 def splice_or_measured(active: ActiveTrajectory | None, measured: MotionState, now: float,
                        tolerance: float = SPLICE_TOLERANCE) -> ActiveTrajectory | None:
-    """The active trajectory if a new one may splice onto it at clock time ``now`` (s): it
-    still runs and its state now is within ``tolerance`` rad of ``measured`` in every joint;
-    None (plan from the measured state) otherwise."""
-    if active is None or now >= active.end:
-        return active
+    """The active trajectory if a new one may start on it at clock time ``now`` (s): its state
+    now (its last point once it has ended: the receiver's hold) is within ``tolerance`` rad of
+    ``measured`` in every joint; None (plan from the measured state) otherwise."""
+    if active is None:
+        return None
     gap = float(np.abs(active.state_at_time(max(now, active.origin)).q - measured.q).max())
     return active if gap <= tolerance else None

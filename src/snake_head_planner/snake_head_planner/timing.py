@@ -174,7 +174,7 @@ def _stretch(need: FloatArray, iteration: int) -> FloatArray:
     return np.where(grow > 1.0, grow * _STRETCH_MARGIN, 1.0)
 
 
-def _initial_durations(points: FloatArray, config) -> FloatArray:
+def _initial_durations(points: FloatArray, config, accel_scale: FloatArray | None = None) -> FloatArray:
     """First guess (K − 1,) s of the segment durations from the largest joint step Δq.
 
     Segments that start or end at rest get the rest-to-rest quintic's time (it peaks at
@@ -182,17 +182,19 @@ def _initial_durations(points: FloatArray, config) -> FloatArray:
     speed; the timing loops only ever stretch, so the guess errs on the short side.
     """
     step = np.abs(np.diff(points, axis=0)).max(axis=1)
-    cruise = np.maximum(step / config.velocity_limit, np.sqrt(2.0 * step / config.acceleration_limit))
-    rest = np.maximum(1.875 * step / config.velocity_limit, np.sqrt(5.77 * step / config.acceleration_limit))
+    a_limit = config.acceleration_limit * (1.0 if accel_scale is None else accel_scale)
+    cruise = np.maximum(step / config.velocity_limit, np.sqrt(2.0 * step / a_limit))
+    rest = np.maximum(1.875 * step / config.velocity_limit, np.sqrt(5.77 * step / a_limit))
     durations = cruise.copy()
     durations[[0, -1]] = rest[[0, -1]]
     return np.maximum(durations, MIN_SEGMENT)
 
 
 def time_for_limits(
-    points: FloatArray, durations: FloatArray, start: MotionState, config
+    points: FloatArray, durations: FloatArray, start: MotionState, config, accel_scale: FloatArray | None = None
 ) -> tuple[BPoly, FloatArray]:
-    """Stretch ``durations`` until the spline keeps every joint within the rate limits.
+    """Stretch ``durations`` until the spline keeps every joint within the rate limits
+    (``accel_scale`` (K − 1,): a share of the acceleration limit per segment, default 1).
 
     A joint that already moves faster than a limit (the start state of a splice, a sim that
     overshoots a little) may keep that rate but never exceed it: no stretch can change the
@@ -207,8 +209,9 @@ def time_for_limits(
         spline = fit_quintic(knots, points, start)
 
         def need_at(t: FloatArray, segment: FloatArray) -> FloatArray:
+            a_lim = a_limit if accel_scale is None else a_limit * accel_scale[segment][:, None]
             ratio = np.maximum((np.abs(spline(t, 1)) / v_limit).max(axis=1),
-                               np.sqrt((np.abs(spline(t, 2)) / a_limit).max(axis=1)))
+                               np.sqrt((np.abs(spline(t, 2)) / a_lim).max(axis=1)))
             return _segment_max(ratio, segment, durations.shape[0])
 
         need = need_at(*dense_times(knots, config.check_dt))
@@ -237,19 +240,21 @@ class Timed:
     slowdown: float
 
 
-def time_for_zmp(points: FloatArray, start: MotionState, config, robot: Robot, zmp_margin: float) -> Timed:
-    """Rate-limited timing of ``points`` (K, 16) rad (start first), slowed down segment by
-    segment until the planned ZMP keeps ``zmp_margin`` (m) inside the support polygon.
+def time_for_zmp(points: FloatArray, start: MotionState, config, robot: Robot, zmp_margin: float,
+                 accel_scale: FloatArray | None = None) -> Timed:
+    """Rate-limited timing of ``points`` (K, 16) rad (start first; ``accel_scale`` as
+    :func:`time_for_limits`), slowed down segment by segment until the planned ZMP keeps
+    ``zmp_margin`` (m) inside the support polygon.
     ``points[0]`` is the start, a measured state: its contact points are held
     (:func:`.stability.held_contact_heights`, the contact model's hysteresis).
 
     Raises :class:`~.reasons.Refusal` ("unstable", "timing") when no timing does."""
-    durations = _initial_durations(points, config)
+    durations = _initial_durations(points, config, accel_scale)
     stretch = np.ones(durations.shape[0])
     # the start is a measured state: points it rests on keep their support (contact hysteresis)
     held = stability.held_contact_heights(robot, link_frames(robot, points[0]))
     for iteration in range(_MAX_ZMP_ITERATIONS):
-        spline, durations = time_for_limits(points, durations, start, config)
+        spline, durations = time_for_limits(points, durations, start, config, accel_scale)
         knots = np.concatenate(([0.0], np.cumsum(durations)))
         # the ZMP's finite differences need a finer grid than the other checks: at check_dt
         # they smooth the acceleration peaks away (test_fast_limits_are_slowed_down_for_the_zmp:

@@ -58,8 +58,15 @@ SLIDE_TOL = 1e-3
 # dropped 24 mm below the CoM margin there (bench/reach.py, part track).
 LIFT_MARGIN = 0.015
 
+# 1. Share of the acceleration limit for the segments of a joint-space motion where links rest on
+# the ground (the lift off it, the set-down onto it): at the full 2 rad/s^2 joint 9's lift-off
+# from rest made a ~20 mm ZMP transient in the sim that left 0.6-1.3 mm of margin (demo, bench
+# part track: 0.74 mm in all 49 runs); the same lift at 1 rad/s^2 keeps 12.9 mm (0.5 rad/s^2:
+# 12.2 mm), for 2.6 s more (the README goal from rest: 10.95 -> 13.56 s).
+CONTACT_ACCELERATION_SHARE = 0.5
+
 # m, l_t of Algorithm 1 (the paper's Sec. 4.2): d_min = d - r_i - R - l_t.
 TOLERANCE_LENGTH = 1e-4
 
-__all__ = ["CONTACT_HEIGHT", "CONTACT_HOLD", "CONTACT_TOL", "GROUND_GRAZE", "JOINT_LIMIT_TOL",
+__all__ = ["CONTACT_ACCELERATION_SHARE", "CONTACT_HEIGHT", "CONTACT_HOLD", "CONTACT_TOL", "GROUND_GRAZE", "JOINT_LIMIT_TOL",
            "LIFT_MARGIN", "MEASURED_CONTACT_NOISE", "MEASURED_JOINT_TOL", "SLIDE_TOL", "TOLERANCE_LENGTH"]

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import bezier
+from . import bezier, ground_contact
 from .acceptance import Acceptance, Verdict, as_sphere_array, start_penetration
 from .backbone import Backbone
 from .joint_space import (DEFAULT_PLANNING_TIME, JointPathInfo, default_moving_joints, lift_path, motion_checks,
@@ -54,6 +54,7 @@ from .replan import (  # noqa: F401 - replanning while moving, re-exported
     stop_trajectory,
 )
 from .robot import Robot
+from .tolerances import CONTACT_ACCELERATION_SHARE
 from .timing import ZMP_OVERSAMPLE, MotionState, Timed, Trajectory, sample_output, time_for_zmp  # noqa: F401
 from .types import FloatArray, Points
 
@@ -204,7 +205,8 @@ def plan_trajectory(
             return TrajectoryResult("error", reason, ReasonCode.NO_PATH, planning_ms=_ms(t0), joint_path=joint_info,
                                     **common)
         motion, keys = JOINT_SPACE, dataclasses.replace(keys, points=points)
-        timed, verdict = _timed_and_checked(robot, points, start, config, acceptance, judged, sunk)
+        timed, verdict = _timed_and_checked(robot, points, start, config, acceptance, judged, sunk,
+                                            contact_acceleration_scale(robot, points, start))
     if not verdict.ok:
         return TrajectoryResult("error", verdict.message, verdict.code, planning_ms=_ms(t0), motion=motion,
                                 joint_path=joint_info, **common)
@@ -221,12 +223,14 @@ def plan_trajectory(
 
 
 def _timed_and_checked(robot: Robot, points: FloatArray, start: MotionState, config: TrajectoryConfig,
-                       acceptance: Acceptance, spheres: FloatArray, sunk: float) -> tuple[Timed | None, Verdict]:
-    """Time ``points`` (K, 16) (rate limits, ZMP slow-down) and judge the timed motion every
-    ``check_dt`` (limits, self-collision, ground — no deeper than the start has ``sunk``, m —,
-    obstacles): ``(timed, verdict)``."""
+                       acceptance: Acceptance, spheres: FloatArray, sunk: float,
+                       accel_scale: FloatArray | None = None) -> tuple[Timed | None, Verdict]:
+    """Time ``points`` (K, 16) (rate limits, ``accel_scale`` of the acceleration limit per
+    segment, ZMP slow-down) and judge the timed motion every ``check_dt`` (limits,
+    self-collision, ground — no deeper than the start has ``sunk``, m —, obstacles):
+    ``(timed, verdict)``."""
     try:
-        timed = time_for_zmp(points, start, config, robot, acceptance.zmp_margin)
+        timed = time_for_zmp(points, start, config, robot, acceptance.zmp_margin, accel_scale)
     except Refusal as exc:
         return None, Verdict(exc.code, str(exc))
     keep = np.unique(np.append(np.arange(0, timed.t.shape[0], ZMP_OVERSAMPLE), timed.t.shape[0] - 1))
@@ -257,6 +261,19 @@ def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, co
     if np.abs(path[-1] - goal_q).max() > 0.0:
         path = np.vstack((path, goal_q))
     return densify(path, config.waypoint_step), info
+
+
+def contact_acceleration_scale(robot: Robot, points: FloatArray, start: MotionState) -> FloatArray:
+    """(K − 1,) share of the acceleration limit for the segments of ``points`` (K, 16): those
+    with a link resting on the ground at either end (a lift off it, a set-down onto it) get
+    :data:`~.tolerances.CONTACT_ACCELERATION_SHARE`, the others 1 — and so does the first when
+    ``start`` moves (a splice must brake as it can: at the share a joint started at 2 rad/s
+    overshot its limit by 0.02 rad)."""
+    resting = np.array([ground_contact.any_resting(robot, q) for q in points])
+    scale = np.where(resting[:-1] | resting[1:], CONTACT_ACCELERATION_SHARE, 1.0)
+    if np.any(start.qd != 0.0) or np.any(start.qdd != 0.0):
+        scale[0] = 1.0
+    return scale
 
 
 def prepare(robot: Robot, config: TrajectoryConfig, acceptance: Acceptance, seconds: float = 30.0) -> bool:

@@ -58,7 +58,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("clock_topic", "output: rosgraph_msgs/Clock"),
     ParamSpec("robot_markers_topic", "output: visualization_msgs/MarkerArray of link boxes, ZMP, support polygon"),
     ParamSpec("base_pose_topic", "output: geometry_msgs/PoseStamped, link_1's frame in world, with each joint state"),
-    ParamSpec("sim_status_topic", "output: diagnostic_msgs/DiagnosticStatus of the physics watchdog"),
+    ParamSpec("sim_status_topic", "output: diagnostic_msgs/DiagnosticStatus of the physics watchdog and rejected trajectories"),
 )
 
 

@@ -35,8 +35,9 @@ from snake_head_msgs_py.trajectory import joint_trajectory_from_msg
 from snake_head_planner.avoidance import TOLERANCE_LENGTH, link_clearances, sphere_array, to_spheres
 from snake_head_planner.kinematics import chain_points_from_frames, link_frames
 from snake_head_planner.robot import Robot
+from snake_head_planner.tolerances import JOINT_LIMIT_TOL
 
-from .trajectory import JointReference, TrajectoryReference
+from .trajectory import JointReference, TrajectoryReference, validate_points
 
 NS_PER_S = 1_000_000_000
 # The topics the report reads, by role.
@@ -50,6 +51,9 @@ REPORT_TOPICS = {
 }
 # Read when present: without it the chain is placed at the modelled base pose.
 BASE_POSE_TOPIC = topics.BASE_POSE
+# Read when present: the trajectories the sim rejected (its gate judged them on arrival, which a
+# bag's log times can only estimate), skipped in the commanded reference.
+SIM_STATUS_TOPIC = "/snake_head/sim_status"
 _LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 
 
@@ -65,6 +69,7 @@ class RunData:
             or before it (the sim sends one with each joint state; the last joint state of a bag
             may have lost its pair), the modelled one before the first; base_measured: how many
             joint states had a base pose of their own stamp.
+        rejected: header stamps (ns) of the trajectories the sim said it rejected (``sim_status``).
         trajectories: (sim receive time ns, decoded trajectory) in bag order.
         stability: decoded stability reports in stamp order.
         spheres: the last obstacle set of the bag, as core spheres.
@@ -80,6 +85,7 @@ class RunData:
     js_log: np.ndarray
     js_base: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
     base_measured: int = 0
+    rejected: set = field(default_factory=set)
     trajectories: list = field(default_factory=list)
     stability: list[StabilityReport] = field(default_factory=list)
     spheres: tuple = ()
@@ -136,13 +142,14 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
     from rosbags.typesys import Stores, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
-    wanted = set(REPORT_TOPICS.values()) | {BASE_POSE_TOPIC}
+    wanted = set(REPORT_TOPICS.values()) | {BASE_POSE_TOPIC, SIM_STATUS_TOPIC}
     counts: dict[str, int] = {}
     skipped: dict[str, int] = {}
     first_error: dict[str, str] = {}
     js: list[tuple[int, int, np.ndarray]] = []
     raw_trajectories, reports, dmin, statuses = [], [], [], []
     bases: dict[int, np.ndarray] = {}  # stamp ns -> link_1 frame
+    rejected: set[int] = set()  # header stamps (ns) of the trajectories the sim rejected
     obstacles: dict = {}
     try:
         with Reader(Path(path)) as reader:
@@ -167,6 +174,8 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
                         statuses.append(_plan_status(msg))
                     elif conn.topic == BASE_POSE_TOPIC:
                         bases[_ts(msg.header.stamp)] = base_pose_from_msg(msg)
+                    elif conn.topic == SIM_STATUS_TOPIC:
+                        rejected.update(int(kv.value) for kv in msg.values if kv.key == "rejected_trajectory_stamp_ns")
                 except (ValueError, KeyError, TypeError) as exc:  # a bad message is counted, not fatal
                     skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
                     first_error.setdefault(conn.topic, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
@@ -188,6 +197,7 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
         first_error=first_error,
     )
     run.trajectories = [(int(run.sim_time(log)), data) for log, data in raw_trajectories]
+    run.rejected = rejected
     if dmin:
         run.sim_dmin_t = run.sim_time(np.array([d[0] for d in dmin]))
         run.sim_dmin = np.array([d[1] for d in dmin])
@@ -216,7 +226,9 @@ def commanded_positions(run: RunData, robot: Robot) -> np.ndarray:
     Before the first trajectory the sim holds its initial pose (the first joint state). A
     trajectory replaces the active one at its receive time, starting from the reference then in
     force (:class:`~snake_head_sim.trajectory.TrajectoryReference`, the JTC's sampling); one
-    the sim would reject (ends in the past, unknown joints) is skipped as the sim skips it.
+    the sim's gate (:func:`~snake_head_sim.trajectory.validate_points`, the same arguments)
+    rejects — ends in the past, unknown joints, out of limits, a jump beyond the rate limits
+    from the reference in force — is skipped as the sim skips it.
     """
     n = run.js_t.size
     out = np.empty((n, robot.n_joints))
@@ -231,13 +243,20 @@ def commanded_positions(run: RunData, robot: Robot) -> np.ndarray:
     for i, t in enumerate(times_s):
         while k < len(events) and events[k][0] / NS_PER_S <= t:
             now, data = events[k][0] / NS_PER_S, events[k][1]
+            if data.stamp_ns in run.rejected:  # the sim said so: it held on
+                k += 1
+                continue
             start = hold if active is None else active.sample(now)
             origin = now if data.stamp_ns == 0 else data.stamp_ns / NS_PER_S
             try:
+                validate_points(robot.joint_names, data.joint_names, data.times_s, data.positions, data.velocities,
+                                data.accelerations, limits=(robot.lower_limits, robot.upper_limits),
+                                limit_tol=JOINT_LIMIT_TOL, origin=origin, now=now,
+                                rate_limits=(robot.velocity_limit, robot.acceleration_limit), start_state=start)
                 index = [robot.joint_index(name) for name in data.joint_names]
                 active = TrajectoryReference(now, origin, start, index, data.times_s, data.positions,
                                              data.velocities, data.accelerations)
-            except ValueError:
+            except ValueError:  # the sim's gate refuses it (late, too fast, out of limits): it held on
                 pass
             k += 1
         out[i] = (hold if active is None else active.sample(t)).positions

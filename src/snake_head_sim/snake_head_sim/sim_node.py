@@ -4,7 +4,8 @@ An adapter around :class:`~snake_head_sim.simulation.Simulation`: parameters fro
 ``config/sim.yaml``, trajectories and obstacles in, joint states, stability, ZMP, support
 polygon, min obstacle distance (only while there are obstacles), the link boxes for viewers
 (``robot_markers``, a wall-clock timer), physics watchdog trips (``sim_status``, DiagnosticStatus
-ERROR, one ERROR log line each) and ``/clock`` out. A
+ERROR, one ERROR log line each; a rejected trajectory WARN, naming its header stamp in
+``rejected_trajectory_stamp_ns``) and ``/clock`` out. A
 wall-clock timer asks a :class:`~snake_head_sim.simulation.StepPacer` how many fixed physics
 steps are due and runs them; each output is read at the step its rate falls on and stamped with
 that step's sim time, and the tick's readings are sent together when its steps are done.
@@ -120,6 +121,11 @@ class SimNode(Node):
             )
         except ValueError as exc:
             self.get_logger().warning(f"rejected joint trajectory, holding on: {exc}")
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec  # names it for a bag's reader
+            self._pub_status.publish(DiagnosticStatus(
+                level=DiagnosticStatus.WARN, name=NODE_NAME, message=f"rejected joint trajectory, holding on: {exc}",
+                values=[KeyValue(key="rejected_trajectory_stamp_ns", value=str(stamp)),
+                        KeyValue(key="stamp_ns", value=str(self._sim.time_ns))]))
             return
         self.get_logger().info(
             f"tracking {len(msg.points)}-point trajectory of {len(data.joint_names)} joints, degree "

@@ -44,7 +44,7 @@ from visualization_msgs.msg import MarkerArray
 from . import trajectory as tj
 from .base_pose import BaseOffset
 from .goal_policy import CommitPolicy
-from .kinematics import chain_points_from_frames, link_frames
+from .kinematics import chain_points, link_frames
 from .node_main import spin_node
 from .params import NODE_NAME, PARAMETERS, load_defaults
 from .reasons import ReasonCode
@@ -239,8 +239,8 @@ class PlannerNode(Node):
         active, last, tol = self._active, self._state.last, self._p("correction_tolerance")
         if active is not judged or last is None or tol <= 0.0 or self._corrected == active.goal_id:
             return  # a newer motion runs, no state, off, or re-aimed once already
-        tip = link_frames(self.robot, last.state.q, self._base)
-        miss = float(np.linalg.norm(chain_points_from_frames(self.robot, tip)[-1] - active.position))
+        tip = chain_points(self.robot, last.state.q, self._base)[-1]  # where the robot put its head
+        miss = float(np.linalg.norm(tip - active.position))
         if miss > tol:
             self._corrected = active.goal_id
             self._plan(active.goal_id, active.position, active.tangent,

@@ -10,7 +10,8 @@ from geometry_msgs.msg import Point, Point32, PointStamped, Polygon, PolygonStam
 from nav_msgs.msg import Path
 
 from . import _checks
-from .goal import MIN_TANGENT_NORM, quaternion_from_x_axis, quaternion_msg, unit_quaternion_from_msg
+from .goal import (MIN_TANGENT_NORM, matrix_from_quaternion, quaternion_from_x_axis, quaternion_msg,
+                   unit_quaternion_from_msg)
 from .robot_markers import quaternions_from_matrices
 from .stamps import make_header
 from .topics import WORLD_FRAME
@@ -128,16 +129,6 @@ def polygon_from_msg(msg: PolygonStamped, expected_frame: str | None = WORLD_FRA
     _checks.frame(msg.header.frame_id, expected_frame, "polygon")
     xyz = np.array([[p.x, p.y, p.z] for p in msg.polygon.points], dtype=np.float64).reshape(-1, 3)
     return _checks.float_array(xyz, "polygon vertices", (None, 3))
-
-
-def matrix_from_quaternion(q: object) -> FloatArray:
-    """(3, 3) rotation matrix of the unit quaternion ``q`` (x, y, z, w)."""
-    x, y, z, w = (float(c) for c in _checks.float_array(q, "quaternion", (4,)))
-    return np.array([
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
-    ])
 
 
 def base_pose_to_msg(frame: object, stamp_ns: int = 0, frame_id: str = WORLD_FRAME) -> PoseStamped:

@@ -15,7 +15,7 @@ from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion as Quaternion
 from . import _checks
 from .stamps import make_header, ns_from_time
 from .topics import WORLD_FRAME
-from .types import Quaternion, Vec3
+from .types import FloatArray, Quaternion, Vec3
 
 MIN_QUATERNION_NORM = 1e-9  # a quaternion shorter than this carries no orientation
 MIN_TANGENT_NORM = 1e-9  # a tangent shorter than this (m or unitless) has no direction
@@ -53,10 +53,19 @@ def quaternion_from_x_axis(tangent: object) -> Quaternion:
     return q / np.linalg.norm(q)
 
 
+def matrix_from_quaternion(q: object) -> FloatArray:
+    """(3, 3) rotation matrix of the unit quaternion ``q`` (x, y, z, w)."""
+    x, y, z, w = (float(c) for c in _checks.float_array(q, "quaternion", (4,)))
+    return np.array([
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+    ])
+
+
 def x_axis_from_quaternion(q: object) -> Vec3:
     """Return the first column of the rotation matrix of the unit quaternion ``q`` (x, y, z, w)."""
-    x, y, z, w = (float(c) for c in _checks.float_array(q, "quaternion", (4,)))
-    return np.array([1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)])
+    return matrix_from_quaternion(q)[:, 0]
 
 
 def quaternion_msg(q: object) -> QuaternionMsg:

@@ -41,9 +41,9 @@ def first_free_point(robot: Robot) -> int:
 
 
 def resting_points(robot: Robot, q: JointVector) -> FloatArray:
-    """(8,) bool: which chain points from joint 10 to the head tip of ``q`` (16,) rad rest on
-    the ground (within ``CONTACT_HOLD`` of the base plane)."""
-    return chain_points(robot, q)[first_free_point(robot):, 2] <= CONTACT_HOLD
+    """(..., 8) bool: which chain points from joint 10 to the head tip of ``q`` (..., 16) rad
+    rest on the ground (within ``CONTACT_HOLD`` of the base plane)."""
+    return chain_points(robot, q)[..., first_free_point(robot):, 2] <= CONTACT_HOLD
 
 
 def any_resting(robot: Robot, q: JointVector) -> bool:

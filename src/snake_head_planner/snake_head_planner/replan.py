@@ -30,6 +30,13 @@ from .types import FloatArray, Vec3
 START_SPEED_FACTOR = 1.5
 
 
+def too_fast_joint(robot: Robot, qd: FloatArray) -> int | None:
+    """Index of the fastest joint of ``qd`` (16,) rad/s when it moves faster than
+    :data:`START_SPEED_FACTOR` x the velocity limit (a state to refuse), else None."""
+    j = int(np.argmax(np.abs(qd)))
+    return j if abs(qd[j]) > START_SPEED_FACTOR * robot.velocity_limit else None
+
+
 def rest_state(robot: Robot) -> MotionState:
     """The rest configuration of ``config/robot.yaml`` at rest."""
     return MotionState.at_rest(rest_joint_positions(robot))
@@ -78,7 +85,7 @@ def replan_start(
         return active.state_at_time(switch), switch
     if measured is None:
         return rest_state(robot), None
-    if np.abs(measured.qd).max() > START_SPEED_FACTOR * robot.velocity_limit:
+    if too_fast_joint(robot, measured.qd) is not None:
         return measured, None
     if active is not None:
         return MotionState.at_rest(active.trajectory.positions[-1]), None

@@ -46,6 +46,7 @@ from .reasons import ReasonCode, Refusal
 from .replan import (  # noqa: F401 - replanning while moving, re-exported
     START_SPEED_FACTOR,
     ActiveTrajectory,
+    too_fast_joint,
     check_stop,
     needs_replan,
     remaining_clearance,
@@ -269,7 +270,7 @@ def contact_acceleration_scale(robot: Robot, points: FloatArray, start: MotionSt
     :data:`~.tolerances.CONTACT_ACCELERATION_SHARE`, the others 1 — and so does the first when
     ``start`` moves (a splice must brake as it can: at the share a joint started at 2 rad/s
     overshot its limit by 0.02 rad)."""
-    resting = np.array([ground_contact.any_resting(robot, q) for q in points])
+    resting = ground_contact.resting_points(robot, points).any(axis=-1)
     scale = np.where(resting[:-1] | resting[1:], CONTACT_ACCELERATION_SHARE, 1.0)
     if np.any(start.qd != 0.0) or np.any(start.qdd != 0.0):
         scale[0] = 1.0
@@ -303,9 +304,8 @@ def _bad_start(robot: Robot, start: MotionState) -> str:
         value = np.asarray(getattr(start, name), dtype=float)
         if value.shape != (robot.n_joints,) or not np.all(np.isfinite(value)):
             return f"start state {name} must be {robot.n_joints} finite numbers"
-    fast = np.abs(start.qd) > START_SPEED_FACTOR * robot.velocity_limit
-    if np.any(fast):
-        j = int(np.argmax(np.abs(start.qd)))
+    j = too_fast_joint(robot, start.qd)
+    if j is not None:
         return (f"start state too fast: {robot.joint_names[j]} at {start.qd[j]:.3g} rad/s, above "
                 f"{START_SPEED_FACTOR} x the robot's {robot.velocity_limit:.3g} rad/s limit")
     return ""

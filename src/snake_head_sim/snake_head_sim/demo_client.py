@@ -31,6 +31,7 @@ from snake_head_msgs_py import goal_id_from_msg, goal_to_msg, joint_state_from_m
 from snake_head_msgs_py import ns_from_time, plan_status_from_msg, qos, robot_markers_from_msg, stability_from_msg
 from snake_head_msgs_py import spheres_to_marker_array, topics
 from snake_head_msgs_py import Sphere as MsgSphere
+from snake_head_msgs_py.goal import x_axis_from_quaternion
 
 
 def _rosbags_type(cls: type) -> str:
@@ -144,9 +145,7 @@ class DemoClient:
             m = robot_markers_from_msg(msg)
         except ValueError:
             return
-        x, y, z, w = m.quaternions[-1]
-        x_axis = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
-        self.obs.head_sim = m.centres[-1] + 0.5 * self._head_length * x_axis
+        self.obs.head_sim = m.centres[-1] + 0.5 * self._head_length * x_axis_from_quaternion(m.quaternions[-1])
 
     # ---- driving ----------------------------------------------------------------------------
     def spin_until(self, predicate, timeout: float, step: float = 0.02) -> bool:

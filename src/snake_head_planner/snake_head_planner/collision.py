@@ -17,9 +17,16 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from .fast_geometry import separating_gaps
 from .robot import Robot
 from .tolerances import CONTACT_TOL
 from .types import FloatArray
+
+_SAT_CLEAR = 1e-6  # m: boxes this far apart on a separating axis are certainly disjoint
+# m: boxes overlapping this deep on every separating axis certainly collide. The separating-axis
+# gap of overlapping boxes is their penetration depth, which FCL's EPA (``min_distances``)
+# finds to ~1e-6 m (largest difference seen: 9.8e-7 m over 3,364 colliding configurations).
+_SAT_DEEP = 1e-4
 
 _PARALLEL_TOL = 1e-12  # sin^2 of the angle between two link axes below which they count as parallel
 _MIN_LINK_GAP = 2  # links i, j are checked for self-collision when |i - j| >= 2
@@ -264,6 +271,32 @@ class SelfCollisionModel:
             colliding_pairs=tuple((*names[k], d) for k, d in colliding),
             self_collision=bool(colliding),
         )
+
+    def collision_free(self, frames: FloatArray) -> FloatArray:
+        """(N,) ``min_distances(frames) >= -CONTACT_TOL`` for frames (N, 17, 4, 4), with FCL only
+        where the answer is close.
+
+        :meth:`min_distances` asks FCL for the exact distance of the nearest pairs even when no
+        boxes overlap (its minimum is then >= 0: free), and for the depth of every overlapping
+        pair. The separating-axis gaps of the pairs it looks at (one numpy pass): all above
+        ``_SAT_CLEAR`` -> free; one below ``-_SAT_DEEP`` -> a collision (depth > CONTACT_TOL);
+        else FCL decides.
+        """
+        n, n_links = frames.shape[0], self.robot.n_links
+        axis = self.axis_distances(frames)  # (N, P)
+        rows, cols = np.nonzero(axis - 2.0 * self._rho <= axis.min(axis=1, keepdims=True))  # the pairs it looks at
+        rot = frames[:, :, :3, :3].reshape(-1, 3, 3)
+        centres = (frames[:, :, :3, 3] + frames[:, :, :3, 0] * self._half[:, None]).reshape(-1, 3)
+        extents = np.tile(self._half_extents, (n, 1))
+        pairs = self.pairs[cols]
+        gaps = separating_gaps(rot, centres, extents, rows * n_links + pairs[:, 0], rows * n_links + pairs[:, 1])
+        least = np.full(n, np.inf)
+        np.minimum.at(least, rows, gaps)
+        free = least >= _SAT_CLEAR
+        unsure = np.flatnonzero((least < _SAT_CLEAR) & (least >= -_SAT_DEEP))
+        if unsure.size:
+            free[unsure] = self.min_distances(frames[unsure]) >= -CONTACT_TOL
+        return free
 
     def min_distances(self, frames: FloatArray) -> FloatArray:
         """(...) smallest signed box distance over the checked pairs, m, for (..., 17, 4, 4) frames.

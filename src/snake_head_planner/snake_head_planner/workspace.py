@@ -33,7 +33,7 @@ from .backbone import base_arc
 from .kinematics import chain_points_from_frames, link_centres
 from .robot import Robot
 from .stability import centre_of_mass, ground_contact_mask, signed_margin, support_polygon
-from .fast_geometry import certified_hull_edges, separating_gaps
+from .fast_geometry import certified_hull_edges
 from .types import FloatArray
 from .validity import CONTACT_TOL, JOINT_LIMIT_TOL, SelfCollisionModel, link_ground_clearance
 
@@ -223,45 +223,8 @@ def check_curves(robot: Robot, q: FloatArray, frames: FloatArray, model: SelfCol
         free[candidates[clear]] = True
         near = candidates[~clear]
         if near.size:
-            free[near] = _self_collision_free(robot, model, frames[near])
+            free[near] = model.collision_free(frames[near])
     return CurveChecks(free, base_margin > 0.0, centroids_ok, limits_ok, boxes_ok, stable, base_margin, margin)
-
-
-_SAT_CLEAR = 1e-6  # m: boxes this far apart on a separating axis are certainly disjoint
-# m: boxes overlapping this deep on every separating axis certainly collide. The separating-axis
-# gap of overlapping boxes is their penetration depth, which FCL's EPA (``min_distances``)
-# finds to ~1e-6 m (largest difference seen: 9.8e-7 m over 3,364 colliding configurations).
-_SAT_DEEP = 1e-4
-
-
-def _self_collision_free(robot: Robot, model: SelfCollisionModel, frames: FloatArray) -> FloatArray:
-    """(N,) ``model.min_distances(frames) >= -CONTACT_TOL`` for frames (N, 17, 4, 4), with FCL
-    only where the answer is close.
-
-    ``min_distances`` asks FCL for the exact distance of the nearest pairs even when no boxes
-    overlap (its minimum is then >= 0: free), and for the depth of every overlapping pair. The
-    separating-axis gaps of the pairs it looks at (one numpy pass): all above _SAT_CLEAR ->
-    free; one below −_SAT_DEEP -> a collision (depth > CONTACT_TOL); else FCL decides.
-    """
-    n = frames.shape[0]
-    axis = model.axis_distances(frames)  # (N, P)
-    rho = 0.5 * math.hypot(*robot.section)
-    rows, cols = np.nonzero(axis - 2.0 * rho <= axis.min(axis=1, keepdims=True))  # the pairs it looks at
-    n_links = robot.n_links
-    rot = frames[:, :, :3, :3].reshape(-1, 3, 3)
-    half = 0.5 * robot.link_lengths
-    centres = (frames[:, :, :3, 3] + frames[:, :, :3, 0] * half[:, None]).reshape(-1, 3)
-    extents = np.tile(np.column_stack((half, np.tile(0.5 * np.asarray(robot.section, dtype=float), (n_links, 1)))),
-                      (n, 1))
-    pairs = model.pairs[cols]
-    gaps = separating_gaps(rot, centres, extents, rows * n_links + pairs[:, 0], rows * n_links + pairs[:, 1])
-    least = np.full(n, np.inf)
-    np.minimum.at(least, rows, gaps)
-    free = least >= _SAT_CLEAR
-    unsure = np.flatnonzero((least < _SAT_CLEAR) & (least >= -_SAT_DEEP))
-    if unsure.size:
-        free[unsure] = model.min_distances(frames[unsure]) >= -CONTACT_TOL
-    return free
 
 
 # Columns of a workspace chunk: name -> (dtype, per-curve width; 1 = scalar)

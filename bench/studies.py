@@ -30,7 +30,8 @@ from snake_head_planner.config import default_robot_file
 from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
 from snake_head_planner.modified import ModifiedOptions, discretize_modified
 from snake_head_planner.robot import load_robot
-from snake_head_planner.studies_runner import keep_freed_memory, single_threaded_blas
+from snake_head_planner.memory import keep_freed_memory
+from snake_head_planner.studies_runner import single_threaded_blas
 from snake_head_planner.validity import check_configuration
 
 

@@ -3,6 +3,9 @@ watchdog and sphere culling, the sphere cap, and the one contact model's toleran
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pybullet
 import pytest
@@ -250,3 +253,34 @@ def test_support_measured_a_few_mm_up_is_held_until_the_point_really_rises(robot
     q2[8] = 0.015 * (pts[12, 2] + 1.2e-3) / pts[12, 2]
     frames2 = link_frames(robot, q2)[None]
     assert support_margins(robot, frames2, chain_points(robot, q2)[12, :2][None], contact_height=held)[0] < -0.01
+
+
+_FAULTS_PROBE = """
+import resource, sys
+import subprocess
+import sys
+
+import numpy as np
+if sys.argv[1] == "keep":
+    from snake_head_planner.memory import keep_freed_memory
+    assert keep_freed_memory()
+np.ones(1 << 20)  # numpy's own first-use allocations out of the count
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(20):  # a plan's pattern: many arrays of a few MB alive at once, then all freed
+    arrays = [np.ones(3 << 17) for _ in range(12)]  # 3 MB each
+    del arrays
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_kept_freed_memory_is_reused_without_new_page_faults():
+    # the planner node's flat footprint (memory.py): freed arrays stay in the heap, so the next
+    # allocations touch pages already mapped instead of faulting in 768 new ones per array
+    def faults(mode: str) -> int:
+        out = subprocess.run([sys.executable, "-c", _FAULTS_PROBE, mode], capture_output=True, text=True, check=True)
+        return int(out.stdout.split()[-1])
+
+    default, kept = faults("default"), faults("keep")
+    assert default > 100_000  # glibc default: the freed heap is trimmed, every pass faults 36 MB in again
+    assert kept < default / 10

@@ -45,6 +45,7 @@ from . import trajectory as tj
 from .base_pose import BaseOffset
 from .goal_policy import CommitPolicy
 from .kinematics import chain_points, link_frames
+from .memory import keep_freed_memory
 from .node_main import spin_node
 from .params import NODE_NAME, PARAMETERS, load_defaults
 from .reasons import ReasonCode
@@ -344,6 +345,7 @@ class PlannerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
+    keep_freed_memory()  # a flat footprint over a long run (memory.py: the measured swing)
     spin_node(PlannerNode, NODE_NAME, args)
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .memory import keep_freed_memory
 from .robot import Robot, robot_from_dict
 
 MANIFEST = "study.json"
@@ -109,28 +110,6 @@ def single_threaded_blas():
     finally:
         for (set_threads, _), n in zip(controls, before):
             set_threads(n)
-
-
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc mallopt parameters
-_MMAP_THRESHOLD = 32 << 20  # bytes: arrays below this come from the heap (glibc's largest default)
-_TRIM_THRESHOLD = 1 << 30  # bytes of free heap kept instead of given back to the system
-
-
-@lru_cache(maxsize=1)
-def keep_freed_memory() -> bool:
-    """Let glibc's malloc keep freed arrays for reuse (once per process; False off glibc).
-
-    A chunk allocates and frees arrays of 1-30 MB hundreds of times; by default glibc hands
-    them to the system and back (mmap, or a heap trimmed on every free), and each page is
-    faulted in and zeroed again: 450,000 page faults for 40,000 curves, a third of the CPU
-    time. With these thresholds the heap keeps them (peak memory ~+60 MB a process)."""
-    try:
-        libc = ctypes.CDLL(None)
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):
-        return False
-    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD)) and bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD))
 
 
 def call_chunk(fn: Callable[..., dict], *args) -> dict:

@@ -88,11 +88,23 @@ def test_agrees_with_the_full_check_on_10000_states(robot, states, margin):
     assert np.sum(full & ~got) <= 2, np.flatnonzero(full & ~got)
 
 
-def test_valid_many_matches_is_valid(robot, states):
+_SPHERES = np.array([[-0.25, 0.1, 0.3, 0.05], [0.1, -0.2, 0.2, 0.08], [0.3, 0.3, 0.1, 0.04]])
+
+
+@pytest.mark.parametrize("margin, spheres, clear_height", [(0.0, None, None), (0.005, _SPHERES, None),
+                                                           (0.005, None, 0.002)])
+def test_valid_many_matches_is_valid_on_10000_states(robot, states, margin, spheres, clear_height):
+    # the batched form (the motion validator's) is the same check: the same answer for every state,
+    # so it inherits is_valid's agreement with the full check; mixed bases and NaN rows in one batch
     q, _ = states
-    fast = FastValidity(robot)
-    rows = q[::50]
-    assert np.array_equal(fast.valid_many(rows), np.array([fast.is_valid(r) for r in rows]))
+    q = q.copy()
+    q[::997] = np.nan
+    fast = FastValidity(robot, com_margin=margin, spheres=spheres, clear_height=clear_height)
+    single = np.array([fast.is_valid(r) for r in q])
+    batched = fast.valid_many(q)
+    assert 0.05 < single.mean() < 0.95, single.mean()
+    assert np.array_equal(batched, single), np.flatnonzero(batched != single)[:10]
+    assert fast.valid_many(q[:0]).shape == (0,)
 
 
 def test_obstacle_clearance_matches_link_clearances(robot):

@@ -25,6 +25,7 @@ from snake_head_planner.joint_space import (
     motion_step,
     plan_joint_motion,
     plan_joint_path,
+    segment_valid,
 )
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.plan import plan_head_pose
@@ -257,3 +258,20 @@ def test_a_lift_is_reused_from_a_state_part_way_along_it(robot, checks):
     assert rest_of is not None and np.array_equal(rest_of[0], mid)
     assert len(rest_of) == len(full) - 1 and np.allclose(rest_of[1:], full[2:], atol=1e-12)
     _assert_drags_nothing(robot, rest_of, step)
+
+
+def test_a_batched_segment_check_gives_the_per_state_answer(robot, checks):
+    # segment_valid hands a checker with `many` its states in batches (coarse to fine): the same
+    # states as one at a time, so the same answer on segments that pass and fail anywhere
+    rng = np.random.default_rng(7)
+    starts = [plan_head_pose(robot, *goal).q for goal in GOALS.values()]
+    step = motion_step(robot, default_moving_joints(robot), DEFAULT_RESOLUTION)
+    answers = []
+    for k in range(120):
+        a = starts[k % 2]
+        b = a.copy()
+        b[7:] += rng.uniform(-1.0, 1.0, 9) * rng.uniform(0.01, 0.6)
+        one_by_one = segment_valid(a, b, step, lambda q: checks.state(q))
+        assert segment_valid(a, b, step, checks.state) == one_by_one
+        answers.append(one_by_one)
+    assert 0.1 < np.mean(answers) < 0.9, np.mean(answers)

@@ -53,6 +53,7 @@ from .types import FloatArray, JointVector
 # arithmetic may differ from validity's / stability's on the same state (~1e-16 m)
 _SLACK = 1e-12
 _CACHE_SIZE = 4096  # distinct bases / ground-point sets kept before a cache is cleared
+_BATCH = 256  # states per batch of valid_many (its temporaries: ~1 MB per 10 spheres)
 
 
 class FastValidity:
@@ -172,14 +173,101 @@ class FastValidity:
         return not self._self_collides(rot, centres, origin, points)
 
     def valid_many(self, q: FloatArray, spheres: FloatArray | None = None) -> FloatArray:
-        """(N,) bool :meth:`is_valid` of each row of ``q`` (N, 16) rad."""
+        """(N,) bool, :meth:`is_valid` of each row of ``q`` (N, 16) rad, the same tests batched
+        over the rows (a motion validator's states along an edge: 5-10x cheaper per state)."""
         q = np.asarray(q, dtype=float).reshape(-1, self.robot.n_joints)
-        return np.array([self.is_valid(row, spheres) for row in q], dtype=bool)
+        out = np.isfinite(q).all(axis=1) & ~((q < self._lower) | (q > self._upper)).any(axis=1)
+        rows = np.flatnonzero(out)
+        if rows.size == 0:
+            return out
+        spheres = self.spheres if spheres is None else self._sphere_rows(spheres)
+        for start in range(0, rows.size, _BATCH):  # bounded temporaries (the sphere distances)
+            chunk = rows[start : start + _BATCH]
+            out[chunk] = self._valid_batch(q[chunk], spheres)
+        return out
 
     def explain(self, q: JointVector) -> validity.ConfigurationValidity:
         """The full :func:`validity.check_configuration` of ``q`` with this instance's model
         (diagnostics for a refused state; obstacles and the margin are not part of it)."""
         return validity.check_configuration(self.robot, q, self._base, model=self.model)
+
+    # ---- batched steps (valid_many): the per-state steps below over (N, ...) arrays ------------
+
+    def _valid_batch(self, q: FloatArray, spheres: FloatArray) -> FloatArray:
+        """(N,) bool for rows ``q`` (N, 16) within the limits."""
+        nb, n = self._nb, self._n
+        groups = [self._base_part(row) for row in q]  # cached: one FK per distinct base
+        rot = np.empty((q.shape[0], n, 3, 3))
+        origin = np.empty((q.shape[0], n, 3))
+        rot[:, :nb] = [g[0] for g in groups]
+        origin[:, : nb + 1] = [g[1] for g in groups]
+        ok = np.array([g[3] for g in groups], dtype=bool)
+        angle = q[:, nb - 1 :, None, None]
+        turns = self._eye + np.sin(angle) * self._k[nb - 1 :] + (1.0 - np.cos(angle)) * self._k2[nb - 1 :]
+        r = rot[:, nb - 1]
+        for i in range(nb, n):
+            r = r @ turns[:, i - nb]
+            rot[:, i] = r
+        origin[:, nb + 1 :] = origin[:, nb : nb + 1] + np.cumsum(rot[:, nb:-1, :, 0] * self._lengths[nb:-1, None],
+                                                                  axis=1)
+        corner = self._lengths[nb:] * rot[:, nb:, 2, 0]
+        lowest = origin[:, nb:, 2] + np.minimum(corner, 0.0) - self._half_w * np.abs(rot[:, nb:, 2, 1]) \
+            - self._half_h * np.abs(rot[:, nb:, 2, 2])
+        ok &= lowest.min(axis=1) >= self._ground_limit
+        axis = rot[:, :, :, 0]
+        points = np.empty((q.shape[0], n + 1, 3))
+        points[:, :-1] = origin
+        points[:, -1] = origin[:, -1] + axis[:, -1] * self._lengths[-1]
+        ok &= points[:, nb + 2 :, 2].min(axis=1) >= self._clear_limit
+        if spheres.shape[0] and ok.any():
+            ok[ok] = self._clear_of_many(points[ok], spheres)
+        centres = origin + axis * self._half[:, None]
+        com = np.einsum("l,nlc->nc", self._mass, centres)
+        for i in np.flatnonzero(ok):  # the base polygon's margin first, the full hull rarely
+            ok[i] = self._stable(points[i], com[i], groups[i][2])
+        live = np.flatnonzero(ok)
+        if live.size:
+            ok[live[self._collide_many(rot[live], centres[live], origin[live], points[live])]] = False
+        return ok
+
+    def _clear_of_many(self, points: FloatArray, spheres: FloatArray) -> FloatArray:
+        """(N,) :meth:`_clear_of` of chain points (N, 18, 3)."""
+        start, seg = points[:, :-1], np.diff(points, axis=1)  # (N, 17, 3)
+        rel = spheres[None, :, None, :3] - start[:, None]  # (N, M, 17, 3)
+        t = np.clip(np.einsum("nmkc,nkc->nmk", rel, seg) / np.einsum("nkc,nkc->nk", seg, seg)[:, None], 0.0, 1.0)
+        gap = rel - t[..., None] * seg[:, None]
+        d = np.sqrt(np.einsum("nmkc,nmkc->nmk", gap, gap))
+        ds = d - spheres[None, :, 3, None] - self.robot.envelope_radius - self.obstacle_tolerance
+        return ds.reshape(points.shape[0], -1).min(axis=1) >= self.obstacle_clearance + _SLACK
+
+    def _collide_many(self, rot: FloatArray, centres: FloatArray, origin: FloatArray, points: FloatArray) -> FloatArray:
+        """(N,) bool :meth:`_self_collides` of N states ((N, 17, 3, 3) rotations, (N, 17, 3)
+        centres and origins, (N, 18, 3) chain points): the same three stages over the
+        (state, pair) entries that survive each."""
+        n_states, n = centres.shape[0], self._n
+        gap = centres[:, self._pa] - centres[:, self._pb]  # (N, P, 3)
+        s, k = np.nonzero(np.einsum("npc,npc->np", gap, gap) < self._reach2)
+        out = np.zeros(n_states, dtype=bool)
+        if s.size == 0:
+            return out
+        a, b = self._pa[k], self._pb[k]
+        axis = rot[:, :, :, 0]
+        balls = origin[:, :, None, :] + axis[:, :, None, :] * self._quarters  # (N, 17, 4, 3)
+        diff = balls[s, a][:, :, None, :] - balls[s, b][:, None, :, :]  # (K, 4, 4, 3)
+        near = np.einsum("kijc,kijc->kij", diff, diff).reshape(s.size, -1).min(axis=1) < self._ball_reach2[k]
+        s, a, b = s[near], a[near], b[near]
+        if s.size == 0:
+            return out
+        d_axis = segment_distances(points[s, a], points[s, a + 1], points[s, b], points[s, b + 1])
+        close = d_axis - 2.0 * self._rho < 0.0
+        s, a, b = s[close], a[close], b[close]
+        if s.size == 0:
+            return out
+        flat_rot, flat_centres = rot.reshape(-1, 3, 3), centres.reshape(-1, 3)
+        half = np.broadcast_to(self._half_extents, (n_states, n, 3)).reshape(-1, 3)
+        gaps = separating_gaps(flat_rot, flat_centres, half, s * n + a, s * n + b)
+        out[s[gaps < -validity.CONTACT_TOL + _SLACK]] = True
+        return out
 
     # ---- steps -----------------------------------------------------------------------------
 

@@ -199,15 +199,12 @@ def plan_joint_path(
     step = motion_step(robot, moving, resolution)
     idx = np.array(moving)
     calls = [0]
+    checked = _Guarded(is_valid, calls)
 
     def full_valid(values: Sequence[float]) -> bool:
-        calls[0] += 1
         q = start.copy()
         q[idx] = values
-        try:
-            return bool(is_valid(q))
-        except _CHECKER_ERRORS:
-            return False
+        return checked(q)
 
     def info(status: str, reason: str, simplify: float = 0.0, length: float = 0.0) -> JointPathInfo:
         return JointPathInfo(status, reason, planner, time.perf_counter() - t0, simplify, step, calls[0], length)
@@ -216,7 +213,7 @@ def plan_joint_path(
         return None, info("invalid_start", "the start configuration is not valid")
     if not full_valid(goal[idx]):
         return None, info("invalid_goal", "the goal configuration is not valid")
-    if segment_valid(start, goal, step, lambda q: full_valid(q[idx])):
+    if segment_valid(start, goal, step, checked):
         return np.stack((start, goal)), info("ok", "", 0.0, float(np.linalg.norm(goal - start)))
     left = max(planning_time - (time.perf_counter() - t0), _MIN_SOLVE_TIME)
     path, simplify = _solve(robot, start, goal, idx, full_valid, left, seed, planner, step)
@@ -230,20 +227,41 @@ def plan_joint_path(
 def segment_valid(a: JointVector, b: JointVector, step: float, is_valid: Callable[[JointVector], bool]) -> bool:
     """Whether every state at most ``step`` rad apart on the straight segment a -> b (16,) is
     valid (end points included), checked coarse to fine (an obstacle in the middle is found
-    after a few calls, as OMPL's discrete motion validator does)."""
+    after a few calls, as OMPL's discrete motion validator does). A checker with a ``many``
+    method (``(N, 16) -> (N,) bool``, :class:`StateCheck`) gets the states in batches in that
+    order."""
     count = max(1, math.ceil(float(np.linalg.norm(b - a)) / step))
-    if not (is_valid(a) and is_valid(b)):
-        return False
-    seen = {0, count}
+    order = _coarse_to_fine(count)
+    many = getattr(is_valid, "many", None)
+    if many is None:
+        return all(is_valid(a if i == 0 else b if i == count else a + (b - a) * (i / count)) for i in order)
+    order = np.array(order)
+    for lo, hi in zip((0, *_BATCH_ENDS), (*_BATCH_ENDS, order.size)):
+        chunk = order[lo:hi]
+        if chunk.size:
+            states = a + (b - a) * (chunk / count)[:, None]
+            states[chunk == 0], states[chunk == count] = a, b  # the end points exactly
+            if not np.all(many(states)):
+                return False
+    return True
+
+
+# segment_valid's batches end after these many states (coarse to fine): a few first, then more;
+# beyond the last, the rest in one
+_BATCH_ENDS = (8, 72, 328)
+
+
+def _coarse_to_fine(count: int) -> list[int]:
+    """0..count in the order a segment is checked: the ends, the middle, the quarters, ..."""
+    order, seen = [0, count], {0, count}
     stride = 1 << max(0, (count - 1).bit_length())
     while stride >= 1:
         for i in range(stride, count, stride):
             if i not in seen:
                 seen.add(i)
-                if not is_valid(a + (b - a) * (i / count)):
-                    return False
+                order.append(i)
         stride //= 2
-    return True
+    return order
 
 
 def _solve(robot, start, goal, idx, full_valid, planning_time, seed, planner, step):
@@ -308,6 +326,22 @@ class MotionChecks:
     lift: Callable[[JointVector], bool]
 
 
+@dataclass(frozen=True)
+class StateCheck:
+    """A fast state validity with its spheres: ``check(q)`` for one state (16,), ``check.many(qs)``
+    for a batch (N, 16) (:meth:`.fast_validity.FastValidity.valid_many`, what
+    :func:`segment_valid` uses)."""
+
+    fast: object  # a FastValidity
+    spheres: FloatArray
+
+    def __call__(self, q: JointVector) -> bool:
+        return self.fast.is_valid(q, self.spheres)
+
+    def many(self, q: FloatArray) -> FloatArray:
+        return self.fast.valid_many(q, self.spheres)
+
+
 def motion_checks(acceptance, spheres: FloatArray | None = None, ground_allowance: float = 0.0) -> MotionChecks:
     """:class:`MotionChecks` from an :class:`~.acceptance.Acceptance` (its fast checks, the
     ground grazed by ``ground_allowance`` m more for a measured start) and spheres (M, 4)."""
@@ -316,21 +350,31 @@ def motion_checks(acceptance, spheres: FloatArray | None = None, ground_allowanc
     lift = acceptance.with_margins(com_margin=acceptance.com_margin + tolerances.LIFT_MARGIN).fast(
         ground_allowance=ground_allowance)
     rows = np.zeros((0, 4)) if spheres is None else np.asarray(spheres, dtype=float)
-    return MotionChecks(state=lambda q: state.is_valid(q, rows), air=lambda q: air.is_valid(q, rows),
-                        lift=lambda q: lift.is_valid(q, rows))
+    return MotionChecks(state=StateCheck(state, rows), air=StateCheck(air, rows), lift=StateCheck(lift, rows))
 
 
-def _guarded(check: Callable[[JointVector], bool], calls: list[int]) -> Callable[[JointVector], bool]:
-    """``check`` counted in ``calls[0]``, an exception of the checker counting as invalid."""
+class _Guarded:
+    """``check`` counted in ``calls[0]`` (states), an exception of the checker counting as
+    invalid; a batch ``many`` where ``check`` has one."""
 
-    def guarded(q: JointVector) -> bool:
-        calls[0] += 1
+    def __init__(self, check: Callable[[JointVector], bool], calls: list[int]) -> None:
+        self._check, self._calls = check, calls
+        if hasattr(check, "many"):
+            self.many = self._many
+
+    def __call__(self, q: JointVector) -> bool:
+        self._calls[0] += 1
         try:
-            return bool(check(q))
+            return bool(self._check(q))
         except _CHECKER_ERRORS:
             return False
 
-    return guarded
+    def _many(self, q: FloatArray) -> FloatArray:
+        self._calls[0] += len(q)
+        try:
+            return np.asarray(self._check.many(q), dtype=bool)
+        except _CHECKER_ERRORS:
+            return np.zeros(len(q), dtype=bool)
 
 
 # lifts found so far (K, 16): the rest pose's, mostly. A start within _REUSE_TOL of one (a measured
@@ -483,7 +527,7 @@ def plan_joint_motion(
     step = motion_step(robot, moving, resolution)
     deadline = t0 + planning_time
     calls = [0]
-    guarded = MotionChecks(*(_guarded(c, calls) for c in (checks.state, checks.air, checks.lift)))
+    guarded = MotionChecks(*(_Guarded(c, calls) for c in (checks.state, checks.air, checks.lift)))
 
     def info(status: str, reason: str = "", simplify: float = 0.0, length: float = 0.0) -> JointPathInfo:
         spent = time.perf_counter() - t0

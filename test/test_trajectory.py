@@ -237,19 +237,25 @@ def test_a_motion_resting_on_a_joint_limit_is_not_refused_for_round_off(robot, s
 
 def test_from_rest_the_head_path_or_else_a_joint_space_path_reaches_the_goal(robot):
     rest = tj.rest_state(robot)
-    # From rest the straight head path drags the flat upper part along the ground (that slid
-    # the sim's base): refused as "ground" ...
+    # From rest the straight head path cannot take its first step: the paper's shape a few cm
+    # from the rest tip is refused (the flat upper part lifted while it lies beyond the base),
+    # so the path is given up as "ground" at once ...
     head_only = tj.plan_trajectory(robot, rest, *START_GOAL, dataclasses.replace(CONFIG, joint_space=False))
-    assert not head_only.ok and head_only.reason_code == "ground" and "dragged" in head_only.reason
+    assert not head_only.ok and head_only.reason_code == "ground" and "first keyframe" in head_only.reason
+    assert len(head_only.keyframes_dropped) == 1
+    tips, tangents = tj.head_path(*tj.head_pose(robot, rest.q), head_only.goal_plan.goal,
+                                  head_only.goal_plan.tangent, CONFIG.keyframe_spacing, CONFIG.keyframe_angle)
+    assert np.linalg.norm(tips[0] - tj.head_pose(robot, rest.q)[0]) <= CONFIG.keyframe_spacing + 1e-12
+    first = tj.plan_keyframe(robot, tips[0], tangents[0], CONFIG.plan_options, rest.q, None, CONFIG.acceptance(robot))
+    assert not first.ok and first.reason in head_only.reason
     raised = tj.plan_trajectory(robot, rest, *START_GOAL, CONFIG)
     assert raised.ok, raised.reason
     assert raised.motion == "joint_space" and raised.joint_path.ok
     _assert_valid_motion(robot, raised.trajectory, rest)
     assert raised.min_com_margin > CONFIG.zmp_margin and raised.min_zmp_margin >= CONFIG.zmp_margin
-    # ... to this goal too (its keyframes drag joint 11 before the centre of mass leaves the
-    # support polygon further along) ...
+    # ... to this goal too ...
     head_only = tj.plan_trajectory(robot, rest, *GOAL_B, dataclasses.replace(CONFIG, joint_space=False))
-    assert not head_only.ok and head_only.reason_code == "ground" and "keyframes" in head_only.reason
+    assert not head_only.ok and head_only.reason_code == "ground" and "first keyframe" in head_only.reason
     # ... a joint-space path (OMPL) lifts the upper part off the ground first
     result = tj.plan_trajectory(robot, rest, *GOAL_B, CONFIG)
     assert result.ok, result.reason

@@ -25,7 +25,6 @@ from . import ground_contact
 from .acceptance import Acceptance
 from .kinematics import chain_points_from_frames, link_frames
 from .plan import Plan, PlanOptions, plan_head_pose
-from .reasons import ReasonCode
 from .robot import Robot
 from .types import FloatArray, JointVector, Points, Vec3
 
@@ -95,15 +94,16 @@ def plan_keyframe(robot: Robot, position: Vec3, tangent: Vec3, options: PlanOpti
 class Keyframes:
     """The keyframes of a head path: ``points`` (K + 1, 16) rad, the start first and the goal
     configuration last; the head path's tips (K, 3) m and tangents (K, 3) after the start;
-    why each dropped intermediate keyframe failed; ``dragged``: why the path was given up early
-    ("" if not): its keyframes already drag a resting link along the ground, which no timing of
-    them could mend (:mod:`.ground_contact`; from rest this is the first keyframe)."""
+    why each dropped intermediate keyframe failed; ``given_up``: why the path was given up
+    early ("" if not) off a start resting on the ground, where no timing of the keyframes
+    could mend it (see :func:`plan_keyframes`; a ``ground`` refusal, which the joint-space
+    motion answers)."""
 
     points: FloatArray
     tips: Points
     tangents: Points
     dropped: tuple[str, ...]
-    dragged: str = ""
+    given_up: str = ""
 
 
 _DRAG_STEP = 0.05  # rad, the keyframes' straight segments sampled this finely for the drag check
@@ -125,20 +125,35 @@ def _drag(robot: Robot, keyframes: list[JointVector]) -> str:
 def plan_keyframes(robot: Robot, start_q: JointVector, goal_plan: Plan, config, obstacles,
                    acceptance: Acceptance) -> Keyframes:
     """Keyframes from ``start_q`` along the head path to ``goal_plan`` (an accepted plan);
-    ``config`` gives ``keyframe_spacing``, ``keyframe_angle`` and ``plan_options``."""
+    ``config`` gives ``keyframe_spacing``, ``keyframe_angle`` and ``plan_options``.
+
+    Given up early (the joint-space motion lifts the resting links first) when a start with
+    links resting on the ground (:mod:`.ground_contact`)
+
+    * cannot plan the first keyframe, the path's first step off it: the next keyframe would be
+      reached by a joint interpolation through shapes nobody planned. From rest this is every
+      goal (bench/reach.py, 50 of 50: the paper's shape a few cm from the rest tip lifts the flat
+      upper part while it lies beyond the base, CoM 35-61 mm outside the support, or sinks a
+      link into the ground), and each further keyframe cost a modified fit for nothing;
+    * or its keyframes drag a resting link along the ground, which no timing of them mends.
+    """
     tip, head_tangent = head_pose(robot, start_q)
     tips, tangents = head_path(tip, head_tangent, goal_plan.goal, goal_plan.tangent,
                                config.keyframe_spacing, config.keyframe_angle)
     keyframes, dropped, previous = [np.asarray(start_q, dtype=float)], [], start_q
+    resting = ground_contact.any_resting(robot, start_q)
     for i in range(tips.shape[0] - 1):
         p = plan_keyframe(robot, tips[i], tangents[i], config.plan_options, previous, obstacles, acceptance)
         if p.ok:
             keyframes.append(p.q)
             previous = p.q
             dragged = _drag(robot, keyframes[-2:]) if ground_contact.any_resting(robot, keyframes[-2]) else ""
-            if dragged:  # given up: the joint-space motion lifts the resting links first
+            if dragged:
                 return Keyframes(np.array(keyframes), tips, tangents, tuple(dropped), dragged)
         else:
             dropped.append(f"keyframe {i + 1}/{tips.shape[0]}: {p.reason}")
+            if resting and i == 0:
+                return Keyframes(np.array([keyframes[0], goal_plan.q]), tips, tangents, tuple(dropped),
+                                 f"its first keyframe off a start resting on the ground is refused: {p.reason}")
     keyframes.append(goal_plan.q)
     return Keyframes(np.array(keyframes), tips, tangents, tuple(dropped))

@@ -192,8 +192,8 @@ def plan_trajectory(
                   keyframes_dropped=keys.dropped)
     judged = spheres if config.avoidance else np.zeros((0, 4))
     sunk = start_penetration(acceptance, start.q)
-    if keys.dragged:  # the keyframes drag a resting link: no timing of them helps
-        timed, verdict = None, Verdict(ReasonCode.GROUND, keys.dragged)
+    if keys.given_up:  # e.g. the keyframes drag a resting link: no timing of them helps
+        timed, verdict = None, Verdict(ReasonCode.GROUND, keys.given_up)
     else:
         timed, verdict = _timed_and_checked(robot, keys.points, start, config, acceptance, judged, sunk)
     motion, joint_info = HEAD_PATH, None

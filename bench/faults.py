@@ -204,9 +204,11 @@ def soak(system: System, robot, minutes: float) -> dict:
     sim_s = (ns_from_time(g.joint_states[-1].header.stamp) - sim0) * 1e-9
     drift = sim_s / (time.monotonic() - wall0) - 1.0
     deaths = int(system.sim.poll() is not None) + int(system.planner.poll() is not None)
+    # rss[n][m] is the RSS after minute m (rss[n][0] before the soak)
     growth = {n: max(v[1:]) - min(v[1:]) if len(v) > 2 else float("nan") for n, v in rss.items()}
+    later = {n: max(v[2:]) - min(v[2:]) if len(v) > 3 else float("nan") for n, v in rss.items()}
     return {"goals": k, "outcomes": outcomes, "deaths": deaths, "rss_mb": rss, "rss_range_after_1_min_mb": growth,
-            "sim_clock_drift": drift}
+            "rss_range_after_2_min_mb": later, "sim_clock_drift": drift}
 
 
 def _table(results: dict) -> str:
@@ -240,7 +242,9 @@ def _table(results: dict) -> str:
         r = results["soak"]
         rows.append((f"soak {r['goals']} goals", "no death, RSS flat 5 MB, drift < 1 %",
                      f"{r['deaths']} deaths, RSS range sim {r['rss_range_after_1_min_mb']['sim']:.1f} / planner "
-                     f"{r['rss_range_after_1_min_mb']['planner']:.1f} MB, drift {r['sim_clock_drift'] * 100:+.2f} %"))
+                     f"{r['rss_range_after_1_min_mb']['planner']:.1f} MB (after minute 2: "
+                     f"{r['rss_range_after_2_min_mb']['sim']:.1f} / {r['rss_range_after_2_min_mb']['planner']:.1f} MB), "
+                     f"drift {r['sim_clock_drift'] * 100:+.2f} %"))
     widths = [max(len(row[i]) for row in rows) for i in range(3)]
     return "\n".join(" | ".join(c.ljust(w) for c, w in zip(row, widths)) for row in rows)
 

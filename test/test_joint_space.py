@@ -226,17 +226,29 @@ def test_no_leak_warnings_at_exit(tmp_path):
     assert "leak" not in out.stderr, out.stderr
 
 
+class _Band:
+    """Valid unless joint_10 lies in (low, high) rad; with ``many`` (the batched motion
+    validator's path) or without (OMPL's own discrete validator)."""
+
+    def __init__(self, low: float, high: float, batched: bool) -> None:
+        self.low, self.high = low, high
+        if batched:
+            self.many = lambda q: ~((self.low < q[:, 9]) & (q[:, 9] < self.high))
+
+    def __call__(self, q) -> bool:
+        return not (self.low < q[9] < self.high)
+
+
+@pytest.mark.parametrize("batched", [False, True])
 @pytest.mark.parametrize("width, found", [(1.05, False), (0.0, True)])
-def test_a_band_one_step_wide_cannot_be_stepped_over(robot, width, found):
+def test_a_band_one_step_wide_cannot_be_stepped_over(robot, width, found, batched):
     """Joint_10 must cross [0.1, 0.1 + width * step] rad to reach the goal; a band wider than
     the motion step spans every dimension, so no valid path exists and none may be returned."""
     rest = rest_state(robot).q
     goal = rest.copy()
     goal[9] = 0.5
     step = motion_step(robot, default_moving_joints(robot), DEFAULT_RESOLUTION)
-
-    def valid(q):
-        return not (0.1 < q[9] < 0.1 + width * step)
+    valid = _Band(0.1, 0.1 + width * step, batched)
 
     path, info = plan_joint_path(robot, rest, goal, valid, planning_time=1.0, seed=2)
     assert (path is not None) == found, info

@@ -216,7 +216,8 @@ def plan_joint_path(
     if segment_valid(start, goal, step, checked):
         return np.stack((start, goal)), info("ok", "", 0.0, float(np.linalg.norm(goal - start)))
     left = max(planning_time - (time.perf_counter() - t0), _MIN_SOLVE_TIME)
-    path, simplify = _solve(robot, start, goal, idx, full_valid, left, seed, planner, step)
+    path, simplify = _solve(robot, start, goal, idx, full_valid, left, seed, planner, step,
+                            checked if hasattr(checked, "many") else None)
     if path is None:
         spent = time.perf_counter() - t0
         return None, info("no_path", f"no joint-space path found in {spent:.2f} s (budget {planning_time:.3g} s)")
@@ -264,8 +265,29 @@ def _coarse_to_fine(count: int) -> list[int]:
     return order
 
 
-def _solve(robot, start, goal, idx, full_valid, planning_time, seed, planner, step):
-    """(path (K, 16) or None, simplification seconds); every OMPL object dies here."""
+# planners that ask the motion validator only "is this edge valid?" (not the last valid state)
+_BATCHED_MOTION_PLANNERS = ("RRTConnect", "RRT", "PRM")
+
+
+def _batched_motion_validator(ob, si, start: JointVector, idx: FloatArray, step: float, check):
+    """An OMPL motion validator that checks an edge as :func:`segment_valid` does, its states in
+    batches through ``check.many``: OMPL's discrete validator asks for them one at a time, a
+    Python call each. Held joints come from ``start``."""
+
+    class BatchedMotionValidator(ob.MotionValidator):
+        def checkMotion(self, s1, s2) -> bool:  # noqa: N802 - OMPL's name
+            a, b = start.copy(), start.copy()
+            a[idx] = [s1[k] for k in range(idx.size)]
+            b[idx] = [s2[k] for k in range(idx.size)]
+            return segment_valid(a, b, step, check)
+
+    return BatchedMotionValidator(si)
+
+
+def _solve(robot, start, goal, idx, full_valid, planning_time, seed, planner, step, batched=None):
+    """(path (K, 16) or None, simplification seconds); every OMPL object dies here. ``batched``:
+    a checker of whole joint vectors with ``many`` for the motion validator (see
+    :func:`_batched_motion_validator`)."""
     ob, og, ou = _import_ompl()
     ou.RNG.setSeed(int(seed))
     n = len(idx)
@@ -279,6 +301,10 @@ def _solve(robot, start, goal, idx, full_valid, planning_time, seed, planner, st
     setup.setStateValidityChecker(lambda s: full_valid([s[k] for k in range(n)]))
     si = setup.getSpaceInformation()
     si.setStateValidityCheckingResolution(step / si.getMaximumExtent())
+    validator = None
+    if batched is not None and planner in _BATCHED_MOTION_PLANNERS:
+        validator = _batched_motion_validator(ob, si, start, idx, step, batched)
+        si.setMotionValidator(validator)
     a, b = space.allocState(), space.allocState()
     for k, j in enumerate(idx):
         a[k], b[k] = float(start[j]), float(goal[j])
@@ -302,7 +328,7 @@ def _solve(robot, start, goal, idx, full_valid, planning_time, seed, planner, st
         path[0], path[-1] = start, goal  # exact end points (held joints to the last bit)
         return path, simplify
     finally:
-        del setup, si, space, bounds, a, b
+        del setup, si, space, bounds, a, b, validator
         gc.collect()  # the checker closure and the setup reference each other
 
 

@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames
 from snake_head_planner.robot import load_robot
 from snake_head_planner.validity import (
@@ -466,3 +467,23 @@ def test_link_centres_are_box_centres(robot, stable_q):
             for z in (-h / 2, h / 2)
         ]
         np.testing.assert_allclose(np.mean(corners, axis=0), link_centres(robot, frames)[k], atol=1e-15)
+
+
+def test_a_motion_sweep_gives_every_samples_verdict_and_the_exact_smallest_distance(robot):
+    # SelfCollisionModel.sweep (the dense check's self-collision): FCL at a few samples only, yet
+    # the same minimum as min_distances of every sample, and each sample's own free/colliding
+    rng = np.random.default_rng(5)
+    model = SelfCollisionModel(robot)
+    rest = rest_joint_positions(robot)
+    colliding = 0
+    for k in range(12):
+        a, b = rest.copy(), rest.copy()
+        a[7:] = rng.uniform(-1.0, 1.0, 9) * robot.upper_limits[7:] * 0.5
+        b[7:] = rng.uniform(-1.0, 1.0, 9) * robot.upper_limits[7:] * (0.3 + 0.7 * (k % 2))  # some curl into themselves
+        frames = link_frames(robot, a + np.linspace(0.0, 1.0, 150)[:, None] * (b - a))
+        every = model.min_distances(frames)
+        free, smallest = model.sweep(frames)
+        assert smallest == every.min()
+        np.testing.assert_array_equal(free, every >= -CONTACT_TOL)
+        colliding += int((~free).any())
+    assert 0 < colliding < 12  # motions that pass and motions that collide

@@ -41,7 +41,7 @@ from .kinematics import link_frames
 from .reasons import ReasonCode
 from .robot import Robot
 from .types import FloatArray, JointVector
-from .validity import ConfigurationValidity, check_configuration, check_configurations, link_ground_clearance
+from .validity import ConfigurationValidity, check_configuration, link_ground_clearance
 
 
 @dataclass(frozen=True)
@@ -267,25 +267,30 @@ class Acceptance:
         :func:`start_penetration`)."""
         t = np.asarray(t, dtype=float)
         q = np.asarray(q, dtype=float)
-        batch = check_configurations(self.robot, q, self_collision="all", model=self.model)
-        values = {"min_self_distance": float(batch.min_self_distance.min()),
-                  "upper_min_clearance": float(batch.upper_min_clearance.min())}
-        bad = ~batch.limits_ok
+        robot = self.robot
+        if q.ndim != 2 or q.shape[1] != robot.n_joints or q.shape[0] == 0 or not np.all(np.isfinite(q)):
+            raise ValueError(f"expected finite joint angles (T >= 1, {robot.n_joints}), got shape {q.shape}")
+        frames = link_frames(robot, q) if frames is None else np.asarray(frames, dtype=float)
+        violation = robot.limit_violation(q).max(axis=-1)
+        upper = link_ground_clearance(robot, frames)[:, robot.n_base_links :].min(axis=-1)
+        free, smallest = self.model.sweep(frames)  # the smallest self distance from FCL at a few samples
+        values = {"min_self_distance": smallest, "upper_min_clearance": float(upper.min())}
+        bad = violation > self.joint_limit_tol
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             return Verdict(ReasonCode.JOINT_LIMITS, f"the motion leaves the joint limits by "
-                           f"{batch.max_limit_violation[i]:.3g} rad at t = {t[i]:.2f} s", {**values, "t": float(t[i])})
-        bad = ~batch.self_collision_free
+                           f"{violation[i]:.3g} rad at t = {t[i]:.2f} s", {**values, "t": float(t[i])})
+        bad = ~free
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            return Verdict(ReasonCode.SELF_COLLISION, f"self-collision ({batch.min_self_distance[i]:.3g} m) at "
+            depth = float(self.model.min_distances(frames[i]))
+            return Verdict(ReasonCode.SELF_COLLISION, f"self-collision ({depth:.3g} m) at "
                            f"t = {t[i]:.2f} s", {**values, "t": float(t[i])})
-        bad = batch.upper_min_clearance < -(self.ground_graze + ground_allowance)
+        bad = upper < -(self.ground_graze + ground_allowance)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            return Verdict(ReasonCode.GROUND, f"the upper part goes {-batch.upper_min_clearance[i]:.3g} m below the "
+            return Verdict(ReasonCode.GROUND, f"the upper part goes {-upper[i]:.3g} m below the "
                            f"ground at t = {t[i]:.2f} s", {**values, "t": float(t[i])})
-        frames = link_frames(self.robot, q) if frames is None else frames
         slide = ground_contact.slides(self.robot, q, frames)
         if slide is not None:
             k, distance, i = slide

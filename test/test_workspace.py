@@ -136,8 +136,11 @@ def test_condition_sets_match_independent_checks(robot):
     assert 0 < checks.valid_paper.sum() < disc.q.shape[0]
 
 
-def test_project_margins_equal_support_margins_bit_for_bit(robot):
-    from snake_head_planner.stability import support_margins
+def test_batched_support_margins_equal_one_hull_per_configuration_bit_for_bit(robot):
+    from snake_head_planner.stability import signed_margin, support_margins, support_margins_many, support_polygon
+
+    def reference(frames, xy):  # one Qhull hull and one signed_margin per configuration
+        return np.array([signed_margin(support_polygon(robot, f), p) for f, p in zip(frames, xy)])
 
     goals, tangents = ws.curve_goals(robot, N0, 20, np.arange(0, 4000, 3))
     lam, status = bb.solve_lambdas(robot, goals, tangents)
@@ -146,15 +149,20 @@ def test_project_margins_equal_support_margins_bit_for_bit(robot):
     com = centre_of_mass(robot, frames)[:, :2]
     rng = np.random.default_rng(1)
     for xy in (com, com + rng.normal(scale=0.05, size=com.shape)):
-        np.testing.assert_array_equal(ws.project_margins(robot, frames, xy), support_margins(robot, frames, xy))
+        np.testing.assert_array_equal(support_margins(robot, frames, xy), reference(frames, xy))
+    # several points per configuration (the timing's ZMP and CoM samples) and bases that differ
+    mixed = np.concatenate((frames[:40], link_frames(robot, np.zeros((5, robot.n_joints)))))
+    many = rng.normal(scale=0.1, size=(mixed.shape[0], 3, 2)) + centre_of_mass(robot, mixed)[:, None, :2]
+    got = support_margins_many(robot, mixed, many)
+    for q in range(3):
+        np.testing.assert_array_equal(got[:, q], reference(mixed, many[:, q]))
     # uncertain hulls go to support_polygon: an upper joint put on the ground exactly on the line
     # of a base hull edge, and another 1e-12 m off a base corner
     pts_frames = frames[:3].copy()
     corner = pts_frames[0, 0, :3, 3]
     pts_frames[1, -1, :3, 3] = [corner[0] + 1e-12, corner[1], 0.0]
     pts_frames[2, -1, :3, 3] = [corner[0], corner[1] - 0.3, 0.0]
-    np.testing.assert_array_equal(ws.project_margins(robot, pts_frames, com[:3]),
-                                  support_margins(robot, pts_frames, com[:3]))
+    np.testing.assert_array_equal(support_margins(robot, pts_frames, com[:3]), reference(pts_frames, com[:3]))
 
 
 def test_hull_volume_of_known_point_sets():

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .fast_geometry import certified_hull_edges
 from .kinematics import chain_points_from_frames, link_centres, link_frames
 from .robot import Robot
 from .tolerances import CONTACT_HEIGHT, CONTACT_HOLD
@@ -211,34 +212,83 @@ def held_contact_heights(robot: Robot, start_frames_or_points: FloatArray) -> Fl
     return np.where(z <= CONTACT_HOLD, np.maximum(z, 0.0) + CONTACT_HEIGHT, CONTACT_HEIGHT)
 
 
-def support_margins(
-    robot: Robot, frames: FloatArray, ground_points: FloatArray, key_grid: float = 1e-12,
-    contact_height: FloatArray | float = CONTACT_HEIGHT,
-) -> FloatArray:
+def support_margins(robot: Robot, frames: FloatArray, ground_points: FloatArray,
+                    contact_height: FloatArray | float = CONTACT_HEIGHT) -> FloatArray:
     """Signed margins (...), m (> 0 inside), of ground points (..., 2) to the support polygon
-    (:func:`support_polygon`) of each configuration's link frames (..., 17, 4, 4).
+    (:func:`support_polygon`) of each configuration's link frames (..., 17, 4, 4): the values
+    of ``signed_margin(support_polygon(...), ...)`` configuration by configuration, bit for bit
+    (tested), with the hulls found in batches (:func:`support_margins_many`).
+    ``contact_height``: as for :func:`ground_contact_mask`."""
+    frames = np.asarray(frames, dtype=float)
+    batch = frames.shape[:-3]
+    flat = frames.reshape((-1,) + frames.shape[-3:])
+    xy = np.asarray(ground_points, dtype=float).reshape(-1, 1, 2)
+    return support_margins_many(robot, flat, xy, contact_height).reshape(batch)
 
-    One convex hull per distinct set of ground points: configurations whose ground points
-    agree on a ``key_grid`` (m) grid share a hull. The default only absorbs float noise in the
-    FK (the workspace study shares one base over its raised configurations: a handful of
-    hulls for any batch size); a coarser grid trades exactness for fewer hulls.
-    ``contact_height``: as for :func:`ground_contact_mask`.
+
+_HULL_TOL = 1e-9  # m: hull edges clearing every other support point by this much are certain
+_HULL_BLOCK = 256  # configurations per block of the batched hulls: (256, P, P, P) temporaries
+
+
+def support_margins_many(robot: Robot, frames_or_points: FloatArray, xy: FloatArray,
+                         contact_height: FloatArray | float = CONTACT_HEIGHT) -> FloatArray:
+    """(N, Q) signed margins, m, of Q ground points per configuration, xy (N, Q, 2), to each
+    configuration's own support polygon (link frames (N, 17, 4, 4) or chain points (N, 18, 3)), as :func:`signed_margin`
+    of :func:`support_polygon` computes them, without one hull and one call per configuration.
+
+    The hulls of configurations with the same number of ground points are found at once
+    (``fast_geometry.certified_hull_edges``); where one is not certain (a near-collinear
+    vertex, a point on the boundary) :func:`support_polygon` (Qhull) is asked. The distances
+    to the edges follow ``signed_margin``'s arithmetic, edge by edge, as one array expression.
+    Configurations sharing their base points bit for bit (a motion that holds the base, a
+    study's raised curves) use the corners of that base's own hull only: its other points
+    (collinear joints of straight stretches) are no vertices of any larger hull either.
     """
-    pts = chain_points_from_frames(robot, np.asarray(frames, dtype=float))
-    batch = pts.shape[:-2]
-    flat_pts = pts.reshape((-1,) + pts.shape[-2:])
-    flat_mask = ground_contact_mask(robot, flat_pts, contact_height)
-    flat_xy = np.asarray(ground_points, dtype=float).reshape(-1, 2)
-    margins = np.empty(flat_pts.shape[0])
-    # points off the ground are zeroed so they do not split groups
-    grid = np.round(flat_pts[..., :2] * flat_mask[..., None] / key_grid).reshape(flat_pts.shape[0], -1)
-    _, first, inverse = np.unique(np.concatenate((flat_mask, grid), axis=1), axis=0,
-                                  return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    for group, idx in enumerate(first):
-        members = inverse == group
-        margins[members] = signed_margin(_hull_ccw(flat_pts[idx][flat_mask[idx], :2]), flat_xy[members])
-    return margins.reshape(batch)
+    pts = _chain_points(robot, frames_or_points)  # (N, 18, 3)
+    n = pts.shape[0]
+    xy = np.asarray(xy, dtype=float)
+    mask = ground_contact_mask(robot, pts, contact_height)
+    nb = robot.n_base_links
+    if n and np.all(pts[:, : nb + 1, :2] == pts[:1, : nb + 1, :2]):
+        from scipy.spatial import ConvexHull, QhullError  # lazy: scipy.spatial costs start-up time
+
+        try:
+            corners = ConvexHull(pts[0, : nb + 1, :2]).vertices
+        except QhullError:  # a straight base: no reduction (its hulls are left to support_polygon)
+            corners = np.arange(nb + 1)
+        mask[:, : nb + 1] = False
+        mask[:, corners] = True
+    count = mask.sum(axis=1)
+    order = np.argsort(~mask, axis=1, kind="stable")  # each configuration's ground points first
+    ground = np.take_along_axis(pts[..., :2], order[..., None], axis=1)
+    out = np.empty(xy.shape[:2])
+    uncertain = []
+    for k in np.unique(count):
+        rows_k = np.flatnonzero(count == k)
+        for lo in range(0, rows_k.size, _HULL_BLOCK):
+            rows = rows_k[lo : lo + _HULL_BLOCK]
+            p = ground[rows, :k]
+            edges, certain = certified_hull_edges(p, np.ones(p.shape[:2], bool), _HULL_TOL)
+            uncertain.append(rows[~certain])
+            rows, p, edges, c = rows[certain], p[certain], edges[certain], xy[rows[certain]]
+            if rows.size == 0:
+                continue
+            edge = (p[:, None, :, :] - p[:, :, None, :])[:, None]  # [m, 1, i, j] = p_j - p_i: edge i -> j
+            rel = (c[:, :, None, :] - p[:, None])[:, :, :, None, :]  # [m, q, i, 1] = point - p_i
+            edge_len2 = edge[..., 0] * edge[..., 0] + edge[..., 1] * edge[..., 1]
+            safe_len2 = np.where(edge_len2 > 0.0, edge_len2, 1.0)
+            u = np.clip((rel[..., 0] * edge[..., 0] + rel[..., 1] * edge[..., 1]) / safe_len2, 0.0, 1.0)
+            gap = rel - u[..., None] * edge
+            on = edges[:, None]
+            dist = np.where(on, np.sqrt(gap[..., 0] * gap[..., 0] + gap[..., 1] * gap[..., 1]), np.inf)
+            dist = dist.reshape(rows.size, c.shape[1], -1).min(axis=2)
+            cross = edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]
+            inside = np.all(((cross > 0.0) | ~on).reshape(rows.size, c.shape[1], -1), axis=2)
+            out[rows] = np.where(inside, dist, -dist)
+    for i in np.concatenate(uncertain) if uncertain else ():
+        polygon = _hull_ccw(pts[i][ground_contact_mask(robot, pts[i], contact_height), :2])
+        out[i] = signed_margin(polygon, xy[i])
+    return out
 
 
 def static_margins_from_frames(robot: Robot, frames: FloatArray) -> tuple[FloatArray, FloatArray]:

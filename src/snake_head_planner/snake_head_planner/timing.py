@@ -38,9 +38,6 @@ from .reasons import ReasonCode, Refusal
 from .robot import Robot
 from .types import FloatArray, JointVector
 
-# Samples whose contact points agree on this grid share one support polygon: its vertices are
-# then off by at most half of it, far below the ZMP margin asked for.
-_POLYGON_KEY_GRID = 1e-4  # m
 MIN_SEGMENT = 0.05  # s, shortest keyframe-to-keyframe time (keeps the spline well conditioned)
 _MIN_SAMPLES_PER_SEGMENT = 8  # dense samples per segment at least, so short segments' peaks are seen
 _STRETCH_MARGIN = 1.05  # a violating segment is stretched 5 % beyond the estimate so the loops converge
@@ -264,12 +261,9 @@ def time_for_zmp(points: FloatArray, start: MotionState, config, robot: Robot, z
         frames = link_frames(robot, q)
         zmp = stability.zmp_of_motion(robot, q, t)
         com = stability.centre_of_mass(robot, frames)[:, :2]
-        # one support polygon per check_dt (hulls are the costly part; ground points move
-        # well under a millimetre in between), the ZMP and CoM tested at every fine sample
-        hull_frames = frames[(np.arange(t.shape[0]) // ZMP_OVERSAMPLE) * ZMP_OVERSAMPLE]
-        both = stability.support_margins(robot, np.concatenate((hull_frames, hull_frames)), np.concatenate((zmp, com)),
-                                        key_grid=_POLYGON_KEY_GRID, contact_height=held)
-        m_zmp, m_com = both[: t.shape[0]], both[t.shape[0]:]
+        # one support polygon per check_dt (ground points move well under a millimetre in
+        # between), the ZMP and CoM of its ZMP_OVERSAMPLE fine samples tested against it
+        m_zmp, m_com = _polygon_margins(robot, frames, zmp, com, held)
         timed = Timed(spline, knots, t, q, frames, m_zmp, m_com, float(stretch.max()))
         bad = m_zmp < zmp_margin
         if not bad.any():
@@ -292,6 +286,20 @@ def time_for_zmp(points: FloatArray, start: MotionState, config, robot: Robot, z
     i = int(np.argmin(timed.zmp_margin))
     raise Refusal(ReasonCode.UNSTABLE, f"planned ZMP {timed.zmp_margin[i]:.3g} m inside the support polygon at "
                                f"t = {timed.t[i]:.2f} s after {_MAX_ZMP_ITERATIONS} slow-downs")
+
+
+def _polygon_margins(robot: Robot, frames: FloatArray, zmp: FloatArray, com: FloatArray,
+                     held: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(T,) margins of the ZMP and the CoM (T, 2) to the support polygon of the sample at the
+    start of their check_dt (``held``: contact heights, :func:`.stability.held_contact_heights`)."""
+    count = frames.shape[0]
+    hull_rows = np.arange(0, count, ZMP_OVERSAMPLE)
+    pad = hull_rows.size * ZMP_OVERSAMPLE - count  # the last check_dt may hold fewer samples
+    points = np.concatenate((zmp, zmp[-1:].repeat(pad, axis=0), com, com[-1:].repeat(pad, axis=0)))
+    points = points.reshape(2, hull_rows.size, ZMP_OVERSAMPLE, 2).transpose(1, 0, 2, 3).reshape(hull_rows.size, -1, 2)
+    margins = stability.support_margins_many(robot, frames[hull_rows], points, held)
+    margins = margins.reshape(hull_rows.size, 2, ZMP_OVERSAMPLE).transpose(1, 0, 2).reshape(2, -1)[:, :count]
+    return margins[0], margins[1]
 
 
 def sample_output(spline: BPoly, knots: FloatArray, config, keyframes: FloatArray) -> Trajectory:

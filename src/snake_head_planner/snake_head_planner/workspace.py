@@ -32,8 +32,7 @@ from . import batch_backbone as bb
 from .backbone import base_arc
 from .kinematics import chain_points_from_frames, link_centres
 from .robot import Robot
-from .stability import centre_of_mass, ground_contact_mask, signed_margin, support_polygon
-from .fast_geometry import certified_hull_edges
+from .stability import centre_of_mass, signed_margin, support_margins_many
 from .types import FloatArray
 from .validity import CONTACT_TOL, JOINT_LIMIT_TOL, SelfCollisionModel, link_ground_clearance
 
@@ -108,68 +107,6 @@ def base_support_polygon(robot: Robot, frames: FloatArray) -> FloatArray:
     return base[ConvexHull(base).vertices]
 
 
-_HULL_TOL = 1e-9  # m: hull edges clearing every other support point by this much are certain
-_HULL_BLOCK = 256  # configurations per block of the batched hulls
-
-
-def project_margins(robot: Robot, frames: FloatArray, xy: FloatArray) -> FloatArray:
-    """(N,) signed margins, m, of ground points xy (N, 2) to each configuration's own
-    ``stability.support_polygon`` (link frames (N, 17, 4, 4)): the values of
-    ``stability.support_margins(robot, frames, xy)`` bit for bit (tested), without one hull
-    and one ``signed_margin`` call per configuration.
-
-    The hulls of configurations with the same number of ground points are found at once
-    (``fast_geometry.certified_hull_edges``); where one is not certain (a near-collinear
-    vertex, a point on the boundary) ``support_polygon`` (Qhull) is asked. The distances to
-    the edges then follow ``signed_margin``'s arithmetic, edge by edge, as one array expression.
-    """
-    pts = chain_points_from_frames(robot, frames)  # (N, 18, 3)
-    n = pts.shape[0]
-    xy = np.asarray(xy, dtype=float)
-    mask = ground_contact_mask(robot, pts)
-    nb = robot.n_base_links
-    if n and np.all(pts[:, : nb + 1, :2] == pts[:1, : nb + 1, :2]):
-        # one base (bit for bit): its points off its own hull (collinear joints of the straight
-        # stretches; Qhull drops them) are no vertices of any larger hull either
-        from scipy.spatial import ConvexHull, QhullError  # lazy: scipy.spatial costs start-up time
-
-        try:
-            corners = ConvexHull(pts[0, : nb + 1, :2]).vertices
-        except QhullError:  # a straight base: no reduction (its hulls are left to support_polygon)
-            corners = np.arange(nb + 1)
-        mask[:, : nb + 1] = False
-        mask[:, corners] = True
-    count = mask.sum(axis=1)
-    order = np.argsort(~mask, axis=1, kind="stable")  # each configuration's ground points first
-    ground = np.take_along_axis(pts[..., :2], order[..., None], axis=1)
-    out = np.empty(n)
-    uncertain = []
-    for k in np.unique(count):
-        rows_k = np.flatnonzero(count == k)
-        for lo in range(0, rows_k.size, _HULL_BLOCK):
-            rows = rows_k[lo: lo + _HULL_BLOCK]
-            p = ground[rows, :k]
-            edges, certain = certified_hull_edges(p, np.ones(p.shape[:2], bool), _HULL_TOL)
-            uncertain.append(rows[~certain])
-            rows, p, edges, c = rows[certain], p[certain], edges[certain], xy[rows[certain]]
-            if rows.size == 0:
-                continue
-            edge = p[:, None, :, :] - p[:, :, None, :]  # [m, i, j] = p_j - p_i: b - a of edge i -> j
-            rel = (c[:, None, :] - p)[:, :, None, :]  # point - a, a = p_i
-            edge_len2 = edge[..., 0] * edge[..., 0] + edge[..., 1] * edge[..., 1]
-            safe_len2 = np.where(edge_len2 > 0.0, edge_len2, 1.0)
-            u = np.clip((rel[..., 0] * edge[..., 0] + rel[..., 1] * edge[..., 1]) / safe_len2, 0.0, 1.0)
-            gap = rel - u[..., None] * edge
-            dist = np.where(edges, np.sqrt(gap[..., 0] * gap[..., 0] + gap[..., 1] * gap[..., 1]), np.inf)
-            dist = dist.reshape(rows.size, -1).min(axis=1)
-            cross = edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]
-            inside = np.all(((cross > 0.0) | ~edges).reshape(rows.size, -1), axis=1)
-            out[rows] = np.where(inside, dist, -dist)
-    for i in np.concatenate(uncertain) if uncertain else ():
-        out[i] = signed_margin(support_polygon(robot, pts[i]), xy[i])
-    return out
-
-
 @dataclass(frozen=True)
 class CurveChecks:
     """Per-curve validity flags and numbers of a batch (arrays of shape (N,))."""
@@ -212,7 +149,7 @@ def check_curves(robot: Robot, q: FloatArray, frames: FloatArray, model: SelfCol
     margin = np.full(n, np.nan)
     pre_full = limits_ok & boxes_ok
     if np.any(pre_full):
-        margin[pre_full] = project_margins(robot, frames[pre_full], com[pre_full, :2])
+        margin[pre_full] = support_margins_many(robot, frames[pre_full], com[pre_full, None, :2])[:, 0]
     stable = np.where(np.isnan(margin), False, margin > 0.0)
     candidates = np.flatnonzero(paper_cheap | (pre_full & stable))
     free = np.zeros(n, bool)

@@ -66,6 +66,23 @@ def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = Non
     return frames
 
 
+def link_frames_after(robot: Robot, q: FloatArray, fixed: FloatArray, first: int) -> FloatArray:
+    """(17, 4, 4) :func:`link_frames` of one ``q`` (16,) whose joints before ``first`` (0-based)
+    are those of ``fixed`` (17, 4, 4), the frames computed for them: the same numbers bit for
+    bit, with the rotation chain recomputed from joint ``first`` on only (a fit that moves the
+    upper joints evaluates the chain hundreds of times)."""
+    q = np.asarray(q, dtype=float)
+    rot = axis_rotations(robot.joint_axes[first:], q[first:])
+    frames = fixed.copy()
+    r = frames[first, :3, :3]
+    for k in range(rot.shape[0]):
+        r = r @ rot[k]
+        frames[first + k + 1, :3, :3] = r
+    steps = frames[:-1, :3, 0] * robot.link_lengths[:-1, None]
+    frames[1:, :3, 3] = frames[0, :3, 3] + np.cumsum(steps, axis=-2)
+    return frames
+
+
 def chain_points_from_frames(robot: Robot, frames: FloatArray) -> FloatArray:
     """(..., 18, 3) tail tip, joints 1..16 and head tip from link frames (..., 17, 4, 4)."""
     origins = frames[..., :, :3, 3]

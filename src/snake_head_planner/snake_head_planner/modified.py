@@ -30,7 +30,7 @@ from .discretization import (
     discretize_curvature_torsion,
 )
 from .geometry import cross
-from .kinematics import chain_points_from_frames, link_frames
+from .kinematics import chain_points_from_frames, link_frames, link_frames_after
 from .robot import Robot
 from .types import FloatArray, JointVector
 from .validity import JOINT_LIMIT_TOL
@@ -126,9 +126,11 @@ def _window_fit(
     n_pts = a_mat.shape[0]
     moves = np.arange(robot.n_links + 1)[None, :] > joints[:, None] + 1  # joint j moves points after it
 
+    fixed = link_frames(robot, q)  # the links before the first fitted joint never move here
+
     def residual_and_jacobian(x: FloatArray) -> tuple[FloatArray, FloatArray]:
         qq, t = unpack(x)
-        frames = link_frames(robot, qq)
+        frames = link_frames_after(robot, qq, fixed, int(joints.min()))
         pts = chain_points_from_frames(robot, frames)
         tr = t_start + b_mat @ x[n:]
         tc = np.clip(tr, 0.0, 1.0)

@@ -10,7 +10,8 @@ random tangents, kept when `plan_head_pose` calls them valid with the trajectory
 support, the planner node's margin).
 
 Parts (`--parts`, default all; each prints its own table):
-- validity: per-state validity time, fast vs `validity.check_configuration`, on states sampled
+- validity: per-state validity time, fast (one state a call, and `valid_many` batches as the
+  motion validators use it) vs `validity.check_configuration`, on states sampled
   as in test/test_fast_validity.py (around rest, curled, anything), split by the answer;
 - ompl: `joint_space.plan_joint_motion` alone from rest over all goals (no time scaling);
 - compare: a planner comparison on the first `--compare` goals;
@@ -100,6 +101,15 @@ def validity_timing(robot, rng, n=3000):
     for name, sel in (("valid", answer), ("refused", ~answer), ("all", np.ones_like(answer))):
         print(f"| {name} ({sel.sum()}) | {t_fast[sel].mean():.1f} | {t_full[sel].mean():.1f} | "
               f"{t_full[sel].mean() / t_fast[sel].mean():.1f}x |")
+    # the motion validators' form: an edge's states in batches (joint_space.segment_valid)
+    for size in (8, 64, 256):
+        t0 = time.process_time()
+        batched = np.concatenate([fast.valid_many(q[lo : lo + size]) for lo in range(0, n, size)])
+        per_state = (time.process_time() - t0) / n * 1e6
+        if np.any(batched != np.array([fast.is_valid(row) for row in q])):
+            raise SystemExit("valid_many disagrees with is_valid")
+        print(f"| all, batches of {size} (valid_many) | {per_state:.1f} | {t_full.mean():.1f} | "
+              f"{t_full.mean() / per_state:.1f}x |")
 
 
 def plan_all(robot, goals, planner, planning_time, seed, resolution, desc):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -20,7 +21,10 @@ ROOT = Path(__file__).resolve().parents[1]
 def _start(tmp_path: Path, name: str, code: str) -> dc.Child:
     log = tmp_path / f"{name}.log"
     with open(log, "w") as out:
-        proc = subprocess.Popen([sys.executable, "-c", code], stdout=out, stderr=subprocess.STDOUT)
+        # SIGINT as a terminal delivers it, even when the tests run as a background job (which
+        # inherit SIGINT ignored, and Python then installs no KeyboardInterrupt handler)
+        proc = subprocess.Popen([sys.executable, "-c", code], stdout=out, stderr=subprocess.STDOUT,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     return dc.Child(dc.ChildSpec(name, "x", lambda _o: []), proc, log)
 
 

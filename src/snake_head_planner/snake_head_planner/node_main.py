@@ -27,6 +27,11 @@ def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None =
         except (ValueError, ParameterException) as exc:
             rclpy.logging.get_logger(name).fatal(f"cannot start: {exc}")
             raise SystemExit(1) from None
+        if not rclpy.ok():
+            # SIGINT/SIGTERM while the node started, in a process that inherited SIGINT ignored
+            # (a background job): rclpy's handler shut the context down without a
+            # KeyboardInterrupt, and spinning would build an executor on it (a traceback)
+            return
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -145,7 +145,7 @@ def _window_fit(
         # joint j turns everything beyond chain point j + 1 about its world axis ω_j
         omega = np.einsum("jab,jb->ja", frames[joints, :3, :3], robot.joint_axes[joints])
         arm = pts[None, :, :] - pts[joints + 1][:, None, :]  # (n, 18, 3)
-        dpts = cross(np.broadcast_to(omega[:, None, :], arm.shape), arm) * moves[..., None]
+        dpts = cross(omega[:, None, :], arm) * moves[..., None]  # cross broadcasts
         jac = np.zeros((r.size, 2 * n))
         jac[: 3 * n_pts, :n] = (a_mat @ dpts).transpose(1, 2, 0).reshape(3 * n_pts, n)
         dc = bezier.evaluate(d1_ctrl, tc) * ((tr >= 0.0) & (tr <= 1.0))[:, None]  # dC/dt, (rows, 3)
@@ -155,7 +155,7 @@ def _window_fit(
         if last:
             row = 3 * n_pts + 1
             jac[row : row + 3, :n] = w_pos * dpts[:, -1, :].T
-            jac[row + 3 : row + 6, :n] = w_tan * cross(omega, np.broadcast_to(head_axis, omega.shape)).T
+            jac[row + 3 : row + 6, :n] = w_tan * cross(omega, head_axis).T
         return r, jac
 
     dt0 = np.diff(np.concatenate(([t_start], knots0)))

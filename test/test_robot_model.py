@@ -128,3 +128,22 @@ def test_robot_file_not_yaml(tmp_path):
     bad.write_text("robot: [unclosed")
     with pytest.raises(ValueError, match="not valid YAML"):
         load_robot(bad)
+
+
+def test_axis_rotations_are_the_rotations_about_their_axes():
+    # kinematics.axis_rotations (the cached-matrix Rodrigues form) against scipy's rotation
+    # vectors, for arbitrary axes, angles and batch shapes
+    from scipy.spatial.transform import Rotation
+
+    from snake_head_planner.kinematics import axis_rotations
+
+    rng = np.random.default_rng(3)
+    axes = rng.normal(size=(40, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    angles = rng.uniform(-4.0, 4.0, (7, 40))
+    got = axis_rotations(axes, angles)
+    assert got.shape == (7, 40, 3, 3)
+    want = Rotation.from_rotvec((angles[..., None] * axes).reshape(-1, 3)).as_matrix().reshape(7, 40, 3, 3)
+    np.testing.assert_allclose(got, want, atol=1e-14)
+    np.testing.assert_allclose(got @ np.swapaxes(got, -1, -2), np.broadcast_to(np.eye(3), got.shape), atol=1e-14)
+    np.testing.assert_allclose(got @ axes[:, :, None], np.broadcast_to(axes[:, :, None], (7, 40, 3, 1)), atol=1e-15)

@@ -7,6 +7,8 @@ the joint axis (given in link i's frame by ``config/robot.yaml``).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .robot import Robot
@@ -14,23 +16,32 @@ from .types import FloatArray
 
 
 def axis_rotations(axes: FloatArray, angles: FloatArray) -> FloatArray:
-    """Rodrigues rotations: (..., 3, 3) for unit ``axes`` (..., 3) and ``angles`` (...) rad."""
+    """Rodrigues rotations: (..., 3, 3) for unit ``axes`` (..., 3) and ``angles`` (...) rad,
+    ``R = (cos q I + sin q [u]x) + (1 - cos q) u u^T`` — entry by entry the textbook
+    ``c + x x v``, ``x y v - z s``, ... (the same roundings), as three array products with the
+    axes' constant matrices (cached): FK runs this hundreds of times a fit."""
     axes = np.asarray(axes, dtype=float)
     angles = np.asarray(angles, dtype=float)
-    x, y, z = np.moveaxis(axes, -1, 0)
-    c, s = np.cos(angles), np.sin(angles)
-    v = 1.0 - c
-    rot = np.empty(np.broadcast_shapes(axes.shape[:-1], angles.shape) + (3, 3))
-    rot[..., 0, 0] = c + x * x * v
-    rot[..., 0, 1] = x * y * v - z * s
-    rot[..., 0, 2] = x * z * v + y * s
-    rot[..., 1, 0] = y * x * v + z * s
-    rot[..., 1, 1] = c + y * y * v
-    rot[..., 1, 2] = y * z * v - x * s
-    rot[..., 2, 0] = z * x * v - y * s
-    rot[..., 2, 1] = z * y * v + x * s
-    rot[..., 2, 2] = c + z * z * v
-    return rot
+    skew, outer = _axis_matrices(axes.tobytes(), axes.shape)
+    c, s = np.cos(angles)[..., None, None], np.sin(angles)[..., None, None]
+    return (c * _EYE + s * skew) + (1.0 - c) * outer
+
+
+_EYE = np.eye(3)
+
+
+@lru_cache(maxsize=64)
+def _axis_matrices(raw: bytes, shape: tuple) -> tuple[FloatArray, FloatArray]:
+    """Cross-product matrices [u]x and outer products u u^T (..., 3, 3) of axes (..., 3)."""
+    u = np.frombuffer(raw, dtype=float).reshape(shape)
+    x, y, z = np.moveaxis(u, -1, 0)
+    skew = np.zeros(shape[:-1] + (3, 3))
+    skew[..., 0, 1], skew[..., 0, 2], skew[..., 1, 2] = -z, y, -x
+    skew[..., 1, 0], skew[..., 2, 0], skew[..., 2, 1] = z, -y, x
+    outer = u[..., :, None] * u[..., None, :]
+    skew.setflags(write=False)
+    outer.setflags(write=False)
+    return skew, outer
 
 
 def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = None) -> FloatArray:

@@ -499,3 +499,19 @@ def test_a_measured_start_sunk_into_the_ground_is_planned_from_and_never_sinks_d
     t = np.linspace(0.0, result.trajectory.duration, 300)
     lowest = link_ground_clearance(robot, link_frames(robot, result.trajectory.spline(t)))[:, robot.n_base_links:].min()
     assert lowest >= -depth - 1e-9
+
+
+def test_a_core_failure_in_a_keyframe_is_a_refusal_not_an_exception(robot, monkeypatch):
+    # head_path.plan_keyframe promises not to raise: a ValueError of the planning core becomes
+    # a core_error plan saying what failed
+    from snake_head_planner import head_path
+    from snake_head_planner.reasons import ReasonCode
+
+    def broken(*_args, **_kwargs):
+        raise ValueError("no root of Eq. (16)")
+
+    monkeypatch.setattr(head_path, "plan_head_pose", broken)
+    plan = head_path.plan_keyframe(robot, [-0.1, 0.1, 0.45], [0.0, 1.0, 1.0], CONFIG.plan_options, None, None,
+                                   CONFIG.acceptance(robot))
+    assert not plan.ok and plan.reason_code == ReasonCode.CORE_ERROR
+    assert plan.reason == "planning core failed: no root of Eq. (16)"

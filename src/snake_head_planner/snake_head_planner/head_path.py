@@ -25,6 +25,7 @@ from . import ground_contact
 from .acceptance import Acceptance
 from .kinematics import chain_points_from_frames, link_frames
 from .plan import Plan, PlanOptions, plan_head_pose
+from .reasons import ReasonCode
 from .robot import Robot
 from .types import FloatArray, JointVector, Points, Vec3
 

@@ -130,12 +130,7 @@ class FastValidity:
         self.clear_height = clear_height
         self._clear_limit = -math.inf if clear_height is None else clear_height + _SLACK
         self._contact_height = stability.CONTACT_HEIGHT - _SLACK  # fewer contacts = smaller polygon
-        u = robot.joint_axes
-        self._k = np.zeros((robot.n_joints, 3, 3))  # cross-product matrices of the joint axes
-        self._k[:, 0, 1], self._k[:, 0, 2], self._k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
-        self._k -= np.swapaxes(self._k, 1, 2)
-        self._k2 = self._k @ self._k
-        self._eye = np.eye(3)
+        self._upper_axes = np.ascontiguousarray(robot.joint_axes[nb - 1 :])  # joint_8 .. joint_16
         self._base_cache: dict[bytes, tuple] = {}
         self._polygon_cache: dict[bytes, tuple] = {}
 
@@ -202,8 +197,7 @@ class FastValidity:
         rot[:, :nb] = [g[0] for g in groups]
         origin[:, : nb + 1] = [g[1] for g in groups]
         ok = np.array([g[3] for g in groups], dtype=bool)
-        angle = q[:, nb - 1 :, None, None]
-        turns = self._eye + np.sin(angle) * self._k[nb - 1 :] + (1.0 - np.cos(angle)) * self._k2[nb - 1 :]
+        turns = axis_rotations(self._upper_axes, q[:, nb - 1 :])  # (N, 9, 3, 3)
         r = rot[:, nb - 1]
         for i in range(nb, n):
             r = r @ turns[:, i - nb]
@@ -312,9 +306,7 @@ class FastValidity:
         entry, whether its own link pairs are free)."""
         nb, n = self._nb, self._n
         base_rot, base_origin, polygon, base_free = self._base_part(q)
-        # Rodrigues, R = I + sin(q) K + (1 - cos(q)) K^2 with each joint's cross-product matrix K
-        angle = q[nb - 1 :, None, None]
-        turns = self._eye + np.sin(angle) * self._k[nb - 1 :] + (1.0 - np.cos(angle)) * self._k2[nb - 1 :]
+        turns = axis_rotations(self._upper_axes, q[nb - 1 :])
         rot = np.empty((n, 3, 3))
         rot[:nb] = base_rot
         r = base_rot[-1]

@@ -310,7 +310,8 @@ class SelfCollisionModel:
         gap), so the states are evaluated in the order of that bound until it reaches the
         smallest distance found (on the planner's motions: 1-5 of 760-1,040 states, 9x faster
         than ``min_distances`` of all, the same number)."""
-        frames = self._check_frames(frames, single=False).reshape((-1,) + frames.shape[-3:])
+        frames = self._check_frames(frames, single=False)
+        frames = frames.reshape((-1,) + frames.shape[-3:])
         n = frames.shape[0]
         axis, lower, rows, cols, gaps = self._candidate_gaps(frames)
         least = np.full(n, np.inf)

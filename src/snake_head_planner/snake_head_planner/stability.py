@@ -92,7 +92,8 @@ def ground_contact_mask(robot: Robot, frames_or_points: FloatArray, height: Floa
     return mask
 
 
-def support_polygon(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
+def support_polygon(robot: Robot, frames_or_points: FloatArray,
+                    contact_height: FloatArray | float = CONTACT_HEIGHT) -> FloatArray:
     """Support polygon: (K, 2) convex hull, CCW, of the chain points resting on the ground.
 
     For a raised upper part these are the tail point and joints 1..n_base_links, Eq. (25);
@@ -101,6 +102,7 @@ def support_polygon(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
 
     Args:
         frames_or_points: (17, 4, 4) link frames or (18, 3) chain points, world frame, metres.
+        contact_height: as for :func:`ground_contact_mask`.
 
     Returns:
         (K, 2) hull vertices, metres, counter-clockwise seen from +z.
@@ -110,7 +112,7 @@ def support_polygon(robot: Robot, frames_or_points: FloatArray) -> FloatArray:
         raise ValueError(f"support_polygon takes one configuration, got batch shape {pts.shape[:-2]}")
     if not np.all(np.isfinite(pts)):
         raise ValueError(f"support points must be finite, got {pts!r}")
-    return _hull_ccw(pts[ground_contact_mask(robot, pts), :2])
+    return _hull_ccw(pts[ground_contact_mask(robot, pts, contact_height), :2])
 
 
 def centre_of_mass(robot: Robot, frames: FloatArray) -> FloatArray:
@@ -286,8 +288,7 @@ def support_margins_many(robot: Robot, frames_or_points: FloatArray, xy: FloatAr
             inside = np.all(((cross > 0.0) | ~on).reshape(rows.size, c.shape[1], -1), axis=2)
             out[rows] = np.where(inside, dist, -dist)
     for i in np.concatenate(uncertain) if uncertain else ():
-        polygon = _hull_ccw(pts[i][ground_contact_mask(robot, pts[i], contact_height), :2])
-        out[i] = signed_margin(polygon, xy[i])
+        out[i] = signed_margin(support_polygon(robot, pts[i], contact_height), xy[i])
     return out
 
 

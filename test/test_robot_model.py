@@ -147,3 +147,16 @@ def test_axis_rotations_are_the_rotations_about_their_axes():
     np.testing.assert_allclose(got, want, atol=1e-14)
     np.testing.assert_allclose(got @ np.swapaxes(got, -1, -2), np.broadcast_to(np.eye(3), got.shape), atol=1e-14)
     np.testing.assert_allclose(got @ axes[:, :, None], np.broadcast_to(axes[:, :, None], (7, 40, 3, 1)), atol=1e-15)
+
+
+def test_frames_recomputed_after_a_joint_equal_the_whole_chain_bit_for_bit(robot):
+    # kinematics.link_frames_after (the modified fit's FK): joints before `first` as in `fixed`
+    from snake_head_planner.kinematics import link_frames_after
+
+    rng = np.random.default_rng(8)
+    for first in (0, 7, 8, 15):
+        q0 = rng.uniform(robot.lower_limits, robot.upper_limits)
+        q = q0.copy()
+        q[first:] = rng.uniform(robot.lower_limits[first:], robot.upper_limits[first:])
+        got = link_frames_after(robot, q, link_frames(robot, q0), first)
+        np.testing.assert_array_equal(got, link_frames(robot, q))

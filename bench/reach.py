@@ -39,7 +39,8 @@ from snake_head_planner import validity
 from snake_head_planner.backbone import base_arc
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.joint_space import DEFAULT_PLANNER, DEFAULT_RESOLUTION, motion_checks, plan_joint_motion
+from snake_head_planner.joint_checks import motion_checks
+from snake_head_planner.joint_space import DEFAULT_PLANNER, DEFAULT_RESOLUTION, plan_joint_motion
 from snake_head_planner.plan import plan_head_pose
 from snake_head_planner.robot import load_robot
 from snake_head_planner.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
@@ -101,7 +102,7 @@ def validity_timing(robot, rng, n=3000):
     for name, sel in (("valid", answer), ("refused", ~answer), ("all", np.ones_like(answer))):
         print(f"| {name} ({sel.sum()}) | {t_fast[sel].mean():.1f} | {t_full[sel].mean():.1f} | "
               f"{t_full[sel].mean() / t_fast[sel].mean():.1f}x |")
-    # the motion validators' form: an edge's states in batches (joint_space.segment_valid)
+    # the motion validators' form: an edge's states in batches (joint_checks.segment_valid)
     for size in (8, 64, 256):
         t0 = time.process_time()
         batched = np.concatenate([fast.valid_many(q[lo : lo + size]) for lo in range(0, n, size)])

@@ -17,16 +17,8 @@ import pytest
 
 from snake_head_planner import validity
 from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.joint_space import (
-    DEFAULT_RESOLUTION,
-    MotionChecks,
-    default_moving_joints,
-    motion_checks,
-    motion_step,
-    plan_joint_motion,
-    plan_joint_path,
-    segment_valid,
-)
+from snake_head_planner.joint_checks import MotionChecks, default_moving_joints, motion_checks, motion_step, segment_valid
+from snake_head_planner.joint_space import DEFAULT_RESOLUTION, plan_joint_motion, plan_joint_path
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.plan import plan_head_pose
 from snake_head_planner.trajectory import TrajectoryConfig, plan_trajectory, rest_state
@@ -259,7 +251,7 @@ def test_a_lift_is_reused_from_a_state_part_way_along_it(robot, checks):
     """A goal that supersedes a running lift splices onto it: the rest of the kept lift is
     reused from there (it ends in the air, starts exactly at the given state), and a state far
     from any kept lift gets a lift of its own."""
-    from snake_head_planner.joint_space import lift_path
+    from snake_head_planner.lift import lift_path
 
     rest = rest_state(robot).q
     step = motion_step(robot, default_moving_joints(robot), DEFAULT_RESOLUTION)

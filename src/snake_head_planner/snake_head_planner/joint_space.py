@@ -39,7 +39,6 @@ Units: rad; seconds.
 from __future__ import annotations
 
 import gc
-import heapq
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -47,7 +46,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import ground_contact, tolerances
+from . import ground_contact
+from .joint_checks import Guarded, MotionChecks, default_moving_joints, motion_step, segment_valid
+from .lift import lift_path
 from .robot import Robot
 from .types import FloatArray, JointVector
 
@@ -61,22 +62,7 @@ DEFAULT_PLANNING_TIME = 2.0  # s
 # rad: held joints of start and goal may differ by round-off (the base arc discretized once per
 # plan and once for the rest pose agree to ~1e-16 rad); the path's last state is the goal itself
 _HELD_TOL = 1e-9
-# a validity checker that raises one of these refuses the state instead of ending the plan
-_CHECKER_ERRORS = (ValueError, TypeError, ArithmeticError, IndexError)
 _MIN_SOLVE_TIME = 1e-3  # s, what the sampling planner gets when the straight check used the budget
-# m, how far joints 10..tip stay above the ground in the air: twice the height below which a
-# point rests (tolerances.CONTACT_HOLD), so that the timed quintic, which rounds the corners of
-# the path, does not dip a point back into "resting" while the motion in the air turns it (at
-# 1x a spliced stream goal was refused for dragging joint_11 1.1 mm where the lift ends)
-AIR_CLEARANCE = 2.0 * tolerances.CONTACT_HOLD
-# rad, grid step of the pitch joints on a lift off the ground: 99 deg / 9, so a joint reaches
-# its limit in nine steps; each step is checked every `step` rad like any edge
-LIFT_STEP = math.radians(11.0)
-# rad: lift states stay this far inside the joint limits. A goal that supersedes a running lift
-# splices onto it while a joint is still moving toward its next grid state; on a limit, any
-# new motion from there overshot it (0.18 mrad, refused), and the quintic through two states
-# on a limit landed round-off beyond it
-_LIMIT_INSET = math.radians(3.0)
 
 
 @dataclass(frozen=True)
@@ -107,27 +93,6 @@ class JointPathInfo:
     @property
     def ok(self) -> bool:
         return self.status == "ok"
-
-
-def default_moving_joints(robot: Robot) -> tuple[int, ...]:
-    """0-based indices of joint_8..joint_16: the joint where the upper part leaves the base
-    and every upper joint."""
-    return tuple(range(robot.n_base_links - 1, robot.n_joints))
-
-
-def motion_step(robot: Robot, moving_joints: Sequence[int], resolution: float) -> float:
-    """Joint-space step (rad) that moves no link-box point more than ``resolution`` (m).
-
-    ``r_j`` = arc length from joint j to the head tip + half the section diagonal bounds the
-    distance of any box point beyond joint j from its axis, so a move dq displaces a point by
-    at most ``||dq|| sqrt(sum_j r_j^2)`` (see the module docstring).
-    """
-    if not (math.isfinite(resolution) and resolution > 0.0):
-        raise ValueError(f"resolution must be a positive length (m), got {resolution!r}")
-    s = robot.joint_arclengths  # (18,) tail, joints 1..16, head tip
-    rho = 0.5 * math.hypot(*robot.section)
-    r = np.array([s[-1] - s[j + 1] + rho for j in moving_joints])
-    return resolution / float(np.sqrt(np.sum(r * r)))
 
 
 def _import_ompl():
@@ -199,7 +164,7 @@ def plan_joint_path(
     step = motion_step(robot, moving, resolution)
     idx = np.array(moving)
     calls = [0]
-    checked = _Guarded(is_valid, calls)
+    checked = Guarded(is_valid, calls)
 
     def full_valid(values: Sequence[float]) -> bool:
         q = start.copy()
@@ -223,46 +188,6 @@ def plan_joint_path(
         return None, info("no_path", f"no joint-space path found in {spent:.2f} s (budget {planning_time:.3g} s)")
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     return path, info("ok", "", simplify, length)
-
-
-def segment_valid(a: JointVector, b: JointVector, step: float, is_valid: Callable[[JointVector], bool]) -> bool:
-    """Whether every state at most ``step`` rad apart on the straight segment a -> b (16,) is
-    valid (end points included), checked coarse to fine (an obstacle in the middle is found
-    after a few calls, as OMPL's discrete motion validator does). A checker with a ``many``
-    method (``(N, 16) -> (N,) bool``, :class:`StateCheck`) gets the states in batches in that
-    order."""
-    count = max(1, math.ceil(float(np.linalg.norm(b - a)) / step))
-    order = _coarse_to_fine(count)
-    many = getattr(is_valid, "many", None)
-    if many is None:
-        return all(is_valid(a if i == 0 else b if i == count else a + (b - a) * (i / count)) for i in order)
-    order = np.array(order)
-    for lo, hi in zip((0, *_BATCH_ENDS), (*_BATCH_ENDS, order.size)):
-        chunk = order[lo:hi]
-        if chunk.size:
-            states = a + (b - a) * (chunk / count)[:, None]
-            states[chunk == 0], states[chunk == count] = a, b  # the end points exactly
-            if not np.all(many(states)):
-                return False
-    return True
-
-
-# segment_valid's batches end after these many states (coarse to fine): a few first, then more;
-# beyond the last, the rest in one
-_BATCH_ENDS = (8, 72, 328)
-
-
-def _coarse_to_fine(count: int) -> list[int]:
-    """0..count in the order a segment is checked: the ends, the middle, the quarters, ..."""
-    order, seen = [0, count], {0, count}
-    stride = 1 << max(0, (count - 1).bit_length())
-    while stride >= 1:
-        for i in range(stride, count, stride):
-            if i not in seen:
-                seen.add(i)
-                order.append(i)
-        stride //= 2
-    return order
 
 
 # planners that ask the motion validator only "is this edge valid?" (not the last valid state)
@@ -332,200 +257,6 @@ def _solve(robot, start, goal, idx, full_valid, planning_time, seed, planner, st
         gc.collect()  # the checker closure and the setup reference each other
 
 
-# ---- resting links: lift them off the ground, move in the air, set them down -------------------
-
-
-@dataclass(frozen=True)
-class MotionChecks:
-    """State validity for the three parts of a joint-space motion, each ``q (16,) -> bool``.
-
-    Attributes:
-        state: any state (the planner's margins); the start and goal are judged by it.
-        air: a state of the motion between the lifts: ``state`` and links 10-17 clear of the
-            ground by ``AIR_CLEARANCE`` (nothing rests on the ground that the motion could drag).
-        lift: a state of a lift off the ground (or of the set-down at the goal): ``state`` with
-            the centre of mass ``LIFT_MARGIN`` further inside the support polygon.
-    """
-
-    state: Callable[[JointVector], bool]
-    air: Callable[[JointVector], bool]
-    lift: Callable[[JointVector], bool]
-
-
-@dataclass(frozen=True)
-class StateCheck:
-    """A fast state validity with its spheres: ``check(q)`` for one state (16,), ``check.many(qs)``
-    for a batch (N, 16) (:meth:`.fast_validity.FastValidity.valid_many`, what
-    :func:`segment_valid` uses)."""
-
-    fast: object  # a FastValidity
-    spheres: FloatArray
-
-    def __call__(self, q: JointVector) -> bool:
-        return self.fast.is_valid(q, self.spheres)
-
-    def many(self, q: FloatArray) -> FloatArray:
-        return self.fast.valid_many(q, self.spheres)
-
-
-def motion_checks(acceptance, spheres: FloatArray | None = None, ground_allowance: float = 0.0) -> MotionChecks:
-    """:class:`MotionChecks` from an :class:`~.acceptance.Acceptance` (its fast checks, the
-    ground grazed by ``ground_allowance`` m more for a measured start) and spheres (M, 4)."""
-    state = acceptance.fast(ground_allowance=ground_allowance)
-    air = acceptance.fast(ground_allowance=ground_allowance, clear_height=AIR_CLEARANCE)
-    lift = acceptance.with_margins(com_margin=acceptance.com_margin + tolerances.LIFT_MARGIN).fast(
-        ground_allowance=ground_allowance)
-    rows = np.zeros((0, 4)) if spheres is None else np.asarray(spheres, dtype=float)
-    return MotionChecks(state=StateCheck(state, rows), air=StateCheck(air, rows), lift=StateCheck(lift, rows))
-
-
-class _Guarded:
-    """``check`` counted in ``calls[0]`` (states), an exception of the checker counting as
-    invalid; a batch ``many`` where ``check`` has one."""
-
-    def __init__(self, check: Callable[[JointVector], bool], calls: list[int]) -> None:
-        self._check, self._calls = check, calls
-        if hasattr(check, "many"):
-            self.many = self._many
-
-    def __call__(self, q: JointVector) -> bool:
-        self._calls[0] += 1
-        try:
-            return bool(self._check(q))
-        except _CHECKER_ERRORS:
-            return False
-
-    def _many(self, q: FloatArray) -> FloatArray:
-        self._calls[0] += len(q)
-        try:
-            return np.asarray(self._check.many(q), dtype=bool)
-        except _CHECKER_ERRORS:
-            return np.zeros(len(q), dtype=bool)
-
-
-# lifts found so far (K, 16): the rest pose's, mostly. A start within _REUSE_TOL of one (a measured
-# rest pose: the sim's joints sag by ~1e-5 rad; a state part-way along it) reuses its grid steps.
-_LIFT_CACHE: list[FloatArray] = []
-_LIFT_CACHE_SIZE = 16
-_REUSE_TOL = 0.01  # rad
-
-
-def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, deadline: float) -> FloatArray | None:
-    """A path (K, 16) rad from ``q0`` that lifts every resting link 10-17 off the ground
-    (:mod:`.ground_contact`), moving the upper pitch joints alone, to a state ``checks.air``
-    accepts; None if none is found before ``deadline`` (``time.perf_counter()``).
-
-    Sampling cannot do this: the stable states with links resting on the ground are a slab
-    one contact height thick. A lazy Dijkstra search does, on the grid ``q0 + k LIFT_STEP`` of
-    the pitch joints (joints 9, 11, 13, 15; the yaw joints keep ``q0``'s angles, so in the
-    rest pose the upper part curls up in its vertical plane, folding over the links still on
-    the ground): states by ``checks.lift``, the fewest grid steps first; the edges of a found
-    path are then checked every ``step`` rad and for sliding links, a failed edge removed and
-    the search repeated. A lift found is kept and reused, checked again, from any start within
-    0.01 rad of it (the measured rest pose, or a state part-way along it: a new goal spliced onto
-    a running lift).
-    """
-    q0 = np.asarray(q0, dtype=float)
-    for kept in _LIFT_CACHE:
-        reused = _rest_of_lift(robot, kept, q0)
-        if reused is not None and _first_bad_edge(robot, reused, checks.lift, step) is None and checks.air(reused[-1]):
-            return reused
-    moving = default_moving_joints(robot)
-    pitch = np.array([j for j in moving if robot.joint_types[j] == "pitch"])
-    low = np.ceil((robot.lower_limits[pitch] - q0[pitch]) / LIFT_STEP - 1e-9).astype(int)
-    high = np.floor((robot.upper_limits[pitch] - q0[pitch]) / LIFT_STEP + 1e-9).astype(int)
-
-    def state(node: tuple[int, ...]) -> JointVector:
-        q = q0.copy()
-        q[pitch] = np.clip(q[pitch] + LIFT_STEP * np.array(node), robot.lower_limits[pitch] + _LIMIT_INSET,
-                           robot.upper_limits[pitch] - _LIMIT_INSET)
-        return q
-
-    origin = (0,) * pitch.size
-    valid: dict[tuple[int, ...], bool] = {}
-    resting: dict[tuple[int, ...], int] = {origin: int(ground_contact.resting_points(robot, q0).sum())}
-    bad_edges: set[tuple] = set()
-    good_edges: set[tuple] = set()  # half-way state checked
-    while time.perf_counter() < deadline:
-        steps, prev, queue, found = {origin: 0}, {}, [(resting[origin], 0, origin)], None
-        while queue and time.perf_counter() < deadline:
-            _, d, node = heapq.heappop(queue)
-            if d > steps[node]:
-                continue
-            if node != origin and resting[node] == 0 and checks.air(state(node)):
-                found = node
-                break
-            for k in range(pitch.size):
-                for sign in (1, -1):
-                    nxt = node[:k] + (node[k] + sign,) + node[k + 1 :]
-                    if not low[k] <= nxt[k] <= high[k] or (node, nxt) in bad_edges or steps.get(nxt, d + 2) <= d + 1:
-                        continue
-                    if nxt not in valid:
-                        q = state(nxt)
-                        valid[nxt] = checks.lift(q)
-                        if valid[nxt]:
-                            resting[nxt] = int(ground_contact.resting_points(robot, q).sum())
-                    if valid[nxt] and (node, nxt) not in good_edges:
-                        # half-way first: most edges that fail, fail there
-                        if not checks.lift(0.5 * (state(node) + state(nxt))):
-                            bad_edges.add((node, nxt))
-                            continue
-                        good_edges.add((node, nxt))
-                    if valid[nxt]:
-                        steps[nxt], prev[nxt] = d + 1, node
-                        # best first: a step costs 1, a point still on the ground 1 (A* with an
-                        # inadmissible heuristic: a short lift fast, not the shortest)
-                        heapq.heappush(queue, (d + 1 + resting[nxt], d + 1, nxt))
-        if found is None:
-            return None
-        nodes = [found]
-        while nodes[-1] in prev:
-            nodes.append(prev[nodes[-1]])
-        nodes.reverse()
-        path = np.array([state(n) for n in nodes])
-        bad = _first_bad_edge(robot, path, checks.lift, step)
-        if bad is None:
-            if len(_LIFT_CACHE) >= _LIFT_CACHE_SIZE:
-                _LIFT_CACHE.pop(0)
-            _LIFT_CACHE.append(path)
-            return path
-        bad_edges.add((nodes[bad], nodes[bad + 1]))
-    return None
-
-
-def _rest_of_lift(robot: Robot, kept: FloatArray, q0: JointVector) -> FloatArray | None:
-    """The part of a kept lift ``kept`` (K, 16) still ahead of ``q0``, moved by ``q0``'s offset
-    from it, with ``q0`` first; None if ``q0`` is more than ``_REUSE_TOL`` (max-abs) from every
-    segment of it. A measured rest pose lies near its start; a goal that supersedes a running
-    lift splices onto it part-way."""
-    a, b = kept[:-1], kept[1:]
-    d = b - a
-    u = np.clip(np.einsum("kj,kj->k", q0 - a, d) / np.maximum(np.einsum("kj,kj->k", d, d), 1e-30), 0.0, 1.0)
-    nearest = a + u[:, None] * d
-    gap = np.abs(q0 - nearest).max(axis=1)
-    k = int(np.argmin(gap))
-    if gap[k] > _REUSE_TOL:
-        return None
-    ahead = kept[k + 1 :] + (q0 - nearest[k])
-    ahead = np.clip(ahead, robot.lower_limits + _LIMIT_INSET, robot.upper_limits - _LIMIT_INSET)
-    return np.vstack((q0, ahead))
-
-
-def _edge_samples(a: JointVector, b: JointVector, step: float) -> FloatArray:
-    count = max(1, math.ceil(float(np.linalg.norm(b - a)) / step))
-    return a + (b - a) * (np.arange(count + 1)[:, None] / count)
-
-
-def _first_bad_edge(robot: Robot, path: FloatArray, is_valid: Callable[[JointVector], bool], step: float) -> int | None:
-    """Index of the first edge of ``path`` with an invalid state every ``step`` rad or a
-    sliding link (:func:`.ground_contact.slides`), else None."""
-    for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
-        if not segment_valid(a, b, step, is_valid) or ground_contact.slides(robot, _edge_samples(a, b, step)):
-            return i
-    return None
-
-
-
 def plan_joint_motion(
     robot: Robot,
     start_q: JointVector,
@@ -553,7 +284,7 @@ def plan_joint_motion(
     step = motion_step(robot, moving, resolution)
     deadline = t0 + planning_time
     calls = [0]
-    guarded = MotionChecks(*(_Guarded(c, calls) for c in (checks.state, checks.air, checks.lift)))
+    guarded = MotionChecks(*(Guarded(c, calls) for c in (checks.state, checks.air, checks.lift)))
 
     def info(status: str, reason: str = "", simplify: float = 0.0, length: float = 0.0) -> JointPathInfo:
         spent = time.perf_counter() - t0

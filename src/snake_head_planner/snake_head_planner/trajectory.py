@@ -37,8 +37,9 @@ import numpy as np
 from . import bezier, ground_contact
 from .acceptance import Acceptance, Verdict, as_sphere_array, start_penetration
 from .backbone import Backbone
-from .joint_space import (DEFAULT_PLANNING_TIME, JointPathInfo, default_moving_joints, lift_path, motion_checks,
-                          motion_step, plan_joint_motion)
+from .joint_checks import default_moving_joints, motion_checks, motion_step
+from .joint_space import DEFAULT_PLANNING_TIME, JointPathInfo, plan_joint_motion
+from .lift import lift_path
 from .head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
 from .modified import ModifiedOptions
 from .plan import Plan, PlanOptions
@@ -278,7 +279,7 @@ def contact_acceleration_scale(robot: Robot, points: FloatArray, start: MotionSt
 
 
 def prepare(robot: Robot, config: TrajectoryConfig, acceptance: Acceptance, seconds: float = 30.0) -> bool:
-    """Find the rest pose's lift off the ground once (:func:`.joint_space.lift_path` keeps it),
+    """Find the rest pose's lift off the ground once (:func:`.lift.lift_path` keeps it),
     so that the first goal from rest does not spend its ``planning_time`` on it (0.6-2 s on this
     machine, more under load). Whether it was found within ``seconds``."""
     rest = rest_state(robot).q

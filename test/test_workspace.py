@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
+from snake_head_planner import batch_arclength
 from snake_head_planner import batch_backbone as bb
 from snake_head_planner import workspace as ws
 from snake_head_planner import workspace_study
@@ -88,7 +89,7 @@ def test_batched_kernels_match_their_references(robot):
                                geometry.rotation_minimizing_frames(pts, tan, r0), atol=1e-13)
     # the arc-length inversion's packed, blocked Newton = the per-entry rule it restates
     s = np.broadcast_to(np.linspace(0.0, robot.upper_length, 82), (ctrl.shape[0], 82))
-    t_up = bb.parameters_at_arclength(ctrl, s)
+    t_up = batch_arclength.parameters_at_arclength(ctrl, s)
     for i in range(0, ctrl.shape[0], 7):
         np.testing.assert_allclose(t_up[i], bezier.parameters_at_arclength(ctrl[i], s[i]), atol=1e-12)
 

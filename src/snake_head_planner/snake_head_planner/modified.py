@@ -94,6 +94,66 @@ def first_link_over_threshold(local_energy: FloatArray, threshold: float) -> int
     return None if over.size == 0 else int(over[0]) + 1
 
 
+class _WindowResidual:
+    """Residual and Jacobian of one window fit over x = (joint angles of ``joints``, knot steps δ):
+    each fitted link's end point (chain combinations A @ pts) against the curve at its knot
+    t_start + B @ δ, a penalty on knots past t = 1 and, for the window that ends at the head, the
+    head position and tangent terms."""
+
+    def __init__(self, robot: Robot, ctrl: FloatArray, q: JointVector, links: range, t_start: float,
+                 goal: FloatArray | None, tangent: FloatArray | None, options: ModifiedOptions) -> None:
+        self.robot, self.ctrl, self.q, self.t_start, self.goal, self.tangent = robot, ctrl, q, t_start, goal, tangent
+        self.joints = np.array([i - 1 for i in links]) - 1  # 0-based joint turning each link (joint i-1)
+        ends = np.array(list(links))  # chain point index of each link's end
+        self.n = len(self.joints)
+        self.last = goal is not None
+        self.d1_ctrl = bezier.hodograph(ctrl)
+        self.w_pos = options.head_position_weight
+        self.w_tan = options.head_tangent_weight * robot.link_lengths[-1]
+        self.a_mat = np.eye(robot.n_links + 1)[ends]
+        self.b_mat = np.tril(np.ones((self.n, self.n)))  # t_i depends on δ_1..δ_i
+        self.n_pts = self.a_mat.shape[0]
+        # joint j moves points after it
+        self.moves = np.arange(robot.n_links + 1)[None, :] > self.joints[:, None] + 1
+        self.fixed = link_frames(robot, q)  # the links before the first fitted joint never move here
+
+    def unpack(self, x: FloatArray) -> tuple[JointVector, FloatArray]:
+        qq = self.q.copy()
+        qq[self.joints] = x[: self.n]
+        return qq, self.t_start + np.cumsum(x[self.n :])
+
+    def __call__(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        robot, joints, n, n_pts, b_mat = self.robot, self.joints, self.n, self.n_pts, self.b_mat
+        qq, t = self.unpack(x)
+        frames = link_frames_after(robot, qq, self.fixed, int(joints.min()))
+        pts = chain_points_from_frames(robot, frames)
+        tr = self.t_start + b_mat @ x[n:]
+        tc = np.clip(tr, 0.0, 1.0)
+        res = [(self.a_mat @ pts - bezier.evaluate(self.ctrl, tc)).ravel()]
+        past = max(t[-1] - 1.0, 0.0)
+        res.append([_KNOT_PAST_END_WEIGHT * past])
+        head_axis = frames[-1, :3, 0]
+        if self.last:
+            res.append(self.w_pos * (pts[-1] - self.goal))
+            res.append(self.w_tan * (head_axis - self.tangent))
+        r = np.concatenate(res)
+        # joint j turns everything beyond chain point j + 1 about its world axis ω_j
+        omega = np.einsum("jab,jb->ja", frames[joints, :3, :3], robot.joint_axes[joints])
+        arm = pts[None, :, :] - pts[joints + 1][:, None, :]  # (n, 18, 3)
+        dpts = cross(omega[:, None, :], arm) * self.moves[..., None]  # cross broadcasts
+        jac = np.zeros((r.size, 2 * n))
+        jac[: 3 * n_pts, :n] = (self.a_mat @ dpts).transpose(1, 2, 0).reshape(3 * n_pts, n)
+        dc = bezier.evaluate(self.d1_ctrl, tc) * ((tr >= 0.0) & (tr <= 1.0))[:, None]  # dC/dt, (rows, 3)
+        jac[: 3 * n_pts, n:] = -(dc[:, :, None] * b_mat[:, None, :]).reshape(3 * n_pts, n)
+        if past > 0:
+            jac[3 * n_pts, n:] = _KNOT_PAST_END_WEIGHT
+        if self.last:
+            row = 3 * n_pts + 1
+            jac[row : row + 3, :n] = self.w_pos * dpts[:, -1, :].T
+            jac[row + 3 : row + 6, :n] = self.w_tan * cross(omega, head_axis).T
+        return r, jac
+
+
 def _window_fit(
     robot: Robot,
     ctrl: FloatArray,
@@ -106,58 +166,8 @@ def _window_fit(
     options: ModifiedOptions,
 ) -> tuple[JointVector, FloatArray]:
     """Fit links ``links`` (1-based) of the chain: returns the new q and their end-point knots."""
-    joints = np.array([i - 1 for i in links]) - 1  # 0-based joint turning each link (joint i-1)
-    ends = np.array(list(links))  # chain point index of each link's end
-    n = len(joints)
-    last = goal is not None
-    d1_ctrl = bezier.hodograph(ctrl)
-    w_pos = options.head_position_weight
-    w_tan = options.head_tangent_weight * robot.link_lengths[-1]
-
-    def unpack(x: FloatArray) -> tuple[JointVector, FloatArray]:
-        qq = q.copy()
-        qq[joints] = x[:n]
-        return qq, t_start + np.cumsum(x[n:])
-
-    # Residual points: chain combinations A @ pts (each link's end point) against the curve at
-    # their knots t_start + B @ δ.
-    a_mat = np.eye(robot.n_links + 1)[ends]
-    b_mat = np.tril(np.ones((n, n)))  # t_i depends on δ_1..δ_i
-    n_pts = a_mat.shape[0]
-    moves = np.arange(robot.n_links + 1)[None, :] > joints[:, None] + 1  # joint j moves points after it
-
-    fixed = link_frames(robot, q)  # the links before the first fitted joint never move here
-
-    def residual_and_jacobian(x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        qq, t = unpack(x)
-        frames = link_frames_after(robot, qq, fixed, int(joints.min()))
-        pts = chain_points_from_frames(robot, frames)
-        tr = t_start + b_mat @ x[n:]
-        tc = np.clip(tr, 0.0, 1.0)
-        res = [(a_mat @ pts - bezier.evaluate(ctrl, tc)).ravel()]
-        past = max(t[-1] - 1.0, 0.0)
-        res.append([_KNOT_PAST_END_WEIGHT * past])
-        head_axis = frames[-1, :3, 0]
-        if last:
-            res.append(w_pos * (pts[-1] - goal))
-            res.append(w_tan * (head_axis - tangent))
-        r = np.concatenate(res)
-        # joint j turns everything beyond chain point j + 1 about its world axis ω_j
-        omega = np.einsum("jab,jb->ja", frames[joints, :3, :3], robot.joint_axes[joints])
-        arm = pts[None, :, :] - pts[joints + 1][:, None, :]  # (n, 18, 3)
-        dpts = cross(omega[:, None, :], arm) * moves[..., None]  # cross broadcasts
-        jac = np.zeros((r.size, 2 * n))
-        jac[: 3 * n_pts, :n] = (a_mat @ dpts).transpose(1, 2, 0).reshape(3 * n_pts, n)
-        dc = bezier.evaluate(d1_ctrl, tc) * ((tr >= 0.0) & (tr <= 1.0))[:, None]  # dC/dt, (rows, 3)
-        jac[: 3 * n_pts, n:] = -(dc[:, :, None] * b_mat[:, None, :]).reshape(3 * n_pts, n)
-        if past > 0:
-            jac[3 * n_pts, n:] = _KNOT_PAST_END_WEIGHT
-        if last:
-            row = 3 * n_pts + 1
-            jac[row : row + 3, :n] = w_pos * dpts[:, -1, :].T
-            jac[row + 3 : row + 6, :n] = w_tan * cross(omega, head_axis).T
-        return r, jac
-
+    problem = _WindowResidual(robot, ctrl, q, links, t_start, goal, tangent, options)
+    joints, n = problem.joints, problem.n
     dt0 = np.diff(np.concatenate(([t_start], knots0)))
     x0 = np.concatenate((q[joints], np.maximum(dt0, 0.0)))
     lower = np.concatenate((robot.lower_limits[joints], np.zeros(n)))
@@ -170,7 +180,7 @@ def _window_fit(
         key = x.tobytes()
         if key not in cache:
             cache.clear()
-            cache[key] = residual_and_jacobian(x)
+            cache[key] = problem(x)
         return cache[key]
 
     sol = least_squares(
@@ -183,7 +193,7 @@ def _window_fit(
         xtol=_XTOL,
         max_nfev=_MAX_NFEV,
     )
-    qq, t = unpack(sol.x)
+    qq, t = problem.unpack(sol.x)
     return qq, np.minimum(t, 1.0)
 
 
@@ -268,15 +278,8 @@ def discretize_modified(
         best, tip, angle, refits = _meet_head(robot, backbone, samples, options, best, n_k, t_first)
     if constrain and not _head_ok(tip, angle, options):
         # the continuation can stall in the basin the E_nm fit chose (about 1 miss in 4 in
-        # bench/discretization.py): one more fit at the strongest pull from the
-        # curvature-torsion angles (clipped to the limits)
-        strong = dataclasses.replace(options, head_position_weight=options.head_position_weight * _HEAD_GROWTH**_HEAD_STEPS,
-                                     head_tangent_weight=options.head_tangent_weight * _HEAD_GROWTH**_HEAD_STEPS)
-        q3, t3 = _window_fit(robot, backbone.control_points, np.clip(ct.q, robot.lower_limits, robot.upper_limits),
-                             range(n_k, robot.n_links + 1), t_first, samples.knot_parameters[n_k - nb :],
-                             backbone.goal, backbone.tangent, strong)
-        alt = _scored(robot, backbone, samples, q3, t3, n_k)
-        alt_tip, alt_angle = _head_errors(robot, backbone, alt[3])
+        # bench/discretization.py): one more fit at the strongest pull
+        alt, alt_tip, alt_angle = _strongest_pull(robot, backbone, samples, options, ct.q, n_k, t_first)
         refits += 1
         if _head_ok(alt_tip, alt_angle, options):
             best, tip, angle = alt, alt_tip, alt_angle
@@ -292,6 +295,21 @@ def discretize_modified(
         frames=frames,
     )
     return disc, ModifiedResult(n_k, knots, s_tm, error_stm, at_limit, tip, angle, _head_ok(tip, angle, options), refits)
+
+
+def _strongest_pull(robot, backbone, samples, options, ct_q, n_k, t_first):
+    """One fit of links n_k..17 from the curvature-torsion angles ``ct_q`` (clipped to the
+    limits) at the head terms' strongest continuation weight: (scored candidate, tip error m,
+    angle error rad)."""
+    growth = _HEAD_GROWTH**_HEAD_STEPS
+    strong = dataclasses.replace(options, head_position_weight=options.head_position_weight * growth,
+                                 head_tangent_weight=options.head_tangent_weight * growth)
+    q3, t3 = _window_fit(robot, backbone.control_points, np.clip(ct_q, robot.lower_limits, robot.upper_limits),
+                         range(n_k, robot.n_links + 1), t_first, samples.knot_parameters[n_k - robot.n_base_links :],
+                         backbone.goal, backbone.tangent, strong)
+    alt = _scored(robot, backbone, samples, q3, t3, n_k)
+    tip, angle = _head_errors(robot, backbone, alt[3])
+    return alt, tip, angle
 
 
 def _windows(robot, backbone, samples, options, q, n_k, warm_start):

@@ -49,7 +49,7 @@ def cpu_breakdown(robot, n0: int, n1: int, count: int = 20_000, chunk: int = 200
     spent = {"solve": 0.0, "discretize": 0.0, "check": 0.0}
     model = ws.SelfCollisionModel(robot)
     with single_threaded_blas():
-        ws.workspace_chunk(robot, n0, n1, np.arange(min(200, count)))  # warm caches and imports
+        ws.workspace_chunk(robot, n0, n1, np.arange(min(200, count)), model=model)  # warm caches and imports
         for lo in range(0, count, chunk):
             t0 = time.process_time()
             goals, tangents = ws.curve_goals(robot, n0, n1, np.arange(lo, min(lo + chunk, count)))

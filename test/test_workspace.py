@@ -266,3 +266,20 @@ def test_workspace_command_json_and_bad_input(tmp_path, capsys):
         code = main(["workspace", "--out", str(target), "--no-progress", "--no-plots", "--workers", "1"] + extra)
         err = capsys.readouterr().err
         assert code != 0 and message in err and err.count("\n") == 1, (extra, err)
+
+
+def test_each_worker_thread_has_its_own_collision_model():
+    """A query moves a SelfCollisionModel's FCL objects: study workers keep one per thread (a Dask
+    worker may run several threads), built once, never one shared by id(robot)."""
+    import threading
+
+    from snake_head_planner.studies_runner import collision_model_of
+
+    text = open(default_robot_file(), encoding="utf-8").read()
+    here = collision_model_of(text)
+    assert collision_model_of(text) is here
+    seen = []
+    worker = threading.Thread(target=lambda: seen.extend([collision_model_of(text), collision_model_of(text)]))
+    worker.start()
+    worker.join()
+    assert seen[0] is seen[1] and seen[0] is not here

@@ -19,6 +19,7 @@ import os
 import pickle
 import shutil
 import sys
+import threading
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -33,6 +34,7 @@ import yaml
 
 from .memory import keep_freed_memory
 from .robot import Robot, robot_from_dict
+from .validity import SelfCollisionModel
 
 MANIFEST = "study.json"
 CHUNK_DIR = "chunks"
@@ -62,6 +64,22 @@ def _robot_from_text(text: str) -> Robot:
 def robot_of(robot_text: str) -> Robot:
     """The Robot of a robot.yaml text (cached per process: workers rebuild it once)."""
     return _robot_from_text(robot_text)
+
+
+_THREAD = threading.local()
+
+
+def collision_model_of(robot_text: str) -> SelfCollisionModel:
+    """This thread's self-collision model of a robot.yaml text, built once per worker thread: a
+    query moves the model's FCL objects, so threads (a Dask worker may run several) never share
+    one."""
+    models = getattr(_THREAD, "models", None)
+    if models is None:
+        models = _THREAD.models = {}
+    if robot_text not in models:
+        models.clear()
+        models[robot_text] = SelfCollisionModel(robot_of(robot_text))
+    return models[robot_text]
 
 
 # (set, get) thread-count functions of the OpenBLAS builds numpy and scipy ship or link

@@ -186,9 +186,12 @@ def empty_columns(n: int) -> dict:
 
 
 def workspace_chunk(robot: Robot, n0: int, n1: int, indices: FloatArray, k: float | None = None,
-                    centre: FloatArray | None = None) -> dict:
+                    centre: FloatArray | None = None, model: SelfCollisionModel | None = None) -> dict:
     """Solve, discretize and check curves ``indices`` of an (n0, n1) study: a dict of the
-    :data:`COLUMNS` arrays (unsolved curves: NaN numbers, False flags, status ≠ 0)."""
+    :data:`COLUMNS` arrays (unsolved curves: NaN numbers, False flags, status ≠ 0).
+
+    ``model``: the caller's self-collision model of ``robot`` (its FCL objects are moved by
+    every query, so one per thread; a new one when None)."""
     indices = np.asarray(indices, dtype=np.int64)
     n = indices.size
     goals, tangents = curve_goals(robot, n0, n1, indices, centre)
@@ -201,7 +204,7 @@ def workspace_chunk(robot: Robot, n0: int, n1: int, indices: FloatArray, k: floa
         return out
     ctrl = bb.upper_control_points(robot, goals[ok], tangents[ok], lam[ok])
     disc = bb.discretize_batch(robot, ctrl)
-    checks = check_curves(robot, disc.q, disc.frames, _model(robot))
+    checks = check_curves(robot, disc.q, disc.frames, SelfCollisionModel(robot) if model is None else model)
     out["head"][ok] = chain_points_from_frames(robot, disc.frames)[:, -1]
     out["enm"][ok] = disc.error
     out["local_energy"][ok] = disc.local_energy
@@ -209,17 +212,6 @@ def workspace_chunk(robot: Robot, n0: int, n1: int, indices: FloatArray, k: floa
                  "boxes_above_ground", "stable", "base_margin", "margin", "valid_paper", "valid_full"):
         out[name][ok] = getattr(checks, name)
     return out
-
-
-_MODEL_CACHE: dict[int, SelfCollisionModel] = {}
-
-
-def _model(robot: Robot) -> SelfCollisionModel:
-    key = id(robot)
-    if key not in _MODEL_CACHE:
-        _MODEL_CACHE.clear()
-        _MODEL_CACHE[key] = SelfCollisionModel(robot)
-    return _MODEL_CACHE[key]
 
 
 def hull_volume(points: FloatArray) -> float:
@@ -237,6 +229,7 @@ def hull_volume(points: FloatArray) -> float:
 
 def workspace_task(robot_text: str, n0: int, n1: int, lo: int, hi: int, centre: tuple | None = None) -> dict:
     """A runner chunk: :func:`workspace_chunk` of curves ``lo .. hi − 1`` (studies_runner)."""
-    from .studies_runner import robot_of
+    from .studies_runner import collision_model_of, robot_of
 
-    return workspace_chunk(robot_of(robot_text), n0, n1, np.arange(lo, hi), centre=centre)
+    return workspace_chunk(robot_of(robot_text), n0, n1, np.arange(lo, hi), centre=centre,
+                           model=collision_model_of(robot_text))

@@ -194,12 +194,10 @@ class SimNode(Node):
             self._pub_joints.publish(msg)
             self._pub_base.publish(base_pose_to_msg(base, stamp, self._cfg.frame_id))
         # A free fall (Mg + dP_z/dt ~ 0) or a blown-up simulation has no ZMP: say so and go on
-        # stepping rather than let the exception end the node.
-        try:
-            samples = self._sim.stability_samples()
-        except ValueError as exc:
-            samples = []
-            self.get_logger().error(f"no stability sample this tick: {exc}", throttle_duration_sec=2.0)
+        samples = self._sim.stability_samples()
+        if self._sim.stability_errors:
+            self.get_logger().error(f"{len(self._sim.stability_errors)} stability window(s) without a sample this "
+                                    f"tick: {self._sim.stability_errors[0]}", throttle_duration_sec=2.0)
         for sample in samples:
             try:
                 self._publish_stability(sample)

@@ -141,6 +141,7 @@ class Simulation:
         self._integral = np.zeros(robot.n_joints)  # N m, the integral action's torque
         self._window: Window | None = None
         self._closed_windows: list[Window] = []
+        self.stability_errors: list[str] = []  # why windows of the last stability_samples() gave no sample
         self._stability: StabilitySample | None = None
         self._spheres: dict[int, tuple[FloatArray, float]] = {}
         self._cull_base = np.full(3, np.inf)  # link_1 position at the last cull
@@ -363,9 +364,16 @@ class Simulation:
         Windows only record pybullet's raw readings while stepping; the numbers are worked
         out here, so that a caller stepping many times between outputs (the node at a high
         real-time factor) does the numpy work in one batch instead of between physics steps.
+        A window without a ZMP (a free fall: M g + dP_z/dt ~ 0) gives no sample; why is in
+        :attr:`stability_errors` until the next call, and the other windows still count.
         """
-        samples = [self._finish_window(w) for w in self._closed_windows]
-        self._closed_windows = []
+        windows, self._closed_windows = self._closed_windows, []
+        samples, self.stability_errors = [], []
+        for window in windows:
+            try:
+                samples.append(self._finish_window(window))
+            except ValueError as exc:
+                self.stability_errors.append(str(exc))
         if samples:
             self._stability = samples[-1]
         return samples

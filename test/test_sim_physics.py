@@ -203,8 +203,34 @@ def test_friction_and_window_come_from_the_yaml(params):
     assert params.world.time_step == values["time_step"]
     assert params.world.lateral_friction == values["lateral_friction"]
     assert params.stability_period == round(1.0 / (values["stability_rate"] * values["time_step"]))
+    # 0 in the yaml: a sample covers its whole period (every step counted, bench/sim_zmp.py)
+    assert params.stability_window == (values["stability_window"] or params.stability_period)
     with pytest.raises(ValueError, match="stability_window"):
         dataclasses.replace(params, stability_window=params.stability_period + 1)
+
+
+def test_a_window_without_a_zmp_is_reported_and_the_others_still_count(robot, params, monkeypatch):
+    """A free fall has no ZMP (M g + dP_z/dt ~ 0): that window gives no sample and says why, the
+    windows before and after it still give theirs (one bad window used to block every later
+    sample: the failed batch stayed queued)."""
+    import snake_head_sim.simulation as simulation
+
+    real, calls = simulation.finish_window, []
+
+    def second_fails(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise ValueError("M g + dP_z/dt vanishes (min |.| = 0 N): no ZMP in free fall")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(simulation, "finish_window", second_fails)
+    with Simulation(robot, params) as sim:
+        sim.step(3 * params.stability_period)
+        samples = sim.stability_samples()
+        assert len(samples) == 2 and samples[0].stamp_ns < samples[1].stamp_ns
+        assert sim.stability_errors == ["M g + dP_z/dt vanishes (min |.| = 0 N): no ZMP in free fall"]
+        sim.step(params.stability_period)
+        assert len(sim.stability_samples()) == 1 and sim.stability_errors == []
 
 
 @pytest.mark.parametrize("q0, words", [(np.zeros(3), "16 finite angles"), (np.full(16, np.nan), "16 finite angles"),

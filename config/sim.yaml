@@ -32,7 +32,10 @@ sim_node:
     joint_state_rate: 100.0         # Hz, /joint_states (position, velocity, effort)
     clock_rate: 100.0               # Hz, /clock (at most one message per physics step)
     stability_rate: 25.0            # Hz, /snake_head/stability, /zmp, /support_polygon
-    stability_window: 2             # steps over which one ZMP / centre-of-pressure sample is taken
+    stability_window: 0             # steps over which one ZMP / centre-of-pressure sample is taken; 0 = the
+                                    # whole period: each sample is the mean over its 40 ms, every step
+                                    # counted (a 2-step snapshot caught the contact solver's 1-4 ms
+                                    # ringing, a ZMP 20-30 mm off for one step, at random: bench/sim_zmp.py)
     obstacle_distance_rate: 25.0    # Hz, /snake_head/min_obstacle_distance (only with obstacles)
     robot_markers_rate: 30.0        # Hz wall clock, /snake_head/robot_markers for viewers (<= 30; 0 = off)
     frame_id: "world"               # frame of the ZMP and polygon messages

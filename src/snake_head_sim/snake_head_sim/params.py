@@ -42,7 +42,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("joint_state_rate", "Hz, rate of the joint states", 0.1, 10000.0),
     ParamSpec("clock_rate", "Hz, rate of /clock (at most once per physics step)", 0.1, 10000.0),
     ParamSpec("stability_rate", "Hz, rate of the stability, ZMP and support polygon messages", 0.1, 10000.0),
-    ParamSpec("stability_window", "physics steps over which one ZMP / centre-of-pressure sample is taken", 1, 1000),
+    ParamSpec("stability_window", "physics steps over which one ZMP / centre-of-pressure sample is taken "
+              "(0: the whole period between samples)", 0, 1000),
     ParamSpec("obstacle_distance_rate", "Hz, rate of the min obstacle distance (only with obstacles)", 0.1, 10000.0),
     ParamSpec("robot_markers_rate", "Hz, wall-clock rate of the robot link-box markers for viewers; 0 = none",
               0.0, 30.0),
@@ -117,6 +118,7 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         solver_iterations=int(values["solver_iterations"]),  # type: ignore[arg-type]
         gui=bool(values["gui"]),
     )
+    period = _every(values, "stability_rate", dt)
     sim = SimParams(
         world=world,
         pd_frequency=float(values["pd_frequency"]),  # type: ignore[arg-type]
@@ -125,8 +127,8 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         gravity_compensation=bool(values["gravity_compensation"]),
         contact_band=float(values["contact_band"]),  # type: ignore[arg-type]
         model_period=int(values["model_period"]),  # type: ignore[arg-type]
-        stability_period=_every(values, "stability_rate", dt),
-        stability_window=int(values["stability_window"]),  # type: ignore[arg-type]
+        stability_period=period,
+        stability_window=int(values["stability_window"]) or period,  # type: ignore[arg-type]
         max_obstacles=int(values["max_obstacles"]),  # type: ignore[arg-type]
         pd_integral_time=float(values["pd_integral_time"]),  # type: ignore[arg-type]
     )

@@ -14,7 +14,11 @@ and, when asked to, measures stability over short windows of steps:
   averaged over the same steps, and the hull of the contact points.
 
 Over one window the momentum difference equals the impulse of the external forces, so the two
-agree up to friction moments and round-off whatever the contact jitter of single steps. While
+agree up to friction moments and round-off whatever the contact jitter of single steps. The
+node's window is the whole period between samples (config/sim.yaml ``stability_window: 0``):
+each sample is the mean over its 40 ms. The contact solver rings for 1-4 steps when a link's
+contacts change, the ZMP of one step 20-30 mm off (the CoP with it); a 2-step snapshot every
+40 steps reported such a step at full size whenever it landed on one (bench/sim_zmp.py). While
 stepping, a window only keeps pybullet's raw readings; :meth:`Simulation.stability_samples`
 works the numbers out afterwards, in one batch.
 

@@ -39,7 +39,7 @@ def test_twenty_goals_from_measured_states_are_not_refused_for_contact_noise(rob
             start = tj.MotionState(js.positions, js.velocities, np.zeros(robot.n_joints))
             result = tj.plan_trajectory(robot, start, position, tangent, config, None, acceptance)
             if not result.ok:
-                refusals.append((k, result.reason_code, result.reason, stable))
+                refusals.append((k, result.reason_code, result.reason, stable, float(np.abs(js.velocities).max()), getattr(result, "motion", None)))
                 continue
             planned += 1
             traj = result.trajectory

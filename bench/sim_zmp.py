@@ -107,7 +107,21 @@ def _run(robot, trajectories, period: int, window: int) -> dict[str, np.ndarray]
                     samples.extend(sim.stability_samples())
                     bar.update(100)
     return {"zmp": np.array([s.zmp_margin for s in samples]), "com": np.array([s.com_margin for s in samples]),
-            "cop": np.array([s.cop_margin for s in samples])}
+            "cop": np.array([s.cop_margin for s in samples]), "point": np.array([s.zmp for s in samples]),
+            "polygon": [s.support_polygon for s in samples]}
+
+
+def _worst_phase(series: dict, period: int) -> float:
+    """Smallest margin a whole-period sample could report whatever its phase: for every step k,
+    the mean of the one-step ZMP points over the period ending at k, against k's polygon (as a
+    sample judges its mean ZMP against the polygon at its end), m."""
+    from snake_head_planner.stability import signed_margin
+
+    points = series["point"]
+    means = np.cumsum(np.vstack((np.zeros((1, 2)), points)), axis=0)
+    means = (means[period:] - means[:-period]) / period  # mean over steps k - period + 1 .. k
+    return float(min(signed_margin(series["polygon"][k], means[k - period + 1])
+                     for k in range(period - 1, len(points))))
 
 
 def _excursions(d: np.ndarray) -> list[tuple[int, float]]:
@@ -144,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         "excursion_steps": sorted(length for length, _ in runs),
         "excursion_depth_min_mm": min((depth for _, depth in runs), default=0.0) * 1e3,
         "any_2_steps_zmp_margin_min_mm": float((0.5 * (zmp[1:] + zmp[:-1])).min() * 1e3),
+        "any_period_zmp_margin_min_mm": _worst_phase(series, period) * 1e3,
         "samples": int(whole["zmp"].size),
         "window_2_zmp_margin_min_mm": float(snapshot["zmp"].min() * 1e3),
         "window_2_zmp_minus_com_min_mm": float((snapshot["zmp"] - snapshot["com"]).min() * 1e3),
@@ -159,7 +174,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{out['per_step_cop_margin_min_mm']:.2f} mm, CoM margin min {out['com_margin_min_mm']:.2f} mm")
     print(f"  {out['excursions']} excursions of ZMP - CoM margin below {EXCURSION * 1e3:g} mm, deepest "
           f"{out['excursion_depth_min_mm']:.1f} mm; their lengths in steps: {out['excursion_steps']}")
-    print(f"  any 2 consecutive steps: mean ZMP margin min {out['any_2_steps_zmp_margin_min_mm']:.2f} mm")
+    print(f"  any 2 consecutive steps: mean ZMP margin min {out['any_2_steps_zmp_margin_min_mm']:.2f} mm; any "
+          f"{period} (whole-period samples at every phase): {out['any_period_zmp_margin_min_mm']:.2f} mm")
     for name, key in (("a 2-step window", "window_2"), ("the whole period", "whole_period")):
         print(f"25 Hz samples ({out['samples']}) with {name}: ZMP margin min {out[key + '_zmp_margin_min_mm']:.2f} mm, "
               f"ZMP - CoM margin min {out[key + '_zmp_minus_com_min_mm']:.2f} mm")

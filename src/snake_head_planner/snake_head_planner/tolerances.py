@@ -59,11 +59,13 @@ SLIDE_TOL = 1e-3
 LIFT_MARGIN = 0.015
 
 # 1. Share of the acceleration limit for the segments of a joint-space motion where links rest on
-# the ground (the lift off it, the set-down onto it): at the full 2 rad/s^2 joint 9's lift-off
-# from rest made a ~20 mm ZMP transient in the sim that left 0.6-1.3 mm of margin (demo, bench
-# part track: 0.74 mm in all 49 runs); the same lift at 1 rad/s^2 keeps 12.9 mm (0.5 rad/s^2:
-# 12.2 mm), for 2.6 s more (the README goal from rest: 10.95 -> 13.56 s).
-CONTACT_ACCELERATION_SHARE = 0.5
+# the ground (the lift off it, the set-down onto it): joint 9's lift-off from rest makes a
+# ZMP transient in the sim that the quasi-static model does not see (~20 mm at the full
+# 2 rad/s^2, 0.6-1.3 mm of margin left). Measured with whole-period ZMP samples at their worst
+# phase (bench/sim_zmp.py, the demo's approach from rest): share 0.5 keeps 1.3 mm, 0.35 4.6 mm,
+# 0.3 6.2 mm, 0.25 7.8 mm, 0.2 9.9 mm; the approach takes 13.6 / 15.3 / 16.1 / 17.2 / 18.7 s
+# (10.95 s at the full limit). 0.25: a margin like the planned 5 mm for 3.7 s more than 0.5.
+CONTACT_ACCELERATION_SHARE = 0.25
 
 # m, l_t of Algorithm 1 (the paper's Sec. 4.2): d_min = d - r_i - R - l_t.
 TOLERANCE_LENGTH = 1e-4

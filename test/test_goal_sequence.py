@@ -1,8 +1,8 @@
 """Issue 13 finding 3: goals planned from *measured* states, one after another, in the sim core.
 
 Each of 20 goals is planned (:func:`trajectory.plan_trajectory`) from the sim's joint state after
-the previous one was executed (:class:`snake_head_sim.simulation.Simulation`, no ROS). Before the
-one contact model, the planner refused measured states for the sim's contact noise (10-21 µm
+the previous one was executed (:class:`snake_head_sim.simulation.Simulation`, no ROS): its
+positions, at rest, as the node starts a standing motion. Before the one contact model, the planner refused measured states for the sim's contact noise (10-21 µm
 below the ground by its kinematics) and lost support points the sim still had.
 """
 
@@ -36,7 +36,11 @@ def test_twenty_goals_from_measured_states_are_not_refused_for_contact_noise(rob
             js = sim.joint_states()
             sample = sim.stability()
             stable = sample.stable and min(sample.zmp_margin, sample.com_margin) > STABLE_MARGIN
-            start = tj.MotionState(js.positions, js.velocities, np.zeros(robot.n_joints))
+            # the node's standing start (replan.replan_start): the measured positions, at rest. The
+            # measured velocity is the loop settling (2.5-5 mrad/s here); carried into a plan it
+            # sinks the base 0.11 mm into the ground as the held joints brake (goal 18, refused)
+            measured = tj.MotionState(js.positions, js.velocities, np.zeros(robot.n_joints))
+            start, _ = tj.replan_start(None, measured, robot, 0.0, 0.0)
             result = tj.plan_trajectory(robot, start, position, tangent, config, None, acceptance)
             if not result.ok:
                 refusals.append((k, result.reason_code, result.reason, stable, float(np.abs(js.velocities).max()), getattr(result, "motion", None)))

@@ -2,8 +2,9 @@
 
 Each of 20 goals is planned (:func:`trajectory.plan_trajectory`) from the sim's joint state after
 the previous one was executed (:class:`snake_head_sim.simulation.Simulation`, no ROS): its
-positions, at rest, as the node starts a standing motion. Before the one contact model, the planner refused measured states for the sim's contact noise (10-21 µm
-below the ground by its kinematics) and lost support points the sim still had.
+positions, at rest, as the node starts a standing motion. Before the one contact model, the
+planner refused measured states for the sim's contact noise (10-21 µm below the ground by its
+kinematics) and lost support points the sim still had.
 """
 
 from __future__ import annotations

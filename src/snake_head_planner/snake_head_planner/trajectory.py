@@ -208,7 +208,7 @@ def plan_trajectory(
                                     **common)
         motion, keys = JOINT_SPACE, dataclasses.replace(keys, points=points)
         timed, verdict = _timed_and_checked(robot, points, start, config, acceptance, judged, sunk,
-                                            contact_acceleration_scale(robot, points, start, config.acceleration_limit))
+                                            contact_acceleration_scale(robot, points, start))
     if not verdict.ok:
         return TrajectoryResult("error", verdict.message, verdict.code, planning_ms=_ms(t0), motion=motion,
                                 joint_path=joint_info, **common)
@@ -265,22 +265,15 @@ def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, co
     return densify(path, config.waypoint_step), info
 
 
-def contact_acceleration_scale(robot: Robot, points: FloatArray, start: MotionState,
-                               acceleration_limit: float) -> FloatArray:
+def contact_acceleration_scale(robot: Robot, points: FloatArray, start: MotionState) -> FloatArray:
     """(K − 1,) share of the acceleration limit for the segments of ``points`` (K, 16): those
     with a link resting on the ground at either end (a lift off it, a set-down onto it) get
     :data:`~.tolerances.CONTACT_ACCELERATION_SHARE`, the others 1 — and so does the first when
-    ``start`` moves so that braking at the share would carry a joint past its limit or its
-    acceleration exceeds the share (a splice must brake as it can: at the share a joint started
-    at 2 rad/s overshot its limit by 0.02 rad). A measured start's noise (2.5 mrad/s) keeps
-    the share: at full acceleration the first segment of a lift dipped a resting link 0.11 mm
-    into the ground."""
+    ``start`` moves (a splice must brake as it can: at the share a joint started at 2 rad/s
+    overshot its limit by 0.02 rad)."""
     resting = ground_contact.resting_points(robot, points).any(axis=-1)
     scale = np.where(resting[:-1] | resting[1:], CONTACT_ACCELERATION_SHARE, 1.0)
-    shared = CONTACT_ACCELERATION_SHARE * acceleration_limit
-    stop = start.qd**2 / (2.0 * shared)  # rad, braking distance at the share
-    room = np.where(start.qd > 0.0, robot.upper_limits - start.q, start.q - robot.lower_limits)
-    if np.any(stop >= room) or np.any(np.abs(start.qdd) > shared):
+    if np.any(start.qd != 0.0) or np.any(start.qdd != 0.0):
         scale[0] = 1.0
     return scale
 

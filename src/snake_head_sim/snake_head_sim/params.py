@@ -17,7 +17,7 @@ from pathlib import Path
 from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
 
 from .physics import WorldParams
-from .simulation import SimParams
+from .sim_config import SimParams
 
 NODE_NAME = "sim_node"
 

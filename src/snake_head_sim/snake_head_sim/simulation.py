@@ -29,7 +29,6 @@ step count. The node (:mod:`.sim_node`) and the bench drive this class; it never
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,7 +41,8 @@ from snake_head_planner.types import FloatArray
 
 from . import control
 from .pacer import StepPacer  # noqa: F401 - the node paces a Simulation with it
-from .physics import JointStates, LinkMotion, SnakeWorld, WorldParams
+from .physics import JointStates, LinkMotion, SnakeWorld
+from .sim_config import SimParams
 from .stability_window import NS_PER_S, StabilitySample, Window, envelope_distances, finish_window  # noqa: F401
 from .trajectory import JointReference, TrajectoryReference, validate_points
 from .watchdog import SANE_EVERY, Watchdog
@@ -53,51 +53,6 @@ _POLYGON_MOVE_TOL = 1e-4  # m, ground points moving less than this keep the cach
 _CULL_MARGIN = 0.25
 _RECULL_MOVE = 0.1  # m, the base moving this far since the last cull culls again
 INTEGRAL_SHARE = 0.3  # of the effort limit: the most torque the integral action may add per joint
-
-
-@dataclass(frozen=True)
-class SimParams:
-    """Settings of :class:`Simulation`; defaults in config/sim.yaml (see :mod:`.params`).
-
-    Attributes:
-        world: physics settings.
-        pd_frequency: Hz, natural frequency of every joint's PD loop.
-        pd_damping_ratio: damping ratio of the PD loops.
-        pd_min_stiffness: N m/rad, diagonal floor of the PD stiffness (see :func:`.control.pd_gains`).
-        gravity_compensation: add the model/ground gravity torques of :mod:`.control`.
-        contact_band: m, height above the ground below which a box corner counts as support.
-        model_period: steps between updates of the gravity feedforward and the PD gain
-            matrices (>= 1).
-        stability_period: steps between stability samples (0: none).
-        stability_window: steps over which one stability sample is measured (>= 1).
-        max_obstacles: the most spheres a set may hold (:meth:`.Acceptance.spheres_clear`).
-        pd_integral_time: s, integral time ``T_i`` of the loop's integral action (0: a pure PD):
-            ``tau_I += Kp (q_ref - q) dt / T_i``, each joint's ``tau_I`` held within
-            ``INTEGRAL_SHARE`` of the effort limit. It removes the static error the gravity
-            model's ground pressure leaves (joint 7 stayed 0.78 deg off holding the base flat
-            under a raised head: 6 mm at the head).
-    """
-
-    world: WorldParams
-    pd_frequency: float
-    pd_damping_ratio: float
-    pd_min_stiffness: float
-    gravity_compensation: bool
-    contact_band: float
-    model_period: int
-    stability_period: int
-    stability_window: int
-    max_obstacles: int = 256
-    pd_integral_time: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.model_period < 1:
-            raise ValueError(f"model_period must be >= 1 step, got {self.model_period}")
-        if not 1 <= self.stability_window or (self.stability_period and self.stability_window > self.stability_period):
-            raise ValueError(
-                f"stability_window must be in 1..stability_period, got {self.stability_window} "
-                f"with period {self.stability_period}"
-            )
 
 
 class Simulation:

@@ -1,13 +1,20 @@
 """Planner latency: goal published -> JointTrajectory received, over many goals.
 
-Starts ``python -m snake_head_planner.planner_node`` on its own ROS domain, feeds it a raised
-joint state, then publishes goals one after another, each as soon as the previous one was
+Starts ``python -m snake_head_planner.planner_node`` on its own ROS domain, feeds it joint states
+at 50 Hz as a robot would (a raised start, then each trajectory it sends, executed perfectly:
+sampled as a joint trajectory controller does, ``snake_head_sim.trajectory.TrajectoryReference``;
+the node plans only from a fresh state), then publishes goals one after another, each as soon as the previous one was
 answered, so that most start while the previous trajectory still runs (planned from the
 spliced state). Prints p50/p95 of the latency (wall clock, goal published to trajectory
 received, including DDS delivery both ways), of the node's own planning time and of the
 trajectory durations. Target: p50 <= 200 ms without obstacles.
 
-    python bench/planner_latency.py [--goals 50] [--seed 0] [-p NAME:=VALUE ...] [--json]
+Each goal is sent ``--spacing`` s (default 0.6) after the previous trajectory arrived: the node
+lets a motion run ``min_goal_hold`` (config/planner.yaml, 0.5 s) before a newer goal replaces
+it, so a goal sent sooner waits for the hold, and that wait (~0.5 s) is not planning latency.
+``--spacing 0`` measures it with the wait.
+
+    python bench/planner_latency.py [--goals 50] [--seed 0] [--spacing 0.6] [-p NAME:=VALUE ...] [--json]
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from snake_head_planner.plan import plan_head_pose
 from snake_head_planner.robot import load_robot
+from snake_head_sim.trajectory import JointReference, TrajectoryReference
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 import ros_env  # noqa: E402  (the tests' child-node helpers)
@@ -64,7 +72,7 @@ def _percentiles(values) -> dict:
             "min": float(arr.min()), "max": float(arr.max())}
 
 
-def run(n_goals: int, seed: int, node_params: list[str]) -> dict:
+def run(n_goals: int, seed: int, node_params: list[str], spacing: float = 0.6) -> dict:
     robot = load_robot()
     start = plan_head_pose(robot, *START_GOAL)
     domain = 200 + os.getpid() % 30
@@ -83,8 +91,28 @@ def run(n_goals: int, seed: int, node_params: list[str]) -> dict:
     statuses: dict[str, object] = {}
     goal_pub = node.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
     joint_pub = node.create_publisher(JointState, topics.JOINT_STATES, qos.JOINT_STATES_QOS)
-    traj_sub = node.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY,
-                                        lambda m: received.append((time.perf_counter(), m)), qos.JOINT_TRAJECTORY_QOS)
+    zero = np.zeros(robot.n_joints)
+    robot_state = {"hold": JointReference(start.q.copy(), zero, zero), "follow": None}
+
+    def now() -> float:
+        return time.time_ns() * 1e-9
+
+    def on_trajectory(msg: JointTrajectory) -> None:
+        received.append((time.perf_counter(), msg))
+        decoded = joint_trajectory_from_msg(msg, robot.joint_names)
+        origin = decoded.stamp_ns * 1e-9 if decoded.stamp_ns else now()
+        current = robot_state["follow"].sample(now()) if robot_state["follow"] else robot_state["hold"]
+        robot_state["follow"] = TrajectoryReference(now(), origin, current, list(range(robot.n_joints)),
+                                                    decoded.times_s, decoded.positions, decoded.velocities,
+                                                    decoded.accelerations)
+
+    def publish_state() -> None:  # the robot: holds, or executes the last trajectory perfectly
+        ref = robot_state["follow"].sample(now()) if robot_state["follow"] else robot_state["hold"]
+        joint_pub.publish(joint_state_to_msg(robot.joint_names, ref.positions, ref.velocities, None, time.time_ns()))
+
+    traj_sub = node.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, on_trajectory,
+                                        qos.JOINT_TRAJECTORY_QOS)
+    node.create_timer(0.02, publish_state)
     node.create_subscription(DiagnosticStatus, topics.PLAN_STATUS,
                              lambda m: statuses.setdefault(m.hardware_id, plan_status_from_msg(m)), qos.PLAN_STATUS_QOS)
 
@@ -97,8 +125,7 @@ def run(n_goals: int, seed: int, node_params: list[str]) -> dict:
         if not spin_until(lambda: goal_pub.get_subscription_count() and joint_pub.get_subscription_count()
                           and traj_sub.get_publisher_count()):
             raise RuntimeError("the planner node did not show up")
-        joint_pub.publish(joint_state_to_msg(robot.joint_names, start.q, np.zeros(16)))
-        spin_until(lambda: False, 0.3)
+        spin_until(lambda: False, 0.5)  # the node has fresh joint states before the first goal
         stamp = time.time_ns()
         for i in range(n_goals):
             position, tangent = GOALS[i % len(GOALS)]
@@ -120,6 +147,8 @@ def run(n_goals: int, seed: int, node_params: list[str]) -> dict:
                 row["latency_ms"] = (arrived - sent) * 1e3
                 row["duration_s"] = float(joint_trajectory_from_msg(msg).times_s[-1])
             rows.append(row)
+            if planned:
+                spin_until(lambda: time.perf_counter() - received[-1][0] >= spacing, spacing + 1.0)
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
@@ -133,6 +162,7 @@ def run(n_goals: int, seed: int, node_params: list[str]) -> dict:
         "planning_ms": _percentiles([r["planning_ms"] for r in ok]),
         "duration_s": _percentiles([r["duration_s"] for r in ok]),
         "node_params": node_params,
+        "spacing_s": spacing,
         "target_p50_ms": 200.0,
     }
 
@@ -141,11 +171,13 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--goals", type=int, default=50)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--spacing", type=float, default=0.6,
+                        help="s between a trajectory's arrival and the next goal (default %(default)s)")
     parser.add_argument("-p", dest="params", action="append", default=[], metavar="NAME:=VALUE",
                         help="planner node parameter, e.g. -p method:=curvature_torsion (repeatable)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     args = parser.parse_args()
-    summary = run(args.goals, args.seed, args.params)
+    summary = run(args.goals, args.seed, args.params, args.spacing)
     if args.json:
         print(json.dumps(summary))
     else:

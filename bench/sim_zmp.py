@@ -32,6 +32,7 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from tqdm import tqdm
@@ -39,11 +40,11 @@ from tqdm import tqdm
 from snake_head_planner.robot import load_robot
 from snake_head_planner.scenario import load_scenario
 from snake_head_planner.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
+from snake_head_sim.demo import DEFAULT_APPROACH
 from snake_head_sim.params import load_defaults, node_config
 from snake_head_sim.simulation import Simulation
 
 ROOT = Path(__file__).resolve().parents[1]
-APPROACH = ((-0.1, 0.0, 0.45), (0.0, 1.0, 1.0))  # the demo's first goal (snake_head_sim.demo)
 SETTLE_STEPS = 300  # contacts settle after the spawn
 AFTER_S = 0.5  # s tracked after the last motion
 EXCURSION = -0.005  # m, ZMP − CoM margin counted as an excursion
@@ -51,12 +52,13 @@ EXCURSION = -0.005  # m, ZMP − CoM margin counted as an excursion
 
 def _plans(robot, scenario_path: str, waypoint: str):
     scenario = load_scenario(scenario_path)
-    spheres = np.array([[*s.centre, s.radius] for s in scenario.spheres])
+    spheres = scenario.spheres
     goal = next((w for w in scenario.waypoints if w.name == waypoint), None)
     if goal is None:
         raise SystemExit(f"sim_zmp: no waypoint {waypoint!r} in {scenario_path}")
     config = TrajectoryConfig()
-    first = plan_trajectory(robot, rest_state(robot), np.array(APPROACH[0]), np.array(APPROACH[1]), config, spheres)
+    first = plan_trajectory(robot, rest_state(robot), np.array(DEFAULT_APPROACH[:3]), np.array(DEFAULT_APPROACH[3:]),
+                            config, spheres)
     if not first.ok:
         raise SystemExit(f"sim_zmp: the approach was not planned: {first.reason}")
     second = plan_trajectory(robot, MotionState.at_rest(first.trajectory.positions[-1]), np.array(goal.position),
@@ -74,18 +76,10 @@ def _recorded(robot, bag: str):
     if len(recorded) < 2:
         raise SystemExit(f"sim_zmp: {bag} holds fewer than two trajectories")
     gap = (recorded[1].stamp_ns - recorded[0].stamp_ns) * 1e-9
-    return [_Recorded(recorded[0], gap), _Recorded(recorded[1], recorded[1].times_s[-1])]
-
-
-@dataclasses.dataclass(frozen=True)
-class _Recorded:
-    """A decoded trajectory message in the shape _run feeds the sim (duration: how long to run it)."""
-
-    message: object
-    duration: float
-
-    def __getattr__(self, name):
-        return getattr(self.message, {"times": "times_s"}.get(name, name))
+    # in the shape _run feeds the sim; duration: how long to run each (the first until the second)
+    return [SimpleNamespace(times=m.times_s, positions=m.positions, velocities=m.velocities,
+                            accelerations=m.accelerations, duration=d)
+            for m, d in zip(recorded, (gap, recorded[1].times_s[-1]))]
 
 
 def _run(robot, trajectories, period: int, window: int) -> dict[str, np.ndarray]:

@@ -44,7 +44,7 @@ def test_twenty_goals_from_measured_states_are_not_refused_for_contact_noise(rob
             start, _ = tj.replan_start(None, measured, robot, 0.0, 0.0)
             result = tj.plan_trajectory(robot, start, position, tangent, config, None, acceptance)
             if not result.ok:
-                refusals.append((k, result.reason_code, result.reason, stable, float(np.abs(js.velocities).max()), getattr(result, "motion", None)))
+                refusals.append((k, result.reason_code, result.reason, stable, result.motion))
                 continue
             planned += 1
             traj = result.trajectory

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -275,7 +276,7 @@ def test_each_worker_thread_has_its_own_collision_model():
 
     from snake_head_planner.studies_runner import collision_model_of
 
-    text = open(default_robot_file(), encoding="utf-8").read()
+    text = Path(default_robot_file()).read_text(encoding="utf-8")
     here = collision_model_of(text)
     assert collision_model_of(text) is here
     seen = []

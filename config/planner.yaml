@@ -50,6 +50,7 @@ planner_node:
     joint_states_topic: "/joint_states"
     base_pose_topic: "/snake_head/base_pose"   # link_1's measured frame; none = the modelled pose
     obstacles_topic: "/snake_head/obstacles"
+    sim_status_topic: "/snake_head/sim_status"  # the executor's answer about each trajectory
     trajectory_topic: "/snake_head/joint_trajectory"
     plan_status_topic: "/snake_head/plan_status"
     backbone_topic: "/snake_head/backbone"

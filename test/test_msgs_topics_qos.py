@@ -21,10 +21,13 @@ SPEC_TOPICS = {
     "MIN_OBSTACLE_DISTANCE": "/snake_head/min_obstacle_distance",
     "OBSTACLES": "/snake_head/obstacles",
     "CLOCK": "/clock",
-    "ROBOT_MARKERS": "/snake_head/robot_markers",  # issue 14: viewers without TF
-    "BASE_POSE": "/snake_head/base_pose",  # issue 14: the planner aims from where the base is
+    "ROBOT_MARKERS": "/snake_head/robot_markers",  # viewers without TF
+    "BASE_POSE": "/snake_head/base_pose",  # the planner aims from where the base is
+    "SIM_STATUS": "/snake_head/sim_status",  # the executor's answer about each trajectory
 }
-LATCHED = {"PLAN_STATUS", "BACKBONE", "PLAN_MARKERS", "OBSTACLES"}
+LATCHED = {"PLAN_STATUS", "BACKBONE", "PLAN_MARKERS", "OBSTACLES", "SIM_STATUS"}
+# histories as deep as a burst of goals and their statuses (a keep-last history drops its oldest)
+BURST = {"GOAL", "PLAN_STATUS", "SIM_STATUS"}
 
 
 @pytest.mark.parametrize("constant, name", sorted(SPEC_TOPICS.items()))
@@ -54,11 +57,13 @@ def test_reliable_and_latched_profiles(constant):
     profile = getattr(qos, constant + "_QOS")
     assert profile.reliability == ReliabilityPolicy.RELIABLE
     assert profile.history == HistoryPolicy.KEEP_LAST
-    if constant in LATCHED:
-        assert profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    latched = DurabilityPolicy.TRANSIENT_LOCAL if constant in LATCHED else DurabilityPolicy.VOLATILE
+    assert profile.durability == latched
+    if constant in BURST:
+        assert profile.depth == 1000
+    elif constant in LATCHED:
         assert 1 <= profile.depth <= 10
     else:
-        assert profile.durability == DurabilityPolicy.VOLATILE
         assert profile.depth == 10
 
 

@@ -169,7 +169,7 @@ def test_unreadable_bag_is_one_line(tmp_path):
 
 
 def test_a_trajectory_the_sim_rejected_is_not_the_commanded_motion():
-    # the sim says which trajectory it rejected (sim_status, rejected_trajectory_stamp_ns); the
+    # the sim says which trajectory it rejected (sim_status: a refused execution event); the
     # report's commanded reference holds on then, as the sim did, instead of counting its
     # motion as tracking error (a demo run under load showed 1.7 deg "error" for a rejected one)
     from snake_head_msgs_py.trajectory import JointTrajectoryData

@@ -41,7 +41,7 @@ def test_no_or_stale_state_is_refused_with_its_age():
     monitor = RobotStateMonitor(0.5, started=100.0)
     sample, why = monitor.fresh(102.25)
     assert sample is None and why.startswith("no joint state from the robot for 2.2 s")
-    assert monitor.update(_sample(np.zeros(16), 10, 103.0)) == ""
+    assert monitor.update(_sample(np.zeros(16), 10, 103.0)) == ("", "")
     sample, why = monitor.fresh(103.4)
     assert why == "" and sample.stamp_ns == 10 and sample.age(103.4) == pytest.approx(0.4)
     sample, why = monitor.fresh(103.75)
@@ -51,17 +51,43 @@ def test_no_or_stale_state_is_refused_with_its_age():
 
 
 def test_stamps_going_back_or_a_restarted_publisher_start_a_new_time_base():
+    from snake_head_planner.robot_state import CONFIRM_SAMPLES
+
     monitor = RobotStateMonitor(0.5, started=0.0)
     q = np.zeros(16)
-    assert monitor.update(_sample(q, 5_000_000_000, 1.0, 500)) == ""
-    assert monitor.update(_sample(q, 5_010_000_000, 1.01, 501)) == ""
-    assert monitor.update(_sample(q, 5_010_000_000, 1.02, 502)) == ""  # equal stamps: same time base
-    why = monitor.update(_sample(q, 20_000_000, 1.03, 1))  # a restarted sim: clock and sequence from 0
-    assert "went back 4.990 s" in why
-    assert monitor.update(_sample(q, 30_000_000, 1.04, 7)) == ""
-    assert "restarted (sequence 1 after 7)" in monitor.update(_sample(q, 40_000_000, 1.05, 1))
+    assert monitor.update(_sample(q, 5_000_000_000, 1.0, 500)) == ("", "")
+    assert monitor.update(_sample(q, 5_010_000_000, 1.01, 501)) == ("", "")
+    assert monitor.update(_sample(q, 5_010_000_000, 1.02, 502)) == ("", "")  # equal stamps: same time base
+    # a restarted sim: clock and sequence from 0; its first states are not taken until they confirm it
+    for k in range(CONFIRM_SAMPLES - 1):
+        reset, ignored = monitor.update(_sample(q + 0.1, 20_000_000 + k * 10_000_000, 1.03 + k * 0.01, 1 + k))
+        assert reset == "" and f"went back {4.99 - 0.01 * k:.3f} s" in ignored
+        assert monitor.last.stamp_ns == 5_010_000_000
+    reset, ignored = monitor.update(_sample(q + 0.1, 60_000_000, 1.08, CONFIRM_SAMPLES))
+    assert ignored == "" and "went back 4.950 s" in reset and "a restarted sim" in reset
+    assert monitor.last.stamp_ns == 60_000_000 and monitor.last.state.q[0] == pytest.approx(0.1)
+    assert monitor.update(_sample(q, 70_000_000, 1.09, 7)) == ("", "")
+    for k in range(CONFIRM_SAMPLES):  # the publisher restarted with stamps going on
+        reset, ignored = monitor.update(_sample(q, 80_000_000 + k, 1.1 + k * 0.01, 1 + k))
+    assert f"sequence {CONFIRM_SAMPLES} after 7" in reset
     assert monitor.note_clock(10.0) == "" and monitor.note_clock(10.5) == ""
     assert "went back 9.500 s" in monitor.note_clock(1.0)
+
+
+def test_a_stray_joint_state_from_another_publisher_is_ignored_not_a_restart():
+    """A replayed bag or a test tool publishing one joint state (or a few, interleaved with the
+    robot's) is not the followed stream: never a new time base, never planned from."""
+    monitor = RobotStateMonitor(0.5, started=0.0)
+    q = np.zeros(16)
+    seq = 1000
+    for k in range(50):
+        seq += 1
+        assert monitor.update(_sample(q, 9_000_000_000 + k * 10_000_000, 1.0 + k * 0.01, seq)) == ("", "")
+        if k % 7 == 3:  # the stray: an old stamp and its own sequence numbers
+            reset, ignored = monitor.update(_sample(q + 1.0, 1_000_000_000 + k, 1.0 + k * 0.01, 1 + k // 7))
+            assert reset == "" and "not the followed stream" in ignored
+            assert monitor.last.state.q[0] == 0.0
+    assert monitor.ignored == 7
 
 
 def test_a_splice_needs_the_running_trajectory_to_agree_with_the_measured_state(robot):

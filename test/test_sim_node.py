@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import rclpy  # noqa: E402  (ROS is installed wherever the suite runs: never skipped)
-from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -31,6 +31,7 @@ from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import base_pose_from_msg  # noqa: E402
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, stability_from_msg, topics  # noqa: E402
 from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time, robot_markers_from_msg  # noqa: E402
+from snake_head_msgs_py.execution import execution_event_from_msg  # noqa: E402
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames  # noqa: E402
 from snake_head_planner.robot import load_robot  # noqa: E402
 from snake_head_planner.stability import signed_margin  # noqa: E402
@@ -196,9 +197,9 @@ def test_bad_trajectories_are_rejected_and_the_node_holds(sim):
     # and on sim_status, named by the trajectory's header stamp (the report skips exactly those)
     assert client.spin_until(lambda: sum("rejected joint trajectory" in m.message for m in client.sim_status) >= len(bad),
                              10.0)
-    rejected = [m for m in client.sim_status if "rejected joint trajectory" in m.message]
-    assert all(m.level == DiagnosticStatus.WARN and {kv.key for kv in m.values} >= {"rejected_trajectory_stamp_ns"}
-               for m in rejected)
+    rejected = [execution_event_from_msg(m) for m in client.sim_status if "rejected joint trajectory" in m.message]
+    assert all(m.level == DiagnosticStatus.WARN for m in client.sim_status if "rejected joint trajectory" in m.message)
+    assert [e.event for e in rejected] == ["refused"] * len(bad)
     client.spin_sim(0.5)
     assert proc.poll() is None
     np.testing.assert_allclose(_positions(client.joint_states[-1]), POSE_A, atol=np.radians(0.2))

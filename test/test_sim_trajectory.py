@@ -84,11 +84,61 @@ def test_starts_from_the_current_state_and_counts_from_the_stamp():
     assert ref.start_time == 5.0 and ref.end_time == 6.5
 
 
-def test_points_already_passed_are_skipped():
-    # Stamped 2 s in the past: only the last point (due 1 s from now) is still ahead.
-    ref = TrajectoryReference(10.0, 8.0, _state([0.0], n=1), [0], [1.0, 3.0], [[5.0], [1.0]])
-    np.testing.assert_allclose(ref.sample(10.5).positions, 0.5)
+def test_a_late_trajectory_starts_now_on_its_own_curve():
+    """Stamped 2 s in the past (points due at 9 s and 11 s, accepted at 10 s): like the JTC it
+    starts now where its own interpolation is (3.0 at 10 s), the current state joined to it over
+    the join time; the past point is dropped."""
+    ref = TrajectoryReference(10.0, 8.0, _state([0.0], n=1), [0], [1.0, 3.0], [[5.0], [1.0]], join_time=0.5)
+    assert ref.join == (0.5, 3.0)
+    np.testing.assert_allclose(ref.sample(10.0).positions, 0.0)  # continuous with the current state
+    np.testing.assert_allclose(ref.sample(10.5).positions, 2.0)  # on the line from (9 s, 5) to (11 s, 1)
     np.testing.assert_allclose(ref.sample(11.0).positions, 1.0)
+
+
+QUINTIC_TIMES = np.linspace(0.0, 2.0, 41)  # s, points 50 ms apart like the planner's output_dt
+
+
+def _quintic_points(t):
+    """(N, 16) positions, velocities, accelerations of q(t) = 0.3 t + 0.25 t^2 on every joint: a
+    splice that speeds up at 0.5 rad/s^2 from the old motion's 0.3 rad/s."""
+    ones = np.ones(16)
+    return np.outer(0.3 * t + 0.25 * t**2, ones), np.outer(0.3 + 0.5 * t, ones), np.outer(np.full_like(t, 0.5), ones)
+
+
+@pytest.mark.parametrize("late", [0.2, 0.53, 0.91])
+def test_a_late_splice_is_joined_within_the_rate_limits_and_then_followed(late):
+    """A splice onto a motion at 0.3 rad/s that arrives ``late`` s after its start: the old gate
+    joined the current reference to the first point still ahead (20-50 ms away) and refused it
+    (31 rad/s^2; 7-11 rad/s); now the join takes the shortest time within the limits, the reference is
+    continuous where it joins, and after the join it is the trajectory's own curve (the same
+    trajectory sampled on time, an independent reference)."""
+    origin = 5.0
+    q, qd, qdd = _quintic_points(QUINTIC_TIMES)
+    now = origin + late
+    current = _state(np.full(16, 0.3 * late), np.full(16, 0.3), np.zeros(16))  # the old motion, now
+    limits = (3.0, 30.0)
+    join = validate_points(NAMES, NAMES, QUINTIC_TIMES, q, qd, qdd, origin=origin, now=now, rate_limits=limits,
+                           start_state=current)
+    assert join > 0.0
+    ref = TrajectoryReference(now, origin, current, range(16), QUINTIC_TIMES, q, qd, qdd, join_time=join)
+    start = ref.sample(now)
+    np.testing.assert_allclose(start.positions, current.positions, atol=1e-12)
+    np.testing.assert_allclose(start.velocities, current.velocities, atol=1e-9)
+    t = np.linspace(now, now + join, 200)
+    _, v, a = ref.sample_many(t)
+    assert np.abs(v).max() <= limits[0] * 1.001 and np.abs(a).max() <= limits[1] * 1.001
+    on_time = TrajectoryReference(origin, origin, _state(q[0], qd[0], qdd[0]), range(16), QUINTIC_TIMES, q, qd, qdd)
+    assert on_time.join is None
+    after = np.linspace(now + join, origin + QUINTIC_TIMES[-1], 50)
+    np.testing.assert_allclose(ref.sample_many(after)[0], on_time.sample_many(after)[0], atol=1e-12)
+
+
+def test_a_late_trajectory_too_far_from_the_reference_to_join_is_refused():
+    """10 rad away, 0.3 s before its end: no join within the rate limits exists."""
+    q, qd, qdd = _quintic_points(QUINTIC_TIMES)
+    with pytest.raises(ValueError, match="cannot be joined"):
+        validate_points(NAMES, NAMES, QUINTIC_TIMES, q + 10.0, qd, qdd, origin=5.0, now=6.7, rate_limits=(3.0, 30.0),
+                        start_state=_state(np.zeros(16)))
 
 
 def test_a_trajectory_ending_in_the_past_is_refused():

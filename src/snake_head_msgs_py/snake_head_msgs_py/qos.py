@@ -6,10 +6,14 @@
   last 1. A late subscriber receives only the last message, so every message on these
   topics should carry the whole state (for obstacles: ``spheres_to_marker_array(...,
   replace_all=True)``), not an increment.
-* Plan status: reliable, transient local, keep last 10. One status is published per
-  goal (superseded goals included); with a history of 1 a reliable writer overwrites
-  statuses a slow reader has not acknowledged yet, so a burst would lose some. Readers
-  pick their goal's status by ``hardware_id``.
+* Goal: reliable, volatile, keep last :data:`GOAL_DEPTH` (1,000): a reliable keep-last
+  writer or reader drops the oldest sample once its history is full, so a burst of goals
+  reaches the planner only through histories as deep as the burst.
+* Plan status: reliable, transient local, keep last :data:`PLAN_STATUS_DEPTH` (1,000).
+  Every goal gets its statuses (planned or refused, superseded, then what the robot did:
+  accepted, executed, aborted), a burst of goals a burst of statuses; readers pick their
+  goal's statuses by ``hardware_id``. Sim status (the executor's answer about each
+  trajectory): the same profile.
 * Clock: ``rclcpp::ClockQoS`` (best effort, volatile, keep last 1), which is what
   rclpy's ``TimeSource`` subscribes with. rclpy has no ``qos_profile_clock`` constant.
 
@@ -31,7 +35,8 @@ from . import topics
 
 STREAM_DEPTH: Final[int] = 10
 LATCHED_DEPTH: Final[int] = 1
-PLAN_STATUS_DEPTH: Final[int] = 10
+PLAN_STATUS_DEPTH: Final[int] = 1000
+GOAL_DEPTH: Final[int] = 1000
 
 
 def reliable_qos(depth: int = STREAM_DEPTH) -> QoSProfile:
@@ -64,7 +69,7 @@ def clock_qos() -> QoSProfile:
     )
 
 
-GOAL_QOS: Final[QoSProfile] = reliable_qos()
+GOAL_QOS: Final[QoSProfile] = reliable_qos(GOAL_DEPTH)
 JOINT_TRAJECTORY_QOS: Final[QoSProfile] = reliable_qos()
 PLAN_STATUS_QOS: Final[QoSProfile] = latched_qos(PLAN_STATUS_DEPTH)
 BACKBONE_QOS: Final[QoSProfile] = latched_qos()
@@ -78,6 +83,7 @@ OBSTACLES_QOS: Final[QoSProfile] = latched_qos()
 # a stream for viewers: reliable keep-last 10 like the other sim outputs (RViz and Foxglove match it)
 ROBOT_MARKERS_QOS: Final[QoSProfile] = reliable_qos()
 BASE_POSE_QOS: Final[QoSProfile] = reliable_qos()
+SIM_STATUS_QOS: Final[QoSProfile] = latched_qos(PLAN_STATUS_DEPTH)
 CLOCK_QOS: Final[QoSProfile] = clock_qos()
 
 QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
@@ -95,6 +101,7 @@ QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
         topics.OBSTACLES: OBSTACLES_QOS,
         topics.ROBOT_MARKERS: ROBOT_MARKERS_QOS,
         topics.BASE_POSE: BASE_POSE_QOS,
+        topics.SIM_STATUS: SIM_STATUS_QOS,
         topics.CLOCK: CLOCK_QOS,
     }
 )

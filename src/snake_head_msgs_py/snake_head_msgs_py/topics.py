@@ -37,6 +37,8 @@ ROBOT_MARKERS: Final[str] = "/snake_head/robot_markers"
 BASE_POSE: Final[str] = "/snake_head/base_pose"
 """The measured pose of link_1's frame in ``world`` (the sim's ground truth; a real robot's localisation):
 the planner aims goals from where the base is (issue 14: the base slips ~1 deg over the demo)."""
+SIM_STATUS: Final[str] = "/snake_head/sim_status"
+"""The executor's answers about each trajectory (:mod:`.execution`) and its watchdog trips."""
 CLOCK: Final[str] = "/clock"
 
 TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
@@ -54,6 +56,7 @@ TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
         OBSTACLES: MarkerArray,
         ROBOT_MARKERS: MarkerArray,
         BASE_POSE: PoseStamped,
+        SIM_STATUS: DiagnosticStatus,
         CLOCK: Clock,
     }
 )

@@ -13,7 +13,8 @@ from pathlib import Path
 from .config import ParamSpec, config_dir, ros_parameters
 
 NODE_NAME = "planner_node"
-TOPICS = ("goal", "joint_states", "base_pose", "obstacles", "trajectory", "plan_status", "backbone", "plan_markers")
+TOPICS = ("goal", "joint_states", "base_pose", "obstacles", "sim_status", "trajectory", "plan_status", "backbone",
+          "plan_markers")
 PARAMETERS = (  # descriptions with units and bounds; defaults: config/planner.yaml
     ParamSpec("robot_file", "robot description file; empty = config/robot.yaml"),
     ParamSpec("method", "discretization: auto, curvature_torsion or modified"),

@@ -2,19 +2,26 @@
 
 Subscribes the goal (PoseStamped), ``/joint_states``, the measured base pose (PoseStamped of
 link_1's frame: goals and spheres are aimed from where the base is, :mod:`.base_pose`; the
-modelled pose until one arrives) and the obstacles (MarkerArray);
-publishes the JointTrajectory, the goal's backbone (Path), plan markers (control points,
-curve, links) and one plan status per goal (``hardware_id`` = goal id, ``values["outcome"]``
-= planned / refused / superseded / stopped). Planning runs on a worker thread so that the
-executor keeps taking messages. Goal streams follow :mod:`.goal_policy`: a finished plan is
-published, a goal still waiting when a newer one arrives is answered WARN "superseded" (logged
-at most once a second), and a goal that became motion runs ``min_goal_hold`` s before the
-newest is planned. Plans start only from a joint state at most ``max_state_age`` s old, and a
-new time base (a restarted sim) drops the running trajectory (:mod:`.robot_state`); the status
-names the state planned from. A trajectory's header stamp is the clock time of its
-time_from_start 0: the publishing time from a standing start, the splice time (``replan_lead``
-ahead, on the running trajectory) for a goal while moving, so the receiver switches over
-seamlessly.
+modelled pose until one arrives), the obstacles (MarkerArray) and the executor's answers about
+each trajectory (``sim_status``, :mod:`snake_head_msgs_py.execution`); publishes the
+JointTrajectory, the goal's backbone (Path), plan markers (control points, curve, links) and the
+plan statuses of each goal (``hardware_id`` = goal id, ``values["outcome"]``): planned / refused /
+superseded / stopped, then what the robot did with the motion: accepted / executed / aborted, or
+refused by the robot (replanned once from the state the robot is in, then reported
+``executor_refused``). A trajectory the robot refused is never taken as running
+(:mod:`.execution`).
+
+Planning runs on a worker thread so that the executor keeps taking messages. Goal streams follow
+:mod:`.goal_policy`: a finished plan is published, a goal still waiting when a newer one arrives
+is answered WARN "superseded" (logged at most once a second), and a goal that became motion runs
+``min_goal_hold`` s before the newest is planned. Plans start only from a joint state at most
+``max_state_age`` s old of the one stream the node follows (:mod:`.robot_state`: a stray state
+of another publisher is ignored; a restarted robot drops the running trajectory); from a standing
+start only when the measured velocities say the robot stands (else the goal waits for it). A
+trajectory's header stamp is the node-clock time of its time_from_start 0: ``replan_lead`` s
+after publishing from a standing start, the splice time on the running trajectory for a goal
+while moving (a lead that covers the planning time, converted to node-clock seconds at the rate
+the clock runs, :mod:`.clocks`), so the receiver switches over seamlessly.
 """
 
 from __future__ import annotations
@@ -37,12 +44,15 @@ from snake_head_msgs_py.parameters import parameter_default, parameter_descripto
 from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
 from snake_head_msgs_py.stamps import ns_from_time
+from snake_head_msgs_py.execution import execution_event_from_msg, is_execution_event
 from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from . import trajectory as tj
 from .base_pose import BaseOffset
+from .clocks import ClockRate
+from .execution import GOAL, REFUSED, STOP, ExecutionLedger, SentTrajectory
 from .goal_policy import CommitPolicy
 from .kinematics import chain_points, link_frames
 from .memory import keep_freed_memory
@@ -58,6 +68,22 @@ _PLANNING_MEMORY = 5  # plans remembered for the splice lead (replan.splice_lead
 _MAX_SPLICE_WAIT_S = 10.0  # s, at most this long waiting for a published splice point to pass
 _SETTLE_S = 0.3  # s (node clock) after a motion's end before the head is judged against its goal
 _LOG_THROTTLE_S = 1.0  # s, repeated warnings (superseded goals, bad joint states) at most this often
+# s (steady), a goal waits at most this long for a robot moving on a motion the planner does not
+# know to stand (a trajectory of another node runs out; a refused one's predecessor ends)
+_STAND_WAIT_S = 10.0
+_STAND_POLL_S = 0.05  # s (steady) between looks at the joint states while a goal waits for that
+_OUTCOME_LEVEL = {"accepted": OK, "executed": OK, "aborted": WARN}
+
+
+class _Goal:
+    """A goal waiting for the worker: id, position, tangent (world frame), the words of its
+    plan status, whether it replans a refused trajectory, and the steady time it began waiting
+    for a moving robot to stand (None: not waiting)."""
+
+    def __init__(self, goal_id: str, position, tangent, note: str = "planned", retry: bool = False,
+                 extra: dict | None = None) -> None:
+        self.goal_id, self.position, self.tangent, self.note = goal_id, position, tangent, note
+        self.retry, self.extra, self.waiting_since, self.not_before = retry, extra or {}, None, 0.0
 
 
 class PlannerNode(Node):
@@ -69,6 +95,8 @@ class PlannerNode(Node):
             self.declare_parameter(spec.name, default, parameter_descriptor(spec, default))
         self.robot = load_robot(self._p("robot_file") or None)
         self._state = RobotStateMonitor(self._p("max_state_age"), time.monotonic())
+        self._clock_rate = ClockRate()  # node-clock s per steady s (sim time under use_sim_time)
+        self._ledger = ExecutionLedger()
         self._policy = CommitPolicy(self._p("min_goal_hold"))
         self._read_config()
         # before any goal can arrive: the rest pose's lift off the ground (~1 s, then kept), so the
@@ -85,8 +113,10 @@ class PlannerNode(Node):
         self.create_subscription(JointState, self._p("joint_states_topic"), self._on_joint_state, qos.JOINT_STATES_QOS)
         self.create_subscription(PoseStamped, self._p("base_pose_topic"), self._on_base_pose, qos.BASE_POSE_QOS)
         self.create_subscription(MarkerArray, self._p("obstacles_topic"), self._on_obstacles, qos.OBSTACLES_QOS)
+        self.create_subscription(DiagnosticStatus, self._p("sim_status_topic"), self._on_sim_status,
+                                 qos.SIM_STATUS_QOS)
         self._cv = threading.Condition()
-        self._pending = None  # (goal id, position, tangent) of the newest goal not yet planned
+        self._pending: _Goal | None = None  # the newest goal not yet planned
         self._obstacles_changed, self._epoch = False, 0
         self._refused: dict[str, tuple[str, float]] = {}  # stream -> (last fault, steady s reported)
         self._running, self._active, self._spheres = True, None, {}
@@ -94,7 +124,8 @@ class PlannerNode(Node):
         # the re-aim after a motion: the active trajectory due for / last given a judgement, the goal re-aimed
         self._judge_due, self._judged, self._corrected = None, None, ""
         self._planning_s: list[float] = []  # s, wall time of the last plans (the splice lead)
-        self._splice_due = -np.inf  # steady-clock s when the last published motion's new part begins
+        self._splice_due = -np.inf  # node-clock s when the last published motion's new part begins
+        self._splice_wait_until = -np.inf  # steady s: the cap of that wait (a dead sim stops the node clock)
         self._worker = threading.Thread(target=self._work, name="planner", daemon=True)
         self._worker.start()
 
@@ -136,8 +167,9 @@ class PlannerNode(Node):
         with self._cv:
             if self._pending is not None:
                 self._policy.superseded += 1
-                self._status(WARN, f"superseded by goal {goal_id}", self._pending[0], {"outcome": "superseded"}, True)
-            self._pending = (goal_id, position, tangent)
+                self._status(WARN, f"superseded by goal {goal_id}", self._pending.goal_id, {"outcome": "superseded"},
+                             True)
+            self._pending = _Goal(goal_id, position, tangent)
             self._cv.notify()
 
     def _on_joint_state(self, msg: JointState, info: dict) -> None:
@@ -148,9 +180,14 @@ class PlannerNode(Node):
             return
         state = tj.MotionState(q, np.zeros_like(q) if qd is None else qd, np.zeros_like(q))
         sequence = None if info is None else info.get("publication_sequence_number")
-        reset = self._state.update(StateSample(state, ns_from_time(msg.header.stamp), time.monotonic(), sequence))
+        steady = time.monotonic()
+        reset, ignored = self._state.update(StateSample(state, ns_from_time(msg.header.stamp), steady, sequence))
+        if ignored:
+            self.get_logger().warning(f"{ignored} ({self._state.ignored} so far)", throttle_duration_sec=5.0)
+            return
         if reset:
             self._new_time_base(reset)
+        self._clock_rate.update(self._now(), steady)
         active = self._active
         if active is not None and self._judged is not active and self._now() >= active.end + _SETTLE_S:
             with self._cv:  # the motion has settled: is the head where it was sent?
@@ -185,6 +222,7 @@ class PlannerNode(Node):
             self._base = None  # the restarted robot's own pose follows
             self._policy.released()
             self._splice_due = -np.inf
+            self._ledger.clear()
         if dropped is not None:
             self.get_logger().warning(f"new time base ({why}): dropped the active trajectory of goal "
                                       f"{dropped.goal_id}", throttle_duration_sec=_LOG_THROTTLE_S)
@@ -204,6 +242,51 @@ class PlannerNode(Node):
             self._spheres, self._obstacles_changed = spheres, True
             self._cv.notify()
 
+    def _on_sim_status(self, msg: DiagnosticStatus) -> None:
+        """The executor's answer about a trajectory: the goal's status says what the robot did,
+        and a refused trajectory is not taken as running (:mod:`.execution`)."""
+        if not is_execution_event(msg):
+            return  # the executor's other diagnostics (watchdog trips)
+        try:
+            event = execution_event_from_msg(msg)
+        except ValueError as exc:
+            self._refuse_stream("execution events", exc)
+            return
+        with self._cv:
+            answer = self._ledger.answer(event.event, event.trajectory_stamp_ns, self._active, event.message)
+            if answer is None:
+                return  # not one of this planner's trajectories (another node's, or from before a restart)
+            record = answer.record
+            if answer.changed:
+                self._active = answer.following
+                self._splice_due = -np.inf
+                if event.event == REFUSED:
+                    self._policy.released()
+            if answer.replan and self._pending is None:
+                self._pending = _Goal(record.active.goal_id, record.active.position, record.active.tangent,
+                                      "replanned after the robot refused its trajectory", retry=True)
+                self._cv.notify()
+        values = {"outcome": event.event, "trajectory_stamp_s": event.trajectory_stamp_ns * 1e-9,
+                  "executor_time_s": event.stamp_ns * 1e-9}
+        what = "stop" if record.kind == STOP else "trajectory"
+        if event.event == REFUSED:
+            code = ReasonCode.EXECUTOR_REFUSED
+            if answer.report:
+                self._status(ERROR, f"refused ({code}): the robot refused the {what} again: {event.message}",
+                             record.active.goal_id, {**values, "outcome": "refused", "reason_code": code})
+            else:
+                then = "; replanning from the state the robot is in" if answer.replan else ""
+                self._status(WARN, f"the robot refused the {what}: {event.message}{then}", record.active.goal_id,
+                             {**values, "outcome": "refused_by_robot", "reason_code": code})
+            return
+        if event.event == "accepted":
+            values.update(late_s=event.late_s, end_s=event.end_ns * 1e-9)
+        text = {"accepted": f"the robot accepted the {what}", "executed": f"the robot executed the {what}",
+                "aborted": f"the robot aborted the {what}: {event.message}"}[event.event]
+        if event.event == "accepted" and event.late_s > 0.0:
+            text += f" ({event.late_s * 1e3:.0f} ms late: joined now)"
+        self._status(_OUTCOME_LEVEL[event.event], text, record.active.goal_id, values)
+
     # ---- worker thread -------------------------------------------------------------------------------
     def _work(self) -> None:
         while True:
@@ -212,10 +295,15 @@ class PlannerNode(Node):
                                   or self._judge_due is not None)
                 if not self._running:
                     return
-                hold = self._policy.wait(time.monotonic())
-                # and the published motion has begun (its new part): the next splice lies on it. In
-                # steady time: a dead sim stops the ROS clock, the wait must still end
-                hold = max(hold, self._splice_due - time.monotonic())
+                steady = time.monotonic()
+                hold = self._policy.wait(steady)
+                # and the published motion has begun (its new part): the next splice lies on it. A
+                # node-clock wait, polled; capped in steady time: a dead sim stops the node clock
+                if self._now() < self._splice_due and steady < self._splice_wait_until:
+                    hold = max(hold, min(self._clock_rate.node_to_steady(self._splice_due - self._now()),
+                                         self._splice_wait_until - steady, _STAND_POLL_S))
+                if self._pending is not None:  # a goal waiting for the robot to stand looks again later
+                    hold = max(hold, self._pending.not_before - steady)
                 if hold > 0.0 and not self._obstacles_changed:  # the committed goal runs min_goal_hold first
                     self._cv.wait(timeout=hold)
                     continue
@@ -224,13 +312,14 @@ class PlannerNode(Node):
                 judge, self._judge_due = self._judge_due, None
             try:
                 if goal is not None:
-                    self._plan(*goal)  # plans with the new obstacles too
+                    self._plan(goal)  # plans with the new obstacles too
                 elif recheck:
                     self._recheck()
                 elif judge is not None:
                     self._correct(judge)
             except Exception as exc:  # noqa: BLE001 - a bug in one plan must not stop the node serving
-                self._status(ERROR, f"internal error: {exc!r}", "" if goal is None else goal[0], {"outcome": "refused"})
+                self._status(ERROR, f"internal error: {exc!r}", "" if goal is None else goal.goal_id,
+                             {"outcome": "refused"})
 
     def _correct(self, judged: tj.ActiveTrajectory) -> None:
         """Re-aim once when a motion ended with the head more than ``correction_tolerance`` from
@@ -244,15 +333,16 @@ class PlannerNode(Node):
         miss = float(np.linalg.norm(tip - active.position))
         if miss > tol:
             self._corrected = active.goal_id
-            self._plan(active.goal_id, active.position, active.tangent,
-                       f"corrected (the head ended {miss * 1e3:.1f} mm from the goal)", extra={"correction": 1.0,
-                                                                                            "missed_by_m": miss})
+            self._plan(_Goal(active.goal_id, active.position, active.tangent,
+                             f"corrected (the head ended {miss * 1e3:.1f} mm from the goal)",
+                             extra={"correction": 1.0, "missed_by_m": miss}))
 
-    def _plan(self, goal_id: str, position, tangent, note: str = "planned", report_refusal: bool = True,
-              extra: dict | None = None):
-        """Plan and publish a goal from a fresh measured state; the result, None when not planned."""
+    def _plan(self, goal: _Goal, report_refusal: bool = True):
+        """Plan and publish a goal from a fresh measured state; the result, None when not planned
+        (no state; the robot moves on a motion the planner does not know: the goal waits)."""
         config, acceptance, offset = self.config, self.acceptance, self._offset()
         spheres = offset.spheres(list(self._spheres.values()))  # all in the planning frame
+        goal_id, position, tangent = goal.goal_id, goal.position, goal.tangent
         sample, why = self._state.fresh(time.monotonic())
         if sample is None:
             self._status(ERROR, f"refused ({ReasonCode.NO_STATE}): {why}", goal_id,
@@ -263,70 +353,102 @@ class PlannerNode(Node):
             self._new_time_base(jump)
         now, epoch, age = self._now(), self._epoch, sample.age(time.monotonic())
         measured = clip_measured(self.robot, sample.state)
-        active = splice_or_measured(self._active, measured, now - age)
-        lead = splice_lead(self._p("replan_lead"), self._planning_s)  # covers the planning
+        active = splice_or_measured(self._active, measured, now - self._clock_rate.steady_to_node(age))
+        lead = splice_lead(self._p("replan_lead"), self._planning_s, self._clock_rate.rate)  # covers the planning
         start, origin = tj.replan_start(active, measured, self.robot, now, lead)
+        if start is None:
+            self._wait_until_standing(goal, measured)
+            return None
         t_plan = time.monotonic()
         result = tj.plan_trajectory(self.robot, start, offset.points(position), offset.vectors(tangent), config,
                                     spheres, acceptance)
         self._planning_s = (self._planning_s + [time.monotonic() - t_plan])[-_PLANNING_MEMORY:]
         values = {**tj.result_values(result), "state_stamp_s": sample.stamp_ns * 1e-9, "state_age_s": age,
                   "spliced": float(origin is not None), "base_shift_m": offset.shift, "base_yaw_rad": offset.yaw,
-                  **(extra or {})}
+                  **goal.extra}
         with self._cv:
             if epoch != self._epoch:  # a new time base while planning: plan again from the new state
-                self._pending = self._pending or (goal_id, position, tangent)
+                self._pending = self._pending or goal
                 self._cv.notify()
                 return None
-        note = f"{note} from the joint state of {sample.stamp_ns * 1e-9:.3f} s ({age * 1e3:.0f} ms old)"
+        note = f"{goal.note} from the joint state of {sample.stamp_ns * 1e-9:.3f} s ({age * 1e3:.0f} ms old)"
         note += "" if offset.is_identity else f", {offset.describe()}"
         if result.ok:
             late = 0.0 if origin is None else max(self._now() - origin, 0.0)
-            self._publish(result.trajectory, result.goal_plan, goal_id, origin, position, tangent, offset)
             traj = result.trajectory
             text = f"{note} ({result.motion}): {traj.duration:.2f} s through {traj.keyframes.shape[0] - 1} waypoints"
             text += f", spliced {late * 1e3:.0f} ms late" if late > 0.0 else ""
-            self._status(OK, text, goal_id, {**values, "outcome": "planned", "splice_late_s": late})
+            self._publish(traj, result.goal_plan, goal_id, origin, position, tangent, offset, retry=goal.retry,
+                          status=(OK, text, {**values, "outcome": "planned", "splice_late_s": late}))
         elif report_refusal:
             self._status(ERROR, f"refused ({result.reason_code}): {result.reason}", goal_id,
                          {**values, "outcome": "refused"})
         return result
+
+    def _wait_until_standing(self, goal: _Goal, measured: tj.MotionState) -> None:
+        """No start the robot will surely be in: it moves on a motion the planner does not know.
+        The goal waits (looked at again every _STAND_POLL_S) until the robot stands, unless a
+        newer goal came; refused ``no_state`` after _STAND_WAIT_S."""
+        steady = time.monotonic()
+        goal.waiting_since = steady if goal.waiting_since is None else goal.waiting_since
+        joint = int(np.argmax(np.abs(measured.qd)))
+        moving = (f"the robot moves on a motion the planner did not send ({self.robot.joint_names[joint]} at "
+                  f"{abs(measured.qd[joint]):.2f} rad/s)")
+        if steady - goal.waiting_since > _STAND_WAIT_S:
+            self._status(ERROR, f"refused ({ReasonCode.NO_STATE}): {moving} for {steady - goal.waiting_since:.1f} s",
+                         goal.goal_id, {"outcome": "refused", "reason_code": ReasonCode.NO_STATE})
+            return
+        self.get_logger().info(f"goal {goal.goal_id}: waiting until it stands: {moving}", throttle_duration_sec=2.0)
+        with self._cv:
+            if self._pending is None:
+                goal.not_before = steady + _STAND_POLL_S
+                self._pending = goal
+                self._cv.notify()
 
     def _recheck(self) -> None:
         active, config, offset = self._active, self.config, self._offset()
         spheres = offset.spheres(list(self._spheres.values()))
         if not tj.needs_replan(self.acceptance, active, self._now(), spheres, config.avoidance):
             return
-        result = self._plan(active.goal_id, active.position, active.tangent, "replanned for new obstacles", False)
+        result = self._plan(_Goal(active.goal_id, active.position, active.tangent, "replanned for new obstacles"),
+                            False)
         if result is not None and not result.ok:
             start, origin = tj.replan_start(active, active.state_at_time(self._now()), self.robot, self._now(),
                                             self._p("replan_lead"))
             stop = tj.stop_trajectory(self.robot, start, config)
             verdict = tj.check_stop(self.acceptance, stop, spheres, config.check_dt)
-            self._publish(stop, None, active.goal_id, origin, active.position, active.tangent)
             text = "" if verdict.ok else f"; the stop itself is not clear either ({verdict.code}: {verdict.message})"
-            self._status(ERROR, f"stopped: the running motion would hit an obstacle and replanning failed "
-                                f"({result.reason_code}: {result.reason}){text}", active.goal_id,
-                         {**tj.result_values(result), "outcome": "stopped"})
+            self._publish(stop, None, active.goal_id, origin, active.position, active.tangent, kind=STOP,
+                          status=(ERROR, f"stopped: the running motion would hit an obstacle and replanning failed "
+                                         f"({result.reason_code}: {result.reason}){text}",
+                                  {**tj.result_values(result), "outcome": "stopped"}))
 
     def _publish(self, traj: tj.Trajectory, plan, goal_id: str, origin, position, tangent,
-                 offset: BaseOffset | None = None) -> None:
+                 offset: BaseOffset | None = None, kind: str = GOAL, retry: bool = False,
+                 status: tuple[str, str, dict] | None = None) -> None:
         """Send a trajectory (and the goal plan's backbone and markers, if given, planned in the
-        frame of ``offset``, shown in the world) and make it the active one.
+        frame of ``offset``, shown in the world), make it the active one and remember it for the
+        executor's answers; its plan ``status`` (level, message, values) goes out first, so that
+        a goal's statuses arrive in order (planned, then what the robot did).
 
         From a standing start (``origin`` None) it begins ``replan_lead`` s from now, like a
         splice: a trajectory stamped "now" arrives late, and the sim, having passed its first
-        points, would jump to a moving point in a few ms (its gate refuses that: ~100 rad/s²)."""
+        points, would have to join it on the move."""
         send_at = self._now() + self._p("replan_lead")
         origin = send_at if origin is None else origin
         previous = self._active
-        self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
-        if plan is None:  # a stop is not judged against the goal it gave up
-            self._judged = self._active
-        self._splice_due = time.monotonic() + min(max(origin - self._now(), 0.0), _MAX_SPLICE_WAIT_S)
-        self._policy.committed(time.monotonic())
         out = outgoing(traj, origin, send_at, previous)  # a far splice carries the old motion up to it
-        stamp_ns = round(out.start * 1e9)
+        stamp_ns = self._ledger.stamp(round(out.start * 1e9))
+        with self._cv:
+            self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
+            self._ledger.sent(SentTrajectory(stamp_ns, self._active, previous, kind, retry))
+            if plan is None:  # a stop is not judged against the goal it gave up
+                self._judged = self._active
+            self._splice_due = origin
+            self._splice_wait_until = time.monotonic() + _MAX_SPLICE_WAIT_S
+            self._policy.committed(time.monotonic())
+        if status is not None:
+            self._status(status[0], status[1], goal_id, {**status[2], "trajectory_stamp_s": stamp_ns * 1e-9})
         self._trajectory_pub.publish(joint_trajectory_to_msg(self.robot.joint_names, out.times, out.q, out.qd,
                                                              out.qdd, stamp_ns))
         if plan is not None and plan.backbone is not None:

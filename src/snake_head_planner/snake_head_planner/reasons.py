@@ -27,6 +27,7 @@ class ReasonCode(enum.StrEnum):
     TIMING = "timing"  # no timing within the joint rate limits
     NO_PATH = "no_path"  # no joint-space path within the planning budget
     NO_STATE = "no_state"  # no (fresh) joint state of the robot to plan from
+    EXECUTOR_REFUSED = "executor_refused"  # the robot refused the trajectory, and its replan too
     CORE_ERROR = "core_error"  # a bug in the planning core, reported instead of raised
 
 

@@ -25,9 +25,20 @@ from .timing import MIN_SEGMENT, MotionState, Trajectory, sample_output, time_fo
 from .types import FloatArray, Vec3
 
 
-# A start state faster than this many times the velocity limit is refused (a flung robot,
-# issue 13), never smoothed over.
+# A start state faster than this many times the velocity limit is refused (a flung robot),
+# never smoothed over.
 START_SPEED_FACTOR = 1.5
+# rad/s: a robot whose measured joints all move slower than this stands (the loop settling after
+# a motion: up to 0.1 rad/s on a base joint 0.3 s after its end; held joints 2.5-5 mrad/s of
+# noise). A standing start from a reference moving this slowly asks the receiver's catch-up
+# over replan_lead for a few mrad, well inside its rate limits.
+STANDING_SPEED = 0.1
+
+
+def stands(state: MotionState) -> bool:
+    """Whether the measured ``state`` says the robot stands (every joint below
+    :data:`STANDING_SPEED`)."""
+    return float(np.abs(state.qd).max()) <= STANDING_SPEED
 
 
 def too_fast_joint(robot: Robot, qd: FloatArray) -> int | None:
@@ -63,8 +74,9 @@ class ActiveTrajectory:
 
 def replan_start(
     active: ActiveTrajectory | None, measured: MotionState | None, robot: Robot, now: float, lead: float
-) -> tuple[MotionState, float | None]:
-    """Where a new trajectory starts: ``(state, clock time of its t = 0 or None)``.
+) -> tuple[MotionState | None, float | None]:
+    """Where a new trajectory starts: ``(state, clock time of its t = 0 or None)``, or
+    ``(None, None)`` when there is no state the robot will surely be in.
 
     While the active trajectory still moves at ``now + lead`` s the new one starts there, on
     it (position, velocity and acceleration continuous), and must begin at that clock time.
@@ -74,9 +86,12 @@ def replan_start(
     arrives: from the measured positions instead, the tracking error between them made a
     trajectory delivered late under load jump (the sim refused 700 rad/s^2). Without one (a
     restarted planner or sim) it is the measured positions at rest (the rest configuration
-    when none has arrived): the measured velocity there is the loop settling (0.1 rad/s seen
-    on a base joint 0.3 s after a motion ended), and carried into the new trajectory it sank
-    a resting link 0.13-0.16 mm into the ground. A measured speed above
+    when none has arrived) — but only while the measured velocities say it stands
+    (:func:`stands`): the measured velocity of a standing robot is the loop settling (0.1 rad/s
+    seen on a base joint 0.3 s after a motion ended), and carried into the new trajectory it
+    sank a resting link 0.13-0.16 mm into the ground. A robot that moves on a trajectory the
+    planner does not know (it refused the planner's, or another node sent one) has no start
+    the planner can name: ``(None, None)``, plan once it stands. A measured speed above
     ``START_SPEED_FACTOR`` x the limit is kept, for the planner to refuse (a flung robot).
     ``lead`` must cover planning and delivery.
     """
@@ -89,6 +104,8 @@ def replan_start(
         return measured, None
     if active is not None:
         return MotionState.at_rest(active.trajectory.positions[-1]), None
+    if not stands(measured):
+        return None, None
     return MotionState.at_rest(measured.q), None
 
 
@@ -98,11 +115,13 @@ LEAD_FACTOR = 1.5
 PREFIX_DT = 0.05  # s, spacing of the old motion's points sent ahead of a far splice
 
 
-def splice_lead(replan_lead: float, planning_times: Sequence[float]) -> float:
-    """s ahead of now that a new goal splices onto the running trajectory: ``replan_lead``, or
-    :data:`LEAD_FACTOR` x the longest recent planning time when plans took longer (a
-    joint-space plan takes 1-3 s)."""
-    return max(replan_lead, LEAD_FACTOR * max(planning_times, default=0.0))
+def splice_lead(replan_lead: float, planning_times: Sequence[float], clock_rate: float = 1.0) -> float:
+    """s of the node clock ahead of now that a new goal splices onto the running trajectory:
+    ``replan_lead``, or :data:`LEAD_FACTOR` x the longest recent planning time when plans took
+    longer (a joint-space plan takes 1-3 s). ``planning_times`` are steady seconds, turned into
+    node-clock seconds at ``clock_rate`` (node s per steady s, :class:`~.clocks.ClockRate`): at
+    a real-time factor of 3 one second of planning lets three of sim time pass."""
+    return max(replan_lead, LEAD_FACTOR * max(planning_times, default=0.0) * clock_rate)
 
 
 @dataclass(frozen=True)

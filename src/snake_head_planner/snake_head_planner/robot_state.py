@@ -1,14 +1,17 @@
-"""The robot's measured state as the planner may use it: fresh, from one time base, or not at all.
+"""The robot's measured state as the planner may use it: fresh, from one source and one time
+base, or not at all.
 
-Issue 13 found the planner planning from states it should not have: from an assumed rest pose
-when no joint state had arrived (or the sim was dead), and on a trajectory timed on the old
-clock of a sim that had restarted, which flung the robot. :class:`RobotStateMonitor` keeps
-the newest joint state with its stamp, its arrival time and the publisher's sequence number,
-and answers the two questions of the planner node:
+:class:`RobotStateMonitor` keeps the newest joint state with its stamp, its arrival time and the
+publisher's sequence number, and answers the planner node's questions:
 
-* :meth:`RobotStateMonitor.update`: does this state start a new time base (its stamp earlier
-  than the last one's, or the publication sequence number restarting: a restarted sim)?
-  Then the active trajectory, timed on the old clock, must be dropped.
+* :meth:`RobotStateMonitor.update`: is this state the robot's, and does it start a new time
+  base? The monitor follows one stream: states whose stamps and sequence numbers continue it.
+  A state that does not (a stamp earlier than the last one's, a sequence number going back) is
+  a stray (a replayed bag, a test tool: another publisher) and is ignored, unless
+  :data:`CONFIRM_SAMPLES` of them in a row continue each other with none of the followed stream
+  between: then the robot itself restarted (a restarted sim: clock and sequence from 0), the
+  monitor follows the new stream and the active trajectory, timed on the old clock, must be
+  dropped.
 * :meth:`RobotStateMonitor.fresh`: the state to plan from, or why there is none ("no joint
   state from the robot for 3.2 s"), judged by its arrival time on a steady clock: with
   ``use_sim_time`` the node's clock stops with a dead sim, so a sim-time age would never grow.
@@ -17,6 +20,7 @@ and answers the two questions of the planner node:
 held) one only while that one agrees with the measured state.
 
 No ROS here: stamps are integer ns (the message header), arrival times steady-clock seconds.
+rclpy's message info carries no publisher id, hence the rule by stamps and sequence numbers.
 """
 
 from __future__ import annotations
@@ -35,6 +39,9 @@ from .tolerances import MEASURED_JOINT_TOL
 # not where the robot is (a sim reset it, another node moved it): a new plan starts from the
 # measured state instead of splicing. The sim tracks within ~0.01 rad (README, Simulation).
 SPLICE_TOLERANCE = 0.1
+# States of another stream in a row that make the monitor follow it (50 ms of a 100 Hz sim): one
+# stray message never does, a restarted robot does within a few of its messages.
+CONFIRM_SAMPLES = 5
 
 
 @dataclass(frozen=True)
@@ -66,6 +73,8 @@ class RobotStateMonitor:
         self.set_max_state_age(max_state_age)
         self._started = float(started)
         self._last: StateSample | None = None
+        self._candidates: list[StateSample] = []  # states of another stream, in a row
+        self.ignored = 0  # states ignored as strays since the start
         self._clock: float | None = None
         self._lock = threading.Lock()
 
@@ -78,18 +87,23 @@ class RobotStateMonitor:
     def last(self) -> StateSample | None:
         return self._last
 
-    def update(self, sample: StateSample) -> str:
-        """Keep ``sample`` as the newest state; "" or why it starts a new time base."""
+    def update(self, sample: StateSample) -> tuple[str, str]:
+        """Take ``sample``: ``(reset, ignored)``, each "" or why. ``reset``: it starts a new time
+        base (it is now the newest state); ``ignored``: it is a stray and was not taken."""
         with self._lock:
-            last, self._last = self._last, sample
-        if last is None:
-            return ""
-        if sample.stamp_ns < last.stamp_ns:
-            return (f"joint state stamps went back {(last.stamp_ns - sample.stamp_ns) * 1e-9:.3f} s "
-                    f"(a restarted sim or a clock jump)")
-        if sample.sequence is not None and last.sequence is not None and sample.sequence < last.sequence:
-            return f"the joint state publisher restarted (sequence {sample.sequence} after {last.sequence})"
-        return ""
+            last = self._last
+            if last is None or _continues(last, sample):
+                self._last, self._candidates = sample, []
+                return "", ""
+            if self._candidates and _continues(self._candidates[-1], sample):
+                self._candidates.append(sample)
+            else:
+                self._candidates = [sample]
+            if len(self._candidates) < CONFIRM_SAMPLES:
+                self.ignored += 1
+                return "", f"joint state {_break(last, sample)}: not the followed stream, ignored"
+            self._last, self._candidates = sample, []
+        return f"joint state {_break(last, sample)} for {CONFIRM_SAMPLES} states in a row (a restarted sim)", ""
 
     def note_clock(self, now: float) -> str:
         """Record the node clock ``now`` (s); "" or why it is a new time base (it went back)."""
@@ -110,6 +124,21 @@ class RobotStateMonitor:
             return None, (f"no joint state from the robot for {age:.1f} s "
                           f"(max_state_age {self.max_state_age:g} s)")
         return last, ""
+
+
+def _continues(last: StateSample, sample: StateSample) -> bool:
+    """Whether ``sample`` can follow ``last`` in one stream: its stamp not earlier, its
+    sequence number (when both are known) later."""
+    if sample.stamp_ns < last.stamp_ns:
+        return False
+    return sample.sequence is None or last.sequence is None or sample.sequence > last.sequence
+
+
+def _break(last: StateSample, sample: StateSample) -> str:
+    """How ``sample`` breaks with ``last``, in words."""
+    if sample.stamp_ns < last.stamp_ns:
+        return f"stamps went back {(last.stamp_ns - sample.stamp_ns) * 1e-9:.3f} s"
+    return f"sequence {sample.sequence} after {last.sequence}"
 
 
 def clip_measured(robot: Robot, state: MotionState, tol: float = MEASURED_JOINT_TOL) -> MotionState:

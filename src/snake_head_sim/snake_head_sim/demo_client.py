@@ -80,7 +80,8 @@ class Observations:
 
     joint_t: list = field(default_factory=list)
     joint_q: list = field(default_factory=list)
-    statuses: dict = field(default_factory=dict)  # goal id -> PlanStatus (the latest)
+    joint_wall: list = field(default_factory=list)  # steady s each joint state arrived (the sim's real-time factor)
+    statuses: dict = field(default_factory=dict)  # goal id -> [PlanStatus], in arrival order
     trajectories: list = field(default_factory=list)  # (wall ns received, JointTrajectoryData)
     zmp_margin: list = field(default_factory=list)  # (stamp ns, m)
     dmin: list = field(default_factory=list)  # (wall ns received, m)
@@ -119,13 +120,14 @@ class DemoClient:
             return
         self.obs.joint_t.append(ns_from_time(msg.header.stamp))
         self.obs.joint_q.append(q)
+        self.obs.joint_wall.append(time.monotonic())
 
     def _on_status(self, msg: DiagnosticStatus) -> None:
         try:
             status = plan_status_from_msg(msg)
         except ValueError:
             return
-        self.obs.statuses[status.goal_id] = status
+        self.obs.statuses.setdefault(status.goal_id, []).append(status)
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         try:

@@ -19,12 +19,18 @@ from . import demo_children as dc
 from .demo import CHILDREN, HEAD_TOL_M, PLAN_TIMEOUT_S, SETTLE_NS, TRACKING_RMS_DEG, UP_TIMEOUT_S
 
 _TRAJECTORY_WAIT_S = 10.0  # wall s between an OK status and its trajectory at most
-_TRACK_SLACK_S = 60.0  # wall s added to a trajectory's own duration (at the requested RTF) while tracking
 _NO_STATE_RETRIES = 10  # a goal refused no_state is sent again, 0.5 s apart, this many times at most
 _LATCH_S = 1.0  # wall s to let a latched message reach subscribers that just matched
 # m: the planner re-aims a goal whose motion ended with the head farther than this (its default)
 _CORRECTION_TOL_M = float(planner_defaults()["correction_tolerance"])
-_CORRECTION_WAIT_S = 5.0  # wall s for that plan's status (it is judged 0.3 s after the motion's end)
+_CORRECTION_WAIT_S = 15.0  # wall s for that plan's status (judged 0.3 s of sim time after the motion's end)
+# Waits on the robot are in sim time; the wall clock only caps them: a sim whose clock has not
+# moved for _STALL_S wall s has stopped, and no wait lasts longer than the sim time it waits for
+# at _MIN_RTF, plus _WALL_SLACK_S (a busy machine just takes longer).
+_STALL_S = 30.0
+_MIN_RTF = 0.05
+_WALL_SLACK_S = 60.0
+_ROBOT_ANSWERS = ("accepted", "refused_by_robot", "refused")  # the robot's answer about a planned trajectory
 
 
 class ChildDied(Exception):
@@ -136,11 +142,11 @@ class DemoRun:
     # ---- one waypoint -----------------------------------------------------------------------
     def _waypoint(self, i: int, goal: Waypoint) -> dict:
         c, obs = self.client, self.client.obs
-        n_traj, n_dmin, n_zmp = len(obs.trajectories), len(obs.dmin), len(obs.zmp_margin)
+        n_dmin, n_zmp = len(obs.dmin), len(obs.zmp_margin)
         for _attempt in range(_NO_STATE_RETRIES):
             goal_id = c.send_goal(goal.position, goal.tangent)
             self._wait(lambda: goal_id in obs.statuses, PLAN_TIMEOUT_S)
-            status = obs.statuses.get(goal_id)
+            status = obs.statuses.get(goal_id, [None])[0]
             # the planner's /joint_states may match the sim a little after its goal topic (DDS
             # discovery): right after start-up a goal can be refused no_state; send it again
             if status is None or status.values.get("reason_code") != "no_state":
@@ -154,14 +160,16 @@ class DemoRun:
             record.update(status=status.level, message=status.message, planning_ms=status.values.get("planning_ms"))
             if status.values.get("outcome") != "planned":
                 record["failure"] = f"not planned: {status.message}"
-            elif self._wait(lambda: len(obs.trajectories) > n_traj, _TRAJECTORY_WAIT_S):
-                record.update(self._track(obs.trajectories[-1][1], goal))
-                record.update(self._correction(goal_id, goal, record))
-                if record["head_error_sim_m"] is not None and record["head_error_sim_m"] > HEAD_TOL_M:
-                    record["failure"] = (f"head {record['head_error_sim_m'] * 1e3:.1f} mm from the goal in the sim "
-                                         f"(> {HEAD_TOL_M * 1e3:g} mm)")
             else:
-                record["failure"] = "planned but no trajectory arrived"
+                tracked = self._follow(goal_id, goal, status)
+                record.update(tracked)
+                if tracked.get("failure"):
+                    record["failure"] = tracked["failure"]
+                else:
+                    record.update(self._correction(goal_id, goal, record))
+                    if record["head_error_sim_m"] is not None and record["head_error_sim_m"] > HEAD_TOL_M:
+                        record["failure"] = (f"head {record['head_error_sim_m'] * 1e3:.1f} mm from the goal in the "
+                                             f"sim (> {HEAD_TOL_M * 1e3:g} mm)")
         dmin = [d for _, d in obs.dmin[n_dmin:]]
         zmp = [z for _, z in obs.zmp_margin[n_zmp:]]
         record["d_min_m"] = min(dmin) if dmin else None
@@ -169,32 +177,107 @@ class DemoRun:
         _say(_progress_line(i, len(self.goals), record))
         return record
 
+    def _follow(self, goal_id: str, goal: Waypoint, planned) -> dict:
+        """The robot's answer about a planned trajectory (a refused one is replanned once by the
+        planner: its new plan is followed), then its tracking to the end in sim time."""
+        obs = self.client.obs
+        for _try in range(2):
+            trajectory = self._trajectory_of(planned)
+            if trajectory is None:
+                return {"failure": "planned but no trajectory arrived"}
+            answer = self._answer(goal_id, planned)
+            if answer is None:
+                return {"failure": f"no answer from the robot about the trajectory within {PLAN_TIMEOUT_S:g} s"}
+            outcome = answer.values.get("outcome")
+            if outcome == "accepted":
+                return self._track(trajectory, goal)
+            if outcome == "refused" or _try == 1:
+                return {"failure": f"the robot refused the trajectory: {answer.message}"}
+            statuses = obs.statuses[goal_id]
+            mark = statuses.index(answer)
+            if not self._wait(lambda: any(s.values.get("outcome") in ("planned", "refused")
+                                          for s in obs.statuses[goal_id][mark + 1:]), PLAN_TIMEOUT_S):
+                return {"failure": f"the robot refused the trajectory and no replan followed: {answer.message}"}
+            planned = next(s for s in obs.statuses[goal_id][mark + 1:] if s.values.get("outcome") in ("planned",
+                                                                                                        "refused"))
+            if planned.values.get("outcome") != "planned":
+                return {"failure": f"the robot refused the trajectory and the replan was refused: {planned.message}"}
+        return {"failure": "unreachable"}
+
+    def _trajectory_of(self, status):
+        """The trajectory a planned status names (by its header stamp), waited for."""
+        stamp_s = status.values.get("trajectory_stamp_s")
+        obs = self.client.obs
+
+        def find():
+            for _wall, data in reversed(obs.trajectories):
+                if stamp_s is None or abs(data.stamp_ns * 1e-9 - stamp_s) < 1e-6:
+                    return data
+            return None
+
+        self._wait(lambda: find() is not None, _TRAJECTORY_WAIT_S)
+        return find()
+
+    def _answer(self, goal_id: str, planned):
+        """The robot's answer (accepted / refused) about the trajectory of a planned status."""
+        obs, stamp_s = self.client.obs, planned.values.get("trajectory_stamp_s")
+
+        def find():
+            return next((s for s in obs.statuses.get(goal_id, []) if s.values.get("outcome") in _ROBOT_ANSWERS
+                         and (stamp_s is None or abs(s.values.get("trajectory_stamp_s", -1.0) - stamp_s) < 1e-6)),
+                        None)
+
+        self._wait(lambda: find() is not None, PLAN_TIMEOUT_S)
+        return find()
+
     def _correction(self, goal_id: str, goal: Waypoint, record: dict) -> dict:
         """The planner re-aims a goal once when its motion ended with the head farther than its
         ``correction_tolerance`` (config/planner.yaml) from it: wait for that plan and track it."""
         obs, miss = self.client.obs, record.get("head_error_sim_m")
         if miss is None or miss <= _CORRECTION_TOL_M:
             return {}
-        n_traj = len(obs.trajectories)
-        corrected = lambda: obs.statuses[goal_id].values.get("correction") is not None  # noqa: E731
-        if not (self._wait(corrected, _CORRECTION_WAIT_S) and obs.statuses[goal_id].values.get("outcome") == "planned"
-                and self._wait(lambda: len(obs.trajectories) > n_traj, _TRAJECTORY_WAIT_S)):
+        corrected = lambda: next((s for s in obs.statuses[goal_id]  # noqa: E731
+                                  if s.values.get("correction") is not None), None)
+        if not self._wait(lambda: corrected() is not None, _CORRECTION_WAIT_S) or \
+                corrected().values.get("outcome") != "planned":
             return {"corrected": False, "head_error_before_correction_m": miss}
-        return {**self._track(obs.trajectories[-1][1], goal), "corrected": True, "head_error_before_correction_m": miss}
+        tracked = self._follow(goal_id, goal, corrected())
+        if tracked.get("failure"):
+            return {"corrected": False, "head_error_before_correction_m": miss}
+        return {**tracked, "corrected": True, "head_error_before_correction_m": miss}
 
     def _track(self, trajectory, goal: Waypoint) -> dict:
         """Wait until the sim clock passes the trajectory's end (+ settling); the errors then."""
         obs = self.client.obs
         end_ns = trajectory.stamp_ns + int(trajectory.times_ns[-1]) + SETTLE_NS
-        rtf = self.args.rtf if self.args.rtf > 0 else 1.0
-        timeout = (end_ns - (obs.joint_t[-1] if obs.joint_t else 0)) / 1e9 / rtf + _TRACK_SLACK_S
-        tracked = self._wait(lambda: bool(obs.joint_t) and obs.joint_t[-1] >= end_ns, timeout)
+        tracked, why = self._wait_sim(end_ns)
         q_end = trajectory.positions[-1]
         joint_err = float(np.degrees(np.abs(obs.joint_q[-1] - q_end).max())) if obs.joint_q else None
         head = obs.head_sim
         head_err = None if head is None else float(np.linalg.norm(head - np.asarray(goal.position)))
         return {"tracked": tracked, "duration_s": float(trajectory.times_ns[-1]) / 1e9,
-                "final_joint_error_deg": joint_err, "head_error_sim_m": head_err}
+                "final_joint_error_deg": joint_err, "head_error_sim_m": head_err, "failure": why}
+
+    def _wait_sim(self, end_ns: int) -> tuple[bool, str]:
+        """Spin until the sim's joint states reach sim time ``end_ns``: (True, "") or (False, why:
+        the sim clock stopped, or the wall clock ran out, with the real-time factor the sim ran at)."""
+        obs = self.client.obs
+        t0, sim0 = time.monotonic(), (obs.joint_t[-1] if obs.joint_t else 0)
+        cap = _WALL_SLACK_S + max(end_ns - sim0, 0) * 1e-9 / _MIN_RTF
+        done = lambda: bool(obs.joint_t) and obs.joint_t[-1] >= end_ns  # noqa: E731
+        while not done():
+            stalled = time.monotonic() - (obs.joint_wall[-1] if obs.joint_wall else t0)
+            spent = time.monotonic() - t0
+            sim_now = (obs.joint_t[-1] if obs.joint_t else 0) * 1e-9
+            if stalled > _STALL_S:
+                return False, f"the sim clock stopped at t = {sim_now:.2f} s for {stalled:.0f} s (waiting for " \
+                              f"{end_ns * 1e-9:.2f} s)"
+            if spent > cap:
+                rtf = (sim_now - sim0 * 1e-9) / spent
+                return False, (f"the wall clock ran out after {spent:.0f} s waiting for sim time {end_ns * 1e-9:.2f} s "
+                               f"(reached {sim_now:.2f} s; the sim ran at real-time factor {rtf:.2f})")
+            self._wait(lambda: done(), 0.5)
+        return True, ""
 
     # ---- after the run ----------------------------------------------------------------------
     def _report(self) -> dict:

@@ -53,7 +53,7 @@ REPORT_TOPICS = {
 BASE_POSE_TOPIC = topics.BASE_POSE
 # Read when present: the trajectories the sim rejected (its gate judged them on arrival, which a
 # bag's log times can only estimate), skipped in the commanded reference.
-SIM_STATUS_TOPIC = "/snake_head/sim_status"
+SIM_STATUS_TOPIC = topics.SIM_STATUS
 _LEVEL_NAMES = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}
 
 
@@ -175,7 +175,9 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
                     elif conn.topic == BASE_POSE_TOPIC:
                         bases[_ts(msg.header.stamp)] = base_pose_from_msg(msg)
                     elif conn.topic == SIM_STATUS_TOPIC:
-                        rejected.update(int(kv.value) for kv in msg.values if kv.key == "rejected_trajectory_stamp_ns")
+                        values = {kv.key: kv.value for kv in msg.values}  # snake_head_msgs_py.execution's layout
+                        if values.get("event") == "refused":
+                            rejected.add(int(values["trajectory_stamp_ns"]))
                 except (ValueError, KeyError, TypeError) as exc:  # a bad message is counted, not fatal
                     skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
                     first_error.setdefault(conn.topic, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)

@@ -4,8 +4,8 @@ An adapter around :class:`~snake_head_sim.simulation.Simulation`: parameters fro
 ``config/sim.yaml``, trajectories and obstacles in, joint states, stability, ZMP, support
 polygon, min obstacle distance (only while there are obstacles), the link boxes for viewers
 (``robot_markers``, a wall-clock timer), physics watchdog trips (``sim_status``, DiagnosticStatus
-ERROR, one ERROR log line each; a rejected trajectory WARN, naming its header stamp in
-``rejected_trajectory_stamp_ns``) and ``/clock`` out. A
+ERROR, one ERROR log line each), what it did with each trajectory (``sim_status``: execution events
+accepted / refused / executed / aborted, :mod:`snake_head_msgs_py.execution`) and ``/clock`` out. A
 wall-clock timer asks a :class:`~snake_head_sim.simulation.StepPacer` how many fixed physics
 steps are due and runs them; each output is read at the step its rate falls on and stamped with
 that step's sim time, and the tick's readings are sent together when its steps are done.
@@ -30,11 +30,12 @@ from visualization_msgs.msg import MarkerArray
 from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, base_pose_to_msg, clock_msg, joint_state_to_msg
 from snake_head_msgs_py import joint_trajectory_from_msg, parameter_default, parameter_descriptor, point_stamped
 from snake_head_msgs_py import polygon_stamped, qos, robot_markers_to_msg, stability_to_msg
+from snake_head_msgs_py.execution import ExecutionEvent, execution_event_to_msg
 from snake_head_planner.node_main import spin_node
 from snake_head_planner.robot import load_robot
 
 from .params import NODE_NAME, PARAMETERS, ParamSpec, load_defaults, node_config
-from .simulation import Simulation, StabilitySample, StepPacer
+from .simulation import ABORTED, ACCEPTED, REFUSED, Simulation, StabilitySample, StepPacer
 
 _POLYGON_REFRESH_NS = 1_000_000_000  # ns sim, longest gap between support polygon messages
 # s, wall period of the stepping timer: at real-time factor 1 a tick runs 5 steps (an executor
@@ -79,7 +80,7 @@ class SimNode(Node):
         self._pub_markers = self.create_publisher(MarkerArray, names["robot_markers"], qos.ROBOT_MARKERS_QOS)
         self._pub_base = self.create_publisher(PoseStamped, names["base_pose"], qos.BASE_POSE_QOS)
         self._last_stability: StabilitySample | None = None
-        self._pub_status = self.create_publisher(DiagnosticStatus, names["sim_status"], qos.PLAN_STATUS_QOS)
+        self._pub_status = self.create_publisher(DiagnosticStatus, names["sim_status"], qos.SIM_STATUS_QOS)
         self.create_subscription(JointTrajectory, names["joint_trajectory"], self._on_trajectory, qos.JOINT_TRAJECTORY_QOS)
         self.create_subscription(MarkerArray, names["obstacles"], self._on_obstacles, qos.OBSTACLES_QOS)
         self._output_periods = [cfg.clock_every, cfg.joint_state_every, cfg.obstacle_distance_every]
@@ -116,21 +117,35 @@ class SimNode(Node):
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         try:
             data = joint_trajectory_from_msg(msg)
-            trajectory = self._sim.accept_trajectory(
-                data.joint_names, data.times_s, data.positions, data.velocities, data.accelerations, data.stamp_ns
-            )
-        except ValueError as exc:
-            self.get_logger().warning(f"rejected joint trajectory, holding on: {exc}")
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec  # names it for a bag's reader
-            self._pub_status.publish(DiagnosticStatus(
-                level=DiagnosticStatus.WARN, name=NODE_NAME, message=f"rejected joint trajectory, holding on: {exc}",
-                values=[KeyValue(key="rejected_trajectory_stamp_ns", value=str(stamp)),
-                        KeyValue(key="stamp_ns", value=str(self._sim.time_ns))]))
+        except ValueError as exc:  # not decodable: the simulation never saw it
+            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            self._publish_event(ExecutionEvent(REFUSED, max(stamp, 0), self._sim.time_ns,
+                                               f"rejected joint trajectory, holding on: {exc}"))
             return
-        self.get_logger().info(
-            f"tracking {len(msg.points)}-point trajectory of {len(data.joint_names)} joints, degree "
-            f"{trajectory.degree}, from t = {trajectory.start_time:.3f} s to {trajectory.end_time:.3f} s"
-        )
+        try:
+            self._sim.accept_trajectory(data.joint_names, data.times_s, data.positions, data.velocities,
+                                        data.accelerations, data.stamp_ns)
+        except ValueError:
+            pass  # the simulation's refused event says why
+        self._publish_events()
+
+    def _publish_events(self) -> None:
+        for e in self._sim.drain_events():
+            self._publish_event(ExecutionEvent(e.event, e.trajectory_stamp_ns, e.stamp_ns, e.message, e.start_ns,
+                                               e.end_ns, e.late_s))
+
+    def _publish_event(self, event: ExecutionEvent) -> None:
+        """One execution event on sim_status, and its log line."""
+        text = f"trajectory {event.trajectory_stamp_ns * 1e-9:.3f} s {event.event}: {event.message}"
+        if event.event == REFUSED:
+            self.get_logger().warning(event.message)
+        elif event.event == ACCEPTED:
+            self.get_logger().info(event.message)
+        elif event.event == ABORTED:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().debug(text)
+        self._pub_status.publish(execution_event_to_msg(event, NODE_NAME))
 
     def _on_obstacles(self, msg: MarkerArray) -> None:
         try:
@@ -151,6 +166,7 @@ class SimNode(Node):
                 self._capture_outputs()
         self._pacer.done(n)
         self._publish_captured()
+        self._publish_events()
         for event in sim.watchdog.drain():
             self._report_watchdog(event)
         if self._pacer.lag_events != self._lag_events:

@@ -6,6 +6,11 @@ A trajectory is a list of points with times from its start. As in the JTC's spli
   velocities and accelerations; cubic with positions and velocities; linear with positions only;
 * before the first point the reference runs from the state at the moment the trajectory was
   accepted (the current reference) to the first point, with the same degree rule;
+* a trajectory that arrives late (its first points already in the past, a later one still ahead)
+  starts now: the past points are dropped and the reference follows the trajectory's own
+  interpolation from its state at this instant, with the difference from the current reference
+  (position, velocity, acceleration) fading out along a quintic over a join time that
+  :func:`validate_points` picks as the shortest keeping every joint within its rate limits;
 * after the last point it holds the last positions with zero velocity and acceleration.
 
 No ROS here: times are seconds on the simulation clock, angles radians, all arrays numpy.
@@ -27,6 +32,10 @@ _TIME_TOL = 1e-9  # s, segments shorter than this are jumps (far below the 1 ms 
 # stay at 1/3 of the velocity limit and 1/15 of the acceleration limit).
 _RATE_SAMPLES = 32
 _RATE_TOL = 1e-3  # relative overshoot of a rate limit accepted (sampled peaks, float round trip)
+# s, join times tried for a late trajectory, shortest first: the reference leaves the trajectory
+# for no longer than it must. 50 ms is a few control periods of the PD loop; 3 s lets a joint
+# meet a trajectory 1.5 rad/s apart within the 30 rad/s^2 of robot.yaml with room to spare.
+JOIN_TIMES = tuple(0.05 * 1.5**k for k in range(11))
 
 
 @dataclass(frozen=True)
@@ -51,9 +60,10 @@ def validate_points(
     now: float | None = None,
     rate_limits: tuple[float, float] | None = None,
     start_state: JointReference | None = None,
-) -> None:
+) -> float:
     """The one gate of a commanded trajectory (like ros2_controllers' ``validate_trajectory_msg``):
-    raise ValueError, naming the fault, for a trajectory the controller must reject.
+    raise ValueError, naming the fault, for a trajectory the controller must reject; return the
+    join time (s) of a late trajectory, 0 for one on time (:class:`TrajectoryReference`).
 
     Args:
         known_names: the robot's joint names.
@@ -71,7 +81,9 @@ def validate_points(
             ``start_state`` (the reference now, all joints), ``origin`` and ``now``, the whole
             reference the controller would follow — the segment from the current reference to
             the first point ahead included — is sampled densely and refused where a joint
-            exceeds either (a point 0.01 s after a far one asks 100 rad/s: issue 13).
+            exceeds either (a point 0.01 s after a far one asks 100 rad/s). A late trajectory
+            is joined over the shortest of :data:`JOIN_TIMES` that keeps within both; it is
+            refused when none does.
     """
     if len(names) == 0:
         raise ValueError("trajectory names no joints")
@@ -114,12 +126,35 @@ def validate_points(
                 f"trajectory position {arr[point, joint]:.6g} rad of {names[joint]!r} at point {point} is outside "
                 f"the joint limits [{lower[joint]:.6g}, {upper[joint]:.6g}] rad"
             )
-    if origin is not None and now is not None and origin + times[-1] < now - _TIME_TOL:
+    if origin is None or now is None:
+        return 0.0
+    if origin + times[-1] < now - _TIME_TOL:
         raise ValueError(f"trajectory ends in the past: last point at {origin + times[-1]:.6f} s, now {now:.6f} s")
-    if rate_limits is not None and start_state is not None and origin is not None and now is not None:
-        index = [list(known_names).index(n) for n in names]
-        reference = TrajectoryReference(now, origin, start_state, index, times, positions, velocities, accelerations)
-        _check_rates(reference, rate_limits, known_names)
+    late = is_late(times, origin, now)
+    if rate_limits is None or start_state is None:
+        return JOIN_TIMES[0] if late else 0.0
+    index = [list(known_names).index(n) for n in names]
+    candidates = [t for t in JOIN_TIMES if t <= origin + times[-1] - now] or [max(origin + times[-1] - now, _TIME_TOL)]
+    for join in candidates if late else [0.0]:
+        reference = TrajectoryReference(now, origin, start_state, index, times, positions, velocities, accelerations,
+                                        join_time=join)
+        try:
+            _check_rates(reference, rate_limits, known_names)
+        except ValueError as exc:
+            if not late:
+                raise
+            fault = exc
+            continue
+        return join
+    raise ValueError(f"trajectory started {now - origin - times[0]:.3f} s ago and cannot be joined from the current "
+                     f"reference within {candidates[-1]:.2f} s: {fault}")
+
+
+def is_late(times: FloatArray, origin: float, now: float) -> bool:
+    """Whether a trajectory (point ``times`` (N,) s from clock time ``origin``) arrives at ``now``
+    (s) with its first point passed and a later one still ahead: it is joined (module docstring)."""
+    t = origin + np.asarray(times, dtype=float)
+    return bool(t[0] < now - _TIME_TOL and t[-1] > now + _TIME_TOL)
 
 
 def _check_rates(reference: TrajectoryReference, rate_limits: tuple[float, float], names: Sequence[str]) -> None:
@@ -177,6 +212,9 @@ class TrajectoryReference:
         joint_index: (J,) robot joint index of each trajectory column.
         times, positions, velocities, accelerations: as for :func:`validate_points`, which
             the caller has run (the reference assumes a trajectory that passed it).
+        join_time: s, for a late trajectory (:func:`is_late`): how long the difference between
+            ``start_state`` and the trajectory's own state at ``start_time`` takes to fade out
+            (the join time :func:`validate_points` returned); ignored for one on time.
     Joints the trajectory does not name hold their ``start_state`` positions.
     """
 
@@ -190,6 +228,7 @@ class TrajectoryReference:
         positions: FloatArray,
         velocities: FloatArray | None = None,
         accelerations: FloatArray | None = None,
+        join_time: float = JOIN_TIMES[0],
     ) -> None:
         n_joints = start_state.positions.shape[0]
         idx = np.asarray(joint_index, dtype=int)
@@ -207,24 +246,65 @@ class TrajectoryReference:
         pos = full(positions, start_state.positions)
         vel = full(velocities, zero)
         acc = full(accelerations, zero)
-        # Points at or before start_time are passed already: the reference runs from the
-        # current state to the first point still ahead (the JTC samples past points away). When
-        # none is ahead, the last point is due now (within _TIME_TOL): a jump to it.
+        # Points at or before start_time are passed already. On time (the first point ahead):
+        # the reference runs from the current state to it. Late (a passed point, then one ahead):
+        # it starts on the trajectory's own curve now, which the knot at start_time reproduces
+        # exactly (a polynomial of this degree is fixed by the end states it matches), and the
+        # difference from the current state fades out over join_time. When no point is ahead,
+        # the last one is due now (within _TIME_TOL): a jump to it.
         ahead = np.flatnonzero(abs_times > start_time + _TIME_TOL)
         first = int(ahead[0]) if ahead.size else n - 1
         seg_times = abs_times[first:] if ahead.size else np.array([start_time])
+        begin = (start_state.positions, start_state.velocities, start_state.accelerations)
+        self._join: tuple[float, float, tuple[FloatArray, FloatArray, FloatArray]] | None = None
+        if ahead.size and first > 0 and abs_times[0] < start_time - _TIME_TOL:
+            k = first - 1
+            own = _segment(start_time - abs_times[k], abs_times[first] - abs_times[k], pos[k], vel[k], acc[k],
+                           pos[first], vel[first], acc[first], self._degree)
+            own = tuple(np.broadcast_to(np.asarray(v, dtype=float), (n_joints,)).copy() for v in own)
+            offset = tuple(b - o for b, o in zip(begin, own))
+            duration = min(float(join_time), float(abs_times[-1] - start_time))
+            self._join = (float(start_time), max(duration, _TIME_TOL), offset)
+            begin = own
         self._times = np.concatenate(([start_time], seg_times))
-        self._pos = np.vstack((start_state.positions, pos[first:]))
-        self._vel = np.vstack((start_state.velocities, vel[first:]))
-        self._acc = np.vstack((start_state.accelerations, acc[first:]))
+        self._pos = np.vstack((begin[0], pos[first:]))
+        self._vel = np.vstack((begin[1], vel[first:]))
+        self._acc = np.vstack((begin[2], acc[first:]))
         self.start_time = float(start_time)
         self.end_time = float(self._times[-1])
 
+    @property
+    def join(self) -> tuple[float, float] | None:
+        """(join time s, largest position offset rad at its start) of a late trajectory, else None."""
+        if self._join is None:
+            return None
+        return self._join[1], float(np.abs(self._join[2][0]).max())
+
+    def _joined(self, t: FloatArray, q: FloatArray, qd: FloatArray, qdd: FloatArray) -> None:
+        """Add the fading join offset to samples (T, J) at times ``t`` (T,), in place."""
+        if self._join is None:
+            return
+        t0, duration, (dq, dv, da) = self._join
+        inside = t < t0 + duration  # before the start: the start state, as the knots hold theirs
+        if not inside.any():
+            return
+        zero = np.zeros_like(dq)
+        local = np.maximum(t[inside] - t0, 0.0)[:, None]
+        eq, ev, ea = _segment(local, duration, dq, dv, da, zero, zero, zero, 5)
+        q[inside] += eq
+        qd[inside] += ev
+        qdd[inside] += ea
+
     def dense_times(self, per_segment: int) -> FloatArray:
-        """(S * per_segment + 1,) s: ``per_segment`` equal steps over each segment, its end last."""
+        """(S * per_segment + 1,) s, sorted: ``per_segment`` equal steps over each segment, its
+        end last; as many again over a late trajectory's join."""
         a, b = self._times[:-1], self._times[1:]
         u = np.arange(per_segment) / per_segment
-        return np.append((a[:, None] + (b - a)[:, None] * u).ravel(), self._times[-1])
+        t = np.append((a[:, None] + (b - a)[:, None] * u).ravel(), self._times[-1])
+        if self._join is not None:
+            t0, duration, _ = self._join
+            t = np.sort(np.concatenate((t, t0 + duration * u)))
+        return t
 
     def sample_many(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Reference at sim times ``t`` (T,) s, vectorised: (T, 16) positions rad, velocities
@@ -246,6 +326,7 @@ class TrajectoryReference:
         q[jump], qd[jump], qdd[jump] = self._pos[k1][jump], self._vel[k1][jump], self._acc[k1][jump]
         q[before], qd[before], qdd[before] = self._pos[0], self._vel[0], self._acc[0]
         q[after], qd[after], qdd[after] = self._pos[-1], 0.0, 0.0
+        self._joined(t, q, qd, qdd)
         return q, qd, qdd
 
     @property
@@ -255,6 +336,9 @@ class TrajectoryReference:
 
     def sample(self, t: float) -> JointReference:
         """Reference at sim time ``t`` s (holds the start state before, the last point after)."""
+        if self._join is not None and t < self._join[0] + self._join[1]:
+            q, qd, qdd = self.sample_many(np.array([max(t, self._join[0])]))
+            return JointReference(q[0], qd[0], qdd[0])
         times = self._times
         if t >= times[-1]:
             return JointReference(self._pos[-1].copy(), np.zeros_like(self._pos[-1]), np.zeros_like(self._pos[-1]))

@@ -1,0 +1,242 @@
+"""The execution contract without processes: the executor's events (codec, the simulation's
+answers), the planner's ledger of what it sent, the clock conversion and the standing start."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+from snake_head_msgs_py.execution import (
+    ExecutionEvent,
+    execution_event_from_msg,
+    execution_event_to_msg,
+    is_execution_event,
+)
+from snake_head_planner import trajectory as tj
+from snake_head_planner.clocks import ClockRate
+from snake_head_planner.execution import ABORTED, ACCEPTED, EXECUTED, GOAL, REFUSED, STOP
+from snake_head_planner.execution import ExecutionLedger, SentTrajectory
+from snake_head_planner.replan import STANDING_SPEED, replan_start, splice_lead, stands
+from snake_head_planner.robot import load_robot
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot()
+
+
+@pytest.fixture(scope="module")
+def motion(robot):
+    result = tj.plan_trajectory(robot, tj.rest_state(robot), [-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
+    assert result.ok, result.reason
+    return result.trajectory
+
+
+# ---- the executor's events on the wire ------------------------------------------------------------
+
+
+@pytest.mark.parametrize("event", [
+    ExecutionEvent("accepted", 12_300_000_000, 12_310_000_000, "tracking", 12_310_000_000, 30_000_000_000, 0.01),
+    ExecutionEvent("refused", 5, 7, "rejected joint trajectory, holding on: trajectory ends in the past"),
+    ExecutionEvent("executed", 2**62, 2**62 + 1, "reached the last point"),
+    ExecutionEvent("aborted", 1, 2, "the physics watchdog reset the robot"),
+])
+def test_execution_events_round_trip(event):
+    msg = execution_event_to_msg(event, "sim_node")
+    assert msg.name == "sim_node" and msg.hardware_id == "" and is_execution_event(msg)
+    assert msg.level == (DiagnosticStatus.OK if event.event in ("accepted", "executed") else DiagnosticStatus.WARN)
+    assert execution_event_from_msg(msg) == event
+
+
+@pytest.mark.parametrize("values, pattern", [
+    ([KeyValue(key="trips", value="1")], "not an execution event"),
+    ([KeyValue(key="event", value="exploded")], "must be one of"),
+    ([KeyValue(key="event", value="refused"), KeyValue(key="trajectory_stamp_ns", value="x")], "must be an integer"),
+    ([KeyValue(key="event", value="refused"), KeyValue(key="event", value="refused")], "more than once"),
+    ([KeyValue(key="event", value="refused"), KeyValue(key="trajectory_stamp_ns", value="-3")], r"in \[0"),
+])
+def test_malformed_execution_events_are_refused(values, pattern):
+    msg = DiagnosticStatus(level=DiagnosticStatus.WARN, name="sim_node", message="m", values=values)
+    with pytest.raises(ValueError, match=pattern):
+        execution_event_from_msg(msg)
+
+
+def test_a_watchdog_status_is_not_an_execution_event():
+    msg = DiagnosticStatus(level=DiagnosticStatus.ERROR, name="sim_node", message="physics watchdog",
+                           values=[KeyValue(key="stamp_ns", value="1"), KeyValue(key="trips", value="1")])
+    assert not is_execution_event(msg)
+
+
+# ---- the planner's ledger ------------------------------------------------------------------------
+
+
+def _sent(ledger, motion, stamp, previous=None, kind=GOAL, retry=False, origin=10.0, goal="g"):
+    active = tj.ActiveTrajectory(origin, motion, goal, np.zeros(3), np.zeros(3))
+    ledger.sent(SentTrajectory(stamp, active, previous, kind, retry))
+    return active
+
+
+def test_a_refused_trajectory_is_never_running_and_is_replanned_once(motion):
+    ledger = ExecutionLedger()
+    first = _sent(ledger, motion, 100, goal="a")
+    assert ledger.answer(ACCEPTED, 100, first).following is first
+    second = _sent(ledger, motion, 200, previous=first, goal="b")
+    answer = ledger.answer(REFUSED, 200, second, "too fast")
+    # the robot goes on with the first one (accepted, running or held at its end); plan b again
+    assert answer.changed and answer.following is first and answer.replan and not answer.report
+    retry = _sent(ledger, motion, 300, previous=first, retry=True, goal="b")
+    answer = ledger.answer(REFUSED, 300, retry, "too fast again")
+    assert answer.changed and answer.following is first and not answer.replan and answer.report
+    assert ledger.get(300).state == REFUSED and ledger.get(100).state == ACCEPTED
+
+
+def test_a_refusal_after_a_refusal_leaves_nothing_running(motion):
+    ledger = ExecutionLedger()
+    first = _sent(ledger, motion, 100)
+    ledger.answer(REFUSED, 100, first)
+    second = _sent(ledger, motion, 200, previous=first)
+    answer = ledger.answer(REFUSED, 200, second)
+    assert answer.following is None  # the first was refused too: nothing of the planner's runs
+
+
+def test_a_late_answer_about_an_old_trajectory_changes_nothing(motion):
+    ledger = ExecutionLedger()
+    first = _sent(ledger, motion, 100)
+    second = _sent(ledger, motion, 200, previous=first)
+    answer = ledger.answer(REFUSED, 100, second)  # the first's refusal, after the second was sent
+    assert not answer.changed and answer.following is second and not answer.replan
+    assert ledger.answer(ACCEPTED, 999, second) is None  # not one of ours
+
+
+def test_aborted_by_a_reset_is_not_running_replaced_by_our_own_is(motion):
+    ledger = ExecutionLedger()
+    first = _sent(ledger, motion, 100)
+    second = _sent(ledger, motion, 200, previous=first)
+    assert not ledger.answer(ABORTED, 100, second, "replaced by the trajectory stamped 0.2 s").changed
+    answer = ledger.answer(ABORTED, 200, second, "the physics watchdog reset the robot")
+    assert answer.changed and answer.following is None
+    assert ledger.answer(EXECUTED, 200, None).following is None
+
+
+def test_a_refused_stop_is_reported_not_replanned(motion):
+    ledger = ExecutionLedger()
+    stop = _sent(ledger, motion, 100, kind=STOP)
+    answer = ledger.answer(REFUSED, 100, stop)
+    assert not answer.replan and not answer.report and answer.following is None
+
+
+def test_stamps_are_unique_even_on_a_stopped_clock():
+    ledger = ExecutionLedger()
+    stamps = [ledger.stamp(5_000) for _ in range(4)] + [ledger.stamp(10)]
+    assert stamps == [5_000, 5_001, 5_002, 5_003, 5_004]
+
+
+def test_the_ledger_forgets_the_oldest_beyond_its_memory(motion):
+    ledger = ExecutionLedger(memory=3)
+    for k in range(5):
+        _sent(ledger, motion, k + 1)
+    assert ledger.get(1) is None and ledger.get(2) is None and ledger.get(5) is not None
+
+
+# ---- clocks -------------------------------------------------------------------------------------
+
+
+def test_clock_rate_converts_sim_intervals_to_steady_waits():
+    rate = ClockRate(window_s=2.0)
+    assert rate.rate == 1.0 and rate.node_to_steady(0.3) == 0.3  # unknown: 1
+    for k in range(101):  # a sim at real-time factor 0.25, read every 10 ms of steady time
+        rate.update(100.0 + 0.25 * 0.01 * k, 50.0 + 0.01 * k)
+    assert rate.rate == pytest.approx(0.25)
+    assert rate.node_to_steady(0.3) == pytest.approx(1.2)  # 0.3 s of sim time last 1.2 s
+    assert rate.steady_to_node(2.0) == pytest.approx(0.5)  # 2 s of planning let 0.5 s of sim time pass
+    # a plan of 2 s wall at RTF 3 needs a splice 9 s of sim time ahead; at RTF 0.25, 0.75 s
+    assert splice_lead(0.3, [2.0], 3.0) == pytest.approx(9.0)
+    assert splice_lead(0.3, [2.0], 0.25) == pytest.approx(0.75)
+    rate.update(1.0, 52.0)  # the node clock went back (a restarted sim): measured afresh
+    assert rate.rate == 1.0
+
+
+def test_clock_rate_is_measured_over_its_window_only():
+    rate = ClockRate(window_s=1.0)
+    for k in range(300):  # 1.5 s at RTF 1, then 1.5 s at RTF 0.5
+        rate.update(k * 0.01 if k < 150 else 1.5 + (k - 150) * 0.005, k * 0.01)
+    assert rate.rate == pytest.approx(0.5)
+
+
+# ---- the standing start -------------------------------------------------------------------------
+
+
+def test_a_standing_start_only_when_the_robot_stands(robot, motion):
+    q = motion.positions[-1]
+    settling = tj.MotionState(q, np.full(16, STANDING_SPEED), np.zeros(16))
+    moving = tj.MotionState(q, np.where(np.arange(16) == 8, 3 * STANDING_SPEED, 0.0), np.zeros(16))
+    assert stands(settling) and not stands(moving)
+    state, origin = replan_start(None, settling, robot, 0.0, 0.3)
+    np.testing.assert_array_equal(state.q, q) and np.testing.assert_array_equal(state.qd, 0.0)
+    # moving on a motion the planner does not know: no start it can name
+    assert replan_start(None, moving, robot, 0.0, 0.3) == (None, None)
+    # on its own motion (still running at the switch) it splices whatever the measured speed
+    active = tj.ActiveTrajectory(0.0, motion, "g", np.zeros(3), np.zeros(3))
+    state, origin = replan_start(active, moving, robot, 0.5 * motion.duration, 0.3)
+    assert origin == pytest.approx(0.5 * motion.duration + 0.3)
+
+
+# ---- the simulation's answers -------------------------------------------------------------------
+
+
+def test_the_simulation_answers_every_trajectory(robot):
+    from snake_head_sim.params import load_defaults, node_config
+    from snake_head_sim.simulation import Simulation
+
+    cfg = node_config(load_defaults()).sim
+    names = robot.joint_names
+    with Simulation(robot, cfg) as sim:
+        q0 = sim.reference().positions.copy()
+        sim.step(300)  # settled on the ground
+        t = np.array([0.0, 0.5])
+        lift = q0 + np.where(np.isin(np.arange(16), [8, 10]), 0.02, 0.0)  # joints 9 and 11, 20 mrad
+        zero = np.zeros((2, 16))
+        sim.accept_trajectory(names, t, np.vstack([q0, lift]), zero, zero, stamp_ns=320_000_000)
+        with pytest.raises(ValueError):
+            sim.accept_trajectory(names, t * 0.4, np.vstack([q0, lift + 0.68]), stamp_ns=330_000_000)  # 3.5 rad/s
+        sim.step(100)
+        sim.accept_trajectory(names, t + 0.3, np.vstack([lift, q0]), zero, zero, stamp_ns=420_000_000)
+        sim.step(900)
+        events = sim.drain_events()
+    assert sim.watchdog.trips == 0
+    assert [(e.event, e.trajectory_stamp_ns) for e in events] == [
+        ("accepted", 320_000_000), ("refused", 330_000_000), ("aborted", 320_000_000), ("accepted", 420_000_000),
+        ("executed", 420_000_000)]
+    accepted = events[0]
+    assert accepted.start_ns == 320_000_000 and accepted.end_ns == 820_000_000 and accepted.late_s == 0.0
+    assert "beyond the robot's 3 rad/s" in events[1].message and "replaced" in events[2].message
+    assert events[4].stamp_ns == 1_220_000_000  # the step at the last point's time (0.42 s + 0.8 s)
+    assert sim.drain_events() == []
+
+
+def test_the_simulation_starts_a_late_trajectory_now(robot):
+    """Stamped 0.2 s before it arrives, with a point still ahead: accepted, joined now (the old
+    gate refused the catch-up to the first point ahead), and the robot ends on its last point."""
+    from snake_head_sim.params import load_defaults, node_config
+    from snake_head_sim.simulation import Simulation
+
+    cfg = node_config(load_defaults()).sim
+    with Simulation(robot, cfg) as sim:
+        q0 = sim.reference().positions.copy()
+        sim.step(300)
+        t = np.linspace(0.0, 1.5, 31)
+        s = (t / 1.5) ** 3 * (10 - 15 * (t / 1.5) + 6 * (t / 1.5) ** 2)  # smooth 0 -> 1
+        ds = 30 * (t / 1.5) ** 2 * (1 - t / 1.5) ** 2 / 1.5
+        dds = 60 * (t / 1.5) * (1 - t / 1.5) * (1 - 2 * t / 1.5) / 1.5**2
+        step = np.zeros(16)
+        step[[8, 10]] = 0.15  # joints 9 and 11 lift the upper part a little
+        q, qd, qdd = q0 + np.outer(s, step), np.outer(ds, step), np.outer(dds, step)
+        sim.accept_trajectory(robot.joint_names, t, q, qd, qdd, stamp_ns=100_000_000)  # now is 0.3 s
+        events = sim.drain_events()
+        assert events[0].event == "accepted" and events[0].late_s == pytest.approx(0.2)
+        assert events[0].start_ns == 300_000_000 and "late" in events[0].message
+        sim.step(1_800)
+        final = sim.joint_states().positions
+        assert [e.event for e in sim.drain_events()] == ["executed"]
+    assert np.abs(final - q[-1]).max() < 0.01  # rad: tracked to its end

@@ -23,6 +23,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import qos, topics  # noqa: E402
+from snake_head_msgs_py.execution import ExecutionEvent, execution_event_to_msg  # noqa: E402
 from snake_head_msgs_py.geometry import base_pose_to_msg  # noqa: E402
 from snake_head_msgs_py.goal import goal_to_msg  # noqa: E402
 from snake_head_msgs_py.joint_state import joint_state_to_msg  # noqa: E402
@@ -89,16 +90,27 @@ class Harness:
             self.node.create_subscription(Path, topics.BACKBONE, self.paths.append, qos.BACKBONE_QOS),
             self.node.create_subscription(MarkerArray, topics.PLAN_MARKERS, self.markers.append, qos.PLAN_MARKERS_QOS),
         ]
+        self.sim_status_pub = self.node.create_publisher(DiagnosticStatus, topics.SIM_STATUS, qos.SIM_STATUS_QOS)
+        self.refuse = 0  # the fake robot refuses this many of the next trajectories
         self._stamp = time.time_ns()
         self._joint_state = None
         self._following = None  # (decoded trajectory, stamp ns) the fake robot executes
         self.node.create_timer(0.02, self._republish)
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
-        """Record it; once joint states are being sent, execute it perfectly, as a sim would."""
+        """Record it; once joint states are being sent, execute it perfectly, as a sim would, and
+        answer it on sim_status (accepted, or refused while ``refuse`` > 0)."""
         self.trajectories.append(msg)
-        if self._joint_state is not None:
-            self._following = (joint_trajectory_from_msg(msg, self.robot.joint_names), ns_from_time(msg.header.stamp))
+        if self._joint_state is None:
+            return
+        stamp = ns_from_time(msg.header.stamp)
+        if self.refuse > 0:
+            self.refuse -= 1
+            event = ExecutionEvent("refused", stamp, time.time_ns(), "rejected joint trajectory, holding on: test")
+        else:
+            self._following = (joint_trajectory_from_msg(msg, self.robot.joint_names), stamp)
+            event = ExecutionEvent("accepted", stamp, time.time_ns(), "tracking", stamp, stamp + 1)
+        self.sim_status_pub.publish(execution_event_to_msg(event, "sim_node"))
 
     def spin_until(self, predicate, timeout: float = REPLY_TIMEOUT) -> bool:
         return spin_until(self.executor, predicate, timeout, step=0.02)
@@ -107,7 +119,8 @@ class Harness:
         ok = self.spin_until(lambda: self.goal_pub.get_subscription_count() > 0
                              and self.joint_pub.get_subscription_count() > 0
                              and self.subs[0].get_publisher_count() > 0
-                             and self.subs[1].get_publisher_count() > 0, MATCH_TIMEOUT)
+                             and self.subs[1].get_publisher_count() > 0
+                             and self.sim_status_pub.get_subscription_count() > 0, MATCH_TIMEOUT)
         assert ok, "the planner node did not show up on the graph"
 
     def send_joint_state(self, q, names=None) -> None:
@@ -404,6 +417,68 @@ def test_a_burst_of_goals_does_not_queue(harness, robot, start_q):
     assert tip_error <= statuses[-1].values["head_error_m"] + 1e-6
 
 
+def test_a_trajectory_the_robot_refuses_is_replanned_once_then_reported(harness, robot, start_q):
+    """The goal's statuses say what the robot did: refused, replanned once (from the state it is
+    in), accepted; refused twice, the goal is refused executor_refused, and the planner never took
+    either refused trajectory as running (the next goal starts from where the robot stands)."""
+    harness.send_joint_state(start_q)
+    harness.refuse = 1
+    goal = harness.send_goal(*GOAL_B)
+    outcomes = lambda g: [s.values["outcome"] for s in harness.statuses if s.goal_id == g]  # noqa: E731
+    assert harness.spin_until(lambda: "accepted" in outcomes(goal)), outcomes(goal)
+    assert outcomes(goal) == ["planned", "refused_by_robot", "planned", "accepted"]
+    refused = next(s for s in harness.statuses if s.goal_id == goal and s.values["outcome"] == "refused_by_robot")
+    assert refused.level == "WARN" and "replanning" in refused.message
+    assert refused.values["reason_code"] == "executor_refused"
+    assert harness.spin_until(lambda: len(harness.trajectories) == 2)
+    retry = _check_trajectory(robot, harness.trajectories[1])
+    np.testing.assert_allclose(retry.positions[0], start_q, atol=1e-9)  # not spliced onto the refused one
+    harness.spin_until(lambda: False, 1.0)
+    harness.send_joint_state(retry.positions[-1])
+    harness.refuse = 2
+    again = harness.send_goal(*GOAL_C)
+    assert harness.spin_until(lambda: "refused" in outcomes(again)), outcomes(again)
+    assert outcomes(again) == ["planned", "refused_by_robot", "planned", "refused"]
+    final = [s for s in harness.statuses if s.goal_id == again][-1]
+    assert final.level == "ERROR" and final.values["reason_code"] == "executor_refused"
+    assert "refused the trajectory again" in final.message
+
+
+def test_no_standing_start_while_the_robot_moves_on_a_motion_the_planner_did_not_send(harness, robot, start_q):
+    """Joint states that move (0.3 rad/s on joint 9) with no trajectory of the planner's: the
+    goal waits (no trajectory: a start "at rest" would ask the robot to jump), and is planned
+    from where the robot stands once it stops."""
+    moving = np.zeros(16)
+    moving[8] = 0.3
+    harness.send_joint_state(start_q)
+    harness._joint_state = joint_state_to_msg(robot.joint_names, start_q, moving)
+    harness.spin_until(lambda: False, 0.3)  # the moving states reach the planner first
+    goal = harness.send_goal(*GOAL_B)
+    harness.spin_until(lambda: False, 2.0)
+    assert not harness.trajectories and not [s for s in harness.statuses if s.goal_id == goal]
+    harness._joint_state = joint_state_to_msg(robot.joint_names, start_q, np.zeros(16))
+    status = harness.status_for(goal)
+    assert status.values["outcome"] == "planned", status.message
+    assert harness.spin_until(lambda: len(harness.trajectories) == 1)
+    traj = _check_trajectory(robot, harness.trajectories[0])
+    np.testing.assert_allclose(traj.positions[0], start_q, atol=1e-9)
+    np.testing.assert_array_equal(traj.velocities[0], 0.0)
+
+
+def test_a_burst_of_1000_goals_gets_a_status_for_every_goal(harness, robot, start_q):
+    """1,000 goals published in about a second: each goal id gets its status (superseded,
+    planned or refused); none is lost in a history that drops its oldest."""
+    harness.send_joint_state(start_q)
+    ids = [harness.send_goal(*(GOAL_B, GOAL_C, GOAL_D)[k % 3]) for k in range(1000)]
+    answered = lambda: {s.goal_id for s in harness.statuses} & set(ids)  # noqa: E731
+    assert harness.spin_until(lambda: len(answered()) == len(ids), 60.0), f"{len(answered())} of {len(ids)}"
+    first = {}
+    for s in harness.statuses:
+        first.setdefault(s.goal_id, s.values["outcome"])
+    kinds = {first[i] for i in ids}
+    assert kinds <= {"superseded", "planned", "refused"} and "superseded" in kinds
+
+
 def test_an_obstacle_on_the_running_motion_replans_or_stops_it(harness, robot, start_q):
     harness.send_joint_state(start_q)
     goal_id = harness.send_goal(*GOAL_B)
@@ -416,8 +491,10 @@ def test_an_obstacle_on_the_running_motion_replans_or_stops_it(harness, robot, s
     before = len(harness.statuses)
     harness.obstacle_pub.publish(spheres_to_marker_array([Sphere(id=1, centre=centre, radius=0.03)], replace_all=True))
     assert harness.spin_until(lambda: len(harness.trajectories) == 2)
-    assert harness.spin_until(lambda: any(s.goal_id == goal_id for s in harness.statuses[before:]))
-    status = [s for s in harness.statuses[before:] if s.goal_id == goal_id][-1]
+    replanned = lambda: [s for s in harness.statuses[before:] if s.goal_id == goal_id  # noqa: E731
+                         and s.values["outcome"] in ("planned", "stopped", "refused")]
+    assert harness.spin_until(lambda: bool(replanned()))
+    status = replanned()[-1]
     assert status.values["outcome"] in ("planned", "stopped"), status.message
     new = _check_trajectory(robot, harness.trajectories[1])
     q, qd, _ = _spliced(old, *harness.trajectories[::-1])
@@ -446,6 +523,12 @@ def test_goal_command_prints_the_status_and_exits_from_it(harness, start_q):
                        "--timeout", "20")
     assert ok.returncode == 0, ok.stderr
     assert ok.stdout.startswith("OK: planned") and "discretization_error" in ok.stdout
+    assert "OK: the robot accepted the trajectory" in ok.stdout  # it waits for the robot's answer
+    harness.refuse = 2  # the robot refuses the trajectory and its replan: the command says so
+    no = _goal_command_spinning(harness, "--position", *map(str, GOAL_C[0]), "--tangent", *map(str, GOAL_C[1]),
+                                "--timeout", "20")
+    assert no.returncode == 1 and no.stdout.startswith("OK: planned"), no.stdout
+    assert len(no.stderr.strip().splitlines()) == 1 and "refused the trajectory again" in no.stderr
     refused = _goal_command_spinning(harness, "--position", "2", "2", "0.5", "--tangent", "0", "0", "1", "--timeout", "20")
     assert refused.returncode == 1 and refused.stdout.startswith("ERROR:")
     assert len(refused.stderr.strip().splitlines()) == 1 and "unreachable" in refused.stderr

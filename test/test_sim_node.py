@@ -31,7 +31,7 @@ from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import base_pose_from_msg  # noqa: E402
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, stability_from_msg, topics  # noqa: E402
 from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time, robot_markers_from_msg  # noqa: E402
-from snake_head_msgs_py.execution import execution_event_from_msg  # noqa: E402
+from snake_head_msgs_py.execution import execution_event_from_msg, is_execution_event  # noqa: E402
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames  # noqa: E402
 from snake_head_planner.robot import load_robot  # noqa: E402
 from snake_head_planner.stability import signed_margin  # noqa: E402
@@ -67,7 +67,7 @@ class Client:
         self.sim_status: list = []
         self.base_poses: list = []
         n = self.node
-        n.create_subscription(DiagnosticStatus, "/snake_head/sim_status", self.sim_status.append, qos.PLAN_STATUS_QOS)
+        n.create_subscription(DiagnosticStatus, topics.SIM_STATUS, self.sim_status.append, qos.SIM_STATUS_QOS)
         n.create_subscription(PoseStamped, topics.BASE_POSE, self.base_poses.append, qos.BASE_POSE_QOS)
         n.create_subscription(MarkerArray, topics.ROBOT_MARKERS, self.markers.append, qos.ROBOT_MARKERS_QOS)
         n.create_subscription(JointState, topics.JOINT_STATES, self.joint_states.append, qos.JOINT_STATES_QOS)
@@ -238,6 +238,34 @@ def test_slow_head_raise_is_tracked_and_zmp_matches_cop(sim):
     before, after = client.stability[first_st].support_polygon, reports[-1].support_polygon
     gaps = np.linalg.norm(before[:, None, :] - after[None, :, :], axis=-1).min(axis=1)
     assert np.count_nonzero(gaps < 0.005) >= 4
+
+
+def test_a_late_trajectory_starts_now_and_is_tracked_to_its_end(sim):
+    """Stamped 0.33 s before the sim's clock (a plan that arrives late): like the JTC the sim
+    starts it now instead of refusing it, says so (accepted, late_s), and the robot ends on its
+    last point; the answers are named by the trajectory's stamp."""
+    client, _, _ = sim
+    robot = load_robot()
+    a, b = np.array(POSE_B), np.array(POSE_A)  # back from B (where the raise left it) to A
+    times = np.linspace(0.0, RAISE_S, 81)  # points 50 ms apart, like the planner's
+    s = times / RAISE_S
+    pos = a + np.outer(10 * s**3 - 15 * s**4 + 6 * s**5, b - a)
+    vel = np.outer((30 * s**2 - 60 * s**3 + 30 * s**4) / RAISE_S, b - a)
+    acc = np.outer((60 * s - 180 * s**2 + 120 * s**3) / RAISE_S**2, b - a)
+    stamp = client.clock_ns - int(0.33 * NS)
+    before = len(client.sim_status)
+    client.trajectory.publish(joint_trajectory_to_msg(robot.joint_names, times, pos, vel, acc, stamp_ns=stamp))
+    events = lambda: [e for e in (execution_event_from_msg(m) for m in client.sim_status[before:]  # noqa: E731
+                                  if is_execution_event(m)) if e.trajectory_stamp_ns == stamp]
+    assert client.spin_until(lambda: any(e.event == "executed" for e in events()), 60.0), \
+        [m.message for m in client.sim_status[before:]]
+    accepted, executed = events()
+    assert accepted.event == "accepted" and accepted.late_s >= 0.33 and "late" in accepted.message
+    assert accepted.start_ns - stamp == pytest.approx(accepted.late_s * NS, abs=2e6)  # joined at its arrival
+    assert accepted.end_ns == stamp + int(RAISE_S * NS)
+    assert executed.stamp_ns >= accepted.end_ns
+    client.spin_sim(0.5)
+    assert np.degrees(np.abs(_positions(client.joint_states[-1]) - b)).max() <= 0.5
 
 
 def test_obstacle_distance_is_published(sim):

@@ -1,8 +1,12 @@
-"""``snake-head goal``: publish one head goal to a running planner and print its plan status.
+"""``snake-head goal``: publish one head goal to a running planner and print its plan statuses.
 
-Exit status 0 when the planner planned the goal and published its trajectory, 1 otherwise
-(refused, superseded, or no answer within ``--timeout``), with a one-line reason on stderr.
-The goal's id is its header stamp (wall-clock ns), which the planner echoes in the status.
+A planned goal's later statuses say what the robot did with the motion (accepted, executed,
+aborted, refused by the robot and replanned). ``--wait`` names the answer to wait for:
+``planned`` (the planner published a trajectory), ``accepted`` (the default: the robot took it)
+or ``executed`` (the robot reached its end). Exit status 0 when that answer came, 1 otherwise
+(refused by the planner or the robot, superseded, aborted, or nothing within ``--timeout``),
+with a one-line reason on stderr. The goal's id is its header stamp (wall-clock ns), which the
+planner echoes in the status.
 """
 
 from __future__ import annotations
@@ -15,6 +19,9 @@ import time
 from .cli import CommandError
 
 _DEFAULT_TIMEOUT = 30.0  # s: discovery, planning and the status together
+_WAITS = ("planned", "accepted", "executed")
+# outcomes that end the wait: the goal will not get further (a refused_by_robot is replanned)
+_FINAL = ("refused", "superseded", "stopped", "aborted")
 
 
 def add_goal_parser(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +32,9 @@ def add_goal_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tangent", nargs=3, type=float, required=True, metavar=("TX", "TY", "TZ"),
                    help="desired end tangent r_a (any non-zero length)")
     p.add_argument("--timeout", type=float, default=_DEFAULT_TIMEOUT,
-                   help=f"seconds to wait for the planner and its status (default {_DEFAULT_TIMEOUT:g})")
+                   help=f"seconds to wait for the planner and the answer (default {_DEFAULT_TIMEOUT:g})")
+    p.add_argument("--wait", choices=_WAITS, default="accepted",
+                   help="the answer to wait for: planned, accepted by the robot (default) or executed")
     p.add_argument("--goal-topic", default=None, help="goal topic (default /snake_head/goal)")
     p.add_argument("--status-topic", default=None, help="plan status topic (default /snake_head/plan_status)")
     p.set_defaults(func=run_goal)
@@ -69,17 +78,35 @@ def run_goal(args: argparse.Namespace) -> int:
         if not spin_until(lambda: publisher.get_subscription_count() > 0 and subscription.get_publisher_count() > 0):
             raise CommandError(f"no planner listening on {goal_topic} after {args.timeout:g} s")
         publisher.publish(msg)
-        if not spin_until(lambda: any(s.hardware_id == goal_id for s in statuses)):
-            raise CommandError(f"no plan status for goal {goal_id} within {args.timeout:g} s")
+        mine = lambda: [plan_status_from_msg(s) for s in statuses if s.hardware_id == goal_id]  # noqa: E731
+        wanted = _WAITS[_WAITS.index(args.wait):]
+        done = lambda: any(s.values.get("outcome") in wanted + _FINAL for s in mine())  # noqa: E731
+        if args.wait == "planned":
+            done = lambda: bool(mine())  # noqa: E731
+        arrived = spin_until(done)
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    status = plan_status_from_msg(next(s for s in statuses if s.hardware_id == goal_id))
-    print(f"{status.level}: {status.message}  (goal {goal_id})")
-    for key, value in status.values.items():
+    answers = mine()
+    if not answers:
+        raise CommandError(f"no plan status for goal {goal_id} within {args.timeout:g} s")
+    first = answers[0]
+    print(f"{first.level}: {first.message}  (goal {goal_id})")
+    for key, value in first.values.items():
         print(f"  {key}: {value:.6g}" if isinstance(value, float) else f"  {key}: {value}")
-    if status.level == ERROR or status.values.get("outcome") != "planned":
-        print(f"snake-head goal: {status.message}", file=sys.stderr)
+    for later in answers[1:]:
+        print(f"{later.level}: {later.message}")
+    last = answers[-1]
+    outcome = last.values.get("outcome")
+    if first.level == ERROR or first.values.get("outcome") != "planned":
+        print(f"snake-head goal: {first.message}", file=sys.stderr)
+        return 1
+    if outcome in _FINAL:
+        print(f"snake-head goal: {last.message}", file=sys.stderr)
+        return 1
+    if not arrived:
+        print(f"snake-head goal: planned, but the robot said nothing more than {outcome!r} within "
+              f"{args.timeout:g} s (waiting for {args.wait!r})", file=sys.stderr)
         return 1
     return 0
 

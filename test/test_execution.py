@@ -240,3 +240,26 @@ def test_the_simulation_starts_a_late_trajectory_now(robot):
         final = sim.joint_states().positions
         assert [e.event for e in sim.drain_events()] == ["executed"]
     assert np.abs(final - q[-1]).max() < 0.01  # rad: tracked to its end
+
+
+def test_the_goal_status_of_each_answer(motion):
+    from snake_head_planner.execution import goal_status
+
+    ledger = ExecutionLedger()
+    first = _sent(ledger, motion, 100)
+    accepted = ledger.answer(ACCEPTED, 100, first)
+    level, text, values = goal_status(accepted, ACCEPTED, "tracking", False, trajectory_stamp_ns=100,
+                                      executor_ns=250_000_000, late_s=0.2, end_ns=3_000_000_000)
+    assert (level, values["outcome"], values["late_s"], values["end_s"]) == ("OK", "accepted", 0.2, 3.0)
+    assert text == "the robot accepted the trajectory (200 ms late: joined now)"
+    second = _sent(ledger, motion, 200, previous=first)
+    refused = ledger.answer(REFUSED, 200, second, "too fast")
+    level, text, values = goal_status(refused, REFUSED, "too fast", True, trajectory_stamp_ns=200, executor_ns=1)
+    assert (level, values["outcome"], values["reason_code"]) == ("WARN", "refused_by_robot", "executor_refused")
+    assert text.endswith("too fast; replanning from the state the robot is in")
+    level, text, _ = goal_status(refused, REFUSED, "too fast", False, trajectory_stamp_ns=200, executor_ns=1)
+    assert text.endswith("; a newer goal is planned instead")
+    retry = _sent(ledger, motion, 300, previous=first, retry=True)
+    final = ledger.answer(REFUSED, 300, retry, "too fast")
+    level, text, values = goal_status(final, REFUSED, "too fast", False, trajectory_stamp_ns=300, executor_ns=1)
+    assert (level, values["outcome"]) == ("ERROR", "refused") and text.startswith("refused (executor_refused)")

@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
+from .reasons import ReasonCode
 from .replan import ActiveTrajectory
 
 ACCEPTED, REFUSED, EXECUTED, ABORTED = "accepted", "refused", "executed", "aborted"
@@ -125,3 +126,30 @@ class ExecutionLedger:
         if earlier is None or earlier.state not in (SENT, ACCEPTED, EXECUTED):
             return None
         return previous  # running, or ended: the robot holds its last point
+
+
+def goal_status(answer: Answer, event: str, message: str, replanning: bool, *, trajectory_stamp_ns: int,
+                executor_ns: int, late_s: float = 0.0, end_ns: int = 0) -> tuple[str, str, dict]:
+    """The goal's plan status for an executor answer: (level "OK"/"WARN"/"ERROR", words, values).
+
+    ``values["outcome"]``: accepted, executed, aborted; refused_by_robot (``replanning``: the
+    goal is planned again) or refused (the refusal is final), both with ``reason_code``
+    ``executor_refused``. Times in the values are node-clock seconds."""
+    values: dict = {"outcome": event, "trajectory_stamp_s": trajectory_stamp_ns * 1e-9,
+                    "executor_time_s": executor_ns * 1e-9}
+    what = "stop" if answer.record.kind == STOP else "trajectory"
+    if event == REFUSED:
+        values["reason_code"] = ReasonCode.EXECUTOR_REFUSED
+        if answer.report:
+            return ("ERROR", f"refused ({ReasonCode.EXECUTOR_REFUSED}): the robot refused the {what} again: {message}",
+                    {**values, "outcome": "refused"})
+        then = ("; replanning from the state the robot is in" if replanning else
+                "; a newer goal is planned instead" if answer.replan else "")
+        return "WARN", f"the robot refused the {what}: {message}{then}", {**values, "outcome": "refused_by_robot"}
+    if event == ACCEPTED:
+        text = f"the robot accepted the {what}"
+        text += f" ({late_s * 1e3:.0f} ms late: joined now)" if late_s > 0.0 else ""
+        return "OK", text, {**values, "late_s": late_s, "end_s": end_ns * 1e-9}
+    if event == EXECUTED:
+        return "OK", f"the robot executed the {what}", values
+    return "WARN", f"the robot aborted the {what}: {message}", values

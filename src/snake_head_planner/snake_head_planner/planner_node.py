@@ -52,7 +52,7 @@ from visualization_msgs.msg import MarkerArray
 from . import trajectory as tj
 from .base_pose import BaseOffset
 from .clocks import ClockRate
-from .execution import GOAL, REFUSED, STOP, ExecutionLedger, SentTrajectory
+from .execution import GOAL, REFUSED, STOP, ExecutionLedger, SentTrajectory, goal_status
 from .goal_policy import CommitPolicy
 from .kinematics import chain_points, link_frames
 from .memory import keep_freed_memory
@@ -72,7 +72,6 @@ _LOG_THROTTLE_S = 1.0  # s, repeated warnings (superseded goals, bad joint state
 # know to stand (a trajectory of another node runs out; a refused one's predecessor ends)
 _STAND_WAIT_S = 10.0
 _STAND_POLL_S = 0.05  # s (steady) between looks at the joint states while a goal waits for that
-_OUTCOME_LEVEL = {"accepted": OK, "executed": OK, "aborted": WARN}
 
 
 class _Goal:
@@ -262,30 +261,15 @@ class PlannerNode(Node):
                 self._splice_due = -np.inf
                 if event.event == REFUSED:
                     self._policy.released()
-            if answer.replan and self._pending is None:
+            replanning = answer.replan and self._pending is None  # else a newer goal is planned next
+            if replanning:
                 self._pending = _Goal(record.active.goal_id, record.active.position, record.active.tangent,
                                       "replanned after the robot refused its trajectory", retry=True)
                 self._cv.notify()
-        values = {"outcome": event.event, "trajectory_stamp_s": event.trajectory_stamp_ns * 1e-9,
-                  "executor_time_s": event.stamp_ns * 1e-9}
-        what = "stop" if record.kind == STOP else "trajectory"
-        if event.event == REFUSED:
-            code = ReasonCode.EXECUTOR_REFUSED
-            if answer.report:
-                self._status(ERROR, f"refused ({code}): the robot refused the {what} again: {event.message}",
-                             record.active.goal_id, {**values, "outcome": "refused", "reason_code": code})
-            else:
-                then = "; replanning from the state the robot is in" if answer.replan else ""
-                self._status(WARN, f"the robot refused the {what}: {event.message}{then}", record.active.goal_id,
-                             {**values, "outcome": "refused_by_robot", "reason_code": code})
-            return
-        if event.event == "accepted":
-            values.update(late_s=event.late_s, end_s=event.end_ns * 1e-9)
-        text = {"accepted": f"the robot accepted the {what}", "executed": f"the robot executed the {what}",
-                "aborted": f"the robot aborted the {what}: {event.message}"}[event.event]
-        if event.event == "accepted" and event.late_s > 0.0:
-            text += f" ({event.late_s * 1e3:.0f} ms late: joined now)"
-        self._status(_OUTCOME_LEVEL[event.event], text, record.active.goal_id, values)
+        level, text, values = goal_status(answer, event.event, event.message, replanning,
+                                          trajectory_stamp_ns=event.trajectory_stamp_ns, executor_ns=event.stamp_ns,
+                                          late_s=event.late_s, end_ns=event.end_ns)
+        self._status(level, text, record.active.goal_id, values)
 
     # ---- worker thread -------------------------------------------------------------------------------
     def _work(self) -> None:
@@ -404,6 +388,10 @@ class PlannerNode(Node):
                 goal.not_before = steady + _STAND_POLL_S
                 self._pending = goal
                 self._cv.notify()
+                return
+            newer = self._pending.goal_id
+        self._status(WARN, f"superseded by goal {newer} while waiting for the robot to stand", goal.goal_id,
+                     {"outcome": "superseded"})
 
     def _recheck(self) -> None:
         active, config, offset = self._active, self.config, self._offset()

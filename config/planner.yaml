@@ -28,7 +28,10 @@ planner_node:
     head_tolerance: 0.001           # m, the head tip must end this close to the goal, else head_unreachable
     head_angle_tolerance: 0.0349066 # rad (2 deg), the head link this close to the goal tangent
     joint_space: true               # when the head path is refused (unstable, ground, collisions): plan in joint space
-    planning_time: 2.0              # s, budget of the joint-space planner (OMPL RRTConnect, joints 8-16)
+    planning_work: 80000            # state checks, budget of the joint-space planner (lifts, OMPL RRTConnect
+                                    # over joints 8-16, set-down): the same goal and seed give the same path
+                                    # on an idle and a busy machine; used up -> no_path (~2.6 s idle)
+    planning_time: 30.0             # s, wall-clock safety cap of the joint-space planner (an overloaded machine)
     seed: 1                         # random seed of the joint-space planner: the same goal gives the same path
 
     # --- robot state and goal streams ---

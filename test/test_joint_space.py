@@ -8,7 +8,6 @@ states the planner checked along each segment.
 from __future__ import annotations
 
 import math
-import time
 import subprocess
 import sys
 
@@ -17,7 +16,8 @@ import pytest
 
 from snake_head_planner import validity
 from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.joint_checks import MotionChecks, default_moving_joints, motion_checks, motion_step, segment_valid
+from snake_head_planner.joint_checks import (TIME, WORK, Budget, Guarded, MotionChecks, default_moving_joints,
+                                             motion_checks, motion_step, segment_valid)
 from snake_head_planner.joint_space import DEFAULT_RESOLUTION, plan_joint_motion, plan_joint_path
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.plan import plan_head_pose
@@ -134,16 +134,31 @@ def test_same_seed_same_path(robot, checks):
     assert a is not None and np.array_equal(a, b)
 
 
-def test_no_path_within_a_tiny_budget(robot, checker):
+def test_no_path_within_a_tiny_time_cap(robot, checker):
     # Straight from rest in nine joints: the straight segment lifts the flat upper part (unstable)
     # and RRTConnect cannot cross the slab of stable flat states in a millisecond.
     position, tangent = GOALS["straight"]
     goal = plan_head_pose(robot, position, tangent)
     path, info = plan_joint_path(robot, rest_state(robot).q, goal.q, checker.is_valid, planning_time=1e-3, seed=1)
     assert path is None
-    assert info.status == "no_path"
-    assert "no joint-space path found in" in info.reason and "budget 0.001 s" in info.reason
-    assert 0.0 < info.seconds < 5.0
+    assert info.status == "no_path" and info.exhausted == TIME
+    assert info.reason.startswith("no joint-space path found: the planning_time safety cap of 0.001 s ran out after ")
+    assert f"after {info.validity_checks} of planning_work = " in info.reason
+
+
+def test_the_work_budget_ends_a_search_at_the_same_check_every_time(robot, checker):
+    """The same goal without a path (see above) and the same seed: the search stops on its work
+    budget, one RRTConnect iteration past it at most, at the same state check each time."""
+    position, tangent = GOALS["straight"]
+    goal = plan_head_pose(robot, position, tangent)
+    runs = [plan_joint_path(robot, rest_state(robot).q, goal.q, checker.is_valid, planning_time=120.0, seed=3,
+                            planning_work=3000) for _ in range(2)]
+    (path_a, a), (path_b, b) = runs
+    assert path_a is None and path_b is None
+    assert a.status == b.status == "no_path" and a.exhausted == b.exhausted == WORK
+    assert a.validity_checks == b.validity_checks and 3000 <= a.validity_checks < 3000 + 1000
+    assert a.reason.startswith(f"no joint-space path found within planning_work = 3000 state checks "
+                               f"({a.validity_checks} used, ")
 
 
 def test_invalid_end_states_are_reported(robot, checker):
@@ -174,6 +189,13 @@ def test_bad_arguments_raise(robot, checker):
     for budget in (0.0, -1.0, float("nan"), 1e6):
         with pytest.raises(ValueError, match="planning_time"):
             plan_joint_path(robot, rest, rest, checker.is_valid, planning_time=budget)
+    for work in (0, -5, 2.5, True, "100"):
+        with pytest.raises(ValueError, match=rf"planning_work must be a whole number of state checks >= 1, "
+                                             rf"got {work!r}"):
+            plan_joint_path(robot, rest, rest, checker.is_valid, planning_work=work)
+        with pytest.raises(ValueError, match="planning_work"):
+            plan_joint_motion(robot, rest, rest, MotionChecks(checker.is_valid, checker.is_valid, checker.is_valid),
+                              planning_work=work)
     with pytest.raises(ValueError, match="unknown planner"):
         plan_joint_path(robot, rest, rest, checker.is_valid, planner="Dijkstra")
     with pytest.raises(ValueError, match="resolution"):
@@ -255,10 +277,12 @@ def test_a_lift_is_reused_from_a_state_part_way_along_it(robot, checks):
 
     rest = rest_state(robot).q
     step = motion_step(robot, default_moving_joints(robot), DEFAULT_RESOLUTION)
-    full = lift_path(robot, rest, checks, step, time.perf_counter() + 30.0)
+    calls = [0]
+    counted = MotionChecks(*(Guarded(c, calls) for c in (checks.state, checks.air, checks.lift)))
+    full = lift_path(robot, rest, counted, step, Budget(80_000, 60.0, calls))
     assert full is not None and len(full) >= 3 and checks.air(full[-1])
     mid = 0.5 * (full[1] + full[2])
-    rest_of = lift_path(robot, mid, checks, step, time.perf_counter() + 30.0)
+    rest_of = lift_path(robot, mid, counted, step, Budget(80_000, 60.0, calls))
     assert rest_of is not None and np.array_equal(rest_of[0], mid)
     assert len(rest_of) == len(full) - 1 and np.allclose(rest_of[1:], full[2:], atol=1e-12)
     _assert_drags_nothing(robot, rest_of, step)
@@ -279,3 +303,35 @@ def test_a_batched_segment_check_gives_the_per_state_answer(robot, checks):
         assert segment_valid(a, b, step, checks.state) == one_by_one
         answers.append(one_by_one)
     assert 0.1 < np.mean(answers) < 0.9, np.mean(answers)
+
+
+def test_a_lift_search_ends_on_its_work_budget_or_when_its_grid_is_exhausted(robot):
+    """A lift that cannot end in the air (``air`` refuses everything) on a grid valid within 2
+    steps of the start: a small budget stops the search at the same state check every time
+    (at most one node's expansion past it: 8 neighbours, 2 checks each, and the air check); a
+    large one lets it exhaust the grid, and the budget says nothing ran out."""
+    from snake_head_planner.lift import LIFT_STEP, lift_path
+
+    rest = rest_state(robot).q
+    pitch = np.array([j for j in default_moving_joints(robot) if robot.joint_types[j] == "pitch"])
+    step = motion_step(robot, default_moving_joints(robot), DEFAULT_RESOLUTION)
+
+    def near(q) -> bool:
+        return bool(np.all(np.abs(q[pitch] - rest[pitch]) < 2.5 * LIFT_STEP))
+
+    used = []
+    for work in (100, 100, 1_000_000):
+        calls = [0]
+        budget = Budget(work, 120.0, calls)
+        counted = MotionChecks(*(Guarded(c, calls) for c in (near, lambda q: False, near)))
+        assert lift_path(robot, rest, counted, step, budget) is None
+        used.append(calls[0])
+        if work == 100:
+            assert budget.exhausted() == WORK and 100 <= calls[0] <= 100 + 2 * 8 + 1
+            assert budget.why("no lift found").startswith(
+                f"no lift found within planning_work = 100 state checks ({calls[0]} used")
+        else:
+            assert budget.exhausted() == "" and 1000 < calls[0] < work
+            assert budget.why("no lift found").startswith(
+                f"no lift found: the search ended with nothing left to try ({calls[0]} ")
+    assert used[0] == used[1]

@@ -287,8 +287,9 @@ def test_links_leave_the_ground_at_a_share_of_the_acceleration_limit(robot):
 
 def test_no_path_within_a_tiny_budget_is_refused_with_its_code(robot):
     """From rest to GOAL_B, a sphere where the unobstructed joint-space motion passes half-way
-    (clear of start and goal) makes the straight segments invalid: within 1 ms the search finds
-    nothing, and the refusal says so and why the head path failed."""
+    (clear of start and goal) makes the straight segments invalid: within a 1 ms time cap the
+    search finds nothing, and the refusal says so, that the cap ran out, and why the head path
+    failed."""
     rest = tj.rest_state(robot)
     free = tj.plan_trajectory(robot, rest, *GOAL_B, CONFIG)
     assert free.ok and free.motion == "joint_space"
@@ -298,9 +299,12 @@ def test_no_path_within_a_tiny_budget_is_refused_with_its_code(robot):
     result = tj.plan_trajectory(robot, rest, *GOAL_B, config, obstacles=sphere)
     assert not result.ok and result.reason_code == "no_path" and result.trajectory is None
     # the lift of the flat upper part (or the motion in the air) is what found nothing
-    assert re.search(r"^no (joint-space path|lift of the links resting on the ground at the start) found in", result.reason)
-    assert "budget 0.001 s" in result.reason and "head path was refused (ground" in result.reason
+    assert re.search(r"^no (joint-space path|lift of the links resting on the ground at the start) found: the "
+                     r"planning_time safety cap of 0.001 s ran out after \d+ of planning_work = \d+ state checks",
+                     result.reason), result.reason
+    assert "head path was refused (ground" in result.reason
     assert result.joint_path is not None and result.joint_path.status == "no_path"
+    assert result.joint_path.exhausted == "planning_time"
 
 
 def test_obstacles_are_refused_with_avoidance_and_reported_without(robot, start, result_b):

@@ -4,14 +4,16 @@ whether a straight joint-space edge between two states is valid at every ``step`
 Shared by the sampling planner (:mod:`.joint_space`, OMPL's state and motion validators) and
 the lift off the ground (:mod:`.lift`). A check is any callable ``q (16,) -> bool``; one with a
 ``many`` method (``(N, 16) -> (N,) bool``, :class:`StateCheck` over
-:meth:`.fast_validity.FastValidity.valid_many`) gets an edge's states in batches.
+:meth:`.fast_validity.FastValidity.valid_many`) gets an edge's states in batches. What a search
+may spend is a :class:`Budget` of state checks.
 
-Units: rad, m.
+Units: rad, m, s.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -157,3 +159,50 @@ class Guarded:
             return np.asarray(self._check.many(q), dtype=bool)
         except _CHECKER_ERRORS:
             return np.zeros(len(q), dtype=bool)
+
+
+WORK, TIME = "planning_work", "planning_time"  # the two bounds of a Budget, by their parameter names
+
+
+class Budget:
+    """What a joint-space search may spend: ``work`` state checks, counted in ``calls[0]`` by the
+    :class:`Guarded` checks it uses, and at most ``seconds`` of wall time from ``start``
+    (``time.perf_counter()``, default now).
+
+    The work bound is what ends a search that finds nothing: the same start, goal and seed ask
+    for the same states in the same order on an idle and on a busy machine, so the search stops
+    at the same point and a path found is the same path. A state check is the unit because it
+    is what a search spends its time on (a few tens of µs batched, ~0.1 ms one at a time) and it
+    is counted exactly; an edge costs anything from 2 to hundreds of them. The wall-clock cap is
+    only a safety net for a machine too loaded to do that work in reasonable time: a search it
+    ends depends on the load.
+    """
+
+    def __init__(self, work: int, seconds: float, calls: list[int], start: float | None = None) -> None:
+        self.work, self.seconds, self.calls = work, seconds, calls
+        self.start = time.perf_counter() if start is None else start
+
+    def exhausted(self) -> str:
+        """"" while the search may go on, else the bound used up: :data:`WORK` (looked at first:
+        its answer does not depend on the load) or :data:`TIME`."""
+        if self.calls[0] >= self.work:
+            return WORK
+        if time.perf_counter() - self.start >= self.seconds:
+            return TIME
+        return ""
+
+    def remaining(self) -> tuple[int, float]:
+        """(state checks, seconds) left, either <= 0 when used up."""
+        return self.work - self.calls[0], self.seconds - (time.perf_counter() - self.start)
+
+    def why(self, what: str) -> str:
+        """Why a search for ``what`` (e.g. "no joint-space path found") ended without one, with
+        the numbers: which bound ran out, or that the search space was exhausted."""
+        spent = time.perf_counter() - self.start
+        bound = self.exhausted()
+        if bound == WORK:
+            return f"{what} within planning_work = {self.work} state checks ({self.calls[0]} used, {spent:.2f} s)"
+        if bound == TIME:
+            return (f"{what}: the planning_time safety cap of {self.seconds:g} s ran out after {self.calls[0]} "
+                    f"of planning_work = {self.work} state checks")
+        return f"{what}: the search ended with nothing left to try ({self.calls[0]} state checks, {spent:.2f} s)"

@@ -5,20 +5,19 @@ links (:func:`.joint_space.plan_joint_motion`): sampling cannot find it — the 
 links on the ground are a slab one contact height thick — so :func:`lift_path` searches a grid of
 the pitch joints (:mod:`.ground_contact` tells which points rest and which slide).
 
-Units: rad; seconds.
+Units: rad.
 """
 
 from __future__ import annotations
 
 import heapq
 import math
-import time
 from collections.abc import Callable
 
 import numpy as np
 
 from . import ground_contact
-from .joint_checks import MotionChecks, default_moving_joints, segment_valid
+from .joint_checks import Budget, MotionChecks, default_moving_joints, segment_valid
 from .robot import Robot
 from .types import FloatArray, JointVector
 
@@ -38,10 +37,12 @@ _LIFT_CACHE_SIZE = 16
 _REUSE_TOL = 0.01  # rad
 
 
-def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, deadline: float) -> FloatArray | None:
+def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, budget: Budget) -> FloatArray | None:
     """A path (K, 16) rad from ``q0`` that lifts every resting link 10-17 off the ground
     (:mod:`.ground_contact`), moving the upper pitch joints alone, to a state ``checks.air``
-    accepts; None if none is found before ``deadline`` (``time.perf_counter()``).
+    accepts; None if none is found before ``budget`` is used up (``checks`` must count their
+    states in ``budget.calls``: :class:`~.joint_checks.Guarded`) or the grid holds none
+    (``budget.exhausted()`` tells which).
 
     Sampling cannot do this: the stable states with links resting on the ground are a slab
     one contact height thick. A lazy Dijkstra search does, on the grid ``q0 + k LIFT_STEP`` of
@@ -51,7 +52,7 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
     path are then checked every ``step`` rad and for sliding links, a failed edge removed and
     the search repeated. A lift found is kept and reused, checked again, from any start within
     0.01 rad of it (the measured rest pose, or a state part-way along it: a new goal spliced onto
-    a running lift).
+    a running lift); a reuse costs the budget its recheck only.
     """
     q0 = np.asarray(q0, dtype=float)
     for kept in _LIFT_CACHE:
@@ -60,8 +61,8 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
             return reused
     grid = _LiftGrid(robot, q0, checks)
     bad_edges: set[tuple] = set()
-    while time.perf_counter() < deadline:
-        nodes = grid.search(bad_edges, deadline)
+    while not budget.exhausted():
+        nodes = grid.search(bad_edges, budget)
         if nodes is None:
             return None
         path = np.array([grid.state(n) for n in nodes])
@@ -112,12 +113,13 @@ class _LiftGrid:
             self.good_edges.add((node, nxt))
         return self.valid[nxt]
 
-    def search(self, bad_edges: set[tuple], deadline: float) -> list[tuple[int, ...]] | None:
+    def search(self, bad_edges: set[tuple], budget: Budget) -> list[tuple[int, ...]] | None:
         """Grid nodes from the origin to the first node with nothing resting that
-        ``checks.air`` accepts, avoiding ``bad_edges``; None when none is found in time."""
+        ``checks.air`` accepts, avoiding ``bad_edges``; None when none is found before
+        ``budget`` is used up."""
         origin = self.origin
         steps, prev, queue = {origin: 0}, {}, [(self.resting[origin], 0, origin)]
-        while queue and time.perf_counter() < deadline:
+        while queue and not budget.exhausted():
             _, d, node = heapq.heappop(queue)
             if d > steps[node]:
                 continue

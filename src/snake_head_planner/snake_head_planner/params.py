@@ -33,7 +33,10 @@ PARAMETERS = (  # descriptions with units and bounds; defaults: config/planner.y
     ParamSpec("avoidance", "plan around obstacles and refuse motions that touch them", read_only=False),
     ParamSpec("obstacle_clearance", "m, smallest accepted link-to-sphere d_min", -1.0, 1.0, False),
     ParamSpec("joint_space", "plan in joint space (OMPL) when the head path is refused", read_only=False),
-    ParamSpec("planning_time", "s, budget of the joint-space planner", 0.01, 60.0, False),
+    ParamSpec("planning_time", "s, wall-clock safety cap of the joint-space planner (its budget is planning_work)",
+              0.01, 60.0, False),
+    ParamSpec("planning_work", "state checks the joint-space planner may use (lifts, OMPL, set-down): the same "
+              "goal and seed plan the same on any load", 1, 100_000_000, False),
     ParamSpec("seed", "random seed of the joint-space planner (repeatable plans)", 0, 2_147_483_647, False),
     ParamSpec("head_tolerance", "m, largest head-tip miss of the goal before it is head_unreachable", 1e-6, 0.1),
     ParamSpec("head_angle_tolerance", "rad, largest head-link angle to the goal tangent before head_unreachable",

@@ -37,8 +37,9 @@ import numpy as np
 from . import bezier, ground_contact
 from .acceptance import Acceptance, Verdict, as_sphere_array, start_penetration
 from .backbone import Backbone
-from .joint_checks import default_moving_joints, motion_checks, motion_step
-from .joint_space import DEFAULT_PLANNING_TIME, JointPathInfo, plan_joint_motion
+from .joint_checks import Budget, Guarded, MotionChecks, default_moving_joints, motion_checks, motion_step
+from .joint_space import (DEFAULT_PLANNING_TIME, DEFAULT_PLANNING_WORK, JointPathInfo, check_planning_work,
+                          plan_joint_motion)
 from .lift import lift_path
 from .head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
 from .modified import ModifiedOptions
@@ -82,7 +83,8 @@ class TrajectoryConfig:
     max_obstacles: int = 256  # most spheres an obstacle set may hold (Acceptance.spheres_clear)
     plan_options: PlanOptions = field(default_factory=PlanOptions)  # how keyframes are planned
     joint_space: bool = True  # plan in joint space (OMPL) when the head path is refused
-    planning_time: float = DEFAULT_PLANNING_TIME  # s, budget of the joint-space planner
+    planning_time: float = DEFAULT_PLANNING_TIME  # s, wall-clock safety cap of the joint-space planner
+    planning_work: int = DEFAULT_PLANNING_WORK  # state checks, the joint-space planner's budget (deterministic)
     seed: int = 1  # the joint-space planner's random seed (repeatable plans)
     resolution: float = 0.005  # m, largest link-point travel between checked states of a joint-space edge
     waypoint_step: float = 0.1  # rad, largest joint step between the timed waypoints of a joint-space path
@@ -94,6 +96,7 @@ class TrajectoryConfig:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if not (math.isfinite(self.planning_time) and 0.0 < self.planning_time <= 600.0):
             raise ValueError(f"planning_time must be in (0, 600] s, got {self.planning_time!r}")
+        check_planning_work(self.planning_work)
         for name in ("resolution", "waypoint_step"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -246,7 +249,8 @@ def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, co
     """Waypoints (K, 16) rad of a joint-space path from ``start`` to ``goal_q`` by OMPL
     (:func:`.joint_space.plan_joint_motion`, state validity = the acceptance's fast checks),
     densified to ``config.waypoint_step`` rad so the timing's quintic stays on the checked
-    segments; None and why when no path is found within ``config.planning_time``.
+    segments; None and why when no path is found within ``config.planning_work`` state checks
+    (or the ``config.planning_time`` cap).
 
     The base joints are held (the base lies on its arc; joints 8-16 move): a measured start
     whose base differs from the goal's by the sim's tracking error keeps its own base along the
@@ -257,7 +261,8 @@ def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, co
     target = np.asarray(goal_q, dtype=float).copy()
     target[held] = start.q[held]
     path, info = plan_joint_motion(robot, start.q, target, motion_checks(acceptance, spheres, sunk),
-                                   planning_time=config.planning_time, seed=config.seed, resolution=config.resolution)
+                                   planning_time=config.planning_time, seed=config.seed, resolution=config.resolution,
+                                   planning_work=config.planning_work)
     if path is None:
         return None, info
     if np.abs(path[-1] - goal_q).max() > 0.0:
@@ -280,12 +285,16 @@ def contact_acceleration_scale(robot: Robot, points: FloatArray, start: MotionSt
 
 def prepare(robot: Robot, config: TrajectoryConfig, acceptance: Acceptance, seconds: float = 30.0) -> bool:
     """Find the rest pose's lift off the ground once (:func:`.lift.lift_path` keeps it),
-    so that the first goal from rest does not spend its ``planning_time`` on it (0.6-2 s on this
-    machine, more under load). Whether it was found within ``seconds``."""
+    so that the first goal from rest does not spend its time on it (a few thousand state checks,
+    ~0.3 s idle). Whether it was found within ``config.planning_work`` state checks, the budget
+    a goal's own search has (a lift that search could not find, this does not keep either), and
+    within ``seconds``."""
     rest = rest_state(robot).q
     step = motion_step(robot, default_moving_joints(robot), config.resolution)
-    checks = motion_checks(acceptance)
-    return lift_path(robot, rest, checks, step, time.perf_counter() + seconds) is not None
+    calls = [0]
+    plain = motion_checks(acceptance)
+    checks = MotionChecks(*(Guarded(c, calls) for c in (plain.state, plain.air, plain.lift)))
+    return lift_path(robot, rest, checks, step, Budget(config.planning_work, seconds, calls)) is not None
 
 
 def densify(path: FloatArray, step: float) -> FloatArray:
@@ -323,7 +332,8 @@ def config_from_parameters(p: Mapping[str, object]) -> TrajectoryConfig:
         max_obstacles=int(p.get("max_obstacles", 256)),
         plan_options=plan_options(p["method"], p["k"] or None, p["energy_threshold"], p["window"],
                                   p["head_tolerance"], p["head_angle_tolerance"]),
-        joint_space=bool(p["joint_space"]), planning_time=p["planning_time"], seed=int(p["seed"]),
+        joint_space=bool(p["joint_space"]), planning_time=p["planning_time"], planning_work=p["planning_work"],
+        seed=int(p["seed"]),
     )
 
 

@@ -34,8 +34,10 @@ def add_trajectory_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--from", dest="start", default="rest", metavar="rest|FILE",
                    help='start state: "rest" (default) or a JSON file {"q": [16], "qd": [16], "qdd": [16]} (rad...)')
     p.add_argument("--obstacles", type=Path, metavar="FILE", help="spheres: a YAML list or a scenario file")
+    p.add_argument("--planning-work", type=int, default=None, metavar="N",
+                   help="budget of the joint-space planner, state checks (default: config/planner.yaml)")
     p.add_argument("--planning-time", type=float, default=None, metavar="S",
-                   help="budget of the joint-space planner, s (default: config/planner.yaml)")
+                   help="wall-clock safety cap of the joint-space planner, s (default: config/planner.yaml)")
     p.add_argument("--seed", type=int, default=None, help="joint-space planner seed (default: config/planner.yaml)")
     p.add_argument("--no-joint-space", action="store_true", help="the head path only, no joint-space fallback")
     add_head_arguments(p)
@@ -77,6 +79,10 @@ def _config(args: argparse.Namespace):
         if not (math.isfinite(args.planning_time) and 0.0 < args.planning_time <= 600.0):
             raise CommandError(f"--planning-time must be in (0, 600] s, got {args.planning_time}")
         params["planning_time"] = args.planning_time
+    if args.planning_work is not None:
+        if args.planning_work < 1:
+            raise CommandError(f"--planning-work must be a whole number of state checks >= 1, got {args.planning_work}")
+        params["planning_work"] = args.planning_work
     if args.seed is not None:
         params["seed"] = args.seed
     if args.no_joint_space:
@@ -104,7 +110,7 @@ def result_to_dict(robot: Robot, result, points: bool) -> dict:
         "head_direction_error": None if plan is None else plan.head_angle_error,
         "joint_space": None if info is None else {
             "status": info.status, "reason": info.reason, "planner": info.planner, "seconds": info.seconds,
-            "validity_checks": info.validity_checks, "length": info.length},
+            "validity_checks": info.validity_checks, "length": info.length, "exhausted": info.exhausted},
         "joint_names": list(robot.joint_names),
     }
     if points and traj is not None:

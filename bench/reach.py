@@ -1,7 +1,8 @@
 """Reach: fast vs full state validity, OMPL joint-space paths, the trajectory pipeline, the sim.
 
 Not a test: `./dev run python bench/reach.py [--parts validity,ompl,compare,rest,pairs,track]
-[--goals 200] [--pairs 200] [--track 50] [--upper-friction MU] [--seed 0] [--planning-time 2] [--compare 30]
+[--goals 200] [--pairs 200] [--track 50] [--upper-friction MU] [--seed 0] [--planning-work 80000]
+[--planning-time 30] [--compare 30]
 [--planners RRTConnect,BKPIECE1,LBKPIECE1,KPIECE1,RRT] [--resolution 0.005]`.
 
 Goals (seeded): head tip 0.3-0.72 m from P0 = `backbone.base_arc(robot).end` (upper half space),
@@ -40,7 +41,8 @@ from snake_head_planner.backbone import base_arc
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.fast_validity import FastValidity
 from snake_head_planner.joint_checks import motion_checks
-from snake_head_planner.joint_space import DEFAULT_PLANNER, DEFAULT_RESOLUTION, plan_joint_motion
+from snake_head_planner.joint_space import (DEFAULT_PLANNER, DEFAULT_PLANNING_TIME, DEFAULT_PLANNING_WORK,
+                                            DEFAULT_RESOLUTION, plan_joint_motion)
 from snake_head_planner.plan import plan_head_pose
 from snake_head_planner.robot import load_robot
 from snake_head_planner.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
@@ -113,13 +115,14 @@ def validity_timing(robot, rng, n=3000):
               f"{t_full.mean() / per_state:.1f}x |")
 
 
-def plan_all(robot, goals, planner, planning_time, seed, resolution, desc):
+def plan_all(robot, goals, planner, args, desc):
     rest = rest_state(robot)
     checks = motion_checks(TrajectoryConfig().acceptance(robot))
     rows = []
     for i, (_, _, plan) in enumerate(tqdm(goals, desc=desc, file=sys.stderr)):
-        path, info = plan_joint_motion(robot, rest.q, plan.q, checks, planning_time=planning_time, seed=seed + i, planner=planner,
-                                       resolution=resolution)
+        path, info = plan_joint_motion(robot, rest.q, plan.q, checks, planning_time=args.planning_time,
+                                       seed=args.seed + i, planner=planner, resolution=args.resolution,
+                                       planning_work=args.planning_work)
         rows.append((info.ok, info.seconds, info.validity_checks, 0 if path is None else len(path)))
     ok = np.array([r[0] for r in rows])
     sec = np.array([r[1] for r in rows])
@@ -131,12 +134,12 @@ def ompl_from_rest(robot, goals, drawn, args) -> None:
     rest = rest_state(robot)
     head_ok = np.array([plan_trajectory(robot, rest, g, t, TrajectoryConfig(joint_space=False)).ok
                         for g, t, _ in tqdm(goals, desc="head path from rest", file=sys.stderr)])
-    ok, sec, checks, waypoints = plan_all(robot, goals, DEFAULT_PLANNER, args.planning_time, args.seed,
-                                          args.resolution, "joint space from rest")
+    ok, sec, checks, waypoints = plan_all(robot, goals, DEFAULT_PLANNER, args, "joint space from rest")
     print()
     print(f"## OMPL alone from rest: {len(goals)} goals valid by plan_head_pose with a {COM_MARGIN * 1e3:g} mm "
           f"CoM margin (of {drawn} drawn), seed {args.seed}, "
-          f"budget {args.planning_time:g} s, resolution {args.resolution * 1e3:g} mm")
+          f"budget {args.planning_work} state checks (cap {args.planning_time:g} s), "
+          f"resolution {args.resolution * 1e3:g} mm")
     print("| motion | success | time p50 s | time p95 s | time max s |")
     print("|---|---|---|---|---|")
     print(f"| head path only (plan_trajectory, joint_space=False) | {head_ok.mean():.1%} | | | |")
@@ -152,11 +155,12 @@ def planner_comparison(robot, goals, args) -> None:
     """Part "compare": OMPL planners on the first ``--compare`` goals."""
     sub = goals[: args.compare]
     print()
-    print(f"## planner comparison, first {len(sub)} goals, budget {args.planning_time:g} s")
+    print(f"## planner comparison, first {len(sub)} goals, budget {args.planning_work} state checks "
+          f"(cap {args.planning_time:g} s)")
     print("| planner | success | time p50 s | time p95 s | checks median |")
     print("|---|---|---|---|---|")
     for name in args.planners.split(","):
-        ok, sec, checks, _ = plan_all(robot, sub, name, args.planning_time, args.seed, args.resolution, name)
+        ok, sec, checks, _ = plan_all(robot, sub, name, args, name)
         p50 = np.percentile(sec[ok], 50) if ok.any() else float("nan")
         p95 = np.percentile(sec[ok], 95) if ok.any() else float("nan")
         print(f"| {name} | {ok.mean():.1%} | {p50:.2f} | {p95:.2f} | {np.median(checks):.0f} |")
@@ -171,7 +175,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--upper-friction", type=float, default=None,
                         help="diagnosis of the base slide: friction coefficient of links 8-17 in the sim (part track)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--planning-time", type=float, default=2.0, help="s, the joint-space budget")
+    parser.add_argument("--planning-work", type=int, default=DEFAULT_PLANNING_WORK,
+                        help="state checks, the joint-space budget")
+    parser.add_argument("--planning-time", type=float, default=DEFAULT_PLANNING_TIME,
+                        help="s, the joint-space planner's wall-clock safety cap")
     parser.add_argument("--resolution", type=float, default=DEFAULT_RESOLUTION, help="m (joint_space)")
     parser.add_argument("--compare", type=int, default=30, help="goals for the planner comparison (0: none)")
     parser.add_argument("--planners", default="RRTConnect,BKPIECE1,LBKPIECE1,KPIECE1,RRT")
@@ -182,8 +189,9 @@ def parse_args(argv=None) -> argparse.Namespace:
         parser.error(f"unknown part(s) {','.join(bad)}; choose from {','.join(PARTS)}")
     if "track" in parts and "rest" not in parts:
         parser.error("part track runs the from-rest trajectories: add rest to --parts")
-    if min(args.goals, args.pairs, args.track) < 0 or args.goals < 2 or args.planning_time <= 0:
-        parser.error("--goals must be >= 2, --pairs and --track >= 0, --planning-time > 0")
+    if (min(args.goals, args.pairs, args.track) < 0 or args.goals < 2 or args.planning_time <= 0
+            or args.planning_work < 1):
+        parser.error("--goals must be >= 2, --pairs and --track >= 0, --planning-time > 0, --planning-work >= 1")
     args.parts = parts
     return args
 
@@ -202,7 +210,8 @@ def main(argv=None) -> None:
         ompl_from_rest(robot, goals, drawn, args)
     if "compare" in args.parts and args.compare > 0:
         planner_comparison(robot, goals, args)
-    config = TrajectoryConfig(planning_time=args.planning_time, resolution=args.resolution)
+    config = TrajectoryConfig(planning_time=args.planning_time, planning_work=args.planning_work,
+                              resolution=args.resolution)
     if "rest" in args.parts:
         rest = rest_state(robot)
         runs = plan_pipeline(robot, [(rest, g, t) for g, t, _ in goals], config, "pipeline from rest")

@@ -60,8 +60,8 @@ def pipeline_table(title: str, runs: list[Run], config) -> None:
     wall = np.array([r.wall for r in runs])
     cpu = np.array([r.cpu for r in runs])
     print()
-    print(f"## {title}: plan_trajectory (head path, then OMPL joint space), budget {config.planning_time:g} s, "
-          f"seed {config.seed}")
+    print(f"## {title}: plan_trajectory (head path, then OMPL joint space), budget {config.planning_work} state "
+          f"checks (cap {config.planning_time:g} s), seed {config.seed}")
     print(f"trajectory for {ok.sum()} of {len(runs)} = {ok.mean():.1%}")
     print("| motion | goals | share | wall p50 s | wall p95 s | wall max s | CPU p50 s | CPU p95 s |")
     print("|---|---|---|---|---|---|---|---|")
@@ -83,6 +83,14 @@ def pipeline_table(title: str, runs: list[Run], config) -> None:
         js = np.array([r.result.joint_path.seconds for r in tried])
         print(f"joint-space planner asked for {len(tried)} goals: its own time p50 {np.percentile(js, 50):.2f} s, "
               f"p95 {np.percentile(js, 95):.2f} s")
+        work = np.array([r.result.joint_path.validity_checks for r in tried if r.result.joint_path.ok])
+        if work.size:
+            rate = work / np.array([r.result.joint_path.seconds for r in tried if r.result.joint_path.ok])
+            print(f"  work of its {work.size} paths (state checks): p50 {np.percentile(work, 50):.0f}, "
+                  f"p95 {np.percentile(work, 95):.0f}, max {work.max()}; checks/s p50 {np.percentile(rate, 50):.0f}")
+        ran_out = Counter(r.result.joint_path.exhausted for r in tried if r.result.joint_path.exhausted)
+        if ran_out:
+            print("  searches ended by " + ", ".join(f"{name} {n}" for name, n in ran_out.most_common()))
         split = np.array([(r.result.goal_plan.planning_ms / 1e3, r.result.joint_path.seconds, r.result.planning_ms / 1e3)
                           for r in tried if r.result.goal_plan is not None]).reshape(-1, 3)
         rest = split[:, 2] - split[:, 0] - split[:, 1]

@@ -230,7 +230,8 @@ def commanded_positions(run: RunData, robot: Robot) -> np.ndarray:
     force (:class:`~snake_head_sim.trajectory.TrajectoryReference`, the JTC's sampling); one
     the sim's gate (:func:`~snake_head_sim.trajectory.validate_points`, the same arguments)
     rejects — ends in the past, unknown joints, out of limits, a jump beyond the rate limits
-    from the reference in force — is skipped as the sim skips it.
+    from the reference in force — is skipped as the sim skips it, and a late one is joined over
+    the join time the gate picks, as the sim joins it.
     """
     n = run.js_t.size
     out = np.empty((n, robot.n_joints))
@@ -251,14 +252,16 @@ def commanded_positions(run: RunData, robot: Robot) -> np.ndarray:
             start = hold if active is None else active.sample(now)
             origin = now if data.stamp_ns == 0 else data.stamp_ns / NS_PER_S
             try:
-                validate_points(robot.joint_names, data.joint_names, data.times_s, data.positions, data.velocities,
-                                data.accelerations, limits=(robot.lower_limits, robot.upper_limits),
-                                limit_tol=JOINT_LIMIT_TOL, origin=origin, now=now,
-                                rate_limits=(robot.velocity_limit, robot.acceleration_limit), start_state=start)
+                join = validate_points(robot.joint_names, data.joint_names, data.times_s, data.positions,
+                                       data.velocities, data.accelerations, limits=(robot.lower_limits,
+                                                                                    robot.upper_limits),
+                                       limit_tol=JOINT_LIMIT_TOL, origin=origin, now=now,
+                                       rate_limits=(robot.velocity_limit, robot.acceleration_limit),
+                                       start_state=start)
                 index = [robot.joint_index(name) for name in data.joint_names]
                 active = TrajectoryReference(now, origin, start, index, data.times_s, data.positions,
-                                             data.velocities, data.accelerations)
-            except ValueError:  # the sim's gate refuses it (late, too fast, out of limits): it held on
+                                             data.velocities, data.accelerations, join_time=join)
+            except ValueError:  # the sim's gate refuses it (too fast, out of limits, in the past): it held on
                 pass
             k += 1
         out[i] = (hold if active is None else active.sample(t)).positions

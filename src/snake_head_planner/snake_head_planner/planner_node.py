@@ -99,7 +99,7 @@ class PlannerNode(Node):
         self._policy = CommitPolicy(self._p("min_goal_hold"))
         self._read_config()
         # before any goal can arrive: the rest pose's lift off the ground (~1 s, then kept), so the
-        # first goal from rest does not spend its planning_time on it
+        # first goal from rest does not spend its planning_work on it
         if not tj.prepare(self.robot, self.config, self.acceptance):
             self.get_logger().warning("no lift of the rest pose found at start-up; a goal from rest will search for it")
         self.add_post_set_parameters_callback(lambda _changed: self._read_config())

@@ -1,10 +1,14 @@
 """snake-head replay and bag-info on bags written here: order, content, QoS and timing of the
-republished bytes, --rate / --topics / --start-offset / --clock, Ctrl-C, and bad input."""
+republished bytes, delivery to a slow subscriber and the report of what a stalled one did not
+acknowledge, --rate / --topics / --start-offset / --clock, Ctrl-C, and bad input."""
 
 from __future__ import annotations
 
+import os
+import select
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -13,23 +17,26 @@ import pytest
 import rclpy  # noqa: F401 - ROS is installed wherever this suite runs: fail at collection, never skip
 from mcap.writer import Writer
 from mcap_ros2._dynamic import serialize_dynamic
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from bag_check import SNAKE_HEAD
-from ros_env import ClientNode, spin_until, client_in_domain
+from ros_env import ClientNode, client_in_domain, isolated_domain, spin_until, stop_process
 from snake_head_msgs_py import qos, topics
 from snake_head_sim.bag import msgdefs
 from snake_head_sim.bag.writer import BagWriter
 
 T0 = 1_700_000_000_000_000_000  # ns, the bag's first log time
-N = 2000  # joint states in the timing bag (issue 12: over 2,000 messages)
+N = 2000  # joint states in the timing bag
 STEP_NS = 2_000_000  # ns between recorded joint states: 4 s of bag
 # Loose bounds for a loaded, shared 2-core machine (the test runs next to other suites): the
-# 5 ms p95 / 2 % figures of the issue are measured by bench/replay.py, not asserted here.
+# 5 ms p95 / 2 % targets are measured by bench/replay.py, not asserted here.
 P95_BOUND_S = 0.05
 RATE2_REL_TOL = 0.10
+SLOW_N = 6000  # joint states replayed to the slow subscriber
+SLOW_S = 0.003  # s the slow subscriber takes per message
 LATCHED = {"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local"}
 STREAM = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
 
@@ -79,13 +86,31 @@ def ros(tmp_path):
         yield pair
 
 
+QUIET_S = 2.0  # s without a new message after which a subscriber has taken everything it got
+
+
+def spin_until_quiet(client: ClientNode, count, timeout: float = 300.0) -> None:
+    """Spin until ``count()`` has not grown for :data:`QUIET_S` (the subscription's queue is
+    drained: what is not there by then was not delivered)."""
+    last = [count(), time.monotonic()]
+
+    def quiet() -> bool:
+        if count() != last[0]:
+            last[:] = [count(), time.monotonic()]
+        return time.monotonic() - last[1] >= QUIET_S
+
+    spin_until(client.executor, quiet, timeout)
+
+
 def replay(env: dict, listener: Listener, *args: str, until=None, timeout: float = 60.0) -> tuple[int, str]:
-    proc = subprocess.Popen([SNAKE_HEAD, "replay", *args, "--wait-for-subscribers"], env=env,
+    """Run ``snake-head replay`` (it waits for the listener's subscriptions by default) while the
+    listener spins; (exit status, stderr), or (the process, "") once ``until()`` holds."""
+    proc = subprocess.Popen([SNAKE_HEAD, "replay", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     spin_until(listener.executor, lambda: proc.poll() is not None or (until is not None and until()), timeout)
     if until is not None and proc.poll() is None:
         return proc, ""
-    spin_until(listener.executor, lambda: False, 0.3)  # the last messages in flight
+    spin_until_quiet(listener, lambda: len(listener.joints))
     _, err = proc.communicate(timeout=30)
     return proc.returncode, err
 
@@ -130,6 +155,80 @@ def test_topics_start_offset_and_clock(ros, tmp_path):
     clock = np.array(listener.clock)
     assert np.all(np.diff(clock) > 0)
     assert T0 + 1e9 - 1e8 <= clock[0] and clock[-1] <= T0 + recorded[-1] * 1e9 + 1e8
+
+
+class SlowListener(ClientNode):
+    """A reliable keep-all subscriber that takes :data:`SLOW_S` over each joint state."""
+
+    def __init__(self, domain: int) -> None:
+        super().__init__(domain, "slow_replay_test")
+        self.numbers: list[int] = []
+        self.node.create_subscription(JointState, topics.JOINT_STATES, self._take,
+                                      QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                                                 reliability=ReliabilityPolicy.RELIABLE))
+
+    def _take(self, msg: JointState) -> None:
+        self.numbers.append(int(msg.position[0]))
+        time.sleep(SLOW_S)
+
+
+def test_a_slow_subscriber_gets_every_message_in_order(tmp_path):
+    """A 6 s bag at --rate 100 (a burst) to a subscriber that takes 3 ms a message: a writer that
+    keeps the last 1,000 without waiting for acknowledgements delivered 4,644 and 5,360 of 6,000."""
+    with client_in_domain(tmp_path, SlowListener) as (listener, env):
+        bag = tmp_path / "bag"
+        write_bag(bag, n=SLOW_N, step_ns=1_000_000)
+        proc = subprocess.Popen([SNAKE_HEAD, "replay", str(bag), "--topics", topics.JOINT_STATES, "--rate", "100"],
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            spin_until(listener.executor, lambda: proc.poll() is not None, 600.0)
+            spin_until_quiet(listener, lambda: len(listener.numbers))
+        finally:
+            stop_process(proc)
+        _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert listener.numbers == list(range(SLOW_N))
+
+
+STALLED_SUBSCRIBER = """
+import sys
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+rclpy.init()
+node = rclpy.create_node("stalled_subscriber")
+first = []
+def take(msg):
+    if not first:
+        first.append(msg)
+        print("first", flush=True)
+node.create_subscription(JointState, sys.argv[1], take, QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
+rclpy.spin(node)
+"""
+
+
+def test_what_a_stalled_subscriber_did_not_acknowledge_is_reported_in_one_line(tmp_path):
+    bag = tmp_path / "bag"
+    write_bag(bag, n=1000, step_ns=4_000_000)  # 3 s of bag
+    with isolated_domain(tmp_path / "ros_log") as (_, env):
+        sub = subprocess.Popen([sys.executable, "-c", STALLED_SUBSCRIBER, topics.JOINT_STATES], env=env,
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        proc = subprocess.Popen([SNAKE_HEAD, "replay", str(bag), "--topics", topics.JOINT_STATES, "--ack-timeout", "1"],
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            assert select.select([sub.stdout], [], [], 60.0)[0] and sub.stdout.readline().strip() == "first"
+            os.kill(sub.pid, signal.SIGSTOP)  # alive and matched, acknowledging nothing more
+            _, err = proc.communicate(timeout=120)
+        finally:
+            os.kill(sub.pid, signal.SIGCONT)
+            stop_process(proc)
+            stop_process(sub)
+    last = err.strip().splitlines()[-1]
+    assert proc.returncode == 1 and "Traceback" not in err, err
+    assert last.startswith("snake-head replay: 1000 messages published") and "not acknowledged" in last, last
+    unacknowledged = int(last.split("up to ")[1].split()[0])
+    assert 0 < unacknowledged <= 1000 and last.endswith(f"({topics.JOINT_STATES} {unacknowledged})"), last
 
 
 def test_ctrl_c_stops_at_once(ros, tmp_path):

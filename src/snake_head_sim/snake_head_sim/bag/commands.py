@@ -5,6 +5,11 @@ its own signal handlers and SIGINT / SIGTERM only set a flag, so the loop ends b
 callbacks and :meth:`~.recorder.Recorder.finish` drains every queue and closes the bag while
 the context is still valid. The output directory is checked (empty, writable) before anything
 subscribes.
+
+``replay`` waits for the replayed topics' subscribers to match, plays the bag through
+:func:`~.replay.play` with :class:`~.replay.Acknowledgements` holding back what could overwrite an
+unacknowledged message, waits for the last acknowledgements, and exits 1 with one line when
+some did not come (a matched reliable subscriber missed messages: a script should know).
 """
 
 from __future__ import annotations
@@ -12,10 +17,13 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import math
+import os
 import signal
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 
 from snake_head_planner.cli import CommandError
 from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
@@ -176,15 +184,19 @@ def run_bag_info(args: argparse.Namespace) -> int:
 
 
 # ---- snake-head replay ------------------------------------------------------------------------
-_WAIT_S = 10.0  # s, --wait-for-subscribers: longest wait for every topic to have a subscriber
+_WAIT_S = 10.0  # s, default longest wait for the replayed topics' subscribers to match
+# s a topic without subscribers is waited for: discovery between new processes takes 1-3 s here
+_DISCOVERY_S = 3.0
 _SETTLE_S = 0.5  # s, after the match: the subscribers' side of discovery (seen lagging under load)
-_ACK_S = 2.0  # s, longest wait at the end for subscribers to acknowledge the last messages
+_ACK_S = 60.0  # s, default longest wait for subscribers to acknowledge (a hold, or the last messages)
 
 
 def add_replay_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("replay", help="replay a bag (like ros2 bag play)",
                        description="Republish a bag's recorded bytes with each topic's recorded QoS at the "
-                                   "recorded timing. Ctrl-C stops at once.")
+                                   "recorded timing, and deliver every message to every matched reliable "
+                                   "subscriber: a message that could overwrite one not yet acknowledged waits. "
+                                   "Exit 1 with one line if messages were not acknowledged. Ctrl-C stops at once.")
     p.add_argument("bag", help="bag directory or .mcap file")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
@@ -193,14 +205,21 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--clock", type=float, nargs="?", const=40.0, default=None, metavar="HZ",
                    help="publish /clock from bag time (best effort, default 40 Hz)")
     p.add_argument("--delay", type=float, default=0.0, metavar="S", help="s to wait before playing (like ros2 bag play)")
-    p.add_argument("--wait-for-subscribers", action="store_true",
-                   help=f"wait (up to {_WAIT_S:g} s) until every replayed topic has a subscriber, "
-                        f"then {_SETTLE_S:g} s for their side of discovery")
+    p.add_argument("--wait-for-subscribers", type=float, nargs="?", const=_WAIT_S, default=_WAIT_S, metavar="S",
+                   help=f"before playing, wait up to S s (default {_WAIT_S:g}) until the replayed topics' subscribers "
+                        f"have matched: every one the graph lists, and one per topic (a topic nobody subscribes to "
+                        f"is waited for {_DISCOVERY_S:g} s), then {_SETTLE_S:g} s for their side of discovery; "
+                        "this is the default")
+    p.add_argument("--no-wait-for-subscribers", dest="wait_for_subscribers", action="store_const", const=0.0,
+                   help="start at once (messages published before a subscriber has matched are lost to it)")
+    p.add_argument("--ack-timeout", type=float, default=_ACK_S, metavar="S",
+                   help=f"longest wait for reliable subscribers to acknowledge, for a held-back message and for "
+                        f"the last messages at the end (default {_ACK_S:g}; 0: no waiting)")
     p.set_defaults(func=run_replay)
 
 
 def _check_replay_args(args: argparse.Namespace) -> None:
-    for name in ("rate", "start_offset", "delay"):
+    for name in ("rate", "start_offset", "delay", "wait_for_subscribers", "ack_timeout"):
         value = getattr(args, name)
         if not math.isfinite(value) or value < 0.0 or (name == "rate" and value == 0.0):
             raise CommandError(f"--{name.replace('_', '-')} must be {'> 0' if name == 'rate' else '>= 0'}, got {value}")
@@ -226,7 +245,40 @@ def run_replay(args: argparse.Namespace) -> int:
         raise CommandError(str(exc)) from None
     for note in bag.notes:
         print(f"snake-head replay: {note}", file=sys.stderr)
-    return _replay(args, bag, topics, classes)
+    from .replay import PROFILES_ENV, heartbeat_profile
+
+    with tempfile.TemporaryDirectory(prefix="snake_head_replay_") as tmp:
+        profile = heartbeat_profile(Path(tmp))
+        if profile is not None:  # read when rclpy starts its middleware, in _replay
+            os.environ[PROFILES_ENV] = str(profile)
+        try:
+            return _replay(args, bag, topics, classes)
+        finally:
+            if profile is not None:
+                del os.environ[PROFILES_ENV]
+
+
+def _wait_for_subscribers(node, pubs: dict, timeout_s: float) -> None:
+    """Wait (at most ``timeout_s``) until :func:`~.replay.subscribers_ready`, then the settle time."""
+    from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+    from .replay import subscribers_ready
+
+    def listed(name: str, pub) -> int:
+        return sum(qos_check_compatible(pub.qos_profile, info.qos_profile)[0] != QoSCompatibility.ERROR
+                   for info in node.get_subscriptions_info_by_topic(name))
+
+    start = time.monotonic()
+    while True:
+        elapsed = time.monotonic() - start
+        matched = {name: pub.get_subscription_count() for name, pub in pubs.items()}
+        if elapsed >= timeout_s or subscribers_ready(matched, {n: listed(n, p) for n, p in pubs.items()}, elapsed,
+                                                     _DISCOVERY_S):
+            break
+        time.sleep(0.02)
+    if any(matched.values()):
+        # a volatile reader drops what arrives before its own side has matched this writer
+        time.sleep(_SETTLE_S)
 
 
 def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
@@ -237,7 +289,7 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
     from snake_head_msgs_py import clock_msg, qos
 
     from .reader import iter_messages
-    from .replay import play, replay_qos
+    from .replay import Acknowledgements, ack_window, play, replay_qos
 
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
@@ -248,29 +300,33 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
         pubs[msg.topic].publish(msg.data)
         published[0] += 1
 
+    def acked(pub):
+        return lambda timeout_s: pub.wait_for_all_acked(Duration(nanoseconds=round(timeout_s * 1e9)))
+
     try:
         pubs = {t.name: node.create_publisher(classes[t.name], t.name, replay_qos(t.offered_qos_profiles))
                 for t in topics}
+        acks = Acknowledgements({name: (window, acked(pub)) for name, pub in pubs.items()
+                                 if (window := ack_window(pub.qos_profile)) is not None}, args.ack_timeout)
         clock_pub = node.create_publisher(Clock, "/clock", qos.CLOCK_QOS) if args.clock else None
-        if args.wait_for_subscribers:
-            deadline = time.monotonic() + _WAIT_S
-            while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
-                time.sleep(0.02)
-            # a volatile reader drops what arrives before its own side has matched this writer
-            time.sleep(_SETTLE_S)
+        if args.wait_for_subscribers > 0.0:
+            _wait_for_subscribers(node, pubs, args.wait_for_subscribers)
         time.sleep(args.delay)
         origin = bag.metadata.start_ns + round(args.start_offset * 1e9)
         total = sum(t.message_count for t in topics)
         clock = None if clock_pub is None else (lambda ns: clock_pub.publish(clock_msg(ns)))
         while True:
             n = play(iter_messages(bag, [t.name for t in topics], origin), publish, origin, args.rate, clock,
-                     1.0 / (args.clock or 40.0), total)
+                     1.0 / (args.clock or 40.0), total, acks)
             if not args.loop or n == 0:  # an empty selection would loop without end
                 break
-        # the last messages must reach the subscribers before the publishers go (reliable ones)
-        for pub in pubs.values():
-            pub.wait_for_all_acked(Duration(seconds=_ACK_S))
-        print(f"snake-head replay: {published[0]} messages published", file=sys.stderr)
+        unacknowledged = acks.finish()
+        held = f", held back {acks.held_s:.1f} s for acknowledgements" if acks.held_s >= 0.05 else ""
+        if unacknowledged:
+            each = ", ".join(f"{name} {n}" for name, n in sorted(unacknowledged.items()))
+            raise CommandError(f"{published[0]} messages published{held}; up to {sum(unacknowledged.values())} "
+                               f"not acknowledged by every matched subscriber within {args.ack_timeout:g} s ({each})")
+        print(f"snake-head replay: {published[0]} messages published{held}", file=sys.stderr)
     except KeyboardInterrupt:
         print(f"snake-head replay: stopped after {published[0]} messages", file=sys.stderr)
     except READ_ERRORS as exc:  # a chunk that passed the first look but cannot be read
@@ -280,4 +336,3 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     return 0
-

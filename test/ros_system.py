@@ -26,6 +26,7 @@ from ros_env import spin_until, stop_process
 from snake_head_msgs_py import qos, stability_from_msg, topics
 from snake_head_msgs_py.goal import goal_to_msg
 from snake_head_msgs_py.plan_status import plan_status_from_msg
+from snake_head_msgs_py.stamps import ns_from_time
 
 START_S = 40.0  # s for a node to start and match (imports, discovery; the machine is loaded)
 REPLY_S = 20.0  # s for a plan status
@@ -84,9 +85,30 @@ class Graph:
         return str(self._stamp)
 
     def status_for(self, goal_id: str, timeout: float = REPLY_S):
+        """The planner's first status for the goal (planned, refused or superseded; what the
+        robot did with a planned one follows in later statuses)."""
         found = lambda: [s for s in self.statuses if s.goal_id == goal_id]  # noqa: E731
         assert self.spin_until(lambda: bool(found()), timeout), f"no plan status for goal {goal_id}"
-        return found()[-1]
+        return found()[0]
+
+    def sim_ns(self) -> int:
+        """Sim time of the newest joint state, ns (-1 before the first)."""
+        return ns_from_time(self.joint_states[-1].header.stamp) if self.joint_states else -1
+
+    def spin_until_sim(self, t_ns: int, stall_s: float = START_S) -> None:
+        """Spin until the joint states reach sim time ``t_ns``: a wait on the robot, however
+        slowly the sim runs; fails only when no joint state has advanced for ``stall_s`` wall s."""
+        while self.sim_ns() < t_ns:
+            seen, at = self.sim_ns(), time.monotonic()
+            while self.sim_ns() == seen:
+                assert time.monotonic() - at < stall_s, f"the sim clock stopped at {seen * 1e-9:.3f} s"
+                self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_until_trajectory_end(self, msg: JointTrajectory, after_s: float = 0.0) -> None:
+        """Spin until the sim clock passes ``after_s`` s beyond the end of trajectory ``msg``."""
+        duration = msg.points[-1].time_from_start
+        end_ns = ns_from_time(msg.header.stamp) + duration.sec * 1_000_000_000 + duration.nanosec
+        self.spin_until_sim(end_ns + round(after_s * 1e9))
 
     def plan(self, position, tangent, tries: int = 10):
         """Send a goal until it is not refused for want of a joint state (a node that just

@@ -43,6 +43,9 @@ def _first_point(msg: JointTrajectory) -> tuple[np.ndarray, np.ndarray]:
     return traj.positions[0], traj.velocities[0]
 
 
+_STREAM_CAP_S = 120.0  # s wall: a stream that has moved nothing by then holds its plans back
+
+
 def _max_speed(msgs) -> float:
     return max(float(np.abs(np.array(m.velocity)).max()) for m in msgs)
 
@@ -96,39 +99,37 @@ def test_finding_2_an_impossible_trajectory_is_refused_and_the_sim_holds(system,
 
 
 def test_finding_4_a_100_hz_goal_stream_moves_the_robot_and_logs_little(system, robot):
+    """A 100 Hz goal stream commits motions while it runs (it used to hold every plan back until
+    it stopped): the stream goes on until the robot has moved 0.3 rad on two committed
+    trajectories, however slowly this machine plans and simulates (at most _STREAM_CAP_S)."""
     g = system.graph
     system.start_sim()
     system.start_planner()
-    t_end, rate, n_traj_during = 10.0, 100.0, None
+    rate = 100.0
     a, b = np.array(README_GOAL[0]), np.array(GOAL_B[0])
-    start, ids, first_motion = time.monotonic(), [], None
+    start, ids = time.monotonic(), []
     js0 = g.measured()
+    moved = lambda: float(np.abs(g.measured() - js0).max())  # noqa: E731
     k = 0
-    while (now := time.monotonic() - start) < t_end:
+    while (now := time.monotonic() - start) < _STREAM_CAP_S and not (len(g.trajectories) >= 2 and moved() > 0.3):
         if now >= k / rate:
-            goal = a + (b - a) * min(now / (0.6 * t_end), 1.0)  # dragged to B, then held there
+            goal = a + (b - a) * min(now / 6.0, 1.0)  # dragged to B over 6 s, then held there
             ids.append(g.send_goal(goal, README_GOAL[1]))
             k += 1
-        if first_motion is None and g.trajectories:
-            first_motion = now
         g.executor.spin_once(timeout_sec=0.002)
-    n_traj_during = len(g.trajectories)
-    moved_during = float(np.abs(g.measured() - js0).max())
-    assert k >= 0.8 * rate * t_end
-    # From rest each plan is a joint-space motion (lift the flat upper part, then move in the
-    # air): 1.5-3 s of planning on 2 loaded cores, so the stream's first motion comes one plan
-    # after its start and a few more follow while it runs; what matters is that the stream does
-    # not hold them back (it used to: nothing moved until it stopped).
-    assert first_motion is not None and first_motion < 0.5 * t_end, "nothing became motion during the stream"
-    assert n_traj_during >= 2 and moved_during > 0.3
-    last = g.status_for(ids[-1], 30.0)
+    elapsed = time.monotonic() - start
+    assert len(g.trajectories) >= 2 and moved() > 0.3, (
+        f"after {elapsed:.0f} s of the stream: {len(g.trajectories)} trajectories, moved {moved():.2f} rad")
+    assert k >= 0.8 * rate * elapsed  # the goals kept coming all along
+    last = g.status_for(ids[-1], 60.0)
     assert last.level == "OK" and last.values["outcome"] == "planned", last.message
-    traj = joint_trajectory_from_msg(g.trajectories[-1])
-    g.spin_for(traj.times_s[-1] + 2.0)
+    assert g.spin_until(lambda: any(s.goal_id == ids[-1] and s.values["outcome"] == "accepted" for s in g.statuses),
+                        REPLY_S)
+    g.spin_until_trajectory_end(g.trajectories[-1], 2.0)
     tip = chain_points(robot, g.measured())[-1]
     assert np.linalg.norm(tip - b) < 0.03  # reached the latest goal
     superseded = [line for line in system.planner_log().splitlines() if "superseded" in line]
-    assert len(superseded) <= 2 * t_end + 10, f"{len(superseded)} superseded log lines in {t_end:g} s"
+    assert len(superseded) <= 2 * elapsed + 10, f"{len(superseded)} superseded log lines in {elapsed:.0f} s"
 
 
 def test_finding_5_no_sim_or_a_restarted_planner_never_plans_from_an_assumed_pose(system, robot):
@@ -140,7 +141,7 @@ def test_finding_5_no_sim_or_a_restarted_planner_never_plans_from_an_assumed_pos
     raised = g.plan(*README_GOAL)
     assert raised.level == "OK", raised.message
     assert g.spin_until(lambda: g.trajectories, REPLY_S)
-    g.spin_for(joint_trajectory_from_msg(g.trajectories[-1]).times_s[-1] + 1.0)
+    g.spin_until_trajectory_end(g.trajectories[-1], 1.0)  # in sim time: a loaded machine runs the sim slower
     q_raised = g.measured()
     assert np.abs(q_raised - rest_joint_positions(robot)).max() > 0.3
     system.kill("planner")

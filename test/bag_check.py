@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 SNAKE_HEAD = str(Path(sys.executable).parent / "snake-head")
-DISCOVERY_S = 15.0  # s, wait for the recorder's subscriptions (discovery can take ~3 s)
+DISCOVERY_S = 30.0  # s, wait for the recorder's subscriptions (discovery can take ~3 s; a busy machine more)
 
 
 def plain(value: object) -> object:

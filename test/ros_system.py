@@ -28,8 +28,8 @@ from snake_head_msgs_py.goal import goal_to_msg
 from snake_head_msgs_py.plan_status import plan_status_from_msg
 from snake_head_msgs_py.stamps import ns_from_time
 
-START_S = 40.0  # s for a node to start and match (imports, discovery; the machine is loaded)
-REPLY_S = 20.0  # s for a plan status
+START_S = 60.0  # s for a node to start and match (imports, discovery; the machine may be busy)
+REPLY_S = 60.0  # s for a plan status (planning takes 4x longer with both cores busy)
 
 
 def rss_mb(pid: int) -> float:

@@ -26,7 +26,7 @@ from snake_head_planner.avoidance import TOLERANCE_LENGTH
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.robot import load_robot
 
-DISCOVERY_S = 15.0  # s: discovery can take ~3 s, and the node imports scipy first
+DISCOVERY_S = 30.0  # s: discovery can take ~3 s, and the node imports scipy first (slower on a busy machine)
 RATE = 20.0  # Hz, the obstacle node's rate in these tests
 V = np.array([0.0, 0.0, 0.05])  # m/s, the moving sphere's velocity (straight up)
 LAG_S = 0.5  # s sim, oldest obstacle message the sim may still be using when a distance is sent

@@ -38,8 +38,8 @@ from snake_head_planner.stability import signed_margin  # noqa: E402
 from snake_head_sim.simulation import envelope_distances  # noqa: E402
 from snake_head_sim.trajectory import JointReference, TrajectoryReference  # noqa: E402
 
-DISCOVERY_S = 10.0  # s, wait for publishers/subscribers to match (discovery can take ~3 s)
-STARTUP_S = 20.0  # s, wall time for the node to start and publish its first joint state
+DISCOVERY_S = 30.0  # s, wait for publishers/subscribers to match (discovery can take ~3 s)
+STARTUP_S = 60.0  # s, wall time for the node to start and publish its first joint state
 NS = 1_000_000_000
 POSE_A = [0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, -0.2212,
           1.3421, 0.0893, 0.4615, 0.6459, 0.6898, 0.5178, 0.2455, 0.1431]

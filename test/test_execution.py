@@ -263,3 +263,26 @@ def test_the_goal_status_of_each_answer(motion):
     final = ledger.answer(REFUSED, 300, retry, "too fast")
     level, text, values = goal_status(final, REFUSED, "too fast", False, trajectory_stamp_ns=300, executor_ns=1)
     assert (level, values["outcome"]) == ("ERROR", "refused") and text.startswith("refused (executor_refused)")
+
+
+def test_until_a_far_splice_begins_the_robot_is_on_the_motion_spliced_onto(robot, motion):
+    """A splice planned 3 s ahead: until its origin the robot goes on with the old motion (the
+    message carries it), so a state measured then agrees with the new active trajectory and a
+    next goal splices again; without the old motion the new one looked 0.1+ rad off the robot,
+    and the planner waited for a robot "moving on a motion it did not send" (soak bench)."""
+    from snake_head_planner.robot_state import SPLICE_TOLERANCE, splice_or_measured
+
+    old = tj.ActiveTrajectory(10.0, motion, "a", np.zeros(3), np.zeros(3))
+    switch = 10.0 + 0.6 * motion.duration
+    state = old.state_at_time(switch)
+    new_motion = tj.plan_trajectory(robot, state, [-0.15, 0.2, 0.25], [0.0, 1.0, 0.0]).trajectory
+    new = tj.ActiveTrajectory(switch, new_motion, "b", np.zeros(3), np.zeros(3)).spliced_onto(old)
+    now = switch - 3.0
+    measured = old.state_at_time(now)
+    plain = tj.ActiveTrajectory(switch, new_motion, "b", np.zeros(3), np.zeros(3))
+    assert np.abs(plain.state_at_time(now).q - measured.q).max() > SPLICE_TOLERANCE  # the case that matters
+    assert splice_or_measured(new, measured, now) is new
+    np.testing.assert_array_equal(new.state_at_time(now).q, measured.q)
+    np.testing.assert_array_equal(new.state_at_time(switch + 1.0).q, new_motion.state_at(1.0).q)
+    assert new.before.before is None  # one motion back is kept, not a chain
+    assert new.spliced_onto(new).before.before is None

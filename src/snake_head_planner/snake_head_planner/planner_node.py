@@ -423,12 +423,14 @@ class PlannerNode(Node):
         splice: a trajectory stamped "now" arrives late, and the sim, having passed its first
         points, would have to join it on the move."""
         send_at = self._now() + self._p("replan_lead")
-        origin = send_at if origin is None else origin
+        spliced, origin = origin is not None, send_at if origin is None else origin
         previous = self._active
         out = outgoing(traj, origin, send_at, previous)  # a far splice carries the old motion up to it
         stamp_ns = self._ledger.stamp(round(out.start * 1e9))
         with self._cv:
             self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
+            if spliced:  # until its origin the robot goes on with the motion it is spliced onto
+                self._active = self._active.spliced_onto(previous)
             self._ledger.sent(SentTrajectory(stamp_ns, self._active, previous, kind, retry))
             if plan is None:  # a stop is not judged against the goal it gave up
                 self._judged = self._active

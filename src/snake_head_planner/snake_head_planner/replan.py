@@ -13,7 +13,7 @@ Units: rad, rad/s, rad/s², seconds (clock times on the planner's clock), metres
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -55,21 +55,34 @@ def rest_state(robot: Robot) -> MotionState:
 
 @dataclass(frozen=True)
 class ActiveTrajectory:
-    """A trajectory being executed: ``origin`` is the clock time (s) of its t = 0."""
+    """A trajectory being executed: ``origin`` is the clock time (s) of its t = 0; ``before``
+    the motion it was spliced onto, which the robot follows until ``origin`` (None: it stands
+    on the start until then)."""
 
     origin: float
     trajectory: Trajectory
     goal_id: str
     position: Vec3
     tangent: Vec3
+    before: ActiveTrajectory | None = None
 
     @property
     def end(self) -> float:
         return self.origin + self.trajectory.duration
 
     def state_at_time(self, clock: float) -> MotionState:
-        """The state at clock time ``clock`` (s): the start before ``origin``, the end after."""
+        """The state at clock time ``clock`` (s): the motion spliced onto (or the start) before
+        ``origin``, the end after."""
+        if clock < self.origin and self.before is not None:
+            return self.before.state_at_time(clock)
         return self.trajectory.state_at(min(max(clock - self.origin, 0.0), self.trajectory.duration))
+
+    def spliced_onto(self, previous: ActiveTrajectory | None) -> ActiveTrajectory:
+        """This trajectory continuing ``previous`` until its origin (only one motion back is
+        kept: before ``previous``'s own origin nothing is asked of it any more)."""
+        if previous is None:
+            return self
+        return replace(self, before=replace(previous, before=None))
 
 
 def replan_start(

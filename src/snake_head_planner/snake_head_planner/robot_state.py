@@ -160,5 +160,5 @@ def splice_or_measured(active: ActiveTrajectory | None, measured: MotionState, n
     ``measured`` in every joint; None (plan from the measured state) otherwise."""
     if active is None:
         return None
-    gap = float(np.abs(active.state_at_time(max(now, active.origin)).q - measured.q).max())
+    gap = float(np.abs(active.state_at_time(now).q - measured.q).max())
     return active if gap <= tolerance else None

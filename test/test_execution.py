@@ -286,3 +286,19 @@ def test_until_a_far_splice_begins_the_robot_is_on_the_motion_spliced_onto(robot
     np.testing.assert_array_equal(new.state_at_time(switch + 1.0).q, new_motion.state_at(1.0).q)
     assert new.before.before is None  # one motion back is kept, not a chain
     assert new.spliced_onto(new).before.before is None
+
+
+def test_a_robot_stands_only_after_a_while_without_motion(motion):
+    """One slow sample (a motion through a keyframe) is not a robot that stands: the monitor
+    says how long the followed stream has shown no joint above STANDING_SPEED."""
+    from snake_head_planner.robot_state import RobotStateMonitor, StateSample
+
+    monitor = RobotStateMonitor(0.5, started=0.0)
+    assert monitor.still_for(5.0) == np.inf  # never seen moving
+    fast = np.zeros(16)
+    fast[10] = 3 * STANDING_SPEED
+    for k, qd in enumerate([fast, fast, np.zeros(16), np.zeros(16)]):
+        monitor.update(StateSample(tj.MotionState(np.zeros(16), qd, np.zeros(16)), k * 10, 1.0 + 0.01 * k, k + 1))
+    assert monitor.still_for(1.03) == pytest.approx(0.02)  # moving until the sample at 1.01 s
+    monitor.update(StateSample(tj.MotionState(np.zeros(16), fast, np.zeros(16)), 0, 1.05, 99))  # a stray: not counted
+    assert monitor.still_for(1.31) == pytest.approx(0.3)

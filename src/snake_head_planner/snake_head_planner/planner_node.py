@@ -60,7 +60,7 @@ from .node_main import spin_node
 from .params import NODE_NAME, PARAMETERS, load_defaults
 from .reasons import ReasonCode
 from .robot import load_robot
-from .replan import outgoing, splice_lead
+from .replan import outgoing, splice_lead, stands
 from .robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
@@ -72,6 +72,10 @@ _LOG_THROTTLE_S = 1.0  # s, repeated warnings (superseded goals, bad joint state
 # know to stand (a trajectory of another node runs out; a refused one's predecessor ends)
 _STAND_WAIT_S = 10.0
 _STAND_POLL_S = 0.05  # s (steady) between looks at the joint states while a goal waits for that
+# s (node clock) a robot must show no joint faster than replan.STANDING_SPEED before it stands: a
+# motion passes slowly through its keyframes, and a standing start planned there was refused by
+# the sim at 49-78 rad/s^2
+_STAND_HOLD_S = 0.3
 
 
 class _Goal:
@@ -339,7 +343,8 @@ class PlannerNode(Node):
         measured = clip_measured(self.robot, sample.state)
         active = splice_or_measured(self._active, measured, now - self._clock_rate.steady_to_node(age))
         lead = splice_lead(self._p("replan_lead"), self._planning_s, self._clock_rate.rate)  # covers the planning
-        start, origin = tj.replan_start(active, measured, self.robot, now, lead)
+        still = self._state.still_for(time.monotonic()) >= self._clock_rate.node_to_steady(_STAND_HOLD_S)
+        start, origin = tj.replan_start(active, measured, self.robot, now, lead, standing=still and stands(measured))
         if start is None:
             self._wait_until_standing(goal, measured)
             return None

@@ -86,7 +86,8 @@ class ActiveTrajectory:
 
 
 def replan_start(
-    active: ActiveTrajectory | None, measured: MotionState | None, robot: Robot, now: float, lead: float
+    active: ActiveTrajectory | None, measured: MotionState | None, robot: Robot, now: float, lead: float,
+    standing: bool | None = None,
 ) -> tuple[MotionState | None, float | None]:
     """Where a new trajectory starts: ``(state, clock time of its t = 0 or None)``, or
     ``(None, None)`` when there is no state the robot will surely be in.
@@ -106,7 +107,9 @@ def replan_start(
     planner does not know (it refused the planner's, or another node sent one) has no start
     the planner can name: ``(None, None)``, plan once it stands. A measured speed above
     ``START_SPEED_FACTOR`` x the limit is kept, for the planner to refuse (a flung robot).
-    ``lead`` must cover planning and delivery.
+    ``lead`` must cover planning and delivery. ``standing`` overrides :func:`stands` with what
+    the caller knows of the robot's recent past (a motion passes slowly through its keyframes:
+    one slow sample is not a robot that stands).
     """
     switch = now + lead
     if active is not None and switch < active.end:
@@ -117,7 +120,7 @@ def replan_start(
         return measured, None
     if active is not None:
         return MotionState.at_rest(active.trajectory.positions[-1]), None
-    if not stands(measured):
+    if not (stands(measured) if standing is None else standing):
         return None, None
     return MotionState.at_rest(measured.q), None
 

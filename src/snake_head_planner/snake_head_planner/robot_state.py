@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .replan import ActiveTrajectory
+from .replan import ActiveTrajectory, stands
 from .robot import Robot
 from .timing import MotionState
 from .tolerances import MEASURED_JOINT_TOL
@@ -74,6 +74,7 @@ class RobotStateMonitor:
         self._started = float(started)
         self._last: StateSample | None = None
         self._candidates: list[StateSample] = []  # states of another stream, in a row
+        self._moving_at = -np.inf  # steady s of the newest state with a joint faster than STANDING_SPEED
         self.ignored = 0  # states ignored as strays since the start
         self._clock: float | None = None
         self._lock = threading.Lock()
@@ -94,6 +95,8 @@ class RobotStateMonitor:
             last = self._last
             if last is None or _continues(last, sample):
                 self._last, self._candidates = sample, []
+                if not stands(sample.state):
+                    self._moving_at = sample.received
                 return "", ""
             if self._candidates and _continues(self._candidates[-1], sample):
                 self._candidates.append(sample)
@@ -103,7 +106,13 @@ class RobotStateMonitor:
                 self.ignored += 1
                 return "", f"joint state {_break(last, sample)}: not the followed stream, ignored"
             self._last, self._candidates = sample, []
+            self._moving_at = -np.inf if stands(sample.state) else sample.received
         return f"joint state {_break(last, sample)} for {CONFIRM_SAMPLES} states in a row (a restarted sim)", ""
+
+    def still_for(self, now: float) -> float:
+        """Steady s since a followed joint state last showed a joint faster than
+        :data:`~.replan.STANDING_SPEED` (inf if none ever did)."""
+        return max(now - self._moving_at, 0.0)
 
     def note_clock(self, now: float) -> str:
         """Record the node clock ``now`` (s); "" or why it is a new time base (it went back)."""

@@ -1,18 +1,17 @@
 """Replay's delivery bookkeeping without ROS: holding a message back where a keep-last writer would
 overwrite one a slow reader has not acknowledged, counting what was not acknowledged, the
-start-up wait for subscribers, and the Fast DDS heartbeat profile."""
+writers' windows and the start-up wait for subscribers."""
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from collections import deque
 
 import pytest
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from snake_head_sim.bag.fastdds import DEFAULT_MAX_SAMPLES
 from snake_head_sim.bag.reader import RecordedMessage
-from snake_head_sim.bag.replay import (
-    PROFILES_ENV, Acknowledgements, heartbeat_profile, play, subscribers_ready,
-)
+from snake_head_sim.bag.replay import KEEP_ALL_WINDOW, Acknowledgements, ack_window, play, replay_qos, subscribers_ready
 
 TOPIC = "/joint_states"
 T0 = 1_700_000_000_000_000_000  # ns
@@ -116,14 +115,12 @@ def test_subscribers_ready():
     assert subscribers_ready({}, {}, 0.0, 3.0)
 
 
-def test_heartbeat_profile(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    path = heartbeat_profile(tmp_path, environ={}, period_s=0.05)
-    period = ET.parse(path).getroot().find(".//{*}heartbeatPeriod")
-    assert (period.find("{*}sec").text, period.find("{*}nanosec").text) == ("0", "50000000")
-    assert heartbeat_profile(tmp_path, environ={"RMW_IMPLEMENTATION": "rmw_fastrtps_cpp"}) is not None
-    # the user's own Fast DDS configuration, or another middleware, is left alone
-    assert heartbeat_profile(tmp_path, environ={PROFILES_ENV: "/etc/mine.xml"}) is None
-    assert heartbeat_profile(tmp_path, environ={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}) is None
-    (tmp_path / "DEFAULT_FASTRTPS_PROFILES.xml").write_text("<dds/>")
-    assert heartbeat_profile(tmp_path, environ={}) is None
+def test_ack_windows():
+    stream = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
+    latched = dict(stream, depth=1, durability="transient_local")
+    assert ack_window(replay_qos([latched])) == 1  # the next message would overwrite the last
+    assert ack_window(replay_qos([stream])) == DEFAULT_MAX_SAMPLES  # as far as the writer can hold
+    assert ack_window(replay_qos([dict(stream, reliability="best_effort")])) is None
+    assert ack_window(QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                                 reliability=ReliabilityPolicy.RELIABLE)) == KEEP_ALL_WINDOW
+    assert ack_window(QoSProfile(depth=100_000, reliability=ReliabilityPolicy.RELIABLE)) == DEFAULT_MAX_SAMPLES

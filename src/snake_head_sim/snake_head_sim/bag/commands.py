@@ -17,17 +17,15 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import math
-import os
 import signal
 import sys
-import tempfile
 import threading
 import time
-from pathlib import Path
 
 from snake_head_planner.cli import CommandError
 from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
 
+from .fastdds import profile_in_environment
 from .reader import READ_ERRORS, format_info, open_bag
 from .writer import COMPRESSIONS, BagWriter
 
@@ -245,17 +243,10 @@ def run_replay(args: argparse.Namespace) -> int:
         raise CommandError(str(exc)) from None
     for note in bag.notes:
         print(f"snake-head replay: {note}", file=sys.stderr)
-    from .replay import PROFILES_ENV, heartbeat_profile
+    from .replay import HEARTBEAT_PERIOD_S
 
-    with tempfile.TemporaryDirectory(prefix="snake_head_replay_") as tmp:
-        profile = heartbeat_profile(Path(tmp))
-        if profile is not None:  # read when rclpy starts its middleware, in _replay
-            os.environ[PROFILES_ENV] = str(profile)
-        try:
-            return _replay(args, bag, topics, classes)
-        finally:
-            if profile is not None:
-                del os.environ[PROFILES_ENV]
+    with profile_in_environment(heartbeat_period_s=HEARTBEAT_PERIOD_S):
+        return _replay(args, bag, topics, classes)
 
 
 def _wait_for_subscribers(node, pubs: dict, timeout_s: float) -> None:

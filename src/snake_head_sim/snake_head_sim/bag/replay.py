@@ -14,23 +14,22 @@ Replay therefore counts, per topic, the messages published since its readers las
 everything, asks the middleware (``wait_for_all_acked``) now and then just before a message goes
 out, and holds a message back when publishing it could overwrite one not yet acknowledged. A
 fast reader is never waited for; a slow one sets the pace. Readers acknowledge when the writer
-sends a heartbeat, so :func:`heartbeat_profile` shortens Fast DDS's 3 s heartbeat period.
+sends a heartbeat, so replay's writers heartbeat every :data:`HEARTBEAT_PERIOD_S` (:mod:`.fastdds`).
 """
 
 from __future__ import annotations
 
 import itertools
-import os
 import queue
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
-from pathlib import Path
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from .fastdds import DEFAULT_MAX_SAMPLES
 from .reader import RecordedMessage
 
 PREFETCH_DEPTH = 10_000  # messages read ahead of the one due
@@ -43,28 +42,15 @@ PROGRESS_PERIOD_S = 5.0  # s between progress lines on stderr
 # messages a volatile topic's replay publisher keeps at least: how far its readers may lag before
 # a message is held back; at 1,000 a 1,330 msg/s replay was held back once a run (25 ms)
 VOLATILE_MIN_DEPTH = 5000
-# Fast DDS refuses a keep-all write once 5,000 samples are unacknowledged (after blocking 100 ms),
-# and after one refused write here the reader never got the last 744 of 12,000 messages: a
-# keep-all topic is held back long before that
+# A Fast DDS writer holds at most 5,000 samples (fastdds.DEFAULT_MAX_SAMPLES) and, holding that
+# many unacknowledged, blocks 100 ms and fails the write; after one failed write here the reader
+# never got the last 744 of 12,000 messages. Keep-all topics are held back long before that.
 KEEP_ALL_WINDOW = 1000  # messages
 MAX_PENDING_BYTES = 64 * 1024 * 1024  # bytes a topic may have unacknowledged (large messages)
 DEFAULT_CLOCK_HZ = 40.0  # rosbag2 play --clock's default rate
-# Fast DDS writers announce what they have (heartbeat) every 3 s by default; a reader acknowledges
-# only on a heartbeat, so without a shorter period the last messages of a replay stayed
-# unacknowledged for up to 3 s (measured: 2.6-3.0 s) and a lost sample waited as long for repair
+# s between a writer's heartbeats, which its readers answer with acknowledgements (Fast DDS's
+# default of 3 s left the last messages of a replay unacknowledged for up to 3 s: see .fastdds)
 HEARTBEAT_PERIOD_S = 0.05
-PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
-_PROFILE_XML = """<?xml version="1.0" encoding="UTF-8"?>
-<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <profiles>
-    <data_writer profile_name="snake_head_replay" is_default_profile="true">
-      <times>
-        <heartbeatPeriod><sec>0</sec><nanosec>{nanosec}</nanosec></heartbeatPeriod>
-      </times>
-    </data_writer>
-  </profiles>
-</dds>
-"""
 
 
 def replay_qos(offered: list[Mapping]) -> QoSProfile:
@@ -89,11 +75,14 @@ def replay_qos(offered: list[Mapping]) -> QoSProfile:
 
 def ack_window(profile: QoSProfile) -> int | None:
     """Messages of a topic published with ``profile`` that may wait for acknowledgement before
-    the next publish must be held back: its depth (the next one would overwrite the oldest),
-    :data:`KEEP_ALL_WINDOW` for keep all; None for best effort (nothing is acknowledged)."""
+    the next publish must be held back: its depth (the next one would overwrite the oldest), at
+    most the samples a Fast DDS writer holds, :data:`KEEP_ALL_WINDOW` for keep all; None for
+    best effort (nothing is acknowledged)."""
     if profile.reliability == ReliabilityPolicy.BEST_EFFORT:
         return None
-    return KEEP_ALL_WINDOW if profile.history == HistoryPolicy.KEEP_ALL else max(1, int(profile.depth))
+    if profile.history == HistoryPolicy.KEEP_ALL:
+        return KEEP_ALL_WINDOW
+    return max(1, min(int(profile.depth), DEFAULT_MAX_SAMPLES))
 
 
 def subscribers_ready(matched: Mapping[str, int], listed: Mapping[str, int], elapsed_s: float,
@@ -106,25 +95,6 @@ def subscribers_ready(matched: Mapping[str, int], listed: Mapping[str, int], ela
         if n < listed.get(topic, 0) or (n == 0 and elapsed_s < discovery_s):
             return False
     return True
-
-
-def heartbeat_profile(directory: Path, environ: Mapping[str, str] | None = None,
-                      period_s: float = HEARTBEAT_PERIOD_S) -> Path | None:
-    """Write a Fast DDS profile giving this process's writers a heartbeat every ``period_s``
-    into ``directory``; its path, to be set as :data:`PROFILES_ENV` before ``rclpy.init``. None
-    (and nothing written) when the user configures Fast DDS already (that variable, or a
-    ``DEFAULT_FASTRTPS_PROFILES.xml`` in the working directory, which the variable would
-    replace) or another middleware is selected."""
-    environ = os.environ if environ is None else environ
-    rmw = environ.get("RMW_IMPLEMENTATION", "")
-    if rmw and not rmw.startswith("rmw_fastrtps"):
-        return None
-    if environ.get(PROFILES_ENV) or environ.get("FASTDDS_DEFAULT_PROFILES_FILE") or \
-            Path("DEFAULT_FASTRTPS_PROFILES.xml").exists():
-        return None
-    path = Path(directory) / "replay_fastdds_profile.xml"
-    path.write_text(_PROFILE_XML.format(nanosec=round(period_s * 1e9)), encoding="utf-8")
-    return path
 
 
 @dataclass

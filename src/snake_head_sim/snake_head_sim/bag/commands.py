@@ -31,6 +31,10 @@ from .writer import COMPRESSIONS, BagWriter
 
 NODE_NAME = "recorder_node"
 PROGRESS_PERIOD_S = 10.0  # s between "recorded N messages" lines
+# messages a subscription may queue: the recorder's readers may hold this many samples, so that
+# queue_depth, not Fast DDS's 5,000-sample default limit, decides (the profile is read before the
+# parameters are, and a limit costs nothing until the samples are there)
+MAX_QUEUE_DEPTH = 10_000_000
 PARAMETERS = (
     ParamSpec("output", 'bag directory (created, must be empty); "" = rosbag2_<date>'),
     ParamSpec("topics", "topics to record"),
@@ -38,7 +42,7 @@ PARAMETERS = (
     ParamSpec("compression", "MCAP chunk compression: zstd, lz4 or none"),
     ParamSpec("max_bag_duration", "s of messages per .mcap file, 0 = no split", 0.0, 1e9),
     ParamSpec("max_bag_size", "bytes per .mcap file, 0 = no split", 0, 2**62),
-    ParamSpec("queue_depth", "messages queued per topic before the oldest is dropped", 1, 10_000_000),
+    ParamSpec("queue_depth", "messages queued per topic before the oldest is dropped", 1, MAX_QUEUE_DEPTH),
 )
 
 
@@ -54,8 +58,14 @@ def open_writer(output: str, compression: str, max_bag_duration: float, max_bag_
 
 
 def record_until_stopped(make_node, ros_args: list[str] | None = None, progress: bool = True) -> int:
-    """Init rclpy (no signal handlers), build ``(node, recorder) = make_node()``, spin until SIGINT
-    or SIGTERM, then finish the bag. ValueError from ``make_node`` propagates (nothing recorded)."""
+    """Init rclpy (no signal handlers; readers that may hold :data:`MAX_QUEUE_DEPTH` samples),
+    build ``(node, recorder) = make_node()``, spin until SIGINT or SIGTERM, then finish the bag.
+    ValueError from ``make_node`` propagates (nothing recorded)."""
+    with profile_in_environment(reader_max_samples=MAX_QUEUE_DEPTH):
+        return _record_until_stopped(make_node, ros_args, progress)
+
+
+def _record_until_stopped(make_node, ros_args: list[str] | None, progress: bool) -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions

@@ -5,9 +5,12 @@ topic that appears, otherwise the listed ones as soon as a publisher offers them
 subscribed with ``raw=True`` — the serialized bytes are written as received, never
 deserialized — with the reliability and durability all its publishers offer (as rosbag2 adapts
 its requests) and a deep keep-last queue, so that a burst waits in the queue rather than being
-dropped. A callback takes every message already queued on its subscription, not just one, so
-the executor's per-callback cost does not cap the rate. ``log_time`` is the middleware's
-receive time, ``publish_time`` its source time stamp.
+dropped (the queue is as deep as asked only where the middleware lets readers hold that many
+samples: :func:`~.commands.record_until_stopped` sees to it for Fast DDS, whose default is 5,000).
+A callback takes up to :data:`DRAIN_BATCH` messages already queued on its subscription, not just
+one, so the executor's per-callback cost does not cap the rate, and other topics, timers and a
+stop request still get their turn while a fast topic keeps its queue full. ``log_time`` is the
+middleware's receive time, ``publish_time`` its source time stamp.
 
 Stopping (:meth:`Recorder.finish`): every subscription's queue is drained into the bag before
 the writer closes, so a SIGINT or SIGTERM loses nothing that the recorder's reader received.
@@ -28,6 +31,9 @@ from .writer import BagWriter
 DEFAULT_QUEUE_DEPTH = 10_000  # messages queued per topic before the oldest is dropped
 DISCOVERY_PERIOD_S = 0.1  # s between looks at the graph for new topics
 POLL_PERIOD_S = 0.1  # s between checks for a chunk that waited long enough (BagWriter.poll)
+# messages one callback takes: a drain without bound took 38,551 messages in one 4.1 s callback
+# from a 15,000 msg/s topic (nothing else ran meanwhile; it would never end if the topic outran it)
+DRAIN_BATCH = 1000
 _HIDDEN = ("/rosout", "/parameter_events")
 
 
@@ -99,7 +105,7 @@ class Recorder:
 
         def on_message(data: bytes, info: dict) -> None:
             self._write(index, data, info)
-            self._drain(holder[0], index)
+            self._drain(holder[0], index, DRAIN_BATCH - 1)
 
         sub = self.node.create_subscription(cls, name, on_message, subscription_qos(offered, self._depth), raw=True)
         holder.append(sub)
@@ -111,26 +117,29 @@ class Recorder:
         self.writer.write(index, data, received, int(info.get("source_timestamp") or 0))
         self.received += 1
 
-    def _drain(self, sub, index: int) -> int:
-        """Write every message already queued on ``sub``; how many."""
+    def _drain(self, sub, index: int, limit: int) -> int:
+        """Write the messages queued on ``sub``, at most ``limit``; how many."""
         n = 0
         with sub.handle:
-            while True:
+            while n < limit:
                 taken = sub.handle.take_message(sub.msg_type, True)
                 if taken is None:
-                    return n
+                    break
                 self._write(index, taken[0], taken[1])
                 n += 1
+        return n
 
     @property
     def topics(self) -> list[str]:
         return sorted(self._subs)
 
     def finish(self) -> None:
-        """Drain every queue into the bag, then close the bag (summary, metadata.yaml)."""
+        """Drain every queue into the bag, then close the bag (summary, metadata.yaml). A queue
+        holds at most its depth: what comes after that arrived after the stop, and a publisher
+        that outran the recorder would otherwise keep it from ever closing the bag."""
         for sub, index in self._subs.values():
             try:
-                self._drain(sub, index)
+                self._drain(sub, index, self._depth)
             except Exception as exc:  # noqa: BLE001 - a dead handle must not cost the other topics' data
                 self.node.get_logger().warning(f"could not drain {sub.topic_name}: {exc}")
         self.writer.close()

@@ -115,6 +115,7 @@ def test_finding_4_a_100_hz_goal_stream_moves_the_robot_and_logs_little(system, 
         if now >= k / rate:
             goal = a + (b - a) * min(now / 6.0, 1.0)  # dragged to B over 6 s, then held there
             ids.append(g.send_goal(goal, README_GOAL[1]))
+            last_goal = goal
             k += 1
         g.executor.spin_once(timeout_sec=0.002)
     elapsed = time.monotonic() - start
@@ -125,9 +126,10 @@ def test_finding_4_a_100_hz_goal_stream_moves_the_robot_and_logs_little(system, 
     assert last.level == "OK" and last.values["outcome"] == "planned", last.message
     assert g.spin_until(lambda: any(s.goal_id == ids[-1] and s.values["outcome"] == "accepted" for s in g.statuses),
                         REPLY_S)
-    g.spin_until_trajectory_end(g.trajectories[-1], 2.0)
+    accepted = next(s for s in g.statuses if s.goal_id == ids[-1] and s.values["outcome"] == "accepted")
+    g.spin_until_sim(round((accepted.values["end_s"] + 2.0) * 1e9))  # its end in sim time, as the sim said
     tip = chain_points(robot, g.measured())[-1]
-    assert np.linalg.norm(tip - b) < 0.03  # reached the latest goal
+    assert np.linalg.norm(tip - last_goal) < 0.03  # reached the latest goal
     superseded = [line for line in system.planner_log().splitlines() if "superseded" in line]
     assert len(superseded) <= 2 * elapsed + 10, f"{len(superseded)} superseded log lines in {elapsed:.0f} s"
 

@@ -70,8 +70,10 @@ def test_a_sphere_crossing_the_running_motion_replans_or_stops_it(robot, start_q
             assert old.times_s[-1] > 3.0 * CROSS_S  # the motion outlasts the first crossing well
             assert _set_file(harness, params, moving)
             assert harness.spin_until(lambda: len(harness.trajectories) == 2, 15.0), "no replan and no stop"
-            assert harness.spin_until(lambda: any(s.goal_id == goal_id for s in harness.statuses[before:]))
-            status = [s for s in harness.statuses[before:] if s.goal_id == goal_id][-1]
+            replanned = lambda: [s for s in harness.statuses[before:] if s.goal_id == goal_id  # noqa: E731
+                                 and s.values["outcome"] in ("planned", "stopped", "refused")]
+            assert harness.spin_until(lambda: bool(replanned()))
+            status = replanned()[-1]
             assert status.values["outcome"] in ("planned", "stopped"), status.message
             new = _check_trajectory(robot, harness.trajectories[1])
             assert new.times_s[-1] > 0.0

@@ -74,7 +74,10 @@ def sim_restarts(system: System, n: int) -> dict:
         devs.append(dev)
         ok += int(traj is not None and dev <= 0.01)
         log(f"sim restart {i + 1}/{n}: {status.level} {status.message[:80]}, first point {dev:.4f} rad off")
-        g.spin_for(0.5 if traj is None else traj.times_s[-1] + 0.5)
+        if traj is None:
+            g.spin_for(0.5)
+        else:  # its end in sim time: a slow sim just takes longer
+            g.spin_until_trajectory_end(g.trajectories[-1], 0.5)
     return {"ok": ok, "n": n, "max_first_point_rad": max(devs)}
 
 
@@ -82,7 +85,10 @@ def planner_restarts(system: System, n: int) -> dict:
     g, ok, devs, held = system.graph, 0, [], []
     for i in range(n):
         status, traj = _planned_trajectory(g, GOALS[i % 3], len(g.trajectories))
-        g.spin_for((traj.times_s[-1] if traj is not None else 0.0) + 0.5)
+        if traj is None:
+            g.spin_for(0.5)
+        else:
+            g.spin_until_trajectory_end(g.trajectories[-1], 0.5)
         system.kill("planner")
         before, k0 = g.measured(), g.n_joint_states
         g.spin_for(2.0)
@@ -114,8 +120,7 @@ def goal_stream(system: System, robot, seconds: float, rate: float, rounds: int)
             g.executor.spin_once(timeout_sec=0.002)
         during = len(g.trajectories) - n0
         last = g.status_for(ids[-1], 30.0)
-        traj = joint_trajectory_from_msg(g.trajectories[-1])
-        g.spin_for(traj.times_s[-1] + 1.5)
+        g.spin_until_trajectory_end(g.trajectories[-1], 1.5)
         tip_error = float(np.linalg.norm(chain_points(robot, g.measured())[-1] - b))
         lines = len(system.planner_log().splitlines()) - lines0
         out["rss_mb"].append(rss_mb(system.planner.pid))

@@ -1,4 +1,4 @@
-"""Sustained recording rate of ``snake-head record`` with zero loss (issue 12; not a test).
+"""Sustained recording rate of ``snake-head record`` with zero loss (not a test).
 
 Usage::
 

@@ -35,7 +35,7 @@ from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, topics
 from snake_head_sim.bag import msgdefs
 from snake_head_sim.bag.reader import open_bag
 
-N = 5000  # numbered messages of the loss tests (issue 12: N >= 5,000)
+N = 5000  # numbered messages of the loss tests (the target: at least 5,000)
 ACK_S = 60.0  # s, longest wait for the recorder to acknowledge every message
 CHUNK = 1024 * 1024  # bytes, the writer's chunk size
 SPLIT = 200_000  # bytes, --max-bag-size of the SIGTERM test (the files compress ~20x)

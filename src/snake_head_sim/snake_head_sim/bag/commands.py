@@ -213,13 +213,14 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--clock", type=float, nargs="?", const=40.0, default=None, metavar="HZ",
                    help="publish /clock from bag time (best effort, default 40 Hz)")
     p.add_argument("--delay", type=float, default=0.0, metavar="S", help="s to wait before playing (like ros2 bag play)")
-    p.add_argument("--wait-for-subscribers", type=float, nargs="?", const=_WAIT_S, default=_WAIT_S, metavar="S",
-                   help=f"before playing, wait up to S s (default {_WAIT_S:g}) until the replayed topics' subscribers "
-                        f"have matched: every one the graph lists, and one per topic (a topic nobody subscribes to "
-                        f"is waited for {_DISCOVERY_S:g} s), then {_SETTLE_S:g} s for their side of discovery; "
-                        "this is the default")
-    p.add_argument("--no-wait-for-subscribers", dest="wait_for_subscribers", action="store_const", const=0.0,
-                   help="start at once (messages published before a subscriber has matched are lost to it)")
+    p.add_argument("--wait-for-subscribers", action=argparse.BooleanOptionalAction, default=True,
+                   help=f"before playing, wait (the default; up to --wait-timeout) until the replayed topics' "
+                        f"subscribers have matched: every one the graph lists, and one per topic (a topic nobody "
+                        f"subscribes to is waited for {_DISCOVERY_S:g} s), then {_SETTLE_S:g} s for their side of "
+                        "discovery. --no-wait-for-subscribers starts at once: a subscriber that matches later "
+                        "misses what came before")
+    p.add_argument("--wait-timeout", type=float, default=_WAIT_S, metavar="S",
+                   help=f"longest wait for subscribers before playing (default {_WAIT_S:g})")
     p.add_argument("--ack-timeout", type=float, default=_ACK_S, metavar="S",
                    help=f"longest wait for reliable subscribers to acknowledge, for a held-back message and for "
                         f"the last messages at the end (default {_ACK_S:g}; 0: no waiting)")
@@ -227,7 +228,7 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _check_replay_args(args: argparse.Namespace) -> None:
-    for name in ("rate", "start_offset", "delay", "wait_for_subscribers", "ack_timeout"):
+    for name in ("rate", "start_offset", "delay", "wait_timeout", "ack_timeout"):
         value = getattr(args, name)
         if not math.isfinite(value) or value < 0.0 or (name == "rate" and value == 0.0):
             raise CommandError(f"--{name.replace('_', '-')} must be {'> 0' if name == 'rate' else '>= 0'}, got {value}")
@@ -310,8 +311,8 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
         acks = Acknowledgements({name: (window, acked(pub)) for name, pub in pubs.items()
                                  if (window := ack_window(pub.qos_profile)) is not None}, args.ack_timeout)
         clock_pub = node.create_publisher(Clock, "/clock", qos.CLOCK_QOS) if args.clock else None
-        if args.wait_for_subscribers > 0.0:
-            _wait_for_subscribers(node, pubs, args.wait_for_subscribers)
+        if args.wait_for_subscribers:
+            _wait_for_subscribers(node, pubs, args.wait_timeout)
         time.sleep(args.delay)
         origin = bag.metadata.start_ns + round(args.start_offset * 1e9)
         total = sum(t.message_count for t in topics)

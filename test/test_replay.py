@@ -210,7 +210,7 @@ rclpy.spin(node)
 
 def test_what_a_stalled_subscriber_did_not_acknowledge_is_reported_in_one_line(tmp_path):
     bag = tmp_path / "bag"
-    write_bag(bag, n=1000, step_ns=4_000_000)  # 3 s of bag
+    write_bag(bag, n=2000, step_ns=4_000_000)  # 6 s of bag, time to stop the subscriber after its first
     with isolated_domain(tmp_path / "ros_log") as (_, env):
         sub = subprocess.Popen([sys.executable, "-c", STALLED_SUBSCRIBER, topics.JOINT_STATES], env=env,
                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -226,9 +226,9 @@ def test_what_a_stalled_subscriber_did_not_acknowledge_is_reported_in_one_line(t
             stop_process(sub)
     last = err.strip().splitlines()[-1]
     assert proc.returncode == 1 and "Traceback" not in err, err
-    assert last.startswith("snake-head replay: 1000 messages published") and "not acknowledged" in last, last
+    assert last.startswith("snake-head replay: 2000 messages published") and "not acknowledged" in last, last
     unacknowledged = int(last.split("up to ")[1].split()[0])
-    assert 0 < unacknowledged <= 1000 and last.endswith(f"({topics.JOINT_STATES} {unacknowledged})"), last
+    assert 0 < unacknowledged <= 2000 and last.endswith(f"({topics.JOINT_STATES} {unacknowledged})"), last
 
 
 def test_ctrl_c_stops_at_once(ros, tmp_path):

@@ -72,6 +72,9 @@ _LOG_THROTTLE_S = 1.0  # s, repeated warnings (superseded goals, bad joint state
 # know to stand (a trajectory of another node runs out; a refused one's predecessor ends)
 _STAND_WAIT_S = 10.0
 _STAND_POLL_S = 0.05  # s (steady) between looks at the joint states while a goal waits for that
+# s (steady), a goal waits at most this long for a fresh joint state: with both cores busy the sim
+# paused 0.5-1.5 s between ticks, and goals arriving then were refused although the robot was there
+_STATE_WAIT_S = 2.0
 # s (node clock) a robot must show no joint faster than replan.STANDING_SPEED before it stands: a
 # motion passes slowly through its keyframes, and a standing start planned there was refused by
 # the sim at 49-78 rad/s^2
@@ -333,8 +336,7 @@ class PlannerNode(Node):
         goal_id, position, tangent = goal.goal_id, goal.position, goal.tangent
         sample, why = self._state.fresh(time.monotonic())
         if sample is None:
-            self._status(ERROR, f"refused ({ReasonCode.NO_STATE}): {why}", goal_id,
-                         {"outcome": "refused", "reason_code": ReasonCode.NO_STATE})
+            self._wait_for_robot(goal, why, _STATE_WAIT_S)
             return None
         jump = self._state.note_clock(self._now())
         if jump:
@@ -346,7 +348,10 @@ class PlannerNode(Node):
         still = self._state.still_for(time.monotonic()) >= self._clock_rate.node_to_steady(_STAND_HOLD_S)
         start, origin = tj.replan_start(active, measured, self.robot, now, lead, standing=still and stands(measured))
         if start is None:
-            self._wait_until_standing(goal, measured)
+            joint = int(np.argmax(np.abs(measured.qd)))
+            self._wait_for_robot(goal, f"the robot moves on a motion the planner did not send "
+                                       f"({self.robot.joint_names[joint]} at {abs(measured.qd[joint]):.2f} rad/s)",
+                                 _STAND_WAIT_S)
             return None
         t_plan = time.monotonic()
         result = tj.plan_trajectory(self.robot, start, offset.points(position), offset.vectors(tangent), config,
@@ -374,20 +379,18 @@ class PlannerNode(Node):
                          {**values, "outcome": "refused"})
         return result
 
-    def _wait_until_standing(self, goal: _Goal, measured: tj.MotionState) -> None:
-        """No start the robot will surely be in: it moves on a motion the planner does not know.
-        The goal waits (looked at again every _STAND_POLL_S) until the robot stands, unless a
-        newer goal came; refused ``no_state`` after _STAND_WAIT_S."""
+    def _wait_for_robot(self, goal: _Goal, why: str, limit_s: float) -> None:
+        """No state to plan from yet (``why``: no fresh joint state; the robot moves on a motion
+        the planner does not know). The goal waits, looked at again every _STAND_POLL_S, unless a
+        newer goal came; refused ``no_state`` once it has waited ``limit_s`` (steady s)."""
         steady = time.monotonic()
         goal.waiting_since = steady if goal.waiting_since is None else goal.waiting_since
-        joint = int(np.argmax(np.abs(measured.qd)))
-        moving = (f"the robot moves on a motion the planner did not send ({self.robot.joint_names[joint]} at "
-                  f"{abs(measured.qd[joint]):.2f} rad/s)")
-        if steady - goal.waiting_since > _STAND_WAIT_S:
-            self._status(ERROR, f"refused ({ReasonCode.NO_STATE}): {moving} for {steady - goal.waiting_since:.1f} s",
-                         goal.goal_id, {"outcome": "refused", "reason_code": ReasonCode.NO_STATE})
+        if steady - goal.waiting_since >= limit_s:
+            waited = f" (waited {steady - goal.waiting_since:.1f} s)" if steady > goal.waiting_since else ""
+            self._status(ERROR, f"refused ({ReasonCode.NO_STATE}): {why}{waited}", goal.goal_id,
+                         {"outcome": "refused", "reason_code": ReasonCode.NO_STATE})
             return
-        self.get_logger().info(f"goal {goal.goal_id}: waiting until it stands: {moving}", throttle_duration_sec=2.0)
+        self.get_logger().info(f"goal {goal.goal_id}: waiting for the robot: {why}", throttle_duration_sec=2.0)
         with self._cv:
             if self._pending is None:
                 goal.not_before = steady + _STAND_POLL_S
@@ -395,7 +398,7 @@ class PlannerNode(Node):
                 self._cv.notify()
                 return
             newer = self._pending.goal_id
-        self._status(WARN, f"superseded by goal {newer} while waiting for the robot to stand", goal.goal_id,
+        self._status(WARN, f"superseded by goal {newer} while waiting for the robot", goal.goal_id,
                      {"outcome": "superseded"})
 
     def _recheck(self) -> None:

@@ -380,7 +380,8 @@ def test_replan_start_after_the_end_uses_the_measured_state(robot, result_b):
     q = result_b.trajectory.positions[-1] + 0.01
     settling = tj.MotionState(q, np.full(16, 0.1), np.full(16, 2.0))  # the loop settling after a motion
     state, origin = tj.replan_start(active, settling, robot, result_b.trajectory.duration - 0.1, 0.3)
-    assert origin is None
+    assert origin == active.end  # not before the running motion has got there
+    assert tj.replan_start(active, settling, robot, result_b.trajectory.duration + 0.1, 0.3)[1] is None  # ended
     # at rest on the last point, where the receiver holds (not 0.01 rad off, where it was measured)
     np.testing.assert_array_equal(state.q, result_b.trajectory.positions[-1])
     np.testing.assert_array_equal(state.qd, 0.0)

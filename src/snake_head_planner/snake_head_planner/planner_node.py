@@ -298,7 +298,9 @@ class PlannerNode(Node):
                 if hold > 0.0 and not self._obstacles_changed:  # the committed goal runs min_goal_hold first
                     self._cv.wait(timeout=hold)
                     continue
-                goal, self._pending = self._pending, None
+                goal = None  # a new obstacle set is judged now; a goal still waits out its hold
+                if hold <= 0.0:
+                    goal, self._pending = self._pending, None
                 recheck, self._obstacles_changed = self._obstacles_changed, False
                 judge, self._judge_due = self._judge_due, None
             try:

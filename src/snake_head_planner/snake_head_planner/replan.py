@@ -94,11 +94,12 @@ def replan_start(
 
     While the active trajectory still moves at ``now + lead`` s the new one starts there, on
     it (position, velocity and acceleration continuous), and must begin at that clock time.
-    Otherwise it starts whenever it is sent (None), at rest: where the robot holds. After the
-    planner's own trajectory ended that is its last point, the receiver's hold reference (a
-    JTC holds the last point), so the new motion begins exactly on the reference whenever it
-    arrives: from the measured positions instead, the tracking error between them made a
-    trajectory delivered late under load jump (the sim refused 700 rad/s^2). Without one (a
+    Otherwise it starts at rest where the robot holds. On the planner's own trajectory that is
+    its last point, the receiver's hold reference (a JTC holds the last point), from the clock
+    time it gets there (``active.end``; whenever it is sent once that has passed: None), so the
+    new motion begins exactly on the reference: sent to begin earlier it cut the running
+    motion short (the sim refused 4-11 rad/s), and from the measured positions the tracking
+    error made a trajectory delivered late under load jump (700 rad/s^2). Without one (a
     restarted planner or sim) it is the measured positions at rest (the rest configuration
     when none has arrived) — but only while the measured velocities say it stands
     (:func:`stands`): the measured velocity of a standing robot is the loop settling (0.1 rad/s
@@ -118,8 +119,8 @@ def replan_start(
         return rest_state(robot), None
     if too_fast_joint(robot, measured.qd) is not None:
         return measured, None
-    if active is not None:
-        return MotionState.at_rest(active.trajectory.positions[-1]), None
+    if active is not None:  # it ends before the switch: start on its last point, once it is there
+        return MotionState.at_rest(active.trajectory.positions[-1]), (active.end if active.end > now else None)
     if not (stands(measured) if standing is None else standing):
         return None, None
     return MotionState.at_rest(measured.q), None

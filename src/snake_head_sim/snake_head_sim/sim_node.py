@@ -153,8 +153,13 @@ class SimNode(Node):
         except ValueError as exc:
             self.get_logger().warning(f"ignored obstacle markers: {exc}")
             return
+        changed = len(spheres) != len(self._spheres)
         self._spheres = spheres
-        self.get_logger().info(f"{len(self._spheres)} sphere obstacle(s) in the world")
+        text = f"{len(self._spheres)} sphere obstacle(s) in the world"
+        if changed:  # moving spheres send a set every 0.1 s: a line only when the count changes
+            self.get_logger().info(text)
+        else:
+            self.get_logger().debug(text)
 
     def _tick(self) -> None:
         n = self._pacer.due(time.monotonic())

@@ -444,7 +444,7 @@ _LOG_WALL = re.compile(r"^\[\w+\] \[(\d+\.\d+)\]")
 
 
 def own_motion_waits(planner_log: Path, client: SoakClient, min_goal_hold: float) -> dict:
-    """The planner's "waiting until it stands: the robot moves on a motion the planner did not
+    """The planner's "waiting for the robot: the robot moves on a motion the planner did not
     send" lines (throttled to one in 2 s per goal by the node: a lower bound), how many of them
     came while the sim followed a trajectory this planner sent (between its accepted event and
     its end, by arrival wall time), how many sooner than ``min_goal_hold`` s (wall) after the
@@ -465,7 +465,7 @@ def own_motion_waits(planner_log: Path, client: SoakClient, min_goal_hold: float
         text = planner_log.read_text(errors="replace").splitlines()
     except OSError:
         text = []
-    lines = [ln for ln in text if "waiting until it stands" in ln]
+    lines = [ln for ln in text if "moves on a motion the planner did not send" in ln]
     planned_lines = [ln for ln in text if re.search(r"goal \d+: (planned|replanned|corrected)", ln)]
     walls = [float(m.group(1)) for m in map(_LOG_WALL.match, lines) if m]
     during = [w for w in walls if any(a <= w < b for a, b in spans)]

@@ -30,12 +30,12 @@ from visualization_msgs.msg import MarkerArray
 from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, base_pose_to_msg, clock_msg, joint_state_to_msg
 from snake_head_msgs_py import joint_trajectory_from_msg, parameter_default, parameter_descriptor, point_stamped
 from snake_head_msgs_py import polygon_stamped, qos, robot_markers_to_msg, stability_to_msg
-from snake_head_msgs_py.execution import ABORTED, ACCEPTED, REFUSED, ExecutionEvent, execution_event_to_msg
+from snake_head_msgs_py.execution import ExecutionEvent, execution_event_to_msg
 from snake_head_planner.node_main import spin_node
 from snake_head_planner.robot import load_robot
 
 from .params import NODE_NAME, PARAMETERS, ParamSpec, load_defaults, node_config
-from .simulation import Simulation, StabilitySample, StepPacer
+from .simulation import ABORTED, ACCEPTED, REFUSED, Simulation, StabilitySample, StepPacer
 
 _POLYGON_REFRESH_NS = 1_000_000_000  # ns sim, longest gap between support polygon messages
 # s, wall period of the stepping timer: at real-time factor 1 a tick runs 5 steps (an executor
@@ -130,8 +130,9 @@ class SimNode(Node):
         self._publish_events()
 
     def _publish_events(self) -> None:
-        for event in self._sim.drain_events():
-            self._publish_event(event)
+        for e in self._sim.drain_events():
+            self._publish_event(ExecutionEvent(e.event, e.trajectory_stamp_ns, e.stamp_ns, e.message, e.start_ns,
+                                               e.end_ns, e.late_s))
 
     def _publish_event(self, event: ExecutionEvent) -> None:
         """One execution event on sim_status, and its log line."""

@@ -30,10 +30,10 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from snake_head_msgs_py.execution import ABORTED, ACCEPTED, EXECUTED, REFUSED, ExecutionEvent
 from snake_head_planner import stability
 from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.discretization import rest_joint_positions
@@ -56,6 +56,25 @@ _CULL_MARGIN = 0.25
 _RECULL_MOVE = 0.1  # m, the base moving this far since the last cull culls again
 INTEGRAL_SHARE = 0.3  # of the effort limit: the most torque the integral action may add per joint
 _EVENT_MEMORY = 1000  # trajectory events kept for a reader that drains them late (the node: every tick)
+ACCEPTED, REFUSED, EXECUTED, ABORTED = "accepted", "refused", "executed", "aborted"
+
+
+@dataclass(frozen=True)
+class TrajectoryEvent:
+    """What the simulation did with a trajectory, named by its header stamp (ns); the fields of
+    ``snake_head_msgs_py.execution.ExecutionEvent``, which the node sends.
+
+    ``event``: accepted, refused, executed or aborted; ``stamp_ns``: sim time of the event;
+    ``start_ns``/``end_ns`` (accepted): sim times the reference joins it and reaches its last
+    point; ``late_s`` (accepted): s its first point lay in the past on arrival."""
+
+    event: str
+    trajectory_stamp_ns: int
+    stamp_ns: int
+    message: str = ""
+    start_ns: int = 0
+    end_ns: int = 0
+    late_s: float = 0.0
 
 
 class Simulation:
@@ -99,7 +118,7 @@ class Simulation:
         self._hold = JointReference(q0.copy(), zero, zero)
         self._trajectory: TrajectoryReference | None = None
         self._trajectory_stamp_ns = 0  # header stamp of the trajectory followed
-        self._events: deque[ExecutionEvent] = deque(maxlen=_EVENT_MEMORY)
+        self._events: deque[TrajectoryEvent] = deque(maxlen=_EVENT_MEMORY)
         self._reference = self._hold
         self._feedforward = np.zeros(robot.n_joints)
         self._integral = np.zeros(robot.n_joints)  # N m, the integral action's torque
@@ -166,7 +185,7 @@ class Simulation:
             ValueError: for a trajectory to reject (see :func:`~.trajectory.validate_points`,
                 or one that ends in the past); the active one then continues unchanged.
 
-        Each call leaves a :class:`ExecutionEvent` (accepted or refused, and aborted for the
+        Each call leaves a :class:`TrajectoryEvent` (accepted or refused, and aborted for the
         trajectory it replaces) for :meth:`drain_events`; a trajectory that arrived late (its
         first points past) is joined now (:mod:`.trajectory`).
         """
@@ -179,14 +198,14 @@ class Simulation:
                                    rate_limits=(self.robot.velocity_limit, self.robot.acceleration_limit),
                                    start_state=self._reference)
         except ValueError as exc:
-            self._events.append(ExecutionEvent(REFUSED, stamp_ns, now_ns, f"rejected joint trajectory, holding on: {exc}"))
+            self._events.append(TrajectoryEvent(REFUSED, stamp_ns, now_ns, f"rejected joint trajectory, holding on: {exc}"))
             raise
         index = [self.robot.joint_index(n) for n in names]
         trajectory = TrajectoryReference(
             now, origin, self._reference, index, times, positions, velocities, accelerations, join_time=join
         )
         if self._trajectory is not None:
-            self._events.append(ExecutionEvent(ABORTED, self._trajectory_stamp_ns, now_ns,
+            self._events.append(TrajectoryEvent(ABORTED, self._trajectory_stamp_ns, now_ns,
                                                 f"replaced by the trajectory stamped {stamp_ns / NS_PER_S:.3f} s"))
         self._trajectory, self._trajectory_stamp_ns = trajectory, stamp_ns
         first = origin + float(np.asarray(times, dtype=float)[0])
@@ -197,11 +216,11 @@ class Simulation:
             late = now - first
             text += (f", {late:.3f} s late: joined {trajectory.join[1]:.4f} rad off its own state now "
                      f"over {trajectory.join[0]:.2f} s")
-        self._events.append(ExecutionEvent(ACCEPTED, stamp_ns, now_ns, text, start_ns=round(max(first, now) * NS_PER_S),
+        self._events.append(TrajectoryEvent(ACCEPTED, stamp_ns, now_ns, text, start_ns=round(max(first, now) * NS_PER_S),
                                             end_ns=round(trajectory.end_time * NS_PER_S), late_s=max(late, 0.0)))
         return trajectory
 
-    def drain_events(self) -> list[ExecutionEvent]:
+    def drain_events(self) -> list[TrajectoryEvent]:
         """The trajectory events since the last call, oldest first (at most the last 1,000)."""
         events = list(self._events)
         self._events.clear()
@@ -256,7 +275,7 @@ class Simulation:
             if t >= self._trajectory.end_time:
                 self._hold = self._reference
                 self._trajectory = None
-                self._events.append(ExecutionEvent(EXECUTED, self._trajectory_stamp_ns, self.time_ns,
+                self._events.append(TrajectoryEvent(EXECUTED, self._trajectory_stamp_ns, self.time_ns,
                                                     "reached the last point"))
         js = self.world.joint_states()
         if not self._watchdog(js):
@@ -306,7 +325,7 @@ class Simulation:
         zero = np.zeros(self.robot.n_joints)
         self._hold = self._reference = JointReference(q.copy(), zero, zero.copy())
         if self._trajectory is not None:
-            self._events.append(ExecutionEvent(ABORTED, self._trajectory_stamp_ns, self.time_ns,
+            self._events.append(TrajectoryEvent(ABORTED, self._trajectory_stamp_ns, self.time_ns,
                                                 "the physics watchdog reset the robot"))
         self._trajectory = None
         self._window = None

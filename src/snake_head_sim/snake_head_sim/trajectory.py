@@ -138,7 +138,9 @@ def validate_points(
     for join in candidates if late else [0.0]:
         reference = TrajectoryReference(now, origin, start_state, index, times, positions, velocities, accelerations,
                                         join_time=join)
-        try:
+        try:  # a join is judged where it acts first: the rest is the trajectory's own curve
+            if late:
+                _check_rates(reference, rate_limits, known_names, until=now + join)
             _check_rates(reference, rate_limits, known_names)
         except ValueError as exc:
             if not late:
@@ -157,10 +159,13 @@ def is_late(times: FloatArray, origin: float, now: float) -> bool:
     return bool(t[0] < now - _TIME_TOL and t[-1] > now + _TIME_TOL)
 
 
-def _check_rates(reference: TrajectoryReference, rate_limits: tuple[float, float], names: Sequence[str]) -> None:
+def _check_rates(reference: TrajectoryReference, rate_limits: tuple[float, float], names: Sequence[str],
+                 until: float | None = None) -> None:
     """ValueError where ``reference`` exceeds (velocity, acceleration) limits, sampled
-    ``_RATE_SAMPLES`` times per segment, all at once."""
+    ``_RATE_SAMPLES`` times per segment, all at once (up to clock time ``until`` s if given)."""
     t = reference.dense_times(_RATE_SAMPLES)
+    if until is not None:
+        t = t[t <= until]
     _, qd, qdd = reference.sample_many(t)
     for label, values, limit, unit in (("speed", qd, rate_limits[0], "rad/s"),
                                        ("acceleration", qdd, rate_limits[1], "rad/s^2")):

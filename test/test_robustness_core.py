@@ -211,6 +211,36 @@ def test_the_watchdog_resets_a_flung_or_nan_robot_to_its_last_sane_state(robot, 
         assert sim.watchdog.trips == 2
 
 
+def test_a_reset_into_a_sphere_takes_the_sphere_out_instead_of_tripping_on_every_step(robot, sim_params):
+    """The contact solver pushes links out of a sphere they overlap; a watchdog reset into such
+    an overlap would trip again on the next step, forever. The sphere leaves the world."""
+    with Simulation(robot, sim_params) as sim:
+        sim.step(300)
+        link_15 = sim.link_motion().frames[14, :3, 3].copy()
+        far = np.array([2.0, 2.0, 0.5])
+        spheres = {2: (link_15, 0.03), 7: (far, 0.05)}
+        sim._spheres = dict(spheres)  # placed behind the gate's back: how the robot ends up inside one
+        sim.world.set_spheres(spheres)
+        sim.step(1000)
+        events = sim.watchdog.drain()
+        assert len(events) == 1, [e.reason for e in events[:3]]
+        assert "sphere(s) 2 overlapping the reset robot taken out of the world" in events[0].reason
+        assert 2 not in sim.physical_sphere_ids and 7 in sim._spheres
+        assert np.abs(sim.joint_states().velocities).max() < 0.05
+
+
+def test_resets_that_keep_tripping_fall_back_to_the_rest_pose(robot, sim_params, monkeypatch):
+    with Simulation(robot, sim_params) as sim:
+        sim.step(300)
+        faults = iter(["stuck"] * 5)
+        real = sim.watchdog.joint_fault
+        monkeypatch.setattr(sim.watchdog, "joint_fault", lambda p, v: next(faults, "") or real(p, v))
+        sim.step(400)
+        reasons = [e.reason for e in sim.watchdog.drain()]
+        assert len(reasons) == 5 and ["trips in a row" in r for r in reasons] == [False] * 3 + [True] * 2
+        np.testing.assert_allclose(sim.joint_states().positions, sim._rest, atol=5e-3)
+
+
 def test_far_spheres_are_culled_from_the_physics_near_ones_kept(robot, sim_params):
     params = type(sim_params)(**{**sim_params.__dict__, "max_obstacles": 2000})
     rng = np.random.default_rng(7)

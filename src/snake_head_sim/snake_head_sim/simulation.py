@@ -56,6 +56,7 @@ _CULL_MARGIN = 0.25
 _RECULL_MOVE = 0.1  # m, the base moving this far since the last cull culls again
 INTEGRAL_SHARE = 0.3  # of the effort limit: the most torque the integral action may add per joint
 _EVENT_MEMORY = 1000  # trajectory events kept for a reader that drains them late (the node: every tick)
+_TRIPS_BEFORE_REST = 3  # watchdog trips on consecutive steps before the reset is to the rest pose
 ACCEPTED, REFUSED, EXECUTED, ABORTED = "accepted", "refused", "executed", "aborted"
 
 
@@ -129,6 +130,8 @@ class Simulation:
         self._spheres: dict[int, tuple[FloatArray, float]] = {}
         self._cull_base = np.full(3, np.inf)  # link_1 position at the last cull
         self.watchdog = Watchdog(robot, q0, base)
+        self._rest = q0.copy()
+        self._trips_in_a_row = 0  # watchdog trips with no passed check between them
         self._polygon_points: FloatArray | None = None
         self._polygon = np.zeros((0, 2))
         # The first window ends at step stability_period, later ones every period after it.
@@ -310,18 +313,40 @@ class Simulation:
                 if self._spheres and np.linalg.norm(frame[:3, 3] - self._cull_base) > _RECULL_MOVE:
                     self._cull()
         if not reason:
+            self._trips_in_a_row = 0
             return True
-        self._reset_to_sane()
+        self._trips_in_a_row += 1
+        rest = self._trips_in_a_row > _TRIPS_BEFORE_REST
+        taken_out = self._reset_to_sane(rest)
+        if rest:
+            reason += f"; {self._trips_in_a_row} trips in a row: reset to the rest pose"
+        if taken_out:
+            reason += (f"; sphere(s) {', '.join(map(str, taken_out))} overlapping the reset robot "
+                       "taken out of the world")
         dog.tripped(self.time_ns, reason)
         return False
 
-    def _reset_to_sane(self) -> None:
+    def _reset_to_sane(self, rest: bool = False) -> list[int]:
         """Reset (not hold): a flung or NaN state cannot be held (the PD would push with its
         full effort toward a reference the links are metres or radians away from), so the
-        robot is put back at rest in the last sane state and holds it; the trajectory is
-        dropped and the stability window spanning the jump discarded."""
+        robot is put back at rest in the last sane state (``rest``: in the rest pose at that
+        base, when resets to the sane state keep tripping) and holds it; the trajectory is
+        dropped and the stability window spanning the jump discarded.
+
+        A sphere the reset robot overlaps is taken out of the world and its id returned: the
+        contact solver would push the links out of it at once, trip the watchdog again and
+        reset into the same overlap on every step. The next obstacle message is judged as
+        any other (:meth:`set_obstacles`)."""
         q, base = self.watchdog.sane
+        if rest:
+            q = self._rest.copy()
+            self.watchdog.passed(q, base)
         self.world.reset(q, base)
+        taken_out = self._overlapping_spheres()
+        if taken_out:
+            for k in taken_out:
+                del self._spheres[k]
+            self._cull()
         zero = np.zeros(self.robot.n_joints)
         self._hold = self._reference = JointReference(q.copy(), zero, zero.copy())
         if self._trajectory is not None:
@@ -331,6 +356,17 @@ class Simulation:
         self._window = None
         self._integral = zero.copy()
         self.gains = self._gains(q)
+        return taken_out
+
+    def _overlapping_spheres(self) -> list[int]:
+        """Ids of the spheres that overlap a link envelope of the robot as it is now."""
+        if not self._spheres:
+            return []
+        frames = self.world.link_motion_from(self.world.read_links(velocities=False)).frames
+        ids = list(self._spheres)
+        spheres = np.array([[*self._spheres[k][0], self._spheres[k][1]] for k in ids])
+        ds = self.acceptance.obstacle_clearances(frames, spheres)
+        return [ids[k] for k in np.flatnonzero(ds.min(axis=1) <= 0.0)]
 
     def _gains(self, q: FloatArray) -> control.Gains:
         inertia = control.joint_space_inertia(self.world.mass_matrix(q))

@@ -13,10 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from .config import default_robot_file, read_yaml_file
+from .robot_schema import check_robot_document
 from .types import FloatArray
-
-_N_JOINT_TYPES = ("pitch", "yaw")
-
 
 @dataclass(frozen=True)
 class Robot:
@@ -123,71 +121,45 @@ class Robot:
         return np.maximum(q - self.upper_limits, 0.0) + np.maximum(self.lower_limits - q, 0.0)
 
 
-def _vector(data: dict, key: str, n: int) -> FloatArray:
+def robot_from_dict(doc: object, where: str = "robot file") -> Robot:
+    """Build a :class:`Robot` from the parsed YAML document, validated as a whole first
+    (:func:`~.robot_schema.check_robot_document`); one-line ValueError ``"<where>: <key> = <value>:
+    <rule>"`` for a bad one, so a bad file never reaches the planner or pybullet."""
     try:
-        value = np.asarray(data[key], dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"robot file: {key!r} must be {n} finite numbers, got {data[key]!r}") from None
-    if value.shape != (n,) or not np.all(np.isfinite(value)):
-        raise ValueError(f"robot file: {key!r} must be {n} finite numbers, got {data[key]!r}")
-    return value
-
-
-def robot_from_dict(doc: dict) -> Robot:
-    """Build a :class:`Robot` from the parsed YAML document; ValueError names a bad key."""
-    try:
-        r, base, ground = doc["robot"], doc["base"], doc["ground"]
-        lengths = np.asarray(_vector(r, "link_lengths", len(r["link_lengths"])), dtype=float)
-        if lengths.ndim != 1 or lengths.size < 3 or np.any(~np.isfinite(lengths)) or np.any(lengths <= 0):
-            raise ValueError(f"robot file: link_lengths must be positive numbers, got {r['link_lengths']!r}")
-        n_links = lengths.size
-        n_joints = n_links - 1
-        if r.get("mass_model", "linear_density") != "linear_density":
-            raise ValueError(f"robot file: unknown mass_model {r['mass_model']!r}")
-        density = float(r["module_mass"]) / float(r["module_length"])  # kg/m
-        masses = density * lengths
-        pattern = tuple(r["joint_types"])
-        if not pattern or any(t not in _N_JOINT_TYPES for t in pattern):
-            raise ValueError(f"robot file: joint_types must be a list of {_N_JOINT_TYPES}, got {pattern!r}")
-        types = tuple(pattern[i % len(pattern)] for i in range(n_joints))
-        axes = np.array([r["axes"][t] for t in types], dtype=float)
-        axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-        limit = math.radians(float(r["joint_limit_deg"]))
-        turn = {"left": 1.0, "right": -1.0}.get(str(base["turn"]))
-        if turn is None:
-            raise ValueError(f"robot file: base.turn must be 'left' or 'right', got {base['turn']!r}")
-        rest = doc.get("rest_joint_positions")
-        n_base = int(r["base_links"])
-        if not 1 <= n_base < n_links - 1:
-            raise ValueError(f"robot file: base_links must be in 1..{n_links - 2}, got {n_base}")
-        section = tuple(float(v) for v in r["module_section"])
-        if len(section) != 2 or min(section) <= 0:
-            raise ValueError(f"robot file: module_section must be two positive numbers, got {section!r}")
-        robot = Robot(
-            name=str(r.get("name", "snake_head")),
-            link_lengths=lengths,
-            link_masses=masses,
-            section=section,  # type: ignore[arg-type]
-            n_base_links=n_base,
-            joint_types=types,
-            joint_axes=axes,
-            lower_limits=np.full(n_joints, -limit),
-            upper_limits=np.full(n_joints, limit),
-            effort_limit=float(r["joint_effort_limit"]),
-            velocity_limit=float(r["joint_velocity_limit"]),
-            acceleration_limit=float(r.get("joint_acceleration_limit", 30.0)),
-            envelope_radius=float(r["link_envelope_radius"]),
-            tail_position=_vector(base, "tail_position", 3),
-            tail_heading=math.radians(float(base["tail_link_heading_deg"])),
-            turn_sign=turn,
-            base_central_angle=float(base["central_angle"]),
-            ground_z=float(ground["surface_z"]),
-            rest_positions=None if rest is None else _vector(doc, "rest_joint_positions", n_joints),
-        )
-    except KeyError as exc:
-        raise ValueError(f"robot file: missing key {exc.args[0]!r}") from None
-    except (TypeError, AttributeError) as exc:
-        raise ValueError(f"robot file: malformed entry ({exc})") from None
+        v = check_robot_document(doc)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    r, base = v["robot"], v["base"]
+    lengths = np.array(r["link_lengths"], dtype=float)
+    n_joints = lengths.size - 1
+    density = r["module_mass"] / r["module_length"]  # kg/m, mass_model linear_density
+    pattern = r["joint_types"]
+    types = tuple(pattern[i % len(pattern)] for i in range(n_joints))
+    axes = np.array([r["axes"][t] for t in types], dtype=float)
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    limit = math.radians(r["joint_limit_deg"])
+    rest = v["rest_joint_positions"]
+    robot = Robot(
+        name=r["name"],
+        link_lengths=lengths,
+        link_masses=density * lengths,
+        section=tuple(r["module_section"]),  # type: ignore[arg-type]
+        n_base_links=r["base_links"],
+        joint_types=types,
+        joint_axes=axes,
+        lower_limits=np.full(n_joints, -limit),
+        upper_limits=np.full(n_joints, limit),
+        effort_limit=r["joint_effort_limit"],
+        velocity_limit=r["joint_velocity_limit"],
+        acceleration_limit=r["joint_acceleration_limit"],
+        envelope_radius=r["link_envelope_radius"],
+        tail_position=np.array(base["tail_position"], dtype=float),
+        tail_heading=math.radians(base["tail_link_heading_deg"]),
+        turn_sign=1.0 if base["turn"] == "left" else -1.0,
+        base_central_angle=base["central_angle"],
+        ground_z=v["ground"]["surface_z"],
+        rest_positions=None if rest is None else np.array(rest, dtype=float),
+    )
     for arr in (robot.link_lengths, robot.link_masses, robot.joint_axes, robot.lower_limits,
                 robot.upper_limits, robot.tail_position):
         arr.setflags(write=False)
@@ -195,9 +167,7 @@ def robot_from_dict(doc: dict) -> Robot:
 
 
 def load_robot(path: str | Path | None = None) -> Robot:
-    """Read ``config/robot.yaml`` (or ``path``); ValueError for a malformed file."""
+    """Read ``config/robot.yaml`` (or ``path``); one-line ValueError naming the file and the bad
+    key for a file that cannot be read or breaks the schema (:mod:`.robot_schema`)."""
     path = Path(path) if path is not None else default_robot_file()
-    doc = read_yaml_file(path, "robot file")
-    if not isinstance(doc, dict):
-        raise ValueError(f"robot file {path}: expected a mapping at the top level")
-    return robot_from_dict(doc)
+    return robot_from_dict(read_yaml_file(path, "robot file"), f"robot file {path}")

@@ -180,8 +180,11 @@ def run_demo(args: argparse.Namespace) -> int:
 
     from .demo_run import DemoRun
 
-    robot = load_robot()
-    args.config = config_dir()
+    try:
+        robot = load_robot()
+        args.config = config_dir()
+    except (OSError, ValueError) as exc:  # the same one line every node would refuse it with
+        raise CommandError(str(exc)) from None
     args.scenario = args.scenario or args.config / "scenarios" / "paper_obstacles.yaml"
     scenario, waypoints = _check_inputs(args, robot)
     args.scenario = args.scenario.resolve()

@@ -24,7 +24,8 @@ from snake_head_planner import batch_backbone as bb
 from snake_head_planner import threshold_study as ts
 from snake_head_planner import workspace as ws
 from snake_head_planner import workspace_study
-from snake_head_planner.backbone import PlanningError, build_backbone
+from snake_head_planner.backbone import build_backbone
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.columnar import read_columns
 from snake_head_planner.config import default_robot_file
 from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
@@ -73,7 +74,7 @@ def naive_workspace(robot, n0: int, n1: int, count: int) -> float:
     for goal, tangent in zip(goals, tangents):
         try:
             disc = discretize_curvature_torsion(robot, build_backbone(robot, goal, tangent))
-        except PlanningError:
+        except Refusal:
             continue
         check_configuration(robot, disc.q)
     return (time.perf_counter() - start) / count

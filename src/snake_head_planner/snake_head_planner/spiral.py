@@ -193,6 +193,36 @@ def head_trajectory(robot: Robot, p: SpiralParams, n_states: int = N_STATES) -> 
     return {"heads": heads, "on_curve": on_curve, "enm": errors, "table": table}
 
 
+PAPER_HULL_VOLUME = 0.00023985  # m³, Sec. 3.1.3: the hull of Fig. 16b
+
+
+def prefix_path_length_for_volume(points: FloatArray, volume: float) -> float | None:
+    """Length (m) of the shortest prefix of the path ``points`` (N, 3) whose convex hull holds
+    ``volume`` (m³), interpolated linearly between states; None if the whole path's is smaller.
+    The hull of a prefix grows with it, so this is where the path would have to stop."""
+    from .workspace import hull_volume
+
+    length = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))))
+    volumes = np.array([hull_volume(points[: k + 1]) for k in range(points.shape[0])])
+    if volumes[-1] < volume:
+        return None
+    return float(np.interp(volume, np.maximum.accumulate(volumes), length))
+
+
+def spiral_hulls(robot: Robot, p: SpiralParams | None = None, n_states: int = N_STATES) -> dict:
+    """The spiral head path's hulls (m³): of the discretized chain's head tips and of the head
+    on the curve itself, the on-curve path's length (m) and the length of its prefix whose hull
+    is the paper's 0.00023985 m³ (printed parameters by default)."""
+    from .workspace import hull_volume
+
+    traj = head_trajectory(robot, SpiralParams() if p is None else p, n_states)
+    on_curve = traj["on_curve"]
+    return {"hull_volume": hull_volume(traj["heads"]), "hull_volume_on_curve": hull_volume(on_curve),
+            "head_path_length_on_curve": float(np.linalg.norm(np.diff(on_curve, axis=0), axis=1).sum()),
+            "path_length_for_paper_volume": prefix_path_length_for_volume(on_curve, PAPER_HULL_VOLUME),
+            "paper_hull_volume": PAPER_HULL_VOLUME}
+
+
 def run_spiral_study(robot_text: str, out, *, overwrite: bool = False, plots: bool = True,
                      n_states: int = N_STATES) -> dict:
     """The spiral baseline for every reading: hull volumes of the head trajectory (discretized
@@ -220,13 +250,15 @@ def run_spiral_study(robot_text: str, out, *, overwrite: bool = False, plots: bo
             "kinks_deg": kinks(p), "hull_volume": hull_volume(traj["heads"]),
             "hull_volume_on_curve": hull_volume(traj["on_curve"]),
             "head_path_length": float(np.linalg.norm(np.diff(traj["heads"], axis=0), axis=1).sum()),
+            "head_path_length_on_curve": float(np.linalg.norm(np.diff(traj["on_curve"], axis=0), axis=1).sum()),
+            "path_length_for_paper_volume": prefix_path_length_for_volume(traj["on_curve"], PAPER_HULL_VOLUME),
             "head_rise": float(traj["heads"][:, 2].max() - traj["heads"][:, 2].min()),
             "enm_median": float(np.median(traj["enm"])), "enm_max": float(traj["enm"].max()),
         }
         arrays[f"{name}_heads"], arrays[f"{name}_on_curve"] = traj["heads"], traj["on_curve"]
     np.savez(out / "spiral_heads.npz", **arrays)
     summary = {"method": "spiral", "states": n_states, "readings": readings,
-               "hull_volume": readings["printed"]["hull_volume"], "paper_hull_volume": 0.00023985}
+               "hull_volume": readings["printed"]["hull_volume"], "paper_hull_volume": PAPER_HULL_VOLUME}
     if plots:
         from .study_plots import plot_hull
 

@@ -17,10 +17,12 @@ from .cli import CommandError
 from .config import default_robot_file, read_text_file
 from .robot import robot_from_dict
 from .studies_runner import LOCAL, StudyError
+from .study_readings import READINGS
 
 MAX_WORKERS = 256
 MAX_THRESHOLDS = 1000
 MAX_STUDY_CURVES = 50_000_000
+MODIFIED_SAMPLE = 1000  # curves of the workspace's modified-heads sample: ~40 s of CPU in the default reading
 
 
 def _common(p: argparse.ArgumentParser, out: str) -> None:
@@ -35,6 +37,9 @@ def _common(p: argparse.ArgumentParser, out: str) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--robot", type=Path, default=None, help="robot description (default config/robot.yaml)")
     p.add_argument("--json", action="store_true", help="print the SPEC §5 JSON object")
+    p.add_argument("--reading", choices=READINGS, default="default",
+                   help="the modified method's reading of Sec. 2.3.2: default = the planner's (head pulls, a "
+                        "global refit), paper = Eq. (24) alone (default %(default)s)")
 
 
 def add_workspace_parser(sub: argparse._SubParsersAction) -> None:
@@ -52,6 +57,9 @@ def add_workspace_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--conditions", choices=("paper", "full"), default="paper",
                    help="paper: the paper's three conditions; full: plus joint limits and the planner's support "
                         "polygon and ground check (both are computed and stored either way)")
+    p.add_argument("--modified-sample", type=int, default=MODIFIED_SAMPLE, metavar="M",
+                   help="solved curves (seeded draw) also discretized by the modified method of --reading, "
+                        "for the sensitivity table's modified heads; 0 = none (default %(default)s)")
     _common(p, "studies/workspace, studies/spiral for --method spiral")
     p.set_defaults(func=run_workspace_command)
 
@@ -111,12 +119,15 @@ def run_workspace_command(args: argparse.Namespace) -> int:
     _positive("--n1", args.n1, MAX_STUDY_CURVES)
     if args.n0 * args.n1 > MAX_STUDY_CURVES:
         raise CommandError(f"--n0 x --n1 = {args.n0 * args.n1:,} curves is more than {MAX_STUDY_CURVES:,}")
+    if not 0 <= args.modified_sample <= MAX_STUDY_CURVES:
+        raise CommandError(f"--modified-sample must be 0..{MAX_STUDY_CURVES:,}, got {args.modified_sample}")
     from .workspace_study import run_workspace
 
     try:
         s = run_workspace(text, args.out, n0=args.n0, n1=args.n1, conditions=args.conditions, workers=workers,
                           scheduler=args.scheduler, overwrite=args.overwrite, progress=not args.no_progress,
-                          plots=not args.no_plots, centre=None if args.centre is None else tuple(args.centre))
+                          plots=not args.no_plots, centre=None if args.centre is None else tuple(args.centre),
+                          reading=args.reading, modified_sample=args.modified_sample, spiral=True)
     except (StudyError, OSError) as exc:
         raise CommandError(str(exc)) from None
     _print(args, s, [
@@ -125,9 +136,30 @@ def run_workspace_command(args: argparse.Namespace) -> int:
         f"valid under each condition set: {s['n_valid_by_conditions']}",
         f"hull of the valid head points: {s['hull_volume']:.4f} m³ (paper 0.1991)  of their goals: "
         f"{s['hull_volume_goals']:.4f} m³",
+        *_sensitivity_lines(s),
         f"time: {s['seconds']:.1f} s ({s['chunks_resumed']} of {s['chunks']} chunks resumed)  results: {s['result_file']}",
     ])
     return 0
+
+
+def _sensitivity_lines(s: dict) -> list[str]:
+    lines = ["hull of the valid heads under other conditions (paper 0.1991 m³):"]
+    lines += [f"  {r['conditions']}: {r['n_valid']:,} valid = {100 * r['valid_fraction']:.1f} %, "
+              f"hull {r['hull_volume']:.4f} m³" for r in s["sensitivity"]]
+    m = s.get("modified_heads")
+    if m:
+        lines.append(f"  sample of {m['sample']:,} solved curves, E_t = {m['energy_threshold']} 1/m, {m['reading']} "
+                     f"reading: curvature-torsion {m['n_valid_curvature_torsion']:,} valid, hull "
+                     f"{m['hull_volume_curvature_torsion']:.4f} m³; modified {m['n_valid_modified']:,} valid, hull "
+                     f"{m['hull_volume_modified']:.4f} m³ (head to goal median {1e3 * m['head_error_median']:.1f} mm)")
+    sp = s.get("spiral")
+    if sp:
+        need = sp["path_length_for_paper_volume"]
+        lines.append(f"spiral (Eqs. 43-46, printed parameters): hull {sp['hull_volume']:.3g} m³ discretized, "
+                     f"{sp['hull_volume_on_curve']:.3g} m³ on the curve (paper {sp['paper_hull_volume']}, which needs "
+                     f"a head path of {'-' if need is None else f'{need:.3f}'} m of the "
+                     f"{sp['head_path_length_on_curve']:.3f} m)")
+    return lines
 
 
 def _run_spiral(args: argparse.Namespace, text: str) -> int:
@@ -153,21 +185,28 @@ def run_threshold_command(args: argparse.Namespace) -> int:
     args.out = Path("studies/threshold") if args.out is None else args.out
     try:
         s = run_threshold_study(text, args.workspace, args.out, n_curves=args.curves, n_thresholds=args.thresholds,
-                                seed=args.seed, conditions=args.conditions, workers=workers,
+                                seed=args.seed, conditions=args.conditions, reading=args.reading, workers=workers,
                                 scheduler=args.scheduler, overwrite=args.overwrite,
                                 progress=not args.no_progress, plots=not args.no_plots)
     except (StudyError, OSError) as exc:
         raise CommandError(str(exc)) from None
-    claims = s["claims"]
-    lines = [f"samples: {s['n_samples']:,} ({s['n_fits']:,} modified fits)  E_t in "
+    lines = [f"samples: {s['n_samples']:,} ({s['n_fits']:,} modified fits, {s['reading']} reading)  E_t in "
              f"[{s['threshold_range'][0]:.5g}, {s['threshold_range'][1]:.6g}] 1/m  time {s['seconds']:.1f} s",
-             "log10 E_t   min       median    max"]
+             "log10 E_t   min       median    max       (E_nm with s(t_m) where links were optimised)"]
     lines += [f"{c['log10_threshold']:8.3f}  {c['enm_min']:.6f}  {c['enm_median']:.6f}  {c['enm_max']:.6f}"
               for c in s["per_threshold"]]
-    sv, mp = claims["small_variation"], claims["max_plateau"]
-    lines.append(f"small variation for log10 E_t <= 1.03: median spread {sv['relative_spread']}, holds={sv['holds']}")
-    lines.append(f"max E_nm constant from log10 E_t = {mp['plateau_from_log10']:.3f} at {mp['plateau_value']:.4f} "
-                 f"(paper: from 3.21 at 0.3649), holds above 3.21: {mp['holds']}")
+    for name, r in s["readings"].items():
+        for label, claims in (("s(t_m)", r["claims"]), ("Eq. 17", r["claims_eq17"])):
+            sv, mp = claims["small_variation"], claims["max_plateau"]
+            lines.append(f"{name} reading, E_nm {label}: median spread for log10 E_t <= 1.03 "
+                         f"{sv['relative_spread']:.4f} "
+                         f"(holds={sv['holds']}); max constant from log10 E_t = {mp['plateau_from_log10']:.3f} at "
+                         f"{mp['plateau_value']:.4f} (paper: from 3.21 at 0.3649)")
+        lines.append(f"{name} reading: head tip to goal at the lowest E_t, median "
+                     f"{1e3 * r['head_error_median']:.1f} mm, "
+                     f"p90 {1e3 * r['head_error_p90']:.1f} mm")
+    lines.append(f"Eq. (17) is at most {s['enm_bound_eq17']:.4f} for this robot (largest here {s['enm_eq17_max']:.4f}; "
+                 f"paper's plateau 0.3649)")
     _print(args, s, lines)
     return 0
 

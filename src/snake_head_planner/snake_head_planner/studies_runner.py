@@ -185,6 +185,18 @@ def _load(path: Path) -> dict | None:
         return None  # a truncated file from a killed run: computed again
 
 
+def load_chunks(chunks: list[Chunk], chunk_dir: Path) -> list[dict] | None:
+    """Results of ``chunks`` read back from ``chunk_dir``, in order, or None when any of them is
+    missing or unreadable (nothing is computed)."""
+    results = []
+    for chunk in chunks:
+        loaded = _load(Path(chunk_dir) / f"{chunk.key}.npz")
+        if loaded is None:
+            return None
+        results.append(loaded)
+    return results
+
+
 def _progress(total: int, desc: str, enabled: bool):
     from tqdm import tqdm  # lazy: only long runs need it
 

@@ -8,6 +8,8 @@ import numpy as np
 
 from .types import FloatArray
 
+PAPER_PLATEAU = 0.3649  # Sec. 3.2: the max E_nm of Fig. 17 for log10 E_t >= 3.21
+
 
 def _pyplot():
     import matplotlib
@@ -57,8 +59,11 @@ def plot_hull(points: FloatArray, path: Path, title: str, curve: FloatArray | No
     plt.close(fig)
 
 
-def plot_threshold_study(log10_t: FloatArray, enm: FloatArray, path: Path, title: str) -> None:
-    """Fig. 17: E_nm per log10 E_t (K,) over the curves, enm (curves, K): min, quartiles, max."""
+def plot_threshold_study(log10_t: FloatArray, enm: FloatArray, path: Path, title: str,
+                         enm_eq17: FloatArray | None = None, bound: float | None = None) -> None:
+    """Fig. 17: E_nm per log10 E_t (K,) over the curves, enm (curves, K): min, quartiles, max;
+    ``enm_eq17`` (curves, K) adds the max of Eq. (17) itself, ``bound`` its upper bound, and the
+    paper's plateau 0.3649 is drawn for reference."""
     plt = _pyplot()
     q = np.quantile(enm, [0.0, 0.25, 0.5, 0.75, 1.0], axis=0)
     fig, ax = plt.subplots(figsize=(8, 5))
@@ -66,11 +71,41 @@ def plot_threshold_study(log10_t: FloatArray, enm: FloatArray, path: Path, title
     ax.plot(log10_t, q[2], "o-", color="tab:blue", label="median")
     ax.plot(log10_t, q[0], "v--", color="tab:green", label="min")
     ax.plot(log10_t, q[4], "^--", color="tab:red", label="max")
+    if enm_eq17 is not None:
+        ax.plot(log10_t, enm_eq17.max(axis=0), ":", color="tab:purple", label="max, Eq. (17) (L normalised)")
+    if bound is not None:
+        ax.axhline(bound, color="k", lw=1, label=f"bound of Eq. (17): {bound:.4f}")
+    ax.axhline(PAPER_PLATEAU, color="tab:orange", lw=1, ls="-.", label=f"paper's plateau {PAPER_PLATEAU}")
     ax.set_xlabel("log10 E_t (E_t in 1/m)")
     ax.set_ylabel("discretization error E_nm (modified method)")
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_readings(log10_t: FloatArray, readings: dict, path: Path, title: str, bound: float | None = None) -> None:
+    """Fig. 17 of several readings side by side: ``readings`` maps a name to (E_nm headline,
+    E_nm of Eq. 17), each (curves, K); median and max of both per log10 E_t (K,)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(11, 5))
+    colours = ("tab:blue", "tab:red", "tab:green", "tab:purple")
+    for colour, (name, (headline, eq17)) in zip(colours, readings.items()):
+        ax.plot(log10_t, np.median(headline, axis=0), "o-", color=colour, label=f"{name}: median, s(t_m)")
+        ax.plot(log10_t, headline.max(axis=0), "^--", color=colour, label=f"{name}: max, s(t_m)")
+        ax.plot(log10_t, np.median(eq17, axis=0), "s:", color=colour, alpha=0.6, label=f"{name}: median, Eq. (17)")
+        ax.plot(log10_t, eq17.max(axis=0), "v:", color=colour, alpha=0.6, label=f"{name}: max, Eq. (17)")
+    if bound is not None:
+        ax.axhline(bound, color="k", lw=1, label=f"bound of Eq. (17): {bound:.4f}")
+    ax.axhline(PAPER_PLATEAU, color="tab:orange", lw=1, ls="-.", label=f"paper's plateau {PAPER_PLATEAU}")
+    ax.set_xlabel("log10 E_t (E_t in 1/m)")
+    ax.set_ylabel("discretization error E_nm")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
     ax.set_title(title)
     fig.savefig(path, dpi=110)
     plt.close(fig)

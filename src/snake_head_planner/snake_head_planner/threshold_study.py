@@ -12,6 +12,11 @@ Deduplication: the threshold enters the modified method only through the first l
 local energy exceeds it, n_k (clamped to the first upper link), so a curve has at most
 ``n_upper + 1`` distinct results over any number of thresholds — one fit per distinct n_k,
 none for "no link over E_t". This is exact, not an approximation.
+
+Readings (:mod:`.study_readings`): ``default`` fits with the planner's modified method,
+``paper`` with Eq. (24) alone. Both draw the same curves at the same thresholds; a run fits one
+reading, its chunks sit beside the other reading's in the same ``--out`` folder, and the
+summary reports every reading whose chunks are all there.
 """
 
 from __future__ import annotations
@@ -20,10 +25,11 @@ import dataclasses
 
 import numpy as np
 
-from .backbone import build_backbone
+from .backbone import base_arc, build_backbone
 from .discretization import discretize_curvature_torsion, sample_backbone
 from .modified import ModifiedOptions, discretize_modified, first_link_over_threshold
 from .robot import Robot
+from .study_readings import READINGS, enm_bound_eq17, modified_options
 from .types import FloatArray
 
 N_CURVES_PAPER = 32_580
@@ -58,10 +64,12 @@ def gate_key(robot: Robot, local_energy: FloatArray, threshold: float) -> int:
 
 
 def curve_errors(robot: Robot, goal: FloatArray, tangent: FloatArray, thresholds: FloatArray,
-                 options: ModifiedOptions | None = None) -> tuple[FloatArray, FloatArray, FloatArray, int]:
+                 options: ModifiedOptions | None = None) -> tuple[FloatArray, FloatArray, FloatArray, int, FloatArray]:
     """E_nm of one curve at each threshold (K,) 1/m, one modified fit per distinct n_k.
 
-    Returns (E_nm with s(t_m) (K,), E_nm of Eq. 17 (K,), n_k (K,) int with 0 = none, fits).
+    ``options``: the modified method's settings but E_t (default ``ModifiedOptions()``).
+    Returns (E_nm with s(t_m) (K,), E_nm of Eq. 17 (K,), n_k (K,) int with 0 = none, fits,
+    head tip to goal (K,) m).
     """
     base = ModifiedOptions() if options is None else options
     backbone = build_backbone(robot, goal, tangent)
@@ -70,38 +78,53 @@ def curve_errors(robot: Robot, goal: FloatArray, tangent: FloatArray, thresholds
     keys = np.array([gate_key(robot, ct.local_energy, t) for t in thresholds])
     stm = np.full(thresholds.size, ct.error)
     eq17 = np.full(thresholds.size, ct.error)
+    tip = ct.frames[-1, :3, 3] + ct.frames[-1, :3, 0] * robot.link_lengths[-1]
+    head = np.full(thresholds.size, float(np.linalg.norm(tip - backbone.goal)))
     fits = 0
     for key in np.unique(keys[keys > 0]):
         members = keys == key
         opts = dataclasses.replace(base, energy_threshold=float(thresholds[members][0]))
         disc, res = discretize_modified(robot, backbone, samples, opts)
-        stm[members], eq17[members] = res.error_stm, disc.error
+        stm[members], eq17[members], head[members] = res.error_stm, disc.error, res.head_error
         fits += 1
-    return stm, eq17, keys, fits
+    return stm, eq17, keys, fits, head
+
+
+def chunk_key(reading: str, lo: int) -> str:
+    """File stem of the chunk of drawn curves from ``lo`` (the default reading keeps the names
+    it always had)."""
+    return f"ts_{lo:07d}" if reading == "default" else f"ts_{reading}_{lo:07d}"
 
 
 def threshold_task(robot_text: str, curves: FloatArray, goals: FloatArray, tangents: FloatArray,
-                   log10_thresholds: FloatArray) -> dict:
-    """A runner chunk: :func:`curve_errors` of each curve (studies_runner)."""
+                   log10_thresholds: FloatArray, reading: str = "default") -> dict:
+    """A runner chunk: :func:`curve_errors` of each curve in one reading (studies_runner)."""
     from .studies_runner import robot_of
 
     robot = robot_of(robot_text)
+    options = modified_options(reading)
     thresholds = 10.0 ** np.asarray(log10_thresholds, dtype=float)
     n, k = len(curves), thresholds.size
     out = {"curve": np.asarray(curves, dtype=np.int64), "enm": np.empty((n, k)), "enm_eq17": np.empty((n, k)),
-           "first_link": np.empty((n, k), dtype=np.int8), "fits": np.empty(n, dtype=np.int8)}
+           "first_link": np.empty((n, k), dtype=np.int8), "fits": np.empty(n, dtype=np.int8),
+           "head_error": np.empty((n, k))}
     for i in range(n):
-        out["enm"][i], out["enm_eq17"][i], out["first_link"][i], out["fits"][i] = curve_errors(
-            robot, goals[i], tangents[i], thresholds)
+        (out["enm"][i], out["enm_eq17"][i], out["first_link"][i], out["fits"][i],
+         out["head_error"][i]) = curve_errors(robot, goals[i], tangents[i], thresholds, options)
     return out
 
 
-def per_threshold(log10_t: FloatArray, enm: FloatArray) -> list[dict]:
-    """Fig. 17's columns: per log10 E_t, min / quartiles / median / max of E_nm (curves, K)."""
+def per_threshold(log10_t: FloatArray, enm: FloatArray, head_error: FloatArray | None = None) -> list[dict]:
+    """Fig. 17's columns: per log10 E_t, min / quartiles / median / max of E_nm (curves, K),
+    and with ``head_error`` (curves, K) m the median head tip to goal distance."""
     q = np.quantile(enm, [0.0, 0.25, 0.5, 0.75, 1.0], axis=0)
-    return [{"log10_threshold": float(t), "threshold": float(10.0**t), "enm_min": float(q[0, i]),
+    cols = [{"log10_threshold": float(t), "threshold": float(10.0**t), "enm_min": float(q[0, i]),
              "enm_q1": float(q[1, i]), "enm_median": float(q[2, i]), "enm_q3": float(q[3, i]),
              "enm_max": float(q[4, i])} for i, t in enumerate(log10_t)]
+    if head_error is not None:
+        for c, h in zip(cols, np.median(head_error, axis=0)):
+            c["head_error_median"] = float(h)
+    return cols
 
 
 def check_claims(columns: list[dict]) -> dict:
@@ -137,6 +160,36 @@ RESULT_FILE = "threshold_study.parquet"
 SUMMARY_FILE = "summary.json"
 
 
+def result_file(reading: str) -> str:
+    """Parquet file of a reading's per-sample results (the default reading keeps its name)."""
+    return RESULT_FILE if reading == "default" else f"threshold_study_{reading}.parquet"
+
+
+def figure_file(reading: str) -> str:
+    return "fig17_threshold_error.png" if reading == "default" else f"fig17_threshold_error_{reading}.png"
+
+
+def reading_summary(log10_t: FloatArray, res: dict) -> dict:
+    """One reading's report: Fig. 17's columns with the headline E_nm (s(t_m) where links were
+    optimised, Eq. 17 where the gate stayed shut) and with Eq. (17) throughout, the paper's two
+    claims on each, fits and the head tip's distance to the goal."""
+    headline = per_threshold(log10_t, res["enm"], res["head_error"])
+    eq17 = per_threshold(log10_t, res["enm_eq17"])
+    return {"per_threshold": headline, "per_threshold_eq17": eq17, "claims": check_claims(headline),
+            "claims_eq17": check_claims(eq17), "n_fits": int(res["fits"].sum()),
+            "head_error_median": float(np.median(res["head_error"][:, 0])),
+            "head_error_p90": float(np.quantile(res["head_error"][:, 0], 0.9))}
+
+
+def study_enm_bound(robot: Robot) -> float:
+    """:func:`study_readings.enm_bound_eq17` of this robot's curvature–torsion base (the base
+    links are the same for every goal; taken from the curve to the point straight above P0)."""
+    arc = base_arc(robot)
+    goal = arc.end + np.array([0.0, 0.0, 0.5 * robot.upper_length])
+    ct = discretize_curvature_torsion(robot, build_backbone(robot, goal, np.array([0.0, 0.0, 1.0])))
+    return enm_bound_eq17(robot, ct.frames, arc)
+
+
 def run_threshold_study(
     robot_text: str,
     workspace_dir,
@@ -146,6 +199,7 @@ def run_threshold_study(
     n_thresholds: int = N_THRESHOLDS_PAPER,
     seed: int = 0,
     conditions: str = "paper",
+    reading: str = "default",
     workers: int = 1,
     scheduler: str | None = None,
     overwrite: bool = False,
@@ -153,16 +207,29 @@ def run_threshold_study(
     progress: bool = True,
     plots: bool = True,
 ) -> dict:
-    """Run (or resume) the threshold study on a workspace run's valid curves; the summary
-    (SPEC §5: ``n_samples``, ``seconds``, ``per_threshold``) plus the claims checked."""
+    """Run (or resume) the threshold study of one reading on a workspace run's valid curves;
+    the summary (SPEC §5: ``n_samples``, ``seconds``, ``per_threshold`` of ``reading``) plus
+    the claims checked, the E_nm bound of Eq. (17), and under ``readings`` every reading whose
+    chunks are in ``out`` (both, once both have run into the same folder)."""
     import json
     import time
     from pathlib import Path
 
     from .columnar import read_columns, write_columns
-    from .studies_runner import Chunk, StudyError, concatenate, digest, prepare_out_dir, robot_of, run_chunks
+    from .studies_runner import (
+        Chunk,
+        StudyError,
+        concatenate,
+        digest,
+        load_chunks,
+        prepare_out_dir,
+        robot_of,
+        run_chunks,
+    )
     from .workspace_study import RESULT_FILE as WS_FILE
 
+    if reading not in READINGS:
+        raise ValueError(f"reading must be one of {', '.join(READINGS)}, got {reading!r}")
     start = time.perf_counter()
     ws_file = Path(workspace_dir) / WS_FILE
     if not ws_file.is_file():
@@ -181,32 +248,61 @@ def run_threshold_study(
     log10_t = threshold_values(cols["local_energy"][rows], robot.n_base_links, n_thresholds)
     identity = {"study": "threshold-study", "curves": n_curves, "thresholds": n_thresholds, "seed": seed,
                 "conditions": conditions, "workspace": digest(cols["curve"][rows].tolist()),
-                "robot": digest(robot_text), "chunk_curves": chunk, "version": 1}
+                "robot": digest(robot_text), "chunk_curves": chunk, "version": 2}
     chunk_dir = prepare_out_dir(Path(out), identity, overwrite)
-    chunks = [Chunk(key=f"ts_{lo:07d}", fn=threshold_task, size=len(rows[lo:lo + chunk]),
-                    args=(cols["curve"][rows[lo:lo + chunk]], cols["goal"][rows[lo:lo + chunk]],
-                          cols["tangent"][rows[lo:lo + chunk]], log10_t))
-              for lo in range(0, n_curves, chunk)]
+
+    def chunks_of(name: str) -> list:
+        return [Chunk(key=chunk_key(name, lo), fn=threshold_task, size=len(rows[lo:lo + chunk]),
+                      args=(cols["curve"][rows[lo:lo + chunk]], cols["goal"][rows[lo:lo + chunk]],
+                            cols["tangent"][rows[lo:lo + chunk]], log10_t, name))
+                for lo in range(0, n_curves, chunk)]
+
+    chunks = chunks_of(reading)
     results, resumed = run_chunks(chunks, robot_text, chunk_dir, workers=workers, scheduler=scheduler,
-                                  desc="threshold study", progress=progress)
-    res = concatenate(results)
-    write_columns(Path(out) / RESULT_FILE, res, {"log10_thresholds": json.dumps(log10_t.tolist())})
-    columns = per_threshold(log10_t, res["enm"])
+                                  desc=f"threshold study ({reading} reading)", progress=progress)
+    by_reading = {reading: concatenate(results)}
+    for other in READINGS:
+        loaded = None if other == reading else load_chunks(chunks_of(other), chunk_dir)
+        if loaded is not None:
+            by_reading[other] = concatenate(loaded)
+    by_reading = {name: by_reading[name] for name in READINGS if name in by_reading}
+    for name, res in by_reading.items():
+        write_columns(Path(out) / result_file(name), res, {"log10_thresholds": json.dumps(log10_t.tolist()),
+                                                            "reading": name})
+    readings = {name: reading_summary(log10_t, by_reading[name]) for name in READINGS if name in by_reading}
+    own = readings[reading]
+    bound = study_enm_bound(robot)
     summary = {
-        "n_curves": n_curves, "n_thresholds": n_thresholds, "n_samples": int(res["enm"].size),
-        "n_fits": int(res["fits"].sum()), "seed": seed, "conditions": conditions,
+        "n_curves": n_curves, "n_thresholds": n_thresholds, "n_samples": int(by_reading[reading]["enm"].size),
+        "n_fits": own["n_fits"], "seed": seed, "conditions": conditions, "reading": reading,
         "threshold_range": [float(10.0 ** log10_t[0]), float(10.0 ** log10_t[-1])],
-        "per_threshold": columns, "claims": check_claims(columns), "chunks": len(chunks),
+        "per_threshold": own["per_threshold"], "claims": own["claims"],
+        "enm_bound_eq17": bound,
+        "enm_eq17_max": max(float(r["enm_eq17"].max()) for r in by_reading.values()),
+        "readings": readings, "chunks": len(chunks),
         "chunks_resumed": resumed, "workers": workers, "scheduler": scheduler,
-        "result_file": str(Path(out) / RESULT_FILE),
+        "result_file": str(Path(out) / result_file(reading)),
     }
     if plots:
-        from .study_plots import plot_threshold_study
-
-        png = Path(out) / "fig17_threshold_error.png"
-        plot_threshold_study(log10_t, res["enm"], png,
-                             f"Fig. 17: E_nm vs log10 E_t ({n_curves:,} curves x {n_thresholds} thresholds)")
-        summary["plots"] = [str(png)]
+        summary["plots"] = _plots(log10_t, by_reading, Path(out), n_curves, n_thresholds, bound)
     summary["seconds"] = time.perf_counter() - start
     (Path(out) / SUMMARY_FILE).write_text(json.dumps(summary, indent=1))
     return summary
+
+
+def _plots(log10_t: FloatArray, by_reading: dict, out, n_curves: int, n_thresholds: int, bound: float) -> list[str]:
+    from .study_plots import plot_readings, plot_threshold_study
+
+    paths = []
+    for name, res in by_reading.items():
+        png = out / figure_file(name)
+        plot_threshold_study(log10_t, res["enm"], png,
+                             f"Fig. 17, {name} reading: E_nm vs log10 E_t ({n_curves:,} curves x {n_thresholds} "
+                             f"thresholds)", enm_eq17=res["enm_eq17"], bound=bound)
+        paths.append(str(png))
+    if len(by_reading) > 1:
+        png = out / "fig17_readings.png"
+        plot_readings(log10_t, {name: (res["enm"], res["enm_eq17"]) for name, res in by_reading.items()}, png,
+                      f"Fig. 17 in both readings ({n_curves:,} curves)", bound=bound)
+        paths.append(str(png))
+    return paths

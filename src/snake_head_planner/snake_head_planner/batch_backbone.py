@@ -13,7 +13,8 @@ Here the same mathematics runs over arrays of goals:
   ``backbone.solve_end_control_point``; each bracket is refined by safeguarded Newton on a
   rule twice as fine.
 * Eqs. (8)–(10), (17), (23): arc-length inversion, Bishop frame, curvature components per link,
-  joint angles, E_nm and local energies, as ``discretization`` does for one curve.
+  joint angles, E_nm and local energies (adaptive, ``energy.link_energies`` over all curves at
+  once), as ``discretization`` does for one curve.
 
 Shapes: N goals; world frame, metres; angles in radians.
 """
@@ -25,7 +26,7 @@ from math import comb
 
 import numpy as np
 
-from . import bezier, fast_geometry, geometry
+from . import bezier, energy, fast_geometry, geometry
 from .backbone import BaseArc, base_arc, continuity_control_points
 from .batch_arclength import parameters_at_arclength
 from .discretization import NODES_PER_LINK
@@ -303,8 +304,8 @@ def _base_samples(robot: Robot, arc: BaseArc, nodes: int):
     points = arc.point_at_arclength(s[:nb])
     rotation = np.zeros((nb, 3))
     rotation[:, 2] = arc.turn_sign * arc.curvature * weights[:nb].sum(axis=1)  # κB = σκn, n = yaw axis
-    energy = weights[:nb].sum(axis=1) * arc.curvature**2
-    return s, weights, points, rotation, energy
+    base_energy = robot.link_lengths[:nb] * arc.curvature**2  # κ constant, τ = 0 on the arc
+    return s, weights, points, rotation, base_energy
 
 
 def discretize_batch(robot: Robot, ctrl: FloatArray, nodes: int = NODES_PER_LINK,
@@ -329,7 +330,7 @@ def discretize_batch(robot: Robot, ctrl: FloatArray, nodes: int = NODES_PER_LINK
     r0 = arc.normal - np.einsum("nd,d->n", tan[:, 0], arc.normal)[:, None] * tan[:, 0]
     yaw = fast_geometry.rotation_minimizing_frames(d0, tan, r0 / np.linalg.norm(r0, axis=-1, keepdims=True))
     node_idx = (np.arange(n_up)[:, None] * (nodes + 1) + 1 + np.arange(nodes)).ravel()
-    kv, ka, ta = geometry.invariants(d1[:, node_idx], d2[:, node_idx], d3[:, node_idx])
+    kv = geometry.invariants(d1[:, node_idx], d2[:, node_idx], d3[:, node_idx])[0]
     tn, yn = tan[:, node_idx], yaw[:, node_idx]
     local = np.stack((np.einsum("nmk,nmk->nm", kv, tn),
                       np.einsum("nmk,nmk->nm", kv, geometry.cross(yn, tn)),
@@ -337,15 +338,15 @@ def discretize_batch(robot: Robot, ctrl: FloatArray, nodes: int = NODES_PER_LINK
     up_w = weights[nb:]
     rotation = np.concatenate((np.broadcast_to(base_rot, (n, nb, 3)), np.einsum("ln,Nlnk->Nlk", up_w, local)), axis=1)
     q = np.einsum("nij,ij->ni", rotation[:, :-1] + rotation[:, 1:], robot.joint_axes)
-    energy = np.concatenate((np.broadcast_to(base_energy, (n, nb)),
-                             np.einsum("ln,Nln->Nl", up_w, (ka**2 + ta**2).reshape(n, n_up, nodes))), axis=1)
+    upper_energy = energy.link_energies(ctrl, t_up[:, :: nodes + 1])[0]  # between the knots s_8 .. s_17
+    local_energy = np.concatenate((np.broadcast_to(base_energy, (n, nb)), upper_energy), axis=1)
     frames = link_frames(robot, q)
     curve = np.concatenate((np.broadcast_to(base_points, (n,) + base_points.shape),
                             d0[:, node_idx].reshape(n, n_up, nodes, 3)), axis=1)  # (N, 17, n, 3)
     chain = frames[:, :, None, :3, 3] + (s - s_joint[:-1, None])[None, :, :, None] * frames[:, :, None, :3, 0]
     gap = np.linalg.norm(curve - chain, axis=-1)
     error = np.einsum("ln,Nln->N", weights, gap) / robot.total_length**2
-    return BatchDiscretization(q=q, frames=frames, error=error, local_energy=energy)
+    return BatchDiscretization(q=q, frames=frames, error=error, local_energy=local_energy)
 
 
 def head_tips(robot: Robot, frames: FloatArray) -> FloatArray:

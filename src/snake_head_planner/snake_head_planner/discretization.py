@@ -1,5 +1,6 @@
 """Curvature–torsion discretization of the backbone into joint angles (Eqs. 8–10), the
-discretization error E_nm (Eq. 17) and the local energies (Eq. 23).
+discretization error E_nm (Eq. 17) and the local energies (Eq. 23, integrated adaptively by
+``energy.link_energies``).
 
 Convention (SPEC §2, fitted to the paper's Section 4.2 base points): joint i takes its
 curvature component integrated over the two links around it, ``[s_{i−1}, s_{i+1}]``; link 1
@@ -21,14 +22,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import bezier, geometry
+from . import bezier, energy, geometry
 from .backbone import Backbone, base_arc
 from .kinematics import link_frames
 from .robot import Robot
 from .types import FloatArray, JointVector
 
-# Gauss–Legendre nodes per link for every integral along the backbone (curvature components,
-# energies, E_nm). 8 nodes keep the integrals and the Bishop frame accurate to < 1e-6 rad.
+# Gauss–Legendre nodes per link for the integrals along the backbone (curvature components,
+# E_nm). 8 nodes keep them and the Bishop frame accurate to < 1e-6 rad. Not the local energies:
+# τ² peaks too sharply for any fixed rule (energy.py).
 NODES_PER_LINK = 8
 # arc lengths may overshoot the solved curve by the arc-length root tolerance
 _S_OVERSHOOT = 1e-8  # m
@@ -132,9 +134,16 @@ def curvature_torsion_angles(robot: Robot, samples: BackboneSamples) -> JointVec
     return joint_angles_from_link_rotations(robot, link_rotations(samples))
 
 
-def local_energies(samples: BackboneSamples) -> FloatArray:
-    """Local energy of each link's curve segment, Eq. (23): ``∫ (κ² + τ²) ds``, (17,) 1/m."""
-    return np.einsum("ln,ln->l", samples.weights, samples.kappa**2 + samples.tau**2)
+def local_energies(robot: Robot, backbone: Backbone, samples: BackboneSamples) -> FloatArray:
+    """Local energy of each link's curve segment, Eq. (23): ``∫ (κ² + τ²) ds``, (17,) 1/m.
+
+    Base links in closed form (the arc: κ constant, τ = 0), upper links between the knots of
+    ``samples`` by adaptive Gauss–Kronrod to a relative 1e-10 (``energy.link_energies``)."""
+    nb = robot.n_base_links
+    out = np.empty(robot.n_links)
+    out[:nb] = robot.link_lengths[:nb] * backbone.arc.curvature**2
+    out[nb:] = energy.link_energies(backbone.control_points[None], samples.knot_parameters[None])[0][0]
+    return out
 
 
 def chain_points_at(robot: Robot, frames: FloatArray, s: FloatArray) -> FloatArray:
@@ -191,6 +200,6 @@ def discretize_curvature_torsion(robot: Robot, backbone: Backbone, samples: Back
         q=q,
         method="curvature_torsion",
         error=discretization_error(robot, samples, frames),
-        local_energy=local_energies(samples),
+        local_energy=local_energies(robot, backbone, samples),
         frames=frames,
     )

@@ -1,47 +1,53 @@
 # Parameters of the planner node (ros2 run snake_head_planner planner_node --ros-args
-# --params-file config/planner.yaml). The node reads its defaults from this file; every value
-# can be overridden with -p name:=value. Read-only parameters are fixed at start-up.
+# --params-file config/planner.yaml); every value can be overridden with -p name:=value.
+# Read-only parameters are fixed at start-up; the ranges are enforced by rclpy. use_sim_time
+# (rclpy's own) stamps and splices on the sim's /clock: -p use_sim_time:=true.
+# Generated from snake_head_planner/params.py: ./dev run snake-head parameters planner_node
 planner_node:
   ros__parameters:
-    use_sim_time: false             # stamp and splice on the sim's /clock (declared by rclpy itself,
-                                    # so it applies when this file is passed with --params-file)
-
     # --- robot and backbone (read-only) ---
     robot_file: ""                  # path of the robot description; "" = config/robot.yaml
     method: "auto"                  # discretization: auto | curvature_torsion | modified
     energy_threshold: 2.25          # 1/m, E_t: local energy above which "modified" is used (Eq. 23)
-    window: 3                       # links, m0: optimisation window of the modified method
-    k: 0.0                          # m, predefined |P4 - P3| picking the arc-length root; 0 = L_upper / 4
+    window: 3                       # links, m0, fitted together by the modified method (the upper part has 9)
+    k: 0.0                          # m, predefined |P4 - P3| picking the arc-length root; 0 = a quarter of
+                                    # the upper part
 
     # --- trajectory ---
     joint_velocity_limit: 1.0       # rad/s, every joint (the robot's hardware limit is robot.yaml's)
     joint_acceleration_limit: 2.0   # rad/s^2, every joint
-    keyframe_spacing: 0.1           # m of head-tip path between planned keyframes
-    keyframe_angle: 0.35            # rad of head-tangent turn between planned keyframes
+    keyframe_spacing: 0.1           # m, head-tip path between planned keyframes
+    keyframe_angle: 0.35            # rad, head-tangent turn between planned keyframes
     check_dt: 0.02                  # s, dense sampling for the limit, ZMP and collision checks
     output_dt: 0.05                 # s, spacing of the published trajectory points
-    zmp_margin: 0.005               # m, smallest planned ZMP distance inside the support polygon
+    zmp_margin: 0.005               # m, smallest planned ZMP (and keyframe CoM) distance inside the support
+                                    # polygon
     max_slowdown: 8.0               # 1, largest time stretch the ZMP may ask before a goal is refused
-    replan_lead: 0.3                # s, a goal while moving splices onto the old trajectory this far ahead
+    replan_lead: 0.3                # s, a goal while moving splices onto the running trajectory this far
+                                    # ahead (and a standing start begins this far ahead)
 
     # --- reaching the goal ---
     head_tolerance: 0.001           # m, the head tip must end this close to the goal, else head_unreachable
-    head_angle_tolerance: 0.0349066 # rad (2 deg), the head link this close to the goal tangent
-    joint_space: true               # when the head path is refused (unstable, ground, collisions): plan in joint space
+    # rad, the head link this close to the goal tangent, else head_unreachable
+    head_angle_tolerance: 0.03490658503988659
+    joint_space: true               # when the head path is refused (unstable, ground, collisions): plan in
+                                    # joint space (OMPL)
     planning_work: 80000            # state checks, budget of the joint-space planner (lifts, OMPL RRTConnect
                                     # over joints 8-16, set-down): the same goal and seed give the same path
-                                    # on an idle and a busy machine; used up -> no_path (~2.6 s idle)
-    planning_time: 30.0             # s, wall-clock safety cap of the joint-space planner (an overloaded machine)
-    seed: 1                         # random seed of the joint-space planner: the same goal gives the same path
+                                    # on an idle and a busy machine; used up -> no_path
+    planning_time: 30.0             # s, wall-clock safety cap of the joint-space planner (an overloaded
+                                    # machine; its budget is planning_work)
+    seed: 1                         # random seed of the joint-space planner: the same goal gives the same
+                                    # path
 
     # --- robot state and goal streams ---
-    max_state_age: 0.5              # s (steady clock), oldest joint state a goal may be planned from;
-                                    # none that fresh -> the goal is refused (no_state); the sim sends 100 Hz
+    max_state_age: 0.5              # s, steady clock, oldest joint state a goal may be planned from; none
+                                    # that fresh -> the goal is refused (no_state)
     correction_tolerance: 0.003     # m, a motion that ends (settled 0.3 s) with the head farther than this
-                                    # from its goal (measured joints at the measured base pose: the base
-                                    # slips while the raised part moves) is re-aimed once; 0 = never
-    min_goal_hold: 0.5              # s (steady clock), a goal that became motion runs this long before
-                                    # the next (newest) goal is planned; goals waiting meanwhile are superseded
+                                    # from its goal (measured joints at the measured base pose) is re-aimed
+                                    # once; 0 = never
+    min_goal_hold: 0.5              # s, steady clock, a goal that became motion runs this long before the
+                                    # next (newest) goal is planned; goals waiting meanwhile are superseded
 
     # --- obstacles ---
     avoidance: true                 # plan around sphere obstacles and refuse motions that touch them
@@ -49,12 +55,20 @@ planner_node:
     max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
 
     # --- topics (read-only) ---
-    goal_topic: "/snake_head/goal"
+    goal_topic: "/snake_head/goal"  # input: geometry_msgs/PoseStamped head goals
+    # input: sensor_msgs/JointState of the robot
     joint_states_topic: "/joint_states"
-    base_pose_topic: "/snake_head/base_pose"   # link_1's measured frame; none = the modelled pose
+    # input: geometry_msgs/PoseStamped, link_1's measured frame; none = the modelled pose
+    base_pose_topic: "/snake_head/base_pose"
+    # input: visualization_msgs/MarkerArray of SPHERE obstacles
     obstacles_topic: "/snake_head/obstacles"
-    sim_status_topic: "/snake_head/sim_status"  # the executor's answer about each trajectory
-    trajectory_topic: "/snake_head/joint_trajectory"
+    # input: diagnostic_msgs/DiagnosticStatus, the executor's answer about each trajectory
+    sim_status_topic: "/snake_head/sim_status"
+    # output: trajectory_msgs/JointTrajectory
+    joint_trajectory_topic: "/snake_head/joint_trajectory"
+    # output: diagnostic_msgs/DiagnosticStatus of each goal
     plan_status_topic: "/snake_head/plan_status"
+    # output: nav_msgs/Path of the goal's backbone curve
     backbone_topic: "/snake_head/backbone"
+    # output: visualization_msgs/MarkerArray, control points, curve and links
     plan_markers_topic: "/snake_head/plan_markers"

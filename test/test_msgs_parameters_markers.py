@@ -7,51 +7,43 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from visualization_msgs.msg import Marker
 
-from snake_head_msgs_py import parameter_default, parameter_descriptor, plan_markers_from_msg, plan_markers_to_msg
-from snake_head_planner.config import ParamSpec
+from snake_head_msgs_py import parameter_descriptor, plan_markers_from_msg, plan_markers_to_msg
+from snake_head_planner.param_spec import ParamSpec
 
 
-def test_descriptor_range_follows_the_default_type():
-    spec = ParamSpec("window", "links", 1, 9)
-    d = parameter_descriptor(spec, 3)
-    assert d.name == "window" and d.description == "links" and d.read_only
+def test_descriptor_range_follows_the_declared_type():
+    d = parameter_descriptor(ParamSpec("window", 3, "fitted together", "links", 1, 9))
+    assert d.name == "window" and d.description == "links, fitted together" and d.read_only
+    assert d.type == ParameterType.PARAMETER_INTEGER
     assert [(r.from_value, r.to_value, r.step) for r in d.integer_range] == [(1, 9, 1)]
     assert not d.floating_point_range
-    f = parameter_descriptor(ParamSpec("k", "m", 0.0, 2.0, read_only=False), 0.5)
+    f = parameter_descriptor(ParamSpec("k", 0.5, "root pick", "m", 0.0, 2.0, read_only=False))
     assert [(r.from_value, r.to_value) for r in f.floating_point_range] == [(0.0, 2.0)]
-    assert not f.integer_range and not f.read_only
+    assert not f.integer_range and not f.read_only and f.type == ParameterType.PARAMETER_DOUBLE
 
 
-def test_descriptor_without_bounds_and_for_lists_and_bools():
-    assert not parameter_descriptor(ParamSpec("gui", "flag"), True).integer_range
-    d = parameter_descriptor(ParamSpec("q0", "rad"), [0.0, 1.0])
-    assert d.type == ParameterType.PARAMETER_DOUBLE_ARRAY
-    assert not d.floating_point_range and not d.integer_range
+def test_descriptor_without_bounds_and_for_arrays_and_bools():
+    d = parameter_descriptor(ParamSpec("gui", True, "flag"))
+    assert d.type == ParameterType.PARAMETER_BOOL and not d.integer_range and not d.floating_point_range
+    assert parameter_descriptor(ParamSpec("q0", (), "rad", type="double_array")).type == \
+        ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert parameter_descriptor(ParamSpec("topics", ("/a",), "topics")).type == ParameterType.PARAMETER_STRING_ARRAY
 
 
-def test_a_whole_number_for_a_float_parameter_is_a_float():
-    spec = ParamSpec("joint_velocity_limit", "rad/s", 1e-3, 20.0)
-    default = parameter_default(spec, 1)
-    assert isinstance(default, float) and default == 1.0
-    d = parameter_descriptor(spec, default)
-    assert [(r.from_value, r.to_value) for r in d.floating_point_range] == [(1e-3, 20.0)]  # not truncated
-    assert parameter_default(ParamSpec("window", "links", 1, 9), 3) == 3
+def test_float_bounds_written_as_whole_numbers_are_not_truncated():
+    d = parameter_descriptor(ParamSpec("joint_velocity_limit", 1.0, "every joint", "rad/s", 1e-3, 20))
+    assert [(r.from_value, r.to_value) for r in d.floating_point_range] == [(1e-3, 20.0)]
 
 
-@pytest.mark.parametrize("bounds, default", [((0, 1), True), ((0.0, 1.0), "fast"), ((0.0, 1.0), [0.5]),
-                                             ((1, 9), 2.5)])
-def test_bounds_on_a_value_they_cannot_bound_are_refused(bounds, default):
-    spec = ParamSpec("p", "x", *bounds)
-    with pytest.raises(ValueError, match="parameter p"):
-        parameter_default(spec, default)
-    with pytest.raises(ValueError, match="parameter p"):
-        parameter_descriptor(spec, default)
-
-
-@pytest.mark.parametrize("low, high", [(0.0, None), (None, 1.0), (2.0, 1.0)])
-def test_param_spec_refuses_half_or_inverted_bounds(low, high):
-    with pytest.raises(ValueError, match="bound"):
-        ParamSpec("x", "y", low, high)
+@pytest.mark.parametrize("default, bounds, kind, words", [
+    (True, (0, 1), "", "need a number"), ("fast", (0.0, 1.0), "", "need a number"),
+    ((0.5,), (0.0, 1.0), "", "need a number"), (2, (1.5, 9.5), "", "whole-number bounds"),
+    (1, (), "double", "must be a number"), (3.0, (0.0, 1.0), "", "outside"), ((), (), "", "give the type"),
+    (1.0, (), "float", "type must be one of"), (0.5, (0.0, None), "", "both bounds"), (0.5, (2.0, 1.0), "", "above"),
+])
+def test_a_declaration_that_cannot_hold_is_refused(default, bounds, kind, words):
+    with pytest.raises(ValueError, match=f"^parameter p: .*{words}"):
+        ParamSpec("p", default, "x", "", *bounds, type=kind)
 
 
 def _arrays():

@@ -1,16 +1,15 @@
-"""Both nodes refuse a bad robot file or an out-of-range parameter at start-up with one FATAL
-line and exit status 1 — no traceback (they are started by scripts and launch files)."""
+"""Both nodes refuse a bad robot file or an out-of-range or mistyped parameter (given with -p or
+in a parameter file) at start-up with one FATAL line and exit status 1 — no traceback (they are
+started by scripts and launch files)."""
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 
 import pytest
 
 from ros_env import isolated_domain
-from snake_head_planner.config import config_dir
 
 _CASES = [
     ("snake_head_planner.planner_node", ["-p", "robot_file:={bad}"], "robot file"),
@@ -18,22 +17,19 @@ _CASES = [
     ("snake_head_sim.sim_node", ["-p", "robot_file:={missing}"], "cannot read robot file"),
     ("snake_head_sim.sim_node", ["-p", "time_step:=5.0"], "time_step"),
     ("snake_head_sim.sim_node", ["-p", "initial_joint_positions:=[1.0]"], "16 finite angles"),
-    ("snake_head_planner.planner_node", [], "planner parameter file"),  # with a malformed planner.yaml
+    ("snake_head_planner.planner_node", ["--params-file", "{params}"], "zmp_margin out of range"),
+    ("snake_head_planner.planner_node", ["-p", "window:=3.5"], "expecting type 'INTEGER'"),
 ]
-_MALFORMED_PLANNER_YAML = "planner_node: {ros__parameters: {window: 3}\n"
+_OUT_OF_RANGE_PLANNER_YAML = "planner_node:\n  ros__parameters:\n    zmp_margin: 2.0\n"
 
 
 @pytest.mark.parametrize("module, params, words", _CASES)
 def test_bad_start_up_input_is_one_line_and_exit_1(tmp_path, module, params, words):
     bad = tmp_path / "robot.yaml"
     bad.write_text("robot: [this is not, a robot\n")
-    params = [p.format(bad=bad, missing=tmp_path / "none.yaml") for p in params]
+    (tmp_path / "planner.yaml").write_text(_OUT_OF_RANGE_PLANNER_YAML)
+    params = [p.format(bad=bad, missing=tmp_path / "none.yaml", params=tmp_path / "planner.yaml") for p in params]
     with isolated_domain(tmp_path / "ros_log") as (_, env):
-        if not params:
-            config = tmp_path / "config"
-            shutil.copytree(config_dir(), config)
-            (config / "planner.yaml").write_text(_MALFORMED_PLANNER_YAML)
-            env = dict(env, SNAKE_HEAD_CONFIG_DIR=str(config))
         res = subprocess.run([sys.executable, "-m", module, "--ros-args", *params], env=env,
                              capture_output=True, text=True, timeout=60)
     assert res.returncode == 1, res.stderr

@@ -97,7 +97,7 @@ def test_a_work_budget_below_one_state_check_is_refused(tmp_path):
 
     spec = next(s for s in PARAMETERS if s.name == "planning_work")
     defaults = load_defaults()
-    described = parameter_descriptor(spec, defaults["planning_work"])  # what the node declares; rclpy enforces it
+    described = parameter_descriptor(spec)  # what the node declares; rclpy enforces it
     assert [(r.from_value, r.step) for r in described.integer_range] == [(1, 1)] and not described.floating_point_range
     assert 1 <= defaults["planning_work"] <= described.integer_range[0].to_value
     assert tj.config_from_parameters(defaults).planning_work == defaults["planning_work"]

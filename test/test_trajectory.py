@@ -34,7 +34,7 @@ GOAL_C = ([-0.15, 0.2, 0.25], [0.0, 1.0, 0.0])
 GOAL_D = ([-0.3, 0.0, 0.25], [1.0, 0.0, 0.0])
 CONFIG = tj.TrajectoryConfig()
 RATE_TOL = 1e-6  # relative, round-off of the spline
-FAST = dict(velocity_limit=20.0, acceleration_limit=200.0)  # rad/s, rad/s^2: fast enough to tip the robot
+FAST = dict(joint_velocity_limit=20.0, joint_acceleration_limit=200.0)  # rad/s, rad/s^2: fast enough to tip the robot
 
 
 @pytest.fixture(scope="module")
@@ -71,8 +71,8 @@ def _assert_valid_motion(robot, traj: tj.Trajectory, start: tj.MotionState, conf
     np.testing.assert_array_equal(traj.accelerations[-1], 0.0)
     _, q, qd, qdd = _dense(traj)
     assert np.all(robot.limit_violation(q) == 0.0)
-    assert np.abs(qd).max() <= config.velocity_limit * (1 + RATE_TOL)
-    assert np.abs(qdd).max() <= config.acceleration_limit * (1 + RATE_TOL)
+    assert np.abs(qd).max() <= config.joint_velocity_limit * (1 + RATE_TOL)
+    assert np.abs(qdd).max() <= config.joint_acceleration_limit * (1 + RATE_TOL)
     # the output points are samples of the spline
     np.testing.assert_allclose(traj.spline(traj.times[:-1]), traj.positions[:-1], atol=1e-12)
 
@@ -169,7 +169,7 @@ def test_intermediate_keyframes_are_valid_configurations(robot, result_b):
 @pytest.fixture(scope="module")
 def fast_robot(robot):
     """The robot with servos fast enough for FAST's 20 rad/s (robot.yaml says 3 rad/s)."""
-    return dataclasses.replace(robot, velocity_limit=FAST["velocity_limit"])
+    return dataclasses.replace(robot, velocity_limit=FAST["joint_velocity_limit"])
 
 
 def test_fast_limits_are_slowed_down_for_the_zmp(fast_robot, start):
@@ -281,8 +281,8 @@ def test_links_leave_the_ground_at_a_share_of_the_acceleration_limit(robot):
     low = chain_points(robot, q)[:, 10:, 2].min(axis=1) <= CONTACT_HOLD
     assert low.any() and (~low).any()
     peak = np.abs(qdd).max(axis=1)
-    assert peak[low].max() <= CONTACT_ACCELERATION_SHARE * CONFIG.acceleration_limit * (1 + RATE_TOL)
-    assert peak[~low].max() > CONTACT_ACCELERATION_SHARE * CONFIG.acceleration_limit  # in the air: the full limit
+    assert peak[low].max() <= CONTACT_ACCELERATION_SHARE * CONFIG.joint_acceleration_limit * (1 + RATE_TOL)
+    assert peak[~low].max() > CONTACT_ACCELERATION_SHARE * CONFIG.joint_acceleration_limit  # in the air: the full limit
 
 
 def test_no_path_within_a_tiny_budget_is_refused_with_its_code(robot):
@@ -348,8 +348,8 @@ def test_rate_limits_hold_between_the_check_samples(robot, result_b):
     result = tj.plan_trajectory(robot, state, *GOAL_C, CONFIG)
     assert result.ok, result.reason
     t = np.arange(0.0, result.trajectory.duration, 1e-4)
-    assert np.abs(result.trajectory.spline(t, 1)).max() <= CONFIG.velocity_limit * (1 + RATE_TOL)
-    assert np.abs(result.trajectory.spline(t, 2)).max() <= CONFIG.acceleration_limit * (1 + RATE_TOL)
+    assert np.abs(result.trajectory.spline(t, 1)).max() <= CONFIG.joint_velocity_limit * (1 + RATE_TOL)
+    assert np.abs(result.trajectory.spline(t, 2)).max() <= CONFIG.joint_acceleration_limit * (1 + RATE_TOL)
 
 
 def test_a_far_splice_message_carries_the_old_motion_up_to_it(robot, result_b):
@@ -440,7 +440,7 @@ def test_a_start_faster_than_the_limits_is_planned_without_exceeding_it(robot):
     speed = np.abs(traj.spline(t, 1))
     assert speed[:, 10].max() <= 2.0 * (1 + 1e-6)
     others = np.delete(speed, 10, axis=1)
-    assert others.max() <= CONFIG.velocity_limit * (1 + 1e-6)
+    assert others.max() <= CONFIG.joint_velocity_limit * (1 + 1e-6)
     assert traj.duration < 30.0
     qd[10] = 50.0
     refused = tj.plan_trajectory(robot, tj.MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
@@ -451,7 +451,7 @@ def test_a_start_faster_than_the_limits_is_planned_without_exceeding_it(robot):
 
 
 def test_velocity_limit_above_the_robots_is_refused(robot, start):
-    result = tj.plan_trajectory(robot, start, *START_GOAL, tj.TrajectoryConfig(velocity_limit=10.0))
+    result = tj.plan_trajectory(robot, start, *START_GOAL, tj.TrajectoryConfig(joint_velocity_limit=10.0))
     assert not result.ok and result.reason_code == "bad_input" and "robot.yaml" in result.reason
 
 

@@ -29,7 +29,7 @@ from .obstacles import (
     spheres_from_marker_array,
     spheres_to_marker_array,
 )
-from .parameters import parameter_default, parameter_descriptor
+from .parameters import declare_parameters, parameter_descriptor
 from .plan_markers import plan_markers_from_msg, plan_markers_to_msg
 from .robot_markers import RobotMarkers, robot_markers_from_msg, robot_markers_to_msg
 from .plan_status import PlanStatus, plan_status_from_msg, plan_status_to_msg
@@ -50,6 +50,7 @@ __all__ = [
     "base_pose_from_msg",
     "base_pose_to_msg",
     "clock_msg",
+    "declare_parameters",
     "delete_sphere_marker",
     "duration_from_ns",
     "goal_from_msg",
@@ -63,7 +64,6 @@ __all__ = [
     "ns_from_duration",
     "ns_from_time",
     "path_from_msg",
-    "parameter_default",
     "parameter_descriptor",
     "path_to_msg",
     "plan_markers_from_msg",

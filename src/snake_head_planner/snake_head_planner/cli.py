@@ -15,12 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
+from .acceptance import Acceptance
 from .config import read_text_file
 from .modified import ModifiedOptions
-from .acceptance import Acceptance
+from .param_spec import by_name, cli_help
+from .params import PARAMETERS
 from .plan import METHODS, Plan, PlanOptions, plan_head_pose, plan_to_dict
 from .robot import Robot, load_robot
 from .scenario import load_spheres
+
+
+_PARAM = by_name(PARAMETERS)  # the planner node's parameters: the options of the same settings follow them
 
 
 class CommandError(Exception):
@@ -35,13 +40,14 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tangent", nargs=3, type=float, metavar=("TX", "TY", "TZ"), help="desired end tangent r_a")
     p.add_argument("--batch", type=Path, metavar="FILE",
                    help='JSON lines {"position": [x, y, z], "tangent": [tx, ty, tz]}; one JSON result per line')
-    p.add_argument("--k", type=float, default=None, help="predefined |P4 - P3| picking the arc-length root, m")
-    p.add_argument("--method", choices=METHODS, default="auto",
-                   help="auto: the paper's energy gate (default); curvature_torsion; modified (always optimise)")
-    p.add_argument("--energy-threshold", type=float, default=ModifiedOptions.energy_threshold, metavar="E_T",
-                   help="local-energy threshold E_t of the modified method, 1/m (default %(default)s)")
-    p.add_argument("--window", type=int, default=ModifiedOptions.window, metavar="M0",
-                   help="links fitted at a time by the modified method (default %(default)s)")
+    p.add_argument("--k", type=float, default=_PARAM["k"].default, help=cli_help(_PARAM["k"]))
+    p.add_argument("--method", choices=METHODS, default=_PARAM["method"].default,
+                   help=cli_help(_PARAM["method"], "auto: the paper's energy gate; curvature_torsion; modified "
+                                                   "(always optimise)"))
+    p.add_argument("--energy-threshold", type=float, default=_PARAM["energy_threshold"].default, metavar="E_T",
+                   help=cli_help(_PARAM["energy_threshold"]))
+    p.add_argument("--window", type=int, default=_PARAM["window"].default, metavar="M0",
+                   help=cli_help(_PARAM["window"]))
     add_head_arguments(p)
     p.add_argument("--obstacles", type=Path, metavar="FILE",
                    help="YAML list of spheres {id, centre: [x, y, z], radius} (m, world frame), or a scenario "
@@ -53,10 +59,10 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
 
 def add_head_arguments(p: argparse.ArgumentParser) -> None:
     """The head-pose constraint's options (plan and trajectory commands)."""
-    p.add_argument("--head-tolerance", type=float, default=1e-3, metavar="M",
-                   help="the head tip must end within this of the goal, m, else head_unreachable (default %(default)s)")
-    p.add_argument("--head-angle-tolerance", type=float, default=2.0, metavar="DEG",
-                   help="the head link within this of the goal tangent, degrees (default %(default)s)")
+    tip, angle = _PARAM["head_tolerance"], _PARAM["head_angle_tolerance"]
+    p.add_argument("--head-tolerance", type=float, default=tip.default, metavar="M", help=cli_help(tip))
+    p.add_argument("--head-angle-tolerance", type=float, default=math.degrees(angle.default), metavar="DEG",
+                   help=cli_help(angle, f"{angle.description}, in degrees", f"{math.degrees(angle.default):g} deg"))
     p.add_argument("--no-head-constraint", action="store_true",
                    help="the paper's weighted head pull only: report the head error instead of refusing it")
 
@@ -71,8 +77,8 @@ def head_options(args: argparse.Namespace) -> dict:
 
 
 def _options(args: argparse.Namespace, robot: Robot) -> PlanOptions:
-    if args.k is not None and not (args.k > 0 and math.isfinite(args.k)):
-        raise CommandError(f"--k must be a positive length, got {args.k}")
+    if not (args.k >= 0 and math.isfinite(args.k)):
+        raise CommandError(f"--k must be a length >= 0 (0: a quarter of the upper part), got {args.k}")
     n_upper = robot.n_links - robot.n_base_links
     if not 1 <= args.window <= n_upper:
         raise CommandError(f"--window must be 1..{n_upper} links (the upper part has {n_upper}), got {args.window}")
@@ -86,7 +92,7 @@ def _options(args: argparse.Namespace, robot: Robot) -> PlanOptions:
             obstacles = load_spheres(args.obstacles)
         except ValueError as exc:
             raise CommandError(str(exc)) from None
-    return PlanOptions(k=args.k, method=args.method, modified=modified, obstacles=obstacles)
+    return PlanOptions(k=args.k or None, method=args.method, modified=modified, obstacles=obstacles)
 
 
 def _load_robot(path: Path | None) -> Robot:

@@ -7,31 +7,11 @@ Search order: ``$SNAKE_HEAD_CONFIG_DIR``, the colcon/ament install share folder
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
 _PACKAGE = "snake_head_planner"
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One node parameter: name, description (with its unit), numeric bounds (both or neither),
-    and whether it is fixed at start-up (``read_only``). Plain data, so that node parameter
-    tables live outside ROS; ``snake_head_msgs_py.parameters`` turns one into a descriptor."""
-
-    name: str
-    description: str
-    low: float | None = None
-    high: float | None = None
-    read_only: bool = True
-
-    def __post_init__(self) -> None:
-        if (self.low is None) != (self.high is None):
-            raise ValueError(f"parameter {self.name}: give both bounds or neither, got {self.low}, {self.high}")
-        if self.low is not None and not self.low <= self.high:
-            raise ValueError(f"parameter {self.name}: low bound {self.low} above high bound {self.high}")
 
 
 def config_dir() -> Path:

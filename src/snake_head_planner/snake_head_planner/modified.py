@@ -32,6 +32,7 @@ from .discretization import (
 from .geometry import cross
 from .kinematics import chain_points_from_frames, link_frames, link_frames_after
 from .robot import Robot
+from .tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
 from .types import FloatArray, JointVector
 from .validity import JOINT_LIMIT_TOL
 
@@ -70,8 +71,8 @@ class ModifiedOptions:
     # (cold) fit is pulled harder onto the head pose and one of test_avoidance's seeded
     # spheres is no longer avoided. The errors and head_met are reported either way.
     head_constraint: bool = False
-    head_tolerance: float = 1e-3
-    head_angle_tolerance: float = math.radians(2.0)
+    head_tolerance: float = HEAD_TOLERANCE  # m
+    head_angle_tolerance: float = HEAD_ANGLE_TOLERANCE  # rad
 
     def __post_init__(self) -> None:
         if not (self.energy_threshold > 0 and np.isfinite(self.energy_threshold)):

@@ -1,62 +1,126 @@
-"""Parameters of the planner node: descriptions, units and bounds; defaults from
-``config/planner.yaml``.
+"""The planner node's parameters, declared once (:mod:`.param_spec`; no rclpy).
 
-No rclpy here (like ``snake_head_sim.params``): the node declares every entry of
-:data:`PARAMETERS` with its descriptor and reads the values into a
-:class:`~snake_head_planner.trajectory.TrajectoryConfig`.
+The node declares every entry of :data:`PARAMETERS` with its descriptor and reads the values
+into a :class:`~snake_head_planner.trajectory.TrajectoryConfig` (whose defaults are these);
+``config/planner.yaml`` is :func:`parameter_file` (``snake-head parameters planner_node``).
+Settings that have a home elsewhere in the core (the head tolerances, the modified method's
+E_t and window, the joint-space budget, the obstacle cap) are declared with that value.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from .config import ParamSpec, config_dir, ros_parameters
+from .acceptance import DEFAULT_MAX_OBSTACLES
+from .config import ros_parameters
+from .joint_space import DEFAULT_PLANNING_TIME, DEFAULT_PLANNING_WORK
+from .modified import ModifiedOptions
+from .param_spec import ParamSpec, check_values, defaults, params_yaml, section
+from .tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
 
 NODE_NAME = "planner_node"
-TOPICS = ("goal", "joint_states", "base_pose", "obstacles", "sim_status", "trajectory", "plan_status", "backbone",
-          "plan_markers")
-PARAMETERS = (  # descriptions with units and bounds; defaults: config/planner.yaml
-    ParamSpec("robot_file", "robot description file; empty = config/robot.yaml"),
-    ParamSpec("method", "discretization: auto, curvature_torsion or modified"),
-    ParamSpec("energy_threshold", "E_t of the modified method, 1/m (Eq. 23)", 0.0, 1e9),
-    ParamSpec("window", "m0, links fitted together by the modified method (the upper part has 9)", 1, 9),
-    ParamSpec("k", "predefined |P4 - P3|, m; 0 = a quarter of the upper part", 0.0, 2.0),
-    ParamSpec("joint_velocity_limit", "rad/s, every joint", 1e-3, 20.0, False),
-    ParamSpec("joint_acceleration_limit", "rad/s^2, every joint", 1e-3, 500.0, False),
-    ParamSpec("keyframe_spacing", "m of head-tip path between keyframes", 1e-3, 2.0, False),
-    ParamSpec("keyframe_angle", "rad of head-tangent turn between keyframes", 1e-3, 3.2, False),
-    ParamSpec("check_dt", "s, dense sampling of the trajectory checks", 1e-3, 0.5, False),
-    ParamSpec("output_dt", "s, spacing of the published points", 1e-3, 1.0, False),
-    ParamSpec("zmp_margin", "m, smallest planned ZMP margin inside the support polygon", -0.5, 0.5, False),
-    ParamSpec("max_slowdown", "largest time stretch the ZMP may ask for", 1.0, 100.0, False),
-    ParamSpec("replan_lead", "s, how far ahead a new goal splices onto the running trajectory", 0.0, 5.0, False),
-    ParamSpec("avoidance", "plan around obstacles and refuse motions that touch them", read_only=False),
-    ParamSpec("obstacle_clearance", "m, smallest accepted link-to-sphere d_min", -1.0, 1.0, False),
-    ParamSpec("joint_space", "plan in joint space (OMPL) when the head path is refused", read_only=False),
-    ParamSpec("planning_time", "s, wall-clock safety cap of the joint-space planner (its budget is planning_work)",
-              0.01, 60.0, False),
-    ParamSpec("planning_work", "state checks the joint-space planner may use (lifts, OMPL, set-down): the same "
-              "goal and seed plan the same on any load", 1, 100_000_000, False),
-    ParamSpec("seed", "random seed of the joint-space planner (repeatable plans)", 0, 2_147_483_647, False),
-    ParamSpec("head_tolerance", "m, largest head-tip miss of the goal before it is head_unreachable", 1e-6, 0.1),
-    ParamSpec("head_angle_tolerance", "rad, largest head-link angle to the goal tangent before head_unreachable",
-              1e-5, 0.5),
-    ParamSpec("max_obstacles", "most spheres an obstacle set may hold; a larger set is refused", 0, 100000, False),
-    ParamSpec("max_state_age", "s (steady clock), oldest joint state a goal may be planned from", 1e-3, 60.0, False),
-    ParamSpec("correction_tolerance", "m, a motion ending with the head farther from its goal is re-aimed once "
-              "(measured joints and base pose); 0 = never", 0.0, 0.1, False),
-    ParamSpec("min_goal_hold", "s (steady clock), shortest time a committed goal runs before the next plan",
-              0.0, 60.0, False),
-    *(ParamSpec(f"{t}_topic", f"{t.replace('_', ' ')} topic name") for t in TOPICS),
+FILE_NAME = "planner.yaml"
+
+_HEADER = """\
+Parameters of the planner node (ros2 run snake_head_planner planner_node --ros-args
+--params-file config/planner.yaml); every value can be overridden with -p name:=value.
+Read-only parameters are fixed at start-up; the ranges are enforced by rclpy. use_sim_time
+(rclpy's own) stamps and splices on the sim's /clock: -p use_sim_time:=true.
+Generated from snake_head_planner/params.py: ./dev run snake-head parameters planner_node
+"""
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    *section(
+        "robot and backbone (read-only)",
+        ParamSpec("robot_file", "", 'path of the robot description; "" = config/robot.yaml'),
+        ParamSpec("method", "auto", "discretization: auto | curvature_torsion | modified"),
+        ParamSpec("energy_threshold", ModifiedOptions.energy_threshold,
+                  'E_t: local energy above which "modified" is used (Eq. 23)', "1/m", 0.0, 1e9),
+        ParamSpec("window", ModifiedOptions.window,
+                  "m0, fitted together by the modified method (the upper part has 9)", "links", 1, 9),
+        ParamSpec("k", 0.0, "predefined |P4 - P3| picking the arc-length root; 0 = a quarter of the upper part",
+                  "m", 0.0, 2.0),
+    ),
+    *section(
+        "trajectory",
+        ParamSpec("joint_velocity_limit", 1.0, "every joint (the robot's hardware limit is robot.yaml's)",
+                  "rad/s", 1e-3, 20.0, False),
+        ParamSpec("joint_acceleration_limit", 2.0, "every joint", "rad/s^2", 1e-3, 500.0, False),
+        ParamSpec("keyframe_spacing", 0.1, "head-tip path between planned keyframes", "m", 1e-3, 2.0, False),
+        ParamSpec("keyframe_angle", 0.35, "head-tangent turn between planned keyframes", "rad", 1e-3, 3.2, False),
+        ParamSpec("check_dt", 0.02, "dense sampling for the limit, ZMP and collision checks", "s", 1e-3, 0.5, False),
+        ParamSpec("output_dt", 0.05, "spacing of the published trajectory points", "s", 1e-3, 1.0, False),
+        ParamSpec("zmp_margin", 0.005, "smallest planned ZMP (and keyframe CoM) distance inside the support polygon",
+                  "m", -0.5, 0.5, False),
+        ParamSpec("max_slowdown", 8.0, "largest time stretch the ZMP may ask before a goal is refused", "1",
+                  1.0, 100.0, False),
+        ParamSpec("replan_lead", 0.3, "a goal while moving splices onto the running trajectory this far ahead "
+                  "(and a standing start begins this far ahead)", "s", 0.0, 5.0, False),
+    ),
+    *section(
+        "reaching the goal",
+        ParamSpec("head_tolerance", HEAD_TOLERANCE, "the head tip must end this close to the goal, else "
+                  "head_unreachable", "m", 1e-6, 0.1),
+        ParamSpec("head_angle_tolerance", HEAD_ANGLE_TOLERANCE, "the head link this close to the goal tangent, "
+                  "else head_unreachable", "rad", 1e-5, 0.5),
+        ParamSpec("joint_space", True, "when the head path is refused (unstable, ground, collisions): plan in joint "
+                  "space (OMPL)", read_only=False),
+        ParamSpec("planning_work", DEFAULT_PLANNING_WORK, "budget of the joint-space planner (lifts, OMPL "
+                  "RRTConnect over joints 8-16, set-down): the same goal and seed give the same path on an idle "
+                  "and a busy machine; used up -> no_path", "state checks", 1, 100_000_000, False),
+        ParamSpec("planning_time", DEFAULT_PLANNING_TIME, "wall-clock safety cap of the joint-space planner (an "
+                  "overloaded machine; its budget is planning_work)", "s", 0.01, 60.0, False),
+        ParamSpec("seed", 1, "random seed of the joint-space planner: the same goal gives the same path",
+                  "", 0, 2_147_483_647, False),
+    ),
+    *section(
+        "robot state and goal streams",
+        ParamSpec("max_state_age", 0.5, "steady clock, oldest joint state a goal may be planned from; none that "
+                  "fresh -> the goal is refused (no_state)", "s", 1e-3, 60.0, False),
+        ParamSpec("correction_tolerance", 0.003, "a motion that ends (settled 0.3 s) with the head farther than "
+                  "this from its goal (measured joints at the measured base pose) is re-aimed once; 0 = never",
+                  "m", 0.0, 0.1, False),
+        ParamSpec("min_goal_hold", 0.5, "steady clock, a goal that became motion runs this long before the next "
+                  "(newest) goal is planned; goals waiting meanwhile are superseded", "s", 0.0, 60.0, False),
+    ),
+    *section(
+        "obstacles",
+        ParamSpec("avoidance", True, "plan around sphere obstacles and refuse motions that touch them",
+                  read_only=False),
+        ParamSpec("obstacle_clearance", 0.0, "smallest accepted d_min (link envelope to sphere surface)", "m",
+                  -1.0, 1.0, False),
+        ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
+                  "spheres", 0, 100000, False),
+    ),
+    *section(
+        "topics (read-only)",
+        ParamSpec("goal_topic", "/snake_head/goal", "input: geometry_msgs/PoseStamped head goals"),
+        ParamSpec("joint_states_topic", "/joint_states", "input: sensor_msgs/JointState of the robot"),
+        ParamSpec("base_pose_topic", "/snake_head/base_pose", "input: geometry_msgs/PoseStamped, link_1's measured "
+                  "frame; none = the modelled pose"),
+        ParamSpec("obstacles_topic", "/snake_head/obstacles", "input: visualization_msgs/MarkerArray of SPHERE "
+                  "obstacles"),
+        ParamSpec("sim_status_topic", "/snake_head/sim_status", "input: diagnostic_msgs/DiagnosticStatus, the "
+                  "executor's answer about each trajectory"),
+        ParamSpec("joint_trajectory_topic", "/snake_head/joint_trajectory", "output: trajectory_msgs/JointTrajectory"),
+        ParamSpec("plan_status_topic", "/snake_head/plan_status", "output: diagnostic_msgs/DiagnosticStatus of "
+                  "each goal"),
+        ParamSpec("backbone_topic", "/snake_head/backbone", "output: nav_msgs/Path of the goal's backbone curve"),
+        ParamSpec("plan_markers_topic", "/snake_head/plan_markers", "output: visualization_msgs/MarkerArray, "
+                  "control points, curve and links"),
+    ),
 )
 
 
+def parameter_file() -> str:
+    """The text of ``config/planner.yaml``."""
+    return params_yaml(NODE_NAME, PARAMETERS, _HEADER)
+
+
 def load_defaults(path: str | Path | None = None) -> dict:
-    """Parameter values of ``config/planner.yaml`` (or ``path``): ValueError naming the file
-    when it is malformed or lacks a parameter."""
-    path = config_dir() / "planner.yaml" if path is None else path
+    """The declared defaults; with ``path``, the values of that parameter file checked against
+    the declaration (one-line ValueError naming the file and the parameter otherwise)."""
+    if path is None:
+        return defaults(PARAMETERS)
     values = ros_parameters(path, NODE_NAME, "planner parameter file")
-    missing = [spec.name for spec in PARAMETERS if spec.name not in values]
-    if missing:
-        raise ValueError(f"planner parameter file {path}: missing {missing}")
-    return values
+    return check_values(PARAMETERS, values, f"planner parameter file {path}")

@@ -33,6 +33,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from snake_head_msgs_py import qos
@@ -40,7 +41,7 @@ from snake_head_msgs_py.geometry import base_pose_from_msg, path_to_msg
 from snake_head_msgs_py.goal import goal_from_msg, goal_id_from_msg
 from snake_head_msgs_py.joint_state import joint_state_from_msg
 from snake_head_msgs_py.obstacles import apply_obstacle_markers
-from snake_head_msgs_py.parameters import parameter_default, parameter_descriptor
+from snake_head_msgs_py.parameters import declare_parameters
 from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
 from snake_head_msgs_py.stamps import ns_from_time
@@ -57,7 +58,7 @@ from .goal_policy import CommitPolicy
 from .kinematics import chain_points, link_frames
 from .memory import keep_freed_memory
 from .node_main import spin_node
-from .params import NODE_NAME, PARAMETERS, load_defaults
+from .params import NODE_NAME, PARAMETERS
 from .reasons import ReasonCode
 from .robot import load_robot
 from .replan import outgoing, splice_lead, stands
@@ -95,10 +96,7 @@ class _Goal:
 class PlannerNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        defaults = load_defaults()
-        for spec in PARAMETERS:
-            default = parameter_default(spec, defaults[spec.name])
-            self.declare_parameter(spec.name, default, parameter_descriptor(spec, default))
+        declare_parameters(self, PARAMETERS)
         self.robot = load_robot(self._p("robot_file") or None)
         self._state = RobotStateMonitor(self._p("max_state_age"), time.monotonic())
         self._clock_rate = ClockRate()  # node-clock s per steady s (sim time under use_sim_time)
@@ -109,9 +107,10 @@ class PlannerNode(Node):
         # first goal from rest does not spend its planning_work on it
         if not tj.prepare(self.robot, self.config, self.acceptance):
             self.get_logger().warning("no lift of the rest pose found at start-up; a goal from rest will search for it")
+        self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(lambda _changed: self._read_config())
         pub = lambda kind, topic, profile: self.create_publisher(kind, self._p(f"{topic}_topic"), profile)  # noqa: E731
-        self._trajectory_pub = pub(JointTrajectory, "trajectory", qos.JOINT_TRAJECTORY_QOS)
+        self._trajectory_pub = pub(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY_QOS)
         self._status_pub = pub(DiagnosticStatus, "plan_status", qos.PLAN_STATUS_QOS)
         self._backbone_pub = pub(Path, "backbone", qos.BACKBONE_QOS)
         self._markers_pub = pub(MarkerArray, "plan_markers", qos.PLAN_MARKERS_QOS)
@@ -137,6 +136,17 @@ class PlannerNode(Node):
 
     def _p(self, name: str):
         return self.get_parameter(name).value
+
+    def _check_parameters(self, changed: list) -> SetParametersResult:
+        """Refuse, in one line, a set of values the trajectory settings do not take (rclpy has
+        already held each to its declared range and type)."""
+        values = {spec.name: self._p(spec.name) for spec in PARAMETERS}
+        values.update({p.name: p.value for p in changed if p.name in values})
+        try:
+            tj.config_from_parameters(values)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
 
     def _read_config(self) -> None:
         """Settings and the acceptance built from them (one collision model for the node's life)."""

@@ -198,7 +198,7 @@ def stop_trajectory(robot: Robot, start: MotionState, config) -> Trajectory:
     clipped to the joint limits. Judge it with :func:`check_stop` (it is the least bad motion
     when it fails too: the running one is worse).
     """
-    brake = max(MIN_SEGMENT, 2.0 * float(np.abs(start.qd).max()) / config.acceleration_limit)
+    brake = max(MIN_SEGMENT, 2.0 * float(np.abs(start.qd).max()) / config.joint_acceleration_limit)
     target = np.clip(start.q + 0.5 * brake * start.qd, robot.lower_limits, robot.upper_limits)
     points = np.array([start.q, target])
     spline, durations = time_for_limits(points, np.array([brake]), start, config)

@@ -19,7 +19,7 @@
   then the rate limits run again. A statically unstable sample (no timing helps), or a
   stretch beyond ``max_slowdown``, refuses the motion as unstable.
 
-``config`` is anything with ``velocity_limit`` (rad/s), ``acceleration_limit`` (rad/s²),
+``config`` is anything with ``joint_velocity_limit`` (rad/s), ``joint_acceleration_limit`` (rad/s²),
 ``check_dt``, ``output_dt`` (s) and ``max_slowdown`` (a :class:`.trajectory.TrajectoryConfig`).
 Units: rad, rad/s, rad/s², seconds, metres.
 """
@@ -179,9 +179,9 @@ def _initial_durations(points: FloatArray, config, accel_scale: FloatArray | Non
     speed; the timing loops only ever stretch, so the guess errs on the short side.
     """
     step = np.abs(np.diff(points, axis=0)).max(axis=1)
-    a_limit = config.acceleration_limit * (1.0 if accel_scale is None else accel_scale)
-    cruise = np.maximum(step / config.velocity_limit, np.sqrt(2.0 * step / a_limit))
-    rest = np.maximum(1.875 * step / config.velocity_limit, np.sqrt(5.77 * step / a_limit))
+    a_limit = config.joint_acceleration_limit * (1.0 if accel_scale is None else accel_scale)
+    cruise = np.maximum(step / config.joint_velocity_limit, np.sqrt(2.0 * step / a_limit))
+    rest = np.maximum(1.875 * step / config.joint_velocity_limit, np.sqrt(5.77 * step / a_limit))
     durations = cruise.copy()
     durations[[0, -1]] = rest[[0, -1]]
     return np.maximum(durations, MIN_SEGMENT)
@@ -197,8 +197,8 @@ def time_for_limits(
     overshoots a little) may keep that rate but never exceed it: no stretch can change the
     start state, and demanding the configured limit there would stretch without end.
     """
-    v_limit = np.maximum(config.velocity_limit, np.abs(start.qd) * (1.0 + _RATE_LIMIT_REL_TOL))
-    a_limit = np.maximum(config.acceleration_limit, np.abs(start.qdd) * (1.0 + _RATE_LIMIT_REL_TOL))
+    v_limit = np.maximum(config.joint_velocity_limit, np.abs(start.qd) * (1.0 + _RATE_LIMIT_REL_TOL))
+    a_limit = np.maximum(config.joint_acceleration_limit, np.abs(start.qdd) * (1.0 + _RATE_LIMIT_REL_TOL))
     for iteration in range(_MAX_TIMING_ITERATIONS):
         knots = np.concatenate(([0.0], np.cumsum(durations)))
         if knots[-1] > _MAX_DURATION:

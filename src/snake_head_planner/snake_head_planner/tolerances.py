@@ -7,6 +7,8 @@ they need from here. Nothing else in the code base states one of these numbers.
 
 from __future__ import annotations
 
+import math
+
 # m. Touching is allowed, penetrating is not. Contact computed from exact geometry (the flat
 # chain on the ground, two boxes meeting face to face) comes out as 0 up to round-off of
 # ~1e-16 m; 1e-9 m is far below any mechanical tolerance.
@@ -67,8 +69,17 @@ LIFT_MARGIN = 0.015
 # (10.95 s at the full limit). 0.25: a margin like the planned 5 mm for 3.7 s more than 0.5.
 CONTACT_ACCELERATION_SHARE = 0.25
 
+# m. The head tip may miss its goal by this much, and the head link be this far off the goal
+# tangent (rad), before the goal is head_unreachable: the modified fit holds the head pose as a
+# constraint within them (2 deg moves the tip of the 46 mm head link by 1.6 mm, about the 1 mm
+# allowed the tip). The planner node's head_tolerance and head_angle_tolerance parameters and the
+# plan / trajectory commands' options default to these.
+HEAD_TOLERANCE = 1e-3
+HEAD_ANGLE_TOLERANCE = math.radians(2.0)
+
 # m, l_t of Algorithm 1 (the paper's Sec. 4.2): d_min = d - r_i - R - l_t.
 TOLERANCE_LENGTH = 1e-4
 
-__all__ = ["CONTACT_ACCELERATION_SHARE", "CONTACT_HEIGHT", "CONTACT_HOLD", "CONTACT_TOL", "GROUND_GRAZE", "JOINT_LIMIT_TOL",
-           "LIFT_MARGIN", "MEASURED_CONTACT_NOISE", "MEASURED_JOINT_TOL", "SLIDE_TOL", "TOLERANCE_LENGTH"]
+__all__ = ["CONTACT_ACCELERATION_SHARE", "CONTACT_HEIGHT", "CONTACT_HOLD", "CONTACT_TOL", "GROUND_GRAZE",
+           "HEAD_ANGLE_TOLERANCE", "HEAD_TOLERANCE", "JOINT_LIMIT_TOL", "LIFT_MARGIN", "MEASURED_CONTACT_NOISE",
+           "MEASURED_JOINT_TOL", "SLIDE_TOL", "TOLERANCE_LENGTH"]

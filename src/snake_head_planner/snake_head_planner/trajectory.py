@@ -38,11 +38,12 @@ from . import bezier, ground_contact
 from .acceptance import Acceptance, Verdict, as_sphere_array, start_penetration
 from .backbone import Backbone
 from .joint_checks import Budget, Guarded, MotionChecks, default_moving_joints, motion_checks, motion_step
-from .joint_space import (DEFAULT_PLANNING_TIME, DEFAULT_PLANNING_WORK, JointPathInfo, check_planning_work,
-                          plan_joint_motion)
+from .joint_space import JointPathInfo, check_planning_work, plan_joint_motion
 from .lift import lift_path
 from .head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
 from .modified import ModifiedOptions
+from .param_spec import defaults
+from .params import PARAMETERS
 from .plan import Plan, PlanOptions
 from .reasons import ReasonCode, Refusal
 from .replan import (  # noqa: F401 - replanning while moving, re-exported
@@ -57,7 +58,7 @@ from .replan import (  # noqa: F401 - replanning while moving, re-exported
     stop_trajectory,
 )
 from .robot import Robot
-from .tolerances import CONTACT_ACCELERATION_SHARE
+from .tolerances import CONTACT_ACCELERATION_SHARE, HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
 from .timing import ZMP_OVERSAMPLE, MotionState, Timed, Trajectory, sample_output, time_for_zmp  # noqa: F401
 from .types import FloatArray, Points
 
@@ -66,30 +67,36 @@ HEAD_PATH, JOINT_SPACE = "head_path", "joint_space"  # the two motions of a traj
 _JOINT_SPACE_CODES = (ReasonCode.UNSTABLE, ReasonCode.GROUND, ReasonCode.SELF_COLLISION, ReasonCode.OBSTACLE)
 
 
+_P = defaults(PARAMETERS)  # the planner node's declared defaults
+
+
 @dataclass(frozen=True)
 class TrajectoryConfig:
-    """Trajectory settings (node defaults in ``config/planner.yaml``)."""
+    """Trajectory settings; the fields named like the planner node's parameters
+    (:mod:`.params`) default to their declared values."""
 
-    velocity_limit: float = 1.0  # rad/s, every joint
-    acceleration_limit: float = 2.0  # rad/s², every joint
-    keyframe_spacing: float = 0.1  # m of head-tip path between keyframes
-    keyframe_angle: float = 0.35  # rad of head-tangent turn between keyframes
-    check_dt: float = 0.02  # s, dense sampling of the limit, ZMP and collision checks
-    output_dt: float = 0.05  # s, spacing of the returned trajectory points
-    zmp_margin: float = 0.005  # m, smallest accepted ZMP (and keyframe CoM) distance inside the support polygon
-    max_slowdown: float = 8.0  # largest time stretch of a segment for the ZMP before refusing
-    obstacle_clearance: float = 0.0  # m, d_min must stay above this (link envelope to sphere)
-    avoidance: bool = True  # plan around obstacles and refuse motions that touch them
-    max_obstacles: int = 256  # most spheres an obstacle set may hold (Acceptance.spheres_clear)
+    joint_velocity_limit: float = _P["joint_velocity_limit"]  # rad/s, every joint
+    joint_acceleration_limit: float = _P["joint_acceleration_limit"]  # rad/s², every joint
+    keyframe_spacing: float = _P["keyframe_spacing"]  # m of head-tip path between keyframes
+    keyframe_angle: float = _P["keyframe_angle"]  # rad of head-tangent turn between keyframes
+    check_dt: float = _P["check_dt"]  # s, dense sampling of the limit, ZMP and collision checks
+    output_dt: float = _P["output_dt"]  # s, spacing of the returned trajectory points
+    # m, smallest accepted ZMP (and keyframe CoM) distance inside the support polygon
+    zmp_margin: float = _P["zmp_margin"]
+    max_slowdown: float = _P["max_slowdown"]  # largest time stretch of a segment for the ZMP before refusing
+    obstacle_clearance: float = _P["obstacle_clearance"]  # m, d_min must stay above this (link envelope to sphere)
+    avoidance: bool = _P["avoidance"]  # plan around obstacles and refuse motions that touch them
+    max_obstacles: int = _P["max_obstacles"]  # most spheres an obstacle set may hold (Acceptance.spheres_clear)
     plan_options: PlanOptions = field(default_factory=PlanOptions)  # how keyframes are planned
-    joint_space: bool = True  # plan in joint space (OMPL) when the head path is refused
-    planning_time: float = DEFAULT_PLANNING_TIME  # s, wall-clock safety cap of the joint-space planner
-    planning_work: int = DEFAULT_PLANNING_WORK  # state checks, the joint-space planner's budget (deterministic)
-    seed: int = 1  # the joint-space planner's random seed (repeatable plans)
+    joint_space: bool = _P["joint_space"]  # plan in joint space (OMPL) when the head path is refused
+    planning_time: float = _P["planning_time"]  # s, wall-clock safety cap of the joint-space planner
+    planning_work: int = _P["planning_work"]  # state checks, the joint-space planner's budget (deterministic)
+    seed: int = _P["seed"]  # the joint-space planner's random seed (repeatable plans)
     resolution: float = 0.005  # m, largest link-point travel between checked states of a joint-space edge
     waypoint_step: float = 0.1  # rad, largest joint step between the timed waypoints of a joint-space path
+
     def __post_init__(self) -> None:
-        for name in ("velocity_limit", "acceleration_limit", "keyframe_spacing", "keyframe_angle",
+        for name in ("joint_velocity_limit", "joint_acceleration_limit", "keyframe_spacing", "keyframe_angle",
                      "check_dt", "output_dt"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -177,8 +184,8 @@ def plan_trajectory(
     acceptance = config.acceptance(robot) if acceptance is None else acceptance
     t0 = time.perf_counter()
     bad_start = _bad_start(robot, start)
-    if not bad_start and config.velocity_limit > robot.velocity_limit:
-        bad_start = (f"velocity limit {config.velocity_limit:g} rad/s exceeds the robot's "
+    if not bad_start and config.joint_velocity_limit > robot.velocity_limit:
+        bad_start = (f"velocity limit {config.joint_velocity_limit:g} rad/s exceeds the robot's "
                      f"{robot.velocity_limit:g} rad/s (robot.yaml joint_velocity_limit)")
     try:
         spheres = as_sphere_array(obstacles)
@@ -322,25 +329,22 @@ def _bad_start(robot: Robot, start: MotionState) -> str:
 
 
 
+_NAMED_LIKE_PARAMETERS = tuple(f.name for f in dataclasses.fields(TrajectoryConfig) if f.name in _P)
+
+
 def config_from_parameters(p: Mapping[str, object]) -> TrajectoryConfig:
-    """:class:`TrajectoryConfig` from the planner node's parameters (``config/planner.yaml`` names)."""
+    """:class:`TrajectoryConfig` from a complete set of the planner node's parameters
+    (:mod:`.params`); ValueError for a value the settings do not take."""
     return TrajectoryConfig(
-        velocity_limit=p["joint_velocity_limit"], acceleration_limit=p["joint_acceleration_limit"],
-        keyframe_spacing=p["keyframe_spacing"], keyframe_angle=p["keyframe_angle"], check_dt=p["check_dt"],
-        output_dt=p["output_dt"], zmp_margin=p["zmp_margin"], max_slowdown=p["max_slowdown"],
-        obstacle_clearance=p["obstacle_clearance"], avoidance=bool(p["avoidance"]),
-        max_obstacles=int(p.get("max_obstacles", 256)),
+        **{name: p[name] for name in _NAMED_LIKE_PARAMETERS},
         plan_options=plan_options(p["method"], p["k"] or None, p["energy_threshold"], p["window"],
                                   p["head_tolerance"], p["head_angle_tolerance"]),
-        joint_space=bool(p["joint_space"]), planning_time=p["planning_time"], planning_work=p["planning_work"],
-        seed=int(p["seed"]),
     )
 
 
-
-
 def plan_options(method: str, k: float | None, energy_threshold: float, window: int,
-                 head_tolerance: float = 1e-3, head_angle_tolerance: float = math.radians(2.0)) -> PlanOptions:
+                 head_tolerance: float = HEAD_TOLERANCE, head_angle_tolerance: float = HEAD_ANGLE_TOLERANCE
+                 ) -> PlanOptions:
     """:class:`PlanOptions` for keyframes from the node's settings (the goal's head pose a
     constraint within ``head_tolerance`` m and ``head_angle_tolerance`` rad)."""
     return PlanOptions(k=k, method=method, modified=ModifiedOptions(

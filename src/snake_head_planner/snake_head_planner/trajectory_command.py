@@ -2,7 +2,7 @@
 
 From a start state (the rest pose, or a JSON file with ``q`` and optionally ``qd``, ``qdd``,
 16 values each, rad, rad/s, rad/s²) to a head goal: the checked JointTrajectory the planner
-node would publish, with the node's settings (``config/planner.yaml``), the paper's head path
+node would publish, with the node's declared settings (:mod:`.params`), the paper's head path
 first and the joint-space (OMPL) fallback when it is refused. Prints status, reason,
 reason_code, motion (head_path or joint_space), duration, planning time and margins; with
 ``--points`` the trajectory points (t, q, qd, qdd). Exit 1 with one line on stderr when refused.
@@ -20,7 +20,8 @@ import numpy as np
 
 from .cli import CommandError, add_head_arguments, head_options
 from .config import read_yaml_file
-from .params import load_defaults
+from .param_spec import by_name, cli_help
+from .params import PARAMETERS, load_defaults
 from .robot import Robot, load_robot
 from .scenario import load_spheres
 
@@ -34,11 +35,12 @@ def add_trajectory_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--from", dest="start", default="rest", metavar="rest|FILE",
                    help='start state: "rest" (default) or a JSON file {"q": [16], "qd": [16], "qdd": [16]} (rad...)')
     p.add_argument("--obstacles", type=Path, metavar="FILE", help="spheres: a YAML list or a scenario file")
-    p.add_argument("--planning-work", type=int, default=None, metavar="N",
-                   help="budget of the joint-space planner, state checks (default: config/planner.yaml)")
-    p.add_argument("--planning-time", type=float, default=None, metavar="S",
-                   help="wall-clock safety cap of the joint-space planner, s (default: config/planner.yaml)")
-    p.add_argument("--seed", type=int, default=None, help="joint-space planner seed (default: config/planner.yaml)")
+    param = by_name(PARAMETERS)
+    p.add_argument("--planning-work", type=int, default=param["planning_work"].default, metavar="N",
+                   help=cli_help(param["planning_work"], "budget of the joint-space planner"))
+    p.add_argument("--planning-time", type=float, default=param["planning_time"].default, metavar="S",
+                   help=cli_help(param["planning_time"], "wall-clock safety cap of the joint-space planner"))
+    p.add_argument("--seed", type=int, default=param["seed"].default, help=cli_help(param["seed"]))
     p.add_argument("--no-joint-space", action="store_true", help="the head path only, no joint-space fallback")
     add_head_arguments(p)
     p.add_argument("--robot", type=Path, default=None, help="robot description (default config/robot.yaml)")
@@ -75,16 +77,13 @@ def _config(args: argparse.Namespace):
     head = head_options(args)
     params["head_tolerance"] = head["head_tolerance"]
     params["head_angle_tolerance"] = head["head_angle_tolerance"]
-    if args.planning_time is not None:
-        if not (math.isfinite(args.planning_time) and 0.0 < args.planning_time <= 600.0):
-            raise CommandError(f"--planning-time must be in (0, 600] s, got {args.planning_time}")
-        params["planning_time"] = args.planning_time
-    if args.planning_work is not None:
-        if args.planning_work < 1:
-            raise CommandError(f"--planning-work must be a whole number of state checks >= 1, got {args.planning_work}")
-        params["planning_work"] = args.planning_work
-    if args.seed is not None:
-        params["seed"] = args.seed
+    if not (math.isfinite(args.planning_time) and 0.0 < args.planning_time <= 600.0):
+        raise CommandError(f"--planning-time must be in (0, 600] s, got {args.planning_time}")
+    params["planning_time"] = args.planning_time
+    if args.planning_work < 1:
+        raise CommandError(f"--planning-work must be a whole number of state checks >= 1, got {args.planning_work}")
+    params["planning_work"] = args.planning_work
+    params["seed"] = args.seed
     if args.no_joint_space:
         params["joint_space"] = False
     config = config_from_parameters(params)

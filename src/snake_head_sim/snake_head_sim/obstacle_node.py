@@ -21,21 +21,35 @@ from visualization_msgs.msg import MarkerArray
 from snake_head_msgs_py import qos
 from snake_head_msgs_py.obstacles import Sphere as SphereMsg
 from snake_head_msgs_py.obstacles import delete_sphere_marker, spheres_to_marker_array
-from snake_head_msgs_py.parameters import parameter_default, parameter_descriptor
-from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
+from snake_head_msgs_py.parameters import declare_parameters
+from snake_head_planner.param_spec import ParamSpec, params_yaml
 from snake_head_planner.node_main import spin_node
 from snake_head_planner.robot import load_robot
 
 from .obstacle_motion import MovingSphere, load_obstacles, spheres_at
 
 NODE_NAME = "obstacle_node"
+FILE_NAME = "obstacle_node.yaml"
+_HEADER = """\
+Parameters of the obstacle node (ros2 run snake_head_sim obstacle_node --ros-args --params-file
+config/obstacle_node.yaml -p obstacles_file:=config/scenarios/paper_obstacles.yaml).
+Setting obstacles_file at run time reloads it.
+Generated from snake_head_sim/obstacle_node.py: ./dev run snake-head parameters obstacle_node
+"""
 PARAMETERS = (
-    ParamSpec("obstacles_file", 'scenario or sphere list file; "" = no obstacles; set it to reload', read_only=False),
-    ParamSpec("rate", "Hz, publishing rate while a sphere moves", 0.1, 1000.0),
-    ParamSpec("robot_file", 'robot description for the base check; "" = config/robot.yaml'),
-    ParamSpec("frame_id", "frame of the sphere markers"),
-    ParamSpec("obstacles_topic", "output: visualization_msgs/MarkerArray of SPHERE markers"),
+    ParamSpec("obstacles_file", "", 'scenario file or list of {id, centre, radius[, velocity | waypoints + '
+              'period]}; "" = none; set it to reload', read_only=False),
+    ParamSpec("rate", 10.0, "publishing rate while a sphere moves (a still set is published once, latched)", "Hz",
+              0.1, 1000.0),
+    ParamSpec("robot_file", "", 'robot description for the base-overlap check; "" = config/robot.yaml'),
+    ParamSpec("frame_id", "world", "frame of the sphere markers"),
+    ParamSpec("obstacles_topic", "/snake_head/obstacles", "output: visualization_msgs/MarkerArray of SPHERE markers"),
 )
+
+
+def parameter_file() -> str:
+    """The text of ``config/obstacle_node.yaml``."""
+    return params_yaml(NODE_NAME, PARAMETERS, _HEADER)
 
 
 class ObstacleNode(Node):
@@ -43,10 +57,7 @@ class ObstacleNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        defaults = ros_parameters(config_dir() / "obstacle_node.yaml", NODE_NAME, "obstacle parameter file")
-        for spec in PARAMETERS:
-            default = parameter_default(spec, defaults[spec.name])
-            self.declare_parameter(spec.name, default, parameter_descriptor(spec, default))
+        declare_parameters(self, PARAMETERS)
         self._robot = load_robot(self._p("robot_file") or None)
         self._frame = self._p("frame_id")
         self._pub = self.create_publisher(MarkerArray, self._p("obstacles_topic"), qos.OBSTACLES_QOS)

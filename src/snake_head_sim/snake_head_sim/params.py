@@ -1,9 +1,10 @@
-"""Parameters of the sim node: their descriptions and bounds, defaults from ``config/sim.yaml``.
+"""The sim node's parameters, declared once (:mod:`snake_head_planner.param_spec`; no rclpy).
 
-No rclpy here: :data:`PARAMETERS` describes every parameter (the node turns each into a
-``ParameterDescriptor`` with :func:`snake_head_msgs_py.parameters.parameter_descriptor`), :func:`load_defaults` reads the values of ``config/sim.yaml``, and
-:func:`node_config` turns a complete set of values into the frozen :class:`NodeConfig` the node
-and the bench use.
+:data:`PARAMETERS` declares every parameter (the node declares each with its descriptor through
+:func:`snake_head_msgs_py.parameters.declare_parameters`), ``config/sim.yaml`` is
+:func:`parameter_file` (``snake-head parameters sim_node``), :func:`load_defaults` gives the
+declared values (or a parameter file's, checked), and :func:`node_config` turns a complete set of
+values into the frozen :class:`NodeConfig` the node and the bench use.
 """
 
 from __future__ import annotations
@@ -13,53 +14,97 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-
-from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
+from snake_head_planner.acceptance import DEFAULT_MAX_OBSTACLES
+from snake_head_planner.config import ros_parameters
+from snake_head_planner.param_spec import ParamSpec, check_values, defaults, params_yaml, section
+from snake_head_planner.tolerances import CONTACT_HEIGHT
 
 from .physics import WorldParams
 from .sim_config import SimParams
 
 NODE_NAME = "sim_node"
+FILE_NAME = "sim.yaml"
 
+_HEADER = """\
+Parameters of the pybullet simulation node (ros2 run snake_head_sim sim_node --ros-args
+--params-file config/sim.yaml); every value can be overridden with -p name:=value.
+Read-only parameters are fixed at start-up; the ranges are enforced by rclpy. The robot itself
+(lengths, masses, limits) comes from robot.yaml only.
+Generated from snake_head_sim/params.py: ./dev run snake-head parameters sim_node
+"""
 
 PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec("robot_file", 'path of the robot description; "" = config/robot.yaml'),
-    ParamSpec("gui", "open pybullet's GUI instead of DIRECT"),
-    ParamSpec("time_step", "s, fixed physics step", 1e-4, 0.01),
-    ParamSpec("real_time_factor", "sim seconds per wall-clock second; 0 = as fast as possible", 0.0, 100.0, False),
-    ParamSpec("gravity", "m/s^2, gravitational acceleration along -z", 0.0, 20.0),
-    ParamSpec("lateral_friction", "Coulomb friction coefficient of the links and the ground", 0.0, 5.0),
-    ParamSpec("solver_iterations", "pybullet constraint-solver iterations per step", 1, 1000),
-    ParamSpec("initial_joint_positions", "rad, joint_1..joint_16 at start; [] = the rest configuration"),
-    ParamSpec("max_steps_per_tick", "steps simulated per executor turn at most", 1, 10000),
-    ParamSpec("pd_frequency", "Hz, natural frequency of the joint-space PD loop", 0.1, 100.0),
-    ParamSpec("pd_damping_ratio", "damping ratio of the joint-space PD loop", 0.0, 10.0),
-    ParamSpec("pd_min_stiffness", "N m/rad, diagonal floor of the PD stiffness matrix", 0.0, 1000.0),
-    ParamSpec("pd_integral_time", "s, integral time of the loop's integral action; 0 = a pure PD", 0.0, 1000.0),
-    ParamSpec("gravity_compensation", "add gravity torques from the model and its ground-support model"),
-    ParamSpec("contact_band", "m, a box corner below this height above the ground supports", 1e-5, 0.05),
-    ParamSpec("model_period", "physics steps between updates of the PD gains and gravity torques", 1, 1000),
-    ParamSpec("joint_state_rate", "Hz, rate of the joint states", 0.1, 10000.0),
-    ParamSpec("clock_rate", "Hz, rate of /clock (at most once per physics step)", 0.1, 10000.0),
-    ParamSpec("stability_rate", "Hz, rate of the stability, ZMP and support polygon messages", 0.1, 10000.0),
-    ParamSpec("stability_window", "physics steps over which one ZMP / centre-of-pressure sample is taken "
-              "(0: the whole period between samples)", 0, 1000),
-    ParamSpec("obstacle_distance_rate", "Hz, rate of the min obstacle distance (only with obstacles)", 0.1, 10000.0),
-    ParamSpec("robot_markers_rate", "Hz, wall-clock rate of the robot link-box markers for viewers; 0 = none",
-              0.0, 30.0),
-    ParamSpec("frame_id", "frame of the ZMP and polygon messages"),
-    ParamSpec("max_obstacles", "most spheres an obstacle set may hold; a larger set is refused", 0, 100000),
-    ParamSpec("joint_trajectory_topic", "input: trajectory_msgs/JointTrajectory"),
-    ParamSpec("obstacles_topic", "input: visualization_msgs/MarkerArray of SPHERE obstacles"),
-    ParamSpec("joint_states_topic", "output: sensor_msgs/JointState"),
-    ParamSpec("stability_topic", "output: std_msgs/Float64MultiArray stability report"),
-    ParamSpec("zmp_topic", "output: geometry_msgs/PointStamped ZMP"),
-    ParamSpec("support_polygon_topic", "output: geometry_msgs/PolygonStamped support polygon (Eq. 25)"),
-    ParamSpec("min_obstacle_distance_topic", "output: std_msgs/Float64 min link-envelope to sphere distance"),
-    ParamSpec("clock_topic", "output: rosgraph_msgs/Clock"),
-    ParamSpec("robot_markers_topic", "output: visualization_msgs/MarkerArray of link boxes, ZMP, support polygon"),
-    ParamSpec("base_pose_topic", "output: geometry_msgs/PoseStamped, link_1's frame in world, with each joint state"),
-    ParamSpec("sim_status_topic", "output: diagnostic_msgs/DiagnosticStatus of the physics watchdog and rejected trajectories"),
+    *section(
+        "world (read-only)",
+        ParamSpec("robot_file", "", 'path of the robot description; "" = config/robot.yaml'),
+        ParamSpec("gui", False, "open pybullet's GUI instead of DIRECT"),
+        ParamSpec("time_step", 0.001, "fixed physics step (1 kHz)", "s", 1e-4, 0.01),
+        ParamSpec("real_time_factor", 1.0, "sim seconds per wall-clock second; 0 = as fast as possible", "1",
+                  0.0, 100.0, False),
+        ParamSpec("gravity", 9.81, "gravitational acceleration along -z", "m/s^2", 0.0, 20.0),
+        ParamSpec("lateral_friction", 0.8, "Coulomb friction coefficient of the links and the ground", "1", 0.0, 5.0),
+        ParamSpec("solver_iterations", 50, "pybullet constraint-solver iterations per step", "", 1, 1000),
+        ParamSpec("initial_joint_positions", (), "joint_1..joint_16 at start; [] = the rest configuration", "rad",
+                  type="double_array"),
+        ParamSpec("max_steps_per_tick", 100, "simulated per executor turn at most (keeps callbacks flowing)",
+                  "steps", 1, 10000),
+    ),
+    *section(
+        "joint control (read-only)",
+        # 12 Hz let the base yaw joints give 0.8 deg to the raised part's reaction and a link brush
+        # a sphere in the demo; 20 Hz: 0.46 deg, d_min > 0
+        ParamSpec("pd_frequency", 20.0, "natural frequency of the joint-space PD loop", "Hz", 0.1, 100.0),
+        ParamSpec("pd_damping_ratio", 1.0, "damping ratio of the PD loop", "1", 0.0, 10.0),
+        ParamSpec("pd_min_stiffness", 30.0, "diagonal floor of the PD stiffness matrix", "N m/rad", 0.0, 1000.0),
+        # the integral action stays within 30 % of the effort limit (control.INTEGRAL_SHARE)
+        ParamSpec("pd_integral_time", 0.5, "integral action tau_I += Kp e dt / T_i: removes the static error the "
+                  "gravity model leaves; 0 = a pure PD", "s", 0.0, 1000.0),
+        ParamSpec("gravity_compensation", True, "add the gravity torques of the model and its ground-support model"),
+        # the planner's contact height: one contact model for the planner and the sim
+        ParamSpec("contact_band", CONTACT_HEIGHT, "a box corner below this height above the ground supports", "m",
+                  1e-5, 0.05),
+        ParamSpec("model_period", 10, "between updates of the PD gains and gravity torques", "steps",
+                  1, 1000),
+    ),
+    *section(
+        "outputs (read-only)",
+        ParamSpec("joint_state_rate", 100.0, "rate of /joint_states (position, velocity, effort)", "Hz",
+                  0.1, 10000.0),
+        ParamSpec("clock_rate", 100.0, "rate of /clock (at most one message per physics step)", "Hz", 0.1, 10000.0),
+        ParamSpec("stability_rate", 25.0, "rate of the stability, ZMP and support polygon messages", "Hz",
+                  0.1, 10000.0),
+        # a 2-step snapshot caught the contact solver's 1-4 ms ringing, a ZMP 20-30 mm off for one
+        # step, at random (bench/sim_zmp.py): the whole period's mean counts every step
+        ParamSpec("stability_window", 0, "over which one ZMP / centre-of-pressure sample is taken; 0 = the "
+                  "whole period between samples", "steps", 0, 1000),
+        ParamSpec("obstacle_distance_rate", 25.0, "rate of the min obstacle distance (only with obstacles)", "Hz",
+                  0.1, 10000.0),
+        ParamSpec("robot_markers_rate", 30.0, "wall-clock rate of the robot link-box markers for viewers; 0 = none",
+                  "Hz", 0.0, 30.0),
+        ParamSpec("frame_id", "world", "frame of the ZMP and polygon messages"),
+        ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
+                  "spheres", 0, 100000),
+    ),
+    *section(
+        "topics (read-only)",
+        ParamSpec("joint_trajectory_topic", "/snake_head/joint_trajectory", "input: trajectory_msgs/JointTrajectory"),
+        ParamSpec("obstacles_topic", "/snake_head/obstacles", "input: visualization_msgs/MarkerArray of SPHERE "
+                  "obstacles"),
+        ParamSpec("joint_states_topic", "/joint_states", "output: sensor_msgs/JointState"),
+        ParamSpec("stability_topic", "/snake_head/stability", "output: std_msgs/Float64MultiArray stability report"),
+        ParamSpec("zmp_topic", "/snake_head/zmp", "output: geometry_msgs/PointStamped ZMP"),
+        ParamSpec("support_polygon_topic", "/snake_head/support_polygon", "output: geometry_msgs/PolygonStamped "
+                  "support polygon (Eq. 25)"),
+        ParamSpec("min_obstacle_distance_topic", "/snake_head/min_obstacle_distance", "output: std_msgs/Float64 min "
+                  "link-envelope to sphere distance"),
+        ParamSpec("clock_topic", "/clock", "output: rosgraph_msgs/Clock"),
+        ParamSpec("robot_markers_topic", "/snake_head/robot_markers", "output: visualization_msgs/MarkerArray of "
+                  "link boxes, ZMP, support polygon"),
+        ParamSpec("base_pose_topic", "/snake_head/base_pose", "output: geometry_msgs/PoseStamped, link_1's frame in "
+                  "world, with each joint state"),
+        ParamSpec("sim_status_topic", "/snake_head/sim_status", "output: diagnostic_msgs/DiagnosticStatus of the "
+                  "physics watchdog and each trajectory (latched)"),
+    ),
 )
 
 
@@ -80,24 +125,23 @@ class NodeConfig:
     topics: Mapping[str, str]
 
 
-def default_sim_file() -> Path:
-    """``config/sim.yaml``."""
-    return config_dir() / "sim.yaml"
+def parameter_file() -> str:
+    """The text of ``config/sim.yaml``."""
+    return params_yaml(NODE_NAME, PARAMETERS, _HEADER)
 
 
 def load_defaults(path: str | Path | None = None) -> dict[str, object]:
-    """The parameter values of ``sim.yaml`` (``sim_node: ros__parameters``).
+    """The declared defaults; with ``path``, the values of that parameter file
+    (``sim_node: ros__parameters``) checked against the declaration.
 
     Raises:
-        ValueError: for a file that is not such a mapping or lacks or adds a parameter.
+        ValueError: for a file that is not such a mapping, lacks or adds a parameter, or holds
+            one of the wrong type or out of its range (one line naming the file and the parameter).
     """
-    path = Path(path) if path is not None else default_sim_file()
+    if path is None:
+        return defaults(PARAMETERS)
     values = ros_parameters(path, NODE_NAME, "sim parameter file")
-    names = {p.name for p in PARAMETERS}
-    missing, extra = sorted(names - set(values)), sorted(set(values) - names)
-    if missing or extra:
-        raise ValueError(f"sim parameter file {path}: missing {missing}, unknown {extra}")
-    return dict(values)
+    return check_values(PARAMETERS, values, f"sim parameter file {path}")
 
 
 def _every(values: Mapping[str, object], key: str, time_step: float) -> int:

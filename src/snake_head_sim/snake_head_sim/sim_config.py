@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from snake_head_planner.acceptance import DEFAULT_MAX_OBSTACLES
+
 from .physics import WorldParams
 
 
@@ -41,7 +43,7 @@ class SimParams:
     model_period: int
     stability_period: int
     stability_window: int
-    max_obstacles: int = 256
+    max_obstacles: int = DEFAULT_MAX_OBSTACLES
     pd_integral_time: float = 0.0
 
     def __post_init__(self) -> None:

@@ -20,7 +20,6 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PolygonStamped, PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -28,13 +27,13 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, base_pose_to_msg, clock_msg, joint_state_to_msg
-from snake_head_msgs_py import joint_trajectory_from_msg, parameter_default, parameter_descriptor, point_stamped
+from snake_head_msgs_py import declare_parameters, joint_trajectory_from_msg, point_stamped
 from snake_head_msgs_py import polygon_stamped, qos, robot_markers_to_msg, stability_to_msg
 from snake_head_msgs_py.execution import ExecutionEvent, execution_event_to_msg
 from snake_head_planner.node_main import spin_node
 from snake_head_planner.robot import load_robot
 
-from .params import NODE_NAME, PARAMETERS, ParamSpec, load_defaults, node_config
+from .params import NODE_NAME, PARAMETERS, node_config
 from .simulation import ABORTED, ACCEPTED, REFUSED, Simulation, StabilitySample, StepPacer
 
 _POLYGON_REFRESH_NS = 1_000_000_000  # ns sim, longest gap between support polygon messages
@@ -44,26 +43,12 @@ _POLYGON_REFRESH_NS = 1_000_000_000  # ns sim, longest gap between support polyg
 _TICK_S = 5e-3
 
 
-def _declare(node: Node, spec: ParamSpec, default: object) -> object:
-    """Declare one parameter with its descriptor and return its value."""
-    default = parameter_default(spec, default)
-    descriptor = parameter_descriptor(spec, default)
-    if isinstance(default, list):
-        if not default:
-            # rclpy takes an empty list for a byte array: declare the type, fall back to [].
-            value = node.declare_parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, descriptor).value
-            return [] if value is None else list(value)
-        default = [float(v) for v in default]
-    return node.declare_parameter(spec.name, default, descriptor).value
-
-
 class SimNode(Node):
     """pybullet simulation node; see the module docstring and config/sim.yaml."""
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        defaults = load_defaults()
-        cfg = node_config({spec.name: _declare(self, spec, defaults[spec.name]) for spec in PARAMETERS})
+        cfg = node_config(declare_parameters(self, PARAMETERS))
         self._cfg = cfg
         self._robot = load_robot(cfg.robot_file or None)
         q0 = np.array(cfg.initial_joint_positions) if cfg.initial_joint_positions else None

@@ -23,7 +23,8 @@ import threading
 import time
 
 from snake_head_planner.cli import CommandError
-from snake_head_planner.config import ParamSpec, config_dir, ros_parameters
+from snake_head_msgs_py import topics as _topics
+from snake_head_planner.param_spec import ParamSpec, cli_help, params_yaml
 
 from .fastdds import profile_in_environment
 from .reader import READ_ERRORS, format_info, open_bag
@@ -35,15 +36,30 @@ PROGRESS_PERIOD_S = 10.0  # s between "recorded N messages" lines
 # queue_depth, not Fast DDS's 5,000-sample default limit, decides (the profile is read before the
 # parameters are, and a limit costs nothing until the samples are there)
 MAX_QUEUE_DEPTH = 10_000_000
+FILE_NAME = "recorder.yaml"
+_HEADER = """\
+Parameters of the recorder node (ros2 run snake_head_sim recorder_node --ros-args --params-file
+config/recorder.yaml -p output:=DIR): the same settings as `snake-head record`.
+Generated from snake_head_sim/bag/commands.py: ./dev run snake-head parameters recorder_node
+"""
+_SUITE_TOPICS = (_topics.GOAL, _topics.JOINT_TRAJECTORY, _topics.PLAN_STATUS, _topics.BACKBONE, _topics.PLAN_MARKERS,
+                 _topics.JOINT_STATES, _topics.STABILITY, _topics.ZMP, _topics.SUPPORT_POLYGON,
+                 _topics.MIN_OBSTACLE_DISTANCE, _topics.OBSTACLES, _topics.CLOCK, _topics.ROBOT_MARKERS)
 PARAMETERS = (
-    ParamSpec("output", 'bag directory (created, must be empty); "" = rosbag2_<date>'),
-    ParamSpec("topics", "topics to record"),
-    ParamSpec("all", "record every topic that appears"),
-    ParamSpec("compression", "MCAP chunk compression: zstd, lz4 or none"),
-    ParamSpec("max_bag_duration", "s of messages per .mcap file, 0 = no split", 0.0, 1e9),
-    ParamSpec("max_bag_size", "bytes per .mcap file, 0 = no split", 0, 2**62),
-    ParamSpec("queue_depth", "messages queued per topic before the oldest is dropped", 1, MAX_QUEUE_DEPTH),
+    ParamSpec("output", "", 'bag directory (created; must be empty); "" = rosbag2_YYYY_MM_DD-HH_MM_SS'),
+    ParamSpec("topics", _SUITE_TOPICS, "topics to record"),
+    ParamSpec("all", False, "record every topic that appears instead of `topics`"),
+    ParamSpec("compression", "zstd", "MCAP chunk compression: zstd, lz4 or none"),
+    ParamSpec("max_bag_duration", 0.0, "span of the messages of one .mcap file; 0 = no split", "s", 0.0, 1e9),
+    ParamSpec("max_bag_size", 0, "size of one .mcap file; 0 = no split", "bytes", 0, 2**62),
+    ParamSpec("queue_depth", 10000, "queued per topic before the oldest is dropped", "messages", 1, MAX_QUEUE_DEPTH),
 )
+_SPEC = {s.name: s for s in PARAMETERS}
+
+
+def parameter_file() -> str:
+    """The text of ``config/recorder.yaml``."""
+    return params_yaml(NODE_NAME, PARAMETERS, _HEADER)
 
 
 def default_output() -> str:
@@ -106,9 +122,11 @@ def add_record_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--topics", nargs="+", default=None, metavar="T", help="topics to record")
     p.add_argument("--all", action="store_true", help="record every topic, including those that appear later")
     p.add_argument("--output", "-o", required=True, metavar="DIR", help="bag directory (created; must be empty)")
-    p.add_argument("--max-bag-duration", type=float, default=0.0, metavar="S", help="s per .mcap file (0: no split)")
-    p.add_argument("--max-bag-size", type=int, default=0, metavar="B", help="bytes per .mcap file (0: no split)")
-    p.add_argument("--compression", choices=sorted(COMPRESSIONS), default="zstd", help="MCAP chunk compression")
+    for name, kind, metavar in (("max_bag_duration", float, "S"), ("max_bag_size", int, "B")):
+        p.add_argument(f"--{name.replace('_', '-')}", type=kind, default=_SPEC[name].default, metavar=metavar,
+                       help=cli_help(_SPEC[name]))
+    p.add_argument("--compression", choices=sorted(COMPRESSIONS), default=_SPEC["compression"].default,
+                   help=cli_help(_SPEC["compression"]))
     p.set_defaults(func=run_record)
 
 
@@ -132,25 +150,13 @@ def run_record(args: argparse.Namespace) -> int:
 
 # ---- recorder_node --------------------------------------------------------------------------
 def _recorder_node(context):
-    from rcl_interfaces.msg import ParameterType
     from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from snake_head_msgs_py.parameters import parameter_default, parameter_descriptor
+    from snake_head_msgs_py.parameters import declare_parameters
 
     from .recorder import Recorder
 
-    defaults = ros_parameters(config_dir() / "recorder.yaml", NODE_NAME, "recorder parameter file")
     node = Node(NODE_NAME, context=context)
-    values = {}
-    for spec in PARAMETERS:
-        default = parameter_default(spec, defaults[spec.name])
-        descriptor = parameter_descriptor(spec, default)
-        if spec.name == "topics":
-            descriptor.type = ParameterType.PARAMETER_STRING_ARRAY  # not the double array a list implies
-            value = node.declare_parameter(spec.name, list(default) or Parameter.Type.STRING_ARRAY, descriptor).value
-            values[spec.name] = list(value or [])
-        else:
-            values[spec.name] = node.declare_parameter(spec.name, default, descriptor).value
+    values = declare_parameters(node, PARAMETERS)
     try:
         if values["compression"] not in COMPRESSIONS:
             raise ValueError(f"compression must be one of {sorted(COMPRESSIONS)}, got {values['compression']!r}")

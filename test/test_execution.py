@@ -302,3 +302,52 @@ def test_a_robot_stands_only_after_a_while_without_motion(motion):
     assert monitor.still_for(1.03) == pytest.approx(0.02)  # moving until the sample at 1.01 s
     monitor.update(StateSample(tj.MotionState(np.zeros(16), fast, np.zeros(16)), 0, 1.05, 99))  # a stray: not counted
     assert monitor.still_for(1.31) == pytest.approx(0.3)
+
+
+def test_a_splice_arriving_a_fraction_of_a_step_before_its_start_is_accepted(robot):
+    """A splice stamped 0.5 ms after the sim's time now, continuous with the running motion: the
+    gate judges the step from the reference *now* to its first point. Judged from the reference
+    of the last step (1 ms old) it asked 3,500-10,000 rad/s² and was refused (the soak's
+    on-time seam refusals, all replans for moving spheres)."""
+    from snake_head_sim.params import load_defaults, node_config
+    from snake_head_sim.simulation import Simulation
+
+    cfg = node_config(load_defaults()).sim
+    t = np.linspace(0.0, 2.0, 41)
+    step = np.zeros(16)
+    step[[8, 10]] = 0.15
+
+    def points(t_from):  # q0 + step * s(t), a smooth 0 -> 1 over 2 s, sampled from t_from
+        u = np.clip((t + t_from) / 2.0, 0.0, 1.0)
+        s, ds, dds = u**3 * (10 - 15 * u + 6 * u**2), 30 * u**2 * (1 - u) ** 2 / 2.0, 60 * u * (1 - u) * (1 - 2 * u) / 4.0
+        return q0 + np.outer(s, step), np.outer(ds, step), np.outer(dds, step)
+
+    with Simulation(robot, cfg) as sim:
+        q0 = sim.reference().positions.copy()
+        sim.step(300)
+        sim.accept_trajectory(robot.joint_names, t, *points(0.0), stamp_ns=300_000_000)
+        sim.step(700)  # now 1.0 s: 0.7 s into the motion, moving at 0.2 rad/s
+        assert sim.time_ns == 1_000_000_000
+        sim.accept_trajectory(robot.joint_names, t[:27], *(p[:27] for p in points(0.7005)), stamp_ns=1_000_500_000)
+        events = sim.drain_events()
+    assert [e.event for e in events] == ["accepted", "aborted", "accepted"], [e.message for e in events]
+
+
+def test_a_late_splice_is_measured_against_the_motion_it_leaves(robot, motion):
+    from snake_head_planner.execution import LATE_JOIN_TOL, late_join_offset
+    from snake_head_planner.replan import ActiveTrajectory
+
+    active = ActiveTrajectory(10.0, motion, "a", np.zeros(3), np.zeros(3))
+    origin = 10.0 + 0.7 * motion.duration
+    start = active.state_at_time(origin)
+    result = tj.plan_trajectory(robot, start, [-0.2, -0.1, 0.4], [1.0, 0.0, 0.0])
+    assert result.ok, result.reason
+    new = result.trajectory
+    assert late_join_offset(active, new, origin, origin - 0.2) == 0.0  # on time: nothing to join
+    assert late_join_offset(None, new, origin, origin + 1.0) == 0.0
+    offsets = [late_join_offset(active, new, origin, origin + late - 0.05) for late in (0.001, 0.01, 3.0)]
+    assert offsets[0] < 1e-4 and offsets[1] < 1e-2  # continuous at the splice point
+    assert offsets[2] > LATE_JOIN_TOL
+    t = origin + 3.0  # independently: the two motions' joint angles at that clock time
+    expected = np.abs(new.spline(t - origin) - motion.spline(t - 10.0)).max()
+    assert offsets[2] == pytest.approx(expected, rel=1e-9)

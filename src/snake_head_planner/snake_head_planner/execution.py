@@ -21,13 +21,33 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .reasons import ReasonCode
 from .replan import ActiveTrajectory
+from .timing import Trajectory
 
 ACCEPTED, REFUSED, EXECUTED, ABORTED = "accepted", "refused", "executed", "aborted"
 SENT = "sent"
 GOAL, STOP = "goal", "stop"  # what a trajectory is for: reaching its goal, or stopping short of obstacles
 _MEMORY = 64  # trajectories remembered; answers about older ones are ignored
+# rad: a splice whose plan came after its splice point and would be joined farther than this from
+# the running motion is planned once more rather than sent (:func:`late_join_offset`); 0.18-0.9 rad
+# joins were followed by physics watchdog trips under load, joins of tracking size are harmless
+LATE_JOIN_TOL = 0.05
+DELIVERY_S = 0.05  # s (node clock) a trajectory takes to reach the receiver
+
+
+def late_join_offset(active: ActiveTrajectory | None, new: Trajectory, origin: float, now: float,
+                     delivery: float = DELIVERY_S) -> float:
+    """rad (largest joint), how far ``new``, spliced onto ``active`` at clock time ``origin``, is
+    from ``active`` when it reaches the receiver (``now + delivery``): what a receiver that joins a
+    late trajectory (like ros2_controllers' JTC) makes up along a path nobody checked. 0 when it
+    arrives before its splice point."""
+    t = now + delivery
+    if t <= origin or active is None:
+        return 0.0
+    return float(np.abs(new.state_at(min(t - origin, new.duration)).q - active.state_at_time(t).q).max())
 
 
 @dataclass

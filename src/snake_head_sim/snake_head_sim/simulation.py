@@ -163,6 +163,11 @@ class Simulation:
         return self._steps * self.step_ns
 
     @property
+    def following_ns(self) -> int | None:
+        """Header stamp (ns) of the trajectory being followed; None while holding."""
+        return None if self._trajectory is None else self._trajectory_stamp_ns
+
+    @property
     def time(self) -> float:
         """Sim time, s."""
         return self.time_ns / NS_PER_S
@@ -194,18 +199,21 @@ class Simulation:
         """
         now, now_ns = self.time, self.time_ns
         origin = now if stamp_ns == 0 else stamp_ns / NS_PER_S
+        # the reference at the time now, not the last step's (one step older): a trajectory whose
+        # first point is due within the next step is joined from where the motion is
+        current = self._reference if self._trajectory is None else self._trajectory.sample(now)
         try:
             join = validate_points(self.robot.joint_names, names, times, positions, velocities, accelerations,
                                    limits=(self.robot.lower_limits, self.robot.upper_limits),
                                    limit_tol=self.acceptance.joint_limit_tol, origin=origin, now=now,
                                    rate_limits=(self.robot.velocity_limit, self.robot.acceleration_limit),
-                                   start_state=self._reference)
+                                   start_state=current)
         except ValueError as exc:
             self._events.append(TrajectoryEvent(REFUSED, stamp_ns, now_ns, f"rejected joint trajectory, holding on: {exc}"))
             raise
         index = [self.robot.joint_index(n) for n in names]
         trajectory = TrajectoryReference(
-            now, origin, self._reference, index, times, positions, velocities, accelerations, join_time=join
+            now, origin, current, index, times, positions, velocities, accelerations, join_time=join
         )
         if self._trajectory is not None:
             self._events.append(TrajectoryEvent(ABORTED, self._trajectory_stamp_ns, now_ns,

@@ -24,6 +24,7 @@ SPEC_TOPICS = {
     "ROBOT_MARKERS": "/snake_head/robot_markers",  # viewers without TF
     "BASE_POSE": "/snake_head/base_pose",  # the planner aims from where the base is
     "SIM_STATUS": "/snake_head/sim_status",  # the executor's answer about each trajectory
+    "DIAGNOSTICS": "/diagnostics",  # the nodes' health, diagnostic_updater's topic
 }
 LATCHED = {"PLAN_STATUS", "BACKBONE", "PLAN_MARKERS", "OBSTACLES", "SIM_STATUS"}
 # histories as deep as a burst of goals and their statuses (a keep-last history drops its oldest)

@@ -84,6 +84,7 @@ OBSTACLES_QOS: Final[QoSProfile] = latched_qos()
 ROBOT_MARKERS_QOS: Final[QoSProfile] = reliable_qos()
 BASE_POSE_QOS: Final[QoSProfile] = reliable_qos()
 SIM_STATUS_QOS: Final[QoSProfile] = latched_qos(PLAN_STATUS_DEPTH)
+DIAGNOSTICS_QOS: Final[QoSProfile] = reliable_qos()
 CLOCK_QOS: Final[QoSProfile] = clock_qos()
 
 QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
@@ -102,6 +103,7 @@ QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
         topics.ROBOT_MARKERS: ROBOT_MARKERS_QOS,
         topics.BASE_POSE: BASE_POSE_QOS,
         topics.SIM_STATUS: SIM_STATUS_QOS,
+        topics.DIAGNOSTICS: DIAGNOSTICS_QOS,
         topics.CLOCK: CLOCK_QOS,
     }
 )

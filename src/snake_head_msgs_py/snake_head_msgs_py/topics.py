@@ -9,7 +9,7 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import Final, Mapping
 
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped, PolygonStamped, PoseStamped
 from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
@@ -39,6 +39,8 @@ BASE_POSE: Final[str] = "/snake_head/base_pose"
 the planner aims goals from where the base is (issue 14: the base slips ~1 deg over the demo)."""
 SIM_STATUS: Final[str] = "/snake_head/sim_status"
 """The executor's answers about each trajectory (:mod:`.execution`) and its watchdog trips."""
+DIAGNOSTICS: Final[str] = "/diagnostics"
+"""The nodes' health (:mod:`.diagnostics`): absolute, as diagnostic_updater publishes it."""
 CLOCK: Final[str] = "/clock"
 
 TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
@@ -57,6 +59,7 @@ TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
         ROBOT_MARKERS: MarkerArray,
         BASE_POSE: PoseStamped,
         SIM_STATUS: DiagnosticStatus,
+        DIAGNOSTICS: DiagnosticArray,
         CLOCK: Clock,
     }
 )

@@ -30,13 +30,19 @@ import threading
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from snake_head_msgs_py import qos
+from snake_head_msgs_py import qos, topics
+from snake_head_msgs_py.diagnostics import ERROR as D_ERROR
+from snake_head_msgs_py.diagnostics import OK as D_OK
+from snake_head_msgs_py.diagnostics import STALE as D_STALE
+from snake_head_msgs_py.diagnostics import WARN as D_WARN
+from snake_head_msgs_py.diagnostics import DiagnosticsCadence, Health, diagnostics_to_msg
 from snake_head_msgs_py.geometry import base_pose_from_msg, path_to_msg
 from snake_head_msgs_py.goal import goal_from_msg, goal_id_from_msg
 from snake_head_msgs_py.joint_state import joint_state_from_msg
@@ -53,7 +59,8 @@ from visualization_msgs.msg import MarkerArray
 from . import trajectory as tj
 from .base_pose import BaseOffset
 from .clocks import ClockRate
-from .execution import GOAL, REFUSED, STOP, ExecutionLedger, SentTrajectory, goal_status
+from .execution import GOAL, LATE_JOIN_TOL, REFUSED, STOP, ExecutionLedger, SentTrajectory, goal_status
+from .execution import late_join_offset
 from .goal_policy import CommitPolicy
 from .kinematics import chain_points, link_frames
 from .memory import keep_freed_memory
@@ -80,6 +87,7 @@ _STATE_WAIT_S = 2.0
 # motion passes slowly through its keyframes, and a standing start planned there was refused by
 # the sim at 49-78 rad/s^2
 _STAND_HOLD_S = 0.3
+_DIAGNOSTICS_CHECK_S = 0.1  # s (steady) between looks at the health (sent at 1 Hz and on change)
 
 
 class _Goal:
@@ -91,6 +99,7 @@ class _Goal:
                  extra: dict | None = None) -> None:
         self.goal_id, self.position, self.tangent, self.note = goal_id, position, tangent, note
         self.retry, self.extra, self.waiting_since, self.not_before = retry, extra or {}, None, 0.0
+        self.late = False  # planned again once already because its first plan came late
 
 
 class PlannerNode(Node):
@@ -133,6 +142,10 @@ class PlannerNode(Node):
         self._splice_wait_until = -np.inf  # steady s: the cap of that wait (a dead sim stops the node clock)
         self._worker = threading.Thread(target=self._work, name="planner", daemon=True)
         self._worker.start()
+        self._last_status: PlanStatus | None = None
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
+        self._cadence = DiagnosticsCadence()
+        self.create_timer(_DIAGNOSTICS_CHECK_S, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _p(self, name: str):
         return self.get_parameter(name).value
@@ -170,7 +183,38 @@ class PlannerNode(Node):
             self.get_logger().warning(text)
         else:
             self.get_logger().error(text)
-        self._status_pub.publish(plan_status_to_msg(PlanStatus(level, message, goal_id, values)))
+        self._last_status = PlanStatus(level, message, goal_id, values)
+        self._status_pub.publish(plan_status_to_msg(self._last_status))
+
+    def _healths(self, now: float) -> list[Health]:
+        """The robot state the node follows and its planning, for /diagnostics (steady ``now``)."""
+        sample, why = self._state.fresh(now)
+        last = self._state.last
+        values = {"state age s": float("nan") if last is None else last.age(now), "stray states ignored":
+                  self._state.ignored, "max_state_age s": self._state.max_state_age}
+        if last is None:
+            state = Health(f"{NODE_NAME}: robot state", D_STALE, why, values)
+        else:
+            state = Health(f"{NODE_NAME}: robot state", D_OK if sample is not None else D_WARN, why or "fresh", values)
+        s = self._last_status
+        values = {"last plan s": self._planning_s[-1] if self._planning_s else float("nan"),
+                  "goals superseded": self._policy.superseded}
+        if s is not None:
+            values.update({"last goal": s.goal_id, "last outcome": s.values.get("outcome", ""),
+                           "last reason": s.values.get("reason_code", "")})
+        if not self._worker.is_alive() and self._running:
+            planning = Health(f"{NODE_NAME}: planning", D_ERROR, "the planning thread stopped", values)
+        else:
+            planning = Health(f"{NODE_NAME}: planning", D_OK, "waiting for goals" if s is None else
+                              f"goal {s.goal_id}: {s.values.get('outcome', '') or s.message}", values)
+        return [state, planning]
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        healths = self._healths(now)
+        if self._cadence.due(healths, now):
+            self._diagnostics_pub.publish(diagnostics_to_msg(healths, self.get_clock().now().nanoseconds,
+                                                             self.robot.name))
 
     # ---- callbacks: store and wake the worker, never plan ----------------------------------------
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -372,10 +416,15 @@ class PlannerNode(Node):
         values = {**tj.result_values(result), "state_stamp_s": sample.stamp_ns * 1e-9, "state_age_s": age,
                   "spliced": float(origin is not None), "base_shift_m": offset.shift, "base_yaw_rad": offset.yaw,
                   **goal.extra}
-        with self._cv:
-            if epoch != self._epoch:  # a new time base while planning: plan again from the new state
-                self._pending = self._pending or goal
-                self._cv.notify()
+        if epoch != self._epoch:  # a new time base while planning: plan again from the new state
+            self._requeue(goal)
+            return None
+        if result.ok and origin is not None and not goal.late:
+            off = late_join_offset(active, result.trajectory, origin, self._now())
+            if off > LATE_JOIN_TOL:  # the lead has grown by this plan's time: the next one is on time
+                goal.late, goal.note = True, (f"{goal.note} again (the first plan came {self._now() - origin:.2f} s "
+                                              f"after its splice point, {off:.2f} rad off the running motion)")
+                self._requeue(goal)
                 return None
         note = f"{goal.note} from the joint state of {sample.stamp_ns * 1e-9:.3f} s ({age * 1e3:.0f} ms old)"
         note += "" if offset.is_identity else f", {offset.describe()}"
@@ -390,6 +439,17 @@ class PlannerNode(Node):
             self._status(ERROR, f"refused ({result.reason_code}): {result.reason}", goal_id,
                          {**values, "outcome": "refused"})
         return result
+
+    def _requeue(self, goal: _Goal) -> None:
+        """Plan ``goal`` again next, unless a newer goal came meanwhile: then it is superseded."""
+        with self._cv:
+            if self._pending is None:
+                self._pending = goal
+            else:
+                self._policy.superseded += 1
+                self._status(WARN, f"superseded by goal {self._pending.goal_id}", goal.goal_id,
+                             {"outcome": "superseded"}, True)
+            self._cv.notify()
 
     def _wait_for_robot(self, goal: _Goal, why: str, limit_s: float) -> None:
         """No state to plan from yet (``why``: no fresh joint state; the robot moves on a motion

@@ -16,9 +16,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PolygonStamped, PoseStamped
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -28,19 +30,22 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, base_pose_to_msg, clock_msg, joint_state_to_msg
 from snake_head_msgs_py import declare_parameters, joint_trajectory_from_msg, point_stamped
-from snake_head_msgs_py import polygon_stamped, qos, robot_markers_to_msg, stability_to_msg
+from snake_head_msgs_py import polygon_stamped, qos, robot_markers_to_msg, stability_to_msg, topics
+from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
+from snake_head_msgs_py.diagnostics import diagnostics_to_msg
 from snake_head_msgs_py.execution import ExecutionEvent, execution_event_to_msg
 from snake_head_planner.node_main import spin_node
 from snake_head_planner.robot import load_robot
 
 from .params import NODE_NAME, PARAMETERS, node_config
-from .simulation import ABORTED, ACCEPTED, REFUSED, Simulation, StabilitySample, StepPacer
+from .simulation import ABORTED, ACCEPTED, EXECUTED, REFUSED, Simulation, StabilitySample, StepPacer
 
 _POLYGON_REFRESH_NS = 1_000_000_000  # ns sim, longest gap between support polygon messages
 # s, wall period of the stepping timer: at real-time factor 1 a tick runs 5 steps (an executor
 # turn costs far more than one physics step); an overdue timer fires at once, so factor 0
 # runs flat out while callbacks still get their turn between ticks.
 _TICK_S = 5e-3
+_DIAGNOSTICS_CHECK_S = 0.1  # steady s between looks at the health (sent at 1 Hz and on change)
 
 
 class SimNode(Node):
@@ -79,6 +84,13 @@ class SimNode(Node):
         self._lag_events = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(_TICK_S, self._tick)
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
+        self._cadence = DiagnosticsCadence()
+        self._counts = {ACCEPTED: 0, REFUSED: 0, EXECUTED: 0, ABORTED: 0}
+        self._rate_mark = (time.monotonic(), 0)  # steady s, sim ns at the last diagnostics
+        self._trips_mark, self._rtf = 0, float("nan")
+        self.create_timer(_DIAGNOSTICS_CHECK_S, self._publish_diagnostics,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         if cfg.robot_markers_rate > 0.0:
             self.create_timer(1.0 / cfg.robot_markers_rate, self._publish_markers)
         self._capture_outputs()  # t = 0: the clock and the initial state
@@ -121,6 +133,7 @@ class SimNode(Node):
 
     def _publish_event(self, event: ExecutionEvent) -> None:
         """One execution event on sim_status, and its log line."""
+        self._counts[event.event] = self._counts.get(event.event, 0) + 1
         text = f"trajectory {event.trajectory_stamp_ns * 1e-9:.3f} s {event.event}: {event.message}"
         if event.event == REFUSED:
             self.get_logger().warning(event.message)
@@ -174,6 +187,45 @@ class SimNode(Node):
                   "reset_to": " ".join(f"{v:.6f}" for v in event.reset_to)}
         self._pub_status.publish(DiagnosticStatus(level=DiagnosticStatus.ERROR, name=NODE_NAME, message=text,
                                                   values=[KeyValue(key=k, value=v) for k, v in values.items()]))
+
+    # ---- /diagnostics --------------------------------------------------------------------
+    def _healths(self, now: float) -> list[Health]:
+        """Physics (rate, watchdog), execution and stability, as :mod:`snake_head_msgs_py.diagnostics`."""
+        sim, pacer = self._sim, self._pacer
+        wall, sim_ns = self._rate_mark
+        if now - wall >= 0.5:
+            self._rtf = (sim.time_ns - sim_ns) * 1e-9 / (now - wall)
+            self._rate_mark = (now, sim.time_ns)
+        wanted, trips = pacer.real_time_factor, sim.watchdog.trips
+        level, message = OK, f"running at {self._rtf:.2f}x real time (requested {wanted:g})"
+        if wanted > 0.0 and self._rtf < 0.8 * wanted:
+            level = WARN
+        if trips > self._trips_mark:
+            level, message = ERROR, f"{trips - self._trips_mark} physics watchdog trip(s): {message}"
+        physics = Health(f"{NODE_NAME}: physics", level, message, {
+            "requested real-time factor": wanted, "real-time factor": self._rtf, "sim time s": sim.time,
+            "steps": sim.steps, "watchdog trips": trips, "spheres in the physics": len(sim.physical_sphere_ids)})
+        following = sim.following_ns
+        execution = Health(f"{NODE_NAME}: execution", OK,
+                           "holding" if following is None else f"following trajectory {following * 1e-9:.3f} s",
+                           {f"trajectories {k}": v for k, v in self._counts.items()})
+        s = self._last_stability
+        if s is None:
+            stability = Health(f"{NODE_NAME}: stability", STALE, "no stability sample yet")
+        else:
+            stability = Health(f"{NODE_NAME}: stability", OK if s.stable else WARN,
+                               "stable" if s.stable else "the ZMP is outside the support polygon",
+                               {"zmp margin m": s.zmp_margin, "com margin m": s.com_margin,
+                                "sample stamp s": s.stamp_ns * 1e-9})
+        return [physics, execution, stability]
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        healths = self._healths(now)
+        if self._cadence.due(healths, now):
+            self._trips_mark = self._sim.watchdog.trips
+            self._pub_diagnostics.publish(diagnostics_to_msg(healths, self.get_clock().now().nanoseconds,
+                                                             self._robot.name))
 
     # ---- outputs ------------------------------------------------------------------------
     def _capture_outputs(self) -> None:

@@ -29,10 +29,11 @@ from snake_head_planner.reasons import Refusal
 from snake_head_planner.columnar import read_columns
 from snake_head_planner.config import default_robot_file
 from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
-from snake_head_planner.modified import ModifiedOptions, discretize_modified
+from snake_head_planner.modified import discretize_modified
 from snake_head_planner.robot import load_robot
 from snake_head_planner.memory import keep_freed_memory
 from snake_head_planner.studies_runner import single_threaded_blas
+from snake_head_planner.study_readings import READINGS, modified_options
 from snake_head_planner.validity import check_configuration
 
 
@@ -80,15 +81,16 @@ def naive_workspace(robot, n0: int, n1: int, count: int) -> float:
     return (time.perf_counter() - start) / count
 
 
-def naive_threshold(robot, cols: dict, rows: np.ndarray, log10_t: np.ndarray, samples: int) -> float:
-    """Seconds per sample of one modified discretization per (curve, threshold), no dedup."""
+def naive_threshold(robot, cols: dict, rows: np.ndarray, log10_t: np.ndarray, samples: int,
+                    reading: str = "default") -> float:
+    """Seconds per sample of one modified discretization (of ``reading``) per (curve, threshold), no dedup."""
     start = time.perf_counter()
     done = 0
     for r in rows:
         backbone = build_backbone(robot, cols["goal"][r], cols["tangent"][r])
         smp = sample_backbone(robot, backbone)
         for t in log10_t:
-            discretize_modified(robot, backbone, smp, ModifiedOptions(energy_threshold=10.0**t))
+            discretize_modified(robot, backbone, smp, modified_options(reading, 10.0**t))
             done += 1
             if done >= samples:
                 return (time.perf_counter() - start) / done
@@ -140,6 +142,7 @@ def main() -> None:
     parser.add_argument("--naive", type=int, default=500, help="curves (and samples) of the naive loops")
     parser.add_argument("--scaling-n0", type=int, default=2000, help="grid of the LocalCluster 1 vs 2 run")
     parser.add_argument("--skip-threshold", action="store_true")
+    parser.add_argument("--reading", choices=READINGS, default="default", help="the threshold study's reading")
     parser.add_argument("--out", type=Path, default=Path("/tmp/snake_head_studies"))
     parser.add_argument("--fresh", action="store_true", help="remove earlier results under --out first")
     args = parser.parse_args()
@@ -171,13 +174,14 @@ def main() -> None:
         print(f"threshold study: {args.curves:,} curves x {args.thresholds} thresholds = {k:,} samples")
         earlier = _earlier_seconds(args.out / "threshold")
         t = ts.run_threshold_study(text, args.out / "workspace", args.out / "threshold", n_curves=args.curves,
-                                   n_thresholds=args.thresholds, workers=args.workers, overwrite=True)
+                                   n_thresholds=args.thresholds, reading=args.reading, workers=args.workers,
+                                   overwrite=True)
         cols = read_columns(args.out / "workspace" / workspace_study.RESULT_FILE)[0]
-        res = read_columns(args.out / "threshold" / ts.RESULT_FILE)[0]
+        res = read_columns(args.out / "threshold" / ts.result_file(args.reading))[0]
         idx = np.searchsorted(cols["curve"], res["curve"][: args.naive])
         log10_t = np.array([c["log10_threshold"] for c in t["per_threshold"]])
-        per_sample = naive_threshold(robot, cols, idx, log10_t, args.naive)
-        rows.append(("threshold study (modified fits)", *_timed(t, earlier), per_sample * k, k))
+        per_sample = naive_threshold(robot, cols, idx, log10_t, args.naive, args.reading)
+        rows.append((f"threshold study ({args.reading} reading)", *_timed(t, earlier), per_sample * k, k))
         summary["threshold"] = {"n_fits": t["n_fits"], "fits_per_curve": t["n_fits"] / args.curves,
                                 "threshold_range": t["threshold_range"], "claims": t["claims"],
                                 "seconds": t["seconds"]}

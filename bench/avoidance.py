@@ -23,7 +23,8 @@ import numpy as np
 from snake_head_planner import bezier
 from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.avoidance import Sphere, check_obstacles, segment_clearances
-from snake_head_planner.backbone import PlanningError, base_arc
+from snake_head_planner.backbone import base_arc
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.modified import ModifiedOptions
 from snake_head_planner.plan import PlanOptions, plan_head_pose
 from snake_head_planner.robot import load_robot
@@ -57,7 +58,7 @@ def placements(robot, rng: np.random.Generator, n: int, options: PlanOptions | N
         sphere = Sphere(point + rho * direction / np.linalg.norm(direction), r, 1)
         try:
             check_obstacles(robot, [sphere], plain.goal)
-        except PlanningError:
+        except Refusal:
             redrawn["sphere overlaps the base or holds the goal"] += 1
             continue
         head = segment_clearances((plain.goal - robot.link_lengths[-1] * plain.tangent)[None], plain.goal[None],

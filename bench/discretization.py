@@ -37,7 +37,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from plan_latency import random_goals  # noqa: E402
 
 from snake_head_planner import bezier  # noqa: E402
-from snake_head_planner.backbone import PlanningError, base_arc, build_backbone  # noqa: E402
+from snake_head_planner.backbone import base_arc, build_backbone  # noqa: E402
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.discretization import (  # noqa: E402
     discretization_error,
     discretize_curvature_torsion,
@@ -137,7 +138,7 @@ def main() -> None:
         for goal, tangent in zip(*random_goals(rng, p0, args.goals)):
             try:
                 backbones.append(build_backbone(robot, goal, tangent))
-            except PlanningError:
+            except Refusal:
                 continue
     backbones = backbones[: args.goals]
     discretize_modified(robot, backbones[0], sample_backbone(robot, backbones[0]))  # warm-up

@@ -15,7 +15,8 @@ import time
 import numpy as np
 
 from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.backbone import PlanningError, base_arc, build_backbone
+from snake_head_planner.backbone import base_arc, build_backbone
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.discretization import discretize_curvature_torsion
 from snake_head_planner.plan import PlanOptions, plan_head_pose
 from snake_head_planner.robot import load_robot
@@ -50,7 +51,7 @@ def main() -> None:
         for goal, tangent in zip(*random_goals(rng, p0, args.goals)):
             try:
                 core(robot, goal, tangent)
-            except PlanningError:
+            except Refusal:
                 refused += 1
                 continue
             goals.append(goal)

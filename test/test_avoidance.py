@@ -29,7 +29,6 @@ from snake_head_planner.avoidance import (
 from snake_head_planner.avoidance_model import qp_move
 from snake_head_planner.backbone import (
     Backbone,
-    PlanningError,
     base_arc,
     continuity_control_points,
     solve_end_control_point,
@@ -38,6 +37,7 @@ from snake_head_planner.discretization import sample_backbone
 from snake_head_planner.kinematics import chain_points_from_frames
 from snake_head_planner.modified import ModifiedOptions, discretize_modified
 from snake_head_planner.plan import PlanOptions, plan_head_pose, plan_to_dict
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.validity import check_configuration
 
 R = 0.0304  # m, the envelope radius of config/robot.yaml (checked below)
@@ -200,10 +200,10 @@ def test_bad_centres_and_duplicate_ids_are_refused():
 def test_spheres_on_the_base_or_holding_the_goal_are_bad_input(robot):
     base = base_chain_points(robot)
     on_base = Sphere(0.5 * (base[4] + base[5]) + [0, 0, 0.05], 0.03, 5)
-    with pytest.raises(PlanningError, match=r"sphere 5 overlaps the base part: .* mm inside the envelope of link_5") as exc:
+    with pytest.raises(Refusal, match=r"sphere 5 overlaps the base part: .* mm inside the envelope of link_5") as exc:
         check_obstacles(robot, [on_base], np.array([-0.2, 0.05, 0.4]))
     assert exc.value.code == "bad_input"
-    with pytest.raises(PlanningError, match=r"sphere 9 contains the goal point"):
+    with pytest.raises(Refusal, match=r"sphere 9 contains the goal point"):
         check_obstacles(robot, [Sphere((-0.21, 0.05, 0.4), 0.02, 9)], np.array([-0.2, 0.05, 0.4]))
     plan = plan_head_pose(robot, [-0.2, 0.05, 0.4], [1, 0, 0], PlanOptions(obstacles=[on_base]))
     assert plan.status == "error" and plan.reason_code == "bad_input" and "sphere 5" in plan.reason
@@ -254,7 +254,7 @@ def _witness_cases(robot, seed: int, n: int):
         g[3] += rng.normal(size=3) * 0.08
         try:
             upper = solve_end_control_point(g[:4], bb.goal, bb.tangent, bb.upper.length, 0.8 * bb.upper.lam)
-        except PlanningError:
+        except Refusal:
             continue
         witness = Backbone(bb.arc, upper, bb.goal, bb.tangent)
         disc, _ = discretize_modified(robot, witness, sample_backbone(robot, witness))
@@ -278,7 +278,7 @@ def _witness_cases(robot, seed: int, n: int):
             continue
         try:
             check_obstacles(robot, [sphere], bb.goal)
-        except PlanningError:
+        except Refusal:
             continue
         cases.append((goal, tangent, sphere))
     return cases

@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 
 from snake_head_planner import bezier, geometry
-from snake_head_planner.backbone import PlanningError, base_arc, build_backbone, solve_end_control_point
+from snake_head_planner.backbone import base_arc, build_backbone, solve_end_control_point
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.robot import load_robot
 
 
@@ -128,7 +129,7 @@ def test_predefined_k_picks_the_nearest_root():
     ],
 )
 def test_bad_goals_raise_planning_error(robot, position, tangent, code):
-    with pytest.raises(PlanningError) as info:
+    with pytest.raises(Refusal) as info:
         build_backbone(robot, position, tangent)
     assert info.value.code == code
     assert str(info.value)
@@ -137,7 +138,7 @@ def test_bad_goals_raise_planning_error(robot, position, tangent, code):
 def test_a_huge_goal_is_unreachable_with_its_distance_in_words(robot):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no overflow on the way
-        with pytest.raises(PlanningError) as info:
+        with pytest.raises(Refusal) as info:
             build_backbone(robot, [1e308, 0.0, 0.3], [1, 0, 0])
     assert info.value.code == "unreachable"
     assert "goal is 1e+308 m from" in str(info.value)
@@ -149,7 +150,7 @@ def test_goal_near_full_reach_off_the_start_tangent_has_no_root(robot):
     arc = base_arc(robot)
     t0 = arc.tangent_at_arclength(np.array([arc.length]))[0]
     up = math.cos(1.5) * t0 + math.sin(1.5) * np.array([0.0, 0.0, 1.0])
-    with pytest.raises(PlanningError) as info:
+    with pytest.raises(Refusal) as info:
         build_backbone(robot, arc.end + 0.72 * up, up)
     assert info.value.code == "no_root"
     assert "at least" in str(info.value)
@@ -169,7 +170,7 @@ def test_random_reachable_goals(rho, azimuth, elevation, tx, ty, tz):
     assume(np.linalg.norm(tangent) > 0.1)
     try:
         bb = build_backbone(robot, goal, tangent)
-    except PlanningError as exc:
+    except Refusal as exc:
         assume(exc.code != "no_root")
         raise
     ctrl = bb.control_points
@@ -212,5 +213,5 @@ def test_huge_tangent_is_just_a_direction(robot):
     small = build_backbone(robot, [-0.2, 0.05, 0.4], [1.0, 1.0, 0.0])
     huge = build_backbone(robot, [-0.2, 0.05, 0.4], [1e308, 1e308, 0.0])
     np.testing.assert_allclose(huge.tangent, small.tangent, atol=1e-15)
-    with pytest.raises(PlanningError, match="zero length"):
+    with pytest.raises(Refusal, match="zero length"):
         build_backbone(robot, [-0.2, 0.05, 0.4], [1e-12, 0.0, 0.0])

@@ -10,7 +10,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from snake_head_planner import bezier, geometry
-from snake_head_planner.backbone import PlanningError, base_arc, build_backbone
+from snake_head_planner.backbone import base_arc, build_backbone
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.discretization import (
     BackboneSamples,
     discretization_error,
@@ -185,7 +186,7 @@ def test_random_goals_give_finite_consistent_discretizations(rho, az, el, tx, ty
     assume(np.linalg.norm(tangent) > 0.1)
     try:
         bb = build_backbone(robot, goal, tangent)
-    except PlanningError:
+    except Refusal:
         assume(False)
     disc = discretize_curvature_torsion(robot, bb)
     assert np.all(np.isfinite(disc.q)) and np.all(np.isfinite(disc.local_energy))

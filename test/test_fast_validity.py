@@ -16,6 +16,7 @@ from snake_head_planner import avoidance, validity
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.fast_validity import FastValidity
 from snake_head_planner.kinematics import link_frames
+from snake_head_planner.tolerances import JOINT_LIMIT_TOL
 
 NEAR = 2e-3  # m: a state this close to a boundary counts as "near" it
 
@@ -137,9 +138,9 @@ def test_bad_input_is_invalid_not_an_exception(robot):
     assert not fast.is_valid(np.full(robot.n_joints, np.nan))
     assert not fast.is_valid(rest[:5])
     beyond = rest.copy()
-    beyond[10] = robot.upper_limits[10] + 2 * validity.JOINT_LIMIT_TOL
+    beyond[10] = robot.upper_limits[10] + 2 * JOINT_LIMIT_TOL
     assert not fast.is_valid(beyond)
-    beyond[10] = robot.upper_limits[10] + 0.5 * validity.JOINT_LIMIT_TOL
+    beyond[10] = robot.upper_limits[10] + 0.5 * JOINT_LIMIT_TOL
     assert fast.is_valid(beyond)
     with pytest.raises(ValueError, match="com_margin"):
         FastValidity(robot, com_margin=float("nan"))

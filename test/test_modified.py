@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from snake_head_planner import bezier
-from snake_head_planner.backbone import PlanningError, base_arc, build_backbone
+from snake_head_planner.backbone import base_arc, build_backbone
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
 from snake_head_planner.kinematics import chain_points, chain_points_from_frames
 from snake_head_planner.modified import (
@@ -28,7 +29,7 @@ def random_backbones(robot, n, seed):
         goal = p0 + rho * np.array([math.cos(az) * math.cos(el), math.sin(az) * math.cos(el), math.sin(el)])
         try:
             out.append(build_backbone(robot, goal, rng.normal(size=3)))
-        except PlanningError:
+        except Refusal:
             continue
     return out
 

@@ -19,13 +19,11 @@ from hypothesis import strategies as st
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames
 from snake_head_planner.robot import load_robot
+from snake_head_planner.tolerances import CONTACT_TOL, JOINT_LIMIT_TOL
 from snake_head_planner.validity import (
-    CONTACT_TOL,
-    JOINT_LIMIT_TOL,
     ConfigurationValidity,
     SelfCollisionModel,
     check_configuration,
-    check_configurations,
     check_ground,
     check_joint_limits,
     ground_clearance,
@@ -322,7 +320,7 @@ def test_joint_at_its_limit_is_allowed(robot):
 @pytest.mark.parametrize("side", [1.0, -1.0])
 def test_joint_limit_tolerance_is_round_off_only(robot, stable_q, side):
     """Half the tolerance past a limit passes (round-off of a joint meant to sit on it), twice
-    the tolerance fails — in the single and the batch check alike."""
+    the tolerance fails."""
     limit = robot.upper_limits[12] if side > 0 else robot.lower_limits[12]
     qs = np.tile(stable_q, (2, 1))
     qs[0, 12] = limit + side * 0.5 * JOINT_LIMIT_TOL
@@ -330,7 +328,6 @@ def test_joint_limit_tolerance_is_round_off_only(robot, stable_q, side):
     assert check_joint_limits(robot, qs[0]).ok
     beyond = check_joint_limits(robot, qs[1])
     assert not beyond.ok and beyond.violating_joints == ("joint_13",)
-    np.testing.assert_array_equal(check_configurations(robot, qs).limits_ok, [True, False])
 
 
 def test_the_sims_trajectory_gate_uses_the_planners_limit_tolerance(robot):
@@ -405,44 +402,6 @@ def test_check_configuration_rejects_bad_input(robot):
         check_configuration(robot, np.zeros(15))
     with pytest.raises(ValueError, match="finite"):
         check_configuration(robot, np.full(robot.n_joints, np.nan))
-
-
-def test_batched_checks_match_single(robot, stable_q):
-    rng = np.random.default_rng(11)
-    qs = np.vstack([stable_q, np.zeros(robot.n_joints), rng.uniform(-1.8, 1.8, (8, robot.n_joints))])
-    batch = check_configurations(robot, qs)
-    for k, q in enumerate(qs):
-        one = check_configuration(robot, q)
-        assert batch.valid[k] == one.valid
-        assert batch.limits_ok[k] == one.joint_limits.ok
-        assert batch.ground_ok[k] == one.ground.ok
-        assert batch.stable[k] == one.stability.stable
-        assert batch.self_collision_free[k] == (not one.self_collision.self_collision)
-        assert batch.min_self_distance[k] == pytest.approx(one.self_collision.min_distance, abs=1e-12)
-        assert batch.upper_min_clearance[k] == pytest.approx(one.ground.upper_min_clearance, abs=1e-15)
-        assert batch.stability_margin[k] == pytest.approx(one.stability.margin, abs=1e-12)
-    survivors = check_configurations(robot, qs, self_collision="survivors")
-    np.testing.assert_array_equal(survivors.valid, batch.valid)
-    skipped = check_configurations(robot, qs, self_collision="none")
-    assert np.all(np.isnan(skipped.min_self_distance)) and not skipped.valid.any()
-
-
-def test_batched_checks_in_small_chunks_and_single_input(robot, stable_q, monkeypatch):
-    import snake_head_planner.validity as validity
-
-    rng = np.random.default_rng(12)
-    qs = np.vstack([stable_q, rng.uniform(-1.8, 1.8, (6, robot.n_joints))]).reshape(7, 1, -1)
-    whole = check_configurations(robot, qs)
-    monkeypatch.setattr(validity, "_BATCH_CHUNK", 3)
-    chunked = check_configurations(robot, qs)
-    assert chunked.valid.shape == (7, 1)
-    np.testing.assert_array_equal(chunked.valid, whole.valid)
-    np.testing.assert_allclose(chunked.min_self_distance, whole.min_self_distance)
-    np.testing.assert_allclose(chunked.stability_margin, whole.stability_margin)
-    one = check_configurations(robot, stable_q)
-    assert one.valid.shape == () and bool(one.valid)
-    with pytest.raises(ValueError, match="self_collision must be"):
-        check_configurations(robot, stable_q, self_collision="some")
 
 
 def test_core_imports_without_ros_or_pybullet():

@@ -16,13 +16,15 @@ from snake_head_planner import batch_arclength
 from snake_head_planner import batch_backbone as bb
 from snake_head_planner import workspace as ws
 from snake_head_planner import workspace_study
-from snake_head_planner.backbone import PlanningError, base_arc, build_backbone
+from snake_head_planner.acceptance import Acceptance
+from snake_head_planner.backbone import base_arc, build_backbone
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.columnar import read_columns
 from snake_head_planner.config import default_robot_file
 from snake_head_planner.discretization import discretize_curvature_torsion
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames
 from snake_head_planner.stability import centre_of_mass, signed_margin
-from snake_head_planner.validity import SelfCollisionModel, check_configurations
+from snake_head_planner.validity import SelfCollisionModel
 from snake_head_sim.cli import main
 
 N0 = 200  # small grid: 4,000 curves
@@ -52,7 +54,7 @@ def test_batched_backbones_match_the_per_goal_solver_and_discretization(robot):
     for i in range(goals.shape[0]):
         try:
             ref = build_backbone(robot, goals[i], tangents[i])
-        except PlanningError as exc:
+        except Refusal as exc:
             assert bb.STATUS_NAMES[int(status[i])] == exc.code
             continue
         assert status[i] == bb.SOLVED
@@ -122,8 +124,9 @@ def test_condition_sets_match_independent_checks(robot):
     disc = bb.discretize_batch(robot, bb.upper_control_points(robot, goals[ok], tangents[ok], lam[ok]))
     model = SelfCollisionModel(robot)
     checks = ws.check_curves(robot, disc.q, disc.frames, model)
-    # full = what validity.check_configurations accepts
-    np.testing.assert_array_equal(checks.valid_full, check_configurations(robot, disc.q).valid)
+    # full = what the judge's explaining path accepts, state by state
+    acceptance = Acceptance(robot, model=model)
+    np.testing.assert_array_equal(checks.valid_full, [acceptance.state(q).ok for q in disc.q])
     # paper: per configuration, its own hull of tail + base joints, FCL on every pair
     nb = robot.n_base_links
     for i in range(disc.q.shape[0]):

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import ground_contact, tolerances
+from . import ground_contact, judge, tolerances
 from .clearance import link_clearances, sphere_array, to_spheres
 from .collision import SelfCollisionModel
 from .fast_validity import FastValidity
@@ -68,6 +68,12 @@ class Verdict:
     def ok(self) -> bool:
         return self.code is ReasonCode.OK
 
+    def reworded(self, code: ReasonCode, text: str) -> Verdict:
+        """The same verdict with the sentence of failed condition ``code`` replaced by ``text``
+        (a caller that knows more about it, e.g. what the avoidance tried)."""
+        reasons = tuple((c, text if c is code else t) for c, t in self.reasons)
+        return Verdict(self.code, "; ".join(t for _, t in reasons), self.values, self.details, reasons)
+
 
 def as_sphere_array(spheres: object) -> FloatArray:
     """(M, 4) ``[x, y, z, radius]`` rows (m) from an (M, 4) array or anything
@@ -77,8 +83,6 @@ def as_sphere_array(spheres: object) -> FloatArray:
     return sphere_array(to_spheres(spheres))
 
 
-# The order in which a state's failures are named (the first gives the code): a collision with a
-# sphere first (it is what the avoidance could not fix), then the configuration's own faults.
 def _sphere_ids(spheres: object, arr: FloatArray) -> list[int]:
     """Ids of the spheres (1, 2, ... for plain rows), for messages."""
     if isinstance(spheres, np.ndarray):
@@ -88,8 +92,6 @@ def _sphere_ids(spheres: object, arr: FloatArray) -> list[int]:
 
 DEFAULT_MAX_OBSTACLES = 256  # spheres; planner.yaml / sim.yaml max_obstacles
 
-_ORDER = (ReasonCode.OBSTACLE, ReasonCode.JOINT_LIMITS, ReasonCode.SELF_COLLISION, ReasonCode.GROUND,
-          ReasonCode.UNSTABLE)
 
 
 class Acceptance:
@@ -158,7 +160,7 @@ class Acceptance:
 
     def obstacle_ok(self, d_min: float) -> bool:
         """d_min above the clearance (Sec. 4.2: the robot collides when d_min <= 0)."""
-        return bool(d_min > self.obstacle_clearance)
+        return bool(judge.obstacle_ok(d_min, self.obstacle_clearance))
 
     def spheres_clear(self, frames: FloatArray | None, spheres: object) -> Verdict:
         """May these spheres be placed with the robot at link ``frames`` (17, 4, 4)? Refused
@@ -175,7 +177,7 @@ class Acceptance:
             return Verdict(ReasonCode.OK)
         ds = self.obstacle_clearances(frames, arr)
         k, j = np.unravel_index(int(np.argmin(ds)), ds.shape)
-        if ds[k, j] > 0.0:
+        if judge.obstacle_ok(ds[k, j]):
             return Verdict(ReasonCode.OK, values={"min_obstacle_distance": float(ds[k, j])})
         return Verdict(ReasonCode.BAD_INPUT, f"sphere {_sphere_ids(spheres, arr)[k]} would overlap {self.robot.link_names[j]} by "
                                              f"{-ds[k, j] * 1e3:.1f} mm: obstacles cannot be placed inside the robot",
@@ -195,41 +197,58 @@ class Acceptance:
             return Verdict(ReasonCode.BAD_INPUT, f"expected {self.robot.n_joints} finite joint angles, got {q.tolist()}")
         frames = link_frames(self.robot, q) if frames is None else frames
         v = check_configuration(self.robot, q, model=self.model, frames=frames)
-        failed: dict[ReasonCode, list[str]] = {}
-        if not v.joint_limits.ok:
-            failed[ReasonCode.JOINT_LIMITS] = [f"{name} exceeds its limit by {v.joint_limits.violation[self.robot.joint_index(name)]:.3g} rad"
-                                               for name in v.joint_limits.violating_joints]
-        if v.self_collision.self_collision:
-            failed[ReasonCode.SELF_COLLISION] = [f"self-collision {a}/{b} ({d:.3g} m)" for a, b, d in v.self_collision.colliding_pairs]
-        if not v.ground.ok:
-            failed[ReasonCode.GROUND] = [f"upper part below the ground by {-v.ground.upper_min_clearance:.3g} m "
-                                         f"at {v.ground.upper_lowest_link}"]
         margin = v.stability.margin
-        if not margin > self.com_margin:
-            if self.com_margin > 0.0:
-                failed[ReasonCode.UNSTABLE] = [f"centre of mass {margin:.3g} m inside the support polygon "
-                                               f"(needs > {self.com_margin:.3g} m)"]
-            elif margin < 0.0:
-                failed[ReasonCode.UNSTABLE] = [f"centre of mass {-margin:.3g} m outside the support polygon"]
-            else:
-                failed[ReasonCode.UNSTABLE] = ["centre of mass on the boundary of the support polygon"]
         values = {"max_limit_violation": v.joint_limits.max_violation,
                   "min_self_distance": v.self_collision.min_distance,
                   "upper_min_clearance": v.ground.upper_min_clearance, "com_margin": margin}
         arr = as_sphere_array(spheres)
+        ds = None
         if arr.shape[0]:
             ds = self.obstacle_clearances(frames, arr) if obstacle_ds is None else np.asarray(obstacle_ds)
-            d = float(ds.min())
-            values["min_obstacle_distance"] = d
-            if not self.obstacle_ok(d):
-                si, lj = divmod(int(np.argmin(ds)), self.robot.n_links)
-                failed[ReasonCode.OBSTACLE] = [f"{self.robot.link_names[lj]} is {-d * 1e3:.1f} mm inside the envelope "
-                                               f"of sphere {_sphere_ids(spheres, arr)[si]}" if d <= 0.0 else
-                                               f"d_min {d * 1e3:.2f} mm (needs > {self.obstacle_clearance * 1e3:.2f} mm)"]
+            values["min_obstacle_distance"] = float(ds.min())
+        failed = [code for code, fails in judge.failures(values, self.thresholds()).items() if fails]
         if not failed:
             return Verdict(ReasonCode.OK, values=values, details=v)
-        reasons = tuple((c, text) for c in _ORDER for text in failed.get(c, ()))
+        reasons = tuple((c, text) for c in failed for text in self._sentences(c, v, values, spheres, arr, ds))
         return Verdict(reasons[0][0], "; ".join(text for _, text in reasons), values, v, reasons)
+
+    def head(self, verdict: Verdict, tip_error: float, angle_error: float, tolerance: float,
+             angle_tolerance: float) -> Verdict:
+        """``verdict`` of a configuration with its head pose judged too (:func:`.judge.head_ok`:
+        tip miss ``tip_error`` m within ``tolerance``, head link ``angle_error`` rad off the goal
+        tangent within ``angle_tolerance``): a head off its pose refuses it first
+        (``head_unreachable``), whatever else failed."""
+        if judge.head_ok(tip_error, angle_error, tolerance, angle_tolerance):
+            return verdict
+        reasons = ((ReasonCode.HEAD_UNREACHABLE, judge.head_sentence(tip_error, angle_error, tolerance, angle_tolerance)),
+                   *verdict.reasons)
+        return Verdict(ReasonCode.HEAD_UNREACHABLE, "; ".join(t for _, t in reasons), verdict.values, verdict.details,
+                       reasons)
+
+    def thresholds(self, ground_tol: float | None = None) -> dict[str, float]:
+        """The thresholds of :func:`.judge.failures` for a state (``ground_tol`` m: the ground's,
+        default ``contact_tol``)."""
+        return {"obstacle_clearance": self.obstacle_clearance, "joint_limit_tol": self.joint_limit_tol,
+                "self_tol": self.contact_tol, "ground_tol": self.contact_tol if ground_tol is None else ground_tol,
+                "com_margin": self.com_margin}
+
+    def _sentences(self, code: ReasonCode, v: ConfigurationValidity, values: Mapping[str, float], spheres: object,
+                   arr: FloatArray, ds: FloatArray | None) -> list[str]:
+        """The judge's sentences of one failed condition of a state."""
+        robot = self.robot
+        if code is ReasonCode.JOINT_LIMITS:
+            return [judge.limit_sentence(name, v.joint_limits.violation[robot.joint_index(name)])
+                    for name in v.joint_limits.violating_joints]
+        if code is ReasonCode.SELF_COLLISION:
+            pairs = v.self_collision.colliding_pairs or ((*v.self_collision.closest_pair, v.self_collision.min_distance),)
+            return [judge.self_collision_sentence(a, b, d) for a, b, d in pairs]
+        if code is ReasonCode.GROUND:
+            return [judge.ground_sentence(v.ground.upper_lowest_link, v.ground.upper_min_clearance)]
+        if code is ReasonCode.UNSTABLE:
+            return [judge.support_sentence(values["com_margin"], self.com_margin)]
+        si, lj = divmod(int(np.argmin(ds)), robot.n_links)
+        return [judge.obstacle_sentence(robot.link_names[lj], _sphere_ids(spheres, arr)[si], values["min_obstacle_distance"],
+                                        self.obstacle_clearance)]
 
     def fast(self, motion: bool = True, ground_allowance: float = 0.0, clear_height: float | None = None) -> FastValidity:
         """The cheap path for a sampling planner's inner loop: a
@@ -268,14 +287,16 @@ class Acceptance:
         t = np.asarray(t, dtype=float)
         q = np.asarray(q, dtype=float)
         robot = self.robot
-        if q.ndim != 2 or q.shape[1] != robot.n_joints or q.shape[0] == 0 or not np.all(np.isfinite(q)):
-            raise ValueError(f"expected finite joint angles (T >= 1, {robot.n_joints}), got shape {q.shape}")
+        if q.ndim != 2 or q.shape[1] != robot.n_joints or q.shape[0] == 0 or not np.all(np.isfinite(q)) \
+                or t.shape != q.shape[:1] or not np.all(np.isfinite(t)):
+            return Verdict(ReasonCode.BAD_INPUT, f"expected finite times (T,) and joint angles (T >= 1, {robot.n_joints}), "
+                                                 f"got shapes {t.shape} and {q.shape}")
         frames = link_frames(robot, q) if frames is None else np.asarray(frames, dtype=float)
         violation = robot.limit_violation(q).max(axis=-1)
         upper = link_ground_clearance(robot, frames)[:, robot.n_base_links :].min(axis=-1)
         free, smallest = self.model.sweep(frames)  # the smallest self distance from FCL at a few samples
         values = {"min_self_distance": smallest, "upper_min_clearance": float(upper.min())}
-        bad = violation > self.joint_limit_tol
+        bad = ~judge.limits_ok(violation, self.joint_limit_tol)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             return Verdict(ReasonCode.JOINT_LIMITS, f"the motion leaves the joint limits by "
@@ -286,7 +307,7 @@ class Acceptance:
             depth = float(self.model.min_distances(frames[i]))
             return Verdict(ReasonCode.SELF_COLLISION, f"self-collision ({depth:.3g} m) at "
                            f"t = {t[i]:.2f} s", {**values, "t": float(t[i])})
-        bad = upper < -(self.ground_graze + ground_allowance)
+        bad = ~judge.ground_ok(upper, self.ground_graze + ground_allowance)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             return Verdict(ReasonCode.GROUND, f"the upper part goes {-upper[i]:.3g} m below the "
@@ -301,7 +322,7 @@ class Acceptance:
         if arr.shape[0]:
             d = self.d_min(frames, arr)
             values["min_obstacle_distance"] = float(d.min())
-            bad = d <= self.obstacle_clearance
+            bad = ~judge.obstacle_ok(d, self.obstacle_clearance)
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 return Verdict(ReasonCode.OBSTACLE, f"a link comes within {d[i]:.3g} m of an obstacle at "

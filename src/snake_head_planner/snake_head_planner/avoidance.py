@@ -48,9 +48,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import bezier
+from . import bezier, judge
 from .avoidance_model import AvoidanceOptions, ChainModel, Measure, ModelState, measure_real, qp_move
-from .backbone import Backbone, PlanningError, solve_end_control_point
+from .backbone import Backbone, solve_end_control_point
 from .clearance import (  # noqa: F401 - the distances of Algorithm 1, re-exported for callers
     TOLERANCE_LENGTH,
     Clearance,
@@ -65,6 +65,7 @@ from .clearance import (  # noqa: F401 - the distances of Algorithm 1, re-export
 )
 from .discretization import Discretization
 from .modified import ModifiedResult
+from .reasons import Refusal
 from .robot import Robot
 from .types import ControlPoints, FloatArray, JointVector
 
@@ -134,8 +135,8 @@ def _accepted(m: Measure, quartic: Measure, acceptance: Acceptance) -> bool:
     the ground and the CoM inside the support polygon by the acceptance's margins (or as far
     as the quartic itself did, if that is less)."""
     return bool(acceptance.obstacle_ok(float(m.ds.min()))
-                and m.ground.min() >= min(-acceptance.contact_tol, float(quartic.ground.min()))
-                and m.margin > min(acceptance.com_margin, quartic.margin))
+                and judge.ground_ok(m.ground.min(), -min(-acceptance.contact_tol, float(quartic.ground.min())))
+                and judge.support_ok(m.margin, min(acceptance.com_margin, quartic.margin)))
 
 
 def _rank(m: Measure, acceptance: Acceptance) -> tuple[bool, float]:
@@ -144,18 +145,17 @@ def _rank(m: Measure, acceptance: Acceptance) -> tuple[bool, float]:
 
 
 def _shortfall(robot: Robot, spheres: tuple[Sphere, ...], m: Measure, acceptance: Acceptance) -> str:
-    """In words, what keeps a real chain from being accepted."""
+    """In the judge's words, what keeps a real chain from being accepted."""
     out = []
-    if not acceptance.obstacle_ok(float(m.ds.min())):
+    d_min = float(m.ds.min())
+    if not acceptance.obstacle_ok(d_min):
         si, lj = divmod(int(np.argmin(m.ds)), robot.n_links)
-        out.append(f"{robot.link_names[lj]} is {-m.ds.flat[si * robot.n_links + lj] * 1e3:.1f} mm inside the "
-                   f"envelope of sphere {spheres[si].id}")
-    if m.ground.min() < -acceptance.contact_tol:
+        out.append(judge.obstacle_sentence(robot.link_names[lj], spheres[si].id, d_min, acceptance.obstacle_clearance))
+    if not judge.ground_ok(m.ground.min(), acceptance.contact_tol):
         j = int(np.argmin(m.ground))
-        out.append(f"{robot.link_names[robot.n_base_links + j]} {-m.ground[j] * 1e3:.1f} mm below the ground")
-    if m.margin <= acceptance.com_margin:
-        out.append(f"centre of mass {-m.margin * 1e3:.1f} mm outside the support polygon" if m.margin <= 0.0 else
-                   f"centre of mass only {m.margin * 1e3:.1f} mm inside the support polygon")
+        out.append(judge.ground_sentence(robot.link_names[robot.n_base_links + j], float(m.ground[j])))
+    if not judge.support_ok(m.margin, acceptance.com_margin):
+        out.append(judge.support_sentence(m.margin, acceptance.com_margin))
     return "; ".join(out)
 
 
@@ -351,7 +351,7 @@ def avoid_obstacles(
         try:
             # the official curve: every λ root listed, the one nearest the model's λ chosen
             upper = solve_end_control_point(it.ctrl[:-2], backbone.goal, backbone.tangent, backbone.upper.length, it.lam)
-        except PlanningError:
+        except Refusal:
             break
         bb = Backbone(arc=backbone.arc, upper=upper, goal=backbone.goal, tangent=backbone.tangent)
         disc, measure = checks.measure(bb, warm)

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import bezier
-from .reasons import ReasonCode
+from .reasons import ReasonCode, Refusal
 from .robot import Robot
 from .types import ControlPoints, FloatArray, Vec3
 
@@ -26,14 +26,6 @@ _TANGENT_MIN_NORM = 1e-9  # a shorter tangent has no direction
 _LENGTH_TOL = 1e-10  # m, arc-length root tolerance (well below any link tolerance)
 _ROOT_GRID = 48  # samples of lambda when bracketing arc-length roots
 _LAMBDA_MIN = 1e-6  # m, P3 must stay distinct from P4 for the end tangent to exist (Eq. 16)
-
-
-class PlanningError(ValueError):
-    """A goal the backbone cannot be built for; ``code`` says why (a :class:`~.reasons.ReasonCode`)."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = ReasonCode(code)
 
 
 @dataclass(frozen=True)
@@ -146,16 +138,16 @@ def continuity_control_points(arc: BaseArc, degree: int = 4) -> ControlPoints:
 
 
 def validate_goal(position: FloatArray, tangent: FloatArray) -> tuple[Vec3, Vec3]:
-    """Finite goal point and unit tangent, or PlanningError("bad_input", ...)."""
+    """Finite goal point and unit tangent, or Refusal(ReasonCode.BAD_INPUT, ...)."""
     p = np.asarray(position, dtype=float).reshape(-1)
     r = np.asarray(tangent, dtype=float).reshape(-1)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise PlanningError("bad_input", f"goal position must be 3 finite numbers, got {np.asarray(position).tolist()}")
+        raise Refusal(ReasonCode.BAD_INPUT, f"goal position must be 3 finite numbers, got {np.asarray(position).tolist()}")
     if r.shape != (3,) or not np.all(np.isfinite(r)):
-        raise PlanningError("bad_input", f"goal tangent must be 3 finite numbers, got {np.asarray(tangent).tolist()}")
+        raise Refusal(ReasonCode.BAD_INPUT, f"goal tangent must be 3 finite numbers, got {np.asarray(tangent).tolist()}")
     scale = float(np.abs(r).max())  # normalise in two steps: 1e308-sized input must not overflow
     if scale == 0.0 or scale * float(np.linalg.norm(r / scale)) < _TANGENT_MIN_NORM:
-        raise PlanningError("bad_input", f"goal tangent {r.tolist()} has zero length")
+        raise Refusal(ReasonCode.BAD_INPUT, f"goal tangent {r.tolist()} has zero length")
     unit = r / scale
     return p, unit / np.linalg.norm(unit)
 
@@ -199,8 +191,8 @@ def solve_end_control_point(
     fixed = np.asarray(fixed, dtype=float)
     chord = math.dist(goal, fixed[0])  # no overflow for a 1e308 m goal
     if chord >= length - _REACH_MARGIN:
-        raise PlanningError(
-            "unreachable",
+        raise Refusal(
+            ReasonCode.UNREACHABLE,
             f"goal is {chord:.4g} m from the upper part's start P0, farther than its length {length:.4f} m allows",
         )
 
@@ -218,12 +210,12 @@ def solve_end_control_point(
             break
         top *= 4.0
     else:
-        raise PlanningError("no_root", f"no arc-length root: the curve stays shorter than {length:.4f} m for every λ")
+        raise Refusal(ReasonCode.NO_ROOT, f"no arc-length root: the curve stays shorter than {length:.4f} m for every λ")
     crossing = np.nonzero(np.sign(values[:-1]) * np.sign(values[1:]) <= 0)[0]
     if crossing.size == 0:
         shortest = float(values.min() + length)
-        raise PlanningError(
-            "no_root",
+        raise Refusal(
+            ReasonCode.NO_ROOT,
             f"no arc-length root: every curve through this goal and tangent is at least "
             f"{shortest:.4f} m long, the upper part is {length:.4f} m",
         )
@@ -255,7 +247,7 @@ def _refine_roots(residual, grid: FloatArray, crossing: FloatArray) -> FloatArra
             roots.append(brentq(lambda lam: float(residual(np.array([lam]))[0]), grid[lo], grid[hi],
                                 xtol=1e-14, rtol=1e-13))
     if not roots:
-        raise PlanningError("no_root", "arc-length root lost when refining the bracket")
+        raise Refusal(ReasonCode.NO_ROOT, "arc-length root lost when refining the bracket")
     return np.unique(np.round(np.array(roots), 12))
 
 
@@ -288,7 +280,7 @@ class Backbone:
 def build_backbone(
     robot: Robot, position: FloatArray, tangent: FloatArray, *, k: float | None = None, arc: BaseArc | None = None
 ) -> Backbone:
-    """Base arc + C²-joined quartic through the goal (Sec. 2.2), or a PlanningError.
+    """Base arc + C²-joined quartic through the goal (Sec. 2.2), or a Refusal.
 
     Args:
         position: (3,) goal head tip, world frame, m. tangent: (3,) desired end tangent r_a.
@@ -297,11 +289,11 @@ def build_backbone(
     """
     goal, r_a = validate_goal(position, tangent)
     if goal[2] < -_GOAL_BELOW_GROUND_TOL:
-        raise PlanningError("below_ground", f"goal z = {goal[2]:.4f} m is below the ground plane of the backbone (z = 0)")
+        raise Refusal(ReasonCode.BELOW_GROUND, f"goal z = {goal[2]:.4f} m is below the ground plane of the backbone (z = 0)")
     arc = base_arc(robot) if arc is None else arc
     k = robot.upper_length / 4.0 if k is None else float(k)
     if not (k > 0 and math.isfinite(k)):
-        raise PlanningError("bad_input", f"k must be a positive length, got {k}")
+        raise Refusal(ReasonCode.BAD_INPUT, f"k must be a positive length, got {k}")
     fixed = continuity_control_points(arc, degree=4)
     upper = solve_end_control_point(fixed, goal, r_a, robot.upper_length, k)
     return Backbone(arc=arc, upper=upper, goal=goal, tangent=r_a)

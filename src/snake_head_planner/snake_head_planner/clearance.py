@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .backbone import PlanningError
 from .discretization import rest_joint_positions
 from .kinematics import chain_points_from_frames, link_frames
+from .reasons import ReasonCode, Refusal
 from .robot import Robot
 from .tolerances import TOLERANCE_LENGTH
 from .types import FloatArray, Points, Vec3
@@ -216,7 +216,7 @@ def base_chain_points(robot: Robot) -> Points:
 def check_obstacles(
     robot: Robot, spheres: Iterable[Sphere], goal: Vec3, tolerance: float = TOLERANCE_LENGTH
 ) -> None:
-    """PlanningError("bad_input") for a sphere no curve can avoid: one overlapping the base
+    """Refusal(ReasonCode.BAD_INPUT) for a sphere no curve can avoid: one overlapping the base
     part's envelope (the base lies fixed on the ground) or containing the goal point."""
     spheres = tuple(spheres)
     if not spheres:
@@ -226,14 +226,14 @@ def check_obstacles(
     for k, sphere in enumerate(spheres):
         j = int(np.argmin(base[k]))
         if base[k, j] < 0.0:
-            raise PlanningError(
-                "bad_input",
+            raise Refusal(
+                ReasonCode.BAD_INPUT,
                 f"sphere {sphere.id} overlaps the base part: {-base[k, j] * 1e3:.1f} mm inside the envelope of "
                 f"{robot.link_names[j]} (the base lies fixed on the ground)",
             )
         inside = float(np.linalg.norm(np.asarray(goal, dtype=float) - sphere.position))
         if inside <= sphere.radius:
-            raise PlanningError(
-                "bad_input",
+            raise Refusal(
+                ReasonCode.BAD_INPUT,
                 f"sphere {sphere.id} contains the goal point ({inside:.4f} m from its centre, radius {sphere.radius:.4f} m)",
             )

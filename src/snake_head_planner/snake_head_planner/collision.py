@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 
+from . import judge
 from .fast_geometry import separating_gaps
 from .robot import Robot
-from .tolerances import CONTACT_TOL
 from .types import FloatArray
 
 _SAT_CLEAR = 1e-6  # m: boxes this far apart on a separating axis are certainly disjoint
@@ -42,7 +42,7 @@ class SelfCollisionCheck:
         min_distance: smallest signed distance over the checked pairs, m (< 0: penetration).
         closest_pair: link names of the pair that attains it.
         colliding_pairs: ``(link_a, link_b, signed distance in m)`` for every pair that
-            penetrates by more than :data:`CONTACT_TOL`, deepest first.
+            penetrates by more than :data:`~.tolerances.CONTACT_TOL`, deepest first.
         self_collision: whether any pair penetrates.
     """
 
@@ -104,7 +104,7 @@ class SelfCollisionModel:
 
     Which pairs overlap is decided first by the separating-axis test of the two boxes (15 axes,
     exact for boxes, in numpy), and FCL's EPA runs only on pairs that overlap by more than
-    :data:`CONTACT_TOL`: EPA is fragile on touching contacts (FCL issue #493) and python-fcl
+    :data:`~.tolerances.CONTACT_TOL`: EPA is fragile on touching contacts (FCL issue #493) and python-fcl
     does not translate C++ exceptions, so a failure there would abort the process.
 
     A numpy pre-pass bounds every pair: the link axis lies inside its box and the box inside a
@@ -186,7 +186,7 @@ class SelfCollisionModel:
             frames: (17, 4, 4) link frames.
         """
         frames = self._check_frames(frames, single=True)
-        overlapping = self._separating_gaps(frames, self.pairs) < -CONTACT_TOL
+        overlapping = ~judge.self_free(self._separating_gaps(frames, self.pairs))
         with self._lock:
             self._place(range(self.robot.n_links), frames)
             return np.array(
@@ -243,7 +243,7 @@ class SelfCollisionModel:
         near = np.flatnonzero(lower <= bound)
         gaps = self._separating_gaps(frames, self.pairs[near])
         colliding = []
-        for k in near[gaps < -CONTACT_TOL]:
+        for k in near[~judge.self_free(gaps)]:
             place(self._box_objects, boxes_placed, self.pairs[k])
             colliding.append((int(k), self._overlap_distance(int(self.pairs[k, 0]), int(self.pairs[k, 1]))))
         if colliding:
@@ -290,7 +290,7 @@ class SelfCollisionModel:
         return axis, lower, rows, cols, gaps
 
     def collision_free(self, frames: FloatArray) -> FloatArray:
-        """(N,) ``min_distances(frames) >= -CONTACT_TOL`` for frames (N, 17, 4, 4), with FCL only
+        """(N,) :func:`.judge.self_free` of ``min_distances(frames)`` for frames (N, 17, 4, 4), with FCL only
         where the answer is close.
 
         :meth:`min_distances` asks FCL for the exact distance of the nearest pairs even when no
@@ -319,7 +319,7 @@ class SelfCollisionModel:
         free = least >= _SAT_CLEAR
         unsure = np.flatnonzero((least < _SAT_CLEAR) & (least >= -_SAT_DEEP))
         if unsure.size:
-            free[unsure] = self.min_distances(frames[unsure]) >= -CONTACT_TOL
+            free[unsure] = judge.self_free(self.min_distances(frames[unsure]))
         if not smallest:
             return free, math.nan
         bound = np.full(n, np.inf)

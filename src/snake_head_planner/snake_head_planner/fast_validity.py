@@ -4,7 +4,7 @@
 trajectory's centre-of-mass margin and the obstacle clearance of Algorithm 1) with a plain
 ``True``/``False`` and no diagnostics, about 10-20x faster, cheap tests first:
 
-1. joint limits (tolerance :data:`validity.JOINT_LIMIT_TOL`);
+1. joint limits (tolerance :data:`~.tolerances.JOINT_LIMIT_TOL`);
 2. forward kinematics for one state in plain numpy; the frames of links 1..8 depend only on
    joints 1..7 and are cached per distinct base (a joint-space planner holds the base);
 3. the upper part clear of the ground: the lowest corner of a box ``[0, l] x [-w/2, w/2] x
@@ -26,7 +26,8 @@ trajectory's centre-of-mass margin and the obstacle clearance of Algorithm 1) wi
    boxes (15 axes; a pair collides when every axis' gap is below ``-CONTACT_TOL``, as
    ``validity.SelfCollisionModel`` decides it).
 
-Every comparison keeps a round-off slack of :data:`_SLACK` on the refusing side, so the fast
+Every decision is the judge's (:mod:`.judge`), on numbers measured here; each keeps a
+round-off slack of :data:`_SLACK` on the refusing side, so the fast
 check never calls a state valid that the full check refuses (it may refuse states within
 1e-12 m of a boundary that the full check accepts).
 
@@ -42,8 +43,8 @@ import math
 
 import numpy as np
 
-from . import stability, validity
-from .tolerances import TOLERANCE_LENGTH
+from . import judge, stability, validity
+from .tolerances import CONTACT_TOL, JOINT_LIMIT_TOL, TOLERANCE_LENGTH
 from .fast_geometry import hull_ccw, segment_distances, separating_gaps
 from .kinematics import axis_rotations
 from .robot import Robot
@@ -65,8 +66,8 @@ class FastValidity:
             (0: strictly inside, as ``check_configuration``; the trajectory uses its
             ``zmp_margin``).
         ground_tolerance: m, the upper part's lowest box corner may be this far below the
-            ground surface (``validity.CONTACT_TOL``).
-        joint_limit_tolerance: rad beyond a limit still accepted (``validity.JOINT_LIMIT_TOL``).
+            ground surface (``tolerances.CONTACT_TOL``).
+        joint_limit_tolerance: rad beyond a limit still accepted (``tolerances.JOINT_LIMIT_TOL``).
         obstacle_clearance: m, smallest accepted d_min (Algorithm 1) to any sphere.
         obstacle_tolerance: m, the l_t of d_min (``avoidance.TOLERANCE_LENGTH``).
         spheres: (M, 4) default ``[x, y, z, radius]`` obstacles, m (a call may pass others).
@@ -80,8 +81,8 @@ class FastValidity:
         self,
         robot: Robot,
         com_margin: float = 0.0,
-        ground_tolerance: float = validity.CONTACT_TOL,
-        joint_limit_tolerance: float = validity.JOINT_LIMIT_TOL,
+        ground_tolerance: float = CONTACT_TOL,
+        joint_limit_tolerance: float = JOINT_LIMIT_TOL,
         obstacle_clearance: float = 0.0,
         obstacle_tolerance: float = TOLERANCE_LENGTH,
         spheres: FloatArray | None = None,
@@ -109,8 +110,6 @@ class FastValidity:
         self._shape = (robot.n_joints,)
         self._lengths = np.array(robot.link_lengths, dtype=float)
         self._half = 0.5 * self._lengths
-        self._lower = robot.lower_limits - self.joint_limit_tolerance
-        self._upper = robot.upper_limits + self.joint_limit_tolerance
         self._mass = robot.link_masses / robot.total_mass
         w, h = robot.section
         self._half_w, self._half_h = 0.5 * w, 0.5 * h
@@ -124,7 +123,7 @@ class FastValidity:
         self._quarters = (np.arange(1, 8, 2) / 8.0)[None, :, None] * self._lengths[:, None, None]  # (17, 4, 1)
         self._reach2 = self._reach**2
         self._ball_reach2 = ((self._lengths[self._pa] + self._lengths[self._pb]) / 8.0 + 2.0 * self._rho) ** 2
-        self._ground_limit = robot.ground_z - self.ground_tolerance + _SLACK  # lowest corner z allowed
+        self._ground_tol = self.ground_tolerance - _SLACK  # the refusing side's slack
         if clear_height is not None and not (math.isfinite(clear_height) and clear_height > 0.0):
             raise ValueError(f"clear_height must be a positive length (m), got {clear_height!r}")
         self.clear_height = clear_height
@@ -142,7 +141,7 @@ class FastValidity:
         q = np.asarray(q, dtype=float)
         if q.shape != self._shape or not np.isfinite(q).all():
             return False
-        if (q < self._lower).any() or (q > self._upper).any():
+        if not judge.limits_ok(self.robot.limit_violation(q).max(), self.joint_limit_tolerance):
             return False
         rot, origin, (base_polygon, base_free) = self._forward(q)
         if not base_free:
@@ -151,13 +150,13 @@ class FastValidity:
         corner = self._lengths[nb:] * rot[nb:, 2, 0]
         lowest = origin[nb:, 2] + np.minimum(corner, 0.0) - self._half_w * np.abs(rot[nb:, 2, 1]) \
             - self._half_h * np.abs(rot[nb:, 2, 2])
-        if lowest.min() < self._ground_limit:
+        if not judge.ground_ok(lowest.min() - self.robot.ground_z, self._ground_tol):
             return False
         axis = rot[:, :, 0]
         points = np.empty((origin.shape[0] + 1, 3))  # (18, 3) chain points: tail, joints, head tip
         points[:-1] = origin
         points[-1] = origin[-1] + axis[-1] * self._lengths[-1]
-        if points[nb + 2 :, 2].min() < self._clear_limit:
+        if not judge.ground_ok(points[nb + 2 :, 2].min() - self._clear_limit, 0.0):
             return False
         spheres = self.spheres if spheres is None else self._sphere_rows(spheres)
         if spheres.shape[0] and not self._clear_of(points, spheres):
@@ -171,7 +170,8 @@ class FastValidity:
         """(N,) bool, :meth:`is_valid` of each row of ``q`` (N, 16) rad, the same tests batched
         over the rows (a motion validator's states along an edge: 5-10x cheaper per state)."""
         q = np.asarray(q, dtype=float).reshape(-1, self.robot.n_joints)
-        out = np.isfinite(q).all(axis=1) & ~((q < self._lower) | (q > self._upper)).any(axis=1)
+        out = np.isfinite(q).all(axis=1)
+        out[out] = judge.limits_ok(self.robot.limit_violation(q[out]).max(axis=1), self.joint_limit_tolerance)
         rows = np.flatnonzero(out)
         if rows.size == 0:
             return out
@@ -207,12 +207,12 @@ class FastValidity:
         corner = self._lengths[nb:] * rot[:, nb:, 2, 0]
         lowest = origin[:, nb:, 2] + np.minimum(corner, 0.0) - self._half_w * np.abs(rot[:, nb:, 2, 1]) \
             - self._half_h * np.abs(rot[:, nb:, 2, 2])
-        ok &= lowest.min(axis=1) >= self._ground_limit
+        ok &= judge.ground_ok(lowest.min(axis=1) - self.robot.ground_z, self._ground_tol)
         axis = rot[:, :, :, 0]
         points = np.empty((q.shape[0], n + 1, 3))
         points[:, :-1] = origin
         points[:, -1] = origin[:, -1] + axis[:, -1] * self._lengths[-1]
-        ok &= points[:, nb + 2 :, 2].min(axis=1) >= self._clear_limit
+        ok &= judge.ground_ok(points[:, nb + 2 :, 2].min(axis=1) - self._clear_limit, 0.0)
         if spheres.shape[0] and ok.any():
             ok[ok] = self._clear_of_many(points[ok], spheres)
         centres = origin + axis * self._half[:, None]
@@ -232,7 +232,7 @@ class FastValidity:
         gap = rel - t[..., None] * seg[:, None]
         d = np.sqrt(np.einsum("nmkc,nmkc->nmk", gap, gap))
         ds = d - spheres[None, :, 3, None] - self.robot.envelope_radius - self.obstacle_tolerance
-        return ds.reshape(points.shape[0], -1).min(axis=1) >= self.obstacle_clearance + _SLACK
+        return judge.obstacle_ok(ds.reshape(points.shape[0], -1).min(axis=1), self.obstacle_clearance + _SLACK)
 
     def _collide_many(self, rot: FloatArray, centres: FloatArray, origin: FloatArray, points: FloatArray) -> FloatArray:
         """(N,) bool :meth:`_self_collides` of N states ((N, 17, 3, 3) rotations, (N, 17, 3)
@@ -260,7 +260,7 @@ class FastValidity:
         flat_rot, flat_centres = rot.reshape(-1, 3, 3), centres.reshape(-1, 3)
         half = np.broadcast_to(self._half_extents, (n_states, n, 3)).reshape(-1, 3)
         gaps = separating_gaps(flat_rot, flat_centres, half, s * n + a, s * n + b)
-        out[s[gaps < -validity.CONTACT_TOL + _SLACK]] = True
+        out[s[~judge.self_free(gaps, CONTACT_TOL - _SLACK)]] = True
         return out
 
     # ---- steps -----------------------------------------------------------------------------
@@ -294,7 +294,7 @@ class FastValidity:
         polygon = _polygon_entry(stability.support_polygon(robot, _pad_points(origin, robot)))
         a, b = self._base_pairs[:, 0], self._base_pairs[:, 1]
         centres = origin[:nb] + rot[:, :, 0] * self._half[:nb, None]
-        base_free = not np.any(separating_gaps(rot, centres, self._half_extents, a, b) < -validity.CONTACT_TOL + _SLACK)
+        base_free = bool(np.all(judge.self_free(separating_gaps(rot, centres, self._half_extents, a, b), CONTACT_TOL - _SLACK)))
         if len(self._base_cache) >= _CACHE_SIZE:
             self._base_cache.clear()
         hit = (rot, origin, polygon, base_free)
@@ -326,13 +326,13 @@ class FastValidity:
         gap = rel - t[..., None] * seg
         d = np.sqrt(np.einsum("mkc,mkc->mk", gap, gap))
         ds = d - spheres[:, 3, None] - self.robot.envelope_radius - self.obstacle_tolerance
-        return bool(ds.min() >= self.obstacle_clearance + _SLACK)
+        return bool(judge.obstacle_ok(ds.min(), self.obstacle_clearance + _SLACK))
 
     def _stable(self, points: FloatArray, com: FloatArray, base_polygon: tuple) -> bool:
         """CoM ground projection more than ``com_margin`` inside the support polygon."""
         need = self.com_margin + _SLACK
         xy = com[:2]
-        if _inner_margin(base_polygon, xy) > need:
+        if judge.support_ok(_inner_margin(base_polygon, xy), need):
             return True  # the full polygon contains the base one
         nb = self._nb
         on_ground = np.flatnonzero(points[nb + 1 :, 2] <= self._contact_height)
@@ -355,10 +355,10 @@ class FastValidity:
             if need > 0.0:
                 return False
             margin = float(stability.signed_margin(np.asarray(entry[0], dtype=float).reshape(-1, 2), xy))
-        return margin > need
+        return bool(judge.support_ok(margin, need))
 
     def _self_collides(self, rot: FloatArray, centres: FloatArray, origin: FloatArray, points: FloatArray) -> bool:
-        """Whether two non-adjacent link boxes overlap by more than ``validity.CONTACT_TOL``."""
+        """Whether two non-adjacent link boxes overlap by more than ``tolerances.CONTACT_TOL``."""
         a, b = self._pa, self._pb
         axis = rot[:, :, 0]
         gap = centres[a] - centres[b]
@@ -379,7 +379,7 @@ class FastValidity:
             return False
         a, b = a[close], b[close]
         gaps = separating_gaps(rot, centres, self._half_extents, a, b)
-        return bool(np.any(gaps < -validity.CONTACT_TOL + _SLACK))
+        return not bool(np.all(judge.self_free(gaps, CONTACT_TOL - _SLACK)))
 
 
 def _pad_points(ground: FloatArray, robot: Robot) -> FloatArray:

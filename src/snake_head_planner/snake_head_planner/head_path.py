@@ -88,7 +88,7 @@ def plan_keyframe(robot: Robot, position: Vec3, tangent: Vec3, options: PlanOpti
     try:
         return plan_head_pose(robot, position, tangent, options, obstacles=obstacles, acceptance=acceptance)
     except ValueError as exc:  # the façade promises not to raise; say so instead of crashing
-        return Plan("error", f"planning core failed: {exc}", ReasonCode.CORE_ERROR, None, None)
+        return Plan(ReasonCode.CORE_ERROR, f"planning core failed: {exc}", None, None)
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,6 @@ over the core's functions.
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -14,11 +13,12 @@ import numpy as np
 
 from .acceptance import Acceptance, ReasonCode, Verdict
 from .avoidance import Avoidance, AvoidanceOptions, avoid_obstacles
-from .backbone import Backbone, PlanningError, build_backbone
+from .backbone import Backbone, build_backbone
 from .clearance import Sphere, check_obstacles, sphere_array, to_spheres
 from .discretization import Discretization, discretize_curvature_torsion, sample_backbone
 from .kinematics import chain_points_from_frames
 from .modified import ModifiedOptions, ModifiedResult, discretize_modified
+from .reasons import Refusal
 from .robot import Robot
 from .types import FloatArray, JointVector
 from .validity import ConfigurationValidity
@@ -54,11 +54,11 @@ class PlanOptions:
 
 @dataclass(frozen=True)
 class Plan:
-    """A planned head pose. ``q`` is None when planning failed (``reason`` says why)."""
+    """A planned head pose: the judge's verdict (``reason_code``, ``reason``) and what it judged.
+    ``q`` is None when no configuration was computed (``reason`` says why)."""
 
-    status: str  # "ok" or "error"
-    reason: str  # "" when ok; else a sentence
-    reason_code: ReasonCode  # ReasonCode.OK ("") when ok
+    reason_code: ReasonCode  # ReasonCode.OK ("") when the judge accepts the plan
+    reason: str  # "" when ok; else its sentences, "; "-joined
     goal: FloatArray | None
     tangent: FloatArray | None
     backbone: Backbone | None = None
@@ -70,7 +70,7 @@ class Plan:
     obstacles: tuple[Sphere, ...] = ()  # the spheres planned around
     obstacle_clearance: FloatArray | None = None  # (M, 17) ds of every sphere and link, m
     avoidance: Avoidance | None = None  # what the avoidance did (None: no obstacles or avoid=False)
-    verdict: Verdict | None = None  # the acceptance's answer for the configuration
+    verdict: Verdict | None = None  # the judge's answer for the configuration (head pose included)
 
     @property
     def min_obstacle_distance(self) -> float | None:
@@ -81,7 +81,12 @@ class Plan:
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        return self.reason_code is ReasonCode.OK
+
+    @property
+    def status(self) -> str:
+        """"ok" or "error": the JSON's word for :attr:`ok`."""
+        return "ok" if self.ok else "error"
 
     @property
     def q(self) -> FloatArray | None:
@@ -148,7 +153,7 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
         try:
             spheres = options.obstacles if obstacles is None else to_spheres(obstacles)
         except ValueError as exc:
-            raise PlanningError("bad_input", str(exc)) from None
+            raise Refusal(ReasonCode.BAD_INPUT, str(exc)) from None
         backbone = build_backbone(robot, position, tangent, k=options.k)
         check_obstacles(robot, spheres, backbone.goal, acceptance.tolerance_length)
         if spheres and options.avoid:
@@ -159,25 +164,22 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
         else:
             disc, modified = discretize(backbone, options.initial_q)
             clearance = acceptance.obstacle_clearances(disc.frames, sphere_array(spheres)) if spheres else None
-    except PlanningError as exc:
-        return Plan("error", str(exc), exc.code, _finite_or_none(position), _finite_or_none(tangent),
+    except Refusal as exc:
+        return Plan(exc.code, str(exc), _finite_or_none(position), _finite_or_none(tangent),
                     planning_ms=(time.perf_counter() - start) * 1e3)
     verdict = acceptance.state(disc.q, spheres, frames=disc.frames, obstacle_ds=clearance)
-    reasons = [(avoidance.message if avoidance is not None else f"{text} (avoidance off)") if code is ReasonCode.OBSTACLE
-               else text for code, text in verdict.reasons]
-    code = verdict.code
+    obstacle = dict(verdict.reasons).get(ReasonCode.OBSTACLE)
+    if obstacle is not None:  # say what the avoidance did, or that it was off
+        verdict = verdict.reworded(ReasonCode.OBSTACLE,
+                                   avoidance.message if avoidance is not None else f"{obstacle} (avoidance off)")
     reshaped = avoidance is not None and avoidance.backbone.degree > 4
-    if _head_constrained(options, reshaped) and modified is not None and not modified.head_met:
+    if _head_constrained(options, reshaped) and modified is not None:
         m = options.modified
-        reasons.insert(0, f"the chain cannot put the head on the goal pose: the tip misses it by "
-                          f"{modified.head_error * 1e3:.2f} mm (tolerance {m.head_tolerance * 1e3:.2f} mm), the head link "
-                          f"the tangent by {math.degrees(modified.head_angle_error):.2f} deg (tolerance "
-                          f"{math.degrees(m.head_angle_tolerance):.2f} deg)")
-        code = ReasonCode.HEAD_UNREACHABLE
+        verdict = acceptance.head(verdict, modified.head_error, modified.head_angle_error, m.head_tolerance,
+                                  m.head_angle_tolerance)
     return Plan(
-        status="error" if reasons else "ok",
-        reason="; ".join(reasons),
-        reason_code=code,
+        reason_code=verdict.code,
+        reason=verdict.message,
         goal=backbone.goal,
         tangent=backbone.tangent,
         backbone=backbone,
@@ -263,7 +265,7 @@ def plan_to_dict(robot: Robot, plan: Plan, energy_threshold: float | None = None
         "self_collision": None if val is None else bool(val.self_collision.self_collision),
         "min_self_distance": None if val is None else float(val.self_collision.min_distance),
         "min_ground_clearance": None if val is None else float(val.ground.upper_min_clearance),
-        "valid": None if val is None else bool(val.valid),
+        "valid": None if val is None else plan.ok,  # the judge's verdict: a refused plan is not valid
         "min_obstacle_distance": plan.min_obstacle_distance,
         "obstacle_closest": _closest_obstacle(robot, plan),
         "avoidance": _avoidance_dict(plan.avoidance),

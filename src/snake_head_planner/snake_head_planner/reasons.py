@@ -1,6 +1,6 @@
 """Reason codes: why a goal, a state or a motion is refused, one enum for the whole suite
 (the JSON ``reason_code`` of ``snake-head plan``/``trajectory``, the plan status's
-``values["reason_code"]``, :class:`~.acceptance.Verdict`, :class:`~.backbone.PlanningError`).
+``values["reason_code"]``, :class:`~.acceptance.Verdict`, :class:`Refusal`).
 """
 
 from __future__ import annotations
@@ -31,8 +31,10 @@ class ReasonCode(enum.StrEnum):
     CORE_ERROR = "core_error"  # a bug in the planning core, reported instead of raised
 
 
-class Refusal(Exception):
-    """A check that refuses a motion, raised inside a planning stage: ``code`` and a sentence."""
+class Refusal(ValueError):
+    """The one exception of a refusal: a goal, a state, a motion or an input the suite refuses,
+    with its ``code`` (a :class:`ReasonCode`) and a sentence (``str(exc)``). A ValueError, so
+    that a caller that only needs "bad input or not" catches it as one."""
 
     def __init__(self, code: ReasonCode | str, message: str):
         super().__init__(message)

@@ -32,9 +32,9 @@ import numpy as np
 
 from .acceptance import Acceptance
 from .clearance import Sphere, base_chain_points, check_obstacles, to_spheres
-from .backbone import PlanningError
 from .config import read_yaml_file
 from .plan import Plan, PlanOptions, plan_head_pose
+from .reasons import ReasonCode, Refusal
 from .robot import Robot
 from .tolerances import TOLERANCE_LENGTH
 from .types import FloatArray
@@ -230,7 +230,7 @@ def check_scenario(robot: Robot, scenario: Scenario) -> None:
     for waypoint in scenario.waypoints:
         try:
             check_obstacles(robot, scenario.spheres, np.array(waypoint.position))
-        except PlanningError as exc:
+        except Refusal as exc:
             text = str(exc)
             if "goal point" in text:
                 text = text.replace("the goal point", f"the goal point of waypoint {waypoint.name!r}")
@@ -271,6 +271,13 @@ class Keyframe:
     @property
     def ok(self) -> bool:
         return self.plan.ok and self.jump_ok
+
+    @property
+    def reason_code(self) -> ReasonCode:
+        """Why the keyframe is refused: the plan's code, else ``joint_jump`` for a branch flip."""
+        if not self.plan.ok:
+            return self.plan.reason_code
+        return ReasonCode.OK if self.jump_ok else ReasonCode.JOINT_JUMP
 
 
 @dataclass(frozen=True)

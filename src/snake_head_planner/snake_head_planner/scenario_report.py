@@ -68,7 +68,7 @@ def format_run(run: ScenarioRun) -> str:
     for k in run.keyframes:
         plan = k.plan
         val, disc = plan.validity, plan.discretization
-        status = "ok" if k.ok else (plan.reason_code or "joint_jump")
+        status = "ok" if k.ok else k.reason_code
         lines.append(
             f"{k.index:>3} {k.waypoint.name:<8} {status:<14} "
             f"{_num(k.d_min, 1e3, '.2f'):>9} {_num(k.degree, 1, 'd'):>6} {k.iterations:>5} "

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import judge
 from .fast_geometry import certified_hull_edges
 from .kinematics import chain_points_from_frames, link_centres, link_frames
 from .robot import Robot
@@ -194,7 +195,7 @@ def static_stability_from_frames(robot: Robot, frames: FloatArray) -> StaticStab
     com = centre_of_mass(robot, frames)
     polygon = support_polygon(robot, frames)
     margin = float(signed_margin(polygon, com[:2]))
-    return StaticStability(com=com, com_xy=com[:2].copy(), polygon=polygon, margin=margin, stable=margin > 0.0)
+    return StaticStability(com=com, com_xy=com[:2].copy(), polygon=polygon, margin=margin, stable=bool(judge.support_ok(margin)))
 
 
 def static_stability(robot: Robot, q: FloatArray, base_frame: FloatArray | None = None) -> StaticStability:

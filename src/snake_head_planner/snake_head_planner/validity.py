@@ -18,21 +18,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
+from . import judge
+from .collision import SelfCollisionCheck, SelfCollisionModel
 from .kinematics import link_frames
 from .robot import Robot
-from .collision import SelfCollisionCheck, SelfCollisionModel
-from .stability import StaticStability, static_margins_from_frames, static_stability_from_frames
-from .tolerances import CONTACT_TOL, JOINT_LIMIT_TOL
+from .stability import StaticStability, static_stability_from_frames
 from .types import FloatArray
 
-BoolArray = npt.NDArray[np.bool_]
-
 __all__ = [  # the self-collision model lives in .collision; re-exported for callers of this module
-    "BatchValidity", "ConfigurationValidity", "GroundCheck", "JointLimitCheck", "SelfCollisionCheck",
-    "SelfCollisionModel", "box_corners", "check_configuration", "check_configurations", "check_ground",
-    "check_joint_limits", "ground_clearance", "link_ground_clearance",
+    "ConfigurationValidity", "GroundCheck", "JointLimitCheck", "SelfCollisionCheck", "SelfCollisionModel",
+    "box_corners", "check_configuration", "check_ground", "check_joint_limits", "ground_clearance",
+    "link_ground_clearance",
 ]
 
 # ---- joint limits ---------------------------------------------------------------------------
@@ -45,9 +42,9 @@ class JointLimitCheck:
     Attributes:
         violation: (16,) rad by which each joint exceeds its limit (0 inside).
         violating_joints: names of the joints exceeding their limit by more than
-            :data:`JOINT_LIMIT_TOL` (round-off of angles meant to sit on a limit).
+            :data:`~.tolerances.JOINT_LIMIT_TOL` (round-off of angles meant to sit on a limit).
         max_violation: the largest violation, rad.
-        ok: no joint beyond its limits by more than :data:`JOINT_LIMIT_TOL`.
+        ok: no joint beyond its limits by more than :data:`~.tolerances.JOINT_LIMIT_TOL`.
     """
 
     violation: FloatArray
@@ -60,7 +57,7 @@ def check_joint_limits(robot: Robot, q: FloatArray) -> JointLimitCheck:
     """:class:`JointLimitCheck` of joint angles ``q`` (16,), rad."""
     q = _joint_vector(robot, q)
     violation = robot.limit_violation(q)
-    names = tuple(n for n, v in zip(robot.joint_names, violation) if v > JOINT_LIMIT_TOL)
+    names = tuple(n for n, ok in zip(robot.joint_names, judge.limits_ok(violation)) if not ok)
     return JointLimitCheck(violation=violation, violating_joints=names, max_violation=float(violation.max()), ok=not names)
 
 
@@ -77,7 +74,7 @@ class GroundCheck:
         upper_lowest_link: the upper link that attains it.
         base_min_clearance: the minimum over the base links, m (for information: the base
             lies on the ground, so 0 is expected).
-        ok: the upper part does not penetrate the ground (``>= -CONTACT_TOL``).
+        ok: the upper part does not penetrate the ground (:func:`.judge.ground_ok`).
     """
 
     link_clearance: FloatArray
@@ -132,7 +129,7 @@ def check_ground(robot: Robot, frames: FloatArray) -> GroundCheck:
         upper_min_clearance=float(upper[k]),
         upper_lowest_link=robot.link_names[nb + k],
         base_min_clearance=float(clearance[:nb].min()),
-        ok=bool(upper[k] >= -CONTACT_TOL),
+        ok=bool(judge.ground_ok(upper[k])),
     )
 
 
@@ -175,18 +172,12 @@ def _reasons(
     ground: GroundCheck,
     stability: StaticStability,
 ) -> tuple[str, ...]:
-    out = [
-        f"{name} exceeds its limit by {limits.violation[robot.joint_index(name)]:.3g} rad"
-        for name in limits.violating_joints
-    ]
-    out += [f"self-collision {a}/{b} ({d:.3g} m)" for a, b, d in collision.colliding_pairs]
+    out = [judge.limit_sentence(name, limits.violation[robot.joint_index(name)]) for name in limits.violating_joints]
+    out += [judge.self_collision_sentence(a, b, d) for a, b, d in collision.colliding_pairs]
     if not ground.ok:
-        out.append(f"upper part below the ground by {-ground.upper_min_clearance:.3g} m at {ground.upper_lowest_link}")
+        out.append(judge.ground_sentence(ground.upper_lowest_link, ground.upper_min_clearance))
     if not stability.stable:
-        if stability.margin < 0.0:
-            out.append(f"centre of mass {-stability.margin:.3g} m outside the support polygon")
-        else:
-            out.append("centre of mass on the boundary of the support polygon")
+        out.append(judge.support_sentence(stability.margin))
     return tuple(out)
 
 
@@ -220,94 +211,4 @@ def check_configuration(
         stability=stability,
         valid=not reasons,
         reasons=reasons,
-    )
-
-
-@dataclass(frozen=True)
-class BatchValidity:
-    """Validity numbers of a batch of configurations (arrays of the batch shape).
-
-    Attributes:
-        max_limit_violation: rad.
-        min_self_distance: smallest signed box distance over non-adjacent pairs, m (NaN when
-            not computed).
-        upper_min_clearance: m.
-        com: (..., 3) centre of mass, m.
-        stability_margin: m.
-        limits_ok, self_collision_free, ground_ok, stable, valid: bool arrays.
-    """
-
-    max_limit_violation: FloatArray
-    min_self_distance: FloatArray
-    upper_min_clearance: FloatArray
-    com: FloatArray
-    stability_margin: FloatArray
-    limits_ok: BoolArray
-    self_collision_free: BoolArray
-    ground_ok: BoolArray
-    stable: BoolArray
-    valid: BoolArray
-
-
-_BATCH_CHUNK = 4096  # configurations per numpy pass: (4096, 17, 4, 4) frames are 9 MB
-
-
-def check_configurations(
-    robot: Robot,
-    q: FloatArray,
-    base_frame: FloatArray | None = None,
-    self_collision: str = "all",
-    model: SelfCollisionModel | None = None,
-) -> BatchValidity:
-    """Batched validity of joint angles q (..., 16), rad, in chunks of bounded memory.
-
-    Args:
-        base_frame: (4, 4) world pose of link_1 shared by the batch; default the tail frame.
-        self_collision: ``"all"`` computes the self-distance of every configuration,
-            ``"survivors"`` only of those that pass the cheap checks (limits, ground,
-            stability), ``"none"`` skips it. Skipped entries read NaN and count as colliding.
-        model: the robot's :class:`SelfCollisionModel`; default a new one.
-    """
-    if self_collision not in ("all", "survivors", "none"):
-        raise ValueError(f"self_collision must be 'all', 'survivors' or 'none', got {self_collision!r}")
-    q = np.asarray(q, dtype=float)
-    if q.shape[-1:] != (robot.n_joints,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"expected finite joint angles (..., {robot.n_joints}), got shape {q.shape}")
-    batch = q.shape[:-1]
-    flat = q.reshape(-1, robot.n_joints)
-    n = flat.shape[0]
-    max_violation = robot.limit_violation(flat).max(axis=-1)
-    upper = np.empty(n)
-    com = np.empty((n, 3))
-    margin = np.empty(n)
-    min_dist = np.full(n, np.nan)
-    if self_collision != "none" and model is None:
-        model = SelfCollisionModel(robot)
-    for lo in range(0, n, _BATCH_CHUNK):
-        part = slice(lo, min(lo + _BATCH_CHUNK, n))
-        frames = link_frames(robot, flat[part], base_frame)
-        upper[part] = link_ground_clearance(robot, frames)[:, robot.n_base_links :].min(axis=-1)
-        com[part], margin[part] = static_margins_from_frames(robot, frames)
-        if self_collision == "none":
-            continue
-        todo = np.ones(frames.shape[0], bool)
-        if self_collision == "survivors":
-            todo = (max_violation[part] <= JOINT_LIMIT_TOL) & (upper[part] >= -CONTACT_TOL) & (margin[part] > 0.0)
-        if np.any(todo):
-            min_dist[lo + np.flatnonzero(todo)] = model.min_distances(frames[todo])
-    limits_ok = max_violation <= JOINT_LIMIT_TOL
-    ground_ok = upper >= -CONTACT_TOL
-    stable = margin > 0.0
-    free = np.where(np.isnan(min_dist), False, min_dist >= -CONTACT_TOL)
-    return BatchValidity(
-        max_limit_violation=max_violation.reshape(batch),
-        min_self_distance=min_dist.reshape(batch),
-        upper_min_clearance=upper.reshape(batch),
-        com=com.reshape(batch + (3,)),
-        stability_margin=margin.reshape(batch),
-        limits_ok=limits_ok.reshape(batch),
-        self_collision_free=free.reshape(batch),
-        ground_ok=ground_ok.reshape(batch),
-        stable=stable.reshape(batch),
-        valid=(limits_ok & ground_ok & stable & free).reshape(batch),
     )

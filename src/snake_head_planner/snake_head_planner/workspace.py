@@ -11,7 +11,7 @@ batches (:mod:`.batch_backbone`), then checked:
   tail point and the base joints only (the base is the same for every curve: one polygon),
   (c) no upper-part link centroid below the ground, i.e. below the centre-line plane of a
   link lying on it (z = ground surface + half the module height = 0);
-* ``full`` — what the planner accepts (``validity.check_configurations``): joint limits, no
+* ``full`` — what the planner accepts (the judge, :mod:`.judge`): joint limits, no
   self-collision, no upper link box below the ground surface, and the centre of mass inside
   this project's support polygon (``stability.support_polygon``: base joints plus every upper
   joint still lying on the ground).
@@ -28,13 +28,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import batch_backbone as bb
+from . import batch_backbone as bb, judge
 from .backbone import base_arc
 from .kinematics import chain_points_from_frames, link_centres
 from .robot import Robot
 from .stability import centre_of_mass, signed_margin, support_margins_many
 from .types import FloatArray
-from .validity import CONTACT_TOL, JOINT_LIMIT_TOL, SelfCollisionModel, link_ground_clearance
+from .tolerances import CONTACT_TOL
+from .validity import SelfCollisionModel, link_ground_clearance
 
 N0_PAPER = 15_708  # grid points in the hemisphere (Sec. 3.1.2)
 N1_PAPER = 20  # tangent directions per grid point
@@ -142,15 +143,16 @@ def check_curves(robot: Robot, q: FloatArray, frames: FloatArray, model: SelfCol
     com = centre_of_mass(robot, frames)
     base_margin = signed_margin(base_support_polygon(robot, frames), com[:, :2])
     centre_plane = robot.ground_z + 0.5 * robot.section[1]  # the centre line of a link lying flat
-    centroids_ok = link_centres(robot, frames)[:, nb:, 2].min(axis=1) >= centre_plane - CONTACT_TOL
-    limits_ok = robot.limit_violation(q).max(axis=1) <= JOINT_LIMIT_TOL
-    boxes_ok = link_ground_clearance(robot, frames)[:, nb:].min(axis=1) >= -CONTACT_TOL
-    paper_cheap = (base_margin > 0.0) & centroids_ok
+    centroids_ok = judge.ground_ok(link_centres(robot, frames)[:, nb:, 2].min(axis=1) - centre_plane)
+    limits_ok = judge.limits_ok(robot.limit_violation(q).max(axis=1))
+    boxes_ok = judge.ground_ok(link_ground_clearance(robot, frames)[:, nb:].min(axis=1))
+    base_ok = judge.support_ok(base_margin)
+    paper_cheap = base_ok & centroids_ok
     margin = np.full(n, np.nan)
     pre_full = limits_ok & boxes_ok
     if np.any(pre_full):
         margin[pre_full] = support_margins_many(robot, frames[pre_full], com[pre_full, None, :2])[:, 0]
-    stable = np.where(np.isnan(margin), False, margin > 0.0)
+    stable = np.where(np.isnan(margin), False, judge.support_ok(margin))
     candidates = np.flatnonzero(paper_cheap | (pre_full & stable))
     free = np.zeros(n, bool)
     if candidates.size:
@@ -161,7 +163,7 @@ def check_curves(robot: Robot, q: FloatArray, frames: FloatArray, model: SelfCol
         near = candidates[~clear]
         if near.size:
             free[near] = model.collision_free(frames[near])
-    return CurveChecks(free, base_margin > 0.0, centroids_ok, limits_ok, boxes_ok, stable, base_margin, margin)
+    return CurveChecks(free, base_ok, centroids_ok, limits_ok, boxes_ok, stable, base_margin, margin)
 
 
 # Columns of a workspace chunk: name -> (dtype, per-curve width; 1 = scalar)

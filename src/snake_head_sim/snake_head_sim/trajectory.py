@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from snake_head_planner import judge
+from snake_head_planner.reasons import ReasonCode, Refusal
 from snake_head_planner.tolerances import JOINT_LIMIT_TOL
 from snake_head_planner.types import FloatArray
 
@@ -36,6 +38,7 @@ _RATE_TOL = 1e-3  # relative overshoot of a rate limit accepted (sampled peaks, 
 # for no longer than it must. 50 ms is a few control periods of the PD loop; 3 s lets a joint
 # meet a trajectory 1.5 rad/s apart within the 30 rad/s^2 of robot.yaml with room to spare.
 JOIN_TIMES = tuple(0.05 * 1.5**k for k in range(11))
+BAD = ReasonCode.BAD_INPUT
 
 
 @dataclass(frozen=True)
@@ -62,7 +65,10 @@ def validate_points(
     start_state: JointReference | None = None,
 ) -> float:
     """The one gate of a commanded trajectory (like ros2_controllers' ``validate_trajectory_msg``):
-    raise ValueError, naming the fault, for a trajectory the controller must reject; return the
+    raise :class:`~snake_head_planner.reasons.Refusal` (a ValueError with its
+    :class:`~snake_head_planner.reasons.ReasonCode`: ``bad_input`` for a malformed message,
+    ``joint_limits``, ``timing`` for rates, a past end or no join), naming the fault, for a
+    trajectory the controller must reject; return the
     join time (s) of a late trajectory, 0 for one on time (:class:`TrajectoryReference`).
 
     Args:
@@ -86,21 +92,21 @@ def validate_points(
             refused when none does.
     """
     if len(names) == 0:
-        raise ValueError("trajectory names no joints")
+        raise Refusal(BAD, "trajectory names no joints")
     unknown = [n for n in names if n not in known_names]
     if unknown:
-        raise ValueError(f"trajectory names unknown joints {unknown!r}")
+        raise Refusal(BAD, f"trajectory names unknown joints {unknown!r}")
     if len(set(names)) != len(names):
-        raise ValueError(f"trajectory names a joint twice: {list(names)!r}")
+        raise Refusal(BAD, f"trajectory names a joint twice: {list(names)!r}")
     times = np.asarray(times, dtype=float)
     if times.ndim != 1 or times.size == 0:
-        raise ValueError("trajectory has no points")
+        raise Refusal(BAD, "trajectory has no points")
     if not np.all(np.isfinite(times)) or times[0] < 0.0:
-        raise ValueError(f"trajectory times must be finite and >= 0, got {times.tolist()!r}")
+        raise Refusal(BAD, f"trajectory times must be finite and >= 0, got {times.tolist()!r}")
     if np.any(np.diff(times) <= 0.0):
         bad = int(np.argmin(np.diff(times)))
-        raise ValueError(
-            f"trajectory times must increase strictly: point {bad + 1} at {times[bad + 1]!r} s "
+        raise Refusal(
+            BAD, f"trajectory times must increase strictly: point {bad + 1} at {times[bad + 1]!r} s "
             f"after point {bad} at {times[bad]!r} s"
         )
     shape = (times.size, len(names))
@@ -109,27 +115,27 @@ def validate_points(
             continue
         arr = np.asarray(values, dtype=float)
         if arr.shape != shape:
-            raise ValueError(f"trajectory {label} must have shape {shape}, got {arr.shape}")
+            raise Refusal(BAD, f"trajectory {label} must have shape {shape}, got {arr.shape}")
         if not np.all(np.isfinite(arr)):
             point, joint = np.argwhere(~np.isfinite(arr))[0]
-            raise ValueError(f"trajectory {label} not finite at point {point}, joint {names[joint]!r}")
+            raise Refusal(BAD, f"trajectory {label} not finite at point {point}, joint {names[joint]!r}")
     if accelerations is not None and velocities is None:
-        raise ValueError("trajectory gives accelerations without velocities")
+        raise Refusal(BAD, "trajectory gives accelerations without velocities")
     if limits is not None:
         index = [list(known_names).index(n) for n in names]
         lower, upper = np.asarray(limits[0])[index], np.asarray(limits[1])[index]
         arr = np.asarray(positions, dtype=float)
-        outside = (arr < lower - limit_tol) | (arr > upper + limit_tol)
+        outside = ~judge.limits_ok(np.maximum(arr - upper, 0.0) + np.maximum(lower - arr, 0.0), limit_tol)
         if np.any(outside):
             point, joint = np.argwhere(outside)[0]
-            raise ValueError(
-                f"trajectory position {arr[point, joint]:.6g} rad of {names[joint]!r} at point {point} is outside "
+            raise Refusal(
+                ReasonCode.JOINT_LIMITS, f"trajectory position {arr[point, joint]:.6g} rad of {names[joint]!r} at point {point} is outside "
                 f"the joint limits [{lower[joint]:.6g}, {upper[joint]:.6g}] rad"
             )
     if origin is None or now is None:
         return 0.0
     if origin + times[-1] < now - _TIME_TOL:
-        raise ValueError(f"trajectory ends in the past: last point at {origin + times[-1]:.6f} s, now {now:.6f} s")
+        raise Refusal(ReasonCode.TIMING, f"trajectory ends in the past: last point at {origin + times[-1]:.6f} s, now {now:.6f} s")
     late = is_late(times, origin, now)
     if rate_limits is None or start_state is None:
         return JOIN_TIMES[0] if late else 0.0
@@ -142,13 +148,13 @@ def validate_points(
             if late:
                 _check_rates(reference, rate_limits, known_names, until=now + join)
             _check_rates(reference, rate_limits, known_names)
-        except ValueError as exc:
+        except Refusal as exc:
             if not late:
                 raise
             fault = exc
             continue
         return join
-    raise ValueError(f"trajectory started {now - origin - times[0]:.3f} s ago and cannot be joined from the current "
+    raise Refusal(ReasonCode.TIMING, f"trajectory started {now - origin - times[0]:.3f} s ago and cannot be joined from the current "
                      f"reference within {candidates[-1]:.2f} s: {fault}")
 
 
@@ -161,7 +167,7 @@ def is_late(times: FloatArray, origin: float, now: float) -> bool:
 
 def _check_rates(reference: TrajectoryReference, rate_limits: tuple[float, float], names: Sequence[str],
                  until: float | None = None) -> None:
-    """ValueError where ``reference`` exceeds (velocity, acceleration) limits, sampled
+    """Refusal (``timing``) where ``reference`` exceeds (velocity, acceleration) limits, sampled
     ``_RATE_SAMPLES`` times per segment, all at once (up to clock time ``until`` s if given)."""
     t = reference.dense_times(_RATE_SAMPLES)
     if until is not None:
@@ -172,8 +178,8 @@ def _check_rates(reference: TrajectoryReference, rate_limits: tuple[float, float
         peak = np.abs(values)
         if peak.max() > limit * (1.0 + _RATE_TOL):
             k, j = np.unravel_index(int(np.argmax(peak)), peak.shape)
-            raise ValueError(f"trajectory asks {names[j]!r} for a {label} of {values[k, j]:.4g} {unit} at "
-                             f"t = {t[k]:.3f} s, beyond the robot's {limit:g} {unit} (robot.yaml)")
+            raise Refusal(ReasonCode.TIMING, f"trajectory asks {names[j]!r} for a {label} of {values[k, j]:.4g} "
+                          f"{unit} at t = {t[k]:.3f} s, beyond the robot's {limit:g} {unit} (robot.yaml)")
 
 
 def _segment(

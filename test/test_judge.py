@@ -14,7 +14,6 @@ import snake_head_sim
 from snake_head_planner import ground_contact, judge
 from snake_head_planner import workspace as ws
 from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.backbone import base_arc
 from snake_head_planner.clearance import Sphere
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.fast_validity import FastValidity
@@ -85,7 +84,8 @@ def test_cheap_and_explaining_motion_paths_agree_on_12000_states(robot, acceptan
     agree = []
     for qa, qb in zip(a, b):
         q = qa + (qb - qa) * t[:, None]
-        fast_ok = bool(cheap.valid_many(q, SPHERES).all()) and ground_contact.slides(robot, q, link_frames(robot, q)) is None
+        dragged = ground_contact.slides(robot, q, link_frames(robot, q)) is not None
+        fast_ok = bool(cheap.valid_many(q, SPHERES).all()) and not dragged
         agree.append((fast_ok, acceptance.motion(t, q, SPHERES).ok))
     agree = np.array(agree)
     np.testing.assert_array_equal(agree[:, 0], agree[:, 1])

@@ -44,10 +44,10 @@ import math
 import numpy as np
 
 from . import judge, stability, validity
-from .tolerances import CONTACT_TOL, JOINT_LIMIT_TOL, TOLERANCE_LENGTH
 from .fast_geometry import hull_ccw, segment_distances, separating_gaps
 from .kinematics import axis_rotations
 from .robot import Robot
+from .tolerances import CONTACT_TOL, JOINT_LIMIT_TOL, TOLERANCE_LENGTH
 from .types import FloatArray, JointVector
 
 # m (or rad for limits): refusing-side slack that covers the round-off by which this module's

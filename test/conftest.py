@@ -1,14 +1,28 @@
-"""Shared fixtures: the robot of config/robot.yaml and a few solved backbones."""
+"""Shared fixtures (the robot of config/robot.yaml and a few solved backbones) and the ``ros``
+marker's rules.
+
+A test marked ``ros`` (it starts rclpy or a ROS node process: DDS, a domain) runs with
+``ROS_DOMAIN_ID`` set to a domain of the shared pool held for it alone, so that nothing it starts
+meets another test, another xdist worker or another run. Every other test runs with
+``ROS_DOMAIN_ID`` set to :data:`ros_env.UNMARKED_DOMAIN`, which is no number: rclpy initialised
+in the test process, :func:`ros_env.isolated_domain` and any child process that calls
+``rclpy.init`` fail there, so a test that needs ROS and is not marked is caught rather than run
+on a shared domain (importing rclpy and building messages stay allowed).
+"""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
 
+from ros_env import UNMARKED_DOMAIN, UnmarkedRosTest
 from snake_head_planner.backbone import base_arc, build_backbone
 from snake_head_planner.robot import load_robot
+from snake_head_sim.demo_children import free_domain
 
 # A goal with a moderate shape change, reachable, head raised 0.35 m.
 GOAL_POSITION = np.array([-0.30, -0.20, 0.35])
@@ -34,3 +48,45 @@ def backbone(robot):
 def _ros_log_dir(tmp_path_factory):
     """rclpy in the test process itself logs to a temporary folder, not ~/.ros/log."""
     os.environ.setdefault("ROS_LOG_DIR", str(tmp_path_factory.mktemp("ros_log")))
+
+
+@contextmanager
+def _domain_env(value: str) -> Iterator[None]:
+    old = os.environ.get("ROS_DOMAIN_ID")
+    os.environ["ROS_DOMAIN_ID"] = value
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("ROS_DOMAIN_ID", None)
+        else:
+            os.environ["ROS_DOMAIN_ID"] = old
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """Setup, call and teardown of a ``ros`` test on a domain of its own; of any other test on
+    :data:`ros_env.UNMARKED_DOMAIN` (module fixtures start in their first test's setup)."""
+    if item.get_closest_marker("ros"):
+        with free_domain() as domain, _domain_env(str(domain)):
+            return (yield)
+    with _domain_env(UNMARKED_DOMAIN):
+        return (yield)
+
+
+def _guard_rclpy_init() -> None:
+    """Make ``rclpy.Context.init`` (behind every ``rclpy.init``) refuse in unmarked tests with a
+    sentence naming the marker, explicit ``domain_id`` or not."""
+    from rclpy.context import Context  # ROS is installed wherever the suite runs: never skipped
+
+    init = Context.init
+
+    def guarded_init(self, *args, **kwargs):
+        if os.environ.get("ROS_DOMAIN_ID") == UNMARKED_DOMAIN:
+            raise UnmarkedRosTest("rclpy.init")
+        return init(self, *args, **kwargs)
+
+    Context.init = guarded_init
+
+
+_guard_rclpy_init()

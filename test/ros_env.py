@@ -5,6 +5,7 @@ ending a child node by its own pid."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import time
@@ -13,6 +14,18 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from snake_head_sim.demo_children import child_environment, free_domain
+
+# ROS_DOMAIN_ID of every test not marked ``ros`` (conftest.py): not a number, so rcl refuses to
+# initialise in it
+UNMARKED_DOMAIN = "unmarked-test-mark-it-pytest.mark.ros"
+
+
+class UnmarkedRosTest(RuntimeError):
+    """A test that is not marked ``ros`` tried to use ROS."""
+
+    def __init__(self, what: str) -> None:
+        super().__init__(f"{what} in a test not marked ros: add @pytest.mark.ros (or a module "
+                         "pytestmark) so that it runs on a ROS domain of its own")
 
 
 @contextmanager
@@ -23,6 +36,8 @@ def isolated_domain(log_dir: Path) -> Iterator[tuple[int, dict]]:
     ``rclpy.init(domain_id=...)``; the environment sets ROS_DOMAIN_ID, ROS_LOG_DIR and
     localhost-only discovery for the children (the demo's own pool and environment).
     """
+    if os.environ.get("ROS_DOMAIN_ID") == UNMARKED_DOMAIN:
+        raise UnmarkedRosTest("isolated_domain")
     log_dir.mkdir(parents=True, exist_ok=True)
     with free_domain() as domain:
         yield domain, child_environment(domain, log_dir)

@@ -91,6 +91,7 @@ else:
 """
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize("profile", ["profile", "none"])
 def test_readers_hold_what_their_depth_asks_only_with_the_profile(tmp_path, profile):
     """8,000 unread messages for a subscription of depth 16,000 that nobody takes from: Fast DDS's

@@ -76,6 +76,7 @@ def test_umbrella_command_runs_from_the_install(install):
     assert '"status": "ok"' in out
 
 
+@pytest.mark.ros
 def test_ros_executables_start_and_stop_on_sigint(install, tmp_path):
     nodes = [(pkg, exe) for pkg, names in SPEC_EXECUTABLES.items() for exe in names
              if exe != "snake-head" and exe in declared_scripts(pkg)]

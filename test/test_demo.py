@@ -121,6 +121,7 @@ def reduced(tmp_path_factory):
     return out, res
 
 
+@pytest.mark.ros
 def test_reduced_demo_exit_status_matches_its_checks(reduced):
     out, res = reduced
     result = json.loads((out / "demo.json").read_text())
@@ -140,6 +141,7 @@ def test_reduced_demo_exit_status_matches_its_checks(reduced):
         assert "Traceback" not in (out / "logs" / f"{name}.log").read_text()
 
 
+@pytest.mark.ros
 def test_reduced_demo_bag_and_report_match_a_recomputation(reduced):
     out, _ = reduced
     robot = load_robot()
@@ -161,6 +163,7 @@ def test_reduced_demo_bag_and_report_match_a_recomputation(reduced):
 
 
 # ---- without avoidance through a sphere ---------------------------------------------------------
+@pytest.mark.ros
 def test_no_avoidance_run_collides_and_fails(tmp_path):
     robot = load_robot()
     scenario = load_scenario(SCENARIO)

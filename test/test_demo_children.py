@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from snake_head_sim import demo_children as dc
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,6 +64,7 @@ def test_domain_from_the_environment_or_a_lock(monkeypatch):
         assert first != second and 1 <= first <= 101 and 1 <= second <= 101
 
 
+@pytest.mark.ros
 def test_a_sim_that_cannot_start_ends_the_demo_with_its_log(tmp_path):
     config = tmp_path / "config"
     shutil.copytree(ROOT / "config", config)

@@ -9,7 +9,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from ros_env import isolated_domain, stop_process
+
+pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "send_goals.py"

@@ -21,6 +21,8 @@ from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E40
 from snake_head_planner.discretization import rest_joint_positions  # noqa: E402
 from snake_head_planner.kinematics import chain_points  # noqa: E402
 
+pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
+
 README_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
 GOAL_B = ([-0.35, 0.15, 0.55], [0.0, 1.0, 1.0])
 FIRST_POINT_TOL = 0.01  # rad, a new trajectory starts at the measured state (issue 13)

@@ -63,6 +63,7 @@ def _client(port: int, result: dict, subscribed: threading.Event, done: threadin
         done.set()
 
 
+@pytest.mark.ros
 def test_a_websocket_client_receives_robot_markers(tmp_path):
     robot = load_robot()
     msg = robot_markers_to_msg(link_frames(robot, np.full(robot.n_joints, 0.1)), robot.link_lengths, robot.section,

@@ -11,6 +11,8 @@ import pytest
 
 from ros_env import isolated_domain
 
+pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
+
 _CASES = [
     ("snake_head_planner.planner_node", ["-p", "robot_file:={bad}"], "robot file"),
     ("snake_head_planner.planner_node", ["-p", "window:=20"], "window"),

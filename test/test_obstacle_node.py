@@ -26,6 +26,8 @@ from snake_head_planner.avoidance import TOLERANCE_LENGTH
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.robot import load_robot
 
+pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
+
 DISCOVERY_S = 30.0  # s: discovery can take ~3 s, and the node imports scipy first (slower on a busy machine)
 RATE = 20.0  # Hz, the obstacle node's rate in these tests
 V = np.array([0.0, 0.0, 0.05])  # m/s, the moving sphere's velocity (straight up)

@@ -16,6 +16,8 @@ from ros_env import isolated_domain, stop_process
 from snake_head_planner.plan import plan_head_pose
 from test_planner_node import GOAL_B, START_GOAL, Harness, _check_trajectory, _head_tip
 
+pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
+
 CROSS_S = 0.6  # s after the reload at which the sphere's centre is on the head's path
 V_LIMIT, A_LIMIT = 0.3, 1.0  # rad/s, rad/s^2: slower than config/planner.yaml
 RADIUS = 0.03  # m

@@ -40,6 +40,8 @@ from snake_head_planner.kinematics import chain_points  # noqa: E402
 from snake_head_planner.plan import plan_head_pose  # noqa: E402
 from snake_head_planner.robot import load_robot  # noqa: E402
 
+pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
+
 MATCH_TIMEOUT = 60.0  # s, discovery sometimes takes 3 s; the node imports scipy and lifts the rest pose first
 REPLY_TIMEOUT = 30.0  # s for a plan status or trajectory (a busy machine plans 4x slower)
 V_LIMIT, A_LIMIT = 1.0, 2.0  # rad/s, rad/s^2: config/planner.yaml defaults

@@ -89,6 +89,7 @@ def test_schema_hashes_match_the_installed_type_hashes():
         assert store.hash_rihs01(name) == msgdefs.type_hash(name), name
 
 
+@pytest.mark.ros
 def test_every_type_reads_back_equal_with_rosbags_and_mcap(ros, tmp_path):
     client, env = ros
     samples = _sample_messages()
@@ -188,6 +189,7 @@ def _numbers_rosbags(bag: Path) -> list[int]:
         return [int(store.deserialize_cdr(raw, c.msgtype).position[0]) for c, _, raw in reader.messages()]
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_no_message_lost_when_stopped(ros, tmp_path, sig):
     client, env = ros
@@ -209,6 +211,7 @@ def test_no_message_lost_when_stopped(ros, tmp_path, sig):
         assert len(files) == 1
 
 
+@pytest.mark.ros
 def test_sigkill_loses_at_most_the_last_chunk(ros, tmp_path):
     client, env = ros
     bag = tmp_path / "bag"
@@ -268,6 +271,7 @@ def _recorder_node(env: dict, *params: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+@pytest.mark.ros
 def test_recorder_node_takes_its_parameters_and_refuses_a_used_directory(ros, tmp_path):
     client, env = ros
     bag = tmp_path / "node_bag"
@@ -293,6 +297,7 @@ def test_recorder_node_takes_its_parameters_and_refuses_a_used_directory(ros, tm
     assert len(lines) == 1 and "FATAL" in lines[0] and "not empty" in lines[0], lines
 
 
+@pytest.mark.ros
 def test_all_records_topics_that_appear_later(ros, tmp_path):
     client, env = ros
     bag = tmp_path / "bag"

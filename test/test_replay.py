@@ -115,6 +115,7 @@ def replay(env: dict, listener: Listener, *args: str, until=None, timeout: float
     return proc.returncode, err
 
 
+@pytest.mark.ros
 def test_replay_republishes_everything_in_order_at_the_recorded_timing(ros, tmp_path):
     listener, env = ros
     bag = tmp_path / "bag"
@@ -130,6 +131,7 @@ def test_replay_republishes_everything_in_order_at_the_recorded_timing(ros, tmp_
     assert p95 <= P95_BOUND_S, p95
 
 
+@pytest.mark.ros
 def test_rate_two_halves_the_duration(ros, tmp_path):
     listener, env = ros
     bag = tmp_path / "bag"
@@ -141,6 +143,7 @@ def test_rate_two_halves_the_duration(ros, tmp_path):
     assert duration == pytest.approx((recorded[-1] - recorded[0]) / 2, rel=RATE2_REL_TOL)
 
 
+@pytest.mark.ros
 def test_topics_start_offset_and_clock(ros, tmp_path):
     listener, env = ros
     bag = tmp_path / "bag"
@@ -172,6 +175,7 @@ class SlowListener(ClientNode):
         time.sleep(SLOW_S)
 
 
+@pytest.mark.ros
 def test_a_slow_subscriber_gets_every_message_in_order(tmp_path):
     """A 6 s bag at --rate 100 (a burst) to a subscriber that takes 3 ms a message: a writer that
     keeps the last 1,000 without waiting for acknowledgements delivered 4,644 and 5,360 of 6,000."""
@@ -208,6 +212,7 @@ rclpy.spin(node)
 """
 
 
+@pytest.mark.ros
 def test_what_a_stalled_subscriber_did_not_acknowledge_is_reported_in_one_line(tmp_path):
     bag = tmp_path / "bag"
     write_bag(bag, n=2000, step_ns=4_000_000)  # 6 s of bag, time to stop the subscriber after its first
@@ -231,6 +236,7 @@ def test_what_a_stalled_subscriber_did_not_acknowledge_is_reported_in_one_line(t
     assert 0 < unacknowledged <= 2000 and last.endswith(f"({topics.JOINT_STATES} {unacknowledged})"), last
 
 
+@pytest.mark.ros
 def test_ctrl_c_stops_at_once(ros, tmp_path):
     listener, env = ros
     bag = tmp_path / "bag"
@@ -270,6 +276,7 @@ def test_bad_bags_fail_in_one_line(tmp_path):
     assert "unknown message type foo_msgs/msg/Bar" in _fails_in_one_line("replay", str(unknown))
 
 
+@pytest.mark.ros
 def test_truncated_bag_replays_what_is_readable_and_says_what_was_lost(ros, tmp_path):
     listener, env = ros
     bag = tmp_path / "bag"

@@ -38,6 +38,8 @@ from snake_head_planner.stability import signed_margin  # noqa: E402
 from snake_head_sim.simulation import envelope_distances  # noqa: E402
 from snake_head_sim.trajectory import JointReference, TrajectoryReference  # noqa: E402
 
+pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
+
 DISCOVERY_S = 30.0  # s, wait for publishers/subscribers to match (discovery can take ~3 s)
 STARTUP_S = 60.0  # s, wall time for the node to start and publish its first joint state
 NS = 1_000_000_000

@@ -16,6 +16,7 @@ from .config import default_robot_file, read_yaml_file
 from .robot_schema import check_robot_document
 from .types import FloatArray
 
+
 @dataclass(frozen=True)
 class Robot:
     """A serial snake of ``n_links`` box links joined by single-axis revolute joints.

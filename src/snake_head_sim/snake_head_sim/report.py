@@ -225,7 +225,7 @@ def write_report(bag: Path, out: Path, robot: Robot, bag_no_avoidance: Path | No
                                    "d_min": other_summary["d_min"], "stability": other_summary["stability"]}
     out.mkdir(parents=True, exist_ok=True)
     made, skipped = _plots(out, run, robot, arrays, other, gif)
-    summary = {"bag": str(bag), "plots": made, "skipped_plots": skipped, **summary}
+    summary = {"bag": str(bag), "bag_notes": run.notes, "plots": made, "skipped_plots": skipped, **summary}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False, default=_json_default) + "\n")
     return summary
 
@@ -244,6 +244,8 @@ def run_report(args: argparse.Namespace) -> int:
         summary = write_report(args.bag, args.out, robot, args.bag_no_avoidance, gif=not args.no_gif)
     except (OSError, ValueError) as exc:
         raise CommandError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
+    for note in summary["bag_notes"]:  # the same warnings bag-info and replay give
+        print(f"snake-head report: {args.bag}: {note}", file=sys.stderr)
     if summary["missing_topics"]:
         print(f"snake-head report: {args.bag} lacks {', '.join(summary['missing_topics'])}; skipped "
               f"{', '.join(summary['skipped_plots']) or 'no plot'}", file=sys.stderr)

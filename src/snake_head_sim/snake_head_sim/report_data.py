@@ -1,7 +1,9 @@
 """What ``snake-head report`` reads from a bag and recomputes from it (no live nodes, no rclpy).
 
-The bag is read with the independent ``rosbags`` library (its rosbag2 reader and CDR
-deserializer, Jazzy type store); its messages are duck-typed into the ``snake_head_msgs_py``
+The bag is read by the suite's own bag reader (:mod:`.bag.reader`), so that the report sees the
+messages ``bag-info`` and ``replay`` see (a truncated file up to its cut, damaged chunks
+skipped, each said in :attr:`RunData.notes`); the messages are decoded with the independent
+``rosbags`` CDR deserializer (Jazzy type store) and duck-typed into the ``snake_head_msgs_py``
 decoders, which only read fields. Times: every series is on the sim clock (ns), taken from the
 messages' own stamps; messages without a stamp (``Float64``, ``MarkerArray`` edits, trajectories
 as received) get the sim time at their bag log time, interpolated from the joint states' (log
@@ -77,6 +79,7 @@ class RunData:
         statuses: plan statuses as dicts (goal, level, message, values).
         skipped: messages that failed to decode, per topic (bad input is counted, not fatal);
         first_error: the first decode error of each such topic.
+        notes: what the bag reader could not read (an incomplete file, damaged chunks).
     """
 
     counts: dict[str, int]
@@ -94,6 +97,7 @@ class RunData:
     statuses: list[dict] = field(default_factory=list)
     skipped: dict[str, int] = field(default_factory=dict)
     first_error: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
     @property
     def missing(self) -> list[str]:
@@ -138,8 +142,10 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
     Raises:
         ValueError: the bag cannot be opened or read (one line).
     """
-    from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.serde import SerdeError
+    from rosbags.typesys import Stores, TypesysError, get_typestore
+
+    from .bag.reader import READ_ERRORS, iter_messages, open_bag
 
     store = get_typestore(Stores.ROS2_JAZZY)
     wanted = set(REPORT_TOPICS.values()) | {BASE_POSE_TOPIC, SIM_STATUS_TOPIC}
@@ -152,36 +158,40 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
     rejected: set[int] = set()  # header stamps (ns) of the trajectories the sim rejected
     obstacles: dict = {}
     try:
-        with Reader(Path(path)) as reader:
-            for conn in reader.connections:
-                counts[conn.topic] = counts.get(conn.topic, 0) + conn.msgcount
-            conns = [c for c in reader.connections if c.topic in wanted]
-            for conn, log_ns, raw in reader.messages(connections=conns):
-                try:
-                    msg = store.deserialize_cdr(raw, conn.msgtype)
-                    if conn.topic == topics.JOINT_STATES:
-                        q, _ = joint_state_from_msg(msg, robot.joint_names)
-                        js.append((_ts(msg.header.stamp), log_ns, q))
-                    elif conn.topic == topics.JOINT_TRAJECTORY:
-                        raw_trajectories.append((log_ns, joint_trajectory_from_msg(msg)))
-                    elif conn.topic == topics.STABILITY:
-                        reports.append(stability_from_msg(msg))
-                    elif conn.topic == topics.OBSTACLES:
-                        obstacles = apply_obstacle_markers(obstacles, msg, None)
-                    elif conn.topic == topics.MIN_OBSTACLE_DISTANCE:
-                        dmin.append((log_ns, float(msg.data)))
-                    elif conn.topic == topics.PLAN_STATUS:
-                        statuses.append(_plan_status(msg))
-                    elif conn.topic == BASE_POSE_TOPIC:
-                        bases[_ts(msg.header.stamp)] = base_pose_from_msg(msg)
-                    elif conn.topic == SIM_STATUS_TOPIC:
-                        values = {kv.key: kv.value for kv in msg.values}  # snake_head_msgs_py.execution's layout
-                        if values.get("event") == "refused":
-                            rejected.add(int(values["trajectory_stamp_ns"]))
-                except (ValueError, KeyError, TypeError) as exc:  # a bad message is counted, not fatal
-                    skipped[conn.topic] = skipped.get(conn.topic, 0) + 1
-                    first_error.setdefault(conn.topic, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
-    except Exception as exc:  # rosbags raises its own ReaderError, OSError, KeyError ...
+        bag = open_bag(path)
+    except ValueError as exc:
+        raise ValueError(f"cannot read bag {path}: {exc}") from None
+    try:
+        counts = {t.name: t.message_count for t in bag.metadata.topics}
+        present = sorted(wanted & {name for name, n in counts.items() if n})
+        for m in iter_messages(bag, present) if present else ():
+            topic, log_ns = m.topic, m.log_time_ns
+            try:
+                msg = store.deserialize_cdr(m.data, m.type)
+                if topic == topics.JOINT_STATES:
+                    q, _ = joint_state_from_msg(msg, robot.joint_names)
+                    js.append((_ts(msg.header.stamp), log_ns, q))
+                elif topic == topics.JOINT_TRAJECTORY:
+                    raw_trajectories.append((log_ns, joint_trajectory_from_msg(msg)))
+                elif topic == topics.STABILITY:
+                    reports.append(stability_from_msg(msg))
+                elif topic == topics.OBSTACLES:
+                    obstacles = apply_obstacle_markers(obstacles, msg, None)
+                elif topic == topics.MIN_OBSTACLE_DISTANCE:
+                    dmin.append((log_ns, float(msg.data)))
+                elif topic == topics.PLAN_STATUS:
+                    statuses.append(_plan_status(msg))
+                elif topic == BASE_POSE_TOPIC:
+                    bases[_ts(msg.header.stamp)] = base_pose_from_msg(msg)
+                elif topic == SIM_STATUS_TOPIC:
+                    values = {kv.key: kv.value for kv in msg.values}  # snake_head_msgs_py.execution's layout
+                    if values.get("event") == "refused":
+                        rejected.add(int(values["trajectory_stamp_ns"]))
+            except (ValueError, KeyError, TypeError, AttributeError, IndexError, SerdeError,
+                    TypesysError) as exc:  # a bad message is counted, not fatal
+                skipped[topic] = skipped.get(topic, 0) + 1
+                first_error.setdefault(topic, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+    except READ_ERRORS as exc:  # a chunk that cannot be read after all (the file changed under us)
         raise ValueError(f"cannot read bag {path}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
     js.sort(key=lambda e: e[0])
     js_base = _base_at(bases, [e[0] for e in js], robot.tail_frame)
@@ -197,6 +207,7 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
         statuses=statuses,
         skipped=skipped,
         first_error=first_error,
+        notes=list(bag.notes),
     )
     run.trajectories = [(int(run.sim_time(log)), data) for log, data in raw_trajectories]
     run.rejected = rejected

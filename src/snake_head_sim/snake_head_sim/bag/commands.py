@@ -334,7 +334,9 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
             each = ", ".join(f"{name} {n}" for name, n in sorted(unacknowledged.items()))
             raise CommandError(f"{published[0]} messages published{held}; up to {sum(unacknowledged.values())} "
                                f"not acknowledged by every matched subscriber within {args.ack_timeout:g} s ({each})")
-        print(f"snake-head replay: {published[0]} messages published{held}", file=sys.stderr)
+        lost = sum(f.bad_messages for f in bag.files)
+        skipped = f"; {lost} messages of unreadable chunks skipped" if lost else ""
+        print(f"snake-head replay: {published[0]} messages published{held}{skipped}", file=sys.stderr)
     except KeyboardInterrupt:
         print(f"snake-head replay: stopped after {published[0]} messages", file=sys.stderr)
     except READ_ERRORS as exc:  # a chunk that passed the first look but cannot be read

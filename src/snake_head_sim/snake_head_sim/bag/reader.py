@@ -5,27 +5,42 @@ files whose ``metadata.yaml`` is missing (it is rebuilt from the files), or one 
 file. A file that has its summary is read through it; a file without one (its recorder was
 killed, or the file was cut) is scanned record by record up to the first incomplete record:
 everything before it is used, and :attr:`FileInfo.lost_bytes` says how much after it is not.
-Errors are one-line ``ValueError``s naming the path. No ROS here.
+
+Every chunk is checked when the bag is opened (it decompresses, and its records match the CRC
+the writer stored): a chunk that fails is skipped by every reader of the bag, and
+:attr:`FileInfo.bad_chunks` / :attr:`FileInfo.bad_messages` count it and the messages it held,
+so that ``bag-info``, ``replay`` and ``report`` see the same messages. File paths listed in
+``metadata.yaml`` must stay inside the bag folder. Errors are one-line ``ValueError``s naming
+the path. No ROS here.
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import heapq
+import io
+import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, ChunkIndex, Message, MessageIndex, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from snake_head_planner.config import read_yaml_file
 
 from .metadata import BagMetadata, FileRecord, TopicRecord, metadata_from_dict, parse_offered_qos, qos_summary
 
-READ_ERRORS = (McapError, EOFError, ValueError, OSError, KeyError, IndexError)
+# what reading damaged MCAP data raises: mcap's own errors and CRC mismatches (a ValueError),
+# struct.error on a record cut short, zstd's ZstdError on bad chunk data
+READ_ERRORS = (McapError, EOFError, ValueError, OSError, KeyError, IndexError, struct.error, zstandard.ZstdError,
+               MemoryError)
+_CHUNK_ERRORS = (*READ_ERRORS, RuntimeError)  # and lz4's RuntimeError, caught around a chunk's decoding only
 
 
 @dataclass(frozen=True)
@@ -52,9 +67,14 @@ class FileInfo:
     end_ns: int | None = None
     compression: set[str] = field(default_factory=set)
     lost_bytes: int = 0
+    bad_chunks: int = 0  # chunks that did not decompress or failed their CRC (skipped)
+    bad_messages: int = 0  # messages those chunks held, as the file's indexes count them
+    chunks: int = 0  # chunks in all
+    skip: frozenset[int] = frozenset()  # start offsets of the bad chunks of a complete file
 
     @property
     def message_count(self) -> int:
+        """Messages that can be read (those of bad chunks left out)."""
         return sum(self.counts.values())
 
 
@@ -79,8 +99,23 @@ def _channel_topics(channels: dict[int, Channel], schemas: dict[int, Schema]) ->
     return {cid: (c.topic, schemas[c.schema_id].name if c.schema_id in schemas else "") for cid, c in channels.items()}
 
 
+def read_chunk(stream, index: ChunkIndex) -> list:
+    """The records of the chunk ``index`` points to, read within its stated length, decompressed
+    and checked against its CRC; one of :data:`READ_ERRORS` (or lz4's RuntimeError) when any of that
+    fails."""
+    end = stream.seek(0, io.SEEK_END)
+    if not 9 <= index.chunk_length <= end - index.chunk_start_offset or index.chunk_start_offset < 0:
+        raise McapError(f"chunk index points outside the file ({index.chunk_start_offset} + {index.chunk_length})")
+    stream.seek(index.chunk_start_offset)
+    raw = stream.read(index.chunk_length)
+    if len(raw) != index.chunk_length or len(raw) < 9 or raw[0] != Opcode.CHUNK:
+        raise McapError(f"no chunk record at offset {index.chunk_start_offset}")
+    return breakup_chunk(Chunk.read(ReadDataStream(io.BytesIO(raw[9:]))), validate_crc=True)
+
+
 def _complete_file(path: Path, topics: dict[str, TopicRecord]) -> FileInfo | None:
-    """FileInfo from the summary, or None when the file has none (or it cannot be read)."""
+    """FileInfo from the summary with every chunk checked (:func:`read_chunk`), or None when the
+    file has no summary (or it cannot be read)."""
     try:
         with open(path, "rb") as stream:
             summary = make_reader(stream).get_summary()
@@ -90,14 +125,28 @@ def _complete_file(path: Path, topics: dict[str, TopicRecord]) -> FileInfo | Non
         return None
     info = FileInfo(path, path.stat().st_size, True)
     names = _channel_topics(summary.channels, summary.schemas)
-    for cid, count in summary.statistics.channel_message_counts.items():
-        topic = names[cid][0]
-        info.counts[topic] = info.counts.get(topic, 0) + count
     for cid, channel in summary.channels.items():
         _note_topic(topics, channel, names[cid][1])
-    if summary.statistics.message_count:
-        info.start_ns, info.end_ns = summary.statistics.message_start_time, summary.statistics.message_end_time
     info.compression = {c.compression or "none" for c in summary.chunk_indexes}
+    info.chunks = len(summary.chunk_indexes)
+    skip = set()
+    with open(path, "rb") as stream:
+        for index in summary.chunk_indexes:
+            try:
+                records = read_chunk(stream, index)
+            except _CHUNK_ERRORS:
+                skip.add(index.chunk_start_offset)
+                continue
+            for record in records:
+                if isinstance(record, Message) and record.channel_id in names:
+                    topic = names[record.channel_id][0]
+                    info.counts[topic] = info.counts.get(topic, 0) + 1
+            if any(isinstance(r, Message) for r in records):
+                starts = [index.message_start_time] + ([] if info.start_ns is None else [info.start_ns])
+                ends = [index.message_end_time] + ([] if info.end_ns is None else [info.end_ns])
+                info.start_ns, info.end_ns = min(starts), max(ends)
+    info.skip, info.bad_chunks = frozenset(skip), len(skip)
+    info.bad_messages = max(0, summary.statistics.message_count - info.message_count)
     return info
 
 
@@ -123,37 +172,65 @@ class _Position:
         return data
 
 
-def _scan(path: Path, topics: dict[str, TopicRecord] | None = None) -> Iterator[tuple[FileInfo, RecordedMessage | None]]:
-    """Read ``path`` record by record up to the first incomplete one; yields (info so far, message)
-    per message and once at the end (message None) with ``lost_bytes`` set."""
+def _scan(path: Path,
+          topics: dict[str, TopicRecord] | None = None) -> Iterator[tuple[FileInfo, RecordedMessage | None]]:
+    """Read ``path`` record by record up to the first incomplete one, skipping chunks that fail
+    their check (counted with the messages the message indexes after them list); yields (info so
+    far, message) per message and once at the end (message None) with ``lost_bytes`` set."""
     info = FileInfo(path, path.stat().st_size, False)
     topics = {} if topics is None else topics
     channels: dict[int, Channel] = {}
     schemas: dict[int, Schema] = {}
     good = 0
+    after_bad_chunk = False
     with open(path, "rb") as raw:
         stream = _Position(raw)
         try:
-            for record in StreamReader(stream, skip_magic=False, emit_chunks=False).records:
+            for record in StreamReader(stream, skip_magic=False, emit_chunks=True).records:
                 good = stream.position
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                    _note_topic(topics, record, schemas[record.schema_id].name if record.schema_id in schemas else "")
-                elif isinstance(record, Message) and record.channel_id in channels:
-                    channel = channels[record.channel_id]
-                    type_name = schemas[channel.schema_id].name if channel.schema_id in schemas else ""
-                    info.counts[channel.topic] = info.counts.get(channel.topic, 0) + 1
-                    info.start_ns = record.log_time if info.start_ns is None else min(info.start_ns, record.log_time)
-                    info.end_ns = record.log_time if info.end_ns is None else max(info.end_ns, record.log_time)
-                    yield info, RecordedMessage(channel.topic, type_name, bytes(record.data), record.log_time,
-                                                record.publish_time)
+                if isinstance(record, MessageIndex):
+                    info.bad_messages += len(record.records) if after_bad_chunk else 0
+                    continue
+                after_bad_chunk = False
+                if isinstance(record, Chunk):
+                    info.chunks += 1
+                    info.compression.add(record.compression or "none")
+                    try:
+                        inner = breakup_chunk(record, validate_crc=True)
+                    except _CHUNK_ERRORS:
+                        info.bad_chunks += 1
+                        after_bad_chunk = True
+                        continue
+                else:
+                    inner = [record]
+                for item in inner:
+                    if isinstance(item, Schema):
+                        schemas[item.id] = item
+                    elif isinstance(item, Channel):
+                        channels[item.id] = item
+                        _note_topic(topics, item, schemas[item.schema_id].name if item.schema_id in schemas else "")
+                    elif isinstance(item, Message) and item.channel_id in channels:
+                        channel = channels[item.channel_id]
+                        type_name = schemas[channel.schema_id].name if channel.schema_id in schemas else ""
+                        info.counts[channel.topic] = info.counts.get(channel.topic, 0) + 1
+                        info.start_ns = item.log_time if info.start_ns is None else min(info.start_ns, item.log_time)
+                        info.end_ns = item.log_time if info.end_ns is None else max(info.end_ns, item.log_time)
+                        yield info, RecordedMessage(channel.topic, type_name, bytes(item.data), item.log_time,
+                                                    item.publish_time)
             good = info.size
         except READ_ERRORS:
             pass
     info.lost_bytes = info.size - good
     yield info, None
+
+
+def _inside(root: Path, file: Path, where: Path) -> Path:
+    """``file``, refused unless it lies inside the bag folder ``root`` (symbolic links followed)."""
+    try:
+        file.resolve().relative_to(root.resolve())
+    except ValueError:
+        raise ValueError(f"{where}: file {file.name!r} ({file}) lies outside the bag folder {root}") from None
+    return file
 
 
 def _mcap_files(path: Path) -> tuple[Path, list[Path], BagMetadata | None]:
@@ -168,7 +245,7 @@ def _mcap_files(path: Path) -> tuple[Path, list[Path], BagMetadata | None]:
         meta = metadata_from_dict(read_yaml_file(meta_path, "bag metadata"), str(meta_path))
         if meta.files and not all(f.path.endswith(".mcap") for f in meta.files):
             raise ValueError(f"{meta_path}: only MCAP storage is supported, files {[f.path for f in meta.files]}")
-        files = [path / f.path for f in meta.files]
+        files = [_inside(path, path / f.path, meta_path) for f in meta.files]
         missing = [str(f) for f in files if not f.is_file()]
         if missing:
             raise ValueError(f"{meta_path}: listed file(s) missing: {', '.join(missing)}")
@@ -176,7 +253,7 @@ def _mcap_files(path: Path) -> tuple[Path, list[Path], BagMetadata | None]:
     files = sorted(path.glob("*.mcap"), key=lambda p: (len(p.name), p.name))
     if not files:
         raise ValueError(f"{path}: no bag here (neither metadata.yaml nor .mcap files)")
-    return path, files, None
+    return path, [_inside(path, f, path) for f in files], None
 
 
 def open_bag(path: str | Path) -> BagInfo:
@@ -194,6 +271,10 @@ def open_bag(path: str | Path) -> BagInfo:
                 raise ValueError(f"{file_path}: not an MCAP file (or nothing in it is readable)")
             notes.append(f"{file_path.name}: incomplete (no summary; the recorder was killed or the file was cut): "
                          f"{info.message_count} messages readable, last {info.lost_bytes} bytes unreadable")
+        if info.bad_chunks:
+            notes.append(f"{file_path.name}: {info.bad_chunks} of {info.chunks} chunks unreadable (checksum or "
+                         f"decompression failed), skipped: {info.bad_messages} messages lost, "
+                         f"{info.message_count} readable")
         files.append(info)
     rebuilt = BagMetadata(topics=list(topics.values()))
     for info in files:
@@ -214,16 +295,39 @@ def open_bag(path: str | Path) -> BagInfo:
     return BagInfo(root if Path(path).is_dir() else Path(path), rebuilt, files, notes)
 
 
+def _complete_messages(info: FileInfo, topics: set[str] | None, start_ns: int) -> Iterator[RecordedMessage]:
+    """The messages of a complete file in log-time order, chunk by chunk through its index (the
+    chunks :func:`_complete_file` found bad skipped, as any that fails now)."""
+    with open(info.path, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+        kinds = _channel_topics(summary.channels, summary.schemas)
+        wanted = None if not topics else {cid for cid, (topic, _) in kinds.items() if topic in topics}
+        # (time, 0 = chunk to open / 1 = message, tie-break, item): a chunk opens before any
+        # message of the same time is handed out, as mcap's own reader orders them
+        heap: list = [(c.message_start_time, 0, (c.chunk_start_offset, 0), c) for c in summary.chunk_indexes
+                      if c.chunk_start_offset not in info.skip and c.message_end_time >= start_ns
+                      and (wanted is None or not c.message_index_offsets or wanted & set(c.message_index_offsets))]
+        heapq.heapify(heap)
+        while heap:
+            _, kind, order, item = heapq.heappop(heap)
+            if kind == 1:
+                yield item
+                continue
+            try:
+                records = read_chunk(stream, item)
+            except _CHUNK_ERRORS:
+                continue
+            for i, m in enumerate(records):
+                if isinstance(m, Message) and m.channel_id in kinds and m.log_time >= start_ns and \
+                        (wanted is None or m.channel_id in wanted):
+                    topic, type_name = kinds[m.channel_id]
+                    heapq.heappush(heap, (m.log_time, 1, (order[0], i), RecordedMessage(
+                        topic, type_name, bytes(m.data), m.log_time, m.publish_time)))
+
+
 def _file_messages(info: FileInfo, topics: set[str] | None, start_ns: int) -> Iterator[RecordedMessage]:
     if info.complete:
-        with open(info.path, "rb") as stream:
-            reader = make_reader(stream)
-            summary = reader.get_summary()
-            kinds = _channel_topics(summary.channels, summary.schemas)
-            for _schema, channel, msg in reader.iter_messages(topics=sorted(topics) if topics else None,
-                                                              starting_at=start_ns, log_time_order=True):
-                yield RecordedMessage(channel.topic, kinds[channel.id][1], bytes(msg.data), msg.log_time,
-                                      msg.publish_time)
+        yield from _complete_messages(info, topics, start_ns)
         return
     buffered = [m for _, m in _scan(info.path) if m is not None and m.log_time_ns >= start_ns
                 and (not topics or m.topic in topics)]

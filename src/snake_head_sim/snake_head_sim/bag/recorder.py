@@ -19,6 +19,7 @@ the writer closes, so a SIGINT or SIGTERM loses nothing that the recorder's read
 from __future__ import annotations
 
 import importlib
+import re
 import time
 
 from rclpy.node import Node
@@ -37,13 +38,30 @@ DRAIN_BATCH = 1000
 _HIDDEN = ("/rosout", "/parameter_events")
 
 
+# a ROS 2 message type as the graph and rosbag2 name it: a package name (lower case, digits and
+# underscores, a letter first) and a CamelCase type name; nothing else reaches importlib
+_STRICT_TYPE = re.compile(r"[a-z][a-z0-9_]{0,99}/msg/[A-Z][A-Za-z0-9]{0,99}")
+
+
 def message_class(type_name: str) -> type:
-    """The Python message class of ``pkg/msg/Name``; ValueError when it is not installed."""
-    package, name = msgdefs.normalize_type(type_name)
+    """The Python message class of ``pkg/msg/Name``; ValueError when it is not installed.
+
+    The name comes from the graph or from a bag's metadata (outside input), so it is checked
+    before anything is imported: the strict ``pkg/msg/Name`` pattern, and an interface package
+    that installs ``share/<pkg>/msg/<Name>.msg`` under ``AMENT_PREFIX_PATH`` (a bag naming
+    ``this/msg/UInt64`` must not import the module ``this``)."""
+    if not isinstance(type_name, str) or not _STRICT_TYPE.fullmatch(type_name):
+        raise ValueError(f"not a message type name (pkg/msg/Name): {type_name!r:.120}")
+    package, name = type_name.split("/msg/")
+    try:
+        msgdefs.message_definition(type_name)
+    except (ValueError, OSError):
+        raise ValueError(f"unknown message type {type_name} (no installed interface package {package} "
+                         f"with msg/{name}.msg)") from None
     try:
         return getattr(importlib.import_module(f"{package}.msg"), name)
     except (ImportError, AttributeError):
-        raise ValueError(f"unknown message type {package}/msg/{name} (no Python package {package})") from None
+        raise ValueError(f"unknown message type {type_name} (no Python package {package})") from None
 
 
 def subscription_qos(offered: list[QoSProfile], depth: int) -> QoSProfile:

@@ -75,8 +75,9 @@ def open_writer(output: str, compression: str, max_bag_duration: float, max_bag_
 
 def record_until_stopped(make_node, ros_args: list[str] | None = None, progress: bool = True) -> int:
     """Init rclpy (no signal handlers; readers that may hold :data:`MAX_QUEUE_DEPTH` samples),
-    build ``(node, recorder) = make_node()``, spin until SIGINT or SIGTERM, then finish the bag.
-    ValueError from ``make_node`` propagates (nothing recorded)."""
+    build ``(node, recorder) = make_node()``, spin until SIGINT or SIGTERM, then finish the bag;
+    0. A write error (a full disk) ends the recording at once with one ERROR line saying how many
+    messages the bag keeps, and 1. ValueError from ``make_node`` propagates (nothing recorded)."""
     with profile_in_environment(reader_max_samples=MAX_QUEUE_DEPTH):
         return _record_until_stopped(make_node, ros_args, progress)
 
@@ -96,7 +97,7 @@ def _record_until_stopped(make_node, ros_args: list[str] | None, progress: bool)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         next_progress = time.monotonic() + PROGRESS_PERIOD_S
-        while not stop.is_set():
+        while not stop.is_set() and recorder.error is None:
             executor.spin_once(timeout_sec=0.05)
             if progress and time.monotonic() >= next_progress:
                 node.get_logger().info(f"recorded {recorder.writer.message_count} messages on "
@@ -105,14 +106,17 @@ def _record_until_stopped(make_node, ros_args: list[str] | None, progress: bool)
     finally:
         if recorder is not None:
             recorder.finish()
-            node.get_logger().info(f"bag {recorder.writer.directory}: {recorder.writer.message_count} messages on "
-                                   f"{len(recorder.topics)} topics")
+            if recorder.error is not None:
+                node.get_logger().error(f"recording stopped: {recorder.error}")
+            else:
+                node.get_logger().info(f"bag {recorder.writer.directory}: {recorder.writer.message_count} messages "
+                                       f"on {len(recorder.topics)} topics")
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
         for s, handler in previous.items():
             signal.signal(s, handler)
-    return 0
+    return 1 if recorder is not None and recorder.error is not None else 0
 
 
 # ---- snake-head record ------------------------------------------------------------------------
@@ -173,12 +177,14 @@ def recorder_main(args: list[str] | None = None) -> None:
     from rclpy.exceptions import ParameterException
 
     try:
-        record_until_stopped(_recorder_node, args if args is not None else sys.argv)
+        code = record_until_stopped(_recorder_node, args if args is not None else sys.argv)
     except (ValueError, ParameterException) as exc:
         import rclpy.logging
 
         rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
         raise SystemExit(1) from None
+    if code:
+        raise SystemExit(code)
 
 
 # ---- snake-head bag-info ------------------------------------------------------------------------

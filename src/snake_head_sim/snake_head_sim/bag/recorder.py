@@ -14,6 +14,8 @@ middleware's receive time, ``publish_time`` its source time stamp.
 
 Stopping (:meth:`Recorder.finish`): every subscription's queue is drained into the bag before
 the writer closes, so a SIGINT or SIGTERM loses nothing that the recorder's reader received.
+A write error (a full disk) stops the recording: :attr:`Recorder.error` holds the writer's
+:class:`~.writer.BagWriteError` (how many messages the bag keeps) and nothing more is written.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from . import msgdefs
 from .metadata import qos_to_dict
-from .writer import BagWriter
+from .writer import BagWriteError, BagWriter
 
 DEFAULT_QUEUE_DEPTH = 10_000  # messages queued per topic before the oldest is dropped
 DISCOVERY_PERIOD_S = 0.1  # s between looks at the graph for new topics
@@ -97,11 +99,20 @@ class Recorder:
         self._subs: dict[str, tuple[object, int]] = {}  # topic -> (subscription, writer topic index)
         self._refused: set[str] = set()
         self.received = 0
+        self.error: BagWriteError | None = None  # the bag could not be written: the recording is over
         self._discover()
-        self._timers = [node.create_timer(DISCOVERY_PERIOD_S, self._discover), node.create_timer(POLL_PERIOD_S, writer.poll)]
+        self._timers = [node.create_timer(DISCOVERY_PERIOD_S, self._discover),
+                        node.create_timer(POLL_PERIOD_S, self._poll)]
+
+    def _poll(self) -> None:
+        if self.error is None:
+            try:
+                self.writer.poll()
+            except BagWriteError as exc:
+                self.error = exc
 
     def _discover(self) -> None:
-        for name, types in self.node.get_topic_names_and_types():
+        for name, types in self.node.get_topic_names_and_types() if self.error is None else ():
             if name in self._subs or name in self._refused or name in _HIDDEN:
                 continue
             if self._wanted is not None and name not in self._wanted:
@@ -119,6 +130,9 @@ class Recorder:
             self._refused.add(name)
             self.node.get_logger().warning(f"not recording {name}: {exc}")
             return
+        except BagWriteError as exc:
+            self.error = exc
+            return
         holder: list = []
 
         def on_message(data: bytes, info: dict) -> None:
@@ -131,15 +145,21 @@ class Recorder:
         self.node.get_logger().info(f"recording {name} ({type_name})")
 
     def _write(self, index: int, data: bytes, info: dict) -> None:
+        if self.error is not None:
+            return
         received = int(info.get("received_timestamp") or 0) or time.time_ns()
-        self.writer.write(index, data, received, int(info.get("source_timestamp") or 0))
+        try:
+            self.writer.write(index, data, received, int(info.get("source_timestamp") or 0))
+        except BagWriteError as exc:
+            self.error = exc
+            return
         self.received += 1
 
     def _drain(self, sub, index: int, limit: int) -> int:
         """Write the messages queued on ``sub``, at most ``limit``; how many."""
         n = 0
         with sub.handle:
-            while n < limit:
+            while n < limit and self.error is None:
                 taken = sub.handle.take_message(sub.msg_type, True)
                 if taken is None:
                     break
@@ -160,4 +180,7 @@ class Recorder:
                 self._drain(sub, index, self._depth)
             except Exception as exc:  # noqa: BLE001 - a dead handle must not cost the other topics' data
                 self.node.get_logger().warning(f"could not drain {sub.topic_name}: {exc}")
-        self.writer.close()
+        try:
+            self.writer.close()
+        except BagWriteError as exc:  # the summary did not fit: the bag is left as after a failed write
+            self.error = exc

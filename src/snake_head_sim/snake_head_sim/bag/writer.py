@@ -10,11 +10,17 @@ when :meth:`BagWriter.poll` finds it older than ``flush_period_s``; ``metadata.y
 at open and rewritten (atomically, by rename) whenever a chunk is finished, counting the
 messages that are on disk. A process killed outright therefore leaves every message but those
 of the last unfinished chunk readable, and a ``metadata.yaml`` that lists exactly those.
-No ROS here: bytes in, bytes out.
+
+Write errors (a full disk, ENOSPC; any ``OSError`` of the file or of ``metadata.yaml``): the
+writer stops for good and raises :class:`BagWriteError` once, saying how many messages the bag
+keeps. The file is cut back to the end of its last finished chunk (what ``metadata.yaml`` last
+counted) and a last metadata rewrite is tried, so the bag reads as a cut one reads: every
+finished chunk, nothing half written. No ROS here: bytes in, bytes out.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from pathlib import Path
@@ -30,6 +36,15 @@ LIBRARY = "snake_head recorder (mcap python)"
 DEFAULT_CHUNK_SIZE = 1024 * 1024  # bytes of uncompressed messages per chunk (rosbag2's default)
 DEFAULT_FLUSH_PERIOD_S = 1.0  # s, longest time a message waits in an unfinished chunk
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+
+
+class BagWriteError(Exception):
+    """The bag could not be written (disk full, I/O error); ``kept`` messages are in it."""
+
+    def __init__(self, directory: Path, reason: str, kept: int) -> None:
+        super().__init__(f"cannot write the bag {directory}: {reason}; it keeps the {kept} messages written "
+                         "before (every finished chunk)")
+        self.directory, self.reason, self.kept = directory, reason, kept
 
 
 class _DirectFile:
@@ -52,6 +67,11 @@ class _DirectFile:
 
     def flush(self) -> None:
         """Nothing is buffered here."""
+
+    def cut(self, size: int) -> None:
+        """Drop everything after ``size`` bytes (a half-written record after a write error)."""
+        self._raw.truncate(size)
+        self._position = size
 
     def close(self) -> None:
         self._raw.close()
@@ -112,27 +132,68 @@ class BagWriter:
         self._chunk_opened = 0.0  # monotonic s at which the unfinished chunk got its first message
         self._sequence = 0
         self._closed = False
-        self._open_file()
-        self._write_metadata()
+        self.error: BagWriteError | None = None  # set by the first write error; nothing is written after
+        try:
+            self._open_file()
+            self._write_metadata()
+        except OSError as exc:  # e.g. a full disk: nothing recorded yet
+            raise ValueError(f"cannot write to output directory {self.directory}: {exc.strerror or exc}") from None
 
     # ---- topics and messages --------------------------------------------------------------
     def add_topic(self, name: str, type_name: str, offered_qos_profiles: list[dict]) -> int:
         """Register a topic (``pkg/msg/Name``); its index for :meth:`write`. ValueError for a type
-        without an installed definition."""
+        without an installed definition; :class:`BagWriteError` when the bag cannot be written."""
         package, base = msgdefs.normalize_type(type_name)
         full = f"{package}/msg/{base}"
         record = TopicRecord(name, full, list(offered_qos_profiles), msgdefs.type_hash(full))
         msgdefs.message_definition(full)  # fail now, not in the middle of a file
+        self._check_open()
         self.meta.topics.append(record)
         index = len(self.meta.topics) - 1
-        self._register(index)
-        self._write_metadata()
+        with self._guard():
+            self._register(index)
+            self._write_metadata()
         return index
 
     def write(self, topic: int, data: bytes, log_time_ns: int, publish_time_ns: int = 0) -> None:
-        """Write one serialized (CDR) message as received, with its receive and publish times."""
+        """Write one serialized (CDR) message as received, with its receive and publish times;
+        :class:`BagWriteError` when the bag cannot be written (then and on every later call)."""
+        self._check_open()
+        with self._guard():
+            self._write(topic, data, log_time_ns, publish_time_ns)
+
+    def _check_open(self) -> None:
+        if self.error is not None:
+            raise self.error
         if self._writer is None:
             raise ValueError("bag writer is closed")
+
+    @contextlib.contextmanager
+    def _guard(self):
+        """Turn the first OSError into :class:`BagWriteError` after leaving a readable bag."""
+        try:
+            yield
+        except OSError as exc:
+            self._fail(exc)
+            raise self.error from None
+
+    def _fail(self, exc: OSError) -> None:
+        """Stop for good: cut the file back to its last finished chunk, try a last metadata.yaml."""
+        kept = self.meta.message_count
+        self.error = BagWriteError(self.directory, exc.strerror or str(exc), kept)
+        self._writer, self._closed = None, True
+        self._pending, self._pending_times, self._pending_bytes = {}, [], 0
+        with contextlib.suppress(OSError):
+            self._stream.cut(self._written)
+        with contextlib.suppress(OSError):
+            self._stream.close()
+        try:
+            self._write_metadata()  # the cut may have freed the space it needs
+        except OSError:
+            with contextlib.suppress(OSError):
+                (self.directory / "metadata.yaml.tmp").unlink(missing_ok=True)
+
+    def _write(self, topic: int, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
         if self._split_due(log_time_ns):
             self._roll()
         if not self._pending_times:
@@ -151,8 +212,9 @@ class BagWriter:
         from a timer, so that a quiet topic's messages reach the disk too)."""
         if self._writer is not None and self._pending_times and \
                 time.monotonic() - self._chunk_opened >= self._flush_period:
-            self._writer.flush()
-            self._chunk_done()
+            with self._guard():
+                self._writer.flush()
+                self._chunk_done()
 
     @property
     def message_count(self) -> int:
@@ -220,13 +282,16 @@ class BagWriter:
         os.replace(tmp, self.directory / "metadata.yaml")
 
     def close(self) -> None:
-        """Finish the last chunk and file (summary) and write the final metadata.yaml."""
+        """Finish the last chunk and file (summary) and write the final metadata.yaml;
+        :class:`BagWriteError` when that cannot be written (the bag is then left as after a
+        failed write; a second call returns quietly)."""
         if self._closed:
             return
+        with self._guard():
+            if self._writer is not None:
+                self._close_file()
+            self._write_metadata()
         self._closed = True
-        if self._writer is not None:
-            self._close_file()
-        self._write_metadata()
 
     def __enter__(self) -> "BagWriter":
         return self

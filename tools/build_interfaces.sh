@@ -7,7 +7,8 @@
 #   tools/build_interfaces.sh --check VENV    exit 0 if nothing is to be done (the stamp only)
 # The packages install into VENV itself (VENV/lib, VENV/lib/pythonX.Y/site-packages, VENV/share),
 # where the PyPI wheels are: VENV/lib is on the library path of the venv's Python, and
-# AMENT_PREFIX_PATH=VENV finds the shares. Builds are kept in VENV/interfaces-build.
+# AMENT_PREFIX_PATH=VENV finds the shares. Builds are kept in VENV/interfaces-build (their
+# install_manifest.txt says what a rebuild removes first).
 set -euo pipefail
 check_only=0
 if [ "${1:-}" = "--check" ]; then check_only=1; shift; fi
@@ -58,10 +59,12 @@ for pkg in "${packages[@]}"; do
   if probe "$pkg"; then continue; fi
   build="$build_root/$pkg"
   start=$SECONDS
-  # files of an earlier build that this one may no longer install
+  # an earlier build: the files it installed go (this one may not install them all), and so does
+  # its folder (its cache names the sources it was configured from, maybe another checkout)
   if [ -f "$build/install_manifest.txt" ]; then
     xargs -d '\n' rm -f < "$build/install_manifest.txt"
   fi
+  rm -rf "$build"
   echo "$pkg: configure" >&2
   # no CMAKE_BUILD_TYPE: the generated code compiled without optimisation, about 30 % less compiler
   # time than Release; the wheels' libraries it links to are optimised

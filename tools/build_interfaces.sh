@@ -23,9 +23,9 @@ stamp="$venv/.snake_head_interfaces_stamp"
 build_root="$venv/interfaces-build"
 packages=(tf2_msgs control_msgs)
 
-# the stamp: the sources, this script, and the PYTHONPATH under which the system's packages were
-# looked for (sourcing a ROS 2 install changes it, and the question is asked again)
-want="$(cd "$root" && { find interfaces -type f | LC_ALL=C sort | xargs sha256sum
+# the stamp: the sources (not the notes), this script, and the PYTHONPATH under which the system's
+# packages were looked for (sourcing a ROS 2 install changes it, and the question is asked again)
+want="$(cd "$root" && { find interfaces -type f ! -name '*.md' | LC_ALL=C sort | xargs sha256sum
   sha256sum tools/build_interfaces.sh; echo "PYTHONPATH=${PYTHONPATH:-}"; } | sha256sum | cut -c1-16)"
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
   exit 0

@@ -31,8 +31,8 @@ from .obstacles import (
 )
 from .parameters import declare_parameters, parameter_descriptor
 from .plan_markers import plan_markers_from_msg, plan_markers_to_msg
-from .robot_markers import RobotMarkers, robot_markers_from_msg, robot_markers_to_msg
 from .plan_status import PlanStatus, plan_status_from_msg, plan_status_to_msg
+from .robot_markers import RobotMarkers, robot_markers_from_msg, robot_markers_to_msg
 from .stability import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
 from .stamps import clock_msg, duration_from_ns, ns_from_duration, ns_from_time, time_from_ns
 from .topics import WORLD_FRAME

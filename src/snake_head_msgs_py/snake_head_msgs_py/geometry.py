@@ -10,8 +10,13 @@ from geometry_msgs.msg import Point, Point32, PointStamped, Polygon, PolygonStam
 from nav_msgs.msg import Path
 
 from . import _checks
-from .goal import (MIN_TANGENT_NORM, matrix_from_quaternion, quaternion_from_x_axis, quaternion_msg,
-                   unit_quaternion_from_msg)
+from .goal import (
+    MIN_TANGENT_NORM,
+    matrix_from_quaternion,
+    quaternion_from_x_axis,
+    quaternion_msg,
+    unit_quaternion_from_msg,
+)
 from .robot_markers import quaternions_from_matrices
 from .stamps import make_header
 from .topics import WORLD_FRAME

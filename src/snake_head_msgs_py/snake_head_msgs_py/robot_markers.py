@@ -116,7 +116,8 @@ def robot_markers_to_msg(
             scale=Vector3(x=ZMP_DIAMETER, y=ZMP_DIAMETER, z=ZMP_DIAMETER), color=_colour(ZMP_RGBA),
         ))
     if support_polygon is not None:
-        poly = _checks.float_array(np.asarray(support_polygon, dtype=float).reshape(-1, 2), "support polygon", (None, 2))
+        poly = _checks.float_array(np.asarray(support_polygon, dtype=float).reshape(-1, 2),
+                                   "support polygon", (None, 2))
         if poly.shape[0] > 0:
             closed = np.vstack((poly, poly[:1]))
             m = Marker(header=header, ns=SUPPORT_POLYGON_NS, id=0, type=Marker.LINE_STRIP, action=Marker.ADD,

@@ -18,11 +18,17 @@ from contextlib import contextmanager
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from ros_env import UNMARKED_DOMAIN, UnmarkedRosTest
 from snake_head_planner.backbone import base_arc, build_backbone
 from snake_head_planner.robot import load_robot
 from snake_head_sim.demo_children import free_domain
+
+# Hypothesis checks properties, not wall time: its 200 ms default deadline failed examples of the
+# message round trips on a loaded machine running the suite on both cores
+settings.register_profile("suite", deadline=None)
+settings.load_profile("suite")
 
 # A goal with a moderate shape change, reachable, head raised 0.35 m.
 GOAL_POSITION = np.array([-0.30, -0.20, 0.35])
@@ -48,6 +54,23 @@ def backbone(robot):
 def _ros_log_dir(tmp_path_factory):
     """rclpy in the test process itself logs to a temporary folder, not ~/.ros/log."""
     os.environ.setdefault("ROS_LOG_DIR", str(tmp_path_factory.mktemp("ros_log")))
+
+
+# Test files by their time, the longest first. `./dev test` sends each file whole to one of two
+# workers in collection order (--dist loadfile): a long file started last would keep one worker busy
+# alone at the end. Measured with --durations=0 on two workers; a file not named here keeps its
+# place after them, so a stale list only costs time.
+_LONGEST_FIRST = (
+    "test_goal_sequence.py", "test_report.py", "test_fast_validity.py", "test_reach_sim.py",
+    "test_planning_budget.py", "test_sim_physics.py", "test_modified.py", "test_scenario.py",
+    "test_trajectory.py", "test_joint_space.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files of :data:`_LONGEST_FIRST` first, in its order; the order within a file kept."""
+    rank = {name: k for k, name in enumerate(_LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 @contextmanager

@@ -194,7 +194,8 @@ class Acceptance:
         them already (a discretization carries its frames)."""
         q = np.asarray(q, dtype=float)
         if q.shape != (self.robot.n_joints,) or not np.all(np.isfinite(q)):
-            return Verdict(ReasonCode.BAD_INPUT, f"expected {self.robot.n_joints} finite joint angles, got {q.tolist()}")
+            return Verdict(ReasonCode.BAD_INPUT,
+                           f"expected {self.robot.n_joints} finite joint angles, got {q.tolist()}")
         frames = link_frames(self.robot, q) if frames is None else frames
         v = check_configuration(self.robot, q, model=self.model, frames=frames)
         margin = v.stability.margin
@@ -220,7 +221,8 @@ class Acceptance:
         (``head_unreachable``), whatever else failed."""
         if judge.head_ok(tip_error, angle_error, tolerance, angle_tolerance):
             return verdict
-        reasons = ((ReasonCode.HEAD_UNREACHABLE, judge.head_sentence(tip_error, angle_error, tolerance, angle_tolerance)),
+        reasons = ((ReasonCode.HEAD_UNREACHABLE,
+                    judge.head_sentence(tip_error, angle_error, tolerance, angle_tolerance)),
                    *verdict.reasons)
         return Verdict(ReasonCode.HEAD_UNREACHABLE, "; ".join(t for _, t in reasons), verdict.values, verdict.details,
                        reasons)
@@ -240,7 +242,8 @@ class Acceptance:
             return [judge.limit_sentence(name, v.joint_limits.violation[robot.joint_index(name)])
                     for name in v.joint_limits.violating_joints]
         if code is ReasonCode.SELF_COLLISION:
-            pairs = v.self_collision.colliding_pairs or ((*v.self_collision.closest_pair, v.self_collision.min_distance),)
+            pairs = v.self_collision.colliding_pairs or ((*v.self_collision.closest_pair,
+                                                          v.self_collision.min_distance),)
             return [judge.self_collision_sentence(a, b, d) for a, b, d in pairs]
         if code is ReasonCode.GROUND:
             return [judge.ground_sentence(v.ground.upper_lowest_link, v.ground.upper_min_clearance)]
@@ -326,7 +329,8 @@ class Acceptance:
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 return Verdict(ReasonCode.OBSTACLE, f"a link comes within {d[i]:.3g} m of an obstacle at "
-                               f"t = {t[i]:.2f} s (needs > {self.obstacle_clearance:.3g} m)", {**values, "t": float(t[i])})
+                               f"t = {t[i]:.2f} s (needs > {self.obstacle_clearance:.3g} m)",
+                               {**values, "t": float(t[i])})
         return Verdict(ReasonCode.OK, values=values)
 
 

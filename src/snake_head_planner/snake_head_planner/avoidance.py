@@ -350,7 +350,8 @@ def avoid_obstacles(
         iterations += moves
         try:
             # the official curve: every λ root listed, the one nearest the model's λ chosen
-            upper = solve_end_control_point(it.ctrl[:-2], backbone.goal, backbone.tangent, backbone.upper.length, it.lam)
+            upper = solve_end_control_point(it.ctrl[:-2], backbone.goal, backbone.tangent,
+                                            backbone.upper.length, it.lam)
         except Refusal:
             break
         bb = Backbone(arc=backbone.arc, upper=upper, goal=backbone.goal, tangent=backbone.tangent)

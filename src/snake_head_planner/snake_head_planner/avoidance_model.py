@@ -174,7 +174,8 @@ class ChainModel:
 
     def deficits(self, m: Measure) -> FloatArray:
         """How far each clearance is below its target, m (obstacle pairs, ground, CoM)."""
-        return np.concatenate((self.options.target + self.extra - m.ds.ravel(), -m.ground, [self.margin_target - m.margin]))
+        return np.concatenate((self.options.target + self.extra - m.ds.ravel(), -m.ground,
+                               [self.margin_target - m.margin]))
 
     def penalty(self, state: ModelState) -> float:
         """Φ = Σ max(0, deficit)² over the deficits above _DEFICIT_TOL, m²."""

@@ -142,9 +142,11 @@ def validate_goal(position: FloatArray, tangent: FloatArray) -> tuple[Vec3, Vec3
     p = np.asarray(position, dtype=float).reshape(-1)
     r = np.asarray(tangent, dtype=float).reshape(-1)
     if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise Refusal(ReasonCode.BAD_INPUT, f"goal position must be 3 finite numbers, got {np.asarray(position).tolist()}")
+        raise Refusal(ReasonCode.BAD_INPUT,
+                      f"goal position must be 3 finite numbers, got {np.asarray(position).tolist()}")
     if r.shape != (3,) or not np.all(np.isfinite(r)):
-        raise Refusal(ReasonCode.BAD_INPUT, f"goal tangent must be 3 finite numbers, got {np.asarray(tangent).tolist()}")
+        raise Refusal(ReasonCode.BAD_INPUT,
+                      f"goal tangent must be 3 finite numbers, got {np.asarray(tangent).tolist()}")
     scale = float(np.abs(r).max())  # normalise in two steps: 1e308-sized input must not overflow
     if scale == 0.0 or scale * float(np.linalg.norm(r / scale)) < _TANGENT_MIN_NORM:
         raise Refusal(ReasonCode.BAD_INPUT, f"goal tangent {r.tolist()} has zero length")
@@ -210,7 +212,8 @@ def solve_end_control_point(
             break
         top *= 4.0
     else:
-        raise Refusal(ReasonCode.NO_ROOT, f"no arc-length root: the curve stays shorter than {length:.4f} m for every λ")
+        raise Refusal(ReasonCode.NO_ROOT,
+                      f"no arc-length root: the curve stays shorter than {length:.4f} m for every λ")
     crossing = np.nonzero(np.sign(values[:-1]) * np.sign(values[1:]) <= 0)[0]
     if crossing.size == 0:
         shortest = float(values.min() + length)
@@ -289,7 +292,8 @@ def build_backbone(
     """
     goal, r_a = validate_goal(position, tangent)
     if goal[2] < -_GOAL_BELOW_GROUND_TOL:
-        raise Refusal(ReasonCode.BELOW_GROUND, f"goal z = {goal[2]:.4f} m is below the ground plane of the backbone (z = 0)")
+        raise Refusal(ReasonCode.BELOW_GROUND,
+                      f"goal z = {goal[2]:.4f} m is below the ground plane of the backbone (z = 0)")
     arc = base_arc(robot) if arc is None else arc
     k = robot.upper_length / 4.0 if k is None else float(k)
     if not (k > 0 and math.isfinite(k)):

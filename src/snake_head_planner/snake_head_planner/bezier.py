@@ -23,7 +23,9 @@ _INVERSE_TOL = 1e-11  # m, arc-length inversion (10 pm: far below link tolerance
 _INVERSE_MAX_ITER = 60
 # m: the inversion's table may differ from arc_length() by this much on a near-cusp curve
 _RANGE_TOL = 1e-6
-_BRACKET_EPS = 1e-15  # a parameter bracket this narrow is converged whatever the residual says  # bisection alone would reach 1e-18 of a sub-interval
+# a parameter bracket this narrow is converged whatever the residual says (bisection alone would
+# reach 1e-18 of a sub-interval)
+_BRACKET_EPS = 1e-15
 
 
 @lru_cache(maxsize=None)

@@ -24,7 +24,6 @@ from .plan import METHODS, Plan, PlanOptions, plan_head_pose, plan_to_dict
 from .robot import Robot, load_robot
 from .scenario import load_spheres
 
-
 _PARAM = by_name(PARAMETERS)  # the planner node's parameters: the options of the same settings follow them
 
 
@@ -69,7 +68,8 @@ def add_head_arguments(p: argparse.ArgumentParser) -> None:
 
 def head_options(args: argparse.Namespace) -> dict:
     """ModifiedOptions keywords of the head-constraint options; CommandError for bad values."""
-    for name, value in (("--head-tolerance", args.head_tolerance), ("--head-angle-tolerance", args.head_angle_tolerance)):
+    for name, value in (("--head-tolerance", args.head_tolerance),
+                        ("--head-angle-tolerance", args.head_angle_tolerance)):
         if not (math.isfinite(value) and value > 0.0):
             raise CommandError(f"{name} must be a positive number, got {value}")
     return {"head_constraint": not args.no_head_constraint, "head_tolerance": args.head_tolerance,

@@ -294,7 +294,8 @@ class FastValidity:
         polygon = _polygon_entry(stability.support_polygon(robot, _pad_points(origin, robot)))
         a, b = self._base_pairs[:, 0], self._base_pairs[:, 1]
         centres = origin[:nb] + rot[:, :, 0] * self._half[:nb, None]
-        base_free = bool(np.all(judge.self_free(separating_gaps(rot, centres, self._half_extents, a, b), CONTACT_TOL - _SLACK)))
+        base_free = bool(np.all(judge.self_free(separating_gaps(rot, centres, self._half_extents, a, b),
+                                                CONTACT_TOL - _SLACK)))
         if len(self._base_cache) >= _CACHE_SIZE:
             self._base_cache.clear()
         hit = (rot, origin, polygon, base_free)

@@ -48,6 +48,7 @@ def run_goal(args: argparse.Namespace) -> int:
     from diagnostic_msgs.msg import DiagnosticStatus
     from geometry_msgs.msg import PoseStamped
     from rclpy.executors import SingleThreadedExecutor
+
     from snake_head_msgs_py import qos, topics
     from snake_head_msgs_py.goal import goal_id_from_msg, goal_to_msg
     from snake_head_msgs_py.plan_status import ERROR, plan_status_from_msg

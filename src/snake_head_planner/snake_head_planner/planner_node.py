@@ -37,12 +37,20 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
 from snake_head_msgs_py import qos, topics
-from snake_head_msgs_py.diagnostics import ERROR as D_ERROR
-from snake_head_msgs_py.diagnostics import OK as D_OK
-from snake_head_msgs_py.diagnostics import STALE as D_STALE
-from snake_head_msgs_py.diagnostics import WARN as D_WARN
-from snake_head_msgs_py.diagnostics import DiagnosticsCadence, Health, diagnostics_to_msg
+from snake_head_msgs_py.diagnostics import (
+    ERROR as D_ERROR,
+    OK as D_OK,
+    STALE as D_STALE,
+    WARN as D_WARN,
+    DiagnosticsCadence,
+    Health,
+    diagnostics_to_msg,
+)
+from snake_head_msgs_py.execution import execution_event_from_msg, is_execution_event
 from snake_head_msgs_py.geometry import base_pose_from_msg, path_to_msg
 from snake_head_msgs_py.goal import goal_from_msg, goal_id_from_msg
 from snake_head_msgs_py.joint_state import joint_state_from_msg
@@ -51,24 +59,29 @@ from snake_head_msgs_py.parameters import declare_parameters
 from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
 from snake_head_msgs_py.stamps import ns_from_time
-from snake_head_msgs_py.execution import execution_event_from_msg, is_execution_event
 from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
-from trajectory_msgs.msg import JointTrajectory
-from visualization_msgs.msg import MarkerArray
 
 from . import trajectory as tj
 from .base_pose import BaseOffset
 from .clocks import ClockRate
-from .execution import GOAL, LATE_JOIN_TOL, REFUSED, STOP, ExecutionLedger, SentTrajectory, goal_status
-from .execution import late_join_offset
+from .execution import (
+    GOAL,
+    LATE_JOIN_TOL,
+    REFUSED,
+    STOP,
+    ExecutionLedger,
+    SentTrajectory,
+    goal_status,
+    late_join_offset,
+)
 from .goal_policy import CommitPolicy
 from .kinematics import chain_points, link_frames
 from .memory import keep_freed_memory
 from .node_main import spin_node
 from .params import NODE_NAME, PARAMETERS
 from .reasons import ReasonCode
-from .robot import load_robot
 from .replan import outgoing, splice_lead, stands
+from .robot import load_robot
 from .robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
@@ -145,7 +158,8 @@ class PlannerNode(Node):
         self._last_status: PlanStatus | None = None
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
         self._cadence = DiagnosticsCadence()
-        self.create_timer(_DIAGNOSTICS_CHECK_S, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(_DIAGNOSTICS_CHECK_S, self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _p(self, name: str):
         return self.get_parameter(name).value

@@ -24,7 +24,6 @@ from .robot import Robot
 from .timing import MIN_SEGMENT, MotionState, Trajectory, sample_output, time_for_limits
 from .types import FloatArray, Vec3
 
-
 # A start state faster than this many times the velocity limit is refused (a flung robot),
 # never smoothed over.
 START_SPEED_FACTOR = 1.5

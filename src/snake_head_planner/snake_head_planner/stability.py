@@ -29,7 +29,6 @@ from .zmp import (  # noqa: F401 - the ZMP half of Sec. 2.4, re-exported
     zmp_of_motion,
 )
 
-
 _COLLINEAR_TOL = 1e-9  # relative thickness of the support points below which they form a segment
 _POINT_TOL = 1e-12  # m, support points closer than this span a single point
 
@@ -195,7 +194,8 @@ def static_stability_from_frames(robot: Robot, frames: FloatArray) -> StaticStab
     com = centre_of_mass(robot, frames)
     polygon = support_polygon(robot, frames)
     margin = float(signed_margin(polygon, com[:2]))
-    return StaticStability(com=com, com_xy=com[:2].copy(), polygon=polygon, margin=margin, stable=bool(judge.support_ok(margin)))
+    return StaticStability(com=com, com_xy=com[:2].copy(), polygon=polygon, margin=margin,
+                           stable=bool(judge.support_ok(margin)))
 
 
 def static_stability(robot: Robot, q: FloatArray, base_frame: FloatArray | None = None) -> StaticStability:

@@ -166,7 +166,8 @@ def _run_spiral(args: argparse.Namespace, text: str) -> int:
     from .spiral import run_spiral_study
 
     try:
-        s = run_spiral_study(text, Path("studies/spiral") if args.out is None else args.out, overwrite=args.overwrite, plots=not args.no_plots)
+        s = run_spiral_study(text, Path("studies/spiral") if args.out is None else args.out, overwrite=args.overwrite,
+                             plots=not args.no_plots)
     except (StudyError, OSError) as exc:
         raise CommandError(str(exc)) from None
     lines = [f"spiral head trajectory hull ({r}): {v['hull_volume']:.6g} m³ (paper 0.00023985)"

@@ -202,7 +202,8 @@ def time_for_limits(
     for iteration in range(_MAX_TIMING_ITERATIONS):
         knots = np.concatenate(([0.0], np.cumsum(durations)))
         if knots[-1] > _MAX_DURATION:
-            raise Refusal(ReasonCode.TIMING, f"no timing within the joint rate limits shorter than {_MAX_DURATION:.0f} s")
+            raise Refusal(ReasonCode.TIMING,
+                          f"no timing within the joint rate limits shorter than {_MAX_DURATION:.0f} s")
         spline = fit_quintic(knots, points, start)
 
         def need_at(t: FloatArray, segment: FloatArray) -> FloatArray:

@@ -37,10 +37,10 @@ import numpy as np
 from . import bezier, ground_contact
 from .acceptance import Acceptance, Verdict, as_sphere_array, start_penetration
 from .backbone import Backbone
+from .head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
 from .joint_checks import Budget, Guarded, MotionChecks, default_moving_joints, motion_checks, motion_step
 from .joint_space import JointPathInfo, check_planning_work, plan_joint_motion
 from .lift import lift_path
-from .head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
 from .modified import ModifiedOptions
 from .param_spec import defaults
 from .params import PARAMETERS
@@ -49,17 +49,17 @@ from .reasons import ReasonCode, Refusal
 from .replan import (  # noqa: F401 - replanning while moving, re-exported
     START_SPEED_FACTOR,
     ActiveTrajectory,
-    too_fast_joint,
     check_stop,
     needs_replan,
     remaining_clearance,
     replan_start,
     rest_state,
     stop_trajectory,
+    too_fast_joint,
 )
 from .robot import Robot
-from .tolerances import CONTACT_ACCELERATION_SHARE, HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
 from .timing import ZMP_OVERSAMPLE, MotionState, Timed, Trajectory, sample_output, time_for_zmp  # noqa: F401
+from .tolerances import CONTACT_ACCELERATION_SHARE, HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
 from .types import FloatArray, Points
 
 HEAD_PATH, JOINT_SPACE = "head_path", "joint_space"  # the two motions of a trajectory
@@ -252,7 +252,8 @@ def _timed_and_checked(robot: Robot, points: FloatArray, start: MotionState, con
 
 
 def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, config: TrajectoryConfig,
-                        acceptance: Acceptance, spheres: FloatArray, sunk: float) -> tuple[FloatArray | None, JointPathInfo]:
+                        acceptance: Acceptance, spheres: FloatArray,
+                        sunk: float) -> tuple[FloatArray | None, JointPathInfo]:
     """Waypoints (K, 16) rad of a joint-space path from ``start`` to ``goal_q`` by OMPL
     (:func:`.joint_space.plan_joint_motion`, state validity = the acceptance's fast checks),
     densified to ``config.waypoint_step`` rad so the timing's quintic stays on the checked

@@ -58,7 +58,8 @@ def check_joint_limits(robot: Robot, q: FloatArray) -> JointLimitCheck:
     q = _joint_vector(robot, q)
     violation = robot.limit_violation(q)
     names = tuple(n for n, ok in zip(robot.joint_names, judge.limits_ok(violation)) if not ok)
-    return JointLimitCheck(violation=violation, violating_joints=names, max_violation=float(violation.max()), ok=not names)
+    return JointLimitCheck(violation=violation, violating_joints=names, max_violation=float(violation.max()),
+                           ok=not names)
 
 
 # ---- ground clearance -----------------------------------------------------------------------

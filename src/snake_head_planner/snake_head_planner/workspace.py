@@ -33,8 +33,8 @@ from .backbone import base_arc
 from .kinematics import chain_points_from_frames, link_centres
 from .robot import Robot
 from .stability import centre_of_mass, signed_margin, support_margins_many
-from .types import FloatArray
 from .tolerances import CONTACT_TOL
+from .types import FloatArray
 from .validity import SelfCollisionModel, link_ground_clearance
 
 N0_PAPER = 15_708  # grid points in the hemisphere (Sec. 3.1.2)

@@ -11,15 +11,15 @@ import os
 import sys
 
 from snake_head_planner.cli import CommandError, add_plan_parser
-from snake_head_planner.scenario_command import add_scenario_parser
 from snake_head_planner.goal_command import add_goal_parser
+from snake_head_planner.scenario_command import add_scenario_parser
+from snake_head_planner.studies_command import add_studies_parsers
 from snake_head_planner.trajectory_command import add_trajectory_parser
+from snake_head_sim.bag.commands import add_bag_info_parser, add_record_parser, add_replay_parser
 from snake_head_sim.demo import add_demo_parser
+from snake_head_sim.parameters_command import add_parameters_parser
 from snake_head_sim.report import add_report_parser
 from snake_head_sim.urdf_command import add_urdf_parser
-from snake_head_sim.bag.commands import add_bag_info_parser, add_record_parser, add_replay_parser
-from snake_head_sim.parameters_command import add_parameters_parser
-from snake_head_planner.studies_command import add_studies_parsers
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -30,7 +30,8 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _OneLineParser(prog="snake-head", description="snake_head: Bézier head raising for a 16-module snake robot")
+    parser = _OneLineParser(prog="snake-head",
+                            description="snake_head: Bézier head raising for a 16-module snake robot")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_OneLineParser)
     add_plan_parser(sub)
     add_scenario_parser(sub)

@@ -94,7 +94,8 @@ def add_demo_parser(sub: argparse._SubParsersAction) -> None:
                    help="scenario file (default config/scenarios/paper_obstacles.yaml)")
     p.add_argument("--waypoints", default=None, metavar="SELECT",
                    help="waypoints to send, by name: 'a-f8' (a range), 'e,f1,f2' or both (default: all)")
-    p.add_argument("--approach", type=float, nargs=6, default=DEFAULT_APPROACH, metavar=("X", "Y", "Z", "TX", "TY", "TZ"),
+    p.add_argument("--approach", type=float, nargs=6, default=DEFAULT_APPROACH, metavar=("X", "Y", "Z", "TX",
+                                                                                         "TY", "TZ"),
                    help="first goal from rest before the waypoints (default %(default)s)")
     p.add_argument("--no-approach", action="store_true", help="send the waypoints from rest directly")
     p.add_argument("--start", choices=("rest", "approach"), default="rest",
@@ -126,8 +127,8 @@ def select_waypoints(waypoints, select: str | None) -> list:
 def _check_inputs(args: argparse.Namespace, robot):
     """Everything refusable before a process starts; returns (scenario, waypoints)."""
     from snake_head_planner.avoidance import link_clearances, sphere_array
-    from snake_head_planner.kinematics import link_frames
     from snake_head_planner.discretization import rest_joint_positions
+    from snake_head_planner.kinematics import link_frames
     from snake_head_planner.scenario import check_scenario, load_scenario
 
     if not (math.isfinite(args.rtf) and 0.0 <= args.rtf <= 100.0):

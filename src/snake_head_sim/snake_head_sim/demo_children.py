@@ -23,7 +23,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-_DOMAIN_FIRST, _DOMAIN_COUNT = 1, 101  # Fast DDS domains 1..101 (0, the default, never): the demo and the tests share the pool
+# Fast DDS domains 1..101 (0, the default, never): the demo and the tests share the pool
+_DOMAIN_FIRST, _DOMAIN_COUNT = 1, 101
 _LOG_TAIL_LINES = 12  # lines of a dead child's log shown to the user
 STOP_GRACE_S = 10.0  # s between SIGINT and SIGKILL (the recorder finalises its bag on SIGINT)
 

@@ -27,10 +27,20 @@ from std_msgs.msg import Float64, Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from snake_head_msgs_py import goal_id_from_msg, goal_to_msg, joint_state_from_msg, joint_trajectory_from_msg
-from snake_head_msgs_py import ns_from_time, plan_status_from_msg, qos, robot_markers_from_msg, stability_from_msg
-from snake_head_msgs_py import spheres_to_marker_array, topics
-from snake_head_msgs_py import Sphere as MsgSphere
+from snake_head_msgs_py import (
+    Sphere as MsgSphere,
+    goal_id_from_msg,
+    goal_to_msg,
+    joint_state_from_msg,
+    joint_trajectory_from_msg,
+    ns_from_time,
+    plan_status_from_msg,
+    qos,
+    robot_markers_from_msg,
+    spheres_to_marker_array,
+    stability_from_msg,
+    topics,
+)
 from snake_head_msgs_py.goal import x_axis_from_quaternion
 
 

@@ -38,8 +38,20 @@ def _port_free(host: str, port: int) -> bool:
 def scene_update(msg: MarkerArray, entity: str):
     """A ``foxglove.SceneUpdate`` with one entity holding the array's CUBE, SPHERE and LINE_STRIP
     markers (DELETEALL/DELETE markers are dropped: each array carries the whole set)."""
-    from foxglove.messages import (Color, CubePrimitive, LinePrimitive, LinePrimitiveLineType, Point3, Pose,
-                                   Quaternion, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3)
+    from foxglove.messages import (
+        Color,
+        CubePrimitive,
+        LinePrimitive,
+        LinePrimitiveLineType,
+        Point3,
+        Pose,
+        Quaternion,
+        SceneEntity,
+        SceneUpdate,
+        SpherePrimitive,
+        Timestamp,
+        Vector3,
+    )
 
     cubes, spheres, lines = [], [], []
     stamp, frame = None, topics.WORLD_FRAME
@@ -80,10 +92,13 @@ class FoxgloveBridge:
         self.port = self.server.port
         self._scene = {t: SceneUpdateChannel(t) for t in (topics.ROBOT_MARKERS, topics.OBSTACLES)}
         self._json = {t: foxglove.Channel(t, message_encoding="json")
-                      for t in (topics.STABILITY, topics.MIN_OBSTACLE_DISTANCE, topics.PLAN_STATUS, topics.JOINT_STATES)}
-        node.create_subscription(MarkerArray, topics.ROBOT_MARKERS, lambda m: self._markers(topics.ROBOT_MARKERS, m, "robot"),
+                      for t in (topics.STABILITY, topics.MIN_OBSTACLE_DISTANCE, topics.PLAN_STATUS,
+                                topics.JOINT_STATES)}
+        node.create_subscription(MarkerArray, topics.ROBOT_MARKERS, lambda m: self._markers(topics.ROBOT_MARKERS,
+                                                                                            m, "robot"),
                                  qos.ROBOT_MARKERS_QOS)
-        node.create_subscription(MarkerArray, topics.OBSTACLES, lambda m: self._markers(topics.OBSTACLES, m, "obstacles"),
+        node.create_subscription(MarkerArray, topics.OBSTACLES, lambda m: self._markers(topics.OBSTACLES, m,
+                                                                                        "obstacles"),
                                  qos.OBSTACLES_QOS)
         node.create_subscription(Float64MultiArray, topics.STABILITY, self._stability, qos.STABILITY_QOS)
         node.create_subscription(Float64, topics.MIN_OBSTACLE_DISTANCE,

@@ -19,11 +19,10 @@ from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
 from snake_head_msgs_py import qos
-from snake_head_msgs_py.obstacles import Sphere as SphereMsg
-from snake_head_msgs_py.obstacles import delete_sphere_marker, spheres_to_marker_array
+from snake_head_msgs_py.obstacles import Sphere as SphereMsg, delete_sphere_marker, spheres_to_marker_array
 from snake_head_msgs_py.parameters import declare_parameters
-from snake_head_planner.param_spec import ParamSpec, params_yaml
 from snake_head_planner.node_main import spin_node
+from snake_head_planner.param_spec import ParamSpec, params_yaml
 from snake_head_planner.robot import load_robot
 
 from .obstacle_motion import MovingSphere, load_obstacles, spheres_at

@@ -35,8 +35,7 @@ def node_modules() -> dict[str, ModuleType]:
     """The module declaring each node's parameters (``NODE_NAME``, ``FILE_NAME``,
     ``PARAMETERS``, ``parameter_file()``), by node name."""
     from snake_head_planner import params as planner
-    from snake_head_sim import obstacle_node
-    from snake_head_sim import params as sim
+    from snake_head_sim import obstacle_node, params as sim
     from snake_head_sim.bag import commands as recorder
 
     return {m.NODE_NAME: m for m in (planner, sim, obstacle_node, recorder)}

@@ -19,26 +19,39 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PolygonStamped, PoseStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock as RosClock
-from rclpy.clock import ClockType
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, String
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from snake_head_msgs_py import StabilityReport, apply_obstacle_markers, base_pose_to_msg, clock_msg, joint_state_to_msg
-from snake_head_msgs_py import declare_parameters, joint_trajectory_from_msg, point_stamped
-from snake_head_msgs_py import polygon_stamped, qos, robot_markers_to_msg, stability_to_msg, topics
-from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
-from snake_head_msgs_py.diagnostics import diagnostics_to_msg
+from snake_head_msgs_py import (
+    StabilityReport,
+    apply_obstacle_markers,
+    base_pose_to_msg,
+    clock_msg,
+    declare_parameters,
+    joint_state_to_msg,
+    joint_trajectory_from_msg,
+    point_stamped,
+    polygon_stamped,
+    qos,
+    robot_markers_to_msg,
+    stability_to_msg,
+    topics,
+)
+from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health, diagnostics_to_msg
 from snake_head_msgs_py.execution import ExecutionEvent, execution_event_to_msg
+from snake_head_msgs_py.tf import snake_tf
 from snake_head_planner.node_main import spin_node
 from snake_head_planner.robot import load_robot
 
 from .params import NODE_NAME, PARAMETERS, node_config
 from .simulation import ABORTED, ACCEPTED, EXECUTED, REFUSED, Simulation, StabilitySample, StepPacer
+from .urdf import robot_urdf
 
 _POLYGON_REFRESH_NS = 1_000_000_000  # ns sim, longest gap between support polygon messages
 # s, wall period of the stepping timer: at real-time factor 1 a tick runs 5 steps (an executor
@@ -65,13 +78,18 @@ class SimNode(Node):
         self._pub_stability = self.create_publisher(Float64MultiArray, names["stability"], qos.STABILITY_QOS)
         self._pub_zmp = self.create_publisher(PointStamped, names["zmp"], qos.ZMP_QOS)
         self._pub_polygon = self.create_publisher(PolygonStamped, names["support_polygon"], qos.SUPPORT_POLYGON_QOS)
-        self._pub_distance = self.create_publisher(Float64, names["min_obstacle_distance"], qos.MIN_OBSTACLE_DISTANCE_QOS)
+        self._pub_distance = self.create_publisher(Float64, names["min_obstacle_distance"],
+                                                   qos.MIN_OBSTACLE_DISTANCE_QOS)
         self._pub_clock = self.create_publisher(Clock, names["clock"], qos.CLOCK_QOS)
         self._pub_markers = self.create_publisher(MarkerArray, names["robot_markers"], qos.ROBOT_MARKERS_QOS)
         self._pub_base = self.create_publisher(PoseStamped, names["base_pose"], qos.BASE_POSE_QOS)
+        self._pub_tf = self.create_publisher(TFMessage, topics.TF, qos.TF_QOS)
+        self.create_publisher(String, topics.ROBOT_DESCRIPTION, qos.ROBOT_DESCRIPTION_QOS).publish(
+            String(data=robot_urdf(self._robot)))
         self._last_stability: StabilitySample | None = None
         self._pub_status = self.create_publisher(DiagnosticStatus, names["sim_status"], qos.SIM_STATUS_QOS)
-        self.create_subscription(JointTrajectory, names["joint_trajectory"], self._on_trajectory, qos.JOINT_TRAJECTORY_QOS)
+        self.create_subscription(JointTrajectory, names["joint_trajectory"], self._on_trajectory,
+                                 qos.JOINT_TRAJECTORY_QOS)
         self.create_subscription(MarkerArray, names["obstacles"], self._on_obstacles, qos.OBSTACLES_QOS)
         self._output_periods = [cfg.clock_every, cfg.joint_state_every, cfg.obstacle_distance_every]
         if cfg.sim.stability_period:
@@ -251,6 +269,12 @@ class SimNode(Node):
             msg = joint_state_to_msg(self._robot.joint_names, js.positions, js.velocities, js.efforts, stamp)
             self._pub_joints.publish(msg)
             self._pub_base.publish(base_pose_to_msg(base, stamp, self._cfg.frame_id))
+            robot = self._robot
+            try:
+                self._pub_tf.publish(snake_tf(robot.link_names, robot.link_lengths, robot.joint_axes, js.positions,
+                                              base, stamp, self._cfg.frame_id))
+            except ValueError as exc:  # a state the watchdog resets on the next step
+                self.get_logger().error(f"no TF for this joint state: {exc}", throttle_duration_sec=2.0)
         # A free fall (Mg + dP_z/dt ~ 0) or a blown-up simulation has no ZMP: say so and go on
         samples = self._sim.stability_samples()
         if self._sim.stability_errors:

@@ -209,7 +209,8 @@ class Simulation:
                                    rate_limits=(self.robot.velocity_limit, self.robot.acceleration_limit),
                                    start_state=current)
         except ValueError as exc:
-            self._events.append(TrajectoryEvent(REFUSED, stamp_ns, now_ns, f"rejected joint trajectory, holding on: {exc}"))
+            self._events.append(TrajectoryEvent(REFUSED, stamp_ns, now_ns,
+                                                f"rejected joint trajectory, holding on: {exc}"))
             raise
         index = [self.robot.joint_index(n) for n in names]
         trajectory = TrajectoryReference(
@@ -246,7 +247,8 @@ class Simulation:
         new = {int(k): (np.asarray(c, dtype=float), float(r)) for k, (c, r) in spheres.items()}
         if new:
             frames = self.world.link_motion_from(self.world.read_links(velocities=False)).frames
-            verdict = self.acceptance.spheres_clear(frames, [{"id": k, "centre": c, "radius": r} for k, (c, r) in new.items()])
+            verdict = self.acceptance.spheres_clear(frames,
+                                                    [{"id": k, "centre": c, "radius": r} for k, (c, r) in new.items()])
             if not verdict.ok:
                 raise ValueError(verdict.message)
         self._spheres = new
@@ -379,7 +381,8 @@ class Simulation:
     def _gains(self, q: FloatArray) -> control.Gains:
         inertia = control.joint_space_inertia(self.world.mass_matrix(q))
         p = self.params
-        return control.pd_gains(inertia, p.pd_frequency, p.pd_damping_ratio, p.pd_min_stiffness, self.robot.effort_limit)
+        return control.pd_gains(inertia, p.pd_frequency, p.pd_damping_ratio, p.pd_min_stiffness,
+                                self.robot.effort_limit)
 
     def _gravity_feedforward(self) -> FloatArray:
         """Gravity torques of :mod:`.control` for the *reference* configuration.

@@ -129,13 +129,15 @@ def validate_points(
         if np.any(outside):
             point, joint = np.argwhere(outside)[0]
             raise Refusal(
-                ReasonCode.JOINT_LIMITS, f"trajectory position {arr[point, joint]:.6g} rad of {names[joint]!r} at point {point} is outside "
+                ReasonCode.JOINT_LIMITS,
+                f"trajectory position {arr[point, joint]:.6g} rad of {names[joint]!r} at point {point} is outside "
                 f"the joint limits [{lower[joint]:.6g}, {upper[joint]:.6g}] rad"
             )
     if origin is None or now is None:
         return 0.0
     if origin + times[-1] < now - _TIME_TOL:
-        raise Refusal(ReasonCode.TIMING, f"trajectory ends in the past: last point at {origin + times[-1]:.6f} s, now {now:.6f} s")
+        raise Refusal(ReasonCode.TIMING,
+                      f"trajectory ends in the past: last point at {origin + times[-1]:.6f} s, now {now:.6f} s")
     late = is_late(times, origin, now)
     if rate_limits is None or start_state is None:
         return JOIN_TIMES[0] if late else 0.0

@@ -22,8 +22,8 @@ import sys
 import threading
 import time
 
-from snake_head_planner.cli import CommandError
 from snake_head_msgs_py import topics as _topics
+from snake_head_planner.cli import CommandError
 from snake_head_planner.param_spec import ParamSpec, cli_help, params_yaml
 
 from .fastdds import profile_in_environment
@@ -144,6 +144,7 @@ def run_record(args: argparse.Namespace) -> int:
 
     def make(context):
         import rclpy
+
         from .recorder import Recorder
 
         node = rclpy.create_node("snake_head_record", context=context)
@@ -155,6 +156,7 @@ def run_record(args: argparse.Namespace) -> int:
 # ---- recorder_node --------------------------------------------------------------------------
 def _recorder_node(context):
     from rclpy.node import Node
+
     from snake_head_msgs_py.parameters import declare_parameters
 
     from .recorder import Recorder
@@ -224,7 +226,8 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="s into the bag to start at")
     p.add_argument("--clock", type=float, nargs="?", const=40.0, default=None, metavar="HZ",
                    help="publish /clock from bag time (best effort, default 40 Hz)")
-    p.add_argument("--delay", type=float, default=0.0, metavar="S", help="s to wait before playing (like ros2 bag play)")
+    p.add_argument("--delay", type=float, default=0.0, metavar="S",
+                   help="s to wait before playing (like ros2 bag play)")
     p.add_argument("--wait-for-subscribers", action=argparse.BooleanOptionalAction, default=True,
                    help=f"before playing, wait (the default; up to --wait-timeout) until the replayed topics' "
                         f"subscribers have matched: every one the graph lists, and one per topic (a topic nobody "
@@ -298,8 +301,9 @@ def _wait_for_subscribers(node, pubs: dict, timeout_s: float) -> None:
 def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
     import rclpy
     from rclpy.duration import Duration
-    from rosgraph_msgs.msg import Clock
     from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
+
     from snake_head_msgs_py import clock_msg, qos
 
     from .reader import iter_messages

@@ -24,9 +24,9 @@ from snake_head_planner import bezier
 from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.avoidance import Sphere, check_obstacles, segment_clearances
 from snake_head_planner.backbone import base_arc
-from snake_head_planner.reasons import Refusal
 from snake_head_planner.modified import ModifiedOptions
 from snake_head_planner.plan import PlanOptions, plan_head_pose
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.robot import load_robot
 
 ACCEPTANCE: list[Acceptance] = []  # the run's acceptance (built in main)

@@ -35,10 +35,8 @@ from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from plan_latency import random_goals  # noqa: E402
-
 from snake_head_planner import bezier  # noqa: E402
 from snake_head_planner.backbone import base_arc, build_backbone  # noqa: E402
-from snake_head_planner.reasons import Refusal
 from snake_head_planner.discretization import (  # noqa: E402
     discretization_error,
     discretize_curvature_torsion,
@@ -46,6 +44,7 @@ from snake_head_planner.discretization import (  # noqa: E402
 )
 from snake_head_planner.kinematics import chain_points, link_frames  # noqa: E402
 from snake_head_planner.modified import ModifiedOptions, discretize_modified  # noqa: E402
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.robot import load_robot  # noqa: E402
 from snake_head_planner.validity import check_configuration  # noqa: E402
 

@@ -16,9 +16,9 @@ import numpy as np
 
 from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.reasons import Refusal
 from snake_head_planner.discretization import discretize_curvature_torsion
 from snake_head_planner.plan import PlanOptions, plan_head_pose
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.robot import load_robot
 
 

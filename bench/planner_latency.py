@@ -34,13 +34,13 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
 from snake_head_msgs_py import qos, topics
 from snake_head_msgs_py.goal import goal_to_msg
 from snake_head_msgs_py.joint_state import joint_state_to_msg
 from snake_head_msgs_py.plan_status import plan_status_from_msg
 from snake_head_msgs_py.trajectory import joint_trajectory_from_msg
-from trajectory_msgs.msg import JointTrajectory
-
 from snake_head_planner.plan import plan_head_pose
 from snake_head_planner.robot import load_robot
 from snake_head_sim.trajectory import JointReference, TrajectoryReference

@@ -91,7 +91,8 @@ def pipeline_table(title: str, runs: list[Run], config) -> None:
         ran_out = Counter(r.result.joint_path.exhausted for r in tried if r.result.joint_path.exhausted)
         if ran_out:
             print("  searches ended by " + ", ".join(f"{name} {n}" for name, n in ran_out.most_common()))
-        split = np.array([(r.result.goal_plan.planning_ms / 1e3, r.result.joint_path.seconds, r.result.planning_ms / 1e3)
+        split = np.array([(r.result.goal_plan.planning_ms / 1e3, r.result.joint_path.seconds,
+                           r.result.planning_ms / 1e3)
                           for r in tried if r.result.goal_plan is not None]).reshape(-1, 3)
         rest = split[:, 2] - split[:, 0] - split[:, 1]
         print(f"  wall-time split of the {len(split)} with a goal plan (p50): goal configuration {_pct(split[:, 0], 50)} s, "

@@ -28,8 +28,6 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-from ros_env import isolated_domain  # noqa: E402  (the tests' domain isolation)
-
 import rclpy  # noqa: E402
 from geometry_msgs.msg import Point32, PointStamped, PolygonStamped  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
@@ -39,6 +37,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
+from ros_env import isolated_domain  # noqa: E402  (the tests' domain isolation)
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, topics  # noqa: E402
 from snake_head_planner.config import config_dir, ros_parameters  # noqa: E402
 

@@ -32,14 +32,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-from ros_env import isolated_domain, spin_until  # noqa: E402
-
 import rclpy  # noqa: E402
 from mcap_ros2._dynamic import serialize_dynamic  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from ros_env import isolated_domain, spin_until  # noqa: E402
 from snake_head_msgs_py import qos, topics  # noqa: E402
 from snake_head_sim.bag import msgdefs  # noqa: E402
 from snake_head_sim.bag.writer import BagWriter  # noqa: E402
@@ -122,7 +121,8 @@ def deliver_once(bag: Path, rate: float, n: int, slow_s: float, tmp: Path) -> di
         node.destroy_node()
         rclpy.try_shutdown(context=context)
     return {"messages": n, "received": len(got), "in_order": got == list(range(len(got))),
-            "replay_exit": proc.returncode, "replay_s": replay_s, "replay_last_line": (err.strip().splitlines() or [""])[-1]}
+            "replay_exit": proc.returncode, "replay_s": replay_s,
+            "replay_last_line": (err.strip().splitlines() or [""])[-1]}
 
 
 def main() -> int:

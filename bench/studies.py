@@ -20,18 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_head_planner import batch_backbone as bb
-from snake_head_planner import threshold_study as ts
-from snake_head_planner import workspace as ws
-from snake_head_planner import workspace_study
+from snake_head_planner import batch_backbone as bb, threshold_study as ts, workspace as ws, workspace_study
 from snake_head_planner.backbone import build_backbone
-from snake_head_planner.reasons import Refusal
 from snake_head_planner.columnar import read_columns
 from snake_head_planner.config import default_robot_file
 from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
-from snake_head_planner.modified import discretize_modified
-from snake_head_planner.robot import load_robot
 from snake_head_planner.memory import keep_freed_memory
+from snake_head_planner.modified import discretize_modified
+from snake_head_planner.reasons import Refusal
+from snake_head_planner.robot import load_robot
 from snake_head_planner.studies_runner import single_threaded_blas
 from snake_head_planner.study_readings import READINGS, modified_options
 from snake_head_planner.validity import check_configuration
@@ -167,7 +164,8 @@ def main() -> None:
     summary = {"workspace": {k: s[k] for k in ("n_curves", "n_valid", "valid_fraction", "hull_volume",
                                                  "hull_volume_goals", "n_valid_by_conditions", "seconds")}}
     summary["workspace"].update(cpu_seconds=cpu, cpu_ms_per_curve=stages)
-    full = workspace_study.summarize(text, read_columns(args.out / "workspace" / workspace_study.RESULT_FILE)[0], "full")
+    full = workspace_study.summarize(text,
+                                     read_columns(args.out / "workspace" / workspace_study.RESULT_FILE)[0], "full")
     summary["workspace_full"] = {k: full[k] for k in ("n_valid", "valid_fraction", "hull_volume")}
     if not args.skip_threshold:
         k = args.curves * args.thresholds

@@ -25,8 +25,15 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from snake_head_msgs_py import goal_id_from_msg, goal_to_msg, joint_trajectory_from_msg, ns_from_time
-from snake_head_msgs_py import plan_status_from_msg, qos, topics
+from snake_head_msgs_py import (
+    goal_id_from_msg,
+    goal_to_msg,
+    joint_trajectory_from_msg,
+    ns_from_time,
+    plan_status_from_msg,
+    qos,
+    topics,
+)
 
 # (position x, y, z in m; end tangent) in the world frame. From the rest pose the first goal must
 # bring the head over the base (README).

@@ -14,10 +14,19 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
-
-from snake_head_msgs_py import joint_state_to_msg, joint_trajectory_to_msg, spheres_to_marker_array, stability_to_msg
-from snake_head_msgs_py import Sphere, StabilityReport, plan_status_to_msg, PlanStatus, topics
 from std_msgs.msg import Float64
+
+from snake_head_msgs_py import (
+    PlanStatus,
+    Sphere,
+    StabilityReport,
+    joint_state_to_msg,
+    joint_trajectory_to_msg,
+    plan_status_to_msg,
+    spheres_to_marker_array,
+    stability_to_msg,
+    topics,
+)
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 NS = 1_000_000_000

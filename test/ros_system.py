@@ -58,8 +58,10 @@ class Graph:
         n.create_subscription(Float64MultiArray, topics.STABILITY, lambda m: self.stability.append(stability_from_msg(m)),
                               qos.STABILITY_QOS)
         self.status_sub = n.create_subscription(DiagnosticStatus, topics.PLAN_STATUS,
-                                                lambda m: self.statuses.append(plan_status_from_msg(m)), qos.PLAN_STATUS_QOS)
-        n.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self.trajectories.append, qos.JOINT_TRAJECTORY_QOS)
+                                                lambda m: self.statuses.append(plan_status_from_msg(m)),
+                                                qos.PLAN_STATUS_QOS)
+        n.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self.trajectories.append,
+                              qos.JOINT_TRAJECTORY_QOS)
         self.goal_pub = n.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
         self.trajectory_pub = n.create_publisher(JointTrajectory, topics.JOINT_TRAJECTORY, qos.JOINT_TRAJECTORY_QOS)
         self._stamp = time.time_ns()

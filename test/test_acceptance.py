@@ -8,8 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from snake_head_planner import tolerances
-from snake_head_planner import trajectory as tj
+from snake_head_planner import tolerances, trajectory as tj
 from snake_head_planner.acceptance import Acceptance, ReasonCode
 from snake_head_planner.clearance import Sphere
 from snake_head_planner.kinematics import chain_points, link_frames

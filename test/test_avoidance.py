@@ -10,8 +10,7 @@ from types import SimpleNamespace
 import fcl
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from snake_head_planner import bezier
 from snake_head_planner.avoidance import (
@@ -35,7 +34,7 @@ from snake_head_planner.backbone import (
 )
 from snake_head_planner.discretization import sample_backbone
 from snake_head_planner.kinematics import chain_points_from_frames
-from snake_head_planner.modified import ModifiedOptions, discretize_modified
+from snake_head_planner.modified import discretize_modified
 from snake_head_planner.plan import PlanOptions, plan_head_pose, plan_to_dict
 from snake_head_planner.reasons import Refusal
 from snake_head_planner.validity import check_configuration
@@ -70,7 +69,8 @@ def test_resolving_the_end_point_of_the_elevated_curve_gives_it_back(robot, back
     """With G0..G3 of the elevated quartic fixed, Eqs. 15-16 solved for G4 return the same curve
     (λ scales by h/(h+1): G4 = P4 − (4/5) λ r_a)."""
     g = bezier.elevate(backbone.control_points)
-    upper = solve_end_control_point(g[:4], backbone.goal, backbone.tangent, robot.upper_length, 0.8 * backbone.upper.lam)
+    upper = solve_end_control_point(g[:4], backbone.goal, backbone.tangent, robot.upper_length,
+                                    0.8 * backbone.upper.lam)
     assert upper.lam == pytest.approx(0.8 * backbone.upper.lam, rel=1e-9)
     np.testing.assert_allclose(upper.control_points, g, atol=1e-10)
 

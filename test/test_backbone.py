@@ -7,15 +7,13 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
+from hypothesis import assume, given, settings, strategies as st
 from scipy.integrate import quad
 
 from snake_head_planner import bezier, geometry
 from snake_head_planner.backbone import base_arc, build_backbone, solve_end_control_point
 from snake_head_planner.reasons import Refusal
 from snake_head_planner.robot import load_robot
-
 
 
 def quartic(ctrl, t):

@@ -24,8 +24,7 @@ from sensor_msgs.msg import JointState
 from bag_check import wait_matched
 from ros_env import ClientNode, client_in_domain
 from snake_head_msgs_py import topics
-from snake_head_sim.bag import msgdefs
-from snake_head_sim.bag import writer as writer_module
+from snake_head_sim.bag import msgdefs, writer as writer_module
 from snake_head_sim.bag.reader import iter_messages, open_bag
 from snake_head_sim.bag.writer import BagWriteError, BagWriter
 

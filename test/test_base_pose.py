@@ -31,7 +31,8 @@ def _slipped(robot, yaw: float, shift, pivot=(0.0, 0.0)):
 
 
 @pytest.mark.parametrize("yaw, shift, pivot", [(0.02, (0.003, -0.001), (0.0, 0.0)),
-                                               (-0.3, (0.1, 0.05), (-0.2, 0.1)), (math.pi - 0.01, (0.0, 0.0), (1.0, 2.0))])
+                                               (-0.3, (0.1, 0.05), (-0.2, 0.1)),
+                                               (math.pi - 0.01, (0.0, 0.0), (1.0, 2.0))])
 def test_the_offset_takes_the_slipped_robot_onto_the_modelled_one(robot, yaw, shift, pivot):
     q = np.random.default_rng(3).uniform(robot.lower_limits, robot.upper_limits) * 0.3
     measured = _slipped(robot, yaw, shift, pivot)
@@ -77,7 +78,8 @@ def test_identity_without_a_measured_pose_and_for_the_modelled_one(robot):
 def test_a_tilted_or_broken_base_pose_is_refused_in_one_line(robot):
     tilted = robot.tail_frame.copy()
     a = MAX_TILT + 0.05
-    tilted[:3, :3] = tilted[:3, :3] @ np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    tilted[:3, :3] = tilted[:3, :3] @ np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)],
+                                                [0, math.sin(a), math.cos(a)]])
     with pytest.raises(ValueError, match="tilted .* not lying on the ground"):
         BaseOffset.of_robot(robot, tilted)
     broken = robot.tail_frame.copy()

@@ -63,7 +63,8 @@ def test_plan_method_flag_and_invalid_plan_exit_code():
     assert res.returncode != 0 and out["status"] == "error" and out["reason_code"] == "unstable"
     assert out["joint_positions"] is not None and out["stability_margin"] < 0
     assert "outside the support polygon" in res.stderr and len(res.stderr.strip().splitlines()) == 1
-    bad = snake_head("plan", "--position", "-0.2", "0.05", "0.4", "--tangent", "1", "0", "0", "--energy-threshold", "-2")
+    bad = snake_head("plan", "--position", "-0.2", "0.05", "0.4", "--tangent", "1", "0", "0",
+                     "--energy-threshold", "-2")
     assert bad.returncode != 0 and "energy threshold" in bad.stderr
 
 

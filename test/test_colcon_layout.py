@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from ros_env import isolated_domain
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -69,7 +69,8 @@ def test_previous_run_port_in_use_and_unknown_waypoint(tmp_path):
         s.bind(("127.0.0.1", 0))
         s.listen()
         port = s.getsockname()[1]
-        _one_line(_demo("--out", str(tmp_path / "q"), "--foxglove", "--foxglove-port", str(port)), f"port {port} is in use")
+        _one_line(_demo("--out", str(tmp_path / "q"), "--foxglove", "--foxglove-port", str(port)),
+                  f"port {port} is in use")
 
 
 # ---- a reduced run end to end -------------------------------------------------------------------
@@ -208,7 +209,8 @@ def test_final_checks_name_the_first_failure_in_the_issue_order():
                                                             "rms_deg": {"joint_1": 0.4}}, "missing_topics": []}
     assert _final_checks(summary, [ok_wp]) == []
     bad = {"d_min_m": -0.002, "zmp_margin_min_m": -0.001}
-    failures = _final_checks({**summary, "tracking": {"n_samples": 10, "rms_max_deg": 1.5, "rms_deg": {"joint_9": 1.5}}},
+    failures = _final_checks({**summary,
+                              "tracking": {"n_samples": 10, "rms_max_deg": 1.5, "rms_deg": {"joint_9": 1.5}}},
                              [ok_wp, bad])
     assert failures[0] == "the sim's min obstacle distance reached -2.0 mm"
     assert failures[1].startswith("the sim's ZMP left the support polygon")

@@ -10,8 +10,16 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.serialization import deserialize_message, serialize_message
 
 from snake_head_msgs_py import qos, topics
-from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
-from snake_head_msgs_py.diagnostics import diagnostics_from_msg, diagnostics_to_msg
+from snake_head_msgs_py.diagnostics import (
+    ERROR,
+    OK,
+    STALE,
+    WARN,
+    DiagnosticsCadence,
+    Health,
+    diagnostics_from_msg,
+    diagnostics_to_msg,
+)
 
 
 def test_levels_are_the_message_constants():

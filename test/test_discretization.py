@@ -6,12 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
+from paper import REFERENCE  # noqa: E402 - test/data/paper_reference.yaml
 from snake_head_planner import bezier, geometry
 from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.reasons import Refusal
 from snake_head_planner.discretization import (
     BackboneSamples,
     discretization_error,
@@ -20,9 +19,8 @@ from snake_head_planner.discretization import (
     sample_backbone,
 )
 from snake_head_planner.kinematics import chain_points, link_frames
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.robot import load_robot
-
-from paper import REFERENCE  # noqa: E402 - test/data/paper_reference.yaml
 
 
 def test_rest_configuration_reproduces_the_papers_base_points(robot):
@@ -129,7 +127,8 @@ def test_error_definition_eq_17(robot, backbone):
     curve = np.empty((s.size, 3))
     base = s <= robot.base_length
     curve[base] = arc.point_at_arclength(s[base])
-    t = bezier.parameters_at_arclength(backbone.control_points, np.minimum(s[~base] - robot.base_length, backbone.upper.length))
+    t = bezier.parameters_at_arclength(backbone.control_points,
+                                       np.minimum(s[~base] - robot.base_length, backbone.upper.length))
     curve[~base] = bezier.evaluate(backbone.control_points, t)
     pts = chain_points(robot, disc.q)
     link = np.clip(np.searchsorted(robot.joint_arclengths, s, side="right") - 1, 0, 16)
@@ -177,7 +176,8 @@ def test_torsion_is_zero_not_nan_where_the_curve_is_straight():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.floats(0.15, 0.65), st.floats(0, 2 * math.pi), st.floats(0.1, 1.4), st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1))
+@given(st.floats(0.15, 0.65), st.floats(0, 2 * math.pi), st.floats(0.1, 1.4), st.floats(-1, 1), st.floats(-1, 1),
+       st.floats(-1, 1))
 def test_random_goals_give_finite_consistent_discretizations(rho, az, el, tx, ty, tz):
     robot = load_robot()
     arc = base_arc(robot)
@@ -193,4 +193,5 @@ def test_random_goals_give_finite_consistent_discretizations(rho, az, el, tx, ty
     assert 0.0 <= disc.error < 0.5
     pts = chain_points(robot, disc.q)
     np.testing.assert_allclose(np.linalg.norm(np.diff(pts, axis=0), axis=1), robot.link_lengths, atol=1e-12)
-    np.testing.assert_allclose(pts[: robot.n_base_links + 1], chain_points(robot, rest_joint_positions(robot))[:9], atol=1e-12)
+    np.testing.assert_allclose(pts[: robot.n_base_links + 1],
+                               chain_points(robot, rest_joint_positions(robot))[:9], atol=1e-12)

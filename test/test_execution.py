@@ -15,8 +15,16 @@ from snake_head_msgs_py.execution import (
 )
 from snake_head_planner import trajectory as tj
 from snake_head_planner.clocks import ClockRate
-from snake_head_planner.execution import ABORTED, ACCEPTED, EXECUTED, GOAL, REFUSED, STOP
-from snake_head_planner.execution import ExecutionLedger, SentTrajectory
+from snake_head_planner.execution import (
+    ABORTED,
+    ACCEPTED,
+    EXECUTED,
+    GOAL,
+    REFUSED,
+    STOP,
+    ExecutionLedger,
+    SentTrajectory,
+)
 from snake_head_planner.replan import STANDING_SPEED, replan_start, splice_lead, stands
 from snake_head_planner.robot import load_robot
 

@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 import pytest
-
 import rclpy  # noqa: F401,E402  (ROS is installed wherever the suite runs: never skipped)
 
 from ros_env import isolated_domain, spin_until  # noqa: E402
@@ -169,6 +168,7 @@ def test_a_watchdog_trip_is_reported_once_on_sim_status(tmp_path, robot):
     import pybullet
     from diagnostic_msgs.msg import DiagnosticStatus
     from rclpy.executors import SingleThreadedExecutor
+
     from snake_head_msgs_py import qos
     from snake_head_sim.sim_node import SimNode
 

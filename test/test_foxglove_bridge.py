@@ -49,7 +49,8 @@ def _client(port: int, result: dict, subscribed: threading.Event, done: threadin
                             result.setdefault("channels", {})[ch["topic"]] = ch
                             if ch["topic"] == topics.ROBOT_MARKERS and channel is None:
                                 channel = ch["id"]
-                                ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channel}]}))
+                                ws.send(json.dumps({"op": "subscribe",
+                                                    "subscriptions": [{"id": 7, "channelId": channel}]}))
                                 subscribed.set()
                 elif frame[0] == 0x01:  # message data: opcode, subscription id, log time, payload
                     sub_id, log_time = struct.unpack_from("<IQ", frame, 1)
@@ -111,7 +112,8 @@ def test_a_websocket_client_receives_robot_markers(tmp_path):
     wire = deserialize_message(serialize_message(msg), MarkerArray)
     assert result["payload"] == scene_update(wire, "robot").encode()
     assert result["payload"] != scene_update(robot_markers_to_msg(
-        link_frames(robot, np.zeros(robot.n_joints)), robot.link_lengths, robot.section, 1_500_000_000), "robot").encode()
+        link_frames(robot, np.zeros(robot.n_joints)), robot.link_lengths, robot.section, 1_500_000_000),
+        "robot").encode()
 
 
 def test_layout_names_only_suite_topics_and_the_right_stability_fields():

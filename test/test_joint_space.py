@@ -16,8 +16,17 @@ import pytest
 
 from snake_head_planner import validity
 from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.joint_checks import (TIME, WORK, Budget, Guarded, MotionChecks, default_moving_joints,
-                                             motion_checks, motion_step, segment_valid)
+from snake_head_planner.joint_checks import (
+    TIME,
+    WORK,
+    Budget,
+    Guarded,
+    MotionChecks,
+    default_moving_joints,
+    motion_checks,
+    motion_step,
+    segment_valid,
+)
 from snake_head_planner.joint_space import DEFAULT_RESOLUTION, plan_joint_motion, plan_joint_path
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.plan import plan_head_pose

@@ -11,8 +11,7 @@ import pytest
 
 import snake_head_planner
 import snake_head_sim
-from snake_head_planner import ground_contact, judge
-from snake_head_planner import workspace as ws
+from snake_head_planner import ground_contact, judge, workspace as ws
 from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.clearance import Sphere
 from snake_head_planner.discretization import rest_joint_positions

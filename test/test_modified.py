@@ -9,7 +9,6 @@ import pytest
 
 from snake_head_planner import bezier
 from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.reasons import Refusal
 from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
 from snake_head_planner.kinematics import chain_points, chain_points_from_frames
 from snake_head_planner.modified import (
@@ -18,6 +17,7 @@ from snake_head_planner.modified import (
     first_link_over_threshold,
     knot_matched_error,
 )
+from snake_head_planner.reasons import Refusal
 
 
 def random_backbones(robot, n, seed):
@@ -224,5 +224,6 @@ def test_below_threshold_the_head_constraint_still_optimises(robot, backbone):
     samples = sample_backbone(robot, backbone)
     ct = discretize_curvature_torsion(robot, backbone, samples)
     assert _head_pose_errors(robot, backbone, ct.frames)[0] > 1e-3
-    mod, info = discretize_modified(robot, backbone, samples, ModifiedOptions(energy_threshold=1e12, head_constraint=True))
+    mod, info = discretize_modified(robot, backbone, samples,
+                                    ModifiedOptions(energy_threshold=1e12, head_constraint=True))
     assert mod.method == "modified" and info.head_met

@@ -5,13 +5,12 @@ import math
 import numpy as np
 import pytest
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
-from hypothesis import given
-from hypothesis import strategies as st
+from hypothesis import given, strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import Header
 
 from snake_head_msgs_py import goal_from_msg, goal_id_from_msg, goal_to_msg, time_from_ns
 from snake_head_msgs_py.goal import quaternion_from_x_axis, x_axis_from_quaternion
-from std_msgs.msg import Header
 
 coords = st.floats(-10.0, 10.0, allow_nan=False)
 vectors = st.tuples(coords, coords, coords)

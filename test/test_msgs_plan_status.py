@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from hypothesis import given
-from hypothesis import strategies as st
+from hypothesis import given, strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 
 from snake_head_msgs_py import PlanStatus, plan_status_from_msg, plan_status_to_msg
@@ -29,7 +28,8 @@ def test_to_msg_builds_the_expected_message():
         level="ERROR",
         message="refused: goal unreachable",
         goal_id="1700000000000000000",
-        values={"discretization_error": 0.1, "method": "modified", "planning_ms": 12, "min_obstacle_distance": math.nan},
+        values={"discretization_error": 0.1, "method": "modified", "planning_ms": 12,
+                "min_obstacle_distance": math.nan},
     )
     assert plan_status_to_msg(status) == DiagnosticStatus(
         level=DiagnosticStatus.ERROR,
@@ -86,7 +86,8 @@ def test_numbers_parse_back_strings_stay():
         ],
     )
     values = plan_status_from_msg(msg).values
-    assert values == {"a": 1e-05, "b": -math.inf, "c": "curvature_torsion", "d": 3.0, "e": "1_000", "f": " 2.0", "g": ""}
+    assert values == {"a": 1e-05, "b": -math.inf, "c": "curvature_torsion", "d": 3.0, "e": "1_000",
+                      "f": " 2.0", "g": ""}
 
 
 def test_numpy_and_int_values_become_floats():

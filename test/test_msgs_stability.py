@@ -4,8 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
+from hypothesis import given, strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
@@ -176,7 +175,8 @@ def test_malformed_message_rejected(mutate, pattern):
         (dict(support_polygon=[[0, 0, 0]]), r"support_polygon must have shape \(N, 2\), got shape \(1, 3\)"),
         (dict(stamp_ns=-1), r"stamp_ns must be in .* got -1"),
         (dict(stamp_ns=1.0), r"stamp_ns must be an integer, got 1\.0"),
-        (dict(cop_margin=math.nan), r"cop and cop_margin must both be NaN .* got cop \[0\.45, 0\.5\] and cop_margin nan"),
+        (dict(cop_margin=math.nan),
+         r"cop and cop_margin must both be NaN .* got cop \[0\.45, 0\.5\] and cop_margin nan"),
         (dict(cop=[math.nan, 0.5]), r"cop and cop_margin must both be NaN"),
     ],
 )

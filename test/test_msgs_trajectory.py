@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Duration, Time
-from hypothesis import given
-from hypothesis import strategies as st
+from hypothesis import given, strategies as st
 from hypothesis.extra import numpy as hnp
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
@@ -64,7 +63,8 @@ def test_to_msg_builds_the_expected_message():
         header=Header(stamp=Time(sec=2, nanosec=7), frame_id="world"),
         joint_names=["a", "b"],
         points=[
-            JointTrajectoryPoint(positions=[0.0, 0.1], velocities=[0.0, 0.0], time_from_start=Duration(sec=0, nanosec=0)),
+            JointTrajectoryPoint(positions=[0.0, 0.1], velocities=[0.0, 0.0],
+                                 time_from_start=Duration(sec=0, nanosec=0)),
             JointTrajectoryPoint(
                 positions=[0.2, 0.3], velocities=[1.0, -1.0], time_from_start=Duration(sec=1, nanosec=500_000_000)
             ),
@@ -128,8 +128,10 @@ def test_decoded_arrays_are_read_only():
         (dict(times_s=[-0.1, 0.5, 1.0]), r"times_s must be in \[0, .*\] s, got \[-0\.1"),
         (dict(times_s=[0.0, 0.5, math.nan]), r"trajectory times_s must be finite, got nan at index \(2,\)"),
         (dict(times_s=[0.0, 0.5]), r"trajectory positions must have shape \(2, 2\), got shape \(3, 2\)"),
-        (dict(positions=[[0.0, 0.1], [0.2, math.inf], [0.4, 0.5]]), r"positions must be finite, got inf at index \(1, 1\)"),
-        (dict(velocities=[[0.0, 0.0], [math.nan, 0.4], [0.0, 0.0]]), r"velocities must be finite, got nan at index \(1, 0\)"),
+        (dict(positions=[[0.0, 0.1], [0.2, math.inf], [0.4, 0.5]]),
+         r"positions must be finite, got inf at index \(1, 1\)"),
+        (dict(velocities=[[0.0, 0.0], [math.nan, 0.4], [0.0, 0.0]]),
+         r"velocities must be finite, got nan at index \(1, 0\)"),
         (dict(accelerations=[[0.0], [0.0], [0.0]]), r"accelerations must have shape \(3, 2\), got shape \(3, 1\)"),
         (dict(joint_names=["a", "a"]), r"joint names must be unique, got duplicate\(s\) \['a'\]"),
         (dict(joint_names=[]), r"must name at least one joint"),
@@ -160,9 +162,11 @@ def _set_time(i, sec, nanosec):
     [
         (lambda m: setattr(m, "points", []), r"at least one point, got 0"),
         (lambda m: setattr(m.points[1], "positions", [0.2]), r"point 1 has 1 positions for 2 joints"),
-        (lambda m: setattr(m.points[1], "velocities", []), r"velocities must be empty in every point or hold 2 .* \[0, 2\]"),
+        (lambda m: setattr(m.points[1], "velocities", []),
+         r"velocities must be empty in every point or hold 2 .* \[0, 2\]"),
         (lambda m: setattr(m.points[2], "accelerations", [0.0, 0.0]), r"accelerations must be empty in every point"),
-        (lambda m: setattr(m.points[0], "positions", [math.nan, 0.0]), r"positions must be finite, got nan at index \(0, 0\)"),
+        (lambda m: setattr(m.points[0], "positions", [math.nan, 0.0]),
+         r"positions must be finite, got nan at index \(0, 0\)"),
         (lambda m: setattr(m.points[2], "velocities", [0.0, -math.inf]), r"velocities must be finite, got -inf"),
         (_set_time(1, 0, 1_000_000_000), r"duration must have 0 <= nanosec < 1e9, got sec=0 nanosec=1000000000"),
         (lambda m: setattr(m, "joint_names", ["a", "a"]), r"unique, got duplicate\(s\) \['a'\]"),
@@ -202,7 +206,8 @@ def test_joint_state_to_msg_builds_the_expected_message():
     )
 
 
-@given(st.permutations(NAMES), hnp.arrays(np.float64, 16, elements=angle), st.none() | hnp.arrays(np.float64, 16, elements=angle))
+@given(st.permutations(NAMES), hnp.arrays(np.float64, 16, elements=angle),
+       st.none() | hnp.arrays(np.float64, 16, elements=angle))
 def test_joint_state_any_order(order, positions, velocities):
     """Positions keyed by name come back in the expected order whatever the message order."""
     by_name = dict(zip(NAMES, positions))
@@ -244,8 +249,10 @@ def test_joint_state_efforts_only_length_checked():
         (JointState(name=["a", "b"], position=[]), ["a", "b"], r"has 2 names but 0 position values"),
         (JointState(name=["a", "b"], position=[0.0, 0.0], velocity=[0.0]), None, r"2 names but 1 velocity values"),
         (JointState(name=["a", "b"], position=[0.0, 0.0], effort=[0.0] * 3), None, r"2 names but 3 effort values"),
-        (JointState(name=["a", "b"], position=[0.0, math.nan]), None, r"positions must be finite, got nan at index \(1,\)"),
-        (JointState(name=["a", "b"], position=[0.0, 0.0], velocity=[math.inf, 0.0]), None, r"velocities must be finite, got inf"),
+        (JointState(name=["a", "b"], position=[0.0, math.nan]), None,
+         r"positions must be finite, got nan at index \(1,\)"),
+        (JointState(name=["a", "b"], position=[0.0, 0.0], velocity=[math.inf, 0.0]), None,
+         r"velocities must be finite, got inf"),
         (JointState(name=[], position=[]), None, r"must name at least one joint"),
     ],
 )

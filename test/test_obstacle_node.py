@@ -10,15 +10,14 @@ import sys
 import numpy as np
 import pytest
 import rclpy  # noqa: F401 - ROS is installed wherever this suite runs: fail at collection, never skip
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ros_env import ClientNode, stop_process, client_in_domain
+from ros_env import ClientNode, client_in_domain, stop_process
 from snake_head_msgs_py import qos, topics
 from snake_head_msgs_py.obstacles import apply_obstacle_markers, spheres_from_marker_array
 from snake_head_msgs_py.stamps import ns_from_time

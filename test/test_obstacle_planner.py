@@ -8,8 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
 from ros_env import isolated_domain, stop_process
@@ -45,7 +44,8 @@ def test_a_sphere_crossing_the_running_motion_replans_or_stops_it(robot, start_q
         # slow joints (a motion of several seconds): the sphere must meet the motion while it runs,
         # on a machine whose load stretches every step of the test
         planner = subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node", "--ros-args",
-                                    "-p", f"joint_velocity_limit:={V_LIMIT}", "-p", f"joint_acceleration_limit:={A_LIMIT}"],
+                                    "-p", f"joint_velocity_limit:={V_LIMIT}", "-p",
+                                    f"joint_acceleration_limit:={A_LIMIT}"],
                                    env=env, stdout=planner_log, stderr=subprocess.STDOUT)
         obstacles = subprocess.Popen([sys.executable, "-m", "snake_head_sim.obstacle_node", "--ros-args",
                                       "-p", f"obstacles_file:={far}", "-p", "rate:=20.0"], env=env,

@@ -13,8 +13,7 @@ import pytest
 import yaml
 
 from snake_head_msgs_py import topics
-from snake_head_planner import params as planner
-from snake_head_planner import trajectory as tj
+from snake_head_planner import params as planner, trajectory as tj
 from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.modified import ModifiedOptions
 from snake_head_planner.param_spec import ParamSpec, by_name, check_values, defaults, params_yaml

@@ -13,14 +13,15 @@ import time
 
 import numpy as np
 import pytest
-
 import rclpy  # noqa: E402  (ROS is installed wherever the suite runs: never skipped)
-
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
 from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import qos, topics  # noqa: E402
 from snake_head_msgs_py.execution import ExecutionEvent, execution_event_to_msg  # noqa: E402
@@ -32,9 +33,6 @@ from snake_head_msgs_py.plan_markers import plan_markers_from_msg  # noqa: E402
 from snake_head_msgs_py.plan_status import plan_status_from_msg  # noqa: E402
 from snake_head_msgs_py.stamps import ns_from_time  # noqa: E402
 from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory  # noqa: E402
-from visualization_msgs.msg import MarkerArray  # noqa: E402
-
 from snake_head_planner.discretization import rest_joint_positions  # noqa: E402
 from snake_head_planner.kinematics import chain_points  # noqa: E402
 from snake_head_planner.plan import plan_head_pose  # noqa: E402
@@ -531,7 +529,8 @@ def test_goal_command_prints_the_status_and_exits_from_it(harness, start_q):
                                 "--timeout", "20")
     assert no.returncode == 1 and no.stdout.startswith("OK: planned"), no.stdout
     assert len(no.stderr.strip().splitlines()) == 1 and "refused the trajectory again" in no.stderr
-    refused = _goal_command_spinning(harness, "--position", "2", "2", "0.5", "--tangent", "0", "0", "1", "--timeout", "20")
+    refused = _goal_command_spinning(harness, "--position", "2", "2", "0.5", "--tangent", "0", "0", "1",
+                                     "--timeout", "20")
     assert refused.returncode == 1 and refused.stdout.startswith("ERROR:")
     assert len(refused.stderr.strip().splitlines()) == 1 and "unreachable" in refused.stderr
 

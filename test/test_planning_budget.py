@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from snake_head_planner import trajectory as tj
+from snake_head_planner.fast_validity import FastValidity
 from snake_head_planner.joint_checks import WORK
 from snake_head_planner.joint_space import plan_joint_path
 from snake_head_planner.params import PARAMETERS, load_defaults
 from snake_head_planner.plan import plan_head_pose
-from snake_head_planner.fast_validity import FastValidity
 
 # From rest to this goal, a sphere where the unobstructed motion passes makes the lift off the
 # ground and the motion in the air search: ~8,400 state checks, most of them the lift's

@@ -30,7 +30,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
 from bag_check import SNAKE_HEAD, end, first_difference, plain, start_recorder, wait_matched
-from ros_env import ClientNode, spin_until, client_in_domain
+from ros_env import ClientNode, client_in_domain, spin_until
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, topics
 from snake_head_sim.bag import msgdefs
 from snake_head_sim.bag.reader import open_bag
@@ -50,7 +50,8 @@ def _sample_messages() -> dict[str, tuple[type, QoSProfile, list]]:
           for k in range(2)]
     js[1].header.stamp.sec, js[1].header.frame_id = 7, "world"
     traj = [JointTrajectory(joint_names=names[:2], points=[
-        JointTrajectoryPoint(positions=[1.0, 2.0 + k], velocities=[0.0, 0.25], time_from_start=Duration(seconds=1.5).to_msg())])
+        JointTrajectoryPoint(positions=[1.0, 2.0 + k], velocities=[0.0, 0.25],
+                             time_from_start=Duration(seconds=1.5).to_msg())])
         for k in range(2)]
     spheres = [Sphere(1, (0.1, 0.2, 0.3), 0.05), Sphere(4, (-0.3, 0.1, 0.2), 0.04)]
     markers = [spheres_to_marker_array(spheres, 5, replace_all=True), spheres_to_marker_array(spheres[:1], 6)]

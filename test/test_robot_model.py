@@ -7,15 +7,13 @@ import math
 import numpy as np
 import pytest
 import yaml
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
+from paper import REFERENCE  # noqa: E402 - test/data/paper_reference.yaml
 from snake_head_planner.config import default_robot_file
 from snake_head_planner.kinematics import chain_points, link_frames
 from snake_head_planner.robot import load_robot, robot_from_dict
-
-from paper import REFERENCE  # noqa: E402 - test/data/paper_reference.yaml
 
 
 def test_table_one(robot):

@@ -10,8 +10,7 @@ import numpy as np
 import pybullet
 import pytest
 
-from snake_head_planner import tolerances
-from snake_head_planner import trajectory as tj
+from snake_head_planner import tolerances, trajectory as tj
 from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.goal_policy import CommitPolicy
 from snake_head_planner.kinematics import chain_points, link_frames

@@ -21,7 +21,6 @@ from snake_head_planner.scenario_report import run_to_dict
 CONFIG = default_robot_file().parent
 PAPER = CONFIG / "scenarios" / "paper_obstacles.yaml"
 from paper import REFERENCE  # test/data/paper_reference.yaml
-
 from snake_head_planner.acceptance import Acceptance
 
 

@@ -15,11 +15,9 @@ import time
 
 import numpy as np
 import pytest
-
 import rclpy  # noqa: E402  (ROS is installed wherever the suite runs: never skipped)
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped  # noqa: E402
-
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -28,9 +26,17 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
-from snake_head_msgs_py import base_pose_from_msg  # noqa: E402
-from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, stability_from_msg, topics  # noqa: E402
-from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time, robot_markers_from_msg  # noqa: E402
+from snake_head_msgs_py import (  # noqa: E402  # noqa: E402
+    Sphere,
+    base_pose_from_msg,  # noqa: E402
+    joint_trajectory_to_msg,
+    ns_from_time,
+    qos,
+    robot_markers_from_msg,
+    spheres_to_marker_array,
+    stability_from_msg,
+    topics,
+)
 from snake_head_msgs_py.execution import execution_event_from_msg, is_execution_event  # noqa: E402
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames  # noqa: E402
 from snake_head_planner.robot import load_robot  # noqa: E402
@@ -74,11 +80,13 @@ class Client:
         n.create_subscription(MarkerArray, topics.ROBOT_MARKERS, self.markers.append, qos.ROBOT_MARKERS_QOS)
         n.create_subscription(JointState, topics.JOINT_STATES, self.joint_states.append, qos.JOINT_STATES_QOS)
         n.create_subscription(
-            Float64MultiArray, topics.STABILITY, lambda m: self.stability.append(stability_from_msg(m)), qos.STABILITY_QOS
+            Float64MultiArray, topics.STABILITY, lambda m: self.stability.append(stability_from_msg(m)),
+            qos.STABILITY_QOS
         )
         n.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.CLOCK_QOS)
         n.create_subscription(
-            Float64, topics.MIN_OBSTACLE_DISTANCE, lambda m: self.distances.append(m.data), qos.MIN_OBSTACLE_DISTANCE_QOS
+            Float64, topics.MIN_OBSTACLE_DISTANCE, lambda m: self.distances.append(m.data),
+            qos.MIN_OBSTACLE_DISTANCE_QOS
         )
         self.trajectory = n.create_publisher(JointTrajectory, topics.JOINT_TRAJECTORY, qos.JOINT_TRAJECTORY_QOS)
         self.obstacles = n.create_publisher(MarkerArray, topics.OBSTACLES, qos.OBSTACLES_QOS)

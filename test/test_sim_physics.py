@@ -8,10 +8,10 @@ import numpy as np
 import pybullet
 import pytest
 
-from snake_head_planner.tolerances import TOLERANCE_LENGTH
 from snake_head_planner.kinematics import chain_points
 from snake_head_planner.robot import load_robot
 from snake_head_planner.stability import signed_margin, static_stability
+from snake_head_planner.tolerances import TOLERANCE_LENGTH
 from snake_head_sim.params import load_defaults, node_config
 from snake_head_sim.simulation import Simulation, envelope_distances
 

@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from snake_head_sim.trajectory import JointReference, TrajectoryReference, validate_points
 
@@ -36,7 +35,8 @@ def test_quintic_meets_both_states(p0, v0, a0, p1, v1, a1, duration):
     # 1e-12 s inside the segment: p, v, a move by at most jerk x 1e-12 s ~ 2e-6 (hence atol 1e-5)
     begin = ref.sample(1.0 + 1e-12)
     end = ref.sample(1.0 + duration - 1e-12)
-    np.testing.assert_allclose([begin.positions[0], begin.velocities[0], begin.accelerations[0]], [p0, v0, a0], atol=1e-5)
+    np.testing.assert_allclose([begin.positions[0], begin.velocities[0], begin.accelerations[0]],
+                               [p0, v0, a0], atol=1e-5)
     np.testing.assert_allclose([end.positions[0], end.velocities[0], end.accelerations[0]], [p1, v1, a1], atol=1e-5)
 
 

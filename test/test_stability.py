@@ -10,8 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames
 from snake_head_planner.robot import load_robot
@@ -131,7 +130,8 @@ def test_margin_matches_a_plain_loop_on_random_hulls(seed):
 def test_support_polygon_is_the_ccw_hull_of_tail_and_base_joints(robot):
     nb = robot.n_base_links
     pts = np.zeros((robot.n_links + 1, 3))
-    base = np.array([[0, 0], [0.4, 0], [0.2, 0.1], [0.4, 0.3], [0.1, 0.2], [0, 0.3], [0.2, 0.2], [0.3, 0.1], [0.05, 0.05]])
+    base = np.array([[0, 0], [0.4, 0], [0.2, 0.1], [0.4, 0.3], [0.1, 0.2], [0, 0.3], [0.2, 0.2], [0.3, 0.1],
+                     [0.05, 0.05]])
     assert base.shape[0] == nb + 1
     pts[: nb + 1, :2] = base
     pts[nb + 1 :, :2] = [5.0, 5.0]  # the upper part must not enter the polygon

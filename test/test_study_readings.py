@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from snake_head_planner import threshold_study as ts
-from snake_head_planner import workspace_study
+from snake_head_planner import threshold_study as ts, workspace_study
 from snake_head_planner.backbone import base_arc, build_backbone
 from snake_head_planner.columnar import read_columns
 from snake_head_planner.config import default_robot_file

@@ -8,8 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from snake_head_planner import threshold_study as ts
-from snake_head_planner import workspace_study
+from snake_head_planner import threshold_study as ts, workspace_study
 from snake_head_planner.backbone import build_backbone
 from snake_head_planner.columnar import read_columns
 from snake_head_planner.config import default_robot_file

@@ -4,23 +4,21 @@ from __future__ import annotations
 
 import dataclasses
 import re
-
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from snake_head_planner import stability, trajectory as tj
-from snake_head_planner.kinematics import chain_points, link_frames
+from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.backbone import build_backbone
+from snake_head_planner.collision import SelfCollisionModel
 from snake_head_planner.discretization import discretize_curvature_torsion
+from snake_head_planner.kinematics import chain_points, link_frames
 from snake_head_planner.plan import PlanOptions, plan_head_pose
 from snake_head_planner.robot import load_robot
-from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.collision import SelfCollisionModel
 from snake_head_planner.tolerances import TOLERANCE_LENGTH
 from snake_head_planner.validity import box_corners
 

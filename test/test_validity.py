@@ -13,8 +13,7 @@ import sys
 import fcl
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from snake_head_planner.discretization import rest_joint_positions
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames

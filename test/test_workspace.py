@@ -12,17 +12,14 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from snake_head_planner import batch_arclength
-from snake_head_planner import batch_backbone as bb
-from snake_head_planner import workspace as ws
-from snake_head_planner import workspace_study
+from snake_head_planner import batch_arclength, batch_backbone as bb, workspace as ws, workspace_study
 from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.reasons import Refusal
 from snake_head_planner.columnar import read_columns
 from snake_head_planner.config import default_robot_file
 from snake_head_planner.discretization import discretize_curvature_torsion
 from snake_head_planner.kinematics import chain_points, link_centres, link_frames
+from snake_head_planner.reasons import Refusal
 from snake_head_planner.stability import centre_of_mass, signed_margin
 from snake_head_planner.validity import SelfCollisionModel
 from snake_head_sim.cli import main

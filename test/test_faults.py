@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 import rclpy  # noqa: F401,E402  (ROS is installed wherever the suite runs: never skipped)
+from trajectory_msgs.msg import JointTrajectory
 
 from ros_env import isolated_domain, spin_until  # noqa: E402
 from ros_system import REPLY_S, START_S, Graph, System  # noqa: E402

@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 import yaml
 
+from paper import REFERENCE  # test/data/paper_reference.yaml
 from snake_head_planner import bezier
+from snake_head_planner.acceptance import Acceptance
 from snake_head_planner.avoidance import base_chain_points
 from snake_head_planner.config import default_robot_file
 from snake_head_planner.scenario import load_scenario, load_spheres, run_scenario, scenario_from_dict
@@ -20,8 +22,6 @@ from snake_head_planner.scenario_report import run_to_dict
 
 CONFIG = default_robot_file().parent
 PAPER = CONFIG / "scenarios" / "paper_obstacles.yaml"
-from paper import REFERENCE  # test/data/paper_reference.yaml
-from snake_head_planner.acceptance import Acceptance
 
 
 def snake_head(*args: str) -> subprocess.CompletedProcess:

@@ -45,7 +45,7 @@ def test_urdf_restates_nothing(robot):
     root = ET.fromstring(robot_urdf(robot))
     links = root.findall("link")
     joints = root.findall("joint")
-    assert [l.get("name") for l in links] == list(robot.link_names)
+    assert [link.get("name") for link in links] == list(robot.link_names)
     assert [j.get("name") for j in joints] == list(robot.joint_names)
     for i, link in enumerate(links):
         length = robot.link_lengths[i]

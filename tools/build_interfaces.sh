@@ -31,6 +31,13 @@ if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
   exit 0
 fi
 [ "$check_only" = 1 ] && exit 1
+# one build at a time: a second ./dev started meanwhile waits for the first and then finds the
+# stamp written (two builds at once removed each other's installed files)
+exec 9>"$venv/.snake_head_interfaces_lock"
+flock 9
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+  exit 0
+fi
 
 # which packages does the venv's Python import from somewhere else than an earlier build of ours?
 probe() {  # probe PKG: 0 if PKG's types import from outside VENV

@@ -30,6 +30,17 @@ NEAR_CUSP = [
     ([-0.2218, 0.4195, 0.2438], [0.1646, -0.7535, 0.6365]),
     ([-0.4055, 0.1772, 0.0701], [-0.1593, -0.9868, -0.0278]),
 ]
+# goals of the workspace grid (Sec. 3.1.2) whose upper curve passes near an inflection inside a
+# link: κ dips below geometry.KAPPA_MIN there, so τ peaks (g up to 3e8) and then jumps to 0;
+# the refinement once grew 4x a round on them (the rounding floor), and a jump is never
+# within its share of the tolerance. (goal, tangent, 1-based link)
+NEAR_INFLECTION = [
+    ([-0.7304513744288401, 0.5344119703033705, 0.11544410344671807], [0.7534975716784714, -0.4793134772512107, 0.45],
+     9),
+    ([-0.41718565030553734, -0.6143803111156053, 0.09160446885765562], [0.31224989991991997, 0.0, 0.95], 10),
+    ([-0.5189100609544389, -0.11343795551246971, 0.2530694163500014], [0.37339906394690914, -0.3715819412236982, -0.85],
+     12),
+]
 QUAD_RTOL = 1e-6  # issue's acceptance bound against scipy's adaptive quadrature
 
 
@@ -146,6 +157,25 @@ def test_batched_and_single_curve_paths_give_the_same_energies(robot, curves):
     np.testing.assert_allclose(batched, single, rtol=1e-9)
     one_by_one = np.concatenate([link_energies(ctrl[i: i + 1], knots[i: i + 1])[0] for i in range(len(bbs))])
     np.testing.assert_allclose(link_energies(ctrl, knots)[0], one_by_one, rtol=1e-12)
+
+
+def test_links_through_the_torsion_cutoff_converge(robot):
+    for goal, tangent, link in NEAR_INFLECTION:
+        bb = build_backbone(robot, np.array(goal), np.array(tangent))
+        knots = sample_backbone(robot, bb).knot_parameters
+        j = link - robot.n_base_links - 1
+        values, errors = link_energies(bb.control_points[None], knots[None])
+        a, b = knots[j], knots[j + 1]
+        t = np.linspace(a, b, 20_001)
+        d = bezier.derivatives(bb.control_points, t, order=3)
+        kappa = geometry.curvature(d[1], d[2])
+        assert kappa.min() < geometry.KAPPA_MIN  # the cutoff is inside the link
+        g = scalar_integrand(bb.control_points)
+        ref = quad(g, a, b, epsabs=0.0, epsrel=1e-12, limit=5000, points=[t[np.argmin(kappa)]])[0]
+        assert values[0, j] == pytest.approx(ref, rel=QUAD_RTOL)
+        # its estimate is honest (it covers the difference) and small: the jump's piece is
+        # as narrow as the knots' resolution allows (measured 3e-10 .. 4e-8 relative)
+        assert abs(values[0, j] - ref) <= errors[0, j] <= 1e-7 * values[0, j]
 
 
 def test_a_straight_link_has_no_energy():

@@ -17,7 +17,8 @@ into ``_SPLIT`` equal pieces; the others are final, so the estimates of a link's
 sub-intervals add up to at most its tolerance. All links of all curves are integrated together:
 only the sub-intervals still over their share are evaluated again. Measured against
 ``scipy.integrate.quad`` (relative 1e-12) on 206 curves, near-cusp ones among them: the largest
-relative difference is 7e-13 (test_energy).
+relative difference is 7e-13; on links where κ dips below KAPPA_MIN (τ's jump) 4e-9, within
+their own error estimates (test_energy).
 
 Shapes: N curves of degree h, M links per curve; metres, 1/m.
 """
@@ -38,6 +39,7 @@ _SPLIT = 4  # pieces an interval over its share is cut into (fewer rounds than b
 # refinement rounds at most: 4^24 pieces of a link are 3.6e-15 of its width in t, the
 # resolution of the knots themselves; what is left after them is returned with its estimate
 _MAX_ROUNDS = 24
+_MAX_PIECES = 4096  # sub-intervals of one link under refinement at most (memory and time bound)
 # sub-intervals per block of evaluation: 15,360 points, temporaries that stay in cache (3x
 # faster than blocks of 20,000)
 _BLOCK = 1024
@@ -118,12 +120,15 @@ def energy_density_dt(coef: FloatArray, t: FloatArray) -> FloatArray:
     return out
 
 
-def _gauss_kronrod(coef: FloatArray, rows: FloatArray, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """K15 estimates of ∫_lo^hi g dt on curves ``rows`` (K,) and their error estimates (K,),
+def _gauss_kronrod(coef: FloatArray, rows: FloatArray, lo: FloatArray,
+                   hi: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """K15 estimates of ∫_lo^hi g dt on curves ``rows`` (K,), their error estimates (K,),
     QUADPACK's qk15: ``ρ · min(1, (200 |K15 − G7| / ρ)^1.5)`` with ρ = ∫ |g − mean g| by K15,
-    and never below 50 ε ∫ |g| (what double precision can resolve)."""
+    and never below 50 ε ∫ |g| (what double precision can resolve), and (K,) bool: the
+    estimate is that floor (splitting cannot improve it)."""
     est = np.empty(lo.size)
     err = np.empty(lo.size)
+    rounding = np.empty(lo.size, dtype=bool)
     for start in range(0, lo.size, _BLOCK):
         b = slice(start, start + _BLOCK)
         half = 0.5 * (hi[b] - lo[b])
@@ -134,9 +139,12 @@ def _gauss_kronrod(coef: FloatArray, rows: FloatArray, lo: FloatArray, hi: Float
         raw = np.abs(sums[:, 1])
         ratio = np.divide(200.0 * raw, spread, out=np.zeros_like(raw), where=spread > 0)
         scaled = spread * np.minimum(1.0, ratio**1.5)
+        floor = _ROUNDING * np.abs(sums[:, 0])
+        estimate = np.where(spread > 0, scaled, raw)
         est[b] = half * sums[:, 0]
-        err[b] = half * np.maximum(np.where(spread > 0, scaled, raw), _ROUNDING * np.abs(sums[:, 0]))
-    return est, err
+        err[b] = half * np.maximum(estimate, floor)
+        rounding[b] = estimate <= floor
+    return est, err, rounding
 
 
 def _split(entry: FloatArray, lo: FloatArray, hi: FloatArray, pieces: int):
@@ -155,7 +163,15 @@ def link_energies(ctrl: FloatArray, knots: FloatArray, rtol: float = _ENERGY_RTO
         knots: (N, M + 1) increasing parameters in [0, 1]: link j of curve n spans
             ``[knots[n, j], knots[n, j + 1]]``.
         rtol: relative tolerance of each energy: its error estimate is at most
-            ``rtol × energy + _ENERGY_ATOL`` unless _MAX_ROUNDS refinements did not get there.
+            ``rtol × energy + _ENERGY_ATOL`` unless _MAX_ROUNDS refinements or _MAX_PIECES
+            sub-intervals did not get there.
+
+    A sub-interval is final when its error estimate is within its share of the tolerance, or
+    at the rounding floor (where g is ~10⁴ times its link's mean and the share is below what
+    double precision resolves: such pieces would be split for ever, 4× more each round), or
+    when its link's estimates add up to the tolerance. A jump of g (τ set to 0 below
+    geometry.KAPPA_MIN) is never within its share: it is left to the last rule, its piece's
+    error shrinking 4× a round.
     """
     ctrl = np.asarray(ctrl, dtype=float)
     knots = np.asarray(knots, dtype=float)
@@ -167,18 +183,19 @@ def link_energies(ctrl: FloatArray, knots: FloatArray, rtol: float = _ENERGY_RTO
     link_width = hi - lo
     value, error = np.zeros(size), np.zeros(size)  # sums over the final sub-intervals
     for _ in range(_MAX_ROUNDS):
-        est, err = _gauss_kronrod(coef, entry // m, lo, hi)
+        est, err, rounding = _gauss_kronrod(coef, entry // m, lo, hi)
         tol = rtol * np.abs(value + np.bincount(entry, est, minlength=size)) + _ENERGY_ATOL
         done = error + np.bincount(entry, err, minlength=size) <= tol
+        done |= np.bincount(entry, minlength=size) * _SPLIT > _MAX_PIECES  # give up: no more pieces
         width = link_width[entry]
         share = np.divide(hi - lo, width, out=np.ones_like(lo), where=width > 0)
-        final = done[entry] | (err <= tol[entry] * share)
+        final = done[entry] | rounding | (err <= tol[entry] * share)
         value += np.bincount(entry[final], est[final], minlength=size)
         error += np.bincount(entry[final], err[final], minlength=size)
         if final.all():
             return value.reshape(n, m), error.reshape(n, m)
         entry, lo, hi = _split(entry[~final], lo[~final], hi[~final], _SPLIT)
-    est, err = _gauss_kronrod(coef, entry // m, lo, hi)
+    est, err, _ = _gauss_kronrod(coef, entry // m, lo, hi)
     value += np.bincount(entry, est, minlength=size)
     error += np.bincount(entry, err, minlength=size)
     return value.reshape(n, m), error.reshape(n, m)

@@ -25,8 +25,10 @@ SPEC_TOPICS = {
     "BASE_POSE": "/snake_head/base_pose",  # the planner aims from where the base is
     "SIM_STATUS": "/snake_head/sim_status",  # the executor's answer about each trajectory
     "DIAGNOSTICS": "/diagnostics",  # the nodes' health, diagnostic_updater's topic
+    "TF": "/tf",
+    "ROBOT_DESCRIPTION": "/robot_description",
 }
-LATCHED = {"PLAN_STATUS", "BACKBONE", "PLAN_MARKERS", "OBSTACLES", "SIM_STATUS"}
+LATCHED = {"PLAN_STATUS", "BACKBONE", "PLAN_MARKERS", "OBSTACLES", "SIM_STATUS", "ROBOT_DESCRIPTION"}
 # histories as deep as a burst of goals and their statuses (a keep-last history drops its oldest)
 BURST = {"GOAL", "PLAN_STATUS", "SIM_STATUS"}
 
@@ -62,6 +64,8 @@ def test_reliable_and_latched_profiles(constant):
     assert profile.durability == latched
     if constant in BURST:
         assert profile.depth == 1000
+    elif constant == "TF":
+        assert profile.depth == 100  # tf2's broadcasters
     elif constant in LATCHED:
         assert 1 <= profile.depth <= 10
     else:

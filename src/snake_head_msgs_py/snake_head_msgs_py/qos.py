@@ -84,6 +84,8 @@ OBSTACLES_QOS: Final[QoSProfile] = latched_qos()
 ROBOT_MARKERS_QOS: Final[QoSProfile] = reliable_qos()
 BASE_POSE_QOS: Final[QoSProfile] = reliable_qos()
 SIM_STATUS_QOS: Final[QoSProfile] = latched_qos(PLAN_STATUS_DEPTH)
+TF_QOS: Final[QoSProfile] = reliable_qos(100)  # tf2's DynamicBroadcasterQoS
+ROBOT_DESCRIPTION_QOS: Final[QoSProfile] = latched_qos(1)  # robot_state_publisher's
 DIAGNOSTICS_QOS: Final[QoSProfile] = reliable_qos()
 CLOCK_QOS: Final[QoSProfile] = clock_qos()
 
@@ -103,6 +105,8 @@ QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
         topics.ROBOT_MARKERS: ROBOT_MARKERS_QOS,
         topics.BASE_POSE: BASE_POSE_QOS,
         topics.SIM_STATUS: SIM_STATUS_QOS,
+        topics.TF: TF_QOS,
+        topics.ROBOT_DESCRIPTION: ROBOT_DESCRIPTION_QOS,
         topics.DIAGNOSTICS: DIAGNOSTICS_QOS,
         topics.CLOCK: CLOCK_QOS,
     }

@@ -14,7 +14,8 @@ from geometry_msgs.msg import PointStamped, PolygonStamped, PoseStamped
 from nav_msgs.msg import Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, String
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -39,6 +40,10 @@ BASE_POSE: Final[str] = "/snake_head/base_pose"
 the planner aims goals from where the base is (issue 14: the base slips ~1 deg over the demo)."""
 SIM_STATUS: Final[str] = "/snake_head/sim_status"
 """The executor's answers about each trajectory (:mod:`.execution`) and its watchdog trips."""
+TF: Final[str] = "/tf"
+"""The link frames (:mod:`.tf`), tf2's topic."""
+ROBOT_DESCRIPTION: Final[str] = "/robot_description"
+"""The URDF (``std_msgs/String``, latched), robot_state_publisher's topic."""
 DIAGNOSTICS: Final[str] = "/diagnostics"
 """The nodes' health (:mod:`.diagnostics`): absolute, as diagnostic_updater publishes it."""
 CLOCK: Final[str] = "/clock"
@@ -59,6 +64,8 @@ TYPE_BY_TOPIC: Final[Mapping[str, type]] = MappingProxyType(
         ROBOT_MARKERS: MarkerArray,
         BASE_POSE: PoseStamped,
         SIM_STATUS: DiagnosticStatus,
+        TF: TFMessage,
+        ROBOT_DESCRIPTION: String,
         DIAGNOSTICS: DiagnosticArray,
         CLOCK: Clock,
     }

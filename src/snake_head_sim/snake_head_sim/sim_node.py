@@ -24,6 +24,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
+from std_srvs.srv import SetBool, Trigger
 from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -101,6 +102,9 @@ class SimNode(Node):
         self._pacer = StepPacer(cfg.sim.world.time_step, cfg.real_time_factor, cfg.max_steps_per_tick, time.monotonic())
         self._lag_events = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._paused = False
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetBool, "~/pause", self._on_pause)
         self.create_timer(_TICK_S, self._tick)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
         self._cadence = DiagnosticsCadence()
@@ -178,7 +182,32 @@ class SimNode(Node):
         else:
             self.get_logger().debug(text)
 
+    def _on_reset(self, _request, response):
+        """``~/reset`` (std_srvs/Trigger): the robot back where it started, at rest."""
+        taken_out = self._sim.reset()
+        self._publish_events()
+        response.success = True
+        response.message = f"reset to the initial state at t = {self._sim.time:.3f} s"
+        if taken_out:
+            response.message += f"; sphere(s) {', '.join(map(str, taken_out))} overlapping it taken out of the world"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_pause(self, request, response):
+        """``~/pause`` (std_srvs/SetBool): true stops stepping (sim time and /clock stand still,
+        nothing is published but the health), false goes on from there."""
+        if bool(request.data) != self._paused:
+            self._paused = bool(request.data)
+            if not self._paused:  # the schedule starts again now: no backlog of the pause
+                self._pacer.set_real_time_factor(self._pacer.real_time_factor, time.monotonic())
+            self.get_logger().info(f"{'paused' if self._paused else 'resumed'} at t = {self._sim.time:.3f} s")
+        response.success = True
+        response.message = f"{'paused' if self._paused else 'running'} at t = {self._sim.time:.3f} s"
+        return response
+
     def _tick(self) -> None:
+        if self._paused:
+            return
         n = self._pacer.due(time.monotonic())
         sim = self._sim
         for _ in range(n):

@@ -130,7 +130,7 @@ class Simulation:
         self._spheres: dict[int, tuple[FloatArray, float]] = {}
         self._cull_base = np.full(3, np.inf)  # link_1 position at the last cull
         self.watchdog = Watchdog(robot, q0, base)
-        self._rest = q0.copy()
+        self._rest, self._initial_base = q0.copy(), base.copy()
         self._trips_in_a_row = 0  # watchdog trips with no passed check between them
         self._polygon_points: FloatArray | None = None
         self._polygon = np.zeros((0, 2))
@@ -351,6 +351,17 @@ class Simulation:
         if rest:
             q = self._rest.copy()
             self.watchdog.passed(q, base)
+        return self._reset(q, base, "the physics watchdog reset the robot")
+
+    def reset(self) -> list[int]:
+        """Put the robot back where it started (its initial joint angles and base pose), at rest,
+        holding there: the running trajectory is aborted ("reset by request"), the spheres the
+        robot would then overlap leave the world (their ids are returned), sim time goes on."""
+        q, base = self._rest.copy(), self._initial_base.copy()
+        self.watchdog.passed(q, base)
+        return self._reset(q, base, "reset by request")
+
+    def _reset(self, q: FloatArray, base: FloatArray, why: str) -> list[int]:
         self.world.reset(q, base)
         taken_out = self._overlapping_spheres()
         if taken_out:
@@ -360,8 +371,7 @@ class Simulation:
         zero = np.zeros(self.robot.n_joints)
         self._hold = self._reference = JointReference(q.copy(), zero, zero.copy())
         if self._trajectory is not None:
-            self._events.append(TrajectoryEvent(ABORTED, self._trajectory_stamp_ns, self.time_ns,
-                                                "the physics watchdog reset the robot"))
+            self._events.append(TrajectoryEvent(ABORTED, self._trajectory_stamp_ns, self.time_ns, why))
         self._trajectory = None
         self._window = None
         self._integral = zero.copy()

@@ -52,6 +52,7 @@ from snake_head_planner.robot import load_robot
 
 from .params import NODE_NAME, PARAMETERS, node_config
 from .simulation import ABORTED, ACCEPTED, EXECUTED, REFUSED, Simulation, StabilitySample, StepPacer
+from .trajectory_action import TrajectoryActionServer
 from .urdf import robot_urdf
 
 _POLYGON_REFRESH_NS = 1_000_000_000  # ns sim, longest gap between support polygon messages
@@ -105,6 +106,7 @@ class SimNode(Node):
         self._paused = False
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
+        self._action = TrajectoryActionServer(self, self._sim, self._robot.joint_names)
         self.create_timer(_TICK_S, self._tick)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
         self._cadence = DiagnosticsCadence()
@@ -123,6 +125,7 @@ class SimNode(Node):
         )
 
     def destroy_node(self) -> None:
+        self._action.destroy()
         self._sim.close()
         super().destroy_node()
 
@@ -148,8 +151,13 @@ class SimNode(Node):
             pass  # the simulation's refused event says why
         self._publish_events()
 
+    def on_action_events(self) -> None:
+        """The action server changed what the simulation follows: its events go out now."""
+        self._publish_events()
+
     def _publish_events(self) -> None:
         for e in self._sim.drain_events():
+            self._action.on_event(e)
             self._publish_event(ExecutionEvent(e.event, e.trajectory_stamp_ns, e.stamp_ns, e.message, e.start_ns,
                                                e.end_ns, e.late_s))
 
@@ -217,6 +225,7 @@ class SimNode(Node):
         self._pacer.done(n)
         self._publish_captured()
         self._publish_events()
+        self._action.tick()
         for event in sim.watchdog.drain():
             self._report_watchdog(event)
         if self._pacer.lag_events != self._lag_events:

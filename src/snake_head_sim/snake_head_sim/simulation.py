@@ -361,6 +361,18 @@ class Simulation:
         self.watchdog.passed(q, base)
         return self._reset(q, base, "reset by request")
 
+    def hold(self, why: str) -> None:
+        """Stop where the robot is: the running trajectory is aborted (``why``) and the reference
+        angles of this instant held at rest (the JTC holds on a cancel or a path tolerance fault;
+        the reference, not the measured angles, so that the resting links' tracking offsets are
+        not taken as the new target and the robot does not creep)."""
+        zero = np.zeros(self.robot.n_joints)
+        now = self.reference() if self._trajectory is None else self._trajectory.sample(self.time)
+        self._hold = self._reference = JointReference(now.positions.copy(), zero, zero.copy())
+        if self._trajectory is not None:
+            self._events.append(TrajectoryEvent(ABORTED, self._trajectory_stamp_ns, self.time_ns, why))
+        self._trajectory = None
+
     def _reset(self, q: FloatArray, base: FloatArray, why: str) -> list[int]:
         self.world.reset(q, base)
         taken_out = self._overlapping_spheres()

@@ -34,7 +34,7 @@ from snake_head_msgs_py.plan_status import plan_status_from_msg  # noqa: E402
 from snake_head_msgs_py.stamps import ns_from_time  # noqa: E402
 from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
 from snake_head_planner.discretization import rest_joint_positions  # noqa: E402
-from snake_head_planner.kinematics import chain_points  # noqa: E402
+from snake_head_planner.kinematics import chain_points, link_frames  # noqa: E402
 from snake_head_planner.plan import plan_head_pose  # noqa: E402
 from snake_head_planner.robot import load_robot  # noqa: E402
 
@@ -341,6 +341,22 @@ def test_a_goal_from_rest_that_the_head_path_refuses_gets_a_joint_space_trajecto
     traj = _check_trajectory(robot, harness.trajectories[-1])
     np.testing.assert_allclose(traj.positions[0], rest, atol=1e-9)
     assert np.linalg.norm(_head_tip(robot, traj.positions[-1]) - GOAL_B[0]) <= 1e-3 + 1e-9
+
+
+def test_a_goal_in_a_link_frame_is_the_same_goal_in_world(harness, robot, start_q):
+    """A head goal given in link_1's frame (a frame of the suite's TF tree) is placed by the
+    measured state: the backbone ends where the same goal given in world does."""
+    harness.send_joint_state(start_q)
+    f = link_frames(robot, start_q)[0]  # link_1 in world (the modelled base: no base pose sent)
+    position = f[:3, :3].T @ (np.asarray(GOAL_B[0]) - f[:3, 3])
+    tangent = f[:3, :3].T @ np.asarray(GOAL_B[1], dtype=float)
+    status = harness.status_for(harness.send_goal(position, tangent, frame_id="link_1"))
+    assert status.level == "OK", status.message
+    assert harness.spin_until(lambda: harness.paths)
+    end = harness.paths[-1].poses[-1].pose.position
+    np.testing.assert_allclose([end.x, end.y, end.z], GOAL_B[0], atol=1e-9)
+    status = harness.status_for(harness.send_goal(position, tangent, frame_id="link_99"))
+    assert status.values["reason_code"] == "bad_input" and "'link_99'" in status.message and "link_17" in status.message
 
 
 def test_bad_input_is_refused_and_the_node_keeps_serving(harness, robot, start_q):

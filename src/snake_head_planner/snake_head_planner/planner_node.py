@@ -59,6 +59,7 @@ from snake_head_msgs_py.parameters import declare_parameters
 from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
 from snake_head_msgs_py.stamps import ns_from_time
+from snake_head_msgs_py.topics import WORLD_FRAME
 from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
 
 from . import trajectory as tj
@@ -234,7 +235,7 @@ class PlannerNode(Node):
     def _on_goal(self, msg: PoseStamped) -> None:
         goal_id = goal_id_from_msg(msg)
         try:
-            position, tangent = goal_from_msg(msg)
+            position, tangent = self._goal_in_world(msg)
         except ValueError as exc:
             self._status(ERROR, f"bad input: {exc}", goal_id, _BAD_INPUT)
             return
@@ -245,6 +246,26 @@ class PlannerNode(Node):
                              True)
             self._pending = _Goal(goal_id, position, tangent)
             self._cv.notify()
+
+    def _goal_in_world(self, msg: PoseStamped):
+        """A goal's (position, tangent) in ``world``: given there, or in a link's frame (the
+        frames the suite's TF tree has), placed by the newest measured state and base pose at
+        arrival (a head pose relative to the robot as it is now). ValueError naming the frame
+        for any other, or for a link frame before the first joint state."""
+        frame = msg.header.frame_id
+        if frame == WORLD_FRAME:
+            return goal_from_msg(msg)
+        if frame not in self.robot.link_names:
+            names = self.robot.link_names
+            raise ValueError(f"goal frame_id must be {WORLD_FRAME!r} or a link of the robot ({names[0]} .. "
+                             f"{names[-1]}), got {frame!r}")
+        last = self._state.last
+        if last is None:
+            raise ValueError(f"goal frame {frame!r} is a link of the robot, but no joint state has come yet "
+                             "to place it")
+        position, tangent = goal_from_msg(msg, expected_frame=frame)
+        f = link_frames(self.robot, last.state.q, self._base)[self.robot.link_names.index(frame)]
+        return f[:3, :3] @ position + f[:3, 3], f[:3, :3] @ tangent
 
     def _on_joint_state(self, msg: JointState, info: dict) -> None:
         try:

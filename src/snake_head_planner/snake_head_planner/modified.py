@@ -30,6 +30,7 @@ from .discretization import (
     discretize_curvature_torsion,
 )
 from .geometry import cross
+from .head_search import HeadSearch, search_head_pose
 from .kinematics import chain_points_from_frames, link_frames, link_frames_after
 from .robot import Robot
 from .tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE, JOINT_LIMIT_TOL
@@ -210,6 +211,8 @@ class ModifiedResult:
     head_angle_error: float = 0.0  # rad, head link axis to the goal tangent r_a
     head_met: bool = True  # both within ModifiedOptions' head_tolerance / head_angle_tolerance
     head_refits: int = 0  # continuation refits the head constraint took
+    # the search of the head pose alone run before the head pose is given up (None: not needed)
+    head_search: HeadSearch | None = None
 
 
 def discretize_modified(
@@ -283,6 +286,15 @@ def discretize_modified(
         refits += 1
         if _head_ok(alt_tip, alt_angle, options):
             best, tip, angle = alt, alt_tip, alt_angle
+    search = None
+    if constrain and not _head_ok(tip, angle, options):
+        # both fits start where the curve leads them and can end in a basin whose head misses
+        # the goal although another configuration meets it: search the head pose alone
+        found, search = _head_search_fit(robot, backbone, samples, options, ct.q, best[0])
+        refits += search.solutions.shape[0]
+        if found is not None:
+            best, tip, angle = found
+            n_k = robot.n_base_links + 1  # the search moves every upper joint
     q, knots, error_stm, frames, s_tm = best
     tol = JOINT_LIMIT_TOL  # a bound the fit ended on counts as active
     at_limit = tuple(robot.joint_names[j] for j in range(n_k - 2, robot.n_joints)
@@ -294,8 +306,37 @@ def discretize_modified(
         local_energy=energy,
         frames=frames,
     )
-    return disc, ModifiedResult(n_k, knots, s_tm, error_stm, at_limit, tip, angle, _head_ok(tip, angle, options), refits)
+    return disc, ModifiedResult(n_k, knots, s_tm, error_stm, at_limit, tip, angle, _head_ok(tip, angle, options),
+                                refits, search)
 
+
+def _head_search_fit(robot, backbone, samples, options, ct_q, missed_q):
+    """The head pose before "cannot": the configurations :func:`.head_search.search_head_pose`
+    finds with the head on the goal pose (starts: the missed fit ``missed_q``, the
+    curvature-torsion angles ``ct_q``, then seeded random ones), each refitted to the curve
+    (Eq. 24 over links 9..17, the head terms at their strongest continuation weight) so as to
+    lower E_nm while the head stays on the goal. Returns ((scored candidate, tip error m, angle
+    error rad) of the least E_nm (s(t_m)) among those within the head tolerances, or None;
+    the search). The search's own solutions compete too (a refit may pull one off the goal)."""
+    nb = robot.n_base_links
+    search = search_head_pose(robot, ct_q, backbone.goal, backbone.tangent, options.head_tolerance,
+                              options.head_angle_tolerance,
+                              starts=(missed_q, np.clip(ct_q, robot.lower_limits, robot.upper_limits)))
+    growth = _HEAD_GROWTH**_HEAD_STEPS
+    strong = dataclasses.replace(options, head_position_weight=options.head_position_weight * growth,
+                                 head_tangent_weight=options.head_tangent_weight * growth)
+    knots0 = samples.knot_parameters[1:]  # the chain's own s_9..s_17: the solution's knots before its refit
+    candidates = []
+    for q_head in search.solutions:
+        q_fit, t_fit = _window_fit(robot, backbone.control_points, q_head, range(nb + 1, robot.n_links + 1),
+                                   float(samples.knot_parameters[0]), knots0, backbone.goal, backbone.tangent, strong)
+        for fit in (_scored(robot, backbone, samples, q_fit, t_fit, nb + 1),
+                    _scored(robot, backbone, samples, q_head, knots0, nb + 1)):
+            tip, angle = _head_errors(robot, backbone, fit[3])
+            if _head_ok(tip, angle, options):
+                candidates.append((fit, tip, angle))
+    best = min(candidates, key=lambda c: c[0][2], default=None)
+    return best, search
 
 def _strongest_pull(robot, backbone, samples, options, ct_q, n_k, t_first):
     """One fit of links n_k..17 from the curvature-torsion angles ``ct_q`` (clipped to the

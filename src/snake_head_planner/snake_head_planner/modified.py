@@ -338,6 +338,7 @@ def _head_search_fit(robot, backbone, samples, options, ct_q, missed_q):
     best = min(candidates, key=lambda c: c[0][2], default=None)
     return best, search
 
+
 def _strongest_pull(robot, backbone, samples, options, ct_q, n_k, t_first):
     """One fit of links n_k..17 from the curvature-torsion angles ``ct_q`` (clipped to the
     limits) at the head terms' strongest continuation weight: (scored candidate, tip error m,

@@ -159,6 +159,9 @@ def test_batched_and_single_curve_paths_give_the_same_energies(robot, curves):
     np.testing.assert_allclose(link_energies(ctrl, knots)[0], one_by_one, rtol=1e-12)
 
 
+# quad warns of the jump ("extremely bad integrand behavior"); it still meets 1e-6 with the
+# jump's neighbourhood given as a break point, and the two integrations agree to 4e-9
+@pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
 def test_links_through_the_torsion_cutoff_converge(robot):
     for goal, tangent, link in NEAR_INFLECTION:
         bb = build_backbone(robot, np.array(goal), np.array(tangent))

@@ -61,9 +61,10 @@ def _ros_log_dir(tmp_path_factory):
 # alone at the end. Measured with --durations=0 on two workers; a file not named here keeps its
 # place after them, so a stale list only costs time.
 _LONGEST_FIRST = (
-    "test_goal_sequence.py", "test_report.py", "test_fast_validity.py", "test_reach_sim.py",
-    "test_planning_budget.py", "test_sim_physics.py", "test_modified.py", "test_scenario.py",
-    "test_trajectory.py", "test_joint_space.py",
+    "test_head_search.py", "test_faults.py", "test_report.py", "test_planner_node.py", "test_goal_sequence.py",
+    "test_cli_plan.py", "test_fast_validity.py", "test_replay.py", "test_recorder.py", "test_workspace.py",
+    "test_bag_hostile.py", "test_sim_node.py", "test_scenario.py", "test_sim_physics.py", "test_planning_budget.py",
+    "test_joint_space.py", "test_judge.py", "test_demo.py", "test_colcon_layout.py", "test_reach_sim.py",
 )
 
 

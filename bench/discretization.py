@@ -126,7 +126,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ceilings", action="store_true", help="also study what bounds the hard-curve reduction")
     parser.add_argument("--head-constraint", action="store_true",
-                        help="the head pose as a constraint (1 mm / 2 deg, issue 11); default off, the weighted pull")
+                        help="the head pose as a constraint (1 mm / 2 deg); default off, the weighted pull")
     args = parser.parse_args()
     robot = load_robot()
     options = ModifiedOptions(head_constraint=args.head_constraint)

@@ -1,4 +1,4 @@
-"""Issue 13's fault table: restarts, goal streams, measured-state noise, many spheres.
+"""The fault table of doc/faults.md: restarts, goal streams, measured-state noise, many spheres.
 
 Starts the sim and planner nodes (``use_sim_time``) on their own ROS domain and prints one table:
 

@@ -1,5 +1,5 @@
 """Latency of one `plan` call over random reachable goals: the curvature–torsion core
-(backbone + discretization + E_nm, issue 2's figure) and the default plan (modified method +
+(backbone + discretization + E_nm) and the default plan (modified method +
 validity checks).
 
 Not a test: run on demand, `./dev run python bench/plan_latency.py [--goals 1000] [--seed 0]`.

@@ -1,4 +1,4 @@
-"""Track planned trajectories in the sim core (no ROS) and measure what issue 11 asks of them.
+"""Track planned trajectories in the sim core (no ROS) and measure them against the reach targets.
 
 Used by bench/reach.py (``--parts track``). One run: a :class:`snake_head_sim.simulation.Simulation`
 with the node's defaults (config/sim.yaml through ``params.node_config(load_defaults()).sim``),
@@ -35,8 +35,8 @@ from snake_head_sim.simulation import Simulation
 SETTLE_S = 0.3  # s, contacts settle after the spawn (as test/test_sim_physics.py)
 AFTER_S = 1.0  # s, kept stepping after the trajectory's end
 SLIDE_ONSET = 0.001  # m, base slide that counts as "started sliding"
-SLIDE_LIMIT = 0.005  # m, issue 11's base slide target
-TIP_LIMIT = 0.005  # m, issue 11's head tip target at the end
+SLIDE_LIMIT = 0.005  # m, the base slide target
+TIP_LIMIT = 0.005  # m, the head tip target at the end
 PENETRATION_TOL = 0.001  # m, pybullet's contact solver lets a resting box sink this much (not "through")
 LIFTOFF_SHARE = 0.01  # 1, upper-part share of the ground force below which it is off the ground
 
@@ -160,7 +160,7 @@ def _row(name: str, values: np.ndarray, scale: float, passed: np.ndarray | None,
 
 
 def track_table(robot, results: list[TrackResult], available: int, upper_friction: float | None = None) -> None:
-    """Print the tracking table (mm; pass counts against issue 11's targets)."""
+    """Print the tracking table (mm; pass counts against the targets)."""
     if not results:
         print("\n## sim tracking: no trajectory to track")
         return

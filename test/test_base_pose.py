@@ -1,4 +1,4 @@
-"""The measured base pose (issue 14): goals and spheres aimed from where the base is.
+"""The measured base pose: goals and spheres aimed from where the base is.
 
 Checked against forward kinematics run from the measured link_1 frame: the offset must take
 every world point of a robot whose base slipped onto the point of the modelled robot.

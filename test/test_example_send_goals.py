@@ -45,9 +45,8 @@ def test_send_goals_plans_and_tracks_every_goal(tmp_path):
     assert lines[0].startswith("goal (-0.1, 0.1, 0.45)")
     ground = re.search(r"ERROR refused \(ground\): the upper part goes ([\d.e+-]+) m below the ground", lines[0])
     if ground:
-        # Before issue 13 the motion's ground graze (10 um) was below the sim's contact noise
-        # (21 um measured) and this goal was sometimes refused; the graze is now 110 um, so this
-        # branch should not be taken any more: kept so a regression names itself.
+        # a ground graze below the sim's contact noise (21 um measured) would refuse this goal at
+        # times; the graze is 110 um, so this branch is not taken: kept so a regression names itself.
         assert float(ground.group(1)) < 1e-4
     else:
         assert ": OK " in lines[0] and "NOT" not in lines[0], lines[0]

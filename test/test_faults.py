@@ -1,6 +1,6 @@
-"""Issue 13 findings 1, 2, 4 and 5 over DDS, as the issue reproduced them: the sim and planner
-nodes as real processes on an isolated ROS domain (finding 3 is test_goal_sequence.py, the
-watchdog and sphere culling are test_robustness_core.py).
+"""The faults of doc/faults.md over DDS (findings 1, 2, 4 and 5): the sim and planner
+nodes as real processes on an isolated ROS domain (finding 3, goals from measured states, is
+test_goal_sequence.py; the watchdog and sphere culling are test_robustness_core.py).
 
 Every wait is on a condition with a generous timeout: the machine is a loaded 2-core VM.
 """
@@ -25,7 +25,7 @@ pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 
 README_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
 GOAL_B = ([-0.35, 0.15, 0.55], [0.0, 1.0, 1.0])
-FIRST_POINT_TOL = 0.01  # rad, a new trajectory starts at the measured state (issue 13)
+FIRST_POINT_TOL = 0.01  # rad, a new trajectory starts at the measured state
 
 
 @pytest.fixture
@@ -101,8 +101,8 @@ def test_finding_2_an_impossible_trajectory_is_refused_and_the_sim_holds(system,
 
 
 def test_finding_4_a_100_hz_goal_stream_moves_the_robot_and_logs_little(system, robot):
-    """A 100 Hz goal stream commits motions while it runs (it used to hold every plan back until
-    it stopped): the stream goes on until the robot has moved 0.3 rad on two committed
+    """A 100 Hz goal stream commits motions while it runs (rather than hold every plan back until
+    it stops): the stream goes on until the robot has moved 0.3 rad on two committed
     trajectories, however slowly this machine plans and simulates (at most _STREAM_CAP_S)."""
     g = system.graph
     system.start_sim()

@@ -1,4 +1,4 @@
-"""Issue 13 finding 3: goals planned from *measured* states, one after another, in the sim core.
+"""Goals planned from *measured* states, one after another, in the sim core.
 
 Each of 20 goals is planned (:func:`trajectory.plan_trajectory`) from the sim's joint state after
 the previous one was executed (:class:`snake_head_sim.simulation.Simulation`, no ROS): its

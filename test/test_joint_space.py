@@ -114,8 +114,8 @@ def test_path_from_rest_to_a_goal_the_head_path_refuses(robot, checks, name):
 
 
 def test_a_yaw_swing_of_the_flat_upper_part_is_refused_as_a_drag(robot):
-    """The motion the planner used to make from rest: the yaw joints swing the upper part on the
-    ground (it slid the sim's base 0.3 m). The acceptance refuses it, naming the point."""
+    """A tempting motion from rest: the yaw joints swing the upper part on the
+    ground (it slides the sim's base 0.3 m). The acceptance refuses it, naming the point."""
     from snake_head_planner.trajectory import TrajectoryConfig as Config
 
     acceptance = Config().acceptance(robot)

@@ -262,7 +262,7 @@ def test_goal_from_the_joint_state_gives_a_checked_trajectory(harness, robot, st
 
 
 def test_a_goal_is_aimed_from_the_measured_base_pose(harness, robot, start_q):
-    # issue 14: the base slips ~1 deg over the demo; the goal is in the world, not on the model
+    # the base slips ~1 deg over the demo; the goal is in the world, not on the model
     yaw = np.radians(2.0)
     measured = np.eye(4)
     measured[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
@@ -289,7 +289,7 @@ def test_a_goal_is_aimed_from_the_measured_base_pose(harness, robot, start_q):
 
 
 def test_a_motion_that_ends_off_the_goal_is_re_aimed_once(harness, robot, start_q):
-    # issue 14: the base slips while the raised part moves; only a plan made after the motion sees it
+    # the base slips while the raised part moves; only a plan made after the motion sees it
     harness.send_joint_state(start_q)
     goal_id = harness.send_goal(*GOAL_B)
     assert harness.status_for(goal_id).level == "OK"
@@ -313,7 +313,7 @@ def test_a_motion_that_ends_off_the_goal_is_re_aimed_once(harness, robot, start_
 
 
 def test_without_joint_states_a_goal_is_refused_never_planned_from_rest(harness, robot):
-    # issue 13 finding 5: it used to be planned from the assumed rest pose ("OK planned")
+    # planned from an assumed rest pose it would say "OK planned" for a robot that may be anywhere
     goal_id = harness.send_goal(*START_GOAL)
     status = harness.status_for(goal_id, timeout=20.0)
     assert status.level == "ERROR" and status.values["reason_code"] == "no_state", status.message

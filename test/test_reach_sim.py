@@ -1,9 +1,9 @@
-"""A goal from rest becomes motion the simulated robot follows (issue 11): the planner's
+"""A goal from rest becomes motion the simulated robot follows: the planner's
 joint-space trajectory, run in the sim core (pybullet, no ROS), leaves the base where it was
 and puts the head on the goal.
 
 From rest the head path is refused and the joint-space motion lifts the flat upper part off
-the ground before it turns it; the old motion swung it along the ground and slid the base
+the ground before it turns it; a motion that swings it along the ground slides the base
 0.28 m (doc/reach-bench.md). Judged on the sim's own link poses, not on the planner's numbers.
 """
 

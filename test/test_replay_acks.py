@@ -58,7 +58,7 @@ def test_without_holding_back_the_writer_overwrites():
     reader = SlowReader(depth=50, per_ask=3)
     play(burst(2000), reader.publish, T0)
     reader.acked(0.0)
-    assert len(reader.overwritten) > 1000  # the loss replay used to have
+    assert len(reader.overwritten) > 1000  # the loss a replay without acknowledgement checks has
 
 
 def test_a_reader_that_never_acknowledges_is_given_up_and_counted():

@@ -1,4 +1,4 @@
-"""Issue 13 without ROS: the planner's state and goal policies, the sim's rate gate, physics
+"""The faults of doc/faults.md without ROS: the planner's state and goal policies, the sim's rate gate, physics
 watchdog and sphere culling, the sphere cap, and the one contact model's tolerances."""
 
 from __future__ import annotations

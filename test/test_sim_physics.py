@@ -211,8 +211,8 @@ def test_friction_and_window_come_from_the_yaml(params):
 
 def test_a_window_without_a_zmp_is_reported_and_the_others_still_count(robot, params, monkeypatch):
     """A free fall has no ZMP (M g + dP_z/dt ~ 0): that window gives no sample and says why, the
-    windows before and after it still give theirs (one bad window used to block every later
-    sample: the failed batch stayed queued)."""
+    windows before and after it still give theirs (one bad window must not block every later
+    sample by leaving its failed batch queued)."""
     import snake_head_sim.simulation as simulation
 
     real, calls = simulation.finish_window, []

@@ -309,7 +309,7 @@ def test_obstacles_are_refused_with_avoidance_and_reported_without(robot, start,
     tip = chain_points(robot, result_b.trajectory.positions[-1])[-1]
     sphere = np.array([[*tip, 0.03]])
     refused = tj.plan_trajectory(robot, start, *GOAL_B, CONFIG, obstacles=sphere)
-    # a sphere around the goal point itself is bad input (issue 4), not something to avoid
+    # a sphere around the goal point itself is bad input, not something to avoid
     assert not refused.ok and refused.reason_code == "bad_input" and "contains the goal" in refused.reason
     ignored = tj.plan_trajectory(robot, start, *GOAL_B, tj.TrajectoryConfig(avoidance=False), obstacles=sphere)
     assert ignored.ok and ignored.min_obstacle_distance < 0.0

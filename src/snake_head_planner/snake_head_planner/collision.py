@@ -96,16 +96,17 @@ class SelfCollisionModel:
     Two FCL representations of every box, because python-fcl's primitive box/box distance is
     wrong for separated boxes: its binding hands ``gjk_solver_type`` to FCL's ``rel_err``
     argument, so the libccd GJK always runs, and that overestimates the distance of separated
-    boxes in ordinary poses (FCL issue #508; 1 cm too far for links 1 and 3 of the straight
-    chain, up to 7 cm in random poses). Its penetration depths (EPA with
-    ``enable_signed_distance``) are right, and a 12-triangle ``BVHModel`` of the same box
-    gives exact separated distances. So: ``fcl.Box`` for the depth of an overlap, the mesh
+    boxes in ordinary poses (github.com/flexible-collision-library/fcl/issues/508; 1 cm too far
+    for links 1 and 3 of the straight chain, up to 7 cm in random poses). Its penetration depths
+    (EPA with ``enable_signed_distance``) are right, and a 12-triangle ``BVHModel`` of the same
+    box gives exact separated distances. So: ``fcl.Box`` for the depth of an overlap, the mesh
     for a positive distance.
 
     Which pairs overlap is decided first by the separating-axis test of the two boxes (15 axes,
     exact for boxes, in numpy), and FCL's EPA runs only on pairs that overlap by more than
-    :data:`~.tolerances.CONTACT_TOL`: EPA is fragile on touching contacts (FCL issue #493) and python-fcl
-    does not translate C++ exceptions, so a failure there would abort the process.
+    :data:`~.tolerances.CONTACT_TOL`: EPA is fragile on touching contacts
+    (github.com/flexible-collision-library/fcl/issues/493) and python-fcl does not translate C++
+    exceptions, so a failure there would abort the process.
 
     A numpy pre-pass bounds every pair: the link axis lies inside its box and the box inside a
     cylinder of radius rho (half the section diagonal) around the axis, so

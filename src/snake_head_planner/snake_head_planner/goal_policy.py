@@ -1,8 +1,8 @@
 """When a goal becomes motion: the planner node's commit policy for goal streams.
 
-Issue 13: a 100 Hz goal stream never let the robot move. Each plan takes 0.1-0.3 s; the node
-threw a finished plan away whenever a newer goal had arrived meanwhile, so under a stream
-every plan was "superseded while planning" and nothing was executed until the stream stopped.
+Each plan takes 0.1-0.3 s, so under a 100 Hz goal stream a newer goal has always arrived by the
+time a plan is done: a node that threw such plans away would mark every one "superseded while
+planning" and the robot would not move until the stream stopped.
 
 The policy (:class:`CommitPolicy`):
 

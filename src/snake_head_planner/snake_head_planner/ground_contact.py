@@ -11,8 +11,8 @@ in the air and sets them down last (:mod:`.joint_space`).
 * **Resting:** a chain point (a joint or the head tip, on the links' centre line, z = 0 for a
   link lying flat) within ``CONTACT_HOLD`` (5 mm) of the base plane. The sim's contacts sink
   0.5-0.7 mm under load and its joints sag, so a point planned a few tenths of a millimetre up
-  is in contact in the sim (issue 14: links 10-11 planned 0.05-0.7 mm up carried 24 N of the
-  robot's 31 N while a motion dragged them).
+  is in contact in the sim (links 10-11 planned 0.05-0.7 mm up carry 24 N of the robot's 31 N
+  when a motion drags them).
 * **Sliding:** over consecutive samples on which a point rests, its horizontal path adds up to
   more than ``SLIDE_TOL``. A flat link pivoting up about its proximal joint moves that joint
   not at all and its far end by ``l (1 - cos θ)``: 0.14 mm by the time it is 5 mm up, so

@@ -196,7 +196,7 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
 
 
 def _head_constrained(options: PlanOptions, reshaped: bool) -> bool:
-    """Whether the plan holds the head pose as a constraint (issue 11): the modified method with
+    """Whether the plan holds the head pose as a constraint: the modified method with
     ``head_constraint``, from a cold start (a keyframe warm-started from the previous one is an
     intermediate pose), and not a curve reshaped around spheres (the avoidance's candidates are
     warm-started fits with the weighted pull: their head error is reported, not refused)."""

@@ -16,14 +16,14 @@ CONTACT_TOL = 1e-9
 
 # m. The sim's contact noise as the planner sees it: the forward kinematics of *measured*
 # joint angles of a chain resting on the ground put its upper part up to 21 µm below the
-# ground surface (40 readings at rest, 25 ms apart, pybullet at 1 kHz, issue 13; the contact
+# ground surface (40 readings at rest, 25 ms apart, pybullet at 1 kHz; the contact
 # solver lets boxes sink 10-17 µm and the joints sag with it).
 MEASURED_CONTACT_NOISE = 2.2e-5
 
 # m. A *motion* may graze the ground by this much: between its samples where it lifts a link
 # lying flat (the interpolated chain dips ~1e-7 m there), and at its start, which is a measured
 # state: about 5x the measured contact noise, still far below a link's 43 mm section (a
-# 10 µm tolerance refused 2 of 5 goals from rest in a fresh sim).
+# 10 µm tolerance refuses 2 of 5 goals from rest in a fresh sim).
 GROUND_GRAZE = 5.0 * MEASURED_CONTACT_NOISE
 
 # rad. Angles meant to sit on a limit (the modified fit's active bounds, the quintic through

@@ -209,7 +209,7 @@ def plan_trajectory(
         timed, verdict = _timed_and_checked(robot, keys.points, start, config, acceptance, judged, sunk)
     motion, joint_info = HEAD_PATH, None
     if not verdict.ok and config.joint_space and verdict.code in _JOINT_SPACE_CODES:
-        # the paper's keyframed head path is refused: plan in joint space instead (issue 11)
+        # the paper's keyframed head path is refused: plan in joint space instead
         head_refusal = verdict
         points, joint_info = _joint_space_points(robot, start, goal_plan.q, config, acceptance, judged, sunk)
         if points is None:

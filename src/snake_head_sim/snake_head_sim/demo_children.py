@@ -2,7 +2,7 @@
 
 Each node is one :class:`ChildSpec` row (module run with ``python -m``, its arguments built from
 the demo's options); a node whose module is not installed is skipped and the runner stands in
-for it (issue 12's obstacle and recorder nodes, until they land). Children get their own ROS
+for it (the obstacle and recorder nodes of a partial install). Children get their own ROS
 domain (``ROS_DOMAIN_ID`` if set, else a free id held by a lock file, the same lock files the
 test suite uses), localhost discovery and a log folder under the output directory; each one's
 stdout and stderr go to ``<out>/logs/<name>.log``. They are stopped by their own pid: SIGINT,

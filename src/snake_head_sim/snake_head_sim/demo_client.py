@@ -1,6 +1,6 @@
 """The ``snake-head demo`` runner's own ROS side: goals out; plan status, trajectories, joint states,
 stability, min obstacle distance and robot markers in; and two stand-ins, clearly marked, for
-issue 12's nodes while they are not installed:
+the obstacle and recorder nodes where they are not installed:
 
 * :class:`StandInObstacles` publishes the scenario's spheres (latched, the whole set), as the
   obstacle node will;
@@ -49,7 +49,7 @@ def _rosbags_type(cls: type) -> str:
 
 
 class StandInRecorder:
-    """STAND-IN for issue 12's recorder node: every SPEC topic to ``bag_dir`` (rosbag2, MCAP)."""
+    """STAND-IN for the recorder node where it is not installed: every SPEC topic to ``bag_dir`` (rosbag2, MCAP)."""
 
     def __init__(self, node, bag_dir: Path) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -76,7 +76,7 @@ class StandInRecorder:
 
 
 class StandInObstacles:
-    """STAND-IN for issue 12's obstacle node: the scenario's spheres, latched, published once."""
+    """STAND-IN for the obstacle node where it is not installed: the scenario's spheres, latched, published once."""
 
     def __init__(self, node, spheres) -> None:
         self.publisher = node.create_publisher(MarkerArray, topics.OBSTACLES, qos.OBSTACLES_QOS)

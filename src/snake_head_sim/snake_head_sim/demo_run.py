@@ -103,7 +103,7 @@ class DemoRun:
         node = self.client.node
         installed = {c.name: c.installed for c in CHILDREN}
         if not installed["recorder_node"]:
-            _say("recorder_node not installed (issue 12): the runner records the bag itself (stand-in)")
+            _say("recorder_node not installed: the runner records the bag itself (stand-in)")
             self.recorder = StandInRecorder(node, args.out / "bag")
         if args.foxglove:
             from .foxglove_bridge import FoxgloveBridge
@@ -119,7 +119,7 @@ class DemoRun:
                 raise ChildDied(f"{child.spec.name} not up within {UP_TIMEOUT_S:g} s ({child.spec.up}): {child.tail()}")
             _say(f"{child.spec.name} up: {child.spec.up} ({time.monotonic() - t0:.1f} s)")
         if not installed["obstacle_node"]:
-            _say(f"obstacle_node not installed (issue 12): the runner publishes the {len(self.scenario.spheres)} "
+            _say(f"obstacle_node not installed: the runner publishes the {len(self.scenario.spheres)} "
                  "spheres itself (stand-in)")
             obstacles = StandInObstacles(node, self.scenario.spheres)
             self._wait(lambda: obstacles.publisher.get_subscription_count() >= 2, UP_TIMEOUT_S)

@@ -1,4 +1,4 @@
-"""``obstacle_node``: streams sphere obstacles on ``/snake_head/obstacles`` (SPEC §4, issue 12).
+"""``obstacle_node``: streams sphere obstacles on ``/snake_head/obstacles`` (SPEC §4).
 
 An adapter around :mod:`.obstacle_motion`: the spheres of ``obstacles_file`` are published as
 a latched MarkerArray (reliable, transient local, SPHERE markers) once when none moves, and at

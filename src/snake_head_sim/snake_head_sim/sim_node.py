@@ -1,4 +1,4 @@
-"""``sim_node``: the pybullet simulation of the snake as a ROS 2 node (issue 6, SPEC §4).
+"""``sim_node``: the pybullet simulation of the snake as a ROS 2 node (SPEC §4).
 
 An adapter around :class:`~snake_head_sim.simulation.Simulation`: parameters from
 ``config/sim.yaml``, trajectories and obstacles in, joint states, stability, ZMP, support

@@ -1,8 +1,8 @@
 """The physics watchdog of the simulation: a state no robot can be in is caught and undone.
 
-Issue 13: one trajectory point at 0.99 x the joint limits 0.01 s away drove the joints at
-100 rad/s, flung the robot 300 m and reported a ZMP 242 m away without one log line. The
-trajectory gate now refuses such commands; this watchdog catches whatever still blows up
+One trajectory point at 0.99 x the joint limits 0.01 s away asks for 100 rad/s: executed, it
+flings the robot 300 m and puts the ZMP 242 m away. The trajectory gate refuses such
+commands; this watchdog catches whatever still blows up
 (contacts, a solver explosion, NaN): :meth:`Watchdog.check` judges the state before each
 physics step, :class:`~.simulation.Simulation` resets the robot to :attr:`Watchdog.sane`
 and reports a :class:`WatchdogEvent` (the node logs one ERROR line and publishes it).

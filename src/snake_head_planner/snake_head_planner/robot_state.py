@@ -37,7 +37,7 @@ from .tolerances import MEASURED_JOINT_TOL
 
 # rad. A running trajectory whose state now differs from the measured one by more than this is
 # not where the robot is (a sim reset it, another node moved it): a new plan starts from the
-# measured state instead of splicing. The sim tracks within ~0.01 rad (README, Simulation).
+# measured state instead of splicing. The sim tracks within ~0.01 rad (doc/figures.md, Simulation).
 SPLICE_TOLERANCE = 0.1
 # States of another stream in a row that make the monitor follow it (50 ms of a 100 Hz sim): one
 # stray message never does, a restarted robot does within a few of its messages.

@@ -64,7 +64,7 @@ class ModifiedOptions:
     head_position_weight: float = 5.0
     head_tangent_weight: float = 1.0  # beyond the paper: head link along r_a (0 = paper)
     global_refine: bool = True  # beyond the paper: refit all windows together, from their result
-    # the head pose as a constraint (issue 11): a fit whose head tip misses the goal by more
+    # the head pose as a constraint: a fit whose head tip misses the goal by more
     # than head_tolerance (m) or whose head link is more than head_angle_tolerance (rad) off
     # r_a is refitted with that pull 4x stronger, until met (see discretize_modified). Off by
     # default until the planner refuses head_unreachable: with it on, the avoidance's first

@@ -1,4 +1,4 @@
-"""Both nodes refuse a bad robot file or an out-of-range or mistyped parameter (given with -p or
+"""The nodes refuse a bad robot or obstacle file or an out-of-range or mistyped parameter (given with -p or
 in a parameter file) at start-up with one FATAL line and exit status 1 — no traceback (they are
 started by scripts and launch files)."""
 
@@ -21,6 +21,8 @@ _CASES = [
     ("snake_head_sim.sim_node", ["-p", "initial_joint_positions:=[1.0]"], "16 finite angles"),
     ("snake_head_planner.planner_node", ["--params-file", "{params}"], "zmp_margin out of range"),
     ("snake_head_planner.planner_node", ["-p", "window:=3.5"], "expecting type 'INTEGER'"),
+    ("snake_head_sim.obstacle_node", ["-p", "obstacles_file:={missing}"], "cannot read obstacle file"),
+    ("snake_head_sim.obstacle_node", ["-p", "obstacles_file:={bad}"], "robot.yaml"),
 ]
 _OUT_OF_RANGE_PLANNER_YAML = "planner_node:\n  ros__parameters:\n    zmp_margin: 2.0\n"
 

@@ -66,7 +66,10 @@ class ObstacleNode(Node):
         self._dirty = True  # a loaded set not published yet
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0 / self._p("rate"), self._tick)
-        self._load(self._p("obstacles_file"))
+        path = self._p("obstacles_file")
+        if path:  # a file that cannot be used at start: one FATAL line, exit 1 (node_main)
+            load_obstacles(path, self._robot)
+        self._load(path)
         self._publish()
 
     def _p(self, name: str):

@@ -311,10 +311,14 @@ def test_all_records_topics_that_appear_later(ros, tmp_path):
         assert wait_matched(client.executor, [late])
         late.publish(spheres_to_marker_array([Sphere(3, (0.0, 0.5, 0.4), 0.05)]))
         assert early.wait_for_all_acked(Duration(seconds=ACK_S)) and late.wait_for_all_acked(Duration(seconds=ACK_S))
+        # like ros2 bag record -a: the log and the parameter events are topics too
+        client.node.declare_parameter("recorded_setting", 1.5)
+        client.node.get_logger().info("a line for /rosout")
+        client.spin_until(lambda: False, 2.0)
     finally:
         code, err = end(proc)
     assert code == 0, err
     info = open_bag(bag)
     counts = {t.name: t.message_count for t in info.metadata.topics}
     assert counts.get("/early") == 1 and counts.get("/late/markers") == 1, counts
-    assert "/rosout" not in counts and "/parameter_events" not in counts
+    assert counts.get("/rosout", 0) >= 1 and counts.get("/parameter_events", 0) >= 1, counts

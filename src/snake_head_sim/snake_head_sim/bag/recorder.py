@@ -37,7 +37,6 @@ POLL_PERIOD_S = 0.1  # s between checks for a chunk that waited long enough (Bag
 # messages one callback takes: a drain without bound took 38,551 messages in one 4.1 s callback
 # from a 15,000 msg/s topic (nothing else ran meanwhile; it would never end if the topic outran it)
 DRAIN_BATCH = 1000
-_HIDDEN = ("/rosout", "/parameter_events")
 
 
 # a ROS 2 message type as the graph and rosbag2 name it: a package name (lower case, digits and
@@ -85,7 +84,8 @@ class Recorder:
         node: the node that subscribes (its executor runs the callbacks).
         writer: an open bag writer; closed by :meth:`finish`.
         topics: topic names to record; ignored when ``all_topics``.
-        all_topics: record every topic that appears (except /rosout, /parameter_events).
+        all_topics: record every topic that appears, /rosout and /parameter_events too (as
+            ``ros2 bag record -a``).
         queue_depth: keep-last depth of every subscription.
     """
 
@@ -113,7 +113,7 @@ class Recorder:
 
     def _discover(self) -> None:
         for name, types in self.node.get_topic_names_and_types() if self.error is None else ():
-            if name in self._subs or name in self._refused or name in _HIDDEN:
+            if name in self._subs or name in self._refused:
                 continue
             if self._wanted is not None and name not in self._wanted:
                 continue

@@ -45,9 +45,10 @@ def _encoder(type_name: str):
     return serialize_dynamic(type_name, msgdefs.message_definition(type_name))[type_name]
 
 
-def write_bag(path: Path, n: int = N, step_ns: int = STEP_NS, payload: int = 0) -> list[float]:
+def write_bag(path: Path, n: int = N, step_ns: int = STEP_NS, payload: int = 0, sim_clock: bool = False) -> list[float]:
     """A bag of ``n`` numbered joint states (position[0] = k, ``payload`` efforts) at irregular
-    multiples of ``step_ns``, plus one latched obstacle array; the recorded offsets (s)."""
+    multiples of ``step_ns``, plus one latched obstacle array (and, with ``sim_clock``, a /clock
+    of its own time base beside each joint state: a recorded sim's); the recorded offsets (s)."""
     js = _encoder("sensor_msgs/msg/JointState")
     markers = _encoder("visualization_msgs/msg/MarkerArray")
     rng = np.random.default_rng(12)
@@ -56,7 +57,11 @@ def write_bag(path: Path, n: int = N, step_ns: int = STEP_NS, payload: int = 0) 
         j = writer.add_topic(topics.JOINT_STATES, "sensor_msgs/msg/JointState", [STREAM])
         m = writer.add_topic(topics.OBSTACLES, "visualization_msgs/msg/MarkerArray", [LATCHED])
         writer.write(m, markers({"markers": []}), T0)
+        c = writer.add_topic(topics.CLOCK, "rosgraph_msgs/msg/Clock", [STREAM]) if sim_clock else None
         for k, off in enumerate(offsets):
+            if c is not None:
+                writer.write(c, _encoder("rosgraph_msgs/msg/Clock")({"clock": {"sec": 7 + k % 3, "nanosec": 0}}),
+                             T0 + int(off))
             writer.write(j, js({"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "w"}, "name": ["a"],
                                 "position": [float(k)], "velocity": [], "effort": [0.5 * k] * payload}),
                          T0 + int(off))
@@ -158,6 +163,21 @@ def test_topics_start_offset_and_clock(ros, tmp_path):
     clock = np.array(listener.clock)
     assert np.all(np.diff(clock) > 0)
     assert T0 + 1e9 - 1e8 <= clock[0] and clock[-1] <= T0 + recorded[-1] * 1e9 + 1e8
+
+
+@pytest.mark.ros
+def test_replay_clock_on_a_bag_with_its_own_clock_publishes_one_clock(ros, tmp_path):
+    """--clock on a bag that recorded a sim's /clock: only the generated one, monotonic in bag
+    time (replaying both gave a clock that jumped back many times a second)."""
+    listener, env = ros
+    bag = tmp_path / "bag"
+    recorded = write_bag(bag, n=200, step_ns=10_000_000, sim_clock=True)
+    code, err = replay(env, listener, str(bag), "--clock", "50")
+    assert code == 0, err
+    assert "the bag's own /clock is not replayed" in err
+    clock = np.array(listener.clock)
+    assert len(clock) > 10 and np.all(np.diff(clock) > 0)
+    assert T0 - 1e8 <= clock[0] and clock[-1] <= T0 + recorded[-1] * 1e9 + 1e8  # none of the bag's 7-9 s
 
 
 class SlowListener(ClientNode):

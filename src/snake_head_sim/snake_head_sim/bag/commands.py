@@ -309,6 +309,9 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
     from .reader import iter_messages
     from .replay import Acknowledgements, ack_window, play, replay_qos
 
+    if args.clock and any(t.name == "/clock" for t in topics):  # one clock: the generated one
+        topics = [t for t in topics if t.name != "/clock"]
+        print("replay: the bag's own /clock is not replayed; --clock publishes it from bag time", file=sys.stderr)
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
     node = rclpy.create_node("snake_head_replay", context=context)

@@ -250,6 +250,21 @@ def test_sigkill_loses_at_most_the_last_chunk(ros, tmp_path):
     out = subprocess.run([SNAKE_HEAD, "bag-info", str(bag)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert f"Messages:          {len(numbers)}" in out.stdout and "incomplete" in out.stdout
+    # reindex (like ros2 bag reindex): then the other readers open it and read every message
+    out = subprocess.run([SNAKE_HEAD, "reindex", str(bag)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert f"{len(numbers)} messages" in out.stderr and (tmp_path / "bag.unindexed").is_dir()
+    with Reader(bag) as reader:  # rosbags refused the killed bag ("File end magic is invalid")
+        store = get_typestore(Stores.ROS2_JAZZY)
+        again = [int(store.deserialize_cdr(raw, conn.msgtype).position[0])
+                 for conn, _, raw in reader.messages() if conn.topic == topics.JOINT_STATES]
+    assert again == numbers
+    (path,) = bag.glob("*.mcap")
+    with open(path, "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and sum(summary.statistics.channel_message_counts.values()) == len(numbers)
+    out = subprocess.run([SNAKE_HEAD, "reindex", str(bag)], capture_output=True, text=True, timeout=60)
+    assert out.returncode != 0 and "exists" in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
 def test_non_empty_or_unwritable_output_refused_before_subscribing(tmp_path):

@@ -15,7 +15,7 @@ from snake_head_planner.goal_command import add_goal_parser
 from snake_head_planner.scenario_command import add_scenario_parser
 from snake_head_planner.studies_command import add_studies_parsers
 from snake_head_planner.trajectory_command import add_trajectory_parser
-from snake_head_sim.bag.commands import add_bag_info_parser, add_record_parser, add_replay_parser
+from snake_head_sim.bag.commands import add_bag_info_parser, add_record_parser, add_reindex_parser, add_replay_parser
 from snake_head_sim.demo import add_demo_parser
 from snake_head_sim.parameters_command import add_parameters_parser
 from snake_head_sim.report import add_report_parser
@@ -43,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_record_parser(sub)
     add_replay_parser(sub)
     add_bag_info_parser(sub)
+    add_reindex_parser(sub)
     add_studies_parsers(sub)
     add_parameters_parser(sub)
     return parser

@@ -205,6 +205,52 @@ def run_bag_info(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---- snake-head reindex ------------------------------------------------------------------------
+def add_reindex_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("reindex", help="rewrite a bag whose recorder was killed (like ros2 bag reindex)",
+                       description="Rewrite a bag's MCAP files with their summaries and indexes and its "
+                                   "metadata.yaml, from every message that can still be read: afterwards "
+                                   "rosbags, the mcap library and Foxglove open it. The files as they were "
+                                   "are kept beside it, in BAG.unindexed.")
+    p.add_argument("bag", help="bag directory")
+    p.set_defaults(func=run_reindex)
+
+
+def run_reindex(args: argparse.Namespace) -> int:
+    import os
+    import shutil
+    from pathlib import Path
+
+    from .reader import iter_messages
+
+    bag_dir = Path(args.bag)
+    if not bag_dir.is_dir():
+        raise CommandError(f"{bag_dir} is not a bag directory")
+    kept, work = bag_dir.with_name(bag_dir.name + ".unindexed"), bag_dir.with_name(bag_dir.name + ".reindexing")
+    if kept.exists():
+        raise CommandError(f"{kept} exists: move it away first (a bag is reindexed once)")
+    try:
+        info = open_bag(bag_dir)
+        compression = next((c for f in info.files for c in sorted(f.compression)), "zstd") or "zstd"
+        shutil.rmtree(work, ignore_errors=True)
+        n = 0
+        with BagWriter(work, compression=compression if compression in COMPRESSIONS else "zstd") as writer:
+            index = {t.name: writer.add_topic(t.name, t.type, t.offered_qos_profiles) for t in info.metadata.topics}
+            for msg in iter_messages(info):
+                writer.write(index[msg.topic], msg.data, msg.log_time_ns, msg.publish_time_ns)
+                n += 1
+    except (ValueError, OSError, *READ_ERRORS) as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        raise CommandError(f"cannot reindex {bag_dir}: {exc}") from None
+    os.replace(bag_dir, kept)
+    os.replace(work, bag_dir)
+    for note in info.notes:
+        print(f"reindex: {note}", file=sys.stderr)
+    print(f"reindex: {n} messages on {len(index)} topics rewritten into {bag_dir} (the files as they were: {kept})",
+          file=sys.stderr)
+    return 0
+
+
 # ---- snake-head replay ------------------------------------------------------------------------
 _WAIT_S = 10.0  # s, default longest wait for the replayed topics' subscribers to match
 # s a topic without subscribers is waited for: discovery between new processes takes 1-3 s here

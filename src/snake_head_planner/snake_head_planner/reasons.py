@@ -39,3 +39,12 @@ class Refusal(ValueError):
     def __init__(self, code: ReasonCode | str, message: str):
         super().__init__(message)
         self.code = ReasonCode(code)
+
+
+def in_words(exc: BaseException) -> str:
+    """An exception in words for a one-line message: its first line, without the class name
+    (a KeyError's key is "missing 'key'")."""
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    if isinstance(exc, KeyError):
+        return f"missing {text}" if text else "a missing key"
+    return text or "no reason given"

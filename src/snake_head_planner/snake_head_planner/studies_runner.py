@@ -33,6 +33,7 @@ import numpy as np
 import yaml
 
 from .memory import keep_freed_memory
+from .reasons import in_words
 from .robot import Robot, robot_from_dict
 from .validity import SelfCollisionModel
 
@@ -282,7 +283,7 @@ def _connect(scheduler: str, workers: int):
         return Client(scheduler, timeout=SCHEDULER_TIMEOUT), None
     except (OSError, TimeoutError, ValueError) as exc:
         raise StudyError(f"cannot reach the Dask scheduler {scheduler!r} within "
-                         f"{SCHEDULER_TIMEOUT:.0f} s ({type(exc).__name__})") from None
+                         f"{SCHEDULER_TIMEOUT:.0f} s ({in_words(exc)})") from None
 
 
 def _run_dask(todo: list[Chunk], robot_text: str, connection, done) -> None:

@@ -83,9 +83,17 @@ CHILDREN = (
 """The demo's nodes, started in this order; a row whose module is not installed is stood in for."""
 
 
+_DESCRIPTION = (
+    "Starts the sim, planner, obstacle and recorder nodes as child processes on a private ROS domain, "
+    "waits until each is up, sends the scenario's head waypoints one by one (each once the previous "
+    "motion has been tracked), with one progress line per waypoint, stops every child, finalises the bag "
+    "and writes the report. Output folder: bag/ (rosbag2, MCAP), logs/ (one log per child), report/ "
+    "(plots, summary.json) and demo.json (per-waypoint results and the checks).")
+
+
 def add_demo_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="run the suite end to end on a scenario, record it and write the report",
-                       description=__doc__.split("\n\n")[1])
+                       description=_DESCRIPTION)
     p.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default %(default)s)")
     p.add_argument("--overwrite", action="store_true", help="replace a previous run in --out")
     p.add_argument("--no-avoidance", action="store_true", help="plan without avoidance: shows the collisions")

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from snake_head_planner.cli import CommandError
+from snake_head_planner.reasons import in_words
 from snake_head_planner.robot import Robot
 
 from . import report_data as rd
@@ -243,7 +244,7 @@ def run_report(args: argparse.Namespace) -> int:
         robot = load_robot(args.robot)
         summary = write_report(args.bag, args.out, robot, args.bag_no_avoidance, gif=not args.no_gif)
     except (OSError, ValueError) as exc:
-        raise CommandError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
+        raise CommandError(in_words(exc)) from None
     for note in summary["bag_notes"]:  # the same warnings bag-info and replay give
         print(f"snake-head report: {args.bag}: {note}", file=sys.stderr)
     if summary["missing_topics"]:

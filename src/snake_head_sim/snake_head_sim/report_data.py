@@ -36,6 +36,7 @@ from snake_head_msgs_py.stability import StabilityReport, stability_from_msg
 from snake_head_msgs_py.trajectory import joint_trajectory_from_msg
 from snake_head_planner.avoidance import TOLERANCE_LENGTH, link_clearances, sphere_array, to_spheres
 from snake_head_planner.kinematics import chain_points_from_frames, link_frames
+from snake_head_planner.reasons import in_words
 from snake_head_planner.robot import Robot
 from snake_head_planner.tolerances import JOINT_LIMIT_TOL
 
@@ -190,9 +191,9 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
             except (ValueError, KeyError, TypeError, AttributeError, IndexError, SerdeError,
                     TypesysError) as exc:  # a bad message is counted, not fatal
                 skipped[topic] = skipped.get(topic, 0) + 1
-                first_error.setdefault(topic, str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+                first_error.setdefault(topic, in_words(exc))
     except READ_ERRORS as exc:  # a chunk that cannot be read after all (the file changed under us)
-        raise ValueError(f"cannot read bag {path}: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+        raise ValueError(f"cannot read bag {path}: {in_words(exc)}") from None
     js.sort(key=lambda e: e[0])
     js_base = _base_at(bases, [e[0] for e in js], robot.tail_frame)
     run = RunData(

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from snake_head_planner.cli import CommandError
+from snake_head_planner.reasons import in_words
 
 INSTALLED_NAME = "snake_head.urdf"
 
@@ -32,6 +33,6 @@ def run_urdf(args: argparse.Namespace) -> int:
     try:
         robot = load_robot(args.robot)
     except (OSError, ValueError) as exc:
-        raise CommandError(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
+        raise CommandError(in_words(exc)) from None
     sys.stdout.write(robot_urdf(robot))
     return 0

@@ -25,6 +25,7 @@ import time
 from snake_head_msgs_py import topics as _topics
 from snake_head_planner.cli import CommandError
 from snake_head_planner.param_spec import ParamSpec, cli_help, params_yaml
+from snake_head_planner.reasons import in_words
 
 from .fastdds import profile_in_environment
 from .reader import READ_ERRORS, format_info, open_bag
@@ -400,7 +401,7 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
         print(f"snake-head replay: stopped after {published[0]} messages", file=sys.stderr)
     except READ_ERRORS as exc:  # a chunk that passed the first look but cannot be read
         raise CommandError(f"{bag.path}: unreadable data after {published[0]} messages "
-                           f"({type(exc).__name__}: {exc})") from None
+                           f"({in_words(exc)})") from None
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 
 import yaml
 
+from snake_head_planner.reasons import in_words
+
 VERSION = 9
 ROS_DISTRO = "jazzy"
 STORAGE_ID = "mcap"
@@ -181,4 +183,4 @@ def metadata_from_dict(doc: object, where: str = "metadata.yaml") -> BagMetadata
                            compression_format=str(info.get("compression_format", "") or ""),
                            compression_mode=str(info.get("compression_mode", "") or ""))
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
-        raise ValueError(f"{where}: not a rosbag2 metadata file ({type(exc).__name__}: {exc})") from None
+        raise ValueError(f"{where}: not a rosbag2 metadata file ({in_words(exc)})") from None

@@ -87,3 +87,31 @@ def first_difference(a: object, b: object, path: str = "") -> str | None:
                 return found
         return None
     return None if a == b else f"{path}: {a!r} vs {b!r}"
+
+
+def stream_numbers(path: Path) -> tuple[list[int], list[int]]:
+    """position[0] and the CDR size of every JointState in one .mcap file, read by mcap's own
+    stream reader up to where the file ends or is cut (a killed or full-disk file has no
+    summary: rosbags refuses those)."""
+    import struct
+
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap_ros2.decoder import DecoderFactory
+
+    numbers, sizes, schemas, channels = [], [], {}, {}
+    with open(path, "rb") as stream:
+        try:
+            for record in StreamReader(stream).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    decode = DecoderFactory().decoder_for("cdr", schemas[channels[record.channel_id].schema_id])
+                    numbers.append(int(decode(record.data).position[0]))
+                    sizes.append(len(record.data))
+        except (McapError, struct.error):  # the end of a cut file
+            pass
+    return numbers, sizes

@@ -5,23 +5,18 @@ recorder stops with one ERROR line and exit status 1."""
 
 from __future__ import annotations
 
-import struct
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import yaml
-from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap_ros2._dynamic import serialize_dynamic
-from mcap_ros2.decoder import DecoderFactory
 from rclpy.duration import Duration
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from bag_check import wait_matched
+from bag_check import stream_numbers, wait_matched
 from ros_env import ClientNode, client_in_domain
 from snake_head_msgs_py import topics
 from snake_head_sim.bag import msgdefs, writer as writer_module
@@ -66,23 +61,9 @@ def _encoder():
 
 
 def _numbers(bag: Path) -> list[int]:
-    """position[0] of every message, read by mcap's own stream reader up to the file's end (a
-    file cut at a write error has no summary: rosbags refuses those)."""
+    """position[0] of every message of the bag's one file, up to where it was cut."""
     (path,) = bag.glob("*.mcap")
-    numbers, schemas, channels = [], {}, {}
-    with open(path, "rb") as stream:
-        try:
-            for record in StreamReader(stream).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    decode = DecoderFactory().decoder_for("cdr", schemas[channels[record.channel_id].schema_id])
-                    numbers.append(int(decode(record.data).position[0]))
-        except (McapError, struct.error):  # the end of the cut file
-            pass
-    return numbers
+    return stream_numbers(path)[0]
 
 
 def test_the_writer_stops_once_and_leaves_a_readable_prefix(tmp_path, monkeypatch):

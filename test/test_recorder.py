@@ -13,10 +13,7 @@ import pytest
 import rclpy  # noqa: F401 - ROS is installed wherever this suite runs: fail at collection, never skip
 import yaml
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.duration import Duration
@@ -29,7 +26,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
-from bag_check import SNAKE_HEAD, end, first_difference, plain, start_recorder, wait_matched
+from bag_check import SNAKE_HEAD, end, first_difference, plain, start_recorder, stream_numbers, wait_matched
 from ros_env import ClientNode, client_in_domain, spin_until
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, topics
 from snake_head_sim.bag import msgdefs
@@ -224,21 +221,7 @@ def test_sigkill_loses_at_most_the_last_chunk(ros, tmp_path):
     code, _ = _numbered(client, env, bag, signal.SIGKILL, ready=on_disk)
     assert code == -signal.SIGKILL
     (path,) = bag.glob("*.mcap")
-    numbers, sizes = [], []
-    with open(path, "rb") as stream:  # mcap's own stream reader, stopping at the cut
-        schemas, channels = {}, {}
-        try:
-            for record in StreamReader(stream).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    decode = DecoderFactory().decoder_for("cdr", schemas[channels[record.channel_id].schema_id])
-                    numbers.append(int(decode(record.data).position[0]))
-                    sizes.append(len(record.data))
-        except McapError:  # the end of a killed file is cut: read up to there
-            pass
+    numbers, sizes = stream_numbers(path)  # mcap's own stream reader, stopping at the cut
     assert min(sizes) == _joint_state_size()
     assert numbers == list(range(len(numbers)))  # a gap-free prefix
     assert N - len(numbers) <= per_chunk  # at most one chunk lost

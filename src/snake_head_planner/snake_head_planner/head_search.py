@@ -103,22 +103,11 @@ class _HeadResidual:
         return r, jac
 
 
-def head_pose_ik(robot: Robot, q_base: JointVector, goal: Vec3, tangent: Vec3, x0: FloatArray,
-                 tolerance: float = 0.0, angle_tolerance: float = 0.0) -> tuple[JointVector, float, float]:
-    """One bounded least-squares fit (scipy TRF, analytic Jacobian) of joint_8 .. joint_16 to
-    the head pose from ``x0`` (9,) rad: (configuration (16,), tip miss m, angle miss rad). The
-    fit stops early once the head is within a tenth of ``tolerance`` (m) and
-    ``angle_tolerance`` (rad); with 0 it runs to scipy's own stopping rule."""
-    problem = _HeadResidual(robot, q_base, goal, tangent)
-    lo, hi = robot.lower_limits[problem.joints], robot.upper_limits[problem.joints]
+def fit_functions(problem):
+    """(residual, Jacobian) callables for scipy's least_squares from ``problem(x) -> (r, J)``:
+    least_squares asks for the residual and then the Jacobian at the same x, so each x is
+    evaluated once (the newest one kept)."""
     cache: dict[bytes, tuple] = {}
-    stop_tip = _STOP_FRACTION * tolerance
-    stop_axis = _STOP_FRACTION * problem.l_head * 2.0 * math.sin(min(angle_tolerance, math.pi) / 2.0)
-
-    def close_enough(intermediate_result) -> None:
-        r = intermediate_result.fun
-        if np.linalg.norm(r[:3]) <= stop_tip and np.linalg.norm(r[3:]) <= stop_axis:
-            raise StopIteration  # scipy ends the fit and returns this iterate
 
     def both(x: FloatArray) -> tuple:
         key = x.tobytes()
@@ -127,7 +116,27 @@ def head_pose_ik(robot: Robot, q_base: JointVector, goal: Vec3, tangent: Vec3, x
             cache[key] = problem(x)
         return cache[key]
 
-    sol = least_squares(lambda x: both(x)[0], np.clip(x0, lo, hi), jac=lambda x: both(x)[1], bounds=(lo, hi),
+    return (lambda x: both(x)[0]), (lambda x: both(x)[1])
+
+
+def head_pose_ik(robot: Robot, q_base: JointVector, goal: Vec3, tangent: Vec3, x0: FloatArray,
+                 tolerance: float = 0.0, angle_tolerance: float = 0.0) -> tuple[JointVector, float, float]:
+    """One bounded least-squares fit (scipy TRF, analytic Jacobian) of joint_8 .. joint_16 to
+    the head pose from ``x0`` (9,) rad: (configuration (16,), tip miss m, angle miss rad). The
+    fit stops early once the head is within a tenth of ``tolerance`` (m) and
+    ``angle_tolerance`` (rad); with 0 it runs to scipy's own stopping rule."""
+    problem = _HeadResidual(robot, q_base, goal, tangent)
+    lo, hi = robot.lower_limits[problem.joints], robot.upper_limits[problem.joints]
+    stop_tip = _STOP_FRACTION * tolerance
+    stop_axis = _STOP_FRACTION * problem.l_head * 2.0 * math.sin(min(angle_tolerance, math.pi) / 2.0)
+
+    def close_enough(intermediate_result) -> None:
+        r = intermediate_result.fun
+        if np.linalg.norm(r[:3]) <= stop_tip and np.linalg.norm(r[3:]) <= stop_axis:
+            raise StopIteration  # scipy ends the fit and returns this iterate
+
+    fun, jac = fit_functions(problem)
+    sol = least_squares(fun, np.clip(x0, lo, hi), jac=jac, bounds=(lo, hi),
                         method="trf", max_nfev=_MAX_NFEV, callback=close_enough)
     r = problem(sol.x)[0]
     chord = float(np.linalg.norm(r[3:])) / problem.l_head

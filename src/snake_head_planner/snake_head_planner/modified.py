@@ -30,7 +30,7 @@ from .discretization import (
     discretize_curvature_torsion,
 )
 from .geometry import cross
-from .head_search import HeadSearch, search_head_pose
+from .head_search import HeadSearch, fit_functions, search_head_pose
 from .kinematics import chain_points_from_frames, link_frames, link_frames_after
 from .robot import Robot
 from .tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE, JOINT_LIMIT_TOL
@@ -174,20 +174,11 @@ def _window_fit(
     lower = np.concatenate((robot.lower_limits[joints], np.zeros(n)))
     upper = np.concatenate((robot.upper_limits[joints], np.ones(n)))
     x0 = np.clip(x0, lower, upper)
-    cache: dict[bytes, tuple] = {}
-
-    def both(x: FloatArray) -> tuple:
-        # least_squares asks for the residual and then the Jacobian at the same x: compute once
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = problem(x)
-        return cache[key]
-
+    fun, jac = fit_functions(problem)
     sol = least_squares(
-        lambda x: both(x)[0],
+        fun,
         x0,
-        jac=lambda x: both(x)[1],
+        jac=jac,
         bounds=(lower, upper),
         method="trf",
         ftol=_FTOL,

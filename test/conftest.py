@@ -13,6 +13,7 @@ on a shared domain (importing rclpy and building messages stay allowed).
 from __future__ import annotations
 
 import os
+import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -24,6 +25,11 @@ from ros_env import UNMARKED_DOMAIN, UnmarkedRosTest
 from snake_head_planner.backbone import base_arc, build_backbone
 from snake_head_planner.robot import load_robot
 from snake_head_sim.demo_children import free_domain
+
+# A run started with SIGINT ignored (a background job, nohup) passes that on to every child the
+# tests start, and a child then cannot be stopped with Ctrl-C: start them as a terminal would
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # Hypothesis checks properties, not wall time: its 200 ms default deadline failed examples of the
 # message round trips on a loaded machine running the suite on both cores

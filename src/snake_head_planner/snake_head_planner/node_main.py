@@ -24,7 +24,13 @@ def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None =
     try:
         try:
             node = make_node()
-        except (ValueError, ParameterException) as exc:
+        except (ValueError, ParameterException, RuntimeError) as exc:
+            if not rclpy.ok():
+                # SIGINT/SIGTERM while the node was being made: rclpy's handler shut the context
+                # down and the next endpoint could not be created on it. A stop, not a failure
+                return
+            if isinstance(exc, RuntimeError):
+                raise
             rclpy.logging.get_logger(name).fatal(f"cannot start: {exc}")
             raise SystemExit(1) from None
         if not rclpy.ok():

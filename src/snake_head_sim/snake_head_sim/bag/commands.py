@@ -359,8 +359,11 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
     if args.clock and any(t.name == "/clock" for t in topics):  # one clock: the generated one
         topics = [t for t in topics if t.name != "/clock"]
         print("replay: the bag's own /clock is not replayed; --clock publishes it from bag time", file=sys.stderr)
+    # Ctrl-C is a KeyboardInterrupt, also when started with SIGINT ignored (a shell's background
+    # job, a test runner's worker): Python installs its handler only where SIGINT was not ignored
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     context = rclpy.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("snake_head_replay", context=context)
     published = [0]  # messages handed to the middleware so far (for the last line)
 

@@ -49,6 +49,10 @@ def test_sent_once_a_period_and_at_once_on_a_change():
     assert cadence.due([Health("a", WARN, "slow")], 0.7)  # a message changes: now
     assert not cadence.due([Health("a", WARN, "slow")], 1.6)
     assert cadence.due([Health("a", WARN, "slow")], 1.7)
+    sent = []
+    assert not cadence.offer(sent.append, [Health("a", WARN, "slow")], 1.8, 5, "hw") and sent == []
+    assert cadence.offer(sent.append, [Health("a", OK, "fine")], 1.9, 5, "hw")
+    assert [(s.name, s.level, s.hardware_id) for s in sent[0].status] == [("a", bytes([OK]), "hw")]
 
 
 def test_diagnostics_is_a_known_topic():

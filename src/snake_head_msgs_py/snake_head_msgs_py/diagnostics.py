@@ -74,3 +74,10 @@ class DiagnosticsCadence:
             return False
         self._sent_at, self._sent = now_s, key
         return True
+
+    def offer(self, publish, healths: Sequence[Health], now_s: float, stamp_ns: int, hardware_id: str) -> bool:
+        """Hand the array of ``healths`` to ``publish`` if :meth:`due`; whether it was sent."""
+        if not self.due(healths, now_s):
+            return False
+        publish(diagnostics_to_msg(healths, stamp_ns, hardware_id))
+        return True

@@ -48,7 +48,6 @@ from snake_head_msgs_py.diagnostics import (
     WARN as D_WARN,
     DiagnosticsCadence,
     Health,
-    diagnostics_to_msg,
 )
 from snake_head_msgs_py.execution import execution_event_from_msg, is_execution_event
 from snake_head_msgs_py.geometry import base_pose_from_msg, path_to_msg
@@ -226,10 +225,8 @@ class PlannerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
-        healths = self._healths(now)
-        if self._cadence.due(healths, now):
-            self._diagnostics_pub.publish(diagnostics_to_msg(healths, self.get_clock().now().nanoseconds,
-                                                             self.robot.name))
+        self._cadence.offer(self._diagnostics_pub.publish, self._healths(now), now,
+                            self.get_clock().now().nanoseconds, self.robot.name)
 
     # ---- callbacks: store and wake the worker, never plan ----------------------------------------
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -241,9 +238,7 @@ class PlannerNode(Node):
             return
         with self._cv:
             if self._pending is not None:
-                self._policy.superseded += 1
-                self._status(WARN, f"superseded by goal {goal_id}", self._pending.goal_id, {"outcome": "superseded"},
-                             True)
+                self._supersede(self._pending.goal_id, goal_id)
             self._pending = _Goal(goal_id, position, tangent)
             self._cv.notify()
 
@@ -481,10 +476,13 @@ class PlannerNode(Node):
             if self._pending is None:
                 self._pending = goal
             else:
-                self._policy.superseded += 1
-                self._status(WARN, f"superseded by goal {self._pending.goal_id}", goal.goal_id,
-                             {"outcome": "superseded"}, True)
+                self._supersede(goal.goal_id, self._pending.goal_id)
             self._cv.notify()
+
+    def _supersede(self, goal_id: str, newer_id: str) -> None:
+        """Answer goal ``goal_id`` WARN superseded by ``newer_id`` (counted; logged at most once a second)."""
+        self._policy.superseded += 1
+        self._status(WARN, f"superseded by goal {newer_id}", goal_id, {"outcome": "superseded"}, True)
 
     def _wait_for_robot(self, goal: _Goal, why: str, limit_s: float) -> None:
         """No state to plan from yet (``why``: no fresh joint state; the robot moves on a motion

@@ -44,7 +44,7 @@ from snake_head_msgs_py import (
     stability_to_msg,
     topics,
 )
-from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health, diagnostics_to_msg
+from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
 from snake_head_msgs_py.execution import ExecutionEvent, execution_event_to_msg
 from snake_head_msgs_py.tf import snake_tf
 from snake_head_planner.node_main import spin_node
@@ -277,11 +277,9 @@ class SimNode(Node):
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
-        healths = self._healths(now)
-        if self._cadence.due(healths, now):
+        if self._cadence.offer(self._pub_diagnostics.publish, self._healths(now), now,
+                               self.get_clock().now().nanoseconds, self._robot.name):
             self._trips_mark = self._sim.watchdog.trips
-            self._pub_diagnostics.publish(diagnostics_to_msg(healths, self.get_clock().now().nanoseconds,
-                                                             self._robot.name))
 
     # ---- outputs ------------------------------------------------------------------------
     def _capture_outputs(self) -> None:

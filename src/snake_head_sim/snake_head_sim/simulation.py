@@ -201,7 +201,7 @@ class Simulation:
         origin = now if stamp_ns == 0 else stamp_ns / NS_PER_S
         # the reference at the time now, not the last step's (one step older): a trajectory whose
         # first point is due within the next step is joined from where the motion is
-        current = self._reference if self._trajectory is None else self._trajectory.sample(now)
+        current = self._reference_now()
         try:
             join = validate_points(self.robot.joint_names, names, times, positions, velocities, accelerations,
                                    limits=(self.robot.lower_limits, self.robot.upper_limits),
@@ -246,7 +246,7 @@ class Simulation:
         """
         new = {int(k): (np.asarray(c, dtype=float), float(r)) for k, (c, r) in spheres.items()}
         if new:
-            frames = self.world.link_motion_from(self.world.read_links(velocities=False)).frames
+            frames = self.world.link_motion(velocities=False).frames
             verdict = self.acceptance.spheres_clear(frames,
                                                     [{"id": k, "centre": c, "radius": r} for k, (c, r) in new.items()])
             if not verdict.ok:
@@ -256,7 +256,7 @@ class Simulation:
 
     def _cull(self) -> None:
         """Put only the spheres the robot could reach into the physics (``_CULL_MARGIN``)."""
-        centres = link_centres(self.robot, self.world.link_motion_from(self.world.read_links(velocities=False)).frames)
+        centres = link_centres(self.robot, self.world.link_motion(velocities=False).frames)
         self._cull_base = centres[0].copy()
         reach = float(self.robot.link_lengths.sum()) + _CULL_MARGIN
         near = {}
@@ -274,6 +274,10 @@ class Simulation:
     def reference(self) -> JointReference:
         """The joint reference (rad, rad/s, rad/s^2) the controller tracked in the last step."""
         return self._reference
+
+    def _reference_now(self) -> JointReference:
+        """The reference at the sim time now (the last step's is one step older)."""
+        return self._reference if self._trajectory is None else self._trajectory.sample(self.time)
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` physics steps (controller, physics, stability bookkeeping)."""
@@ -367,8 +371,7 @@ class Simulation:
         the reference, not the measured angles, so that the resting links' tracking offsets are
         not taken as the new target and the robot does not creep)."""
         zero = np.zeros(self.robot.n_joints)
-        now = self.reference() if self._trajectory is None else self._trajectory.sample(self.time)
-        self._hold = self._reference = JointReference(now.positions.copy(), zero, zero.copy())
+        self._hold = self._reference = JointReference(self._reference_now().positions.copy(), zero, zero.copy())
         if self._trajectory is not None:
             self._events.append(TrajectoryEvent(ABORTED, self._trajectory_stamp_ns, self.time_ns, why))
         self._trajectory = None
@@ -394,7 +397,7 @@ class Simulation:
         """Ids of the spheres that overlap a link envelope of the robot as it is now."""
         if not self._spheres:
             return []
-        frames = self.world.link_motion_from(self.world.read_links(velocities=False)).frames
+        frames = self.world.link_motion(velocities=False).frames
         ids = list(self._spheres)
         spheres = np.array([[*self._spheres[k][0], self._spheres[k][1]] for k in ids])
         ds = self.acceptance.obstacle_clearances(frames, spheres)

@@ -57,13 +57,13 @@ class _Running:
     next_feedback_ns: int = 0
 
 
-def _tolerances(names: list[str], entries, default: float = 0.0) -> np.ndarray:
-    """Position tolerances (rad) of ``names`` from JointTolerance entries (by name; a negative
-    value: none, like the JTC's -1)."""
-    out = np.full(len(names), default)
+def _tolerances(names: list[str], entries) -> np.ndarray:
+    """Position tolerances (rad) of ``names`` from JointTolerance entries, by name; 0 (not
+    checked) for a joint without one or with a negative one (the JTC's -1)."""
+    out = np.zeros(len(names))
     for entry in entries:
-        if entry.name in names and entry.position != 0.0:
-            out[names.index(entry.name)] = max(entry.position, 0.0) if entry.position > 0 else 0.0
+        if entry.name in names:
+            out[names.index(entry.name)] = max(entry.position, 0.0)
     return out
 
 

@@ -32,13 +32,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-import rclpy  # noqa: E402
 from mcap_ros2._dynamic import serialize_dynamic  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from ros_env import isolated_domain, spin_until  # noqa: E402
+from ros_env import ClientNode, isolated_domain, spin_until  # noqa: E402
 from snake_head_msgs_py import qos, topics  # noqa: E402
 from snake_head_sim.bag import msgdefs  # noqa: E402
 from snake_head_sim.bag.writer import BagWriter  # noqa: E402
@@ -67,11 +65,8 @@ def write_bag(path: Path, n: int, hz: float) -> np.ndarray:
 def replay_once(bag: Path, rate: float, n: int, tmp: Path) -> tuple[list[int], np.ndarray]:
     """(numbers received, arrival offsets in s) of one replay."""
     with isolated_domain(tmp / "ros_log") as (domain, env):
-        context = rclpy.Context()
-        rclpy.init(context=context, domain_id=domain)
-        node = rclpy.create_node("replay_bench", context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+        client = ClientNode(domain, "replay_bench")
+        node, executor = client.node, client.executor
         got: list[tuple[int, int]] = []
         node.create_subscription(JointState, topics.JOINT_STATES,
                                  lambda m, info: got.append((int(m.position[0]), info["received_timestamp"])),
@@ -81,8 +76,7 @@ def replay_once(bag: Path, rate: float, n: int, tmp: Path) -> tuple[list[int], n
         spin_until(executor, lambda: proc.poll() is not None and len(got) >= n, 120.0)
         spin_until(executor, lambda: len(got) >= n, 5.0)
         proc.communicate(timeout=30)
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        client.close()
     stamps = np.array([t for _, t in got], dtype=np.int64)
     return [k for k, _ in got], (stamps - stamps[0]) * 1e-9
 
@@ -90,11 +84,8 @@ def replay_once(bag: Path, rate: float, n: int, tmp: Path) -> tuple[list[int], n
 def deliver_once(bag: Path, rate: float, n: int, slow_s: float, tmp: Path) -> dict:
     """Replay ``bag`` at ``rate`` to a keep-all subscriber taking ``slow_s`` a message."""
     with isolated_domain(tmp / "ros_log") as (domain, env):
-        context = rclpy.Context()
-        rclpy.init(context=context, domain_id=domain)
-        node = rclpy.create_node("replay_bench_slow", context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+        client = ClientNode(domain, "replay_bench_slow")
+        node, executor = client.node, client.executor
         got: list[int] = []
 
         def take(msg: JointState) -> None:
@@ -118,8 +109,7 @@ def deliver_once(bag: Path, rate: float, n: int, slow_s: float, tmp: Path) -> di
 
         spin_until(executor, quiet, 900.0)
         _, err = proc.communicate(timeout=30)
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        client.close()
     return {"messages": n, "received": len(got), "in_order": got == list(range(len(got))),
             "replay_exit": proc.returncode, "replay_s": replay_s,
             "replay_last_line": (err.strip().splitlines() or [""])[-1]}

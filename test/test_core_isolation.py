@@ -1,21 +1,144 @@
-"""The planning core imports without rclpy, message packages or pybullet."""
+"""The layers of the code base (README.md, "Layout"): which subpackage may import which, and the
+planning core and the simulator importable without what they must not need (ROS, pybullet)."""
 
 from __future__ import annotations
 
+import ast
 import pkgutil
 import subprocess
 import sys
+from pathlib import Path
 
+import pytest
+
+import snake_head_msgs_py
 import snake_head_planner
+import snake_head_sim
 
-NODE_MODULES = {"planner_node", "goal_command", "node_main"}  # ROS adapters, allowed to import rclpy
+P, S, M = "snake_head_planner", "snake_head_sim", "snake_head_msgs_py"
+_PLANNER_ORDER = ("model", "curves", "discretize", "judge", "avoidance", "motion", "studies")
+_BELOW = {layer: {f"{P}.{x}" for x in _PLANNER_ORDER[:i]} for i, layer in enumerate(_PLANNER_ORDER)}
+_PLANNER_CORE = {f"{P}.{x}" for x in _PLANNER_ORDER}
+# layer -> the layers it may import (its own always); the README's table says the same
+ALLOWED = {
+    **{f"{P}.{layer}": below for layer, below in _BELOW.items()},
+    f"{P}.discretize": _BELOW["discretize"] | {f"{P}.judge.kernel"},  # the head-pose test of the fit
+    f"{P}.node": _PLANNER_CORE | {M},
+    f"{P}.cli": _PLANNER_CORE | {f"{P}.node", M},
+    f"{S}.core": _PLANNER_CORE,
+    f"{S}.bag": {P, M},
+    f"{S}.tools": {P, M, f"{S}.bag"},
+    f"{S}.node": {P, M, f"{S}.core", f"{S}.bag"},
+    f"{S}.cli": {P, M, S},
+    M: set(),
+}
 
 
-def test_core_modules_import_with_ros_and_pybullet_blocked():
-    core = sorted(m.name for m in pkgutil.iter_modules(snake_head_planner.__path__) if m.name not in NODE_MODULES)
-    assert {"backbone", "bezier", "discretization", "kinematics", "robot", "plan"} <= set(core)
-    blocked = ["rclpy", "pybullet", "geometry_msgs", "sensor_msgs", "trajectory_msgs", "std_msgs"]
+def _modules(package, packages: bool = True) -> list[str]:
+    return sorted(m.name for m in pkgutil.walk_packages(package.__path__, package.__name__ + ".")
+                  if packages or not m.ispkg)
+
+
+ALL = _modules(snake_head_planner) + _modules(snake_head_sim) + _modules(snake_head_msgs_py)
+KNOWN = set(ALL) | {P, S, M}
+
+
+def _first_party_imports(module: str) -> set[str]:
+    """Every module of ours that ``module`` imports, at its top or inside a function
+    (``from package import module`` counts as the module, not the package)."""
+    spec_path = Path(sys.modules[module.split(".")[0]].__file__).parent.joinpath(*module.split(".")[1:])
+    path = spec_path / "__init__.py" if spec_path.is_dir() else spec_path.with_suffix(".py")
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                parts = parts[: len(parts) - node.level + 1]
+                base = ".".join(parts + ([node.module] if node.module else []))
+            if base.startswith("snake_head"):
+                subs = {f"{base}.{a.name}" for a in node.names} & KNOWN
+                found.update(subs if subs else {base})
+        elif isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name.startswith("snake_head"))
+    return found
+
+
+def _layer(module: str) -> str:
+    parts = module.split(".")
+    return parts[0] if parts[0] == M else ".".join(parts[:2])
+
+
+def _allowed(layer: str, target: str) -> bool:
+    allowed = ALLOWED[layer] | {layer}
+    return any(target == a or target.startswith(a + ".") for a in allowed)
+
+
+
+
+def test_every_subpackage_has_a_rule():
+    layers = {_layer(m) for m in ALL if m.count(".") >= 2 or m.startswith(M)}
+    assert layers <= set(ALLOWED), sorted(layers - set(ALLOWED))
+    assert {f"{P}.{x}" for x in _PLANNER_ORDER} <= layers
+
+
+def test_each_layer_imports_only_what_its_rule_allows():
+    broken = []
+    for module in ALL:
+        if module.count(".") < 2 and not module.startswith(M):
+            continue  # the packages' own __init__ (empty)
+        layer = _layer(module)
+        for target in _first_party_imports(module) - {P, S}:
+            if not _allowed(layer, target):
+                broken.append(f"{module} imports {target}")
+    assert not broken, "\n".join(broken)
+
+
+def test_the_rule_check_sees_a_broken_rule():
+    """The check itself: a judge module importing the motion layer would be reported."""
+    assert not _allowed(f"{P}.judge", f"{P}.motion.trajectory")
+    assert not _allowed(f"{S}.tools", f"{S}.core.simulation")
+    assert _allowed(f"{P}.motion", f"{P}.judge.acceptance")
+    assert f"{P}.model.robot" in _first_party_imports(f"{P}.model.kinematics")
+
+
+def _import_blocked(modules: list[str], blocked: list[str]) -> subprocess.CompletedProcess:
     code = "import sys\n" + "".join(f"sys.modules[{b!r}] = None\n" for b in blocked)
-    code += "".join(f"import snake_head_planner.{m}\n" for m in core)
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    code += "".join(f"import {m}\n" for m in modules)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+
+
+ROS = ["rclpy", "geometry_msgs", "sensor_msgs", "trajectory_msgs", "std_msgs", "visualization_msgs"]
+ROS_ADAPTERS = {f"{P}.cli.goal_command"}  # sends goals over DDS
+
+
+@pytest.mark.parametrize("where", ["planner core", "sim core"])
+def test_cores_import_without_ros_or_pybullet(where):
+    if where == "planner core":
+        modules = [m for m in _modules(snake_head_planner) if _layer(m) in _PLANNER_CORE | {f"{P}.cli"}
+                   and m not in ROS_ADAPTERS]
+        blocked = [*ROS, "pybullet"]
+        assert {f"{P}.curves.backbone", f"{P}.judge.acceptance", f"{P}.motion.plan"} <= set(modules)
+    else:
+        modules = [m for m in _modules(snake_head_sim) if _layer(m) == f"{S}.core"]
+        blocked = ROS
+        assert f"{S}.core.simulation" in modules
+    res = _import_blocked(modules, blocked)
     assert res.returncode == 0, res.stderr
+
+
+def test_tools_bag_and_command_never_load_the_simulator():
+    modules = [m for m in _modules(snake_head_sim) if _layer(m) in {f"{S}.tools", f"{S}.bag"}]
+    modules.append(f"{S}.cli.main")
+    res = _import_blocked(modules, ["pybullet"])
+    assert res.returncode == 0, res.stderr
+
+
+def test_one_module_per_name():
+    names = {}
+    for package in (snake_head_planner, snake_head_sim, snake_head_msgs_py):
+        for m in _modules(package, packages=False):
+            names.setdefault(m.rsplit(".", 1)[1], []).append(m)
+    twice = {k: v for k, v in names.items() if len(v) > 1}
+    assert not twice, twice

@@ -36,6 +36,7 @@ from snake_head_planner.model.kinematics import chain_points  # noqa: E402
 from snake_head_planner.model.reasons import ReasonCode  # noqa: E402
 from snake_head_planner.model.robot import load_robot  # noqa: E402
 from snake_head_planner.motion import trajectory as tj  # noqa: E402
+from snake_head_planner.motion.lift import LiftCache  # noqa: E402
 from snake_head_planner.motion.plan import plan_head_pose  # noqa: E402
 from snake_head_sim.core.simulation import Simulation  # noqa: E402
 from snake_head_sim.node.sim_params import load_defaults, node_config  # noqa: E402
@@ -134,12 +135,13 @@ def goal_stream(system: System, robot, seconds: float, rate: float, rounds: int)
 def executed_sequence(robot, n: int = 20) -> dict:
     config = tj.TrajectoryConfig()
     acceptance, noise, planned = config.acceptance(robot), 0, 0
+    lifts = LiftCache(robot)
     with Simulation(robot, node_config(load_defaults()).sim) as sim:
         sim.step(500)
         for k in range(n):
             js, sample = sim.joint_states(), sim.stability()
             start = tj.MotionState(js.positions, js.velocities, np.zeros(robot.n_joints))
-            result = tj.plan_trajectory(robot, start, *GOALS[k % len(GOALS)], config, None, acceptance)
+            result = tj.plan_trajectory(robot, start, *GOALS[k % len(GOALS)], config, None, acceptance, lifts)
             if not result.ok:
                 noise += int(result.reason_code in (ReasonCode.GROUND, ReasonCode.UNSTABLE) and sample.stable)
                 log(f"sequence goal {k + 1}: refused ({result.reason_code}) {result.reason}")

@@ -40,7 +40,7 @@ from reach_pipeline import pipeline_table, plan_pipeline, random_pairs
 from reach_track import track_table, track_trajectories
 from snake_head_planner.curves.backbone import base_arc
 from snake_head_planner.discretize.discretization import rest_joint_positions
-from snake_head_planner.judge import validity
+from snake_head_planner.judge import collision, validity
 from snake_head_planner.judge.fast_validity import FastValidity
 from snake_head_planner.judge.joint_checks import motion_checks
 from snake_head_planner.model.robot import load_robot
@@ -86,7 +86,7 @@ def validity_timing(robot, rng, n=3000):
     q[k : 2 * k, 7:] = rng.uniform(-1, 1, (k, 9)) * robot.upper_limits[7:]
     q[2 * k :, 7:] += rng.uniform(-1, 1, (n - 2 * k, 9)) * 0.6
     fast = FastValidity(robot, com_margin=0.0)
-    model = validity.SelfCollisionModel(robot)
+    model = collision.SelfCollisionModel(robot)
     for row in q[:50]:  # warm-up: caches, imports
         fast.is_valid(row)
     t_fast, t_full, answer = [], [], []

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
+from snake_head_planner.motion.lift import LiftCache
 from snake_head_planner.motion.trajectory import HEAD_PATH, JOINT_SPACE, TrajectoryResult, plan_trajectory
 
 
@@ -41,10 +42,11 @@ def random_pairs(goals: list, n: int, rng: np.random.Generator) -> list[tuple[in
 def plan_pipeline(robot, cases: list, config, desc: str) -> list[Run]:
     """``plan_trajectory`` for every (start MotionState, position (3,) m, tangent (3,)) case."""
     acceptance = config.acceptance(robot)
+    lifts = LiftCache(robot)  # kept across goals, as the planner node keeps it
     runs = []
     for start, position, tangent in tqdm(cases, desc=desc, file=sys.stderr):
         t0, c0 = time.perf_counter(), time.process_time()
-        result = plan_trajectory(robot, start, position, tangent, config, acceptance=acceptance)
+        result = plan_trajectory(robot, start, position, tangent, config, acceptance=acceptance, lifts=lifts)
         runs.append(Run(result, time.perf_counter() - t0, time.process_time() - c0))
     return runs
 

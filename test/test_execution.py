@@ -14,7 +14,7 @@ from snake_head_msgs_py.execution_event import (
     is_execution_event,
 )
 from snake_head_planner.model.robot import load_robot
-from snake_head_planner.motion import trajectory as tj
+from snake_head_planner.motion import replan, trajectory as tj
 from snake_head_planner.motion.execution import (
     ABORTED,
     ACCEPTED,
@@ -80,7 +80,7 @@ def test_a_watchdog_status_is_not_an_execution_event():
 
 
 def _sent(ledger, motion, stamp, previous=None, kind=GOAL, retry=False, origin=10.0, goal="g"):
-    active = tj.ActiveTrajectory(origin, motion, goal, np.zeros(3), np.zeros(3))
+    active = replan.ActiveTrajectory(origin, motion, goal, np.zeros(3), np.zeros(3))
     ledger.sent(SentTrajectory(stamp, active, previous, kind, retry))
     return active
 
@@ -185,7 +185,7 @@ def test_a_standing_start_only_when_the_robot_stands(robot, motion):
     # moving on a motion the planner does not know: no start it can name
     assert replan_start(None, moving, robot, 0.0, 0.3) == (None, None)
     # on its own motion (still running at the switch) it splices whatever the measured speed
-    active = tj.ActiveTrajectory(0.0, motion, "g", np.zeros(3), np.zeros(3))
+    active = replan.ActiveTrajectory(0.0, motion, "g", np.zeros(3), np.zeros(3))
     state, origin = replan_start(active, moving, robot, 0.5 * motion.duration, 0.3)
     assert origin == pytest.approx(0.5 * motion.duration + 0.3)
 
@@ -280,14 +280,14 @@ def test_until_a_far_splice_begins_the_robot_is_on_the_motion_spliced_onto(robot
     and the planner waited for a robot "moving on a motion it did not send" (soak bench)."""
     from snake_head_planner.node.robot_state import SPLICE_TOLERANCE, splice_or_measured
 
-    old = tj.ActiveTrajectory(10.0, motion, "a", np.zeros(3), np.zeros(3))
+    old = replan.ActiveTrajectory(10.0, motion, "a", np.zeros(3), np.zeros(3))
     switch = 10.0 + 0.6 * motion.duration
     state = old.state_at_time(switch)
     new_motion = tj.plan_trajectory(robot, state, [-0.15, 0.2, 0.25], [0.0, 1.0, 0.0]).trajectory
-    new = tj.ActiveTrajectory(switch, new_motion, "b", np.zeros(3), np.zeros(3)).spliced_onto(old)
+    new = replan.ActiveTrajectory(switch, new_motion, "b", np.zeros(3), np.zeros(3)).spliced_onto(old)
     now = switch - 3.0
     measured = old.state_at_time(now)
-    plain = tj.ActiveTrajectory(switch, new_motion, "b", np.zeros(3), np.zeros(3))
+    plain = replan.ActiveTrajectory(switch, new_motion, "b", np.zeros(3), np.zeros(3))
     assert np.abs(plain.state_at_time(now).q - measured.q).max() > SPLICE_TOLERANCE  # the case that matters
     assert splice_or_measured(new, measured, now) is new
     np.testing.assert_array_equal(new.state_at_time(now).q, measured.q)

@@ -14,7 +14,7 @@ import pytest
 
 from snake_head_planner.avoidance import elevation as avoidance
 from snake_head_planner.discretize.discretization import rest_joint_positions
-from snake_head_planner.judge import validity
+from snake_head_planner.judge import collision, validity
 from snake_head_planner.judge.fast_validity import FastValidity
 from snake_head_planner.model.kinematics import link_frames
 from snake_head_planner.model.tolerances import JOINT_LIMIT_TOL
@@ -68,7 +68,7 @@ def _reference(robot, model, q, margin):
 @pytest.fixture(scope="module")
 def states(robot):
     rng = np.random.default_rng(20261215)
-    model = validity.SelfCollisionModel(robot)
+    model = collision.SelfCollisionModel(robot)
     q = _samples(robot, rng, 9200)
     rough = np.array([validity.check_configuration(robot, row, model=model).valid for row in q])
     edge = _bisect_to_boundary(robot, model, q, rough, rng, 400)
@@ -149,7 +149,7 @@ def test_bad_input_is_invalid_not_an_exception(robot):
 
 def test_instances_do_not_share_collision_objects(robot):
     a, b = FastValidity(robot), FastValidity(robot)
-    assert isinstance(a.model, validity.SelfCollisionModel)
+    assert isinstance(a.model, collision.SelfCollisionModel)
     assert a.model is not b.model
     rest = rest_joint_positions(robot)
     assert a.explain(rest).valid and a.explain(rest).self_collision.min_distance > 0.0

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from snake_head_planner.judge import validity
+from snake_head_planner.judge import collision, validity
 from snake_head_planner.judge.fast_validity import FastValidity
 from snake_head_planner.judge.joint_checks import (
     TIME,
@@ -28,6 +28,7 @@ from snake_head_planner.judge.joint_checks import (
     segment_valid,
 )
 from snake_head_planner.model.kinematics import chain_points
+from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.motion.joint_space import DEFAULT_RESOLUTION, plan_joint_motion, plan_joint_path
 from snake_head_planner.motion.plan import plan_head_pose
 from snake_head_planner.motion.trajectory import TrajectoryConfig, plan_trajectory, rest_state
@@ -75,7 +76,7 @@ def _full_ok(robot, model, q):
 
 
 def _assert_dense_valid(robot, path, step):
-    model = validity.SelfCollisionModel(robot)
+    model = collision.SelfCollisionModel(robot)
     for q in path:
         ok, why = _full_ok(robot, model, q)
         assert ok, why
@@ -150,7 +151,7 @@ def test_no_path_within_a_tiny_time_cap(robot, checker):
     goal = plan_head_pose(robot, position, tangent)
     path, info = plan_joint_path(robot, rest_state(robot).q, goal.q, checker.is_valid, planning_time=1e-3, seed=1)
     assert path is None
-    assert info.status == "no_path" and info.exhausted == TIME
+    assert info.code is ReasonCode.NO_PATH and info.exhausted == TIME
     assert info.reason.startswith("no joint-space path found: the planning_time safety cap of 0.001 s ran out after ")
     assert f"after {info.validity_checks} of planning_work = " in info.reason
 
@@ -164,7 +165,7 @@ def test_the_work_budget_ends_a_search_at_the_same_check_every_time(robot, check
                             planning_work=3000) for _ in range(2)]
     (path_a, a), (path_b, b) = runs
     assert path_a is None and path_b is None
-    assert a.status == b.status == "no_path" and a.exhausted == b.exhausted == WORK
+    assert a.code is b.code is ReasonCode.NO_PATH and a.exhausted == b.exhausted == WORK
     assert a.validity_checks == b.validity_checks and 3000 <= a.validity_checks < 3000 + 1000
     assert a.reason.startswith(f"no joint-space path found within planning_work = 3000 state checks "
                                f"({a.validity_checks} used, ")
@@ -175,18 +176,18 @@ def test_invalid_end_states_are_reported(robot, checker):
     below = rest.copy()
     below[8] = -0.3  # joint_9 pitches the upper part into the ground
     path, info = plan_joint_path(robot, below, rest, checker.is_valid, planning_time=0.1)
-    assert path is None and info.status == "invalid_start"
+    assert path is None and info.code is ReasonCode.BAD_INPUT and info.invalid_end == "start"
     path, info = plan_joint_path(robot, rest, below, checker.is_valid, planning_time=0.1)
-    assert path is None and info.status == "invalid_goal"
+    assert path is None and info.code is ReasonCode.BAD_INPUT and info.invalid_end == "goal"
     checks = MotionChecks(checker.is_valid, checker.is_valid, checker.is_valid)
     path, info = plan_joint_motion(robot, rest, below, checks, planning_time=0.1)
-    assert path is None and info.status == "invalid_goal" and info.validity_checks == 2
+    assert path is None and info.code is ReasonCode.BAD_INPUT and info.invalid_end == "goal" and info.validity_checks == 2
 
     def broken(q):
         raise ValueError("checker failed")
 
     path, info = plan_joint_motion(robot, rest, rest, MotionChecks(broken, broken, broken), planning_time=0.1)
-    assert path is None and info.status == "invalid_start"
+    assert path is None and info.code is ReasonCode.BAD_INPUT and info.invalid_end == "start"
 
 
 def test_bad_arguments_raise(robot, checker):
@@ -241,11 +242,11 @@ def test_no_leak_warnings_at_exit(tmp_path):
         "def valid(x):\n"
         "    return abs(x[7] - 0.15) > 0.05 or x[9] > 0.2\n"
         "path, info = plan_joint_path(r, q, g, valid, planning_time=2.0)\n"
-        "print(info.status)\n"
+        "print(info.ok, info.code)\n"
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "ok"
+    assert out.stdout.split() == ["True"]
     assert "leak" not in out.stderr, out.stderr
 
 
@@ -278,20 +279,33 @@ def test_a_band_one_step_wide_cannot_be_stepped_over(robot, width, found, batche
     assert info.step == step
 
 
+def test_a_lift_cache_holds_one_robot(robot, checks):
+    """Lifts are kept per robot: a cache made for one robot refuses to serve another."""
+    from snake_head_planner.model.robot import load_robot
+    from snake_head_planner.motion.lift import LiftCache, lift_path
+
+    other = load_robot()
+    assert other is not robot
+    rest = rest_state(robot).q
+    with pytest.raises(ValueError, match="lift cache"):
+        lift_path(other, rest, checks, 0.01, Budget(10, 1.0, [0]), LiftCache(robot))
+
+
 def test_a_lift_is_reused_from_a_state_part_way_along_it(robot, checks):
     """A goal that supersedes a running lift splices onto it: the rest of the kept lift is
     reused from there (it ends in the air, starts exactly at the given state), and a state far
     from any kept lift gets a lift of its own."""
-    from snake_head_planner.motion.lift import lift_path
+    from snake_head_planner.motion.lift import LiftCache, lift_path
 
     rest = rest_state(robot).q
     step = motion_step(robot, default_moving_joints(robot), DEFAULT_RESOLUTION)
     calls = [0]
     counted = MotionChecks(*(Guarded(c, calls) for c in (checks.state, checks.air, checks.lift)))
-    full = lift_path(robot, rest, counted, step, Budget(80_000, 60.0, calls))
+    lifts = LiftCache(robot)
+    full = lift_path(robot, rest, counted, step, Budget(80_000, 60.0, calls), lifts)
     assert full is not None and len(full) >= 3 and checks.air(full[-1])
     mid = 0.5 * (full[1] + full[2])
-    rest_of = lift_path(robot, mid, counted, step, Budget(80_000, 60.0, calls))
+    rest_of = lift_path(robot, mid, counted, step, Budget(80_000, 60.0, calls), lifts)
     assert rest_of is not None and np.array_equal(rest_of[0], mid)
     assert len(rest_of) == len(full) - 1 and np.allclose(rest_of[1:], full[2:], atol=1e-12)
     _assert_drags_nothing(robot, rest_of, step)

@@ -62,7 +62,7 @@ def _plans(spheres, robot, checker) -> dict:
         "found": (found["status"], found["motion"], found["joint_space"]["validity_checks"], _digest(found)),
         "short": (short["status"], short["reason_code"], short["joint_space"]["exhausted"],
                   short["joint_space"]["validity_checks"]),
-        "searched": (searched.status, searched.exhausted, searched.validity_checks),
+        "searched": (str(searched.code), searched.exhausted, searched.validity_checks),
     }
 
 

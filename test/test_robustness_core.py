@@ -15,7 +15,7 @@ from snake_head_planner.judge.stability import held_contact_heights, support_mar
 from snake_head_planner.model import tolerances
 from snake_head_planner.model.kinematics import chain_points, link_frames
 from snake_head_planner.model.reasons import ReasonCode
-from snake_head_planner.motion import trajectory as tj
+from snake_head_planner.motion import replan, trajectory as tj
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
 from snake_head_planner.node.goal_policy import CommitPolicy
 from snake_head_planner.node.robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
@@ -94,7 +94,7 @@ def test_a_splice_needs_the_running_trajectory_to_agree_with_the_measured_state(
     start = tj.rest_state(robot)
     result = tj.plan_trajectory(robot, start, [-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
     assert result.ok, result.reason
-    active = tj.ActiveTrajectory(10.0, result.trajectory, "g", np.zeros(3), np.zeros(3))
+    active = replan.ActiveTrajectory(10.0, result.trajectory, "g", np.zeros(3), np.zeros(3))
     on_it = tj.MotionState.at_rest(active.state_at_time(11.0).q + 0.05)
     assert splice_or_measured(active, on_it, 11.0) is active
     # the restart: the measured state is the new sim's rest pose, far from the old motion

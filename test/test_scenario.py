@@ -13,9 +13,9 @@ import pytest
 import yaml
 
 from paper import REFERENCE  # test/data/paper_reference.yaml
-from snake_head_planner.avoidance.elevation import base_chain_points
 from snake_head_planner.curves import bezier
 from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.judge.clearance import base_chain_points
 from snake_head_planner.model.config import default_robot_file
 from snake_head_planner.studies.scenario import load_scenario, load_spheres, run_scenario, scenario_from_dict
 from snake_head_planner.studies.scenario_report import run_to_dict

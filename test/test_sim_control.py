@@ -13,8 +13,8 @@ from snake_head_planner.discretize.discretization import rest_joint_positions
 from snake_head_planner.model.kinematics import link_centres, link_frames
 from snake_head_planner.model.robot import load_robot
 from snake_head_sim.core import control
+from snake_head_sim.core.pacer import StepPacer
 from snake_head_sim.core.physics import SnakeWorld, quat_from_matrix
-from snake_head_sim.core.simulation import StepPacer
 from snake_head_sim.core.urdf import urdf_file
 from snake_head_sim.node.sim_params import load_defaults, node_config
 

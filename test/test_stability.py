@@ -13,18 +13,14 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from snake_head_planner.judge.stability import (
-    GRAVITY,
     StaticStability,
-    angular_velocities,
     centre_of_mass,
-    momenta,
     signed_margin,
     static_margins,
     static_stability,
     support_polygon,
-    zmp_from_link_states,
-    zmp_of_motion,
 )
+from snake_head_planner.judge.zmp import GRAVITY, angular_velocities, momenta, zmp_from_link_states, zmp_of_motion
 from snake_head_planner.model.kinematics import chain_points, link_centres, link_frames
 from snake_head_planner.model.robot import load_robot
 

@@ -17,10 +17,12 @@ from snake_head_planner.judge import stability
 from snake_head_planner.judge.acceptance import Acceptance
 from snake_head_planner.judge.collision import SelfCollisionModel
 from snake_head_planner.judge.validity import box_corners
+from snake_head_planner.judge.zmp import zmp_of_motion
 from snake_head_planner.model.kinematics import chain_points, link_frames
+from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
-from snake_head_planner.motion import trajectory as tj
+from snake_head_planner.motion import head_path as hp, replan, trajectory as tj
 from snake_head_planner.motion.plan import PlanOptions, plan_head_pose
 
 TOLERANCE_LIMIT = 1e-9  # rad: round-off of joints meant to sit on a limit
@@ -80,7 +82,7 @@ def _assert_valid_motion(robot, traj: tj.Trajectory, start: tj.MotionState, conf
 
 
 def test_head_path_spacing_ends_and_unit_tangents():
-    tips, tangents = tj.head_path(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.45]),
+    tips, tangents = hp.head_path(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.45]),
                                   np.array([0.0, 0.0, 1.0]), spacing=0.1, angle_step=0.35)
     assert tips.shape == tangents.shape == (5, 3)  # ceil(0.45 / 0.1) = 5 beats ceil((pi/2) / 0.35) = 5
     np.testing.assert_allclose(tips[-1], [0.0, 0.0, 0.45])
@@ -93,7 +95,7 @@ def test_head_path_spacing_ends_and_unit_tangents():
 
 
 def test_slerp_between_opposite_tangents_turns_through_up():
-    out = tj.slerp(np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), np.array([0.0, 0.5, 1.0]))
+    out = hp.slerp(np.array([1.0, 0.0, 0.0]), np.array([-1.0, 0.0, 0.0]), np.array([0.0, 0.5, 1.0]))
     np.testing.assert_allclose(out, [[1, 0, 0], [0, 0, 1], [-1, 0, 0]], atol=1e-12)
 
 
@@ -184,7 +186,7 @@ def test_fast_limits_are_slowed_down_for_the_zmp(fast_robot, start):
     # the margin is that of the published motion: recompute it independently on a fine grid
     t = np.linspace(0.0, careful.trajectory.duration, 600)
     q = careful.trajectory.spline(t)
-    zmp = stability.zmp_of_motion(robot, q, t)
+    zmp = zmp_of_motion(robot, q, t)
     margin = stability.support_margins(robot, link_frames(robot, q), zmp)
     assert margin[5:-5].min() > 0.0
 
@@ -242,9 +244,9 @@ def test_from_rest_the_head_path_or_else_a_joint_space_path_reaches_the_goal(rob
     head_only = tj.plan_trajectory(robot, rest, *START_GOAL, dataclasses.replace(CONFIG, joint_space=False))
     assert not head_only.ok and head_only.reason_code == "ground" and "first keyframe" in head_only.reason
     assert len(head_only.keyframes_dropped) == 1
-    tips, tangents = tj.head_path(*tj.head_pose(robot, rest.q), head_only.goal_plan.goal,
+    tips, tangents = hp.head_path(*hp.head_pose(robot, rest.q), head_only.goal_plan.goal,
                                   head_only.goal_plan.tangent, CONFIG.keyframe_spacing, CONFIG.keyframe_angle)
-    assert np.linalg.norm(tips[0] - tj.head_pose(robot, rest.q)[0]) <= CONFIG.keyframe_spacing + 1e-12
+    assert np.linalg.norm(tips[0] - hp.head_pose(robot, rest.q)[0]) <= CONFIG.keyframe_spacing + 1e-12
     first = tj.plan_keyframe(robot, tips[0], tangents[0], CONFIG.plan_options, rest.q, None, CONFIG.acceptance(robot))
     assert not first.ok and first.reason in head_only.reason
     raised = tj.plan_trajectory(robot, rest, *START_GOAL, CONFIG)
@@ -302,7 +304,7 @@ def test_no_path_within_a_tiny_budget_is_refused_with_its_code(robot):
                      r"planning_time safety cap of 0.001 s ran out after \d+ of planning_work = \d+ state checks",
                      result.reason), result.reason
     assert "head path was refused (ground" in result.reason
-    assert result.joint_path is not None and result.joint_path.status == "no_path"
+    assert result.joint_path is not None and result.joint_path.code is ReasonCode.NO_PATH
     assert result.joint_path.exhausted == "planning_time"
 
 
@@ -324,9 +326,9 @@ def test_obstacles_are_refused_with_avoidance_and_reported_without(robot, start,
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(fraction=st.floats(0.05, 0.95), goal=st.sampled_from([GOAL_C, START_GOAL]))
 def test_replanning_mid_motion_is_continuous(robot, start, result_b, fraction, goal):
-    active = tj.ActiveTrajectory(100.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    active = replan.ActiveTrajectory(100.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
     now = 100.0 + fraction * result_b.trajectory.duration
-    state, origin = tj.replan_start(active, None, robot, now, 0.0)
+    state, origin = replan.replan_start(active, None, robot, now, 0.0)
     assert origin == now
     result = tj.plan_trajectory(robot, state, *goal, CONFIG)
     assert result.ok, result.reason
@@ -342,8 +344,8 @@ def test_rate_limits_hold_between_the_check_samples(robot, result_b):
     """A splice at 76.6 % of the motion to GOAL_C peaked at 2.0014 rad/s² between the 20 ms
     timing samples (limit 2): the timing now also checks the true velocity and acceleration
     peaks. Checked here on a grid 0.1 ms fine."""
-    active = tj.ActiveTrajectory(100.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
-    state, _ = tj.replan_start(active, None, robot, 100.0 + 0.765625 * result_b.trajectory.duration, 0.0)
+    active = replan.ActiveTrajectory(100.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    state, _ = replan.replan_start(active, None, robot, 100.0 + 0.765625 * result_b.trajectory.duration, 0.0)
     result = tj.plan_trajectory(robot, state, *GOAL_C, CONFIG)
     assert result.ok, result.reason
     t = np.arange(0.0, result.trajectory.duration, 1e-4)
@@ -354,7 +356,7 @@ def test_rate_limits_hold_between_the_check_samples(robot, result_b):
 def test_a_far_splice_message_carries_the_old_motion_up_to_it(robot, result_b):
     from snake_head_planner.motion.replan import PREFIX_DT, outgoing, splice_lead
 
-    old = tj.ActiveTrajectory(10.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    old = replan.ActiveTrajectory(10.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
     new = result_b.trajectory
     near = outgoing(new, 12.0, 12.0 - 0.01, old)  # within one prefix step: the new motion alone
     assert near.start == 12.0 and near.times is new.times
@@ -375,42 +377,42 @@ def test_a_far_splice_message_carries_the_old_motion_up_to_it(robot, result_b):
 
 
 def test_replan_start_after_the_end_uses_the_measured_state(robot, result_b):
-    active = tj.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    active = replan.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
     q = result_b.trajectory.positions[-1] + 0.01
     settling = tj.MotionState(q, np.full(16, 0.1), np.full(16, 2.0))  # the loop settling after a motion
-    state, origin = tj.replan_start(active, settling, robot, result_b.trajectory.duration - 0.1, 0.3)
+    state, origin = replan.replan_start(active, settling, robot, result_b.trajectory.duration - 0.1, 0.3)
     assert origin == active.end  # not before the running motion has got there
-    assert tj.replan_start(active, settling, robot, result_b.trajectory.duration + 0.1, 0.3)[1] is None  # ended
+    assert replan.replan_start(active, settling, robot, result_b.trajectory.duration + 0.1, 0.3)[1] is None  # ended
     # at rest on the last point, where the receiver holds (not 0.01 rad off, where it was measured)
     np.testing.assert_array_equal(state.q, result_b.trajectory.positions[-1])
     np.testing.assert_array_equal(state.qd, 0.0)
     np.testing.assert_array_equal(state.qdd, 0.0)
-    state, _ = tj.replan_start(None, settling, robot, 0.0, 0.3)  # no trajectory of its own: measured, at rest
+    state, _ = replan.replan_start(None, settling, robot, 0.0, 0.3)  # no trajectory of its own: measured, at rest
     np.testing.assert_array_equal(state.q, q)
     np.testing.assert_array_equal(state.qd, 0.0)
     flung = tj.MotionState(q, np.full(16, 2.0 * robot.velocity_limit), np.zeros(16))
-    state, _ = tj.replan_start(None, flung, robot, 0.0, 0.3)
+    state, _ = replan.replan_start(None, flung, robot, 0.0, 0.3)
     assert state is flung  # kept for plan_trajectory to refuse as too fast
     assert tj.plan_trajectory(robot, state, *GOAL_B, CONFIG).reason_code == "bad_input"
-    state, origin = tj.replan_start(None, None, robot, 0.0, 0.3)
+    state, origin = replan.replan_start(None, None, robot, 0.0, 0.3)
     np.testing.assert_allclose(state.q, tj.rest_state(robot).q)
 
 
 def test_stop_comes_to_rest_within_limits(robot, result_b):
     moving = result_b.trajectory.state_at(0.4 * result_b.trajectory.duration)
     assert np.abs(moving.qd).max() > 0.1
-    stop = tj.stop_trajectory(robot, moving, CONFIG)
+    stop = replan.stop_trajectory(robot, moving, CONFIG)
     _assert_valid_motion(robot, stop, moving)
     assert stop.duration < 2.0
 
 
 def test_remaining_clearance_sees_a_sphere_ahead(robot, result_b):
-    active = tj.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
+    active = replan.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
     tip = chain_points(robot, result_b.trajectory.positions[-1])[-1]
-    assert tj.remaining_clearance(Acceptance(robot), active, 0.5, np.array([[*tip, 0.03]])) < 0.0
-    assert tj.needs_replan(Acceptance(robot), active, 0.5, np.array([[*tip, 0.03]]), avoidance=True)
-    assert not tj.needs_replan(Acceptance(robot), active, 0.5, np.array([[*tip, 0.03]]), avoidance=False)
-    assert tj.remaining_clearance(Acceptance(robot), active, 0.5, np.array([[2.0, 2.0, 2.0, 0.03]])) > 1.0
+    assert replan.remaining_clearance(Acceptance(robot), active, 0.5, np.array([[*tip, 0.03]])) < 0.0
+    assert replan.needs_replan(Acceptance(robot), active, 0.5, np.array([[*tip, 0.03]]), avoidance=True)
+    assert not replan.needs_replan(Acceptance(robot), active, 0.5, np.array([[*tip, 0.03]]), avoidance=False)
+    assert replan.remaining_clearance(Acceptance(robot), active, 0.5, np.array([[2.0, 2.0, 2.0, 0.03]])) > 1.0
 
 
 def test_status_values_carry_the_spec_numbers(result_b):

@@ -17,8 +17,8 @@ from snake_head_planner.curves.backbone import base_arc, build_backbone
 from snake_head_planner.discretize import batch_backbone as bb
 from snake_head_planner.discretize.discretization import discretize_curvature_torsion
 from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.judge.collision import SelfCollisionModel
 from snake_head_planner.judge.stability import centre_of_mass, signed_margin
-from snake_head_planner.judge.validity import SelfCollisionModel
 from snake_head_planner.model.config import default_robot_file
 from snake_head_planner.model.kinematics import chain_points, link_centres, link_frames
 from snake_head_planner.model.reasons import Refusal

@@ -61,17 +61,10 @@ from snake_head_planner.curves.backbone import Backbone, solve_end_control_point
 from snake_head_planner.discretize.discretization import Discretization
 from snake_head_planner.discretize.modified import ModifiedResult
 from snake_head_planner.judge import kernel as judge
-from snake_head_planner.judge.clearance import (  # noqa: F401 - the distances of Algorithm 1, re-exported for callers
-    TOLERANCE_LENGTH,
-    Clearance,
+from snake_head_planner.judge.clearance import (
     Sphere,
-    base_chain_points,
-    chain_clearances,
-    check_obstacles,
-    link_clearances,
     segment_clearances,
     sphere_array,
-    to_spheres,
 )
 from snake_head_planner.model.reasons import Refusal
 from snake_head_planner.model.robot import Robot

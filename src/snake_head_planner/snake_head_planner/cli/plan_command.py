@@ -19,6 +19,7 @@ from snake_head_planner.discretize.modified import ModifiedOptions
 from snake_head_planner.judge.acceptance import Acceptance
 from snake_head_planner.model.config import read_text_file
 from snake_head_planner.model.param_spec import by_name, cli_help
+from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import Robot, load_robot
 from snake_head_planner.motion.plan import METHODS, Plan, PlanOptions, plan_head_pose, plan_to_dict
 from snake_head_planner.motion.planner_params import PARAMETERS
@@ -167,7 +168,8 @@ def _run_batch(robot: Robot, options: PlanOptions, path: Path) -> int:
             plan = plan_head_pose(robot, goal["position"], goal["tangent"], options, acceptance=acceptance)
             result = plan_to_dict(robot, plan, options.modified.energy_threshold)
         except ValueError as exc:  # json.JSONDecodeError is a ValueError
-            result = {"status": "error", "reason": f"line {number}: {exc}", "reason_code": "bad_input"}
+            result = {"status": "error", "reason": f"line {number}: {exc}",
+                      "reason_code": str(ReasonCode.BAD_INPUT)}
         result["line"] = number
         failed += result["status"] != "ok"
         print(json.dumps(result), flush=True)

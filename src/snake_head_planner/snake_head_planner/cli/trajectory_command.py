@@ -108,7 +108,7 @@ def result_to_dict(robot: Robot, result, points: bool) -> dict:
         "head_position_error": None if plan is None else plan.head_error,
         "head_direction_error": None if plan is None else plan.head_angle_error,
         "joint_space": None if info is None else {
-            "status": info.status, "reason": info.reason, "planner": info.planner, "seconds": info.seconds,
+            "reason_code": str(info.code), "reason": info.reason, "planner": info.planner, "seconds": info.seconds,
             "validity_checks": info.validity_checks, "length": info.length, "exhausted": info.exhausted},
         "joint_names": list(robot.joint_names),
     }

@@ -24,14 +24,14 @@ trajectory's centre-of-mass margin and the obstacle clearance of Algorithm 1) wi
    the half lengths plus ``2 rho`` cannot touch; of the rest, segment (capsule) distances
    above ``2 rho`` cannot; the few remaining pairs get the exact separating-axis test of two
    boxes (15 axes; a pair collides when every axis' gap is below ``-CONTACT_TOL``, as
-   ``validity.SelfCollisionModel`` decides it).
+   ``collision.SelfCollisionModel`` decides it).
 
 Every decision is the judge's (:mod:`~snake_head_planner.judge.kernel`), on numbers measured here; each keeps a
 round-off slack of :data:`_SLACK` on the refusing side, so the fast
 check never calls a state valid that the full check refuses (it may refuse states within
 1e-12 m of a boundary that the full check accepts).
 
-An instance keeps caches and its own :class:`validity.SelfCollisionModel` (for
+An instance keeps caches and its own :class:`collision.SelfCollisionModel` (for
 :meth:`FastValidity.explain`): use one instance per thread.
 
 Positions in the world frame (z up, base centre line in z = 0), metres; angles in radians.
@@ -43,7 +43,7 @@ import math
 
 import numpy as np
 
-from snake_head_planner.judge import kernel as judge, stability, validity
+from snake_head_planner.judge import collision, kernel as judge, stability, validity
 from snake_head_planner.model.kinematics import axis_rotations
 from snake_head_planner.model.primitives import hull_ccw, segment_distances, separating_gaps
 from snake_head_planner.model.robot import Robot
@@ -101,7 +101,7 @@ class FastValidity:
         self.obstacle_clearance = float(obstacle_clearance)
         self.obstacle_tolerance = float(obstacle_tolerance)
         self.spheres = self._sphere_rows(spheres)
-        self.model = validity.SelfCollisionModel(robot)  # this instance's own FCL objects
+        self.model = collision.SelfCollisionModel(robot)  # this instance's own FCL objects
         self._base = robot.tail_frame if base_frame is None else np.array(base_frame, dtype=float)
         if self._base.shape != (4, 4):
             raise ValueError(f"base_frame must be (4, 4), got shape {self._base.shape}")

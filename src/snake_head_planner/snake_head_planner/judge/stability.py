@@ -2,7 +2,7 @@
 
 Section 2.4 of the paper. The support polygon is the convex hull of the base part's joint
 ground points (Eq. 25), the centre of mass the mass-weighted mean of the link centres (Eq. 26);
-the zero-moment point (Eqs. 29-42) is computed in :mod:`~snake_head_planner.judge.zmp` and re-exported here.
+the zero-moment point (Eqs. 29-42) is computed in :mod:`~snake_head_planner.judge.zmp`.
 
 All positions are in the world frame (z up, base centre line in z = 0), metres; times in
 seconds; rotations are link-to-world 3x3 matrices.
@@ -15,14 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from snake_head_planner.judge import kernel as judge
-from snake_head_planner.judge.zmp import (  # noqa: F401 - the ZMP half of Sec. 2.4, re-exported
-    GRAVITY,
-    angular_velocities,
-    momenta,
-    zmp_from_link_states,
-    zmp_from_momentum_rates,
-    zmp_of_motion,
-)
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_centres, link_frames
 from snake_head_planner.model.primitives import certified_hull_edges
 from snake_head_planner.model.robot import Robot

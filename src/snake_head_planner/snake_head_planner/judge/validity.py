@@ -26,8 +26,8 @@ from snake_head_planner.model.kinematics import link_frames
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 
-__all__ = [  # the self-collision model lives in .collision; re-exported for callers of this module
-    "ConfigurationValidity", "GroundCheck", "JointLimitCheck", "SelfCollisionCheck", "SelfCollisionModel",
+__all__ = [
+    "ConfigurationValidity", "GroundCheck", "JointLimitCheck",
     "box_corners", "check_configuration", "check_ground", "check_joint_limits", "ground_clearance",
     "link_ground_clearance",
 ]

@@ -62,9 +62,10 @@ from snake_head_planner.judge.joint_checks import (
     motion_step,
     segment_valid,
 )
+from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray, JointVector
-from snake_head_planner.motion.lift import lift_path
+from snake_head_planner.motion.lift import LiftCache, lift_path
 
 PLANNERS = ("RRTConnect", "RRT", "BKPIECE1", "LBKPIECE1", "KPIECE1", "PRM")
 DEFAULT_PLANNER = "RRTConnect"
@@ -91,9 +92,10 @@ class JointPathInfo:
     """What :func:`plan_joint_path` did.
 
     Attributes:
-        status: "ok", "no_path" (nothing found within the budget), "invalid_start" or
-            "invalid_goal".
-        reason: "" when ok, else a sentence (for "no_path": which bound ran out, the state
+        code: :attr:`ReasonCode.OK`, :attr:`ReasonCode.NO_PATH` (nothing found within the
+            budget) or :attr:`ReasonCode.BAD_INPUT` (the start or the goal itself is not valid:
+            :attr:`invalid_end` says which).
+        reason: "" when ok, else a sentence (for no path: which bound ran out, the state
             checks and the time spent).
         planner: the OMPL planner's name.
         seconds: wall time spent in all, s.
@@ -103,9 +105,10 @@ class JointPathInfo:
         length: joint-space length of the returned path, rad (0 without one).
         exhausted: the bound that ended a search without a path: "planning_work",
             "planning_time" (the load-dependent safety cap) or "" (none).
+        invalid_end: "start" or "goal" for a path refused because that end is not valid, else "".
     """
 
-    status: str
+    code: ReasonCode
     reason: str
     planner: str
     seconds: float
@@ -114,10 +117,11 @@ class JointPathInfo:
     validity_checks: int
     length: float
     exhausted: str = ""
+    invalid_end: str = ""
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        return self.code is ReasonCode.OK
 
 
 def _import_ompl():
@@ -189,7 +193,7 @@ def plan_joint_path(
     Returns:
         ``(path, info)``: path (K, 16) rad from start to goal, every waypoint and every
         ``info.step`` along the straight joint-space segments between them valid; None with
-        ``info.status`` "no_path", "invalid_start" or "invalid_goal" otherwise.
+        ``info.code`` NO_PATH or BAD_INPUT (``info.invalid_end``) otherwise.
 
     Raises:
         ValueError: for malformed arguments (shapes, non-finite values, held joints that
@@ -211,23 +215,22 @@ def plan_joint_path(
         q[idx] = values
         return checked(q)
 
-    def info(status: str, reason: str, simplify: float = 0.0, length: float = 0.0,
-             exhausted: str = "") -> JointPathInfo:
-        return JointPathInfo(status, reason, planner, time.perf_counter() - t0, simplify, step, calls[0], length,
-                             exhausted)
+    def info(code: ReasonCode, reason: str, simplify: float = 0.0, length: float = 0.0,
+             exhausted: str = "", invalid_end: str = "") -> JointPathInfo:
+        return JointPathInfo(code, reason, planner, time.perf_counter() - t0, simplify, step, calls[0], length,
+                             exhausted, invalid_end)
 
-    if not full_valid(start[idx]):
-        return None, info("invalid_start", "the start configuration is not valid")
-    if not full_valid(goal[idx]):
-        return None, info("invalid_goal", "the goal configuration is not valid")
+    for end, q in (("start", start), ("goal", goal)):
+        if not full_valid(q[idx]):
+            return None, info(ReasonCode.BAD_INPUT, f"the {end} configuration is not valid", invalid_end=end)
     if segment_valid(start, goal, step, checked):
-        return np.stack((start, goal)), info("ok", "", 0.0, float(np.linalg.norm(goal - start)))
+        return np.stack((start, goal)), info(ReasonCode.OK, "", 0.0, float(np.linalg.norm(goal - start)))
     path, simplify = _solve(robot, start, goal, idx, full_valid, budget, seed, planner, step,
                             checked if hasattr(checked, "many") else None)
     if path is None:
-        return None, info("no_path", budget.why("no joint-space path found"), exhausted=budget.exhausted())
+        return None, info(ReasonCode.NO_PATH, budget.why("no joint-space path found"), exhausted=budget.exhausted())
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-    return path, info("ok", "", simplify, length)
+    return path, info(ReasonCode.OK, "", simplify, length)
 
 
 # planners that ask the motion validator only "is this edge valid?" (not the last valid state)
@@ -310,6 +313,7 @@ def plan_joint_motion(
     planner: str = DEFAULT_PLANNER,
     resolution: float = DEFAULT_RESOLUTION,
     planning_work: int = DEFAULT_PLANNING_WORK,
+    lifts: LiftCache | None = None,
 ) -> tuple[FloatArray | None, JointPathInfo]:
     """A joint-space motion over joint_8..joint_16 that drags no link along the ground.
 
@@ -332,32 +336,33 @@ def plan_joint_motion(
     budget = Budget(int(planning_work), planning_time, calls, t0)
     guarded = MotionChecks(*(Guarded(c, calls) for c in (checks.state, checks.air, checks.lift)))
 
-    def info(status: str, reason: str, simplify: float = 0.0, length: float = 0.0) -> JointPathInfo:
-        exhausted = budget.exhausted() if status == "no_path" else ""
-        return JointPathInfo(status, reason, planner, time.perf_counter() - t0, simplify, step, calls[0], length,
-                             exhausted)
+    def info(code: ReasonCode, reason: str, simplify: float = 0.0, length: float = 0.0,
+             invalid_end: str = "") -> JointPathInfo:
+        exhausted = budget.exhausted() if code is ReasonCode.NO_PATH else ""
+        return JointPathInfo(code, reason, planner, time.perf_counter() - t0, simplify, step, calls[0], length,
+                             exhausted, invalid_end)
 
-    if not guarded.state(start):
-        return None, info("invalid_start", "the start configuration is not valid")
-    if not guarded.state(goal):
-        return None, info("invalid_goal", "the goal configuration is not valid")
+    for end, q in (("start", start), ("goal", goal)):
+        if not guarded.state(q):
+            return None, info(ReasonCode.BAD_INPUT, f"the {end} configuration is not valid", invalid_end=end)
     ends = []
     for name, q in (("start", start), ("goal", goal)):
-        lift = lift_path(robot, q, guarded, step, budget) if ground_contact.any_resting(robot, q) else q[None]
+        lift = lift_path(robot, q, guarded, step, budget, lifts) if ground_contact.any_resting(robot, q) else q[None]
         if lift is None:
-            return None, info("no_path", budget.why(f"no lift of the links resting on the ground at the {name} found"))
+            return None, info(ReasonCode.NO_PATH,
+                              budget.why(f"no lift of the links resting on the ground at the {name} found"))
         ends.append(lift)
     up, down = ends[0], ends[1][::-1]
     if budget.exhausted():
-        return None, info("no_path", budget.why("no joint-space path found"))
+        return None, info(ReasonCode.NO_PATH, budget.why("no joint-space path found"))
     work_left, time_left = budget.remaining()
     # the clock moved on since the check above: a cap that ran out meanwhile ends the search at once
     middle, part = plan_joint_path(robot, up[-1], down[0], guarded.air, None, max(time_left, 1e-9), seed, planner,
                                    resolution, work_left)
     if middle is None:
-        if part.status != "no_path":
-            where = "start" if part.status == "invalid_start" else "goal"
-            return None, info("no_path", f"the lifted {where} is not valid in the air")
-        return None, info("no_path", budget.why("no joint-space path found"))
+        if part.invalid_end:
+            return None, info(ReasonCode.NO_PATH, f"the lifted {part.invalid_end} is not valid in the air")
+        return None, info(ReasonCode.NO_PATH, budget.why("no joint-space path found"))
     path = np.vstack((up, middle[1:], down[1:]))
-    return path, info("ok", "", part.simplify_seconds, float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    return path, info(ReasonCode.OK, "", part.simplify_seconds, length)

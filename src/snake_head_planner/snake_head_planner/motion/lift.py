@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -31,14 +32,36 @@ LIFT_STEP = math.radians(11.0)
 # on a limit landed round-off beyond it
 _LIMIT_INSET = math.radians(3.0)
 
-# lifts found so far (K, 16): the rest pose's, mostly. A start within _REUSE_TOL of one (a measured
-# rest pose: the sim's joints sag by ~1e-5 rad; a state part-way along it) reuses its grid steps.
-_LIFT_CACHE: list[FloatArray] = []
-_LIFT_CACHE_SIZE = 16
 _REUSE_TOL = 0.01  # rad
 
 
-def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, budget: Budget) -> FloatArray | None:
+class LiftCache:
+    """Lifts found so far for one robot (K, 16): the rest pose's, mostly, owned by whoever plans
+    many motions (the planner node). A start within 0.01 rad of a kept lift (a measured rest
+    pose: the sim's joints sag by ~1e-5 rad; a state part-way along it) reuses its grid steps.
+
+    A lift depends on the robot, its start and the checks it passed (margins, spheres): the
+    cache is bound to its robot, reuse starts from the kept path's own states, and every reuse
+    is checked again with the checks of the motion at hand, so a kept lift that the current
+    spheres or margins refuse is searched anew. Thread-safe (the node plans on a worker)."""
+
+    def __init__(self, robot: Robot, size: int = 16):
+        self.robot = robot
+        self.size = size
+        self._paths: list[FloatArray] = []
+        self._lock = threading.Lock()
+
+    def paths(self) -> list[FloatArray]:
+        with self._lock:
+            return list(self._paths)
+
+    def keep(self, path: FloatArray) -> None:
+        with self._lock:
+            self._paths = (self._paths + [path])[-self.size:]
+
+
+def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, budget: Budget,
+              lifts: LiftCache | None = None) -> FloatArray | None:
     """A path (K, 16) rad from ``q0`` that lifts every resting link 10-17 off the ground
     (:mod:`~snake_head_planner.judge.ground_contact`), moving the upper pitch joints alone, to a state ``checks.air``
     accepts; None if none is found before ``budget`` is used up (``checks`` must count their
@@ -51,12 +74,14 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
     rest pose the upper part curls up in its vertical plane, folding over the links still on
     the ground): states by ``checks.lift``, the fewest grid steps first; the edges of a found
     path are then checked every ``step`` rad and for sliding links, a failed edge removed and
-    the search repeated. A lift found is kept and reused, checked again, from any start within
-    0.01 rad of it (the measured rest pose, or a state part-way along it: a new goal spliced onto
-    a running lift); a reuse costs the budget its recheck only.
+    the search repeated. With ``lifts``, a lift found is kept there and reused, checked again,
+    from any start within 0.01 rad of it (the measured rest pose, or a state part-way along it: a
+    new goal spliced onto a running lift); a reuse costs the budget its recheck only.
     """
     q0 = np.asarray(q0, dtype=float)
-    for kept in _LIFT_CACHE:
+    if lifts is not None and lifts.robot is not robot:
+        raise ValueError(f"the lift cache holds lifts of robot {lifts.robot.name!r}, not of {robot.name!r}")
+    for kept in lifts.paths() if lifts is not None else ():
         reused = _rest_of_lift(robot, kept, q0)
         if reused is not None and _first_bad_edge(robot, reused, checks.lift, step) is None and checks.air(reused[-1]):
             return reused
@@ -69,9 +94,8 @@ def lift_path(robot: Robot, q0: JointVector, checks: MotionChecks, step: float, 
         path = np.array([grid.state(n) for n in nodes])
         bad = _first_bad_edge(robot, path, checks.lift, step)
         if bad is None:
-            if len(_LIFT_CACHE) >= _LIFT_CACHE_SIZE:
-                _LIFT_CACHE.pop(0)
-            _LIFT_CACHE.append(path)
+            if lifts is not None:
+                lifts.keep(path)
             return path
         bad_edges.add((nodes[bad], nodes[bad + 1]))
     return None

@@ -11,7 +11,7 @@
   1/r, acceleration as 1/r²). The first passes stretch only the asking segments (and their
   neighbours by √r); later ones stretch all segments alike, which always converges.
 * **ZMP slow-down** (:func:`time_for_zmp`, beyond the paper): the planned ZMP
-  (:func:`~snake_head_planner.judge.zmp.zmp_of_motion`) is compared with the support polygon at every fine sample. The
+  (:func:`~snake_head_planner.judge.zmp_of_motion`) is compared with the support polygon at every fine sample. The
   ZMP differs from the centre of mass' ground projection by terms quadratic in the joint
   rates, so stretching a segment's time by s shrinks that shift by 1/s². Where the ZMP
   margin ``m_zmp`` falls below ``zmp_margin`` while the centre of mass margin ``m_com`` is
@@ -33,6 +33,7 @@ import numpy as np
 from scipy.interpolate import BPoly, PPoly
 
 from snake_head_planner.judge import stability
+from snake_head_planner.judge.zmp import zmp_of_motion
 from snake_head_planner.model.kinematics import link_frames
 from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
@@ -260,7 +261,7 @@ def time_for_zmp(points: FloatArray, start: MotionState, config, robot: Robot, z
         t, segment = dense_times(knots, config.check_dt / ZMP_OVERSAMPLE)
         q = spline(t)
         frames = link_frames(robot, q)
-        zmp = stability.zmp_of_motion(robot, q, t)
+        zmp = zmp_of_motion(robot, q, t)
         com = stability.centre_of_mass(robot, frames)[:, :2]
         # one support polygon per check_dt (ground points move well under a millimetre in
         # between), the ZMP and CoM of its ZMP_OVERSAMPLE fine samples tested against it

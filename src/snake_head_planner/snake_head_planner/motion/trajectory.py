@@ -19,7 +19,7 @@ configuration has its upper part on the ground beyond the base polygon of Eq. (2
 alone would call the robot at rest unstable.
 
 Replanning while moving (where a new trajectory starts, obstacle changes, stopping) is
-:mod:`~snake_head_planner.motion.replan`; its names are re-exported here.
+:mod:`~snake_head_planner.motion.replan`.
 
 Units: rad, rad/s, rad/s², seconds, metres; world frame (z up, base centre line in z = 0).
 """
@@ -52,23 +52,17 @@ from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.tolerances import CONTACT_ACCELERATION_SHARE, HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
 from snake_head_planner.model.types import FloatArray, Points
-from snake_head_planner.motion.head_path import head_path, head_pose, plan_keyframe, plan_keyframes, slerp  # noqa: F401
+from snake_head_planner.motion.head_path import plan_keyframe, plan_keyframes
 from snake_head_planner.motion.joint_space import JointPathInfo, check_planning_work, plan_joint_motion
-from snake_head_planner.motion.lift import lift_path
+from snake_head_planner.motion.lift import LiftCache, lift_path
 from snake_head_planner.motion.plan import Plan, PlanOptions
 from snake_head_planner.motion.planner_params import PARAMETERS
-from snake_head_planner.motion.replan import (  # noqa: F401 - replanning while moving, re-exported
+from snake_head_planner.motion.replan import (
     START_SPEED_FACTOR,
-    ActiveTrajectory,
-    check_stop,
-    needs_replan,
-    remaining_clearance,
-    replan_start,
     rest_state,
-    stop_trajectory,
     too_fast_joint,
 )
-from snake_head_planner.motion.timing import ZMP_OVERSAMPLE, MotionState, Timed, Trajectory, sample_output, time_for_zmp  # noqa: F401
+from snake_head_planner.motion.timing import ZMP_OVERSAMPLE, MotionState, Timed, Trajectory, sample_output, time_for_zmp
 
 HEAD_PATH, JOINT_SPACE = "head_path", "joint_space"  # the two motions of a trajectory
 # Refusals of the head path that a joint-space path may avoid (a bad goal or timing does not go away)
@@ -132,14 +126,13 @@ class TrajectoryConfig:
 
 @dataclass(frozen=True)
 class TrajectoryResult:
-    """The outcome of :func:`plan_trajectory`; ``trajectory`` is None unless ``status == "ok"``.
+    """The outcome of :func:`plan_trajectory`; ``trajectory`` is None unless it is :attr:`ok`.
 
-    ``reason_code`` is :attr:`ReasonCode.OK` when ok, else why it was refused.
+    ``reason_code`` is :attr:`ReasonCode.OK` when ok, else why it was refused (``reason``).
     """
 
-    status: str
-    reason: str
     reason_code: ReasonCode
+    reason: str
     trajectory: Trajectory | None = None
     goal_plan: Plan | None = None
     head_positions: Points | None = None  # (K, 3) m, head-tip keyframes after the start, goal last
@@ -157,7 +150,12 @@ class TrajectoryResult:
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        return self.reason_code is ReasonCode.OK
+
+    @property
+    def status(self) -> str:
+        """"ok" or "error": the JSON's word for :attr:`ok`."""
+        return "ok" if self.ok else "error"
 
 
 
@@ -175,6 +173,7 @@ def plan_trajectory(
     config: TrajectoryConfig | None = None,
     obstacles: Sequence | FloatArray | None = None,
     acceptance: Acceptance | None = None,
+    lifts: LiftCache | None = None,
 ) -> TrajectoryResult:
     """Plan a checked trajectory from ``start`` to the head goal (see the module docstring).
 
@@ -185,6 +184,8 @@ def plan_trajectory(
             ``radius``.
         acceptance: the judge of states and motions; default ``config.acceptance(robot)``
             (callers that plan often keep one: it owns the collision model).
+        lifts: lifts off the ground found by earlier plans, reused when they fit
+            (:class:`~snake_head_planner.motion.lift.LiftCache`); None searches each one anew.
 
     Never raises for bad goals: the result says why it failed.
     """
@@ -200,12 +201,12 @@ def plan_trajectory(
     except ValueError as exc:
         bad_start = bad_start or str(exc)
     if bad_start:
-        return TrajectoryResult("error", bad_start, ReasonCode.BAD_INPUT, planning_ms=_ms(t0))
+        return TrajectoryResult(ReasonCode.BAD_INPUT, bad_start, planning_ms=_ms(t0))
     core_obstacles = obstacles if config.avoidance else None
     goal_plan = plan_keyframe(robot, position, tangent, config.plan_options, None, core_obstacles, acceptance)
     if not goal_plan.ok:
         reason = goal_plan.reason if goal_plan.q is None else f"goal configuration: {goal_plan.reason}"
-        return TrajectoryResult("error", reason, goal_plan.reason_code, goal_plan=goal_plan, planning_ms=_ms(t0))
+        return TrajectoryResult(goal_plan.reason_code, reason, goal_plan=goal_plan, planning_ms=_ms(t0))
     keys = plan_keyframes(robot, start.q, goal_plan, config, core_obstacles, acceptance)
     common = dict(goal_plan=goal_plan, head_positions=keys.tips, head_tangents=keys.tangents,
                   keyframes_dropped=keys.dropped)
@@ -219,22 +220,23 @@ def plan_trajectory(
     if not verdict.ok and config.joint_space and verdict.code in _JOINT_SPACE_CODES:
         # the paper's keyframed head path is refused: plan in joint space instead
         head_refusal = verdict
-        points, joint_info = _joint_space_points(robot, start, goal_plan.q, config, acceptance, judged, sunk)
+        points, joint_info = _joint_space_points(robot, start, goal_plan.q, config, acceptance, judged, sunk,
+                                                     lifts)
         if points is None:
             reason = f"{joint_info.reason}; the head path was refused ({head_refusal.code}: {head_refusal.message})"
-            return TrajectoryResult("error", reason, ReasonCode.NO_PATH, planning_ms=_ms(t0), joint_path=joint_info,
+            return TrajectoryResult(ReasonCode.NO_PATH, reason, planning_ms=_ms(t0), joint_path=joint_info,
                                     **common)
         motion, keys = JOINT_SPACE, dataclasses.replace(keys, points=points)
         timed, verdict = _timed_and_checked(robot, points, start, config, acceptance, judged, sunk,
                                             contact_acceleration_scale(robot, points, start))
     if not verdict.ok:
-        return TrajectoryResult("error", verdict.message, verdict.code, planning_ms=_ms(t0), motion=motion,
+        return TrajectoryResult(verdict.code, verdict.message, planning_ms=_ms(t0), motion=motion,
                                 joint_path=joint_info, **common)
     d_obs = verdict.values.get("min_obstacle_distance")
     if d_obs is None and spheres.shape[0]:  # avoidance off: measured, not judged
         d_obs = float(acceptance.d_min(timed.frames, spheres).min())
     return TrajectoryResult(
-        "ok", "", ReasonCode.OK, trajectory=sample_output(timed.spline, timed.knots, config, keys.points),
+        ReasonCode.OK, "", trajectory=sample_output(timed.spline, timed.knots, config, keys.points),
         min_zmp_margin=float(timed.zmp_margin.min()), min_com_margin=float(timed.com_margin.min()),
         slowdown=timed.slowdown, planning_ms=_ms(t0), min_self_distance=verdict.values["min_self_distance"],
         min_ground_clearance=verdict.values["upper_min_clearance"], min_obstacle_distance=d_obs, motion=motion,
@@ -261,7 +263,7 @@ def _timed_and_checked(robot: Robot, points: FloatArray, start: MotionState, con
 
 def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, config: TrajectoryConfig,
                         acceptance: Acceptance, spheres: FloatArray,
-                        sunk: float) -> tuple[FloatArray | None, JointPathInfo]:
+                        sunk: float, lifts: LiftCache | None = None) -> tuple[FloatArray | None, JointPathInfo]:
     """Waypoints (K, 16) rad of a joint-space path from ``start`` to ``goal_q`` by OMPL
     (:func:`~snake_head_planner.motion.joint_space.plan_joint_motion`, state validity = the acceptance's fast checks),
     densified to ``config.waypoint_step`` rad so the timing's quintic stays on the checked
@@ -278,7 +280,7 @@ def _joint_space_points(robot: Robot, start: MotionState, goal_q: FloatArray, co
     target[held] = start.q[held]
     path, info = plan_joint_motion(robot, start.q, target, motion_checks(acceptance, spheres, sunk),
                                    planning_time=config.planning_time, seed=config.seed, resolution=config.resolution,
-                                   planning_work=config.planning_work)
+                                   planning_work=config.planning_work, lifts=lifts)
     if path is None:
         return None, info
     if np.abs(path[-1] - goal_q).max() > 0.0:
@@ -299,8 +301,9 @@ def contact_acceleration_scale(robot: Robot, points: FloatArray, start: MotionSt
     return scale
 
 
-def prepare(robot: Robot, config: TrajectoryConfig, acceptance: Acceptance, seconds: float = 30.0) -> bool:
-    """Find the rest pose's lift off the ground once (:func:`~snake_head_planner.motion.lift.lift_path` keeps it),
+def prepare(robot: Robot, config: TrajectoryConfig, acceptance: Acceptance, lifts: LiftCache,
+            seconds: float = 30.0) -> bool:
+    """Find the rest pose's lift off the ground once and keep it in ``lifts``,
     so that the first goal from rest does not spend its time on it (a few thousand state checks,
     ~0.3 s idle). Whether it was found within ``config.planning_work`` state checks, the budget
     a goal's own search has (a lift that search could not find, this does not keep either), and
@@ -310,7 +313,7 @@ def prepare(robot: Robot, config: TrajectoryConfig, acceptance: Acceptance, seco
     calls = [0]
     plain = motion_checks(acceptance)
     checks = MotionChecks(*(Guarded(c, calls) for c in (plain.state, plain.air, plain.lift)))
-    return lift_path(robot, rest, checks, step, Budget(config.planning_work, seconds, calls)) is not None
+    return lift_path(robot, rest, checks, step, Budget(config.planning_work, seconds, calls), lifts) is not None
 
 
 def densify(path: FloatArray, step: float) -> FloatArray:

@@ -65,7 +65,7 @@ from snake_head_planner.model.kinematics import chain_points, link_frames
 from snake_head_planner.model.memory import keep_freed_memory
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
-from snake_head_planner.motion import trajectory as tj
+from snake_head_planner.motion import replan, trajectory as tj
 from snake_head_planner.motion.execution import (
     GOAL,
     LATE_JOIN_TOL,
@@ -76,6 +76,7 @@ from snake_head_planner.motion.execution import (
     goal_status,
     late_join_offset,
 )
+from snake_head_planner.motion.lift import LiftCache
 from snake_head_planner.motion.planner_params import NODE_NAME, PARAMETERS
 from snake_head_planner.motion.replan import outgoing, splice_lead, stands
 from snake_head_planner.node.base_pose import BaseOffset
@@ -84,7 +85,7 @@ from snake_head_planner.node.goal_policy import CommitPolicy
 from snake_head_planner.node.node_main import spin_node
 from snake_head_planner.node.robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
 
-_BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
+_BAD_INPUT = {"outcome": "refused", "reason_code": str(ReasonCode.BAD_INPUT)}  # status values of a refused message
 _PLANNING_MEMORY = 5  # plans remembered for the splice lead (replan.splice_lead)
 _MAX_SPLICE_WAIT_S = 10.0  # s, at most this long waiting for a published splice point to pass
 _SETTLE_S = 0.3  # s (node clock) after a motion's end before the head is judged against its goal
@@ -127,7 +128,8 @@ class PlannerNode(Node):
         self._read_config()
         # before any goal can arrive: the rest pose's lift off the ground (~1 s, then kept), so the
         # first goal from rest does not spend its planning_work on it
-        if not tj.prepare(self.robot, self.config, self.acceptance):
+        self._lifts = LiftCache(self.robot)
+        if not tj.prepare(self.robot, self.config, self.acceptance, self._lifts):
             self.get_logger().warning("no lift of the rest pose found at start-up; a goal from rest will search for it")
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(lambda _changed: self._read_config())
@@ -398,7 +400,7 @@ class PlannerNode(Node):
                 self._status(ERROR, f"internal error: {exc!r}", "" if goal is None else goal.goal_id,
                              {"outcome": "refused"})
 
-    def _correct(self, judged: tj.ActiveTrajectory) -> None:
+    def _correct(self, judged: replan.ActiveTrajectory) -> None:
         """Re-aim once when a motion ended with the head more than ``correction_tolerance`` from
         its goal (measured joints at the measured base pose): the base slips under the raised
         part while it moves (0.3-0.8 deg in one demo motion), which only a plan made after the
@@ -432,7 +434,8 @@ class PlannerNode(Node):
         active = splice_or_measured(self._active, measured, now - self._clock_rate.steady_to_node(age))
         lead = splice_lead(self._p("replan_lead"), self._planning_s, self._clock_rate.rate)  # covers the planning
         still = self._state.still_for(time.monotonic()) >= self._clock_rate.node_to_steady(_STAND_HOLD_S)
-        start, origin = tj.replan_start(active, measured, self.robot, now, lead, standing=still and stands(measured))
+        start, origin = replan.replan_start(active, measured, self.robot, now, lead,
+                                            standing=still and stands(measured))
         if start is None:
             joint = int(np.argmax(np.abs(measured.qd)))
             self._wait_for_robot(goal, f"the robot moves on a motion the planner did not send "
@@ -441,7 +444,7 @@ class PlannerNode(Node):
             return None
         t_plan = time.monotonic()
         result = tj.plan_trajectory(self.robot, start, offset.points(position), offset.vectors(tangent), config,
-                                    spheres, acceptance)
+                                    spheres, acceptance, self._lifts)
         self._planning_s = (self._planning_s + [time.monotonic() - t_plan])[-_PLANNING_MEMORY:]
         values = {**tj.result_values(result), "state_stamp_s": sample.stamp_ns * 1e-9, "state_age_s": age,
                   "spliced": float(origin is not None), "base_shift_m": offset.shift, "base_yaw_rad": offset.yaw,
@@ -509,15 +512,15 @@ class PlannerNode(Node):
     def _recheck(self) -> None:
         active, config, offset = self._active, self.config, self._offset()
         spheres = offset.spheres(list(self._spheres.values()))
-        if not tj.needs_replan(self.acceptance, active, self._now(), spheres, config.avoidance):
+        if not replan.needs_replan(self.acceptance, active, self._now(), spheres, config.avoidance):
             return
         result = self._plan(_Goal(active.goal_id, active.position, active.tangent, "replanned for new obstacles"),
                             False)
         if result is not None and not result.ok:
-            start, origin = tj.replan_start(active, active.state_at_time(self._now()), self.robot, self._now(),
+            start, origin = replan.replan_start(active, active.state_at_time(self._now()), self.robot, self._now(),
                                             self._p("replan_lead"))
-            stop = tj.stop_trajectory(self.robot, start, config)
-            verdict = tj.check_stop(self.acceptance, stop, spheres, config.check_dt)
+            stop = replan.stop_trajectory(self.robot, start, config)
+            verdict = replan.check_stop(self.acceptance, stop, spheres, config.check_dt)
             text = "" if verdict.ok else f"; the stop itself is not clear either ({verdict.code}: {verdict.message})"
             self._publish(stop, None, active.goal_id, origin, active.position, active.tangent, kind=STOP,
                           status=(ERROR, f"stopped: the running motion would hit an obstacle and replanning failed "
@@ -541,7 +544,7 @@ class PlannerNode(Node):
         out = outgoing(traj, origin, send_at, previous)  # a far splice carries the old motion up to it
         stamp_ns = self._ledger.stamp(round(out.start * 1e9))
         with self._cv:
-            self._active = tj.ActiveTrajectory(origin, traj, goal_id, position, tangent)
+            self._active = replan.ActiveTrajectory(origin, traj, goal_id, position, tangent)
             if spliced:  # until its origin the robot goes on with the motion it is spliced onto
                 self._active = self._active.spliced_onto(previous)
             self._ledger.sent(SentTrajectory(stamp_ns, self._active, previous, kind, retry))

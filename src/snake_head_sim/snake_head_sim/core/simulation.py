@@ -42,10 +42,9 @@ from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
 from snake_head_sim.core import control
-from snake_head_sim.core.pacer import StepPacer  # noqa: F401 - the node paces a Simulation with it
 from snake_head_sim.core.physics import JointStates, LinkMotion, SnakeWorld
 from snake_head_sim.core.sim_config import SimParams
-from snake_head_sim.core.stability_window import NS_PER_S, StabilitySample, Window, envelope_distances, finish_window  # noqa: F401
+from snake_head_sim.core.stability_window import NS_PER_S, StabilitySample, Window, envelope_distances, finish_window
 from snake_head_sim.core.watchdog import SANE_EVERY, Watchdog
 
 _POLYGON_MOVE_TOL = 1e-4  # m, ground points moving less than this keep the cached support polygon

@@ -12,6 +12,7 @@ import numpy as np
 
 from snake_head_planner.judge import stability
 from snake_head_planner.judge.clearance import segment_clearances
+from snake_head_planner.judge.zmp import momenta, zmp_from_momentum_rates
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 from snake_head_sim.core.contact_hull import hull_ccw
@@ -77,7 +78,7 @@ def finish_window(robot: Robot, world: SnakeWorld, inertias: FloatArray, window:
     the window's end, and the contact forces' centre of pressure."""
     start = world.link_motion_from(window.start, frames=False)
     end = world.link_motion_from(window.end)
-    p_lin, p_ang = stability.momenta(  # Eqs. 29-33 at both ends in one batched call
+    p_lin, p_ang = momenta(  # Eqs. 29-33 at both ends in one batched call
         robot.link_masses, inertias,
         np.stack((start.state.com, end.state.com)), np.stack((start.state.rotation, end.state.rotation)),
         np.stack((start.velocity, end.velocity)), np.stack((start.omega, end.omega)),
@@ -85,7 +86,7 @@ def finish_window(robot: Robot, world: SnakeWorld, inertias: FloatArray, window:
     rate = np.concatenate((p_lin[1] - p_lin[0], p_ang[1] - p_ang[0])) / ((window.t1_ns - window.t0_ns) / NS_PER_S)
     masses = robot.link_masses
     com = 0.5 * (masses @ start.state.com + masses @ end.state.com) / robot.total_mass
-    zmp = stability.zmp_from_momentum_rates(
+    zmp = zmp_from_momentum_rates(
         robot.total_mass, com, rate[:3], rate[3:], g=gravity, p_z=robot.ground_z
     )
     polygon = support_polygon(end.frames)

@@ -6,7 +6,7 @@ polygon, min obstacle distance (only while there are obstacles), the link boxes 
 (``robot_markers``, a wall-clock timer), physics watchdog trips (``sim_status``, DiagnosticStatus
 ERROR, one ERROR log line each), what it did with each trajectory (``sim_status``: execution events
 accepted / refused / executed / aborted, :mod:`snake_head_msgs_py.execution_event`) and ``/clock`` out. A
-wall-clock timer asks a :class:`~snake_head_sim.core.simulation.StepPacer` how many fixed physics
+wall-clock timer asks a :class:`~snake_head_sim.core.pacer.StepPacer` how many fixed physics
 steps are due and runs them; each output is read at the step its rate falls on and stamped with
 that step's sim time, and the tick's readings are sent together when its steps are done.
 """
@@ -49,7 +49,8 @@ from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_t
 from snake_head_msgs_py.tf import snake_tf
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node
-from snake_head_sim.core.simulation import ABORTED, ACCEPTED, EXECUTED, REFUSED, Simulation, StabilitySample, StepPacer
+from snake_head_sim.core.pacer import StepPacer
+from snake_head_sim.core.simulation import ABORTED, ACCEPTED, EXECUTED, REFUSED, Simulation, StabilitySample
 from snake_head_sim.core.urdf import robot_urdf
 from snake_head_sim.node.sim_params import NODE_NAME, PARAMETERS, node_config
 from snake_head_sim.node.trajectory_action import TrajectoryActionServer

@@ -34,7 +34,8 @@ from snake_head_msgs_py.joint_state import joint_state_from_msg
 from snake_head_msgs_py.joint_trajectory import joint_trajectory_from_msg
 from snake_head_msgs_py.obstacles import apply_obstacle_markers
 from snake_head_msgs_py.stability_report import StabilityReport, stability_from_msg
-from snake_head_planner.avoidance.elevation import TOLERANCE_LENGTH, link_clearances, sphere_array, to_spheres
+from snake_head_planner.avoidance.elevation import sphere_array
+from snake_head_planner.judge.clearance import TOLERANCE_LENGTH, link_clearances, to_spheres
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_frames
 from snake_head_planner.model.reasons import in_words
 from snake_head_planner.model.robot import Robot

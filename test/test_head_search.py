@@ -8,6 +8,7 @@ joint_8 .. joint_16 from many seeded starts, the base joints as the plan put the
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -16,12 +17,14 @@ import yaml
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from snake_head_planner.acceptance import Acceptance, Verdict
 from snake_head_planner.backbone import base_arc
 from snake_head_planner.discretization import discretization_error, sample_backbone
 from snake_head_planner.head_search import _HeadResidual, head_out_of_reach, head_pose_ik, search_head_pose
 from snake_head_planner.kinematics import link_frames
 from snake_head_planner.modified import ModifiedOptions
 from snake_head_planner.plan import PlanOptions, plan_head_pose
+from snake_head_planner.reasons import ReasonCode
 
 ROBOT_YAML = Path(__file__).resolve().parent.parent / "config" / "robot.yaml"
 HEAD = PlanOptions(modified=ModifiedOptions(head_constraint=True))  # 1 mm / 2 deg, as the CLI and node plan
@@ -154,6 +157,57 @@ def test_searched_goals_reach_the_head_or_say_how_close_the_search_came(chain, p
             assert p.modified.head_search.tip_error > PLANNED_TIP or p.modified.head_search.angle_error > PLANNED_ANGLE
 
 
+# the closest miss of a head_unreachable refusal: "... the closest of N fits ... misses the tip
+# by X mm (tolerance T mm) and the head link the tangent by A deg (tolerance U deg), outside the W; ..."
+CLOSEST = re.compile(r"closest of (\d+) fits of the head pose alone .*? misses the tip by ([\d.]+) mm "
+                     r"\(tolerance ([\d.]+) mm\) and the head link the tangent by ([\d.]+) deg "
+                     r"\(tolerance ([\d.]+) deg\), "
+                     r"outside the (position tolerance|angle tolerance|position and angle tolerances);")
+
+
+def test_a_refusal_states_the_closest_miss_of_the_search_and_the_tolerance_it_missed(chain, planned):
+    """The sentence of every head_unreachable refusal gives the search's best configuration's
+    misses, as the independent FK measures that configuration, and names exactly the
+    tolerances those misses exceed; no independent start comes closer by a tenth."""
+    refused = [(i, g, t, p) for i, (g, t, p) in enumerate(planned) if p.reason_code == "head_unreachable"]
+    assert len(refused) >= 3
+    for i, g, t, p in refused:
+        search = p.modified.head_search
+        found = CLOSEST.search(p.reason)
+        assert found, p.reason
+        fits, tip_mm, tol_mm, angle_deg, tol_deg, which = found.groups()
+        assert int(fits) == search.starts > 0
+        assert (float(tol_mm), float(tol_deg)) == (1.0, 2.0)
+        tip, angle = chain.misses(search.closest, g, t)
+        assert float(tip_mm) == pytest.approx(tip * 1e3, abs=0.006)
+        assert float(angle_deg) == pytest.approx(math.degrees(angle), abs=0.006)
+        expected = " and ".join(n for n, over in (("position", tip > PLANNED_TIP), ("angle", angle > PLANNED_ANGLE))
+                                if over)
+        assert which.rsplit(" ", 1)[0] == expected
+        # the configuration the search came closest with is the best of its fits by the worse
+        # miss over its tolerance; 20 independent starts do not beat it below the tolerances
+        assert max(tip / PLANNED_TIP, angle / PLANNED_ANGLE) > 1.0
+        best = chain.reach(np.asarray(p.q), g, t, seed=100 + i)
+        assert not (best[0] <= REACH_TIP and best[1] <= REACH_ANGLE)
+
+
+def test_a_pose_out_of_reach_is_refused_saying_by_how_much(robot, chain):
+    """No fit runs for a wrist beyond links 9..16: the sentence gives the distance beyond
+    reach (computed here from robot.yaml's lengths) and that the tip misses by more than that
+    plus the tolerance."""
+    q0 = np.asarray(plan_head_pose(robot, [-0.3, -0.2, 0.35], [-1, 0, 0]).q)
+    p0 = chain.joints(q0)[0][chain.n_base]
+    up = np.array([0.0, 0.0, 1.0])
+    goal = p0 + up * (chain.lengths[chain.n_base:-1].sum() + chain.lengths[-1] - 0.01)
+    search = search_head_pose(robot, q0, goal, -up, 1e-3, math.radians(2.0))
+    beyond = 2 * chain.lengths[-1] - 0.01 - 1e-3 - 2 * chain.lengths[-1] * math.sin(math.radians(1.0))
+    verdict = Acceptance(robot).head(Verdict(ReasonCode.OK), 0.05, 1.0, 1e-3, math.radians(2.0), search)
+    assert verdict.code is ReasonCode.HEAD_UNREACHABLE
+    assert f"{beyond * 1e3:.1f} mm beyond the reach of link_9..link_16" in verdict.message
+    assert f"misses it by more than {(beyond + 1e-3) * 1e3:.1f} mm" in verdict.message
+    assert "outside the position tolerance; no fit run" in verdict.message
+
+
 def test_the_search_keeps_the_least_e_nm_of_its_solutions(robot, planned):
     """Among the head-meeting configurations the search found, the plan has the least E_nm:
     each solution's own Eq. (17) error (knots at the chain's arc lengths) is no smaller."""
@@ -225,3 +279,4 @@ def test_head_pose_ik_stays_within_the_limits_from_any_start(robot, chain):
     q, _, _ = head_pose_ik(robot, q_base, np.array([0.0, 2.0, 0.0]), np.array([0.0, 1.0, 0.0]),
                            np.full(9, 5.0))  # a start far outside the limits, a goal out of reach
     assert np.all(np.abs(q) <= chain.limit + 1e-12)
+

@@ -37,6 +37,7 @@ from . import ground_contact, judge, tolerances
 from .clearance import link_clearances, sphere_array, to_spheres
 from .collision import SelfCollisionModel
 from .fast_validity import FastValidity
+from .head_search import HeadSearch
 from .kinematics import link_frames
 from .reasons import ReasonCode
 from .robot import Robot
@@ -214,16 +215,24 @@ class Acceptance:
         return Verdict(reasons[0][0], "; ".join(text for _, text in reasons), values, v, reasons)
 
     def head(self, verdict: Verdict, tip_error: float, angle_error: float, tolerance: float,
-             angle_tolerance: float) -> Verdict:
+             angle_tolerance: float, search: HeadSearch | None = None) -> Verdict:
         """``verdict`` of a configuration with its head pose judged too (:func:`.judge.head_ok`:
         tip miss ``tip_error`` m within ``tolerance``, head link ``angle_error`` rad off the goal
         tangent within ``angle_tolerance``): a head off its pose refuses it first
-        (``head_unreachable``), whatever else failed."""
+        (``head_unreachable``), whatever else failed. ``search``: the search of the head pose
+        alone run before giving up; its closest miss (or how far out of reach the pose lies)
+        is what the sentence states."""
         if judge.head_ok(tip_error, angle_error, tolerance, angle_tolerance):
             return verdict
-        reasons = ((ReasonCode.HEAD_UNREACHABLE,
-                    judge.head_sentence(tip_error, angle_error, tolerance, angle_tolerance)),
-                   *verdict.reasons)
+        if search is not None and search.beyond > 0.0:
+            upper = f"{self.robot.link_names[self.robot.n_base_links]}..{self.robot.link_names[-2]}"
+            sentence = judge.head_beyond_sentence(search.beyond, tolerance, angle_tolerance, upper)
+        elif search is not None and search.starts:
+            sentence = judge.head_sentence(tip_error, angle_error, tolerance, angle_tolerance, search.starts,
+                                           (search.tip_error, search.angle_error))
+        else:
+            sentence = judge.head_sentence(tip_error, angle_error, tolerance, angle_tolerance)
+        reasons = ((ReasonCode.HEAD_UNREACHABLE, sentence), *verdict.reasons)
         return Verdict(ReasonCode.HEAD_UNREACHABLE, "; ".join(t for _, t in reasons), verdict.values, verdict.details,
                        reasons)
 

@@ -46,18 +46,31 @@ class HeadSearch:
 
     ``solutions``: (K, 16) configurations (upper joints from the IK, base joints as given)
     whose head tip is within the tolerance of the goal and whose head link is within the angle
-    tolerance of the goal tangent, in the order found. ``tip_error`` (m) and ``angle_error``
-    (rad): the closest start's misses (0-ish when one reaches). ``starts``: IK fits run.
+    tolerance of the goal tangent, in the order found. ``closest``: (16,) the configuration of
+    the start that came closest (:func:`closeness`), None when no fit ran; ``tip_error`` (m)
+    and ``angle_error`` (rad) are its misses (0-ish when one reaches). ``starts``: IK fits run.
+    ``beyond`` (m): how far the goal pose lies out of the upper links' reach
+    (:func:`head_out_of_reach`) when that ruled it out without a fit (then ``tip_error`` and
+    ``angle_error`` are infinite: no configuration was computed); 0 otherwise.
     """
 
     solutions: FloatArray
     tip_error: float
     angle_error: float
     starts: int
+    closest: JointVector | None = None
+    beyond: float = 0.0
 
     @property
     def reached(self) -> bool:
         return self.solutions.shape[0] > 0
+
+
+def closeness(tip_error: float, angle_error: float, tolerance: float, angle_tolerance: float) -> float:
+    """How many times its tolerance the worse of the two head misses is (<= 1: the head pose
+    is met): the order in which the search ranks the configurations that miss. Either miss
+    alone is a refusal, so the one far over its tolerance decides, whatever the other."""
+    return max(tip_error / tolerance, angle_error / angle_tolerance)
 
 
 def head_out_of_reach(robot: Robot, q_base: JointVector, goal: Vec3, tangent: Vec3, tolerance: float,
@@ -156,20 +169,22 @@ def search_head_pose(robot: Robot, q_base: JointVector, goal: Vec3, tangent: Vec
     lo, hi = robot.lower_limits[upper], robot.upper_limits[upper]
     beyond = head_out_of_reach(robot, q_base, goal, tangent, tolerance, angle_tolerance)
     if beyond > 0.0:
-        return HeadSearch(np.empty((0, robot.n_joints)), beyond, math.pi, 0)
+        return HeadSearch(np.empty((0, robot.n_joints)), math.inf, math.inf, 0, None, beyond)
     rng = np.random.default_rng(_SEED)
     x0s = [np.asarray(s, dtype=float)[upper] for s in starts] + list(rng.uniform(lo, hi, (random_starts, upper.size)))
     found: list[JointVector] = []
-    best = (math.inf, math.inf)
+    best: tuple[float, float, float, JointVector | None] = (math.inf, math.inf, math.inf, None)
     runs = 0
     for x0 in x0s:
         q, tip, angle = head_pose_ik(robot, q_base, goal, tangent, x0, tolerance, angle_tolerance)
         runs += 1
-        best = min(best, (tip, angle))
+        score = closeness(tip, angle, tolerance, angle_tolerance)
+        if score < best[0]:
+            best = (score, tip, angle, q)
         if tip <= tolerance and angle <= angle_tolerance and not any(
                 np.max(np.abs(q - other)) < _SAME_SOLUTION for other in found):
             found.append(q)
             if len(found) >= max_solutions:
                 break
     solutions = np.array(found) if found else np.empty((0, robot.n_joints))
-    return HeadSearch(solutions, float(best[0]), float(best[1]), runs)
+    return HeadSearch(solutions, float(best[1]), float(best[2]), runs, best[3])

@@ -157,7 +157,43 @@ def obstacle_sentence(link: str, sphere: int, d_min: float, clearance: float = 0
     return f"d_min {d_min * 1e3:.2f} mm (needs > {clearance * 1e3:.2f} mm)"
 
 
-def head_sentence(tip_error: float, angle_error: float, tolerance: float, angle_tolerance: float) -> str:
-    return (f"the chain cannot put the head on the goal pose: the tip misses it by {tip_error * 1e3:.2f} mm "
-            f"(tolerance {tolerance * 1e3:.2f} mm), the head link the tangent by {math.degrees(angle_error):.2f} deg "
-            f"(tolerance {math.degrees(angle_tolerance):.2f} deg)")
+def head_missed(tip_error: float, angle_error: float, tolerance: float, angle_tolerance: float) -> str:
+    """Which of the head pose's tolerances a miss exceeds: "position tolerance", "angle
+    tolerance", "position and angle tolerances" (or "" when :func:`head_ok`)."""
+    missed = [name for name, over in (("position", tip_error > tolerance), ("angle", angle_error > angle_tolerance))
+              if over]
+    return " and ".join(missed) + (" tolerances" if len(missed) == 2 else " tolerance" if missed else "")
+
+
+def _head_misses(tip_error: float, angle_error: float, tolerance: float, angle_tolerance: float) -> str:
+    return (f"the tip by {tip_error * 1e3:.2f} mm (tolerance {tolerance * 1e3:.2f} mm) and the head link the tangent "
+            f"by {math.degrees(angle_error):.2f} deg (tolerance {math.degrees(angle_tolerance):.2f} deg)")
+
+
+def head_sentence(tip_error: float, angle_error: float, tolerance: float, angle_tolerance: float,
+                  searched: int = 0, closest: tuple[float, float] | None = None) -> str:
+    """A refused head pose. ``tip_error`` (m) and ``angle_error`` (rad): the returned
+    configuration's misses. ``searched``: fits of the head pose alone run before giving up,
+    ``closest`` (tip m, angle rad) the misses of the one that came closest — how far the goal
+    is from reachable, the tolerance(s) named being the ones it still misses."""
+    if searched and closest is not None:
+        which = head_missed(*closest, tolerance, angle_tolerance)
+        return (f"the chain cannot put the head on the goal pose: the closest of {searched} fits of the head pose "
+                f"alone (joint_8..joint_16 within their limits) misses "
+                f"{_head_misses(*closest, tolerance, angle_tolerance)}, outside the {which}; the "
+                f"configuration returned (the curve fit) misses the tip by {tip_error * 1e3:.2f} mm and the "
+                f"tangent by {math.degrees(angle_error):.2f} deg")
+    which = head_missed(tip_error, angle_error, tolerance, angle_tolerance)
+    return (f"the chain cannot put the head on the goal pose: it misses "
+            f"{_head_misses(tip_error, angle_error, tolerance, angle_tolerance)}, outside the {which}")
+
+
+def head_beyond_sentence(beyond: float, tolerance: float, angle_tolerance: float, upper: str) -> str:
+    """A head pose out of the upper links' reach (``beyond`` m, :func:`.head_search.head_out_of_reach`):
+    with the head link within ``angle_tolerance`` of the tangent the tip stays more than
+    ``beyond + tolerance`` from the goal (the wrist cannot come closer to it than ``beyond`` +
+    the slack that angle and ``tolerance`` allow), so the position tolerance is what is missed."""
+    return (f"the chain cannot put the head on the goal pose: it lies {beyond * 1e3:.1f} mm beyond the reach of "
+            f"{upper} with the head link within {math.degrees(angle_tolerance):.2f} deg of the tangent, so the tip "
+            f"misses it by more than {(beyond + tolerance) * 1e3:.1f} mm (tolerance {tolerance * 1e3:.2f} mm), "
+            f"outside the position tolerance; no fit run")

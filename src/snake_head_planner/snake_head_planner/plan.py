@@ -176,7 +176,7 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
     if _head_constrained(options, reshaped) and modified is not None:
         m = options.modified
         verdict = acceptance.head(verdict, modified.head_error, modified.head_angle_error, m.head_tolerance,
-                                  m.head_angle_tolerance)
+                                  m.head_angle_tolerance, modified.head_search)
     return Plan(
         reason_code=verdict.code,
         reason=verdict.message,

@@ -7,6 +7,7 @@ joint_8 .. joint_16 from many seeded starts, the base joints as the plan put the
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from pathlib import Path
@@ -22,7 +23,7 @@ from snake_head_planner.backbone import base_arc
 from snake_head_planner.discretization import discretization_error, sample_backbone
 from snake_head_planner.head_search import _HeadResidual, head_out_of_reach, head_pose_ik, search_head_pose
 from snake_head_planner.kinematics import link_frames
-from snake_head_planner.modified import ModifiedOptions
+from snake_head_planner.modified import ModifiedOptions, discretize_modified
 from snake_head_planner.plan import PlanOptions, plan_head_pose
 from snake_head_planner.reasons import ReasonCode
 
@@ -44,6 +45,7 @@ class IndependentChain:
         types = [r["joint_types"][i % len(r["joint_types"])] for i in range(r["modules"])]
         self.axes = np.array([r["axes"][t] for t in types], dtype=float)
         self.limit = math.radians(r["joint_limit_deg"])
+        self.envelope = float(r["link_envelope_radius"])
         self.n_base = int(r["base_links"])
         self.tail = np.array(base["tail_position"], dtype=float)
         self.tail_rot = Rotation.from_euler("z", base["tail_link_heading_deg"], degrees=True).as_matrix()
@@ -62,6 +64,18 @@ class IndependentChain:
         """(head tip, head link axis) in the world frame for joint angles q (16,)."""
         points, rot = self.joints(q)
         return points[-1] + self.lengths[-1] * rot[:, 0], rot[:, 0]
+
+    def segments(self, q: np.ndarray) -> np.ndarray:
+        """(18, 3): tail tip, joints 1..16 and the head tip, the 17 links' end points."""
+        return np.vstack((self.joints(q)[0], self.head(q)[0]))
+
+    def sphere_gap(self, q: np.ndarray, centre: np.ndarray, radius: float) -> float:
+        """Smallest distance (m) from the sphere's surface to a link's enveloping cylinder
+        (axis segment and ``link_envelope_radius``): <= 0 when they overlap."""
+        pts = self.segments(q)
+        a, ab = pts[:-1], np.diff(pts, axis=0)
+        u = np.clip(np.einsum("ij,ij->i", centre - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+        return float(np.min(np.linalg.norm(centre - (a + u[:, None] * ab), axis=1)) - radius - self.envelope)
 
     def misses(self, q: np.ndarray, goal: np.ndarray, tangent: np.ndarray) -> tuple[float, float]:
         tip, x = self.head(q)
@@ -280,3 +294,62 @@ def test_head_pose_ik_stays_within_the_limits_from_any_start(robot, chain):
                            np.full(9, 5.0))  # a start far outside the limits, a goal out of reach
     assert np.all(np.abs(q) <= chain.limit + 1e-12)
 
+
+def _rescued(planned, solutions: int = 2):
+    """(goal, tangent, plan) of the planned goals whose curve fit missed the head and whose
+    search found at least ``solutions`` configurations that meet it."""
+    return [(g, t, p) for g, t, p in planned if p.ok and p.modified.head_search is not None
+            and p.modified.head_met and p.modified.head_search.solutions.shape[0] >= solutions]
+
+
+def test_a_rescued_goal_prefers_a_configuration_the_judge_accepts_to_a_lower_e_nm(robot, chain, planned):
+    """A sphere on a link of the least-E_nm configuration (the plan without it) and clear of
+    another configuration the search found: the plan with that sphere (avoidance off, so only
+    the ranking can dodge it) is accepted, another configuration with its head on the goal
+    (independent FK) and clear of the sphere (independent distances), at a higher E_nm."""
+    g, t, plain = _rescued(planned)[0]
+    q0 = np.asarray(plain.q)
+    others = [q for q in plain.modified.head_search.solutions if np.max(np.abs(q - q0)) > 0.1]
+    assert others
+    pts0 = chain.segments(q0)
+    mids = 0.5 * (pts0[11:-1] + pts0[12:])  # links 12..17 of the plain plan, well above the base
+    far = max(((chain.sphere_gap(q, m, 0.0), m) for q in others for m in mids), key=lambda x: x[0])
+    assert far[0] > 0.05  # some configuration stays > 5 cm clear of that link's middle
+    centre, radius = far[1], 0.02
+    assert chain.sphere_gap(q0, centre, radius) < 0  # the sphere sits on the plain plan's link
+    options = dataclasses.replace(HEAD, avoid=False)
+    plan = plan_head_pose(robot, g, t, options, obstacles=[(*centre, radius)])
+    assert plan.ok, plan.reason
+    q = np.asarray(plan.q)
+    assert chain.sphere_gap(q, centre, radius) > 0
+    tip, angle = chain.misses(q, g, t)
+    assert tip <= PLANNED_TIP + 1e-9 and angle <= PLANNED_ANGLE + 1e-9
+    assert plan.modified.error_stm > plain.modified.error_stm
+    refused = Acceptance(robot).state(q0, [(*centre, radius)])
+    assert refused.code is ReasonCode.OBSTACLE  # the least E_nm is what the judge refuses
+
+
+def test_the_judge_orders_the_rescued_candidates_before_e_nm(robot, planned):
+    """discretize_modified's ``accepts`` on a rescued goal: accepting everything or nothing
+    leaves the least-E_nm result bit for bit; refusing that one configuration gives another
+    that meets the head at no smaller E_nm; the judge is never asked on a goal whose curve
+    fit met the head."""
+    g, t, plan = _rescued(planned)[0]
+    samples = sample_backbone(robot, plan.backbone)
+    opts = HEAD.modified
+    plain, info = discretize_modified(robot, plan.backbone, samples, opts)
+    for answer in (True, False):
+        asked = []
+        disc, _ = discretize_modified(robot, plan.backbone, samples, opts,
+                                      accepts=lambda q, f, a=answer: asked.append(q) or a)
+        assert asked
+        np.testing.assert_array_equal(disc.q, plain.q)
+    disc, other = discretize_modified(robot, plan.backbone, samples, opts,
+                                      accepts=lambda q, f: bool(np.max(np.abs(q - plain.q)) > 1e-9))
+    assert np.max(np.abs(disc.q - plain.q)) > 1e-6
+    assert other.head_met and other.error_stm >= info.error_stm
+    met = next((g, t, p) for g, t, p in planned if p.ok and p.modified.head_search is None)
+    samples = sample_backbone(robot, met[2].backbone)
+    asked = []
+    discretize_modified(robot, met[2].backbone, samples, opts, accepts=lambda q, f: asked.append(q) or True)
+    assert not asked

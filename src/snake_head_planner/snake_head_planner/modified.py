@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -213,6 +214,7 @@ def discretize_modified(
     options: ModifiedOptions | None = None,
     initial_q: JointVector | None = None,
     gate: bool = True,
+    accepts: Callable[[JointVector, FloatArray], bool] | None = None,
 ) -> tuple[Discretization, ModifiedResult]:
     """Modified discretization (Sec. 2.3.2, Eq. 24) of ``backbone``.
 
@@ -223,6 +225,11 @@ def discretize_modified(
             the windows are skipped: they only provide the joint fit's initial guess.
         gate: the paper's energy gate; False optimises from the first upper link even when
             no local energy exceeds E_t (``--method modified``).
+        accepts: the judge's answer for a configuration (q (16,) rad, link frames (17, 4, 4))
+            apart from its head pose, e.g. ``Acceptance.state(q, spheres, frames).ok``: when
+            the curve fit misses the head and the search of the head pose finds several
+            configurations that meet it, the accepted ones are preferred to a lower E_nm the
+            judge would refuse (see :func:`_head_search_fit`). None: E_nm alone.
 
     With ``head_constraint`` the head pose is a constraint (``head_tolerance``,
     ``head_angle_tolerance``) of cold starts with ``global_refine``: a warm-started fit (an intermediate trajectory
@@ -281,7 +288,7 @@ def discretize_modified(
     if constrain and not _head_ok(tip, angle, options):
         # both fits start where the curve leads them and can end in a basin whose head misses
         # the goal although another configuration meets it: search the head pose alone
-        found, search = _head_search_fit(robot, backbone, samples, options, ct.q, best[0])
+        found, search = _head_search_fit(robot, backbone, samples, options, ct.q, best[0], accepts)
         refits += search.solutions.shape[0]
         if found is not None:
             best, tip, angle = found
@@ -301,14 +308,21 @@ def discretize_modified(
                                 refits, search)
 
 
-def _head_search_fit(robot, backbone, samples, options, ct_q, missed_q):
+def _head_search_fit(robot, backbone, samples, options, ct_q, missed_q, accepts=None):
     """The head pose before "cannot": the configurations :func:`.head_search.search_head_pose`
     finds with the head on the goal pose (starts: the missed fit ``missed_q``, the
     curvature-torsion angles ``ct_q``, then seeded random ones), each refitted to the curve
     (Eq. 24 over links 9..17, the head terms at their strongest continuation weight) so as to
-    lower E_nm while the head stays on the goal. Returns ((scored candidate, tip error m, angle
-    error rad) of the least E_nm (s(t_m)) among those within the head tolerances, or None;
-    the search). The search's own solutions compete too (a refit may pull one off the goal)."""
+    lower E_nm while the head stays on the goal. The search's own solutions compete too (a
+    refit may pull one off the goal).
+
+    Among the candidates within the head tolerances, those ``accepts`` (the judge: limits,
+    collisions, ground, support and obstacle margins) answers True for come first, then the
+    least E_nm (s(t_m), Eq. 24's energy): the configurations differ in more than E_nm — one
+    may tip the centre of mass out or touch a sphere where another stands — and a plan the
+    judge refuses is no plan, however well it follows the curve. Without ``accepts`` (or
+    when it accepts none) the least E_nm. Returns ((scored candidate, tip error m, angle
+    error rad) of the first in that order, or None; the search)."""
     nb = robot.n_base_links
     search = search_head_pose(robot, ct_q, backbone.goal, backbone.tangent, options.head_tolerance,
                               options.head_angle_tolerance,
@@ -326,8 +340,10 @@ def _head_search_fit(robot, backbone, samples, options, ct_q, missed_q):
             tip, angle = _head_errors(robot, backbone, fit[3])
             if _head_ok(tip, angle, options):
                 candidates.append((fit, tip, angle))
-    best = min(candidates, key=lambda c: c[0][2], default=None)
-    return best, search
+    if accepts is None or len(candidates) < 2:
+        return min(candidates, key=lambda c: c[0][2], default=None), search
+    # the judge runs only here, on the few candidates of a rescued goal (two per solution)
+    return min(candidates, key=lambda c: (not accepts(c[0][0], c[0][3]), c[0][2])), search
 
 
 def _strongest_pull(robot, backbone, samples, options, ct_q, n_k, t_first):

@@ -131,6 +131,11 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
 
     last: dict = {}  # the last discretization, by curve and warm start: the estimate may be the real one
 
+    def accepts(q: JointVector, frames: FloatArray) -> bool:
+        """The judge on a configuration the search of the head pose found, with the spheres
+        planned around: among those meeting the head pose it prefers one the judge accepts."""
+        return acceptance.state(q, spheres, frames=frames).ok
+
     def discretize(bb: Backbone, warm: JointVector | None, estimate: bool = False):
         """The plan's discretization; ``estimate``: the modified method's chain from one fit of
         all upper links (no windows, no refit), for the avoidance to aim its moves with: the
@@ -145,7 +150,8 @@ def plan_head_pose(robot: Robot, position, tangent, options: PlanOptions | None 
         if options.method == "curvature_torsion":
             value = discretize_curvature_torsion(robot, bb, samples), None
         else:
-            value = discretize_modified(robot, bb, samples, settings, initial_q=warm, gate=options.method == "auto")
+            value = discretize_modified(robot, bb, samples, settings, initial_q=warm, gate=options.method == "auto",
+                                        accepts=accepts)
         last.update(key=key, value=value)
         return value
 

@@ -92,11 +92,25 @@ def gate_figures(robot, workspace: Path, n_curves: int) -> None:
     valid = np.flatnonzero(cols["valid_paper"])
     rows = draw_curves(valid, min(n_curves, valid.size), 0)
     exact = cols["local_energy"][rows]
+    nb = robot.n_base_links
+    # what the draw decides before any fit: the E_t grid, the fits the deduplicated study runs
+    # (one per distinct first link over E_t), and the plateau of max E_nm (the largest
+    # curvature-torsion E_nm of the draw: that curve keeps it once E_t exceeds its local energies)
+    grid = threshold_values(exact, nb, N_THRESHOLDS_PAPER)
+    keys = np.array([[gate_key(robot, e, 10.0**t) for t in grid] for e in exact])
+    fits = sum(np.unique(k[k > 0]).size for k in keys)
+    top = int(np.argmax(cols["enm"][rows]))
+    from_log10 = grid[np.flatnonzero(keys[top] == 0)[0]] if np.any(keys[top] == 0) else float("nan")
+    print(f"\nthreshold study draw (exact energies): E_t from {10.0**grid[0]:.4f} to {10.0**grid[-1]:,.0f} 1/m; "
+          f"{fits} modified fits for {rows.size} curves x {grid.size} thresholds; max E_nm plateau "
+          f"{cols['enm'][rows][top]:.5f} (curve {cols['curve'][rows][top]}), its own value from log10 E_t = "
+          f"{from_log10:.3f} on; "
+          f"no link over E_t at the grid values: " + ", ".join(f"{t:.2f}: {np.mean(keys[:, i] == 0):.1%}"
+                                                              for i, t in enumerate(grid)), flush=True)
     fixed = np.empty_like(exact)
     for i, r in enumerate(tqdm(rows, desc="8-node energies", file=sys.stderr)):
         bb = build_backbone(robot, cols["goal"][r], cols["tangent"][r])
         fixed[i] = fixed_rule_energies(sample_backbone(robot, bb))
-    nb = robot.n_base_links
     print(f"\nthreshold study draw: {rows.size} of {valid.size} valid curves (seed 0) of {workspace}")
     print(f"  largest local energy: exact {exact.max():,.1f} 1/m, 8-node {fixed.max():,.1f} 1/m "
           f"(its curve: exact {exact.max(axis=1)[np.argmax(fixed.max(axis=1))]:,.1f})")

@@ -190,8 +190,9 @@ def head_sentence(tip_error: float, angle_error: float, tolerance: float, angle_
 
 def head_beyond_sentence(beyond: float, tolerance: float, angle_tolerance: float, upper: str) -> str:
     """A head pose out of the upper links' reach (``beyond`` m,
-    :func:`~snake_head_planner.discretize.head_search.head_out_of_reach`): with the head link within ``angle_tolerance`` of the tangent the tip stays more than
-    ``beyond + tolerance`` from the goal (the wrist cannot come closer to it than ``beyond`` +
+    :func:`~snake_head_planner.discretize.head_search.head_out_of_reach`): with the head link
+    within ``angle_tolerance`` of the tangent the tip stays more than ``beyond + tolerance`` from
+    the goal (the wrist cannot come closer to it than ``beyond`` +
     the slack that angle and ``tolerance`` allow), so the position tolerance is what is missed."""
     return (f"the chain cannot put the head on the goal pose: it lies {beyond * 1e3:.1f} mm beyond the reach of "
             f"{upper} with the head link within {math.degrees(angle_tolerance):.2f} deg of the tangent, so the tip "

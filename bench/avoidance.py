@@ -20,12 +20,11 @@ from collections import Counter
 
 import numpy as np
 
-from snake_head_planner.avoidance.elevation import Sphere, segment_clearances
 from snake_head_planner.curves import bezier
 from snake_head_planner.curves.backbone import base_arc
 from snake_head_planner.discretize.modified import ModifiedOptions
 from snake_head_planner.judge.acceptance import Acceptance
-from snake_head_planner.judge.clearance import check_obstacles
+from snake_head_planner.judge.clearance import Sphere, check_obstacles, segment_clearances
 from snake_head_planner.model.reasons import Refusal
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.motion.plan import PlanOptions, plan_head_pose

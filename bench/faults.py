@@ -38,6 +38,7 @@ from snake_head_planner.model.robot import load_robot  # noqa: E402
 from snake_head_planner.motion import trajectory as tj  # noqa: E402
 from snake_head_planner.motion.lift import LiftCache  # noqa: E402
 from snake_head_planner.motion.plan import plan_head_pose  # noqa: E402
+from snake_head_planner.motion.timing import MotionState
 from snake_head_sim.core.simulation import Simulation  # noqa: E402
 from snake_head_sim.node.sim_params import load_defaults, node_config  # noqa: E402
 
@@ -140,7 +141,7 @@ def executed_sequence(robot, n: int = 20) -> dict:
         sim.step(500)
         for k in range(n):
             js, sample = sim.joint_states(), sim.stability()
-            start = tj.MotionState(js.positions, js.velocities, np.zeros(robot.n_joints))
+            start = MotionState(js.positions, js.velocities, np.zeros(robot.n_joints))
             result = tj.plan_trajectory(robot, start, *GOALS[k % len(GOALS)], config, None, acceptance, lifts)
             if not result.ok:
                 noise += int(result.reason_code in (ReasonCode.GROUND, ReasonCode.UNSTABLE) and sample.stable)

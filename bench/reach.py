@@ -52,7 +52,9 @@ from snake_head_planner.motion.joint_space import (
     plan_joint_motion,
 )
 from snake_head_planner.motion.plan import plan_head_pose
-from snake_head_planner.motion.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
+from snake_head_planner.motion.replan import rest_state
+from snake_head_planner.motion.timing import MotionState
+from snake_head_planner.motion.trajectory import TrajectoryConfig, plan_trajectory
 
 COM_MARGIN = TrajectoryConfig().zmp_margin  # m, the node's margin (config/planner.yaml zmp_margin)
 PARTS = ("validity", "ompl", "compare", "rest", "pairs", "track")

@@ -38,7 +38,9 @@ import numpy as np
 from tqdm import tqdm
 
 from snake_head_planner.model.robot import load_robot
-from snake_head_planner.motion.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
+from snake_head_planner.motion.replan import rest_state
+from snake_head_planner.motion.timing import MotionState
+from snake_head_planner.motion.trajectory import TrajectoryConfig, plan_trajectory
 from snake_head_planner.studies.scenario import load_scenario
 from snake_head_sim.core.simulation import Simulation
 from snake_head_sim.node.sim_params import load_defaults, node_config

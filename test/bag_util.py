@@ -96,7 +96,8 @@ def record_simulated_run(path: Path, spheres: list[Sphere], *, goal=((-0.1, 0.1,
     ``sim_spheres`` False keeps the spheres out of the physics (only in the bag).
     """
     from snake_head_planner.model.robot import load_robot
-    from snake_head_planner.motion.trajectory import plan_trajectory, rest_state
+    from snake_head_planner.motion.replan import rest_state
+    from snake_head_planner.motion.trajectory import plan_trajectory
     from snake_head_sim.core.simulation import Simulation
     from snake_head_sim.node.sim_params import load_defaults, node_config
 

@@ -8,12 +8,13 @@ import json
 import numpy as np
 import pytest
 
-from snake_head_planner.judge.acceptance import Acceptance, ReasonCode
+from snake_head_planner.judge.acceptance import Acceptance
 from snake_head_planner.judge.clearance import Sphere
 from snake_head_planner.judge.stability import static_stability
 from snake_head_planner.judge.validity import link_ground_clearance
 from snake_head_planner.model import tolerances
 from snake_head_planner.model.kinematics import chain_points, link_frames
+from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.motion import trajectory as tj
 from snake_head_planner.motion.plan import plan_head_pose, plan_to_dict
 

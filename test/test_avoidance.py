@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from snake_head_planner.avoidance.elevation import AvoidanceOptions, Sphere, segment_clearances, sphere_array
-from snake_head_planner.avoidance.obstacle_model import qp_move
+from snake_head_planner.avoidance.obstacle_model import AvoidanceOptions, qp_move
 from snake_head_planner.curves import bezier
 from snake_head_planner.curves.backbone import (
     Backbone,
@@ -24,16 +23,19 @@ from snake_head_planner.curves.backbone import (
 from snake_head_planner.discretize.discretization import sample_backbone
 from snake_head_planner.discretize.modified import discretize_modified
 from snake_head_planner.judge.clearance import (
-    TOLERANCE_LENGTH,
+    Sphere,
     base_chain_points,
     chain_clearances,
     check_obstacles,
     link_clearances,
+    segment_clearances,
+    sphere_array,
     to_spheres,
 )
 from snake_head_planner.judge.validity import check_configuration
 from snake_head_planner.model.kinematics import chain_points_from_frames
 from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
 from snake_head_planner.motion.plan import PlanOptions, plan_head_pose, plan_to_dict
 
 R = 0.0304  # m, the envelope radius of config/robot.yaml (checked below)

@@ -21,7 +21,8 @@ from mcap_ros2.decoder import DecoderFactory
 from snake_head_planner.model.kinematics import chain_points
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.motion.plan import plan_head_pose
-from snake_head_planner.motion.trajectory import MotionState, plan_trajectory
+from snake_head_planner.motion.timing import MotionState
+from snake_head_planner.motion.trajectory import plan_trajectory
 from snake_head_planner.studies.scenario import load_scenario
 from snake_head_sim.tools.demo import DEFAULT_APPROACH
 

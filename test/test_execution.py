@@ -25,7 +25,8 @@ from snake_head_planner.motion.execution import (
     ExecutionLedger,
     SentTrajectory,
 )
-from snake_head_planner.motion.replan import STANDING_SPEED, replan_start, splice_lead, stands
+from snake_head_planner.motion.replan import STANDING_SPEED, replan_start, rest_state, splice_lead, stands
+from snake_head_planner.motion.timing import MotionState
 from snake_head_planner.node.clocks import ClockRate
 
 
@@ -36,7 +37,7 @@ def robot():
 
 @pytest.fixture(scope="module")
 def motion(robot):
-    result = tj.plan_trajectory(robot, tj.rest_state(robot), [-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
+    result = tj.plan_trajectory(robot, rest_state(robot), [-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
     assert result.ok, result.reason
     return result.trajectory
 
@@ -177,8 +178,8 @@ def test_clock_rate_is_measured_over_its_window_only():
 
 def test_a_standing_start_only_when_the_robot_stands(robot, motion):
     q = motion.positions[-1]
-    settling = tj.MotionState(q, np.full(16, STANDING_SPEED), np.zeros(16))
-    moving = tj.MotionState(q, np.where(np.arange(16) == 8, 3 * STANDING_SPEED, 0.0), np.zeros(16))
+    settling = MotionState(q, np.full(16, STANDING_SPEED), np.zeros(16))
+    moving = MotionState(q, np.where(np.arange(16) == 8, 3 * STANDING_SPEED, 0.0), np.zeros(16))
     assert stands(settling) and not stands(moving)
     state, origin = replan_start(None, settling, robot, 0.0, 0.3)
     np.testing.assert_array_equal(state.q, q) and np.testing.assert_array_equal(state.qd, 0.0)
@@ -306,9 +307,9 @@ def test_a_robot_stands_only_after_a_while_without_motion(motion):
     fast = np.zeros(16)
     fast[10] = 3 * STANDING_SPEED
     for k, qd in enumerate([fast, fast, np.zeros(16), np.zeros(16)]):
-        monitor.update(StateSample(tj.MotionState(np.zeros(16), qd, np.zeros(16)), k * 10, 1.0 + 0.01 * k, k + 1))
+        monitor.update(StateSample(MotionState(np.zeros(16), qd, np.zeros(16)), k * 10, 1.0 + 0.01 * k, k + 1))
     assert monitor.still_for(1.03) == pytest.approx(0.02)  # moving until the sample at 1.01 s
-    monitor.update(StateSample(tj.MotionState(np.zeros(16), fast, np.zeros(16)), 0, 1.05, 99))  # a stray: not counted
+    monitor.update(StateSample(MotionState(np.zeros(16), fast, np.zeros(16)), 0, 1.05, 99))  # a stray: not counted
     assert monitor.still_for(1.31) == pytest.approx(0.3)
 
 

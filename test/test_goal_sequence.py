@@ -14,6 +14,7 @@ import numpy as np
 from snake_head_planner.model.kinematics import chain_points
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.motion import replan, trajectory as tj
+from snake_head_planner.motion.timing import MotionState
 from snake_head_sim.core.simulation import Simulation
 from snake_head_sim.node.sim_params import load_defaults, node_config
 
@@ -40,7 +41,7 @@ def test_twenty_goals_from_measured_states_are_not_refused_for_contact_noise(rob
             # the node's standing start (replan.replan_start): the measured positions, at rest. The
             # measured velocity is the loop settling (2.5-5 mrad/s here); carried into a plan it
             # sinks the base 0.11 mm into the ground as the held joints brake (goal 18, refused)
-            measured = tj.MotionState(js.positions, js.velocities, np.zeros(robot.n_joints))
+            measured = MotionState(js.positions, js.velocities, np.zeros(robot.n_joints))
             start, _ = replan.replan_start(None, measured, robot, 0.0, 0.0)
             result = tj.plan_trajectory(robot, start, position, tangent, config, None, acceptance)
             if not result.ok:

@@ -31,7 +31,8 @@ from snake_head_planner.model.kinematics import chain_points
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.motion.joint_space import DEFAULT_RESOLUTION, plan_joint_motion, plan_joint_path
 from snake_head_planner.motion.plan import plan_head_pose
-from snake_head_planner.motion.trajectory import TrajectoryConfig, plan_trajectory, rest_state
+from snake_head_planner.motion.replan import rest_state
+from snake_head_planner.motion.trajectory import TrajectoryConfig, plan_trajectory
 
 COM_MARGIN = 0.005  # m, the planner node's zmp_margin
 # Goals (head tip m, tangent) statically valid by plan_head_pose whose straight head path from

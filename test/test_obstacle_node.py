@@ -21,9 +21,9 @@ from ros_env import ClientNode, client_in_domain, stop_process
 from snake_head_msgs_py import qos, topics
 from snake_head_msgs_py.obstacles import apply_obstacle_markers, spheres_from_marker_array
 from snake_head_msgs_py.stamps import ns_from_time
-from snake_head_planner.judge.clearance import TOLERANCE_LENGTH
 from snake_head_planner.model.kinematics import chain_points
 from snake_head_planner.model.robot import load_robot
+from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
 
 pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 

@@ -23,6 +23,7 @@ from snake_head_planner.motion import trajectory as tj
 from snake_head_planner.motion.joint_space import plan_joint_path
 from snake_head_planner.motion.plan import plan_head_pose
 from snake_head_planner.motion.planner_params import PARAMETERS, load_defaults
+from snake_head_planner.motion.replan import rest_state
 
 # From rest to this goal, a sphere where the unobstructed motion passes makes the lift off the
 # ground and the motion in the air search: ~8,400 state checks, most of them the lift's
@@ -56,7 +57,7 @@ def _plans(spheres, robot, checker) -> dict:
     short = _trajectory_command("--position", *GOAL[0], "--tangent", *GOAL[1], "--obstacles", str(spheres),
                                 "--planning-work", str(SHORT_WORK))
     goal = plan_head_pose(robot, *NO_PATH_GOAL).q
-    _, searched = plan_joint_path(robot, tj.rest_state(robot).q, goal, checker.is_valid, planning_time=300.0,
+    _, searched = plan_joint_path(robot, rest_state(robot).q, goal, checker.is_valid, planning_time=300.0,
                                   seed=4, planning_work=3000)
     return {
         "found": (found["status"], found["motion"], found["joint_space"]["validity_checks"], _digest(found)),
@@ -116,7 +117,7 @@ def test_a_goal_short_of_work_is_refused_naming_the_budget_the_same_way_twice(ro
     """From rest (the lift off the ground alone costs ~2,000-4,700 state checks), 500 checks
     are not enough: no_path, the budget named with its numbers, the same check count twice."""
     config = tj.TrajectoryConfig(planning_work=500)
-    results = [tj.plan_trajectory(robot, tj.rest_state(robot), *NO_PATH_GOAL, config) for _ in range(2)]
+    results = [tj.plan_trajectory(robot, rest_state(robot), *NO_PATH_GOAL, config) for _ in range(2)]
     for result in results:
         assert not result.ok and result.reason_code == "no_path"
         assert result.joint_path.exhausted == WORK

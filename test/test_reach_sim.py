@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from snake_head_planner.model.kinematics import chain_points_from_frames
-from snake_head_planner.motion.trajectory import TrajectoryConfig, plan_trajectory, rest_state
+from snake_head_planner.motion.replan import rest_state
+from snake_head_planner.motion.trajectory import TrajectoryConfig, plan_trajectory
 from snake_head_sim.core.simulation import Simulation
 from snake_head_sim.node.sim_params import load_defaults, node_config
 

@@ -15,7 +15,8 @@ from bag_util import record_simulated_run
 from snake_head_msgs_py import Sphere, topics
 from snake_head_planner.model.kinematics import chain_points
 from snake_head_planner.model.robot import load_robot
-from snake_head_planner.motion.trajectory import plan_trajectory, rest_state
+from snake_head_planner.motion.replan import rest_state
+from snake_head_planner.motion.trajectory import plan_trajectory
 from snake_head_sim.cli import main as cli
 
 GOAL = ((-0.1, 0.1, 0.45), (0.0, 1.0, 1.0))  # reachable from rest by the head path (README)

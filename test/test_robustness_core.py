@@ -17,6 +17,8 @@ from snake_head_planner.model.kinematics import chain_points, link_frames
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.motion import replan, trajectory as tj
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
+from snake_head_planner.motion.replan import rest_state
+from snake_head_planner.motion.timing import MotionState
 from snake_head_planner.node.goal_policy import CommitPolicy
 from snake_head_planner.node.robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
 from snake_head_sim.core.simulation import Simulation
@@ -31,7 +33,7 @@ def sim_params():
 
 
 def _sample(q, stamp_ns, received, sequence=None):
-    return StateSample(tj.MotionState.at_rest(q), stamp_ns, received, sequence)
+    return StateSample(MotionState.at_rest(q), stamp_ns, received, sequence)
 
 
 # ---- planner: robot state -------------------------------------------------------------------------
@@ -91,33 +93,33 @@ def test_a_stray_joint_state_from_another_publisher_is_ignored_not_a_restart():
 
 
 def test_a_splice_needs_the_running_trajectory_to_agree_with_the_measured_state(robot):
-    start = tj.rest_state(robot)
+    start = rest_state(robot)
     result = tj.plan_trajectory(robot, start, [-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
     assert result.ok, result.reason
     active = replan.ActiveTrajectory(10.0, result.trajectory, "g", np.zeros(3), np.zeros(3))
-    on_it = tj.MotionState.at_rest(active.state_at_time(11.0).q + 0.05)
+    on_it = MotionState.at_rest(active.state_at_time(11.0).q + 0.05)
     assert splice_or_measured(active, on_it, 11.0) is active
     # the issue's restart: the measured state is the new sim's rest pose, far from the old motion
     assert splice_or_measured(active, start, 11.0 + result.trajectory.duration * 0.5) is None
     assert splice_or_measured(None, start, 11.0) is None
     # ended: the robot holds the last point; a measured state far from it (a reset) is planned from
     end = 10.0 + result.trajectory.duration + 5.0
-    assert splice_or_measured(active, tj.MotionState.at_rest(result.trajectory.positions[-1] + 0.05), end) is active
+    assert splice_or_measured(active, MotionState.at_rest(result.trajectory.positions[-1] + 0.05), end) is active
     assert splice_or_measured(active, start, end) is None
 
 
 def test_a_measured_angle_a_hair_beyond_its_limit_is_put_on_it(robot):
     """The soak's dead end: a joint tracked 3.1e-7 rad past its limit refused every later goal."""
-    q = tj.rest_state(robot).q.copy()
+    q = rest_state(robot).q.copy()
     q[10] = robot.upper_limits[10] + 3.1e-7
-    state = tj.MotionState.at_rest(q)
+    state = MotionState.at_rest(q)
     assert not Acceptance(robot).state_ok(q)
     clipped = clip_measured(robot, state)
     assert clipped.q[10] == robot.upper_limits[10] and np.array_equal(np.delete(clipped.q, 10), np.delete(q, 10))
-    assert clip_measured(robot, tj.rest_state(robot)).q is not None
+    assert clip_measured(robot, rest_state(robot)).q is not None
     far = q.copy()
     far[10] = robot.upper_limits[10] + 0.01  # a real violation stays for the planner to refuse
-    assert clip_measured(robot, tj.MotionState.at_rest(far)).q[10] == far[10]
+    assert clip_measured(robot, MotionState.at_rest(far)).q[10] == far[10]
 
 
 # ---- planner: goal streams ---------------------------------------------------------------------------
@@ -258,7 +260,7 @@ def test_far_spheres_are_culled_from_the_physics_near_ones_kept(robot, sim_param
 
 def test_more_spheres_than_max_obstacles_are_refused_by_planner_and_sim_alike(robot, sim_params):
     far = [{"id": i, "centre": [10.0 + i, 10.0, 0.5], "radius": 0.05} for i in range(257)]
-    frames = link_frames(robot, tj.rest_state(robot).q)
+    frames = link_frames(robot, rest_state(robot).q)
     verdict = Acceptance(robot).spheres_clear(frames, far)
     assert verdict.code is ReasonCode.BAD_INPUT and "257 spheres exceed max_obstacles = 256" in verdict.message
     assert Acceptance(robot).spheres_clear(frames, far[:256]).ok
@@ -293,7 +295,7 @@ def test_the_ground_tolerance_covers_the_measured_contact_noise(robot, sim_param
 
 
 def test_support_measured_a_few_mm_up_is_held_until_the_point_really_rises(robot):
-    q = tj.rest_state(robot).q.copy()
+    q = rest_state(robot).q.copy()
     q[8] = 0.015  # joint_9 pitches up: joints 10, 11, 12 read 1.3, 2.6, 3.9 mm above the ground
     pts = chain_points(robot, q)
     assert tolerances.CONTACT_HEIGHT < pts[12, 2] < tolerances.CONTACT_HOLD < pts[13, 2]

@@ -42,7 +42,7 @@ from snake_head_planner.judge.stability import signed_margin  # noqa: E402
 from snake_head_planner.model.kinematics import chain_points, link_centres, link_frames  # noqa: E402
 from snake_head_planner.model.robot import load_robot  # noqa: E402
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference  # noqa: E402
-from snake_head_sim.core.simulation import envelope_distances  # noqa: E402
+from snake_head_sim.core.stability_window import envelope_distances
 
 pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 

@@ -12,7 +12,8 @@ from snake_head_planner.judge.stability import signed_margin, static_stability
 from snake_head_planner.model.kinematics import chain_points
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
-from snake_head_sim.core.simulation import Simulation, envelope_distances
+from snake_head_sim.core.simulation import Simulation
+from snake_head_sim.core.stability_window import envelope_distances
 from snake_head_sim.node.sim_params import load_defaults, node_config
 
 G = 9.81  # m/s^2

@@ -24,6 +24,8 @@ from snake_head_planner.model.robot import load_robot
 from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
 from snake_head_planner.motion import head_path as hp, replan, trajectory as tj
 from snake_head_planner.motion.plan import PlanOptions, plan_head_pose
+from snake_head_planner.motion.replan import rest_state
+from snake_head_planner.motion.timing import MotionState
 
 TOLERANCE_LIMIT = 1e-9  # rad: round-off of joints meant to sit on a limit
 
@@ -47,7 +49,7 @@ def robot():
 def start(robot):
     plan = plan_head_pose(robot, *START_GOAL)
     assert plan.ok
-    return tj.MotionState.at_rest(plan.q)
+    return MotionState.at_rest(plan.q)
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +64,7 @@ def _dense(traj: tj.Trajectory, n: int = 400):
     return t, traj.spline(t), traj.spline(t, 1), traj.spline(t, 2)
 
 
-def _assert_valid_motion(robot, traj: tj.Trajectory, start: tj.MotionState, config=CONFIG) -> None:
+def _assert_valid_motion(robot, traj: tj.Trajectory, start: MotionState, config=CONFIG) -> None:
     assert traj.times[0] == 0.0 and np.all(np.diff(traj.times) > 0.0)
     assert traj.positions.shape == traj.velocities.shape == traj.accelerations.shape == (traj.times.size, 16)
     np.testing.assert_allclose(traj.positions[0], start.q, atol=1e-9)
@@ -113,7 +115,7 @@ def test_obstacle_distance_matches_sampled_links(robot, start):
 
 
 def test_contact_polygon_holds_the_robot_at_rest(robot):
-    rest = tj.rest_state(robot).q
+    rest = rest_state(robot).q
     frames = link_frames(robot, rest)
     points = chain_points(robot, rest)
     com = stability.centre_of_mass(robot, frames)[:2]
@@ -237,7 +239,7 @@ def test_a_motion_resting_on_a_joint_limit_is_not_refused_for_round_off(robot, s
 
 
 def test_from_rest_the_head_path_or_else_a_joint_space_path_reaches_the_goal(robot):
-    rest = tj.rest_state(robot)
+    rest = rest_state(robot)
     # From rest the straight head path cannot take its first step: the paper's shape a few cm
     # from the rest tip is refused (the flat upper part lifted while it lies beyond the base),
     # so the path is given up as "ground" at once ...
@@ -275,7 +277,7 @@ def test_links_leave_the_ground_at_a_share_of_the_acceleration_limit(robot):
     # 10 on lies within CONTACT_HOLD of the ground, judged here from the chain's own heights
     from snake_head_planner.model.tolerances import CONTACT_ACCELERATION_SHARE, CONTACT_HOLD
 
-    result = tj.plan_trajectory(robot, tj.rest_state(robot), *START_GOAL, CONFIG)
+    result = tj.plan_trajectory(robot, rest_state(robot), *START_GOAL, CONFIG)
     assert result.ok and result.motion == "joint_space"
     t = np.arange(0.0, result.trajectory.duration, 0.005)
     q, qdd = result.trajectory.spline(t), result.trajectory.spline(t, 2)
@@ -291,7 +293,7 @@ def test_no_path_within_a_tiny_budget_is_refused_with_its_code(robot):
     (clear of start and goal) makes the straight segments invalid: within a 1 ms time cap the
     search finds nothing, and the refusal says so, that the cap ran out, and why the head path
     failed."""
-    rest = tj.rest_state(robot)
+    rest = rest_state(robot)
     free = tj.plan_trajectory(robot, rest, *GOAL_B, CONFIG)
     assert free.ok and free.motion == "joint_space"
     middle = chain_points(robot, free.trajectory.spline(0.5 * free.trajectory.duration))[14]
@@ -379,7 +381,7 @@ def test_a_far_splice_message_carries_the_old_motion_up_to_it(robot, result_b):
 def test_replan_start_after_the_end_uses_the_measured_state(robot, result_b):
     active = replan.ActiveTrajectory(0.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
     q = result_b.trajectory.positions[-1] + 0.01
-    settling = tj.MotionState(q, np.full(16, 0.1), np.full(16, 2.0))  # the loop settling after a motion
+    settling = MotionState(q, np.full(16, 0.1), np.full(16, 2.0))  # the loop settling after a motion
     state, origin = replan.replan_start(active, settling, robot, result_b.trajectory.duration - 0.1, 0.3)
     assert origin == active.end  # not before the running motion has got there
     assert replan.replan_start(active, settling, robot, result_b.trajectory.duration + 0.1, 0.3)[1] is None  # ended
@@ -390,12 +392,12 @@ def test_replan_start_after_the_end_uses_the_measured_state(robot, result_b):
     state, _ = replan.replan_start(None, settling, robot, 0.0, 0.3)  # no trajectory of its own: measured, at rest
     np.testing.assert_array_equal(state.q, q)
     np.testing.assert_array_equal(state.qd, 0.0)
-    flung = tj.MotionState(q, np.full(16, 2.0 * robot.velocity_limit), np.zeros(16))
+    flung = MotionState(q, np.full(16, 2.0 * robot.velocity_limit), np.zeros(16))
     state, _ = replan.replan_start(None, flung, robot, 0.0, 0.3)
     assert state is flung  # kept for plan_trajectory to refuse as too fast
     assert tj.plan_trajectory(robot, state, *GOAL_B, CONFIG).reason_code == "bad_input"
     state, origin = replan.replan_start(None, None, robot, 0.0, 0.3)
-    np.testing.assert_allclose(state.q, tj.rest_state(robot).q)
+    np.testing.assert_allclose(state.q, rest_state(robot).q)
 
 
 def test_stop_comes_to_rest_within_limits(robot, result_b):
@@ -431,10 +433,10 @@ def test_core_imports_without_rclpy():
 def test_a_start_faster_than_the_limits_is_planned_without_exceeding_it(robot):
     """A splice or a sim overshoot can start above the planner's rate limit: the motion keeps
     that rate at most (no stretch can change the start), and an impossible start is refused."""
-    rest = tj.rest_state(robot)
+    rest = rest_state(robot)
     qd = np.zeros(robot.n_joints)
     qd[10] = 2.0  # rad/s, twice the planner's default limit, below 1.5 x the hardware limit
-    result = tj.plan_trajectory(robot, tj.MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
+    result = tj.plan_trajectory(robot, MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
     assert result.ok, result.reason
     traj = result.trajectory
     t = np.linspace(0.0, traj.duration, 2001)
@@ -444,10 +446,10 @@ def test_a_start_faster_than_the_limits_is_planned_without_exceeding_it(robot):
     assert others.max() <= CONFIG.joint_velocity_limit * (1 + 1e-6)
     assert traj.duration < 30.0
     qd[10] = 50.0
-    refused = tj.plan_trajectory(robot, tj.MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
+    refused = tj.plan_trajectory(robot, MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
     assert not refused.ok and refused.reason_code == "bad_input" and "too fast" in refused.reason
     qd[10] = np.nan
-    refused = tj.plan_trajectory(robot, tj.MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
+    refused = tj.plan_trajectory(robot, MotionState(rest.q, qd, np.zeros(robot.n_joints)), *START_GOAL, CONFIG)
     assert not refused.ok and refused.reason_code == "bad_input"
 
 
@@ -494,13 +496,13 @@ def test_a_measured_start_sunk_into_the_ground_is_planned_from_and_never_sinks_d
     from snake_head_planner.judge.acceptance import start_penetration
     from snake_head_planner.judge.validity import link_ground_clearance
 
-    q = tj.rest_state(robot).q.copy()
+    q = rest_state(robot).q.copy()
     q[8] = -0.001  # rad: links 10..17 tilt into the ground about joint 9
     acceptance = CONFIG.acceptance(robot)
     depth = -link_ground_clearance(robot, link_frames(robot, q))[robot.n_base_links:].min()
     assert 3e-4 < depth < 3e-3
     assert start_penetration(acceptance, q) == pytest.approx(depth - acceptance.ground_graze)
-    result = tj.plan_trajectory(robot, tj.MotionState.at_rest(q), *START_GOAL, CONFIG, acceptance=acceptance)
+    result = tj.plan_trajectory(robot, MotionState.at_rest(q), *START_GOAL, CONFIG, acceptance=acceptance)
     assert result.ok, result.reason
     t = np.linspace(0.0, result.trajectory.duration, 300)
     lowest = link_ground_clearance(robot, link_frames(robot, result.trajectory.spline(t)))[:, robot.n_base_links:].min()

@@ -16,9 +16,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from snake_head_planner.discretize.discretization import rest_joint_positions
+from snake_head_planner.judge.collision import SelfCollisionModel
 from snake_head_planner.judge.validity import (
     ConfigurationValidity,
-    SelfCollisionModel,
     check_configuration,
     check_ground,
     check_joint_limits,

@@ -50,7 +50,8 @@ def add_trajectory_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _start_state(robot: Robot, start: str):
-    from snake_head_planner.motion.trajectory import MotionState, rest_state
+    from snake_head_planner.motion.replan import rest_state
+    from snake_head_planner.motion.timing import MotionState
 
     if start == "rest":
         return rest_state(robot)

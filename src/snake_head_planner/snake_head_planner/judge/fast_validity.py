@@ -10,7 +10,7 @@ trajectory's centre-of-mass margin and the obstacle clearance of Algorithm 1) wi
 3. the upper part clear of the ground: the lowest corner of a box ``[0, l] x [-w/2, w/2] x
    [-h/2, h/2]`` with world rotation R lies ``min(0, l R_zx) - w/2 |R_zy| - h/2 |R_zz|`` below
    its origin (exactly the minimum over the 8 corners);
-4. obstacle clearance ``d - r_i - R - l_t`` (``avoidance.link_clearances``) of every link
+4. obstacle clearance ``d - r_i - R - l_t`` (``clearance.link_clearances``) of every link
    segment and sphere;
 5. the centre of mass (Eq. 26) inside the support polygon (``stability.support_polygon``:
    the tail and base joints plus chain points still on the ground) by more than the margin.
@@ -69,7 +69,7 @@ class FastValidity:
             ground surface (``tolerances.CONTACT_TOL``).
         joint_limit_tolerance: rad beyond a limit still accepted (``tolerances.JOINT_LIMIT_TOL``).
         obstacle_clearance: m, smallest accepted d_min (Algorithm 1) to any sphere.
-        obstacle_tolerance: m, the l_t of d_min (``avoidance.TOLERANCE_LENGTH``).
+        obstacle_tolerance: m, the l_t of d_min (``clearance.TOLERANCE_LENGTH``).
         spheres: (M, 4) default ``[x, y, z, radius]`` obstacles, m (a call may pass others).
         base_frame: (4, 4) world pose of link_1; default the robot's tail frame.
         clear_height: m, if given, the chain points from joint 10 to the head tip must lie

@@ -11,15 +11,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snake_head_planner.avoidance.elevation import Avoidance, AvoidanceOptions, avoid_obstacles
+from snake_head_planner.avoidance.elevation import Avoidance, avoid_obstacles
+from snake_head_planner.avoidance.obstacle_model import AvoidanceOptions
 from snake_head_planner.curves.backbone import Backbone, build_backbone
 from snake_head_planner.discretize.discretization import Discretization, discretize_curvature_torsion, sample_backbone
 from snake_head_planner.discretize.modified import ModifiedOptions, ModifiedResult, discretize_modified
-from snake_head_planner.judge.acceptance import Acceptance, ReasonCode, Verdict
+from snake_head_planner.judge.acceptance import Acceptance, Verdict
 from snake_head_planner.judge.clearance import Sphere, check_obstacles, sphere_array, to_spheres
 from snake_head_planner.judge.validity import ConfigurationValidity
 from snake_head_planner.model.kinematics import chain_points_from_frames
-from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray, JointVector
 

@@ -79,6 +79,7 @@ from snake_head_planner.motion.execution import (
 from snake_head_planner.motion.lift import LiftCache
 from snake_head_planner.motion.planner_params import NODE_NAME, PARAMETERS
 from snake_head_planner.motion.replan import outgoing, splice_lead, stands
+from snake_head_planner.motion.timing import MotionState
 from snake_head_planner.node.base_pose import BaseOffset
 from snake_head_planner.node.clocks import ClockRate
 from snake_head_planner.node.goal_policy import CommitPolicy
@@ -270,7 +271,7 @@ class PlannerNode(Node):
         except ValueError as exc:
             self._refuse_stream("joint states", exc)
             return
-        state = tj.MotionState(q, np.zeros_like(q) if qd is None else qd, np.zeros_like(q))
+        state = MotionState(q, np.zeros_like(q) if qd is None else qd, np.zeros_like(q))
         sequence = None if info is None else info.get("publication_sequence_number")
         steady = time.monotonic()
         reset, ignored = self._state.update(StateSample(state, ns_from_time(msg.header.stamp), steady, sequence))

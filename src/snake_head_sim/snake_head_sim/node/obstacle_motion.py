@@ -23,8 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_head_planner.avoidance.elevation import Sphere, sphere_array
-from snake_head_planner.judge.clearance import base_chain_points, chain_clearances
+from snake_head_planner.judge.clearance import Sphere, base_chain_points, chain_clearances, sphere_array
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.studies.scenario import sphere_entries, spheres_from_list
 

@@ -50,7 +50,8 @@ from snake_head_msgs_py.tf import snake_tf
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node
 from snake_head_sim.core.pacer import StepPacer
-from snake_head_sim.core.simulation import ABORTED, ACCEPTED, EXECUTED, REFUSED, Simulation, StabilitySample
+from snake_head_sim.core.simulation import ABORTED, ACCEPTED, EXECUTED, REFUSED, Simulation
+from snake_head_sim.core.stability_window import StabilitySample
 from snake_head_sim.core.urdf import robot_urdf
 from snake_head_sim.node.sim_params import NODE_NAME, PARAMETERS, node_config
 from snake_head_sim.node.trajectory_action import TrajectoryActionServer

@@ -133,9 +133,8 @@ def select_waypoints(waypoints, select: str | None) -> list:
 
 def _check_inputs(args: argparse.Namespace, robot):
     """Everything refusable before a process starts; returns (scenario, waypoints)."""
-    from snake_head_planner.avoidance.elevation import sphere_array
     from snake_head_planner.discretize.discretization import rest_joint_positions
-    from snake_head_planner.judge.clearance import link_clearances
+    from snake_head_planner.judge.clearance import link_clearances, sphere_array
     from snake_head_planner.model.kinematics import link_frames
     from snake_head_planner.studies.scenario import check_scenario, load_scenario
 

@@ -14,7 +14,7 @@ Recomputed from the recorded joint states, with the chain placed at the recorded
 modelled tail frame for a joint state without one, e.g. a bag from an older sim):
 
 * d_min per sphere: Algorithm 1's ``ds = |c − p| − r − R − l_t`` of the link envelope
-  (``avoidance.link_clearances``), min over links;
+  (``clearance.link_clearances``), min over links;
 * the commanded joint reference: the recorded ``JointTrajectory`` messages sampled exactly as the
   sim samples them (:class:`~snake_head_planner.motion.reference.TrajectoryReference`, each accepted at
   its receive time, starting from the reference then in force);
@@ -34,12 +34,11 @@ from snake_head_msgs_py.joint_state import joint_state_from_msg
 from snake_head_msgs_py.joint_trajectory import joint_trajectory_from_msg
 from snake_head_msgs_py.obstacles import apply_obstacle_markers
 from snake_head_msgs_py.stability_report import StabilityReport, stability_from_msg
-from snake_head_planner.avoidance.elevation import sphere_array
-from snake_head_planner.judge.clearance import TOLERANCE_LENGTH, link_clearances, to_spheres
+from snake_head_planner.judge.clearance import link_clearances, sphere_array, to_spheres
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_frames
 from snake_head_planner.model.reasons import in_words
 from snake_head_planner.model.robot import Robot
-from snake_head_planner.model.tolerances import JOINT_LIMIT_TOL
+from snake_head_planner.model.tolerances import JOINT_LIMIT_TOL, TOLERANCE_LENGTH
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
 
 NS_PER_S = 1_000_000_000
@@ -221,7 +220,7 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
 def clearances(robot: Robot, q: np.ndarray, spheres, tolerance: float = TOLERANCE_LENGTH,
                base: np.ndarray | None = None) -> np.ndarray:
     """(N, M, L) link-envelope clearances ds (m, < 0: overlap) of joint states ``q`` (N, J) to the
-    spheres, Algorithm 1 (``avoidance.link_clearances``), link_1 at ``base`` ((N, 4, 4); None:
+    spheres, Algorithm 1 (``clearance.link_clearances``), link_1 at ``base`` ((N, 4, 4); None:
     the modelled tail frame)."""
     spheres = sphere_array(spheres)
     if q.shape[0] == 0 or spheres.shape[0] == 0:

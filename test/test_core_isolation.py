@@ -142,3 +142,41 @@ def test_one_module_per_name():
             names.setdefault(m.rsplit(".", 1)[1], []).append(m)
     twice = {k: v for k, v in names.items() if len(v) > 1}
     assert not twice, twice
+
+
+def _top_level_names(module: str) -> tuple[set[str], set[str]]:
+    """(names ``module`` defines, names it imports) at its top level."""
+    path = _path_of(module)
+    defined, imported = set(), set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            defined.add(node.name)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            for target in node.targets if isinstance(node, ast.Assign) else [node.target]:
+                defined.update(n.id for n in ast.walk(target) if isinstance(n, ast.Name))
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            imported.update(a.asname or a.name.split(".")[0] for a in node.names)
+    return defined, imported - defined
+
+
+def _path_of(module: str) -> Path:
+    base = Path(sys.modules[module.split(".")[0]].__file__).parent.joinpath(*module.split(".")[1:])
+    return base / "__init__.py" if base.is_dir() else base.with_suffix(".py")
+
+
+def test_names_are_imported_from_their_home():
+    """No module passes on a name it imported itself (a re-export): ``from m import name`` takes
+    what ``m`` defines, so moving a name moves its importers' lines with it. The interface
+    package's ``__init__`` is its public face and may gather its codecs."""
+    passed_on = []
+    for module in ALL:
+        if module.count(".") < 2 and not module.startswith(M):
+            continue
+        for node in ast.walk(ast.parse(_path_of(module).read_text())):
+            if not (isinstance(node, ast.ImportFrom) and node.level == 0 and node.module
+                    and node.module.startswith((P, S)) and node.module in KNOWN):
+                continue
+            _, imported = _top_level_names(node.module)
+            passed_on += [f"{module}: {a.name} via {node.module}" for a in node.names
+                          if a.name in imported and f"{node.module}.{a.name}" not in KNOWN]
+    assert not passed_on, "\n".join(passed_on)

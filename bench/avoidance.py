@@ -20,14 +20,14 @@ from collections import Counter
 
 import numpy as np
 
-from snake_head_planner import bezier
-from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.avoidance import Sphere, check_obstacles, segment_clearances
-from snake_head_planner.backbone import base_arc
-from snake_head_planner.modified import ModifiedOptions
-from snake_head_planner.plan import PlanOptions, plan_head_pose
-from snake_head_planner.reasons import Refusal
-from snake_head_planner.robot import load_robot
+from snake_head_planner.avoidance.elevation import Sphere, check_obstacles, segment_clearances
+from snake_head_planner.curves import bezier
+from snake_head_planner.curves.backbone import base_arc
+from snake_head_planner.discretize.modified import ModifiedOptions
+from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.motion.plan import PlanOptions, plan_head_pose
 
 ACCEPTANCE: list[Acceptance] = []  # the run's acceptance (built in main)
 

@@ -35,18 +35,18 @@ from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from plan_latency import random_goals  # noqa: E402
-from snake_head_planner import bezier  # noqa: E402
-from snake_head_planner.backbone import base_arc, build_backbone  # noqa: E402
-from snake_head_planner.discretization import (  # noqa: E402
+from snake_head_planner.curves import bezier  # noqa: E402
+from snake_head_planner.curves.backbone import base_arc, build_backbone  # noqa: E402
+from snake_head_planner.discretize.discretization import (  # noqa: E402
     discretization_error,
     discretize_curvature_torsion,
     sample_backbone,
 )
-from snake_head_planner.kinematics import chain_points, link_frames  # noqa: E402
-from snake_head_planner.modified import ModifiedOptions, discretize_modified  # noqa: E402
-from snake_head_planner.reasons import Refusal
-from snake_head_planner.robot import load_robot  # noqa: E402
-from snake_head_planner.validity import check_configuration  # noqa: E402
+from snake_head_planner.discretize.modified import ModifiedOptions, discretize_modified  # noqa: E402
+from snake_head_planner.judge.validity import check_configuration  # noqa: E402
+from snake_head_planner.model.kinematics import chain_points, link_frames  # noqa: E402
+from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.model.robot import load_robot  # noqa: E402
 
 HARD_E_NM = 0.04  # curvature-torsion E_nm from which a curve counts as hard (Fig. 7(b)-like)
 

@@ -31,14 +31,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 from ros_env import isolated_domain  # noqa: E402
 from ros_system import Graph, System, rss_mb  # noqa: E402
 from snake_head_msgs_py import ns_from_time  # noqa: E402
-from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
-from snake_head_planner import trajectory as tj  # noqa: E402
-from snake_head_planner.kinematics import chain_points  # noqa: E402
-from snake_head_planner.plan import plan_head_pose  # noqa: E402
-from snake_head_planner.reasons import ReasonCode  # noqa: E402
-from snake_head_planner.robot import load_robot  # noqa: E402
-from snake_head_sim.params import load_defaults, node_config  # noqa: E402
-from snake_head_sim.simulation import Simulation  # noqa: E402
+from snake_head_msgs_py.joint_trajectory import joint_trajectory_from_msg  # noqa: E402
+from snake_head_planner.model.kinematics import chain_points  # noqa: E402
+from snake_head_planner.model.reasons import ReasonCode  # noqa: E402
+from snake_head_planner.model.robot import load_robot  # noqa: E402
+from snake_head_planner.motion import trajectory as tj  # noqa: E402
+from snake_head_planner.motion.plan import plan_head_pose  # noqa: E402
+from snake_head_sim.core.simulation import Simulation  # noqa: E402
+from snake_head_sim.node.sim_params import load_defaults, node_config  # noqa: E402
 
 README_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
 GOAL_B = ([-0.35, 0.15, 0.55], [0.0, 1.0, 1.0])

@@ -29,13 +29,13 @@ from scipy.optimize import least_squares
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from plan_latency import random_goals  # noqa: E402
-from snake_head_planner.acceptance import Acceptance  # noqa: E402
-from snake_head_planner.backbone import base_arc, build_backbone  # noqa: E402
-from snake_head_planner.kinematics import link_frames  # noqa: E402
-from snake_head_planner.modified import ModifiedOptions  # noqa: E402
-from snake_head_planner.plan import PlanOptions, plan_head_pose  # noqa: E402
-from snake_head_planner.reasons import Refusal  # noqa: E402
-from snake_head_planner.robot import load_robot  # noqa: E402
+from snake_head_planner.curves.backbone import base_arc, build_backbone  # noqa: E402
+from snake_head_planner.discretize.modified import ModifiedOptions  # noqa: E402
+from snake_head_planner.judge.acceptance import Acceptance  # noqa: E402
+from snake_head_planner.model.kinematics import link_frames  # noqa: E402
+from snake_head_planner.model.reasons import Refusal  # noqa: E402
+from snake_head_planner.model.robot import load_robot  # noqa: E402
+from snake_head_planner.motion.plan import PlanOptions, plan_head_pose  # noqa: E402
 
 REACH_TIP = 0.9e-3  # m: reachable with margin under the planner's 1 mm
 REACH_ANGLE = np.radians(1.8)  # rad: ... and its 2 deg

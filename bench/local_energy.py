@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.batch_backbone import discretize_batch
-from snake_head_planner.discretization import discretize_curvature_torsion, local_energies, sample_backbone
-from snake_head_planner.robot import load_robot
+from snake_head_planner.curves.backbone import base_arc, build_backbone
+from snake_head_planner.discretize.batch_backbone import discretize_batch
+from snake_head_planner.discretize.discretization import discretize_curvature_torsion, local_energies, sample_backbone
+from snake_head_planner.model.robot import load_robot
 
 
 def random_goals(rng: np.random.Generator, p0: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -84,9 +84,9 @@ def random_goal_figures(robot, n_goals: int, seed: int) -> None:
 
 
 def gate_figures(robot, workspace: Path, n_curves: int) -> None:
-    from snake_head_planner.columnar import read_columns
-    from snake_head_planner.threshold_study import N_THRESHOLDS_PAPER, draw_curves, gate_key, threshold_values
-    from snake_head_planner.workspace_study import RESULT_FILE
+    from snake_head_planner.studies.columnar import read_columns
+    from snake_head_planner.studies.threshold_study import N_THRESHOLDS_PAPER, draw_curves, gate_key, threshold_values
+    from snake_head_planner.studies.workspace_study import RESULT_FILE
 
     cols, _ = read_columns(workspace / RESULT_FILE)
     valid = np.flatnonzero(cols["valid_paper"])

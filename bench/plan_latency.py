@@ -14,12 +14,12 @@ import time
 
 import numpy as np
 
-from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.discretization import discretize_curvature_torsion
-from snake_head_planner.plan import PlanOptions, plan_head_pose
-from snake_head_planner.reasons import Refusal
-from snake_head_planner.robot import load_robot
+from snake_head_planner.curves.backbone import base_arc, build_backbone
+from snake_head_planner.discretize.discretization import discretize_curvature_torsion
+from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.motion.plan import PlanOptions, plan_head_pose
 
 
 def random_goals(rng: np.random.Generator, p0: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -1,8 +1,8 @@
 """Planner latency: goal published -> JointTrajectory received, over many goals.
 
-Starts ``python -m snake_head_planner.planner_node`` on its own ROS domain, feeds it joint states
+Starts ``python -m snake_head_planner.node.planner_node`` on its own ROS domain, feeds it joint states
 at 50 Hz as a robot would (a raised start, then each trajectory it sends, executed perfectly:
-sampled as a joint trajectory controller does, ``snake_head_sim.trajectory.TrajectoryReference``;
+sampled as a joint trajectory controller does, ``snake_head_planner.motion.reference.TrajectoryReference``;
 the node plans only from a fresh state), then publishes goals one after another, each as soon as the previous one was
 answered, so that most start while the previous trajectory still runs (planned from the
 spliced state). Prints p50/p95 of the latency (wall clock, goal published to trajectory
@@ -39,11 +39,11 @@ from trajectory_msgs.msg import JointTrajectory
 from snake_head_msgs_py import qos, topics
 from snake_head_msgs_py.goal import goal_to_msg
 from snake_head_msgs_py.joint_state import joint_state_to_msg
+from snake_head_msgs_py.joint_trajectory import joint_trajectory_from_msg
 from snake_head_msgs_py.plan_status import plan_status_from_msg
-from snake_head_msgs_py.trajectory import joint_trajectory_from_msg
-from snake_head_planner.plan import plan_head_pose
-from snake_head_planner.robot import load_robot
-from snake_head_sim.trajectory import JointReference, TrajectoryReference
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.motion.plan import plan_head_pose
+from snake_head_planner.motion.reference import JointReference, TrajectoryReference
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 import ros_env  # noqa: E402  (the tests' child-node helpers)
@@ -80,7 +80,7 @@ def run(n_goals: int, seed: int, node_params: list[str], spacing: float = 0.6) -
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=log_dir, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ["ROS_LOG_DIR"] = log_dir
     ros_args = ["--ros-args", *(arg for p in node_params for arg in ("-p", p))] if node_params else []
-    child = subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node", *ros_args], env=env,
+    child = subprocess.Popen([sys.executable, "-m", "snake_head_planner.node.planner_node", *ros_args], env=env,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     context = rclpy.Context()
     rclpy.init(args=[], context=context, domain_id=domain)

@@ -38,21 +38,21 @@ from tqdm import tqdm
 
 from reach_pipeline import pipeline_table, plan_pipeline, random_pairs
 from reach_track import track_table, track_trajectories
-from snake_head_planner import validity
-from snake_head_planner.backbone import base_arc
-from snake_head_planner.discretization import rest_joint_positions
-from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.joint_checks import motion_checks
-from snake_head_planner.joint_space import (
+from snake_head_planner.curves.backbone import base_arc
+from snake_head_planner.discretize.discretization import rest_joint_positions
+from snake_head_planner.judge import validity
+from snake_head_planner.judge.fast_validity import FastValidity
+from snake_head_planner.judge.joint_checks import motion_checks
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.motion.joint_space import (
     DEFAULT_PLANNER,
     DEFAULT_PLANNING_TIME,
     DEFAULT_PLANNING_WORK,
     DEFAULT_RESOLUTION,
     plan_joint_motion,
 )
-from snake_head_planner.plan import plan_head_pose
-from snake_head_planner.robot import load_robot
-from snake_head_planner.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
+from snake_head_planner.motion.plan import plan_head_pose
+from snake_head_planner.motion.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
 
 COM_MARGIN = TrajectoryConfig().zmp_margin  # m, the node's margin (config/planner.yaml zmp_margin)
 PARTS = ("validity", "ompl", "compare", "rest", "pairs", "track")

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
-from snake_head_planner.trajectory import HEAD_PATH, JOINT_SPACE, TrajectoryResult, plan_trajectory
+from snake_head_planner.motion.trajectory import HEAD_PATH, JOINT_SPACE, TrajectoryResult, plan_trajectory
 
 
 @dataclass(frozen=True)

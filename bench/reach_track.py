@@ -1,6 +1,6 @@
 """Track planned trajectories in the sim core (no ROS) and measure them against the reach targets.
 
-Used by bench/reach.py (``--parts track``). One run: a :class:`snake_head_sim.simulation.Simulation`
+Used by bench/reach.py (``--parts track``). One run: a :class:`snake_head_sim.core.simulation.Simulation`
 with the node's defaults (config/sim.yaml through ``params.node_config(load_defaults()).sim``),
 the robot spawned at the trajectory's start, ``SETTLE_S`` to let the contacts settle, then the
 trajectory fed with ``accept_trajectory`` and stepped until its end + ``AFTER_S``. Every
@@ -26,11 +26,11 @@ import numpy as np
 import pybullet
 from tqdm import tqdm
 
-from snake_head_planner.kinematics import chain_points, chain_points_from_frames
-from snake_head_planner.validity import link_ground_clearance
-from snake_head_sim.params import load_defaults, node_config
-from snake_head_sim.physics import contacts_from
-from snake_head_sim.simulation import Simulation
+from snake_head_planner.judge.validity import link_ground_clearance
+from snake_head_planner.model.kinematics import chain_points, chain_points_from_frames
+from snake_head_sim.core.physics import contacts_from
+from snake_head_sim.core.simulation import Simulation
+from snake_head_sim.node.sim_params import load_defaults, node_config
 
 SETTLE_S = 0.3  # s, contacts settle after the spawn (as test/test_sim_physics.py)
 AFTER_S = 1.0  # s, kept stepping after the trajectory's end
@@ -91,7 +91,7 @@ def _set_upper_friction(sim: Simulation, robot, mu: float) -> None:
 
 
 def track(robot, params, trajectory, goal: np.ndarray, upper_friction: float | None = None) -> TrackResult:
-    """Run ``trajectory`` (:class:`snake_head_planner.timing.Trajectory`, from its first point at
+    """Run ``trajectory`` (:class:`snake_head_planner.motion.timing.Trajectory`, from its first point at
     rest) in a fresh sim and measure it against ``goal`` (3,) m, world frame.
     ``upper_friction``: a diagnosis, the upper part's friction coefficient instead of sim.yaml's."""
     chunk = max(1, params.stability_period)

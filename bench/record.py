@@ -39,7 +39,7 @@ from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
 from ros_env import isolated_domain  # noqa: E402  (the tests' domain isolation)
 from snake_head_msgs_py import Sphere, qos, spheres_to_marker_array, topics  # noqa: E402
-from snake_head_planner.config import config_dir, ros_parameters  # noqa: E402
+from snake_head_planner.model.config import config_dir, ros_parameters  # noqa: E402
 
 SNAKE_HEAD = str(Path(sys.executable).parent / "snake-head")
 DISCOVERY_S = 20.0  # s, wait for the recorder's subscriptions

@@ -5,7 +5,7 @@ Usage::
     python bench/sim_rtf.py [--sim-seconds 10] [--repeat 3] [--duration 60] [--skip-drift]
                             [--node-param NAME:=VALUE ...] [--json]
 
-1. Bare: :class:`snake_head_sim.simulation.Simulation` (same URDF, same controller, no ROS, no
+1. Bare: :class:`snake_head_sim.core.simulation.Simulation` (same URDF, same controller, no ROS, no
    stability or contact work) tracks a head raise A -> B -> A for ``--sim-seconds`` of sim time;
    RTF = sim time / wall time.
 2. Node: ``sim_node`` as a process with ``real_time_factor`` 0, every output published to this
@@ -63,9 +63,9 @@ def _raise_points(sim_seconds: float):
 
 def bare_rtf(sim_seconds: float) -> dict:
     """Step the Simulation without ROS and without stability work; RTF by wall and CPU time."""
-    from snake_head_planner.robot import load_robot
-    from snake_head_sim.params import load_defaults, node_config
-    from snake_head_sim.simulation import Simulation
+    from snake_head_planner.model.robot import load_robot
+    from snake_head_sim.core.simulation import Simulation
+    from snake_head_sim.node.sim_params import load_defaults, node_config
 
     robot = load_robot()
     params = dataclasses.replace(node_config(load_defaults()).sim, stability_period=0)  # physics + controller
@@ -173,7 +173,7 @@ def _run_node(
     q0 = "[" + ",".join(repr(v) for v in POSE_A) + "]"
     log = open(os.path.join(log_dir, f"sim_node_rtf{rtf:g}.log"), "w")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "snake_head_sim.sim_node", "--ros-args",
+        [sys.executable, "-m", "snake_head_sim.node.sim_node", "--ros-args",
          "-p", f"real_time_factor:={rtf}", "-p", f"initial_joint_positions:={q0}",
          *[arg for p in extra for arg in ("-p", p)]],
         env=env, stdout=log, stderr=subprocess.STDOUT,

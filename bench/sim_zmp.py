@@ -37,12 +37,12 @@ from types import SimpleNamespace
 import numpy as np
 from tqdm import tqdm
 
-from snake_head_planner.robot import load_robot
-from snake_head_planner.scenario import load_scenario
-from snake_head_planner.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
-from snake_head_sim.demo import DEFAULT_APPROACH
-from snake_head_sim.params import load_defaults, node_config
-from snake_head_sim.simulation import Simulation
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.motion.trajectory import MotionState, TrajectoryConfig, plan_trajectory, rest_state
+from snake_head_planner.studies.scenario import load_scenario
+from snake_head_sim.core.simulation import Simulation
+from snake_head_sim.node.sim_params import load_defaults, node_config
+from snake_head_sim.tools.demo import DEFAULT_APPROACH
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTLE_STEPS = 300  # contacts settle after the spawn
@@ -70,7 +70,7 @@ def _plans(robot, scenario_path: str, waypoint: str):
 
 def _recorded(robot, bag: str):
     """The first two trajectories of a recorded run, the second delayed by their stamps' gap."""
-    from snake_head_sim.report_data import read_run
+    from snake_head_sim.tools.report_data import read_run
 
     recorded = [t for _, t in read_run(bag, robot).trajectories[:2]]
     if len(recorded) < 2:
@@ -109,7 +109,7 @@ def _worst_phase(series: dict, period: int) -> float:
     """Smallest margin a whole-period sample could report whatever its phase: for every step k,
     the mean of the one-step ZMP points over the period ending at k, against k's polygon (as a
     sample judges its mean ZMP against the polygon at its end), m."""
-    from snake_head_planner.stability import signed_margin
+    from snake_head_planner.judge.stability import signed_margin
 
     points = series["point"]
     means = np.cumsum(np.vstack((np.zeros((1, 2)), points)), axis=0)

@@ -1,5 +1,5 @@
 """Soak: planner and robot agree. Goals every 2 s through the whole suite for minutes, counted
-against the execution contract (``snake_head_msgs_py.execution``, the planner's plan statuses).
+against the execution contract (``snake_head_msgs_py.execution_event``, the planner's plan statuses).
 
 Starts sim_node (at ``--rtf``), planner_node (``use_sim_time``), obstacle_node
 (``bench/soak_obstacles.yaml``: the paper's spheres, two of them moving slowly) and recorder_node
@@ -59,16 +59,16 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from ros_env import ClientNode, isolated_domain  # noqa: E402
 from ros_system import rss_mb  # noqa: E402
 from snake_head_msgs_py import ns_from_time, qos, topics  # noqa: E402
-from snake_head_msgs_py.execution import ExecutionEvent, execution_event_from_msg, is_execution_event  # noqa: E402
+from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_from_msg, is_execution_event  # noqa: E402
 from snake_head_msgs_py.goal import goal_to_msg  # noqa: E402
+from snake_head_msgs_py.joint_trajectory import joint_trajectory_from_msg  # noqa: E402
 from snake_head_msgs_py.plan_status import PlanStatus, plan_status_from_msg  # noqa: E402
-from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
-from snake_head_planner.clearance import Sphere  # noqa: E402
-from snake_head_planner.config import config_dir, ros_parameters  # noqa: E402
-from snake_head_planner.plan import plan_head_pose  # noqa: E402
-from snake_head_planner.robot import Robot, load_robot  # noqa: E402
-from snake_head_sim import demo_children as dc  # noqa: E402
-from snake_head_sim.obstacle_motion import MovingSphere, load_obstacles  # noqa: E402
+from snake_head_planner.judge.clearance import Sphere  # noqa: E402
+from snake_head_planner.model.config import config_dir, ros_parameters  # noqa: E402
+from snake_head_planner.model.robot import Robot, load_robot  # noqa: E402
+from snake_head_planner.motion.plan import plan_head_pose  # noqa: E402
+from snake_head_sim.node.obstacle_motion import MovingSphere, load_obstacles  # noqa: E402
+from snake_head_sim.tools import demo_children as dc  # noqa: E402
 
 SCENARIO = Path(__file__).resolve().with_name("soak_obstacles.yaml")
 GOAL_PERIOD_S = 2.0  # s wall between goals
@@ -191,22 +191,22 @@ class SoakClient(ClientNode):
 
 
 def _children(rtf: float, out: Path, recorder: bool, obstacles: Path) -> list[dc.ChildSpec]:
-    """The nodes as the demo starts them (snake_head_sim.demo), on the soak's obstacles."""
+    """The nodes as the demo starts them (snake_head_sim.tools.demo), on the soak's obstacles."""
     config = config_dir()
     specs = [
-        dc.ChildSpec("sim_node", "snake_head_sim.sim_node", lambda _o: [
+        dc.ChildSpec("sim_node", "snake_head_sim.node.sim_node", lambda _o: [
             "--ros-args", "--params-file", str(config / "sim.yaml"), "-p", f"real_time_factor:={float(rtf)!r}"],
             lambda c: len(c.states) > 20, "joint states received"),
-        dc.ChildSpec("planner_node", "snake_head_planner.planner_node", lambda _o: [
+        dc.ChildSpec("planner_node", "snake_head_planner.node.planner_node", lambda _o: [
             "--ros-args", "--params-file", str(config / "planner.yaml"), "-p", "use_sim_time:=true"],
             lambda c: (c.goal_pub.get_subscription_count() > 0 and c.status_sub.get_publisher_count() > 0
                        and c.node.count_subscribers(topics.JOINT_STATES) >= 2), "goal, status, joint states matched"),
-        dc.ChildSpec("obstacle_node", "snake_head_sim.obstacle_node", lambda _o: [
+        dc.ChildSpec("obstacle_node", "snake_head_sim.node.obstacle_node", lambda _o: [
             "--ros-args", "-p", "use_sim_time:=true", "-p", f"obstacles_file:={obstacles}"],
             lambda c: c.node.count_publishers(topics.OBSTACLES) > 0, "obstacles publisher seen"),
     ]
     if recorder:
-        specs.append(dc.ChildSpec("recorder_node", "snake_head_sim.recorder_node", lambda _o: [
+        specs.append(dc.ChildSpec("recorder_node", "snake_head_sim.node.recorder_node", lambda _o: [
             "--ros-args", "-p", "use_sim_time:=true", "-p", f"output:={out / 'bag'}", "-p", "all:=true"],
             lambda c: c.node.count_subscribers(topics.ZMP) > 0, "recording subscriptions seen"))
     return specs

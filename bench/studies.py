@@ -20,18 +20,19 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_head_planner import batch_backbone as bb, threshold_study as ts, workspace as ws, workspace_study
-from snake_head_planner.backbone import build_backbone
-from snake_head_planner.columnar import read_columns
-from snake_head_planner.config import default_robot_file
-from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
-from snake_head_planner.memory import keep_freed_memory
-from snake_head_planner.modified import discretize_modified
-from snake_head_planner.reasons import Refusal
-from snake_head_planner.robot import load_robot
-from snake_head_planner.studies_runner import single_threaded_blas
-from snake_head_planner.study_readings import READINGS, modified_options
-from snake_head_planner.validity import check_configuration
+from snake_head_planner.curves.backbone import build_backbone
+from snake_head_planner.discretize import batch_backbone as bb
+from snake_head_planner.discretize.discretization import discretize_curvature_torsion, sample_backbone
+from snake_head_planner.discretize.modified import discretize_modified
+from snake_head_planner.judge.validity import check_configuration
+from snake_head_planner.model.config import default_robot_file
+from snake_head_planner.model.memory import keep_freed_memory
+from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.studies import threshold_study as ts, workspace as ws, workspace_study
+from snake_head_planner.studies.columnar import read_columns
+from snake_head_planner.studies.studies_runner import single_threaded_blas
+from snake_head_planner.studies.study_readings import READINGS, modified_options
 
 
 def cpu_seconds() -> float:
@@ -121,7 +122,7 @@ def scaling(text: str, n0: int, out: Path) -> dict:
         shutil.rmtree(target, ignore_errors=True)
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
             with Client(cl) as client:
-                client.run(lambda: __import__("snake_head_planner.workspace"))  # warm imports
+                client.run(lambda: __import__("snake_head_planner.studies.workspace"))  # warm imports
                 start = time.perf_counter()
                 workspace_study.run_workspace(text, target, n0=n0, scheduler=cl.scheduler_address,
                                               progress=False, plots=False)

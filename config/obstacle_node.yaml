@@ -1,7 +1,7 @@
 # Parameters of the obstacle node (ros2 run snake_head_sim obstacle_node --ros-args --params-file
 # config/obstacle_node.yaml -p obstacles_file:=config/scenarios/paper_obstacles.yaml).
 # Setting obstacles_file at run time reloads it.
-# Generated from snake_head_sim/obstacle_node.py: ./dev run snake-head parameters obstacle_node
+# Generated from snake_head_sim/node/obstacle_node.py: ./dev run snake-head parameters obstacle_node
 obstacle_node:
   ros__parameters:
     obstacles_file: ""              # scenario file or list of {id, centre, radius[, velocity | waypoints +

@@ -2,7 +2,7 @@
 # --params-file config/planner.yaml); every value can be overridden with -p name:=value.
 # Read-only parameters are fixed at start-up; the ranges are enforced by rclpy. use_sim_time
 # (rclpy's own) stamps and splices on the sim's /clock: -p use_sim_time:=true.
-# Generated from snake_head_planner/params.py: ./dev run snake-head parameters planner_node
+# Generated from snake_head_planner/motion/planner_params.py: ./dev run snake-head parameters planner_node
 planner_node:
   ros__parameters:
     # --- robot and backbone (read-only) ---

@@ -2,7 +2,7 @@
 # --params-file config/sim.yaml); every value can be overridden with -p name:=value.
 # Read-only parameters are fixed at start-up; the ranges are enforced by rclpy. The robot itself
 # (lengths, masses, limits) comes from robot.yaml only.
-# Generated from snake_head_sim/params.py: ./dev run snake-head parameters sim_node
+# Generated from snake_head_sim/node/sim_params.py: ./dev run snake-head parameters sim_node
 sim_node:
   ros__parameters:
     # --- world (read-only) ---

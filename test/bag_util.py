@@ -95,10 +95,10 @@ def record_simulated_run(path: Path, spheres: list[Sphere], *, goal=((-0.1, 0.1,
     the run ends ``tail_s`` after it. ``topics_out`` limits the recorded topics.
     ``sim_spheres`` False keeps the spheres out of the physics (only in the bag).
     """
-    from snake_head_planner.robot import load_robot
-    from snake_head_planner.trajectory import plan_trajectory, rest_state
-    from snake_head_sim.params import load_defaults, node_config
-    from snake_head_sim.simulation import Simulation
+    from snake_head_planner.model.robot import load_robot
+    from snake_head_planner.motion.trajectory import plan_trajectory, rest_state
+    from snake_head_sim.core.simulation import Simulation
+    from snake_head_sim.node.sim_params import load_defaults, node_config
 
     robot = load_robot()
     cfg = node_config(load_defaults())

@@ -22,9 +22,9 @@ import pytest
 from hypothesis import settings
 
 from ros_env import UNMARKED_DOMAIN, UnmarkedRosTest
-from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.robot import load_robot
-from snake_head_sim.demo_children import free_domain
+from snake_head_planner.curves.backbone import base_arc, build_backbone
+from snake_head_planner.model.robot import load_robot
+from snake_head_sim.tools.demo_children import free_domain
 
 # A run started with SIGINT ignored (a background job, nohup) passes that on to every child the
 # tests start, and a child then cannot be stopped with Ctrl-C: start them as a terminal would

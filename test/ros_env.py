@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from snake_head_sim.demo_children import child_environment, free_domain
+from snake_head_sim.tools.demo_children import child_environment, free_domain
 
 # ROS_DOMAIN_ID of every test not marked ``ros`` (conftest.py): not a number, so rcl refuses to
 # initialise in it

@@ -149,7 +149,7 @@ class System:
     def start_sim(self) -> None:
         g = self.graph
         before = g.n_joint_states
-        self.sim = self._start("snake_head_sim.sim_node")
+        self.sim = self._start("snake_head_sim.node.sim_node")
         assert g.spin_until(lambda: g.n_joint_states > before + 20, START_S), "no joint states from the sim"
 
     def start_planner(self) -> None:
@@ -157,7 +157,7 @@ class System:
         stay listed until their DDS lease ends, so counts alone would not tell."""
         g = self.graph
         old = {topic: self._gids(topic) for topic in (topics.GOAL, topics.PLAN_STATUS, topics.JOINT_STATES)}
-        self.planner = self._start("snake_head_planner.planner_node", "-p", "use_sim_time:=true")
+        self.planner = self._start("snake_head_planner.node.planner_node", "-p", "use_sim_time:=true")
         assert g.spin_until(lambda: all(self._gids(t) - old[t] for t in old), START_S), "planner not up"
         assert g.spin_until(lambda: g.goal_pub.get_subscription_count() > 0
                             and g.status_sub.get_publisher_count() > 0, START_S), "planner not matched"

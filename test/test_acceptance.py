@@ -8,13 +8,14 @@ import json
 import numpy as np
 import pytest
 
-from snake_head_planner import tolerances, trajectory as tj
-from snake_head_planner.acceptance import Acceptance, ReasonCode
-from snake_head_planner.clearance import Sphere
-from snake_head_planner.kinematics import chain_points, link_frames
-from snake_head_planner.plan import plan_head_pose, plan_to_dict
-from snake_head_planner.stability import static_stability
-from snake_head_planner.validity import link_ground_clearance
+from snake_head_planner.judge.acceptance import Acceptance, ReasonCode
+from snake_head_planner.judge.clearance import Sphere
+from snake_head_planner.judge.stability import static_stability
+from snake_head_planner.judge.validity import link_ground_clearance
+from snake_head_planner.model import tolerances
+from snake_head_planner.model.kinematics import chain_points, link_frames
+from snake_head_planner.motion import trajectory as tj
+from snake_head_planner.motion.plan import plan_head_pose, plan_to_dict
 
 RAISED = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])  # a statically valid head pose
 
@@ -37,7 +38,7 @@ def raised_q(robot, acceptance):
 def test_every_tolerance_is_exposed_once_and_read_by_planner_avoidance_and_sim(robot):
     """The acceptance exposes each tolerance; the sim, the trajectory and the avoidance read the
     same objects' values instead of their own copies."""
-    from snake_head_sim.simulation import Simulation
+    from snake_head_sim.core.simulation import Simulation
 
     acc = Acceptance(robot)
     names = acc.tolerances()
@@ -52,7 +53,7 @@ def test_every_tolerance_is_exposed_once_and_read_by_planner_avoidance_and_sim(r
     assert (t_acc.com_margin, t_acc.zmp_margin, t_acc.obstacle_clearance) == (0.007, 0.007, 0.002)
     assert t_acc.tolerances()["joint_limit_tol"] == names["joint_limit_tol"]
     # the sim judges trajectories and spheres with an acceptance of its own robot
-    from snake_head_sim.params import load_defaults, node_config
+    from snake_head_sim.node.sim_params import load_defaults, node_config
 
     cfg = node_config(load_defaults())
     with Simulation(robot, cfg.sim) as sim:
@@ -156,7 +157,7 @@ def test_motion_names_the_first_failing_sample(robot, acceptance, raised_q):
 
 
 def test_plan_json_carries_the_reason_code(robot, acceptance, raised_q):
-    from snake_head_planner.plan import PlanOptions
+    from snake_head_planner.motion.plan import PlanOptions
 
     point = chain_points(robot, raised_q)[13]  # on the upper part, away from base and goal
     plan = plan_head_pose(robot, *RAISED, PlanOptions(avoid=False), obstacles=[Sphere(point, 0.03, 2)],

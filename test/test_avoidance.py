@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from snake_head_planner import bezier
-from snake_head_planner.avoidance import (
+from snake_head_planner.avoidance.elevation import (
     TOLERANCE_LENGTH,
     AvoidanceOptions,
     Sphere,
@@ -25,19 +24,20 @@ from snake_head_planner.avoidance import (
     sphere_array,
     to_spheres,
 )
-from snake_head_planner.avoidance_model import qp_move
-from snake_head_planner.backbone import (
+from snake_head_planner.avoidance.obstacle_model import qp_move
+from snake_head_planner.curves import bezier
+from snake_head_planner.curves.backbone import (
     Backbone,
     base_arc,
     continuity_control_points,
     solve_end_control_point,
 )
-from snake_head_planner.discretization import sample_backbone
-from snake_head_planner.kinematics import chain_points_from_frames
-from snake_head_planner.modified import discretize_modified
-from snake_head_planner.plan import PlanOptions, plan_head_pose, plan_to_dict
-from snake_head_planner.reasons import Refusal
-from snake_head_planner.validity import check_configuration
+from snake_head_planner.discretize.discretization import sample_backbone
+from snake_head_planner.discretize.modified import discretize_modified
+from snake_head_planner.judge.validity import check_configuration
+from snake_head_planner.model.kinematics import chain_points_from_frames
+from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.motion.plan import PlanOptions, plan_head_pose, plan_to_dict
 
 R = 0.0304  # m, the envelope radius of config/robot.yaml (checked below)
 
@@ -381,9 +381,9 @@ def test_one_avoidance_step_lowers_the_penalty_and_keeps_the_curve_fixed_where_i
     """:func:`avoidance_step` from the elevated quartic of a colliding case: a move that lowers
     Φ keeps G0..G2 (C² at the base), the goal, the end tangent and the upper part's arc length;
     with no leverage allowed (max_move ~ 0) it elevates instead, and the curve is unchanged."""
-    from snake_head_planner.avoidance import avoidance_step, start_iterate
-    from snake_head_planner.avoidance_model import ChainModel
-    from snake_head_planner.backbone import build_backbone
+    from snake_head_planner.avoidance.elevation import avoidance_step, start_iterate
+    from snake_head_planner.avoidance.obstacle_model import ChainModel
+    from snake_head_planner.curves.backbone import build_backbone
 
     goal, tangent, sphere = witness_cases[0]
     bb = build_backbone(robot, goal, tangent)

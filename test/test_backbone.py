@@ -10,10 +10,10 @@ import pytest
 from hypothesis import assume, given, settings, strategies as st
 from scipy.integrate import quad
 
-from snake_head_planner import bezier, geometry
-from snake_head_planner.backbone import base_arc, build_backbone, solve_end_control_point
-from snake_head_planner.reasons import Refusal
-from snake_head_planner.robot import load_robot
+from snake_head_planner.curves import bezier, frenet as geometry
+from snake_head_planner.curves.backbone import base_arc, build_backbone, solve_end_control_point
+from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.model.robot import load_robot
 
 
 def quartic(ctrl, t):

@@ -107,7 +107,7 @@ class Client(ClientNode):
 @pytest.mark.ros
 def test_the_recorder_stops_in_one_error_line_and_the_bag_reads_back(tmp_path):
     bag = tmp_path / "bag"
-    script = _PATCH + (f"\nfull_after({RECORDER_BUDGET})\nimport sys\nfrom snake_head_sim.cli import main\n"
+    script = _PATCH + (f"\nfull_after({RECORDER_BUDGET})\nimport sys\nfrom snake_head_sim.cli.main import main\n"
                        f"sys.exit(main(['record', '--output', {str(bag)!r}, '--topics', {topics.JOINT_STATES!r}, "
                        "'--compression', 'none']))\n")
     with client_in_domain(tmp_path, Client) as (client, env):
@@ -132,6 +132,6 @@ def test_the_recorder_stops_in_one_error_line_and_the_bag_reads_back(tmp_path):
     kept = int(lines[0].split("keeps the ")[1].split()[0])
     assert 0 < kept < 6000
     assert _numbers(bag) == list(range(kept))
-    info = subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "bag-info", str(bag)], capture_output=True,
+    info = subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "bag-info", str(bag)], capture_output=True,
                           text=True, timeout=60, env=env)
     assert info.returncode == 0 and f"Messages:          {kept}" in info.stdout, info.stdout + info.stderr

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from snake_head_msgs_py import base_pose_from_msg, base_pose_to_msg
-from snake_head_planner.base_pose import MAX_TILT, BaseOffset
-from snake_head_planner.clearance import Sphere
-from snake_head_planner.kinematics import chain_points, link_frames
-from snake_head_planner.plan import plan_head_pose
+from snake_head_planner.judge.clearance import Sphere
+from snake_head_planner.model.kinematics import chain_points, link_frames
+from snake_head_planner.motion.plan import plan_head_pose
+from snake_head_planner.node.base_pose import MAX_TILT, BaseOffset
 
 GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])  # the README's goal
 

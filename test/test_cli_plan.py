@@ -10,8 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from snake_head_planner.backbone import build_backbone
-from snake_head_planner.kinematics import chain_points
+from snake_head_planner.curves.backbone import build_backbone
+from snake_head_planner.model.kinematics import chain_points
 
 SPEC_FIELDS = {
     "status", "reason", "joint_names", "joint_positions", "control_points", "base_arc", "link_points",
@@ -22,7 +22,7 @@ SPEC_FIELDS = {
 
 
 def snake_head(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snake_head_sim.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", *args], capture_output=True, text=True,
                           input=stdin, timeout=120)
 
 
@@ -146,7 +146,7 @@ def test_a_binary_file_is_named_in_one_line(tmp_path, flag):
 
 def test_a_closed_pipe_is_not_a_traceback():
     """`snake-head plan ... | head -1`: the reader leaves early; the command exits quietly."""
-    proc = subprocess.Popen([sys.executable, "-m", "snake_head_sim.cli", "plan", "--position", "-0.2", "0.05", "0.4",
+    proc = subprocess.Popen([sys.executable, "-m", "snake_head_sim.cli.main", "plan", "--position", "-0.2", "0.05", "0.4",
                              "--tangent", "1", "0", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     proc.stdout.close()  # nobody reads: the first print hits a closed pipe
     err = proc.stderr.read().decode()

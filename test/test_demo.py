@@ -18,12 +18,12 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from snake_head_planner.kinematics import chain_points
-from snake_head_planner.plan import plan_head_pose
-from snake_head_planner.robot import load_robot
-from snake_head_planner.scenario import load_scenario
-from snake_head_planner.trajectory import MotionState, plan_trajectory
-from snake_head_sim.demo import DEFAULT_APPROACH
+from snake_head_planner.model.kinematics import chain_points
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.motion.plan import plan_head_pose
+from snake_head_planner.motion.trajectory import MotionState, plan_trajectory
+from snake_head_planner.studies.scenario import load_scenario
+from snake_head_sim.tools.demo import DEFAULT_APPROACH
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "config" / "scenarios" / "paper_obstacles.yaml"
@@ -32,7 +32,7 @@ L_T = 1e-4  # m, l_t of the scenario and the sim
 
 
 def _demo(*args: str, timeout: float = 400) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "demo", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "demo", *args], capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -188,8 +188,8 @@ def test_no_avoidance_run_collides_and_fails(tmp_path):
 
 # ---- the pure parts -----------------------------------------------------------------------------
 def test_waypoint_selection_by_names_and_ranges():
-    from snake_head_planner.cli import CommandError
-    from snake_head_sim.demo import select_waypoints
+    from snake_head_planner.cli.plan_command import CommandError
+    from snake_head_sim.tools.demo import select_waypoints
 
     waypoints = load_scenario(SCENARIO).waypoints
     assert [w.name for w in select_waypoints(waypoints, "e-f2")] == ["e", "f1", "f2"]
@@ -201,7 +201,7 @@ def test_waypoint_selection_by_names_and_ranges():
 
 
 def test_final_checks_name_the_first_failure_in_the_issue_order():
-    from snake_head_sim.demo_run import _final_checks
+    from snake_head_sim.tools.demo_run import _final_checks
 
     ok_wp = {"d_min_m": 0.01, "zmp_margin_min_m": 0.012}
     summary = {"d_min": {"min_m": 0.009, "link_of_min": "link_15", "sphere_of_min": 1, "time_of_min_s": 2.0},

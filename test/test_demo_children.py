@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from snake_head_sim import demo_children as dc
+from snake_head_sim.tools import demo_children as dc
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -72,7 +72,7 @@ def test_a_sim_that_cannot_start_ends_the_demo_with_its_log(tmp_path):
     sim.write_text(sim.read_text().replace("gravity: 9.81", "gravity: -5.0"))  # out of its declared range
     out = tmp_path / "run"
     env = {**os.environ, "SNAKE_HEAD_CONFIG_DIR": str(config)}
-    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "demo", "--out", str(out), "--rtf", "0",
+    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "demo", "--out", str(out), "--rtf", "0",
                           "--start", "approach", "--waypoints", "a", "--no-gif"], env=env, capture_output=True,
                          text=True, timeout=300)
     assert res.returncode == 1

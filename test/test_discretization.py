@@ -9,18 +9,18 @@ import pytest
 from hypothesis import assume, given, settings, strategies as st
 
 from paper import REFERENCE  # noqa: E402 - test/data/paper_reference.yaml
-from snake_head_planner import bezier, geometry
-from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.discretization import (
+from snake_head_planner.curves import bezier, frenet as geometry
+from snake_head_planner.curves.backbone import base_arc, build_backbone
+from snake_head_planner.discretize.discretization import (
     BackboneSamples,
     discretization_error,
     discretize_curvature_torsion,
     rest_joint_positions,
     sample_backbone,
 )
-from snake_head_planner.kinematics import chain_points, link_frames
-from snake_head_planner.reasons import Refusal
-from snake_head_planner.robot import load_robot
+from snake_head_planner.model.kinematics import chain_points, link_frames
+from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.model.robot import load_robot
 
 
 def test_rest_configuration_reproduces_the_papers_base_points(robot):

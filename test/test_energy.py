@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from scipy.integrate import quad, simpson
 
-from snake_head_planner import bezier, geometry
-from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.batch_backbone import discretize_batch
-from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
-from snake_head_planner.energy import _ENERGY_RTOL, kronrod_rule, link_energies
+from snake_head_planner.curves import bezier, frenet as geometry
+from snake_head_planner.curves.backbone import base_arc, build_backbone
+from snake_head_planner.curves.energy import _ENERGY_RTOL, kronrod_rule, link_energies
+from snake_head_planner.discretize.batch_backbone import discretize_batch
+from snake_head_planner.discretize.discretization import discretize_curvature_torsion, sample_backbone
 
 # the README's example goal; link 9's energy by scipy's adaptive quad and by a 2-million-point
 # composite Simpson rule (both 840.4776 1/m); the 8-node Gauss-Legendre rule gave 1,253.1

@@ -25,9 +25,9 @@ def test_send_goals_plans_and_tracks_every_goal(tmp_path):
     with isolated_domain(tmp_path / "ros_log") as (_, env):
         logs = {name: open(tmp_path / f"{name}.log", "w") for name in ("sim", "planner")}
         procs = [
-            subprocess.Popen([sys.executable, "-m", "snake_head_sim.sim_node", "--ros-args",
+            subprocess.Popen([sys.executable, "-m", "snake_head_sim.node.sim_node", "--ros-args",
                               "-p", "real_time_factor:=2.0"], env=env, stdout=logs["sim"], stderr=subprocess.STDOUT),
-            subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node", "--ros-args",
+            subprocess.Popen([sys.executable, "-m", "snake_head_planner.node.planner_node", "--ros-args",
                               "-p", "use_sim_time:=true"], env=env, stdout=logs["planner"], stderr=subprocess.STDOUT),
         ]
         try:

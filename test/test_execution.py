@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-from snake_head_msgs_py.execution import (
+from snake_head_msgs_py.execution_event import (
     ExecutionEvent,
     execution_event_from_msg,
     execution_event_to_msg,
     is_execution_event,
 )
-from snake_head_planner import trajectory as tj
-from snake_head_planner.clocks import ClockRate
-from snake_head_planner.execution import (
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.motion import trajectory as tj
+from snake_head_planner.motion.execution import (
     ABORTED,
     ACCEPTED,
     EXECUTED,
@@ -25,8 +25,8 @@ from snake_head_planner.execution import (
     ExecutionLedger,
     SentTrajectory,
 )
-from snake_head_planner.replan import STANDING_SPEED, replan_start, splice_lead, stands
-from snake_head_planner.robot import load_robot
+from snake_head_planner.motion.replan import STANDING_SPEED, replan_start, splice_lead, stands
+from snake_head_planner.node.clocks import ClockRate
 
 
 @pytest.fixture(scope="module")
@@ -194,8 +194,8 @@ def test_a_standing_start_only_when_the_robot_stands(robot, motion):
 
 
 def test_the_simulation_answers_every_trajectory(robot):
-    from snake_head_sim.params import load_defaults, node_config
-    from snake_head_sim.simulation import Simulation
+    from snake_head_sim.core.simulation import Simulation
+    from snake_head_sim.node.sim_params import load_defaults, node_config
 
     cfg = node_config(load_defaults()).sim
     names = robot.joint_names
@@ -226,8 +226,8 @@ def test_the_simulation_answers_every_trajectory(robot):
 def test_the_simulation_starts_a_late_trajectory_now(robot):
     """Stamped 0.2 s before it arrives, with a point still ahead: accepted, joined now (the old
     gate refused the catch-up to the first point ahead), and the robot ends on its last point."""
-    from snake_head_sim.params import load_defaults, node_config
-    from snake_head_sim.simulation import Simulation
+    from snake_head_sim.core.simulation import Simulation
+    from snake_head_sim.node.sim_params import load_defaults, node_config
 
     cfg = node_config(load_defaults()).sim
     with Simulation(robot, cfg) as sim:
@@ -251,7 +251,7 @@ def test_the_simulation_starts_a_late_trajectory_now(robot):
 
 
 def test_the_goal_status_of_each_answer(motion):
-    from snake_head_planner.execution import goal_status
+    from snake_head_planner.motion.execution import goal_status
 
     ledger = ExecutionLedger()
     first = _sent(ledger, motion, 100)
@@ -278,7 +278,7 @@ def test_until_a_far_splice_begins_the_robot_is_on_the_motion_spliced_onto(robot
     message carries it), so a state measured then agrees with the new active trajectory and a
     next goal splices again; without the old motion the new one looked 0.1+ rad off the robot,
     and the planner waited for a robot "moving on a motion it did not send" (soak bench)."""
-    from snake_head_planner.robot_state import SPLICE_TOLERANCE, splice_or_measured
+    from snake_head_planner.node.robot_state import SPLICE_TOLERANCE, splice_or_measured
 
     old = tj.ActiveTrajectory(10.0, motion, "a", np.zeros(3), np.zeros(3))
     switch = 10.0 + 0.6 * motion.duration
@@ -299,7 +299,7 @@ def test_until_a_far_splice_begins_the_robot_is_on_the_motion_spliced_onto(robot
 def test_a_robot_stands_only_after_a_while_without_motion(motion):
     """One slow sample (a motion through a keyframe) is not a robot that stands: the monitor
     says how long the followed stream has shown no joint above STANDING_SPEED."""
-    from snake_head_planner.robot_state import RobotStateMonitor, StateSample
+    from snake_head_planner.node.robot_state import RobotStateMonitor, StateSample
 
     monitor = RobotStateMonitor(0.5, started=0.0)
     assert monitor.still_for(5.0) == np.inf  # never seen moving
@@ -317,8 +317,8 @@ def test_a_splice_arriving_a_fraction_of_a_step_before_its_start_is_accepted(rob
     gate judges the step from the reference *now* to its first point. Judged from the reference
     of the last step (1 ms old) it asked 3,500-10,000 rad/s² and was refused (the soak's
     on-time seam refusals, all replans for moving spheres)."""
-    from snake_head_sim.params import load_defaults, node_config
-    from snake_head_sim.simulation import Simulation
+    from snake_head_sim.core.simulation import Simulation
+    from snake_head_sim.node.sim_params import load_defaults, node_config
 
     cfg = node_config(load_defaults()).sim
     t = np.linspace(0.0, 2.0, 41)
@@ -342,8 +342,8 @@ def test_a_splice_arriving_a_fraction_of_a_step_before_its_start_is_accepted(rob
 
 
 def test_a_late_splice_is_measured_against_the_motion_it_leaves(robot, motion):
-    from snake_head_planner.execution import LATE_JOIN_TOL, late_join_offset
-    from snake_head_planner.replan import ActiveTrajectory
+    from snake_head_planner.motion.execution import LATE_JOIN_TOL, late_join_offset
+    from snake_head_planner.motion.replan import ActiveTrajectory
 
     active = ActiveTrajectory(10.0, motion, "a", np.zeros(3), np.zeros(3))
     origin = 10.0 + 0.7 * motion.duration

@@ -12,11 +12,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from snake_head_planner import avoidance, validity
-from snake_head_planner.discretization import rest_joint_positions
-from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.kinematics import link_frames
-from snake_head_planner.tolerances import JOINT_LIMIT_TOL
+from snake_head_planner.avoidance import elevation as avoidance
+from snake_head_planner.discretize.discretization import rest_joint_positions
+from snake_head_planner.judge import validity
+from snake_head_planner.judge.fast_validity import FastValidity
+from snake_head_planner.model.kinematics import link_frames
+from snake_head_planner.model.tolerances import JOINT_LIMIT_TOL
 
 NEAR = 2e-3  # m: a state this close to a boundary counts as "near" it
 

@@ -17,9 +17,9 @@ from trajectory_msgs.msg import JointTrajectory
 from ros_env import isolated_domain, spin_until  # noqa: E402
 from ros_system import REPLY_S, START_S, Graph, System  # noqa: E402
 from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time  # noqa: E402
-from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
-from snake_head_planner.discretization import rest_joint_positions  # noqa: E402
-from snake_head_planner.kinematics import chain_points  # noqa: E402
+from snake_head_msgs_py.joint_trajectory import joint_trajectory_from_msg  # noqa: E402
+from snake_head_planner.discretize.discretization import rest_joint_positions  # noqa: E402
+from snake_head_planner.model.kinematics import chain_points  # noqa: E402
 
 pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 
@@ -171,7 +171,7 @@ def test_a_watchdog_trip_is_reported_once_on_sim_status(tmp_path, robot):
     from rclpy.executors import SingleThreadedExecutor
 
     from snake_head_msgs_py import qos
-    from snake_head_sim.sim_node import SimNode
+    from snake_head_sim.node.sim_node import SimNode
 
     with isolated_domain(tmp_path / "ros_log") as (domain, _):
         rclpy.init(domain_id=domain)

@@ -19,9 +19,9 @@ from websockets.sync.client import connect
 
 from ros_env import isolated_domain, spin_until
 from snake_head_msgs_py import qos, robot_markers_to_msg, topics
-from snake_head_planner.kinematics import link_frames
-from snake_head_planner.robot import load_robot
-from snake_head_sim.foxglove_bridge import FoxgloveBridge, scene_update
+from snake_head_planner.model.kinematics import link_frames
+from snake_head_planner.model.robot import load_robot
+from snake_head_sim.tools.foxglove_bridge import FoxgloveBridge, scene_update
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 
@@ -120,7 +120,7 @@ def test_layout_names_only_suite_topics_and_the_right_stability_fields():
     import re
     from pathlib import Path
 
-    from snake_head_msgs_py.stability import STABILITY_FIELDS
+    from snake_head_msgs_py.stability_report import STABILITY_FIELDS
 
     layout = json.loads((Path(__file__).resolve().parents[1] / "config" / "foxglove" / "snake_head.json").read_text())
     panels = layout["configById"]

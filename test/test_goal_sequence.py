@@ -1,7 +1,7 @@
 """Goals planned from *measured* states, one after another, in the sim core.
 
 Each of 20 goals is planned (:func:`trajectory.plan_trajectory`) from the sim's joint state after
-the previous one was executed (:class:`snake_head_sim.simulation.Simulation`, no ROS): its
+the previous one was executed (:class:`snake_head_sim.core.simulation.Simulation`, no ROS): its
 positions, at rest, as the node starts a standing motion. Before the one contact model, the
 planner refused measured states for the sim's contact noise (10-21 µm below the ground by its
 kinematics) and lost support points the sim still had.
@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from snake_head_planner import trajectory as tj
-from snake_head_planner.kinematics import chain_points
-from snake_head_planner.reasons import ReasonCode
-from snake_head_sim.params import load_defaults, node_config
-from snake_head_sim.simulation import Simulation
+from snake_head_planner.model.kinematics import chain_points
+from snake_head_planner.model.reasons import ReasonCode
+from snake_head_planner.motion import trajectory as tj
+from snake_head_sim.core.simulation import Simulation
+from snake_head_sim.node.sim_params import load_defaults, node_config
 
 README_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])
 GOALS = [README_GOAL, ([-0.35, 0.15, 0.55], [0.0, 1.0, 1.0]), ([-0.15, 0.2, 0.25], [0.0, 1.0, 0.0]),

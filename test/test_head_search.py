@@ -16,12 +16,12 @@ import yaml
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from snake_head_planner.backbone import base_arc
-from snake_head_planner.discretization import discretization_error, sample_backbone
-from snake_head_planner.head_search import _HeadResidual, head_out_of_reach, head_pose_ik, search_head_pose
-from snake_head_planner.kinematics import link_frames
-from snake_head_planner.modified import ModifiedOptions
-from snake_head_planner.plan import PlanOptions, plan_head_pose
+from snake_head_planner.curves.backbone import base_arc
+from snake_head_planner.discretize.discretization import discretization_error, sample_backbone
+from snake_head_planner.discretize.head_search import _HeadResidual, head_out_of_reach, head_pose_ik, search_head_pose
+from snake_head_planner.discretize.modified import ModifiedOptions
+from snake_head_planner.model.kinematics import link_frames
+from snake_head_planner.motion.plan import PlanOptions, plan_head_pose
 
 ROBOT_YAML = Path(__file__).resolve().parent.parent / "config" / "robot.yaml"
 HEAD = PlanOptions(modified=ModifiedOptions(head_constraint=True))  # 1 mm / 2 deg, as the CLI and node plan

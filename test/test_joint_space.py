@@ -14,9 +14,9 @@ import sys
 import numpy as np
 import pytest
 
-from snake_head_planner import validity
-from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.joint_checks import (
+from snake_head_planner.judge import validity
+from snake_head_planner.judge.fast_validity import FastValidity
+from snake_head_planner.judge.joint_checks import (
     TIME,
     WORK,
     Budget,
@@ -27,10 +27,10 @@ from snake_head_planner.joint_checks import (
     motion_step,
     segment_valid,
 )
-from snake_head_planner.joint_space import DEFAULT_RESOLUTION, plan_joint_motion, plan_joint_path
-from snake_head_planner.kinematics import chain_points
-from snake_head_planner.plan import plan_head_pose
-from snake_head_planner.trajectory import TrajectoryConfig, plan_trajectory, rest_state
+from snake_head_planner.model.kinematics import chain_points
+from snake_head_planner.motion.joint_space import DEFAULT_RESOLUTION, plan_joint_motion, plan_joint_path
+from snake_head_planner.motion.plan import plan_head_pose
+from snake_head_planner.motion.trajectory import TrajectoryConfig, plan_trajectory, rest_state
 
 COM_MARGIN = 0.005  # m, the planner node's zmp_margin
 # Goals (head tip m, tangent) statically valid by plan_head_pose whose straight head path from
@@ -116,7 +116,7 @@ def test_path_from_rest_to_a_goal_the_head_path_refuses(robot, checks, name):
 def test_a_yaw_swing_of_the_flat_upper_part_is_refused_as_a_drag(robot):
     """A tempting motion from rest: the yaw joints swing the upper part on the
     ground (it slides the sim's base 0.3 m). The acceptance refuses it, naming the point."""
-    from snake_head_planner.trajectory import TrajectoryConfig as Config
+    from snake_head_planner.motion.trajectory import TrajectoryConfig as Config
 
     acceptance = Config().acceptance(robot)
     rest = rest_state(robot).q
@@ -214,8 +214,8 @@ def test_bad_arguments_raise(robot, checker):
 def test_motion_step_bounds_the_link_displacement(robot):
     """No box corner moves more than the resolution between states one step apart (random
     directions and configurations, corners from the link frames)."""
-    from snake_head_planner.kinematics import link_frames
-    from snake_head_planner.validity import box_corners
+    from snake_head_planner.judge.validity import box_corners
+    from snake_head_planner.model.kinematics import link_frames
 
     moving = np.array(default_moving_joints(robot))
     step = motion_step(robot, moving, 0.002)
@@ -234,9 +234,9 @@ def test_motion_step_bounds_the_link_displacement(robot):
 
 def test_no_leak_warnings_at_exit(tmp_path):
     script = (
-        "from snake_head_planner.robot import load_robot\n"
-        "from snake_head_planner.joint_space import plan_joint_path\n"
-        "from snake_head_planner.trajectory import rest_state\n"
+        "from snake_head_planner.model.robot import load_robot\n"
+        "from snake_head_planner.motion.joint_space import plan_joint_path\n"
+        "from snake_head_planner.motion.trajectory import rest_state\n"
         "r = load_robot(); q = rest_state(r).q; g = q.copy(); g[7] = 0.3\n"
         "def valid(x):\n"
         "    return abs(x[7] - 0.15) > 0.05 or x[9] > 0.2\n"
@@ -282,7 +282,7 @@ def test_a_lift_is_reused_from_a_state_part_way_along_it(robot, checks):
     """A goal that supersedes a running lift splices onto it: the rest of the kept lift is
     reused from there (it ends in the air, starts exactly at the given state), and a state far
     from any kept lift gets a lift of its own."""
-    from snake_head_planner.lift import lift_path
+    from snake_head_planner.motion.lift import lift_path
 
     rest = rest_state(robot).q
     step = motion_step(robot, default_moving_joints(robot), DEFAULT_RESOLUTION)
@@ -319,7 +319,7 @@ def test_a_lift_search_ends_on_its_work_budget_or_when_its_grid_is_exhausted(rob
     steps of the start: a small budget stops the search at the same state check every time
     (at most one node's expansion past it: 8 neighbours, 2 checks each, and the air check); a
     large one lets it exhaust the grid, and the budget says nothing ran out."""
-    from snake_head_planner.lift import LIFT_STEP, lift_path
+    from snake_head_planner.motion.lift import LIFT_STEP, lift_path
 
     rest = rest_state(robot).q
     pitch = np.array([j for j in default_moving_joints(robot) if robot.joint_types[j] == "pitch"])

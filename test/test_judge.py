@@ -1,4 +1,4 @@
-"""The judge (snake_head_planner.judge, asked through Acceptance): its cheap and explaining paths
+"""The judge (snake_head_planner.judge.kernel, asked through Acceptance): its cheap and explaining paths
 agree, every caller's verdict follows it, and every reason code is used."""
 
 from __future__ import annotations
@@ -11,18 +11,19 @@ import pytest
 
 import snake_head_planner
 import snake_head_sim
-from snake_head_planner import ground_contact, judge, workspace as ws
-from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.clearance import Sphere
-from snake_head_planner.discretization import rest_joint_positions
-from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.joint_space import plan_joint_path
-from snake_head_planner.kinematics import link_frames
-from snake_head_planner.modified import ModifiedOptions
-from snake_head_planner.plan import PlanOptions, plan_head_pose, plan_to_dict
-from snake_head_planner.reasons import ReasonCode, Refusal
-from snake_head_planner.robot import load_robot
-from snake_head_sim.trajectory import validate_points
+from snake_head_planner.discretize.discretization import rest_joint_positions
+from snake_head_planner.discretize.modified import ModifiedOptions
+from snake_head_planner.judge import ground_contact, kernel as judge
+from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.judge.clearance import Sphere
+from snake_head_planner.judge.fast_validity import FastValidity
+from snake_head_planner.model.kinematics import link_frames
+from snake_head_planner.model.reasons import ReasonCode, Refusal
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.motion.joint_space import plan_joint_path
+from snake_head_planner.motion.plan import PlanOptions, plan_head_pose, plan_to_dict
+from snake_head_planner.motion.reference import validate_points
+from snake_head_planner.studies import workspace as ws
 
 RAISED = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])  # a statically valid head pose (test_acceptance)
 SPHERES = np.array([[0.15, 0.25, 0.25, 0.05], [-0.25, 0.2, 0.3, 0.04]])  # m, [x, y, z, r]

@@ -7,17 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from snake_head_planner import bezier
-from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.discretization import discretize_curvature_torsion, sample_backbone
-from snake_head_planner.kinematics import chain_points, chain_points_from_frames
-from snake_head_planner.modified import (
+from snake_head_planner.curves import bezier
+from snake_head_planner.curves.backbone import base_arc, build_backbone
+from snake_head_planner.discretize.discretization import discretize_curvature_torsion, sample_backbone
+from snake_head_planner.discretize.modified import (
     ModifiedOptions,
     discretize_modified,
     first_link_over_threshold,
     knot_matched_error,
 )
-from snake_head_planner.reasons import Refusal
+from snake_head_planner.model.kinematics import chain_points, chain_points_from_frames
+from snake_head_planner.model.reasons import Refusal
 
 
 def random_backbones(robot, n, seed):

@@ -8,7 +8,7 @@ from rcl_interfaces.msg import ParameterType
 from visualization_msgs.msg import Marker
 
 from snake_head_msgs_py import parameter_descriptor, plan_markers_from_msg, plan_markers_to_msg
-from snake_head_planner.param_spec import ParamSpec
+from snake_head_planner.model.param_spec import ParamSpec
 
 
 def test_descriptor_range_follows_the_declared_type():

@@ -8,8 +8,8 @@ from visualization_msgs.msg import Marker
 
 from snake_head_msgs_py import robot_markers_from_msg, robot_markers_to_msg
 from snake_head_msgs_py.robot_markers import quaternions_from_matrices
-from snake_head_planner.kinematics import axis_rotations, link_centres, link_frames
-from snake_head_planner.robot import load_robot
+from snake_head_planner.model.kinematics import axis_rotations, link_centres, link_frames
+from snake_head_planner.model.robot import load_robot
 
 
 def _matrix(q: np.ndarray) -> np.ndarray:

@@ -179,7 +179,7 @@ def test_malformed_trajectory_rejected(mutate, pattern):
 
 @pytest.mark.parametrize("mutate", [_set_time(2, 0, 500_000_000), _set_time(0, -1, 0)])
 def test_decoder_only_decodes_times(mutate):
-    """Times out of order are the receiver's gate's business (snake_head_sim.trajectory): the
+    """Times out of order are the receiver's gate's business (snake_head_planner.motion.reference): the
     codec hands them over exactly as sent."""
     msg = _mutated(mutate)
     data = joint_trajectory_from_msg(msg)

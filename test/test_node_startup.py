@@ -14,15 +14,15 @@ from ros_env import isolated_domain
 pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 
 _CASES = [
-    ("snake_head_planner.planner_node", ["-p", "robot_file:={bad}"], "robot file"),
-    ("snake_head_planner.planner_node", ["-p", "window:=20"], "window"),
-    ("snake_head_sim.sim_node", ["-p", "robot_file:={missing}"], "cannot read robot file"),
-    ("snake_head_sim.sim_node", ["-p", "time_step:=5.0"], "time_step"),
-    ("snake_head_sim.sim_node", ["-p", "initial_joint_positions:=[1.0]"], "16 finite angles"),
-    ("snake_head_planner.planner_node", ["--params-file", "{params}"], "zmp_margin out of range"),
-    ("snake_head_planner.planner_node", ["-p", "window:=3.5"], "expecting type 'INTEGER'"),
-    ("snake_head_sim.obstacle_node", ["-p", "obstacles_file:={missing}"], "cannot read obstacle file"),
-    ("snake_head_sim.obstacle_node", ["-p", "obstacles_file:={bad}"], "robot.yaml"),
+    ("snake_head_planner.node.planner_node", ["-p", "robot_file:={bad}"], "robot file"),
+    ("snake_head_planner.node.planner_node", ["-p", "window:=20"], "window"),
+    ("snake_head_sim.node.sim_node", ["-p", "robot_file:={missing}"], "cannot read robot file"),
+    ("snake_head_sim.node.sim_node", ["-p", "time_step:=5.0"], "time_step"),
+    ("snake_head_sim.node.sim_node", ["-p", "initial_joint_positions:=[1.0]"], "16 finite angles"),
+    ("snake_head_planner.node.planner_node", ["--params-file", "{params}"], "zmp_margin out of range"),
+    ("snake_head_planner.node.planner_node", ["-p", "window:=3.5"], "expecting type 'INTEGER'"),
+    ("snake_head_sim.node.obstacle_node", ["-p", "obstacles_file:={missing}"], "cannot read obstacle file"),
+    ("snake_head_sim.node.obstacle_node", ["-p", "obstacles_file:={bad}"], "robot.yaml"),
 ]
 _OUT_OF_RANGE_PLANNER_YAML = "planner_node:\n  ros__parameters:\n    zmp_margin: 2.0\n"
 

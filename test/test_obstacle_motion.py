@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from snake_head_planner.config import config_dir
-from snake_head_planner.discretization import rest_joint_positions
-from snake_head_planner.kinematics import chain_points
-from snake_head_sim.obstacle_motion import check_clear_of_base, load_obstacles, obstacles_from_list, spheres_at
+from snake_head_planner.discretize.discretization import rest_joint_positions
+from snake_head_planner.model.config import config_dir
+from snake_head_planner.model.kinematics import chain_points
+from snake_head_sim.node.obstacle_motion import check_clear_of_base, load_obstacles, obstacles_from_list, spheres_at
 
 FAR = [0.0, 0.6, 0.5]  # m, a centre well clear of the robot
 

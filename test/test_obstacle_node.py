@@ -21,9 +21,9 @@ from ros_env import ClientNode, client_in_domain, stop_process
 from snake_head_msgs_py import qos, topics
 from snake_head_msgs_py.obstacles import apply_obstacle_markers, spheres_from_marker_array
 from snake_head_msgs_py.stamps import ns_from_time
-from snake_head_planner.avoidance import TOLERANCE_LENGTH
-from snake_head_planner.kinematics import chain_points
-from snake_head_planner.robot import load_robot
+from snake_head_planner.avoidance.elevation import TOLERANCE_LENGTH
+from snake_head_planner.model.kinematics import chain_points
+from snake_head_planner.model.robot import load_robot
 
 pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 
@@ -39,7 +39,7 @@ MOVING = ("- {id: 1, centre: [0.0, 0.6, 0.5], radius: 0.05}\n"
 
 def start_obstacle_node(env: dict, log, *params: str) -> subprocess.Popen:
     args = [a for p in params for a in ("-p", p)]
-    return subprocess.Popen([sys.executable, "-m", "snake_head_sim.obstacle_node", "--ros-args", *args],
+    return subprocess.Popen([sys.executable, "-m", "snake_head_sim.node.obstacle_node", "--ros-args", *args],
                             env=env, stdout=log, stderr=subprocess.STDOUT)
 
 
@@ -183,7 +183,7 @@ def test_sim_min_obstacle_distance_follows_a_moving_sphere(ros, tmp_path):
     n.create_subscription(JointState, topics.JOINT_STATES, joints.append, qos.JOINT_STATES_QOS)
     n.create_subscription(Clock, topics.CLOCK, lambda m: clock.__setitem__(0, ns_from_time(m.clock)), qos.CLOCK_QOS)
     with open(tmp_path / "sim.log", "w") as sim_log, open(tmp_path / "obstacle.log", "w") as ob_log:
-        sim = subprocess.Popen([sys.executable, "-m", "snake_head_sim.sim_node"], env=env, stdout=sim_log,
+        sim = subprocess.Popen([sys.executable, "-m", "snake_head_sim.node.sim_node"], env=env, stdout=sim_log,
                                stderr=subprocess.STDOUT)
         obstacles = None
         try:

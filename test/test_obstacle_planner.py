@@ -12,7 +12,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, Paramet
 from rcl_interfaces.srv import SetParameters
 
 from ros_env import isolated_domain, stop_process
-from snake_head_planner.plan import plan_head_pose
+from snake_head_planner.motion.plan import plan_head_pose
 from test_planner_node import GOAL_B, START_GOAL, Harness, _check_trajectory, _head_tip
 
 pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
@@ -43,11 +43,11 @@ def test_a_sphere_crossing_the_running_motion_replans_or_stops_it(robot, start_q
             open(tmp_path / "planner.log", "w") as planner_log, open(tmp_path / "obstacle.log", "w") as ob_log:
         # slow joints (a motion of several seconds): the sphere must meet the motion while it runs,
         # on a machine whose load stretches every step of the test
-        planner = subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node", "--ros-args",
+        planner = subprocess.Popen([sys.executable, "-m", "snake_head_planner.node.planner_node", "--ros-args",
                                     "-p", f"joint_velocity_limit:={V_LIMIT}", "-p",
                                     f"joint_acceleration_limit:={A_LIMIT}"],
                                    env=env, stdout=planner_log, stderr=subprocess.STDOUT)
-        obstacles = subprocess.Popen([sys.executable, "-m", "snake_head_sim.obstacle_node", "--ros-args",
+        obstacles = subprocess.Popen([sys.executable, "-m", "snake_head_sim.node.obstacle_node", "--ros-args",
                                       "-p", f"obstacles_file:={far}", "-p", "rate:=20.0"], env=env,
                                      stdout=ob_log, stderr=subprocess.STDOUT)
         harness = None

@@ -13,15 +13,15 @@ import pytest
 import yaml
 
 from snake_head_msgs_py import topics
-from snake_head_planner import params as planner, trajectory as tj
-from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.modified import ModifiedOptions
-from snake_head_planner.param_spec import ParamSpec, by_name, check_values, defaults, params_yaml
-from snake_head_planner.tolerances import CONTACT_HEIGHT
-from snake_head_sim import params as sim
-from snake_head_sim.cli import build_parser
-from snake_head_sim.parameters_command import NODES, node_modules, parameters_page
-from snake_head_sim.sim_config import SimParams
+from snake_head_planner.discretize.modified import ModifiedOptions
+from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.model.param_spec import ParamSpec, by_name, check_values, defaults, params_yaml
+from snake_head_planner.model.tolerances import CONTACT_HEIGHT
+from snake_head_planner.motion import planner_params as planner, trajectory as tj
+from snake_head_sim.cli.main import build_parser
+from snake_head_sim.cli.parameters_command import NODES, node_modules, parameters_page
+from snake_head_sim.core.sim_config import SimParams
+from snake_head_sim.node import sim_params as sim
 
 ROOT = Path(__file__).resolve().parents[1]
 REGENERATE = "regenerate with ./dev run snake-head parameters {node} > config/{file}"
@@ -109,7 +109,7 @@ def test_command_line_options_take_default_and_help_from_the_declaration():
     declared = by_name(node_modules()["recorder_node"].PARAMETERS)
     assert (record.max_bag_duration, record.max_bag_size, record.compression) == tuple(
         declared[n].default for n in ("max_bag_duration", "max_bag_size", "compression"))
-    helps = subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "plan", "--help"], capture_output=True,
+    helps = subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "plan", "--help"], capture_output=True,
                            text=True, timeout=60).stdout
     helps = " ".join(helps.split())
     assert f"{p['energy_threshold'].summary} (default 2.25 1/m; parameter energy_threshold)" in helps
@@ -127,7 +127,7 @@ def test_a_parameter_file_is_checked_against_the_declaration(tmp_path):
         path.write_text(yaml.safe_dump({"planner_node": {"ros__parameters": {**values, **change}}}))
         with pytest.raises(ValueError, match=f"^planner parameter file {path}: .*{words}"):
             planner.load_defaults(path)
-        res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "parameters", "planner_node", "--check",
+        res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "parameters", "planner_node", "--check",
                               str(path)], capture_output=True, text=True, timeout=60)
         lines = [line for line in res.stderr.splitlines() if not line.startswith("pybullet build time")]
         assert res.returncode == 1 and res.stdout == "" and len(lines) == 1 and "planner.yaml: " in lines[0]

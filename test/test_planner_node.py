@@ -1,6 +1,6 @@
 """The planner node as a real process on an isolated ROS domain: goals in, trajectories out.
 
-Each test starts ``python -m snake_head_planner.planner_node`` with its own ROS_DOMAIN_ID,
+Each test starts ``python -m snake_head_planner.node.planner_node`` with its own ROS_DOMAIN_ID,
 feeds joint states from the test, publishes goals and checks what comes back.
 """
 
@@ -24,19 +24,19 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import qos, topics  # noqa: E402
-from snake_head_msgs_py.execution import ExecutionEvent, execution_event_to_msg  # noqa: E402
+from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_to_msg  # noqa: E402
 from snake_head_msgs_py.geometry import base_pose_to_msg  # noqa: E402
 from snake_head_msgs_py.goal import goal_to_msg  # noqa: E402
 from snake_head_msgs_py.joint_state import joint_state_to_msg  # noqa: E402
+from snake_head_msgs_py.joint_trajectory import joint_trajectory_from_msg  # noqa: E402
 from snake_head_msgs_py.obstacles import Sphere, spheres_to_marker_array  # noqa: E402
 from snake_head_msgs_py.plan_markers import plan_markers_from_msg  # noqa: E402
 from snake_head_msgs_py.plan_status import plan_status_from_msg  # noqa: E402
 from snake_head_msgs_py.stamps import ns_from_time  # noqa: E402
-from snake_head_msgs_py.trajectory import joint_trajectory_from_msg  # noqa: E402
-from snake_head_planner.discretization import rest_joint_positions  # noqa: E402
-from snake_head_planner.kinematics import chain_points, link_frames  # noqa: E402
-from snake_head_planner.plan import plan_head_pose  # noqa: E402
-from snake_head_planner.robot import load_robot  # noqa: E402
+from snake_head_planner.discretize.discretization import rest_joint_positions  # noqa: E402
+from snake_head_planner.model.kinematics import chain_points, link_frames  # noqa: E402
+from snake_head_planner.model.robot import load_robot  # noqa: E402
+from snake_head_planner.motion.plan import plan_head_pose  # noqa: E402
 
 pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 
@@ -168,7 +168,7 @@ class Harness:
 def harness(robot, tmp_path):
     with isolated_domain(tmp_path / "ros_log") as (domain, env):
         with open(tmp_path / "planner_node.log", "w") as log:
-            child = subprocess.Popen([sys.executable, "-m", "snake_head_planner.planner_node"], env=env,
+            child = subprocess.Popen([sys.executable, "-m", "snake_head_planner.node.planner_node"], env=env,
                                      stdout=log, stderr=subprocess.STDOUT)
             h = None
             try:
@@ -519,14 +519,14 @@ def test_an_obstacle_on_the_running_motion_replans_or_stops_it(harness, robot, s
 
 
 def _goal_command(env: dict, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snake_head_planner.goal_command", *args], env=env,
+    return subprocess.run([sys.executable, "-m", "snake_head_planner.cli.goal_command", *args], env=env,
                           capture_output=True, text=True, timeout=60)
 
 
 def _goal_command_spinning(harness, *args: str) -> subprocess.CompletedProcess:
     """:func:`_goal_command` while the harness keeps publishing joint states (the planner
     refuses goals without a fresh one)."""
-    proc = subprocess.Popen([sys.executable, "-m", "snake_head_planner.goal_command", *args], env=harness.env,
+    proc = subprocess.Popen([sys.executable, "-m", "snake_head_planner.cli.goal_command", *args], env=harness.env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     harness.spin_until(lambda: proc.poll() is not None, 60.0)
     out, err = proc.communicate(timeout=10)

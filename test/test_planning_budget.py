@@ -17,12 +17,12 @@ import sys
 import numpy as np
 import pytest
 
-from snake_head_planner import trajectory as tj
-from snake_head_planner.fast_validity import FastValidity
-from snake_head_planner.joint_checks import WORK
-from snake_head_planner.joint_space import plan_joint_path
-from snake_head_planner.params import PARAMETERS, load_defaults
-from snake_head_planner.plan import plan_head_pose
+from snake_head_planner.judge.fast_validity import FastValidity
+from snake_head_planner.judge.joint_checks import WORK
+from snake_head_planner.motion import trajectory as tj
+from snake_head_planner.motion.joint_space import plan_joint_path
+from snake_head_planner.motion.plan import plan_head_pose
+from snake_head_planner.motion.planner_params import PARAMETERS, load_defaults
 
 # From rest to this goal, a sphere where the unobstructed motion passes makes the lift off the
 # ground and the motion in the air search: ~8,400 state checks, most of them the lift's
@@ -36,7 +36,7 @@ HOGS = 2  # busy loops: both cores of the machine this runs on
 
 
 def _trajectory_command(*args: str) -> dict:
-    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "trajectory", *args, "--json", "--points"],
+    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "trajectory", *args, "--json", "--points"],
                          capture_output=True, text=True, timeout=600)
     assert res.returncode in (0, 1), res.stderr
     return json.loads(res.stdout)
@@ -104,7 +104,7 @@ def test_a_work_budget_below_one_state_check_is_refused(tmp_path):
     for bad, code, words in (("0", 1, "--planning-work must be a whole number of state checks >= 1, got 0"),
                              ("-3", 1, "--planning-work must be a whole number of state checks >= 1, got -3"),
                              ("1e4", 2, "argument --planning-work: invalid int value: '1e4'")):
-        res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "trajectory", "--position", *GOAL[0],
+        res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "trajectory", "--position", *GOAL[0],
                               "--tangent", *GOAL[1], "--planning-work", bad],
                              capture_output=True, text=True, timeout=120)
         assert res.returncode == code and res.stdout == ""

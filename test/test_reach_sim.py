@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from snake_head_planner.kinematics import chain_points_from_frames
-from snake_head_planner.trajectory import TrajectoryConfig, plan_trajectory, rest_state
-from snake_head_sim.params import load_defaults, node_config
-from snake_head_sim.simulation import Simulation
+from snake_head_planner.model.kinematics import chain_points_from_frames
+from snake_head_planner.motion.trajectory import TrajectoryConfig, plan_trajectory, rest_state
+from snake_head_sim.core.simulation import Simulation
+from snake_head_sim.node.sim_params import load_defaults, node_config
 
 README_GOAL = ([-0.1, 0.1, 0.45], [0.0, 1.0, 1.0])  # the README's goal: the head over the base
 SETTLE_S, AFTER_S = 0.3, 1.0  # s: contacts settle after the spawn; stepped on after the end

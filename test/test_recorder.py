@@ -266,7 +266,7 @@ def test_non_empty_or_unwritable_output_refused_before_subscribing(tmp_path):
 
 def _recorder_node(env: dict, *params: str) -> subprocess.Popen:
     args = [a for p in params for a in ("-p", p)]
-    return subprocess.Popen([sys.executable, "-m", "snake_head_sim.recorder_node", "--ros-args", *args], env=env,
+    return subprocess.Popen([sys.executable, "-m", "snake_head_sim.node.recorder_node", "--ros-args", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 

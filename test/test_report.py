@@ -13,10 +13,10 @@ import pytest
 
 from bag_util import record_simulated_run
 from snake_head_msgs_py import Sphere, topics
-from snake_head_planner.kinematics import chain_points
-from snake_head_planner.robot import load_robot
-from snake_head_planner.trajectory import plan_trajectory, rest_state
-from snake_head_sim import cli
+from snake_head_planner.model.kinematics import chain_points
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.motion.trajectory import plan_trajectory, rest_state
+from snake_head_sim.cli import main as cli
 
 GOAL = ((-0.1, 0.1, 0.45), (0.0, 1.0, 1.0))  # reachable from rest by the head path (README)
 START_S = 0.2
@@ -147,7 +147,7 @@ def test_missing_topics_are_named_and_the_rest_is_plotted(tmp_path):
     bag = tmp_path / "joints_only"
     record_simulated_run(bag, [], goal=GOAL, start_s=0.05, tail_s=0.0, topics_out={topics.JOINT_STATES})
     out = tmp_path / "out"
-    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "report", str(bag), "--out", str(out),
+    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "report", str(bag), "--out", str(out),
                           "--no-gif"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     lines = res.stderr.strip().splitlines()
@@ -162,7 +162,7 @@ def test_missing_topics_are_named_and_the_rest_is_plotted(tmp_path):
 def test_unreadable_bag_is_one_line(tmp_path):
     (tmp_path / "bag").mkdir()
     (tmp_path / "bag" / "metadata.yaml").write_text("not: a bag\n")
-    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "report", str(tmp_path / "bag"),
+    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "report", str(tmp_path / "bag"),
                           "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
     assert res.returncode == 1 and len(res.stderr.strip().splitlines()) == 1
     assert res.stderr.startswith("snake-head report: cannot read bag")
@@ -172,8 +172,8 @@ def test_a_trajectory_the_sim_rejected_is_not_the_commanded_motion():
     # the sim says which trajectory it rejected (sim_status: a refused execution event); the
     # report's commanded reference holds on then, as the sim did, instead of counting its
     # motion as tracking error (a demo run under load showed 1.7 deg "error" for a rejected one)
-    from snake_head_msgs_py.trajectory import JointTrajectoryData
-    from snake_head_sim import report_data as rd
+    from snake_head_msgs_py.joint_trajectory import JointTrajectoryData
+    from snake_head_sim.tools import report_data as rd
 
     robot = load_robot()
     q0 = rest_state(robot).q

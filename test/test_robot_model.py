@@ -11,9 +11,9 @@ from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from paper import REFERENCE  # noqa: E402 - test/data/paper_reference.yaml
-from snake_head_planner.config import default_robot_file
-from snake_head_planner.kinematics import chain_points, link_frames
-from snake_head_planner.robot import load_robot, robot_from_dict
+from snake_head_planner.model.config import default_robot_file
+from snake_head_planner.model.kinematics import chain_points, link_frames
+from snake_head_planner.model.robot import load_robot, robot_from_dict
 
 
 def test_table_one(robot):
@@ -133,7 +133,7 @@ def test_axis_rotations_are_the_rotations_about_their_axes():
     # vectors, for arbitrary axes, angles and batch shapes
     from scipy.spatial.transform import Rotation
 
-    from snake_head_planner.kinematics import axis_rotations
+    from snake_head_planner.model.kinematics import axis_rotations
 
     rng = np.random.default_rng(3)
     axes = rng.normal(size=(40, 3))
@@ -149,7 +149,7 @@ def test_axis_rotations_are_the_rotations_about_their_axes():
 
 def test_frames_recomputed_after_a_joint_equal_the_whole_chain_bit_for_bit(robot):
     # kinematics.link_frames_after (the modified fit's FK): joints before `first` as in `fixed`
-    from snake_head_planner.kinematics import link_frames_after
+    from snake_head_planner.model.kinematics import link_frames_after
 
     rng = np.random.default_rng(8)
     for first in (0, 7, 8, 15):

@@ -15,9 +15,9 @@ import pytest
 import yaml
 
 from ros_env import isolated_domain
-from snake_head_planner.config import config_dir, default_robot_file
-from snake_head_planner.robot import load_robot, robot_from_dict
-from snake_head_sim.urdf import robot_urdf
+from snake_head_planner.model.config import config_dir, default_robot_file
+from snake_head_planner.model.robot import load_robot, robot_from_dict
+from snake_head_sim.core.urdf import robot_urdf
 
 SHIPPED = yaml.safe_load(default_robot_file().read_text())
 
@@ -157,7 +157,7 @@ def _one_line(stderr: str) -> str:
 def test_every_command_refuses_the_bad_file_in_one_line(tmp_path, command):
     config = _bad_config(tmp_path)
     env = dict(__import__("os").environ, SNAKE_HEAD_CONFIG_DIR=str(config))
-    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli", *command, *(
+    res = subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", *command, *(
         ["--out", str(tmp_path / "out")] if command[0] == "demo" else [])],
         env=env, capture_output=True, text=True, timeout=120)
     assert res.returncode == 1 and res.stdout == ""
@@ -167,8 +167,8 @@ def test_every_command_refuses_the_bad_file_in_one_line(tmp_path, command):
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("module", ["snake_head_sim.sim_node", "snake_head_planner.planner_node",
-                                    "snake_head_sim.obstacle_node"])
+@pytest.mark.parametrize("module", ["snake_head_sim.node.sim_node", "snake_head_planner.node.planner_node",
+                                    "snake_head_sim.node.obstacle_node"])
 def test_every_node_refuses_the_bad_file_in_one_fatal_line(tmp_path, module):
     config = _bad_config(tmp_path)
     with isolated_domain(tmp_path / "ros_log") as (_, env):

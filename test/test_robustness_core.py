@@ -10,16 +10,17 @@ import numpy as np
 import pybullet
 import pytest
 
-from snake_head_planner import tolerances, trajectory as tj
-from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.goal_policy import CommitPolicy
-from snake_head_planner.kinematics import chain_points, link_frames
-from snake_head_planner.reasons import ReasonCode
-from snake_head_planner.robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
-from snake_head_planner.stability import held_contact_heights, support_margins
-from snake_head_sim.params import load_defaults, node_config
-from snake_head_sim.simulation import Simulation
-from snake_head_sim.trajectory import JointReference, TrajectoryReference, validate_points
+from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.judge.stability import held_contact_heights, support_margins
+from snake_head_planner.model import tolerances
+from snake_head_planner.model.kinematics import chain_points, link_frames
+from snake_head_planner.model.reasons import ReasonCode
+from snake_head_planner.motion import trajectory as tj
+from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
+from snake_head_planner.node.goal_policy import CommitPolicy
+from snake_head_planner.node.robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
+from snake_head_sim.core.simulation import Simulation
+from snake_head_sim.node.sim_params import load_defaults, node_config
 
 NAMES = tuple(f"joint_{i}" for i in range(1, 17))
 
@@ -50,7 +51,7 @@ def test_no_or_stale_state_is_refused_with_its_age():
 
 
 def test_stamps_going_back_or_a_restarted_publisher_start_a_new_time_base():
-    from snake_head_planner.robot_state import CONFIRM_SAMPLES
+    from snake_head_planner.node.robot_state import CONFIRM_SAMPLES
 
     monitor = RobotStateMonitor(0.5, started=0.0)
     q = np.zeros(16)
@@ -278,7 +279,7 @@ def test_planner_and_sim_share_the_on_the_ground_height(sim_params):
 def test_the_ground_tolerance_covers_the_measured_contact_noise(robot, sim_params):
     """The planner's kinematics of measured joint angles at rest dips below the ground by the
     contact noise; the motion tolerance must cover it with margin (it refused 2 of 5 goals)."""
-    from snake_head_planner.validity import link_ground_clearance
+    from snake_head_planner.judge.validity import link_ground_clearance
 
     with Simulation(robot, sim_params) as sim:
         lows = []
@@ -317,7 +318,7 @@ import sys
 
 import numpy as np
 if sys.argv[1] == "keep":
-    from snake_head_planner.memory import keep_freed_memory
+    from snake_head_planner.model.memory import keep_freed_memory
     assert keep_freed_memory()
 np.ones(1 << 20)  # numpy's own first-use allocations out of the count
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt

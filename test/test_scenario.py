@@ -13,19 +13,19 @@ import pytest
 import yaml
 
 from paper import REFERENCE  # test/data/paper_reference.yaml
-from snake_head_planner import bezier
-from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.avoidance import base_chain_points
-from snake_head_planner.config import default_robot_file
-from snake_head_planner.scenario import load_scenario, load_spheres, run_scenario, scenario_from_dict
-from snake_head_planner.scenario_report import run_to_dict
+from snake_head_planner.avoidance.elevation import base_chain_points
+from snake_head_planner.curves import bezier
+from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.model.config import default_robot_file
+from snake_head_planner.studies.scenario import load_scenario, load_spheres, run_scenario, scenario_from_dict
+from snake_head_planner.studies.scenario_report import run_to_dict
 
 CONFIG = default_robot_file().parent
 PAPER = CONFIG / "scenarios" / "paper_obstacles.yaml"
 
 
 def snake_head(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snake_head_sim.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", *args], capture_output=True, text=True,
                           timeout=180)
 
 
@@ -110,7 +110,7 @@ def test_keyframes_are_warm_started_from_the_previous_one(robot, paper, runs):
     """A keyframe planned again on its own with the previous keyframe's joint angles as the
     warm start is the run's keyframe: the run passes them on."""
     avoided, _ = runs
-    from snake_head_planner.plan import PlanOptions, plan_head_pose
+    from snake_head_planner.motion.plan import PlanOptions, plan_head_pose
 
     k = next(k for k in avoided.keyframes if k.degree > 4)
     previous = avoided.keyframes[k.index - 1].plan.q

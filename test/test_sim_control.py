@@ -9,14 +9,14 @@ import numpy as np
 import pybullet
 import pytest
 
-from snake_head_planner.discretization import rest_joint_positions
-from snake_head_planner.kinematics import link_centres, link_frames
-from snake_head_planner.robot import load_robot
-from snake_head_sim import control
-from snake_head_sim.params import load_defaults, node_config
-from snake_head_sim.physics import SnakeWorld, quat_from_matrix
-from snake_head_sim.simulation import StepPacer
-from snake_head_sim.urdf import urdf_file
+from snake_head_planner.discretize.discretization import rest_joint_positions
+from snake_head_planner.model.kinematics import link_centres, link_frames
+from snake_head_planner.model.robot import load_robot
+from snake_head_sim.core import control
+from snake_head_sim.core.physics import SnakeWorld, quat_from_matrix
+from snake_head_sim.core.simulation import StepPacer
+from snake_head_sim.core.urdf import urdf_file
+from snake_head_sim.node.sim_params import load_defaults, node_config
 
 G = 9.81  # m/s^2
 BAND = 1e-3  # m, contact band of config/sim.yaml
@@ -144,7 +144,7 @@ def test_sim_core_runs_without_ros():
         "import sys\n"
         "for name in ('rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'snake_head_msgs_py'):\n"
         "    sys.modules[name] = None\n"
-        "import snake_head_sim.control, snake_head_sim.params, snake_head_sim.physics\n"
-        "import snake_head_sim.simulation, snake_head_sim.trajectory, snake_head_sim.urdf\n"
+        "import snake_head_sim.core.control, snake_head_sim.node.sim_params, snake_head_sim.core.physics\n"
+        "import snake_head_sim.core.simulation, snake_head_planner.motion.reference, snake_head_sim.core.urdf\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, timeout=60)

@@ -37,12 +37,12 @@ from snake_head_msgs_py import (  # noqa: E402  # noqa: E402
     stability_from_msg,
     topics,
 )
-from snake_head_msgs_py.execution import execution_event_from_msg, is_execution_event  # noqa: E402
-from snake_head_planner.kinematics import chain_points, link_centres, link_frames  # noqa: E402
-from snake_head_planner.robot import load_robot  # noqa: E402
-from snake_head_planner.stability import signed_margin  # noqa: E402
-from snake_head_sim.simulation import envelope_distances  # noqa: E402
-from snake_head_sim.trajectory import JointReference, TrajectoryReference  # noqa: E402
+from snake_head_msgs_py.execution_event import execution_event_from_msg, is_execution_event  # noqa: E402
+from snake_head_planner.judge.stability import signed_margin  # noqa: E402
+from snake_head_planner.model.kinematics import chain_points, link_centres, link_frames  # noqa: E402
+from snake_head_planner.model.robot import load_robot  # noqa: E402
+from snake_head_planner.motion.reference import JointReference, TrajectoryReference  # noqa: E402
+from snake_head_sim.core.simulation import envelope_distances  # noqa: E402
 
 pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 
@@ -118,7 +118,7 @@ def sim(tmp_path_factory):
     with isolated_domain(tmp / "ros_log") as (domain, env), open(log, "w") as out:
         try:
             proc = subprocess.Popen(
-                [sys.executable, "-m", "snake_head_sim.sim_node", "--ros-args",
+                [sys.executable, "-m", "snake_head_sim.node.sim_node", "--ros-args",
                  "-p", "real_time_factor:=0.0", "-p", f"initial_joint_positions:={q0}"],
                 env=env, stdout=out, stderr=subprocess.STDOUT,
             )

@@ -8,12 +8,12 @@ import numpy as np
 import pybullet
 import pytest
 
-from snake_head_planner.kinematics import chain_points
-from snake_head_planner.robot import load_robot
-from snake_head_planner.stability import signed_margin, static_stability
-from snake_head_planner.tolerances import TOLERANCE_LENGTH
-from snake_head_sim.params import load_defaults, node_config
-from snake_head_sim.simulation import Simulation, envelope_distances
+from snake_head_planner.judge.stability import signed_margin, static_stability
+from snake_head_planner.model.kinematics import chain_points
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
+from snake_head_sim.core.simulation import Simulation, envelope_distances
+from snake_head_sim.node.sim_params import load_defaults, node_config
 
 G = 9.81  # m/s^2
 # Two head-raised poses of the planner (goals (-0.2, 0.02, 0.45) and (-0.2, 0.05, 0.55), end
@@ -213,7 +213,7 @@ def test_a_window_without_a_zmp_is_reported_and_the_others_still_count(robot, pa
     """A free fall has no ZMP (M g + dP_z/dt ~ 0): that window gives no sample and says why, the
     windows before and after it still give theirs (one bad window must not block every later
     sample by leaving its failed batch queued)."""
-    import snake_head_sim.simulation as simulation
+    import snake_head_sim.core.simulation as simulation
 
     real, calls = simulation.finish_window, []
 

@@ -8,8 +8,8 @@ import pytest
 
 
 def test_reset_puts_the_robot_back_and_aborts_the_motion(robot):
-    from snake_head_sim.params import load_defaults, node_config
-    from snake_head_sim.simulation import Simulation
+    from snake_head_sim.core.simulation import Simulation
+    from snake_head_sim.node.sim_params import load_defaults, node_config
 
     with Simulation(robot, node_config(load_defaults()).sim) as sim:
         q0, base0 = sim.reference().positions.copy(), sim.world.base_frame()
@@ -39,7 +39,7 @@ def test_reset_and_pause_over_dds(tmp_path, robot):
 
     from ros_env import isolated_domain
     from ros_system import START_S, Graph, System
-    from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
+    from snake_head_msgs_py.joint_trajectory import joint_trajectory_to_msg
 
     with isolated_domain(tmp_path / "ros_log") as (domain, env):
         graph = Graph(domain)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from snake_head_sim.trajectory import JointReference, TrajectoryReference, validate_points
+from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
 
 NAMES = tuple(f"joint_{i}" for i in range(1, 17))
 EPS = 1e-6  # s, a step away from a knot for one-sided finite differences

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from snake_head_planner import spiral as sp
-from snake_head_planner.kinematics import chain_points_from_frames
+from snake_head_planner.model.kinematics import chain_points_from_frames
+from snake_head_planner.studies import spiral as sp
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,7 @@ def test_head_trajectory_rises_continuously_and_its_hull(robot, printed):
 
 
 def test_spiral_command(tmp_path, capsys):
-    from snake_head_sim.cli import main
+    from snake_head_sim.cli.main import main
 
     assert main(["workspace", "--method", "spiral", "--out", str(tmp_path), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)

@@ -12,9 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from snake_head_planner.kinematics import chain_points, link_centres, link_frames
-from snake_head_planner.robot import load_robot
-from snake_head_planner.stability import (
+from snake_head_planner.judge.stability import (
     GRAVITY,
     StaticStability,
     angular_velocities,
@@ -27,6 +25,8 @@ from snake_head_planner.stability import (
     zmp_from_link_states,
     zmp_of_motion,
 )
+from snake_head_planner.model.kinematics import chain_points, link_centres, link_frames
+from snake_head_planner.model.robot import load_robot
 
 
 @pytest.fixture(scope="module")

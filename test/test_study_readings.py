@@ -11,16 +11,20 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from snake_head_planner import threshold_study as ts, workspace_study
-from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.columnar import read_columns
-from snake_head_planner.config import default_robot_file
-from snake_head_planner.discretization import discretization_error, discretize_curvature_torsion, sample_backbone
-from snake_head_planner.kinematics import chain_points_from_frames, link_frames
-from snake_head_planner.modified import discretize_modified
-from snake_head_planner.spiral import prefix_path_length_for_volume, spiral_hulls
-from snake_head_planner.study_readings import READINGS, base_gap_integral, modified_options
-from snake_head_sim.cli import main
+from snake_head_planner.curves.backbone import base_arc, build_backbone
+from snake_head_planner.discretize.discretization import (
+    discretization_error,
+    discretize_curvature_torsion,
+    sample_backbone,
+)
+from snake_head_planner.discretize.modified import discretize_modified
+from snake_head_planner.model.config import default_robot_file
+from snake_head_planner.model.kinematics import chain_points_from_frames, link_frames
+from snake_head_planner.studies import threshold_study as ts, workspace_study
+from snake_head_planner.studies.columnar import read_columns
+from snake_head_planner.studies.spiral import prefix_path_length_for_volume, spiral_hulls
+from snake_head_planner.studies.study_readings import READINGS, base_gap_integral, modified_options
+from snake_head_sim.cli.main import main
 
 
 @pytest.fixture(scope="module")

@@ -11,8 +11,8 @@ from tf2_msgs.msg import TFMessage
 
 from snake_head_msgs_py import topics
 from snake_head_msgs_py.tf import snake_tf, transforms_from_msg
-from snake_head_planner.kinematics import link_frames
-from snake_head_sim.urdf import robot_urdf
+from snake_head_planner.model.kinematics import link_frames
+from snake_head_sim.core.urdf import robot_urdf
 
 
 def _chain(transforms: dict, names, world: str = "world") -> np.ndarray:

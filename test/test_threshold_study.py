@@ -8,13 +8,13 @@ import json
 import numpy as np
 import pytest
 
-from snake_head_planner import threshold_study as ts, workspace_study
-from snake_head_planner.backbone import build_backbone
-from snake_head_planner.columnar import read_columns
-from snake_head_planner.config import default_robot_file
-from snake_head_planner.discretization import sample_backbone
-from snake_head_planner.modified import ModifiedOptions, discretize_modified
-from snake_head_sim.cli import main
+from snake_head_planner.curves.backbone import build_backbone
+from snake_head_planner.discretize.discretization import sample_backbone
+from snake_head_planner.discretize.modified import ModifiedOptions, discretize_modified
+from snake_head_planner.model.config import default_robot_file
+from snake_head_planner.studies import threshold_study as ts, workspace_study
+from snake_head_planner.studies.columnar import read_columns
+from snake_head_sim.cli.main import main
 
 
 @pytest.fixture(scope="module")

@@ -11,16 +11,17 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from snake_head_planner import stability, trajectory as tj
-from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.backbone import build_backbone
-from snake_head_planner.collision import SelfCollisionModel
-from snake_head_planner.discretization import discretize_curvature_torsion
-from snake_head_planner.kinematics import chain_points, link_frames
-from snake_head_planner.plan import PlanOptions, plan_head_pose
-from snake_head_planner.robot import load_robot
-from snake_head_planner.tolerances import TOLERANCE_LENGTH
-from snake_head_planner.validity import box_corners
+from snake_head_planner.curves.backbone import build_backbone
+from snake_head_planner.discretize.discretization import discretize_curvature_torsion
+from snake_head_planner.judge import stability
+from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.judge.collision import SelfCollisionModel
+from snake_head_planner.judge.validity import box_corners
+from snake_head_planner.model.kinematics import chain_points, link_frames
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
+from snake_head_planner.motion import trajectory as tj
+from snake_head_planner.motion.plan import PlanOptions, plan_head_pose
 
 TOLERANCE_LIMIT = 1e-9  # rad: round-off of joints meant to sit on a limit
 
@@ -270,7 +271,7 @@ def test_from_rest_the_head_path_or_else_a_joint_space_path_reaches_the_goal(rob
 def test_links_leave_the_ground_at_a_share_of_the_acceleration_limit(robot):
     # the lift-off jolt (tolerances.CONTACT_ACCELERATION_SHARE): wherever a chain point from joint
     # 10 on lies within CONTACT_HOLD of the ground, judged here from the chain's own heights
-    from snake_head_planner.tolerances import CONTACT_ACCELERATION_SHARE, CONTACT_HOLD
+    from snake_head_planner.model.tolerances import CONTACT_ACCELERATION_SHARE, CONTACT_HOLD
 
     result = tj.plan_trajectory(robot, tj.rest_state(robot), *START_GOAL, CONFIG)
     assert result.ok and result.motion == "joint_space"
@@ -351,7 +352,7 @@ def test_rate_limits_hold_between_the_check_samples(robot, result_b):
 
 
 def test_a_far_splice_message_carries_the_old_motion_up_to_it(robot, result_b):
-    from snake_head_planner.replan import PREFIX_DT, outgoing, splice_lead
+    from snake_head_planner.motion.replan import PREFIX_DT, outgoing, splice_lead
 
     old = tj.ActiveTrajectory(10.0, result_b.trajectory, "b", np.array(GOAL_B[0]), np.array(GOAL_B[1]))
     new = result_b.trajectory
@@ -421,7 +422,7 @@ def test_status_values_carry_the_spec_numbers(result_b):
 
 
 def test_core_imports_without_rclpy():
-    code = "import sys; sys.modules['rclpy'] = None; import snake_head_planner.trajectory"
+    code = "import sys; sys.modules['rclpy'] = None; import snake_head_planner.motion.trajectory"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -459,7 +460,7 @@ def test_trajectory_command_prints_the_node_core_result_as_json(tmp_path):
     import json
 
     def run(*args):
-        return subprocess.run([sys.executable, "-m", "snake_head_sim.cli", "trajectory", *args],
+        return subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", "trajectory", *args],
                               capture_output=True, text=True, timeout=120)
 
     res = run("--position", *map(str, GOAL_B[0]), "--tangent", *map(str, GOAL_B[1]), "--json", "--points")
@@ -488,8 +489,8 @@ def test_a_measured_start_sunk_into_the_ground_is_planned_from_and_never_sinks_d
     """The sim's contacts sink ~0.5 mm under load: a measured start whose upper part lies that
     far below the ground (here joint 9 pitched down a little from rest) is planned from, and the
     motion goes no deeper than the start (plus the graze) at any sample."""
-    from snake_head_planner.acceptance import start_penetration
-    from snake_head_planner.validity import link_ground_clearance
+    from snake_head_planner.judge.acceptance import start_penetration
+    from snake_head_planner.judge.validity import link_ground_clearance
 
     q = tj.rest_state(robot).q.copy()
     q[8] = -0.001  # rad: links 10..17 tilt into the ground about joint 9
@@ -507,8 +508,8 @@ def test_a_measured_start_sunk_into_the_ground_is_planned_from_and_never_sinks_d
 def test_a_core_failure_in_a_keyframe_is_a_refusal_not_an_exception(robot, monkeypatch):
     # head_path.plan_keyframe promises not to raise: a ValueError of the planning core becomes
     # a core_error plan saying what failed
-    from snake_head_planner import head_path
-    from snake_head_planner.reasons import ReasonCode
+    from snake_head_planner.model.reasons import ReasonCode
+    from snake_head_planner.motion import head_path
 
     def broken(*_args, **_kwargs):
         raise ValueError("no root of Eq. (16)")

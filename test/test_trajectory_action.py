@@ -36,7 +36,7 @@ def _goal(robot, q_from, lift, duration=2.0, stamp_ns=0, names=None, times=None,
     from control_msgs.action import FollowJointTrajectory
     from control_msgs.msg import JointTolerance
 
-    from snake_head_msgs_py.trajectory import joint_trajectory_to_msg
+    from snake_head_msgs_py.joint_trajectory import joint_trajectory_to_msg
 
     q_to = q_from + lift
     t = np.array([0.0, duration]) if times is None else np.asarray(times)

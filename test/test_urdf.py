@@ -9,10 +9,10 @@ import numpy as np
 import pybullet
 import pytest
 
-from snake_head_planner.kinematics import link_frames
-from snake_head_planner.robot import load_robot
-from snake_head_sim.physics import quat_from_matrix
-from snake_head_sim.urdf import robot_urdf, urdf_file
+from snake_head_planner.model.kinematics import link_frames
+from snake_head_planner.model.robot import load_robot
+from snake_head_sim.core.physics import quat_from_matrix
+from snake_head_sim.core.urdf import robot_urdf, urdf_file
 
 FK_TOL = 1e-6  # m and (rotation-matrix entries) 1, the bound; pybullet stores float32-ish poses
 

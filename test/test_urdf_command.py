@@ -6,15 +6,15 @@ import subprocess
 import sys
 from pathlib import Path
 
-from snake_head_planner.robot import load_robot
-from snake_head_sim.urdf import robot_urdf
+from snake_head_planner.model.robot import load_robot
+from snake_head_sim.core.urdf import robot_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "src" / "snake_head_sim" / "urdf" / "snake_head.urdf"
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "snake_head_sim.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "snake_head_sim.cli.main", *args], capture_output=True, text=True,
                           timeout=60)
 
 

@@ -15,11 +15,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from snake_head_planner.discretization import rest_joint_positions
-from snake_head_planner.kinematics import chain_points, link_centres, link_frames
-from snake_head_planner.robot import load_robot
-from snake_head_planner.tolerances import CONTACT_TOL, JOINT_LIMIT_TOL
-from snake_head_planner.validity import (
+from snake_head_planner.discretize.discretization import rest_joint_positions
+from snake_head_planner.judge.validity import (
     ConfigurationValidity,
     SelfCollisionModel,
     check_configuration,
@@ -28,6 +25,9 @@ from snake_head_planner.validity import (
     ground_clearance,
     link_ground_clearance,
 )
+from snake_head_planner.model.kinematics import chain_points, link_centres, link_frames
+from snake_head_planner.model.robot import load_robot
+from snake_head_planner.model.tolerances import CONTACT_TOL, JOINT_LIMIT_TOL
 
 
 @pytest.fixture(scope="module")
@@ -332,7 +332,7 @@ def test_joint_limit_tolerance_is_round_off_only(robot, stable_q, side):
 def test_the_sims_trajectory_gate_uses_the_planners_limit_tolerance(robot):
     """One tolerance: a position the planner accepts (within JOINT_LIMIT_TOL) the sim's gate
     accepts, one twice as far out it refuses."""
-    from snake_head_sim.trajectory import validate_points
+    from snake_head_planner.motion.reference import validate_points
 
     limits = (robot.lower_limits, robot.upper_limits)
     names = robot.joint_names
@@ -408,7 +408,7 @@ def test_core_imports_without_ros_or_pybullet():
         "import sys\n"
         "for name in ('rclpy', 'pybullet'):\n"
         "    sys.modules[name] = None\n"
-        "import snake_head_planner.stability, snake_head_planner.validity\n"
+        "import snake_head_planner.judge.stability, snake_head_planner.judge.validity\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
 

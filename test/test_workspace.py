@@ -12,17 +12,19 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from snake_head_planner import batch_arclength, batch_backbone as bb, workspace as ws, workspace_study
-from snake_head_planner.acceptance import Acceptance
-from snake_head_planner.backbone import base_arc, build_backbone
-from snake_head_planner.columnar import read_columns
-from snake_head_planner.config import default_robot_file
-from snake_head_planner.discretization import discretize_curvature_torsion
-from snake_head_planner.kinematics import chain_points, link_centres, link_frames
-from snake_head_planner.reasons import Refusal
-from snake_head_planner.stability import centre_of_mass, signed_margin
-from snake_head_planner.validity import SelfCollisionModel
-from snake_head_sim.cli import main
+from snake_head_planner.curves import batch_arclength
+from snake_head_planner.curves.backbone import base_arc, build_backbone
+from snake_head_planner.discretize import batch_backbone as bb
+from snake_head_planner.discretize.discretization import discretize_curvature_torsion
+from snake_head_planner.judge.acceptance import Acceptance
+from snake_head_planner.judge.stability import centre_of_mass, signed_margin
+from snake_head_planner.judge.validity import SelfCollisionModel
+from snake_head_planner.model.config import default_robot_file
+from snake_head_planner.model.kinematics import chain_points, link_centres, link_frames
+from snake_head_planner.model.reasons import Refusal
+from snake_head_planner.studies import workspace as ws, workspace_study
+from snake_head_planner.studies.columnar import read_columns
+from snake_head_sim.cli.main import main
 
 N0 = 200  # small grid: 4,000 curves
 
@@ -66,7 +68,8 @@ def test_batched_backbones_match_the_per_goal_solver_and_discretization(robot):
 
 
 def test_batched_kernels_match_their_references(robot):
-    from snake_head_planner import fast_geometry, geometry
+    from snake_head_planner.curves import frenet as geometry
+    from snake_head_planner.model import primitives as fast_geometry
 
     rng = np.random.default_rng(5)
     t = rng.random((50, 82))
@@ -79,7 +82,7 @@ def test_batched_kernels_match_their_references(robot):
     ok = status == bb.SOLVED
     ctrl = bb.upper_control_points(robot, goals[ok], tangents[ok], lam[ok])
     tt = np.broadcast_to(np.linspace(0.0, 1.0, 82), (ctrl.shape[0], 82))
-    from snake_head_planner import bezier
+    from snake_head_planner.curves import bezier
     pts = bb._bernstein_any(4, tt) @ ctrl
     d1 = bb._bernstein_any(3, tt) @ bezier.hodograph(ctrl)
     tan = d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
@@ -139,7 +142,7 @@ def test_condition_sets_match_independent_checks(robot):
 
 
 def test_batched_support_margins_equal_one_hull_per_configuration_bit_for_bit(robot):
-    from snake_head_planner.stability import signed_margin, support_margins, support_margins_many, support_polygon
+    from snake_head_planner.judge.stability import signed_margin, support_margins, support_margins_many, support_polygon
 
     def reference(frames, xy):  # one Qhull hull and one signed_margin per configuration
         return np.array([signed_margin(support_polygon(robot, f), p) for f, p in zip(frames, xy)])
@@ -274,7 +277,7 @@ def test_each_worker_thread_has_its_own_collision_model():
     worker may run several threads), built once, never one shared by id(robot)."""
     import threading
 
-    from snake_head_planner.studies_runner import collision_model_of
+    from snake_head_planner.studies.studies_runner import collision_model_of
 
     text = Path(default_robot_file()).read_text(encoding="utf-8")
     here = collision_model_of(text)

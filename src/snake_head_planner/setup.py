@@ -13,7 +13,7 @@ data_files = [
     ("share/" + package_name, ["package.xml"]),
 ]
 # The shared config folder (robot description, parameters, scenarios) lives at the top of
-# the repository; install it into share/ so installed nodes find it (snake_head_planner.config).
+# the repository; install it into share/ so installed nodes find it (snake_head_planner.model.config).
 config = here.parent.parent / "config"
 for folder in sorted({p.parent for p in config.rglob("*.yaml")}):
     rel = folder.relative_to(config)
@@ -32,6 +32,6 @@ setup(
     description="snake_head planning core (Bezier backbone, discretization, validity, avoidance) and the planner node",
     license="Apache-2.0",
     entry_points={"console_scripts": [
-        "planner_node = snake_head_planner.planner_node:main",
+        "planner_node = snake_head_planner.node.planner_node:main",
     ]},
 )

@@ -34,10 +34,10 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "snake-head = snake_head_sim.cli:main",
-            "sim_node = snake_head_sim.sim_node:main",
-            "obstacle_node = snake_head_sim.obstacle_node:main",
-            "recorder_node = snake_head_sim.recorder_node:main",
+            "snake-head = snake_head_sim.cli.main:main",
+            "sim_node = snake_head_sim.node.sim_node:main",
+            "obstacle_node = snake_head_sim.node.obstacle_node:main",
+            "recorder_node = snake_head_sim.node.recorder_node:main",
         ]
     },
 )

@@ -2,11 +2,14 @@
 
 Pure conversion functions between numpy/dataclass values and standard ROS 2 messages
 (no node, no ``rclpy.init``). Modules: :mod:`.topics`, :mod:`.qos`, :mod:`.stamps`,
-:mod:`.goal`, :mod:`.obstacles`, :mod:`.stability`, :mod:`.plan_status`,
-:mod:`.trajectory`, :mod:`.joint_state`, :mod:`.geometry`, :mod:`.plan_markers`,
+:mod:`.goal`, :mod:`.obstacles`, :mod:`~snake_head_msgs_py.stability_report`, :mod:`.plan_status`,
+:mod:`~snake_head_msgs_py.joint_trajectory`, :mod:`.joint_state`, :mod:`.geometry`, :mod:`.plan_markers`,
 :mod:`.parameters` (node parameter descriptors), :mod:`.robot_markers` (link boxes for
 viewers without TF).
 """
+
+from snake_head_msgs_py.joint_trajectory import JointTrajectoryData, joint_trajectory_from_msg, joint_trajectory_to_msg
+from snake_head_msgs_py.stability_report import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
 
 from . import qos, topics
 from .geometry import (
@@ -33,10 +36,8 @@ from .parameters import declare_parameters, parameter_descriptor
 from .plan_markers import plan_markers_from_msg, plan_markers_to_msg
 from .plan_status import PlanStatus, plan_status_from_msg, plan_status_to_msg
 from .robot_markers import RobotMarkers, robot_markers_from_msg, robot_markers_to_msg
-from .stability import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
 from .stamps import clock_msg, duration_from_ns, ns_from_duration, ns_from_time, time_from_ns
 from .topics import WORLD_FRAME
-from .trajectory import JointTrajectoryData, joint_trajectory_from_msg, joint_trajectory_to_msg
 
 __all__ = [
     "JointTrajectoryData",

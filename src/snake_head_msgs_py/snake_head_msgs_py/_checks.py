@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .types import FloatArray
+from snake_head_msgs_py.shapes import FloatArray
 
 _MAX_REPR = 200  # characters of an offending value quoted in an error message
 

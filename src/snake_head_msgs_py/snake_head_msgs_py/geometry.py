@@ -9,6 +9,8 @@ import numpy as np
 from geometry_msgs.msg import Point, Point32, PointStamped, Polygon, PolygonStamped, Pose, PoseStamped
 from nav_msgs.msg import Path
 
+from snake_head_msgs_py.shapes import FloatArray, Points, Vec3
+
 from . import _checks
 from .goal import (
     MIN_TANGENT_NORM,
@@ -20,7 +22,6 @@ from .goal import (
 from .robot_markers import quaternions_from_matrices
 from .stamps import make_header
 from .topics import WORLD_FRAME
-from .types import FloatArray, Points, Vec3
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 

@@ -12,10 +12,11 @@ from __future__ import annotations
 import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion as QuaternionMsg
 
+from snake_head_msgs_py.shapes import FloatArray, Quaternion, Vec3
+
 from . import _checks
 from .stamps import make_header, ns_from_time
 from .topics import WORLD_FRAME
-from .types import FloatArray, Quaternion, Vec3
 
 MIN_QUATERNION_NORM = 1e-9  # a quaternion shorter than this carries no orientation
 MIN_TANGENT_NORM = 1e-9  # a tangent shorter than this (m or unitless) has no direction

@@ -11,9 +11,10 @@ from collections.abc import Sequence
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from snake_head_msgs_py.shapes import FloatArray
+
 from . import _checks
 from .stamps import make_header
-from .types import FloatArray
 
 
 def joint_order(names: Sequence[str], expected: Sequence[str] | None, what: str) -> np.ndarray:

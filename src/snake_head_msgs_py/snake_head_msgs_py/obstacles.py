@@ -22,10 +22,11 @@ from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from snake_head_msgs_py.shapes import Vec3
+
 from . import _checks
 from .stamps import make_header
 from .topics import WORLD_FRAME
-from .types import Vec3
 
 OBSTACLE_NAMESPACE = "snake_head_obstacles"
 OBSTACLE_RGBA = (0.875, 0.25, 0.125, 0.625)  # (r, g, b, a): translucent red, exact in float32

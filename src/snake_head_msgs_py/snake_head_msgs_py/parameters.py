@@ -1,7 +1,7 @@
 """Node parameter descriptors: a parameter's type, description, bounds and ``read_only`` as the
 ``ParameterDescriptor`` rclpy enforces (STYLE: every parameter declared with a descriptor).
 
-The nodes keep their parameter declarations as plain data (``snake_head_planner.param_spec.ParamSpec``:
+The nodes keep their parameter declarations as plain data (``snake_head_planner.model.param_spec.ParamSpec``:
 name, type, default, unit, description, low, high, read_only) and declare them all with
 :func:`declare_parameters`. rclpy then refuses an out-of-range or read-only value with one line,
 at start-up (``ParameterException``, which the nodes' ``main`` logs as one FATAL line) and on

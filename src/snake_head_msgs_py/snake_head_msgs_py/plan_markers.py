@@ -11,11 +11,12 @@ import numpy as np
 from geometry_msgs.msg import Point
 from visualization_msgs.msg import Marker, MarkerArray
 
+from snake_head_msgs_py.shapes import Points
+
 from . import _checks
 from .obstacles import delete_all_marker
 from .stamps import make_header
 from .topics import WORLD_FRAME
-from .types import Points
 
 # namespace, marker type, line width / sphere diameter (m), colour (r, g, b)
 PLAN_MARKER_SHAPES = (

@@ -21,11 +21,12 @@ from geometry_msgs.msg import Point, Pose, Quaternion as QuaternionMsg, Vector3
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+from snake_head_msgs_py.shapes import FloatArray, Points
+
 from . import _checks
 from .obstacles import delete_all_marker
 from .stamps import make_header
 from .topics import WORLD_FRAME
-from .types import FloatArray, Points
 
 LINKS_NS = "links"
 ZMP_NS = "zmp"

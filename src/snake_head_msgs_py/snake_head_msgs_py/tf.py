@@ -1,6 +1,6 @@
 """TF of the snake: ``tf2_msgs/TFMessage`` of the link frames, as robot_state_publisher sends them.
 
-The tree follows the URDF (``snake_head_sim.urdf``: link ``link_i``'s frame is the core's link
+The tree follows the URDF (``snake_head_sim.core.urdf``: link ``link_i``'s frame is the core's link
 frame, joint ``joint_i`` at x = l_i in ``link_i``'s frame, rotating about its robot.yaml axis):
 ``world`` → ``link_1`` is the measured pose of the base, and each ``link_i`` → ``link_{i+1}`` is
 the joint's fixed offset followed by its rotation by the measured angle. Every transform of one

@@ -39,7 +39,7 @@ BASE_POSE: Final[str] = "/snake_head/base_pose"
 """The measured pose of link_1's frame in ``world`` (the sim's ground truth; a real robot's localisation):
 the planner aims goals from where the base is (the base slips ~1 deg over the demo)."""
 SIM_STATUS: Final[str] = "/snake_head/sim_status"
-"""The executor's answers about each trajectory (:mod:`.execution`) and its watchdog trips."""
+"""The executor's answers about each trajectory (:mod:`~snake_head_msgs_py.execution_event`) and its watchdog trips."""
 TF: Final[str] = "/tf"
 """The link frames (:mod:`.tf`), tf2's topic."""
 ROBOT_DESCRIPTION: Final[str] = "/robot_description"

@@ -23,9 +23,9 @@ import threading
 import time
 
 from snake_head_msgs_py import topics as _topics
-from snake_head_planner.cli import CommandError
-from snake_head_planner.param_spec import ParamSpec, cli_help, params_yaml
-from snake_head_planner.reasons import in_words
+from snake_head_planner.cli.plan_command import CommandError
+from snake_head_planner.model.param_spec import ParamSpec, cli_help, params_yaml
+from snake_head_planner.model.reasons import in_words
 
 from .fastdds import profile_in_environment
 from .reader import READ_ERRORS, format_info, open_bag

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import yaml
 
-from snake_head_planner.reasons import in_words
+from snake_head_planner.model.reasons import in_words
 
 VERSION = 9
 ROS_DISTRO = "jazzy"

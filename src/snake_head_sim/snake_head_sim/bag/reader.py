@@ -32,7 +32,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, ChunkIndex, Message, MessageIndex, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from snake_head_planner.config import read_yaml_file
+from snake_head_planner.model.config import read_yaml_file
 
 from .metadata import BagMetadata, FileRecord, TopicRecord, metadata_from_dict, parse_offered_qos, qos_summary
 

@@ -1,0 +1,172 @@
+"""Joint trajectories on ``/snake_head/joint_trajectory``: ``trajectory_msgs/JointTrajectory`` ↔ arrays.
+
+Positions in rad, velocities in rad/s, accelerations in rad/s², ``time_from_start`` as
+exact integer nanoseconds (seconds given as floats are rounded to the nearest ns).
+Every point carries the same fields: velocities and accelerations are either present
+in all points or in none. Efforts are not used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from snake_head_msgs_py import _checks
+from snake_head_msgs_py.joint_state import joint_order
+from snake_head_msgs_py.shapes import FloatArray, IntArray, JointMatrix
+from snake_head_msgs_py.stamps import (
+    MAX_DURATION_NS,
+    NS_PER_S,
+    duration_from_ns,
+    make_header,
+    ns_from_duration,
+    ns_from_time,
+)
+from snake_head_msgs_py.topics import WORLD_FRAME
+
+
+@dataclass(frozen=True, eq=False)
+class JointTrajectoryData(_checks.ValueEqMixin):
+    """A decoded joint trajectory; all arrays read-only.
+
+    Attributes:
+        joint_names: (J,) joint names, unique, in column order.
+        times_ns: (N,) int64 time_from_start, ns (as sent; the receiver's gate checks them).
+        positions: (N, J) rad.
+        velocities: (N, J) rad/s, or None.
+        accelerations: (N, J) rad/s², or None.
+        stamp_ns: header stamp (start time; 0 = "now" by ROS convention), ns.
+        frame_id: header frame_id.
+    """
+
+    joint_names: tuple[str, ...]
+    times_ns: IntArray
+    positions: JointMatrix
+    velocities: JointMatrix | None
+    accelerations: JointMatrix | None
+    stamp_ns: int
+    frame_id: str
+
+    @property
+    def times_s(self) -> FloatArray:
+        """(N,) time_from_start, seconds."""
+        return self.times_ns / NS_PER_S
+
+
+def _times_ns(times_s: object) -> list[int]:
+    times = _checks.float_array(times_s, "trajectory times_s", (None,))
+    if times.shape[0] == 0:
+        raise ValueError("trajectory must have at least one point, got 0 times")
+    if times.min() < 0.0 or times.max() * NS_PER_S > MAX_DURATION_NS:
+        limit = MAX_DURATION_NS / NS_PER_S
+        raise ValueError(f"trajectory times_s must be in [0, {limit}] s, got {_checks.short_repr(times.tolist())}")
+    return [round(float(t) * NS_PER_S) for t in times]
+
+
+def _check_increasing(times_ns: Sequence[int]) -> None:
+    for i in range(1, len(times_ns)):
+        if times_ns[i] <= times_ns[i - 1]:
+            raise ValueError(
+                f"trajectory time_from_start must increase strictly, got {times_ns[i - 1]} ns "
+                f"then {times_ns[i]} ns at point {i}"
+            )
+
+
+def joint_trajectory_to_msg(
+    joint_names: Sequence[str],
+    times_s: object,
+    positions: object,
+    velocities: object | None = None,
+    accelerations: object | None = None,
+    stamp_ns: int = 0,
+    frame_id: str = WORLD_FRAME,
+) -> JointTrajectory:
+    """Build a ``JointTrajectory``.
+
+    Args:
+        joint_names: (J,) unique names.
+        times_s: (N,) time_from_start of each point, s, ≥ 0, strictly increasing after
+            rounding to integer ns.
+        positions: (N, J) rad.
+        velocities: (N, J) rad/s or None.
+        accelerations: (N, J) rad/s² or None.
+        stamp_ns: header stamp, ns (0: start on receipt).
+        frame_id: header frame_id.
+
+    Raises ``ValueError`` for no points, NaN/inf, inconsistent shapes, repeated names or
+    times that do not increase strictly.
+    """
+    names = _checks.names_tuple(joint_names, "trajectory joint names")
+    ns = _times_ns(times_s)
+    _check_increasing(ns)
+    shape = (len(ns), len(names))
+    pos = _checks.float_array(positions, "trajectory positions", shape)
+    vel = None if velocities is None else _checks.float_array(velocities, "trajectory velocities", shape)
+    acc = None if accelerations is None else _checks.float_array(accelerations, "trajectory accelerations", shape)
+    points = []
+    for i, t in enumerate(ns):
+        point = JointTrajectoryPoint(positions=pos[i].tolist(), time_from_start=duration_from_ns(t))
+        if vel is not None:
+            point.velocities = vel[i].tolist()
+        if acc is not None:
+            point.accelerations = acc[i].tolist()
+        points.append(point)
+    return JointTrajectory(header=make_header(stamp_ns, frame_id), joint_names=list(names), points=points)
+
+
+def _optional_matrix(rows: list, name: str, shape: tuple[int, int]) -> JointMatrix | None:
+    lengths = {len(r) for r in rows}
+    if lengths == {0}:
+        return None
+    if lengths != {shape[1]}:
+        raise ValueError(
+            f"trajectory {name} must be empty in every point or hold {shape[1]} values in every point, "
+            f"got lengths {sorted(lengths)}"
+        )
+    return _checks.float_array([list(r) for r in rows], f"trajectory {name}", shape)
+
+
+def joint_trajectory_from_msg(
+    msg: JointTrajectory, expected_names: Sequence[str] | None = None
+) -> JointTrajectoryData:
+    """Decode a ``JointTrajectory`` into arrays (only decode: whether the robot may run it —
+    times, limits, rates — is the receiver's one gate, ``snake_head_planner.motion.reference.validate_points``).
+
+    With ``expected_names`` the columns are reordered to that order (unknown or missing
+    names raise). Raises ``ValueError`` for what has no array form: no points, repeated
+    names, points whose sizes disagree with the names, NaN/inf values.
+    """
+    order = joint_order(msg.joint_names, expected_names, "trajectory")
+    if not msg.points:
+        raise ValueError("trajectory must have at least one point, got 0")
+    n_joints = len(msg.joint_names)
+    for i, point in enumerate(msg.points):
+        if len(point.positions) != n_joints:
+            raise ValueError(f"trajectory point {i} has {len(point.positions)} positions for {n_joints} joints")
+    times = [ns_from_duration(p.time_from_start) for p in msg.points]
+    shape = (len(msg.points), n_joints)
+    pos = _checks.float_array([list(p.positions) for p in msg.points], "trajectory positions", shape)
+    vel = _optional_matrix([p.velocities for p in msg.points], "velocities", shape)
+    acc = _optional_matrix([p.accelerations for p in msg.points], "accelerations", shape)
+    times_ns = np.array(times, dtype=np.int64)
+    times_ns.setflags(write=False)
+
+    def columns(m: JointMatrix | None) -> JointMatrix | None:
+        if m is None:
+            return None
+        out = m[:, order]
+        out.setflags(write=False)
+        return out
+
+    return JointTrajectoryData(
+        joint_names=tuple(msg.joint_names[i] for i in order),
+        times_ns=times_ns,
+        positions=columns(pos),
+        velocities=columns(vel),
+        accelerations=columns(acc),
+        stamp_ns=ns_from_time(msg.header.stamp),
+        frame_id=msg.header.frame_id,
+    )

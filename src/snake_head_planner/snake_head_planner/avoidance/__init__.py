@@ -1,0 +1,2 @@
+"""Sphere obstacle avoidance by degree elevation of the upper Bézier (Sec. 4.1, Algorithm 1).
+"""

@@ -1,0 +1,2 @@
+"""The planner's commands of ``snake-head``: plan, goal, scenario, studies, trajectory.
+"""

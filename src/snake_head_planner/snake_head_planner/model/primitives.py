@@ -1,0 +1,171 @@
+"""Small geometry kernels for :mod:`~snake_head_planner.judge.fast_validity`: one configuration at a time, few pairs.
+
+Plain numpy (or plain Python where numpy's per-call overhead exceeds the work) versions of
+the segment distance, the oriented-box separating-axis test and a 2-D convex hull, tuned for
+the <= 120 link pairs and <= 18 ground points of one snake state. Metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from snake_head_planner.model.types import FloatArray
+
+_PARALLEL_TOL = 1e-12  # as validity: sin^2 below which two axes count as parallel
+# relative area (2 A / span^2) below which a hull counts as a sliver: stability's own
+# degenerate handling (a segment) applies, as its SVD spread test would decide
+_SLIVER = 1e-6
+_NEXT = np.array([1, 2, 0])  # cyclic successor of an axis index
+_NEXT2 = np.array([2, 0, 1])
+
+
+def hull_ccw(points: FloatArray) -> list[tuple] | None:
+    """Convex hull of (N, 2) points as a counter-clockwise list of (x, y) (Andrew's monotone
+    chain in plain Python, faster than Qhull's set-up for the <= 18 chain points); None when
+    it has fewer than 3 vertices or a sliver's area (left to ``stability.support_polygon``)."""
+    pts = sorted(set(map(tuple, points.tolist())))
+    if len(pts) < 3:
+        return None
+    chains = []
+    for seq in (pts, pts[::-1]):
+        chain: list[tuple] = []
+        for px, py in seq:
+            while len(chain) >= 2:
+                (ox, oy), (ax, ay) = chain[-2], chain[-1]
+                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > 0.0:
+                    break
+                chain.pop()
+            chain.append((px, py))
+        chains.append(chain[:-1])
+    hull = chains[0] + chains[1]
+    if len(hull) < 3:
+        return None
+    xs, ys = [p[0] for p in hull], [p[1] for p in hull]
+    span = max(max(xs) - min(xs), max(ys) - min(ys))
+    area2 = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(hull, hull[1:] + hull[:1]))
+    return hull if area2 > _SLIVER * span * span else None
+
+
+def _unit_clip(x: FloatArray) -> FloatArray:
+    """``x`` clipped to [0, 1] (two ufunc calls: np.clip's wrapper costs more than the work)."""
+    return np.minimum(np.maximum(x, 0.0), 1.0)
+
+
+def segment_distances(p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: FloatArray) -> FloatArray:
+    """(K,) distances between segments [p1, q1] and [p2, q2] (K, 3) (Ericson, Real-Time
+    Collision Detection, Sec. 5.1.9; the same clamping as ``validity``). The five dot products
+    come from one Gram matrix of (d1, d2, r); segments have positive lengths."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    v = np.stack((d1, d2, r), axis=1)  # (K, 3 vectors, 3)
+    g = v @ v.transpose(0, 2, 1)
+    a, b, c, e, f = g[:, 0, 0], g[:, 0, 1], g[:, 0, 2], g[:, 1, 1], g[:, 1, 2]
+    denom = a * e - b * b
+    skew = denom > _PARALLEL_TOL * a * e
+    # parallel axes: any s works; s = 0 and the clamping below find the closest pair
+    s = np.where(skew, _unit_clip((b * f - c * e) / np.where(skew, denom, 1.0)), 0.0)
+    t = (b * s + f) / e
+    s = np.where(t < 0.0, _unit_clip(-c / a), np.where(t > 1.0, _unit_clip((b - c) / a), s))
+    t = _unit_clip(t)
+    gap = r + s[:, None] * d1 - t[:, None] * d2
+    return np.sqrt((gap * gap).sum(axis=1))
+
+
+def separating_gaps(rot: FloatArray, centres: FloatArray, half: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    """(K,) largest gap between boxes a and b (K,) over the 15 separating axes, m (Gottschalk's
+    OBB test): < 0 exactly when the boxes overlap, then by the overlap's depth or less.
+
+    Args:
+        rot: (17, 3, 3) box rotations; centres: (17, 3) box centres; half: (17, 3) half extents.
+    """
+    rot_a = rot[a]
+    r = np.swapaxes(rot_a, 1, 2) @ rot[b]  # (K, 3, 3) b's axes in a's frame
+    t = np.einsum("kci,kc->ki", rot_a, centres[b] - centres[a])  # (K, 3)
+    ha, hb = half[a], half[b]
+    ar = np.abs(r)
+    gap_a = np.abs(t) - ha - np.einsum("kij,kj->ki", ar, hb)
+    gap_b = np.abs(np.einsum("ki,kij->kj", t, r)) - np.einsum("ki,kij->kj", ha, ar) - hb
+    i1, i2 = _NEXT[:, None], _NEXT2[:, None]
+    j1, j2 = _NEXT[None, :], _NEXT2[None, :]
+    ii, jj = np.arange(3)[:, None], np.arange(3)[None, :]
+    centre_sep = np.abs(t[:, i2] * r[:, i1, jj] - t[:, i1] * r[:, i2, jj])
+    reach = ha[:, i1] * ar[:, i2, jj] + ha[:, i2] * ar[:, i1, jj] + hb[:, j1] * ar[:, ii, j2] + hb[:, j2] * ar[:, ii, j1]
+    sin2 = 1.0 - r * r
+    ok = sin2 > _PARALLEL_TOL
+    gap_x = np.where(ok, (centre_sep - reach) / np.sqrt(np.where(ok, sin2, 1.0)), -np.inf)
+    return np.maximum(np.maximum(gap_a.max(axis=1), gap_b.max(axis=1)), gap_x.reshape(len(a), 9).max(axis=1))
+
+
+def certified_hull_edges(points: FloatArray, present: FloatArray, tol: float) -> tuple[FloatArray, FloatArray]:
+    """Convex hulls of many small 2-D point sets at once, with a certificate.
+
+    Args:
+        points: (M, P, 2) points, m; present: (M, P) bool, which of them belong to each set;
+        tol: m, the clearance asked of every hull edge.
+
+    Returns:
+        edges (M, P, P) bool: i -> j is a counter-clockwise hull edge of set m, and certain
+        (M,) bool: every other point of the set lies more than ``tol`` to the left of every
+        edge's line, or on it to rounding (within one ulp of the coordinates, far below Qhull's
+        own rounding bound) and inside the edge by more than ``tol``; and the edges close one
+        polygon of >= 3 vertices with a thick area. No near-collinear vertex, duplicate or
+        point near the boundary: Qhull returns exactly these vertices (collinear points on an
+        edge are no vertices there either). Sets not certain are left to such code.
+    """
+    d = points[:, None, :, :] - points[:, :, None, :]  # d[m, i, j] = p_j - p_i
+    # cross[m, i, j, k] > 0: k strictly left of i -> j; along: (p_k - p_i) . (p_j - p_i)
+    cross = d[:, :, :, None, 0] * d[:, :, None, :, 1] - d[:, :, :, None, 1] * d[:, :, None, :, 0]
+    along = d[:, :, :, None, 0] * d[:, :, None, :, 0] + d[:, :, :, None, 1] * d[:, :, None, :, 1]
+    length = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)[..., None]  # (M, P, P, 1)
+    scale = np.abs(np.where(present[..., None], points, 0.0)).max(axis=(1, 2))[:, None, None, None]
+    on_line = (np.abs(cross) <= np.finfo(float).eps * scale * length) & (along > tol * length) & (
+        along < length * (length - tol))
+    p = points.shape[1]
+    eye = np.eye(p, dtype=bool)
+    skip = ~present[:, None, None, :] | eye[None, :, None, :] | eye[None, None, :, :]
+    clear = np.all((cross > tol * length) | on_line | skip, axis=-1)
+    edges = clear & present[:, :, None] & present[:, None, :] & ~eye
+    out_deg, in_deg = edges.sum(axis=2), edges.sum(axis=1)
+    n_edges = out_deg.sum(axis=1)
+    closed = np.all(out_deg == in_deg, axis=1) & (n_edges >= 3)
+    # twice the area (shoelace over the edges) against the spread: not a sliver
+    shoelace = points[:, :, None, 0] * points[:, None, :, 1] - points[:, None, :, 0] * points[:, :, None, 1]
+    area2 = np.where(edges, shoelace, 0.0).sum(axis=(1, 2))
+    big = np.where(present[..., None], points, np.nan)
+    span = np.nanmax(np.nanmax(big, axis=1) - np.nanmin(big, axis=1), axis=1)
+    return edges, closed & (area2 > _SLIVER * span * span)
+
+
+def rotation_minimizing_frames(points: FloatArray, tangents: FloatArray, r0: FloatArray) -> FloatArray:
+    """``geometry.rotation_minimizing_frames`` for a batch (N, M, 3) of curves, r0 (N, 3): the
+    same double reflection (Wang et al. 2008), each step's two reflections applied to the
+    reference vector directly (r − 2 (v·r)/(v·v) v, twice) instead of building the 3 × 3 maps
+    and multiplying them (two tiny BLAS products per step and curve); the values agree to rounding.
+    """
+    v1 = np.diff(points, axis=-2)  # (N, M - 1, 3)
+    c1 = np.einsum("nmi,nmi->nm", v1, v1)
+    c1 = np.where(c1 > 0, c1, 1.0)
+    t0 = tangents[:, :-1]
+    t_l = t0 - ((2.0 / c1) * np.einsum("nmi,nmi->nm", v1, t0))[..., None] * v1
+    v2 = tangents[:, 1:] - t_l
+    c2 = np.einsum("nmi,nmi->nm", v2, v2)
+    c2 = np.where(c2 > 0, c2, 1.0)
+    # per step, components as contiguous (N,) rows
+    a1 = np.ascontiguousarray((2.0 / c1).T)  # (M - 1, N)
+    a2 = np.ascontiguousarray((2.0 / c2).T)
+    p1 = np.ascontiguousarray(np.moveaxis(v1, (1, 2), (0, 1)))  # (M - 1, 3, N)
+    p2 = np.ascontiguousarray(np.moveaxis(v2, (1, 2), (0, 1)))
+    m = points.shape[1]
+    out = np.empty((m, 3, points.shape[0]))
+    r = np.array(np.asarray(r0, dtype=float).T)  # (3, N)
+    out[0] = r
+    dot = np.empty(points.shape[0])
+    tmp = np.empty(points.shape[0])
+    for i in range(m - 1):
+        for v, a in ((p1[i], a1[i]), (p2[i], a2[i])):
+            np.multiply(v[0], r[0], out=dot)
+            dot += np.multiply(v[1], r[1], out=tmp)
+            dot += np.multiply(v[2], r[2], out=tmp)
+            dot *= a
+            r -= dot * v
+        out[i + 1] = r
+    return np.moveaxis(out, (0, 1), (1, 2))

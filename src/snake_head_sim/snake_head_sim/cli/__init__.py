@@ -1,0 +1,2 @@
+"""The ``snake-head`` command: one dispatcher over every package's commands.
+"""

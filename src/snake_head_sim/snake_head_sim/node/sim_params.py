@@ -1,0 +1,193 @@
+"""The sim node's parameters, declared once (:mod:`snake_head_planner.model.param_spec`; no rclpy).
+
+:data:`PARAMETERS` declares every parameter (the node declares each with its descriptor through
+:func:`snake_head_msgs_py.parameters.declare_parameters`), ``config/sim.yaml`` is
+:func:`parameter_file` (``snake-head parameters sim_node``), :func:`load_defaults` gives the
+declared values (or a parameter file's, checked), and :func:`node_config` turns a complete set of
+values into the frozen :class:`NodeConfig` the node and the bench use.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES
+from snake_head_planner.model.config import ros_parameters
+from snake_head_planner.model.param_spec import ParamSpec, check_values, defaults, params_yaml, section
+from snake_head_planner.model.tolerances import CONTACT_HEIGHT
+from snake_head_sim.core.physics import WorldParams
+from snake_head_sim.core.sim_config import SimParams
+
+NODE_NAME = "sim_node"
+FILE_NAME = "sim.yaml"
+
+_HEADER = """\
+Parameters of the pybullet simulation node (ros2 run snake_head_sim sim_node --ros-args
+--params-file config/sim.yaml); every value can be overridden with -p name:=value.
+Read-only parameters are fixed at start-up; the ranges are enforced by rclpy. The robot itself
+(lengths, masses, limits) comes from robot.yaml only.
+Generated from snake_head_sim/node/sim_params.py: ./dev run snake-head parameters sim_node
+"""
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    *section(
+        "world (read-only)",
+        ParamSpec("robot_file", "", 'path of the robot description; "" = config/robot.yaml'),
+        ParamSpec("gui", False, "open pybullet's GUI instead of DIRECT"),
+        ParamSpec("time_step", 0.001, "fixed physics step (1 kHz)", "s", 1e-4, 0.01),
+        ParamSpec("real_time_factor", 1.0, "sim seconds per wall-clock second; 0 = as fast as possible", "1",
+                  0.0, 100.0, False),
+        ParamSpec("gravity", 9.81, "gravitational acceleration along -z", "m/s^2", 0.0, 20.0),
+        ParamSpec("lateral_friction", 0.8, "Coulomb friction coefficient of the links and the ground", "1", 0.0, 5.0),
+        ParamSpec("solver_iterations", 50, "pybullet constraint-solver iterations per step", "", 1, 1000),
+        ParamSpec("initial_joint_positions", (), "joint_1..joint_16 at start; [] = the rest configuration", "rad",
+                  type="double_array"),
+        ParamSpec("max_steps_per_tick", 100, "simulated per executor turn at most (keeps callbacks flowing)",
+                  "steps", 1, 10000),
+    ),
+    *section(
+        "joint control (read-only)",
+        # 12 Hz let the base yaw joints give 0.8 deg to the raised part's reaction and a link brush
+        # a sphere in the demo; 20 Hz: 0.46 deg, d_min > 0
+        ParamSpec("pd_frequency", 20.0, "natural frequency of the joint-space PD loop", "Hz", 0.1, 100.0),
+        ParamSpec("pd_damping_ratio", 1.0, "damping ratio of the PD loop", "1", 0.0, 10.0),
+        ParamSpec("pd_min_stiffness", 30.0, "diagonal floor of the PD stiffness matrix", "N m/rad", 0.0, 1000.0),
+        # the integral action stays within 30 % of the effort limit (control.INTEGRAL_SHARE)
+        ParamSpec("pd_integral_time", 0.5, "integral action tau_I += Kp e dt / T_i: removes the static error the "
+                  "gravity model leaves; 0 = a pure PD", "s", 0.0, 1000.0),
+        ParamSpec("gravity_compensation", True, "add the gravity torques of the model and its ground-support model"),
+        # the planner's contact height: one contact model for the planner and the sim
+        ParamSpec("contact_band", CONTACT_HEIGHT, "a box corner below this height above the ground supports", "m",
+                  1e-5, 0.05),
+        ParamSpec("model_period", 10, "between updates of the PD gains and gravity torques", "steps",
+                  1, 1000),
+    ),
+    *section(
+        "outputs (read-only)",
+        ParamSpec("joint_state_rate", 100.0, "rate of /joint_states (position, velocity, effort)", "Hz",
+                  0.1, 10000.0),
+        ParamSpec("clock_rate", 100.0, "rate of /clock (at most one message per physics step)", "Hz", 0.1, 10000.0),
+        ParamSpec("stability_rate", 25.0, "rate of the stability, ZMP and support polygon messages", "Hz",
+                  0.1, 10000.0),
+        # a 2-step snapshot caught the contact solver's 1-4 ms ringing, a ZMP 20-30 mm off for one
+        # step, at random (bench/sim_zmp.py): the whole period's mean counts every step
+        ParamSpec("stability_window", 0, "over which one ZMP / centre-of-pressure sample is taken; 0 = the "
+                  "whole period between samples", "steps", 0, 1000),
+        ParamSpec("obstacle_distance_rate", 25.0, "rate of the min obstacle distance (only with obstacles)", "Hz",
+                  0.1, 10000.0),
+        ParamSpec("robot_markers_rate", 30.0, "wall-clock rate of the robot link-box markers for viewers; 0 = none",
+                  "Hz", 0.0, 30.0),
+        ParamSpec("frame_id", "world", "frame of the ZMP and polygon messages"),
+        ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
+                  "spheres", 0, 100000),
+    ),
+    *section(
+        "topics (read-only)",
+        ParamSpec("joint_trajectory_topic", "/snake_head/joint_trajectory", "input: trajectory_msgs/JointTrajectory"),
+        ParamSpec("obstacles_topic", "/snake_head/obstacles", "input: visualization_msgs/MarkerArray of SPHERE "
+                  "obstacles"),
+        ParamSpec("joint_states_topic", "/joint_states", "output: sensor_msgs/JointState"),
+        ParamSpec("stability_topic", "/snake_head/stability", "output: std_msgs/Float64MultiArray stability report"),
+        ParamSpec("zmp_topic", "/snake_head/zmp", "output: geometry_msgs/PointStamped ZMP"),
+        ParamSpec("support_polygon_topic", "/snake_head/support_polygon", "output: geometry_msgs/PolygonStamped "
+                  "support polygon (Eq. 25)"),
+        ParamSpec("min_obstacle_distance_topic", "/snake_head/min_obstacle_distance", "output: std_msgs/Float64 min "
+                  "link-envelope to sphere distance"),
+        ParamSpec("clock_topic", "/clock", "output: rosgraph_msgs/Clock"),
+        ParamSpec("robot_markers_topic", "/snake_head/robot_markers", "output: visualization_msgs/MarkerArray of "
+                  "link boxes, ZMP, support polygon"),
+        ParamSpec("base_pose_topic", "/snake_head/base_pose", "output: geometry_msgs/PoseStamped, link_1's frame in "
+                  "world, with each joint state"),
+        ParamSpec("sim_status_topic", "/snake_head/sim_status", "output: diagnostic_msgs/DiagnosticStatus of the "
+                  "physics watchdog and each trajectory (latched)"),
+    ),
+)
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Everything the node needs, converted: periods in physics steps, topics by role."""
+
+    robot_file: str
+    sim: SimParams
+    real_time_factor: float
+    initial_joint_positions: tuple[float, ...]
+    max_steps_per_tick: int
+    joint_state_every: int
+    clock_every: int
+    obstacle_distance_every: int
+    robot_markers_rate: float  # Hz wall clock, 0 = off
+    frame_id: str
+    topics: Mapping[str, str]
+
+
+def parameter_file() -> str:
+    """The text of ``config/sim.yaml``."""
+    return params_yaml(NODE_NAME, PARAMETERS, _HEADER)
+
+
+def load_defaults(path: str | Path | None = None) -> dict[str, object]:
+    """The declared defaults; with ``path``, the values of that parameter file
+    (``sim_node: ros__parameters``) checked against the declaration.
+
+    Raises:
+        ValueError: for a file that is not such a mapping, lacks or adds a parameter, or holds
+            one of the wrong type or out of its range (one line naming the file and the parameter).
+    """
+    if path is None:
+        return defaults(PARAMETERS)
+    values = ros_parameters(path, NODE_NAME, "sim parameter file")
+    return check_values(PARAMETERS, values, f"sim parameter file {path}")
+
+
+def _every(values: Mapping[str, object], key: str, time_step: float) -> int:
+    """A rate in Hz as a whole number of physics steps (>= 1)."""
+    rate = float(values[key])  # type: ignore[arg-type]
+    if not rate > 0.0 or not math.isfinite(rate):
+        raise ValueError(f"{key} must be a positive rate in Hz, got {rate!r}")
+    return max(1, round(1.0 / (rate * time_step)))
+
+
+def node_config(values: Mapping[str, object]) -> NodeConfig:
+    """Convert a complete parameter set (as from :func:`load_defaults`) to :class:`NodeConfig`."""
+    dt = float(values["time_step"])  # type: ignore[arg-type]
+    world = WorldParams(
+        time_step=dt,
+        gravity=float(values["gravity"]),  # type: ignore[arg-type]
+        lateral_friction=float(values["lateral_friction"]),  # type: ignore[arg-type]
+        solver_iterations=int(values["solver_iterations"]),  # type: ignore[arg-type]
+        gui=bool(values["gui"]),
+    )
+    period = _every(values, "stability_rate", dt)
+    sim = SimParams(
+        world=world,
+        pd_frequency=float(values["pd_frequency"]),  # type: ignore[arg-type]
+        pd_damping_ratio=float(values["pd_damping_ratio"]),  # type: ignore[arg-type]
+        pd_min_stiffness=float(values["pd_min_stiffness"]),  # type: ignore[arg-type]
+        gravity_compensation=bool(values["gravity_compensation"]),
+        contact_band=float(values["contact_band"]),  # type: ignore[arg-type]
+        model_period=int(values["model_period"]),  # type: ignore[arg-type]
+        stability_period=period,
+        stability_window=int(values["stability_window"]) or period,  # type: ignore[arg-type]
+        max_obstacles=int(values["max_obstacles"]),  # type: ignore[arg-type]
+        pd_integral_time=float(values["pd_integral_time"]),  # type: ignore[arg-type]
+    )
+    q0 = tuple(float(v) for v in values["initial_joint_positions"])  # type: ignore[union-attr]
+    if not all(math.isfinite(v) for v in q0):
+        raise ValueError(f"initial_joint_positions must be finite, got {list(q0)!r}")
+    return NodeConfig(
+        robot_file=str(values["robot_file"]),
+        sim=sim,
+        real_time_factor=float(values["real_time_factor"]),  # type: ignore[arg-type]
+        initial_joint_positions=q0,
+        max_steps_per_tick=int(values["max_steps_per_tick"]),  # type: ignore[arg-type]
+        joint_state_every=_every(values, "joint_state_rate", dt),
+        clock_every=_every(values, "clock_rate", dt),
+        obstacle_distance_every=_every(values, "obstacle_distance_rate", dt),
+        robot_markers_rate=float(values["robot_markers_rate"]),  # type: ignore[arg-type]
+        frame_id=str(values["frame_id"]),
+        topics={p.name[: -len("_topic")]: str(values[p.name]) for p in PARAMETERS if p.name.endswith("_topic")},
+    )

@@ -1,0 +1,3 @@
+"""User tools over the ROS graph and bags: the demo, the report and the live Foxglove bridge. They
+never import the simulator.
+"""

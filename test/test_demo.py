@@ -23,7 +23,7 @@ from snake_head_planner.model.robot import load_robot
 from snake_head_planner.motion.plan import plan_head_pose
 from snake_head_planner.motion.trajectory import MotionState, plan_trajectory
 from snake_head_planner.studies.scenario import load_scenario
-from snake_head_sim.tools.demo import DEFAULT_APPROACH
+from snake_head_sim.tools.demo import DEFAULT_APPROACH, write_manifest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "config" / "scenarios" / "paper_obstacles.yaml"
@@ -63,6 +63,7 @@ def test_sphere_inside_the_robot_is_refused(tmp_path):
 def test_previous_run_port_in_use_and_unknown_waypoint(tmp_path):
     out = tmp_path / "o"
     (out / "report").mkdir(parents=True)
+    write_manifest(out, complete=True)
     _one_line(_demo("--out", str(out)), "previous run.*--overwrite")
     _one_line(_demo("--out", str(tmp_path / "p"), "--waypoints", "a-zz"), "names no waypoint")
     with socket.socket() as s:

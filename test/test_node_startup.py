@@ -19,7 +19,17 @@ _CASES = [
     ("snake_head_sim.node.sim_node", ["-p", "robot_file:={missing}"], "cannot read robot file"),
     ("snake_head_sim.node.sim_node", ["-p", "time_step:=5.0"], "time_step"),
     ("snake_head_sim.node.sim_node", ["-p", "initial_joint_positions:=[1.0]"], "16 finite angles"),
-    ("snake_head_planner.node.planner_node", ["--params-file", "{params}"], "zmp_margin out of range"),
+    ("snake_head_planner.node.planner_node", ["--params-file", "{params}"], "zmp_margin 2.0 is outside"),
+    ("snake_head_planner.node.planner_node", ["-p", "zmp_margin:=-0.5"], "zmp_margin out of range"),
+    ("snake_head_planner.node.planner_node", ["-p", "obstacle_clearance:=-1.0"], "obstacle_clearance out of range"),
+    ("snake_head_sim.node.sim_node", ["-p", "max_obstacles:=100000"], "max_obstacles out of range"),
+    # parameter files rcl would answer with a traceback (missing, not YAML) or ignore (the rest)
+    ("snake_head_planner.node.planner_node", ["--params-file", "{missing}"], "none.yaml: no such file"),
+    ("snake_head_planner.node.planner_node", ["--params-file", "{bad}"], "robot.yaml: not valid YAML"),
+    ("snake_head_planner.node.planner_node", ["--params-file", "{empty}"], "empty.yaml is empty"),
+    ("snake_head_planner.node.planner_node", ["--params-file", "{sim}"], "has no section for node /planner_node"),
+    ("snake_head_sim.node.obstacle_node", ["--params-file", "{unknown}"], "/obstacle_node has no parameter rat"),
+    ("snake_head_sim.node.recorder_node", ["--params-file", "{sim}"], "has no section for node /recorder_node"),
     ("snake_head_planner.node.planner_node", ["-p", "window:=3.5"], "expecting type 'INTEGER'"),
     ("snake_head_sim.node.obstacle_node", ["-p", "obstacles_file:={missing}"], "cannot read obstacle file"),
     ("snake_head_sim.node.obstacle_node", ["-p", "obstacles_file:={bad}"], "robot.yaml"),
@@ -32,7 +42,12 @@ def test_bad_start_up_input_is_one_line_and_exit_1(tmp_path, module, params, wor
     bad = tmp_path / "robot.yaml"
     bad.write_text("robot: [this is not, a robot\n")
     (tmp_path / "planner.yaml").write_text(_OUT_OF_RANGE_PLANNER_YAML)
-    params = [p.format(bad=bad, missing=tmp_path / "none.yaml", params=tmp_path / "planner.yaml") for p in params]
+    (tmp_path / "empty.yaml").write_text("")
+    (tmp_path / "sim.yaml").write_text("sim_node:\n  ros__parameters:\n    gui: false\n")
+    (tmp_path / "unknown.yaml").write_text("obstacle_node:\n  ros__parameters:\n    rat: 5.0\n")
+    params = [p.format(bad=bad, missing=tmp_path / "none.yaml", params=tmp_path / "planner.yaml",
+                       empty=tmp_path / "empty.yaml", sim=tmp_path / "sim.yaml", unknown=tmp_path / "unknown.yaml")
+              for p in params]
     with isolated_domain(tmp_path / "ros_log") as (_, env):
         res = subprocess.run([sys.executable, "-m", module, "--ros-args", *params], env=env,
                              capture_output=True, text=True, timeout=60)

@@ -121,7 +121,7 @@ def test_a_parameter_file_is_checked_against_the_declaration(tmp_path):
     values["joint_velocity_limit"] = 1  # a whole number for a double, as YAML writes it
     path.write_text(yaml.safe_dump({"planner_node": {"ros__parameters": {**values, "use_sim_time": True}}}))
     assert planner.load_defaults(path)["joint_velocity_limit"] == 1.0
-    for change, words in (({"zmp_margin": 2.0}, r"zmp_margin 2\.0 is outside \[-0\.5, 0\.5\] m"),
+    for change, words in (({"zmp_margin": 2.0}, r"zmp_margin 2\.0 is outside \[0\.0, 0\.5\] m"),
                           ({"window": 3.5}, "window must be an integer, got 3.5"),
                           ({"trajectory_topic": "/t"}, r"unknown \['trajectory_topic'\]")):
         path.write_text(yaml.safe_dump({"planner_node": {"ros__parameters": {**values, **change}}}))

@@ -320,3 +320,31 @@ def test_all_records_topics_that_appear_later(ros, tmp_path):
     counts = {t.name: t.message_count for t in info.metadata.topics}
     assert counts.get("/early") == 1 and counts.get("/late/markers") == 1, counts
     assert counts.get("/rosout", 0) >= 1 and counts.get("/parameter_events", 0) >= 1, counts
+
+
+@pytest.mark.ros
+def test_recorder_node_on_use_sim_time_logs_the_sim_clock(ros, tmp_path):
+    """``-p use_sim_time:=true``: log_time is the /clock time at reception (as ``ros2 bag record
+    --use-sim-time``), not the wall-clock receive time."""
+    client, env = ros
+    bag = tmp_path / "sim_time_bag"
+    clock_pub = client.node.create_publisher(Clock, "/clock", QoSProfile(depth=1))
+    pub = client.node.create_publisher(Float64, "/bench/value", qos.reliable_qos())
+    proc = _recorder_node(env, f"output:={bag}", "topics:=[/bench/value]", "use_sim_time:=true")
+    try:
+        assert wait_matched(client.executor, [pub, clock_pub]), "recorder_node did not subscribe"
+        for sim_s, values in ((1000, range(5)), (2000, range(5, 10))):
+            clock = Clock()
+            clock.clock.sec = sim_s
+            for _ in range(20):  # the clock first, long enough for the recorder's time source to take it
+                clock_pub.publish(clock)
+                spin_until(client.executor, lambda: False, 0.05)
+            for k in values:
+                pub.publish(Float64(data=float(k)))
+            assert pub.wait_for_all_acked(Duration(seconds=ACK_S))
+    finally:
+        code, err = end(proc, signal.SIGTERM)
+    assert code == 0, err
+    with open(next(bag.glob("*.mcap")), "rb") as stream:
+        log_times = [m.log_time for _, _, m in make_reader(stream).iter_messages(topics=["/bench/value"])]
+    assert log_times == [1000 * 10**9] * 5 + [2000 * 10**9] * 5

@@ -6,10 +6,21 @@
   <description>snake_head pybullet simulation node, obstacle node, recorder and replay, and the snake-head command</description>
   <maintainer email="dev@snake-head.invalid">snake_head developers</maintainer>
   <license>Apache-2.0</license>
+  <!-- Every key is a rosdep key (rosdistro rosdep/python.yaml or base.yaml) or a ROS package; a
+       "-pip" key makes rosdep install it with pip. Dependencies without any rosdep key are listed
+       as pip-only comments below: install them with pip (requirements.txt pins them all).
+       test/test_package_xml.py checks both lists against the sources' imports. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-pybullet</exec_depend>
+  <exec_depend>python3-pybullet-pip</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-imageio</exec_depend>
+  <!-- mcap-ros2-support (pip) brings mcap, which has no key of its own -->
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- pip-only: zstandard (reading MCAP chunks; a dependency of mcap too) -->
+  <!-- pip-only: foxglove-sdk (the demo's live Foxglove viewer) -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -28,6 +39,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>snake_head_msgs_py</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-websockets</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -6,12 +6,16 @@ Pure conversion functions between numpy/dataclass values and standard ROS 2 mess
 :mod:`~snake_head_msgs_py.joint_trajectory`, :mod:`.joint_state`, :mod:`.geometry`, :mod:`.plan_markers`,
 :mod:`.parameters` (node parameter descriptors), :mod:`.robot_markers` (link boxes for
 viewers without TF).
+
+Importing it makes sure ``AMENT_PREFIX_PATH`` names the installed packages
+(:func:`.ament_prefix.default_ament_prefix_path`), for this process and the ones it starts.
 """
 
 from snake_head_msgs_py.joint_trajectory import JointTrajectoryData, joint_trajectory_from_msg, joint_trajectory_to_msg
 from snake_head_msgs_py.stability_report import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
 
 from . import qos, topics
+from .ament_prefix import default_ament_prefix_path
 from .geometry import (
     base_pose_from_msg,
     base_pose_to_msg,
@@ -38,6 +42,8 @@ from .plan_status import PlanStatus, plan_status_from_msg, plan_status_to_msg
 from .robot_markers import RobotMarkers, robot_markers_from_msg, robot_markers_to_msg
 from .stamps import clock_msg, duration_from_ns, ns_from_duration, ns_from_time, time_from_ns
 from .topics import WORLD_FRAME
+
+default_ament_prefix_path()
 
 __all__ = [
     "JointTrajectoryData",

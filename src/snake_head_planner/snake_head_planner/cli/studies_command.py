@@ -16,7 +16,7 @@ from pathlib import Path
 from snake_head_planner.cli.plan_command import CommandError
 from snake_head_planner.model.config import default_robot_file, read_text_file
 from snake_head_planner.model.robot import robot_from_dict
-from snake_head_planner.studies.studies_runner import LOCAL, StudyError
+from snake_head_planner.studies.studies_runner import LOCAL, StudyError, check_scheduler
 from snake_head_planner.studies.study_readings import READINGS
 
 MAX_WORKERS = 256
@@ -25,12 +25,21 @@ MAX_STUDY_CURVES = 50_000_000
 MODIFIED_SAMPLE = 1000  # curves of the workspace's modified-heads sample: ~40 s of CPU in the default reading
 
 
+def _scheduler(text: str) -> str:
+    try:
+        return check_scheduler(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _common(p: argparse.ArgumentParser, out: str) -> None:
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (default: the CPUs of this machine; 1 = in this process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDR",
+    p.add_argument("--scheduler", default=None, metavar="ADDR", type=_scheduler,
                    help=f"run the chunks on a Dask cluster: a scheduler address (tcp://host:8786), or "
                         f"'{LOCAL}' for an embedded LocalCluster of --workers processes")
+    p.add_argument("--dashboard", default=None, metavar="HOST:PORT",
+                   help=f"serve the Dask dashboard of --scheduler {LOCAL} there, e.g. 127.0.0.1:8787 (default: none)")
     p.add_argument("--out", type=Path, default=None, help=f"output folder (default {out})")
     p.add_argument("--overwrite", action="store_true", help="replace another study's results in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -91,6 +100,8 @@ def _robot_text(path: Path | None) -> str:
 
 
 def _workers(args: argparse.Namespace) -> int:
+    if args.dashboard is not None and args.scheduler != LOCAL:
+        raise CommandError(f"--dashboard is the dashboard of --scheduler {LOCAL} (a remote cluster has its own)")
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     if not 1 <= workers <= MAX_WORKERS:
         raise CommandError(f"--workers must be 1..{MAX_WORKERS}, got {workers}")
@@ -125,7 +136,8 @@ def run_workspace_command(args: argparse.Namespace) -> int:
 
     try:
         s = run_workspace(text, args.out, n0=args.n0, n1=args.n1, conditions=args.conditions, workers=workers,
-                          scheduler=args.scheduler, overwrite=args.overwrite, progress=not args.no_progress,
+                          scheduler=args.scheduler, dashboard=args.dashboard, overwrite=args.overwrite,
+                          progress=not args.no_progress,
                           plots=not args.no_plots, centre=None if args.centre is None else tuple(args.centre),
                           reading=args.reading, modified_sample=args.modified_sample, spiral=True)
     except (StudyError, OSError) as exc:
@@ -187,7 +199,7 @@ def run_threshold_command(args: argparse.Namespace) -> int:
     try:
         s = run_threshold_study(text, args.workspace, args.out, n_curves=args.curves, n_thresholds=args.thresholds,
                                 seed=args.seed, conditions=args.conditions, reading=args.reading, workers=workers,
-                                scheduler=args.scheduler, overwrite=args.overwrite,
+                                scheduler=args.scheduler, dashboard=args.dashboard, overwrite=args.overwrite,
                                 progress=not args.no_progress, plots=not args.no_plots)
     except (StudyError, OSError) as exc:
         raise CommandError(str(exc)) from None

@@ -92,6 +92,9 @@ def _sphere_ids(spheres: object, arr: FloatArray) -> list[int]:
 
 
 DEFAULT_MAX_OBSTACLES = 256  # spheres; planner.yaml / sim.yaml max_obstacles
+# spheres, the highest max_obstacles accepts: a 17-s trajectory among 1,024 far spheres took 41 s
+# to plan on a 2-core machine (256: 13 s, 3: 2.7 s), so a larger set is work no goal can wait for
+MAX_OBSTACLES_LIMIT = 1024
 
 
 

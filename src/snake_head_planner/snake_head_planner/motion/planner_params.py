@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from snake_head_planner.discretize.modified import ModifiedOptions
-from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES
+from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES, MAX_OBSTACLES_LIMIT
 from snake_head_planner.model.config import ros_parameters
 from snake_head_planner.model.param_spec import ParamSpec, check_values, defaults, params_yaml, section
 from snake_head_planner.model.tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
@@ -51,7 +51,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("check_dt", 0.02, "dense sampling for the limit, ZMP and collision checks", "s", 1e-3, 0.5, False),
         ParamSpec("output_dt", 0.05, "spacing of the published trajectory points", "s", 1e-3, 1.0, False),
         ParamSpec("zmp_margin", 0.005, "smallest planned ZMP (and keyframe CoM) distance inside the support polygon",
-                  "m", -0.5, 0.5, False),
+                  "m", 0.0, 0.5, False),
         ParamSpec("max_slowdown", 8.0, "largest time stretch the ZMP may ask before a goal is refused", "1",
                   1.0, 100.0, False),
         ParamSpec("replan_lead", 0.3, "a goal while moving splices onto the running trajectory this far ahead "
@@ -88,9 +88,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("avoidance", True, "plan around sphere obstacles and refuse motions that touch them",
                   read_only=False),
         ParamSpec("obstacle_clearance", 0.0, "smallest accepted d_min (link envelope to sphere surface)", "m",
-                  -1.0, 1.0, False),
+                  0.0, 1.0, False),
         ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
-                  "spheres", 0, 100000, False),
+                  "spheres", 0, MAX_OBSTACLES_LIMIT, False),
     ),
     *section(
         "topics (read-only)",

@@ -1,24 +1,44 @@
 """The ``main()`` of every snake_head node, in the Jazzy form (``ros2/demos``,
 ``quality_of_service_demo/rclpy``): ``rclpy.init``, spin, Ctrl-C or an external shutdown end it
 quietly, ``destroy_node`` and ``rclpy.try_shutdown`` always run. A node that cannot start — a
-malformed file or an out-of-range parameter (``ValueError``, ``ParameterException``) — logs one
-FATAL line and exits with status 1 instead of a traceback.
+malformed file or an out-of-range parameter (``ValueError``, ``ParameterException``), or a
+``--params-file`` that is missing, not YAML, empty, for another node or with a key the node does not
+have (:mod:`~snake_head_planner.node.params_file`, checked before ``rclpy.init``, which would print a traceback or ignore it)
+— logs one FATAL line and exits with status 1 instead of a traceback.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import signal
+import sys
+from collections.abc import Callable, Iterable
 
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from snake_head_planner.model.param_spec import ParamSpec
+from snake_head_planner.node.params_file import check_command_line
+
 _INTERRUPTED_TAKE = "Unable to convert call argument"  # pybind11's text for an interrupted take
 
 
-def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
-    """Run the node ``make_node()`` (logger ``name`` for a failed start) until shut down."""
+def check_params_files_or_exit(name: str, parameters: Iterable[ParamSpec], args: list[str] | None) -> None:
+    """The ``--params-file`` arguments of ``args`` (``sys.argv`` if None) checked for node ``name``
+    with the declaration ``parameters``: one FATAL line and exit 1 when one cannot be used."""
+    try:
+        check_command_line(sys.argv if args is None else args, name, parameters)
+    except ValueError as exc:
+        rclpy.logging.get_logger(name).fatal(f"cannot start: {exc}")
+        raise SystemExit(1) from None
+
+
+def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None = None,
+              parameters: Iterable[ParamSpec] = ()) -> None:
+    """Run the node ``make_node()`` (logger ``name`` for a failed start) until shut down; its
+    parameter files are checked against ``parameters``, the node's declaration, first."""
+    check_params_files_or_exit(name, parameters, args)
     rclpy.init(args=args)
     node = None
     try:
@@ -50,6 +70,9 @@ def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None =
         if rclpy.ok() and not str(exc).startswith(_INTERRUPTED_TAKE):
             raise
     finally:
+        # a second Ctrl-C (the terminal's, then the demo's own SIGINT) while the node is
+        # destroyed would be a KeyboardInterrupt traceback out of destroy_node
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -570,7 +570,7 @@ class PlannerNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     keep_freed_memory()  # a flat footprint over a long run (memory.py: the measured swing)
-    spin_node(PlannerNode, NODE_NAME, args)
+    spin_node(PlannerNode, NODE_NAME, args, PARAMETERS)
 
 
 if __name__ == "__main__":

@@ -41,6 +41,11 @@ MANIFEST = "study.json"
 CHUNK_DIR = "chunks"
 SCHEDULER_TIMEOUT = 10.0  # s, to reach a Dask scheduler before giving up
 LOCAL = "local"  # --scheduler local: an embedded dask LocalCluster of --workers processes
+# what a Dask client can reach (distributed.comm's registered backends that this install can use)
+_SCHEMES = ("tcp", "tls", "ws", "wss", "inproc")
+_TLS_SCHEMES = ("tls", "wss")
+# where the Dask client's TLS credentials come from (dask config, e.g. ~/.config/dask/*.yaml)
+_TLS_KEYS = ("distributed.comm.tls.ca-file", "distributed.comm.tls.client.cert")
 
 
 class StudyError(Exception):
@@ -212,6 +217,7 @@ def run_chunks(
     *,
     workers: int = 1,
     scheduler: str | None = None,
+    dashboard: str | None = None,
     desc: str = "study",
     progress: bool = True,
 ) -> tuple[list[dict], int]:
@@ -219,7 +225,8 @@ def run_chunks(
 
     ``scheduler`` None runs on ``workers`` local processes (in this process for 1);
     ``"local"`` on an embedded Dask LocalCluster of ``workers`` processes; any other value is a
-    Dask scheduler address (``tcp://host:8786``). Each result is saved as it arrives.
+    Dask scheduler address (``tcp://host:8786``); ``dashboard`` (HOST:PORT) gives the local
+    cluster a Dask dashboard. Each result is saved as it arrives.
     """
     results: dict[str, dict] = {}
     for chunk in chunks:
@@ -229,7 +236,7 @@ def run_chunks(
     resumed = len(results)
     todo = [c for c in chunks if c.key not in results]
     # connect first: an unreachable scheduler is one line on stderr, no progress bar before it
-    connection = _connect(scheduler, workers) if (scheduler is not None and todo) else None
+    connection = _connect(scheduler, workers, dashboard) if (scheduler is not None and todo) else None
     bar = _progress(sum(c.size for c in chunks), desc, progress)
     bar.update(sum(c.size for c in chunks if c.key in results))
 
@@ -269,19 +276,54 @@ def _run_pool(todo: Iterable[Chunk], robot_text: str, workers: int, done) -> Non
             raise
 
 
-def _connect(scheduler: str, workers: int):
-    """(client, cluster or None) for a scheduler address or ``"local"`` (a LocalCluster)."""
+def check_scheduler(address: str) -> str:
+    """``address`` if a Dask client can use it: ``local``, or ``SCHEME://HOST:PORT`` with a scheme
+    of :data:`_SCHEMES` and a port in 1..65535; a TLS scheme only with the Dask config's TLS
+    credentials (without them distributed fails deep inside with a 51-line TypeError). One-line
+    ValueError otherwise."""
+    if address == LOCAL:
+        return address
+    scheme, sep, rest = address.partition("://")
+    host, _, port = rest.rpartition(":")
+    if not sep or scheme not in _SCHEMES:
+        raise ValueError(f"{address!r} is not a Dask scheduler address: give {LOCAL!r} or SCHEME://HOST:PORT "
+                         f"with SCHEME one of {', '.join(_SCHEMES)}")
+    if scheme != "inproc" and not (host and port.isdigit() and 1 <= int(port) <= 65535):
+        raise ValueError(f"{address!r}: expected {scheme}://HOST:PORT with a port in 1..65535")
+    if scheme in _TLS_SCHEMES:
+        import dask.config
+
+        missing = [k for k in _TLS_KEYS if not dask.config.get(k, None)]
+        if missing:
+            raise ValueError(f"{address!r}: a TLS scheduler needs the client's TLS settings in the Dask config "
+                             f"({', '.join(missing)} not set)")
+    return address
+
+
+def _connect(scheduler: str, workers: int, dashboard: str | None = None):
+    """(client, cluster or None) for a scheduler address or ``"local"`` (a LocalCluster; its
+    dashboard at ``dashboard`` HOST:PORT only when asked: Dask's default is one on port 8787 of
+    every interface, and ``dashboard_address=None`` alone still serves Dask's HTTP routes there, so
+    without a dashboard the scheduler's HTTP server gets no routes and a free loopback port)."""
     try:
+        import dask.config
         from dask.distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover - dask is in requirements.txt
         raise StudyError(f"--scheduler needs dask.distributed ({exc})") from None
     try:
+        check_scheduler(scheduler)
         if scheduler == LOCAL:
-            cluster = LocalCluster(n_workers=max(workers, 1), threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+            if dashboard is not None:
+                cluster = LocalCluster(n_workers=max(workers, 1), threads_per_worker=1, processes=True,
+                                       dashboard_address=dashboard)
+            else:
+                with dask.config.set({"distributed.scheduler.http.routes": []}):
+                    cluster = LocalCluster(n_workers=max(workers, 1), threads_per_worker=1, processes=True,
+                                           dashboard_address=None,
+                                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
             return Client(cluster), cluster
         return Client(scheduler, timeout=SCHEDULER_TIMEOUT), None
-    except (OSError, TimeoutError, ValueError) as exc:
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
         raise StudyError(f"cannot reach the Dask scheduler {scheduler!r} within "
                          f"{SCHEDULER_TIMEOUT:.0f} s ({in_words(exc)})") from None
 

@@ -202,6 +202,7 @@ def run_threshold_study(
     reading: str = "default",
     workers: int = 1,
     scheduler: str | None = None,
+    dashboard: str | None = None,
     overwrite: bool = False,
     chunk: int = CHUNK_CURVES,
     progress: bool = True,
@@ -259,7 +260,7 @@ def run_threshold_study(
 
     chunks = chunks_of(reading)
     results, resumed = run_chunks(chunks, robot_text, chunk_dir, workers=workers, scheduler=scheduler,
-                                  desc=f"threshold study ({reading} reading)", progress=progress)
+                                  dashboard=dashboard, desc=f"threshold study ({reading} reading)", progress=progress)
     by_reading = {reading: concatenate(results)}
     for other in READINGS:
         loaded = None if other == reading else load_chunks(chunks_of(other), chunk_dir)

@@ -57,6 +57,7 @@ def run_workspace(
     conditions: str = "paper",
     workers: int = 1,
     scheduler: str | None = None,
+    dashboard: str | None = None,
     overwrite: bool = False,
     chunk: int = CHUNK_CURVES,
     progress: bool = True,
@@ -78,13 +79,14 @@ def run_workspace(
     out = Path(out)
     chunk_dir = prepare_out_dir(out, workspace_identity(robot_text, n0, n1, chunk, centre), overwrite)
     results, resumed = run_chunks(workspace_chunks(n0, n1, chunk, centre), robot_text, chunk_dir, workers=workers,
-                                  scheduler=scheduler, desc="workspace", progress=progress)
+                                  scheduler=scheduler, dashboard=dashboard, desc="workspace", progress=progress)
     cols = concatenate(results)
     write_columns(out / RESULT_FILE, cols, {"n0": n0, "n1": n1, "robot": digest(robot_text)})
     summary = summarize(robot_text, cols, conditions)
     if modified_sample > 0:
         summary["modified_heads"] = modified_heads(robot_text, cols, modified_sample, reading, chunk_dir,
-                                                   workers=workers, scheduler=scheduler, progress=progress)
+                                                   workers=workers, scheduler=scheduler, dashboard=dashboard,
+                                                   progress=progress)
     if spiral:
         from snake_head_planner.studies.spiral import spiral_hulls
 
@@ -175,7 +177,7 @@ def modified_heads_task(robot_text: str, curves: np.ndarray, goals: np.ndarray, 
 
 
 def modified_heads(robot_text: str, cols: dict, sample: int, reading: str, chunk_dir: Path, *, workers: int = 1,
-                   scheduler: str | None = None, progress: bool = True) -> dict:
+                   scheduler: str | None = None, dashboard: str | None = None, progress: bool = True) -> dict:
     """Heads of the modified method on a seeded sample of ``sample`` solved curves (all of them
     if fewer), against the curvature–torsion heads of the same sample: counts valid under the
     paper's conditions and hull volumes (m³). A sample's hull is smaller than the whole set's;
@@ -189,7 +191,7 @@ def modified_heads(robot_text: str, cols: dict, sample: int, reading: str, chunk
                     args=(cols["curve"][rows[lo:lo + MODIFIED_CHUNK]], cols["goal"][rows[lo:lo + MODIFIED_CHUNK]],
                           cols["tangent"][rows[lo:lo + MODIFIED_CHUNK]], reading))
               for lo in range(0, m, MODIFIED_CHUNK)]
-    results, _ = run_chunks(chunks, robot_text, chunk_dir, workers=workers, scheduler=scheduler,
+    results, _ = run_chunks(chunks, robot_text, chunk_dir, workers=workers, scheduler=scheduler, dashboard=dashboard,
                             desc=f"modified heads ({reading} reading)", progress=progress)
     res = concatenate(results) if results else {"head": np.empty((0, 3)), "valid_paper": np.zeros(0, bool),
                                                  "enm": np.empty(0)}

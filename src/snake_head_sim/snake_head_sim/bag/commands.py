@@ -132,6 +132,8 @@ def add_record_parser(sub: argparse._SubParsersAction) -> None:
                        help=cli_help(_SPEC[name]))
     p.add_argument("--compression", choices=sorted(COMPRESSIONS), default=_SPEC["compression"].default,
                    help=cli_help(_SPEC["compression"]))
+    p.add_argument("--use-sim-time", action="store_true",
+                   help="log time from /clock (as ros2 bag record --use-sim-time), not the receive time")
     p.set_defaults(func=run_record)
 
 
@@ -145,10 +147,12 @@ def run_record(args: argparse.Namespace) -> int:
 
     def make(context):
         import rclpy
+        from rclpy.parameter import Parameter
 
         from .recorder import Recorder
 
-        node = rclpy.create_node("snake_head_record", context=context)
+        node = rclpy.create_node("snake_head_record", context=context,
+                                 parameter_overrides=[Parameter("use_sim_time", value=args.use_sim_time)])
         return node, Recorder(node, writer, args.topics, args.all)
 
     return record_until_stopped(make)
@@ -179,6 +183,9 @@ def recorder_main(args: list[str] | None = None) -> None:
     """``ros2 run snake_head_sim recorder_node``: one FATAL line and exit 1 when it cannot start."""
     from rclpy.exceptions import ParameterException
 
+    from snake_head_planner.node.node_main import check_params_files_or_exit
+
+    check_params_files_or_exit(NODE_NAME, PARAMETERS, args)
     try:
         code = record_until_stopped(_recorder_node, args if args is not None else sys.argv)
     except (ValueError, ParameterException) as exc:

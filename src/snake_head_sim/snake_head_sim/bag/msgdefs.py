@@ -20,6 +20,8 @@ import re
 from functools import lru_cache
 from pathlib import Path
 
+from snake_head_msgs_py.ament_prefix import default_ament_prefix_path
+
 SEPARATOR = "=" * 80
 _PRIMITIVES = frozenset({
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
@@ -38,7 +40,7 @@ def normalize_type(type_name: str) -> tuple[str, str]:
 
 
 def _prefixes() -> list[Path]:
-    return [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    return [Path(p) for p in default_ament_prefix_path().split(os.pathsep) if p]
 
 
 def _interface_file(package: str, name: str, suffix: str) -> Path:

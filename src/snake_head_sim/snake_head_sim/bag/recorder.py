@@ -10,7 +10,10 @@ samples: :func:`~.commands.record_until_stopped` sees to it for Fast DDS, whose 
 A callback takes up to :data:`DRAIN_BATCH` messages already queued on its subscription, not just
 one, so the executor's per-callback cost does not cap the rate, and other topics, timers and a
 stop request still get their turn while a fast topic keeps its queue full. ``log_time`` is the
-middleware's receive time, ``publish_time`` its source time stamp.
+middleware's receive time — or, when the node runs on ``use_sim_time``, the node clock's time at
+reception (the sim's ``/clock``; 0 before the first), as ``ros2 bag record --use-sim-time`` does,
+so that a bag of a sim running faster or slower than real time spans its sim seconds —
+``publish_time`` the middleware's source time stamp.
 
 Stopping (:meth:`Recorder.finish`): every subscription's queue is drained into the bag before
 the writer closes, so a SIGINT or SIGTERM loses nothing that the recorder's reader received.
@@ -24,6 +27,7 @@ import importlib
 import re
 import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -98,11 +102,15 @@ class Recorder:
         self._depth = queue_depth
         self._subs: dict[str, tuple[object, int]] = {}  # topic -> (subscription, writer topic index)
         self._refused: set[str] = set()
+        self._clock = node.get_clock()  # ROS time on use_sim_time (ros_time_is_active), else unused
         self.received = 0
         self.error: BagWriteError | None = None  # the bag could not be written: the recording is over
         self._discover()
-        self._timers = [node.create_timer(DISCOVERY_PERIOD_S, self._discover),
-                        node.create_timer(POLL_PERIOD_S, self._poll)]
+        # steady clock: on use_sim_time the node clock stands still until the first /clock, and a
+        # recorder started before the sim would never look for its topics
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timers = [node.create_timer(DISCOVERY_PERIOD_S, self._discover, clock=steady),
+                        node.create_timer(POLL_PERIOD_S, self._poll, clock=steady)]
 
     def _poll(self) -> None:
         if self.error is None:
@@ -147,7 +155,10 @@ class Recorder:
     def _write(self, index: int, data: bytes, info: dict) -> None:
         if self.error is not None:
             return
-        received = int(info.get("received_timestamp") or 0) or time.time_ns()
+        if self._clock.ros_time_is_active:
+            received = self._clock.now().nanoseconds
+        else:
+            received = int(info.get("received_timestamp") or 0) or time.time_ns()
         try:
             self.writer.write(index, data, received, int(info.get("source_timestamp") or 0))
         except BagWriteError as exc:

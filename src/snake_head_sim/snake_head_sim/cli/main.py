@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
 from snake_head_planner.cli.goal_command import add_goal_parser
@@ -61,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except KeyboardInterrupt:
+        # the command has stopped what it started; another Ctrl-C now (impatient users press it
+        # twice) would only print a traceback from the interpreter's exit
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         print(f"snake-head {args.command}: interrupted", file=sys.stderr)
         return 130
 

@@ -118,7 +118,7 @@ class ObstacleNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    spin_node(ObstacleNode, NODE_NAME, args)
+    spin_node(ObstacleNode, NODE_NAME, args, PARAMETERS)
 
 
 if __name__ == "__main__":

@@ -358,7 +358,7 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    spin_node(SimNode, NODE_NAME, args)
+    spin_node(SimNode, NODE_NAME, args, PARAMETERS)
 
 
 if __name__ == "__main__":

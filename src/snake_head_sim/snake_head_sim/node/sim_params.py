@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES
+from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES, MAX_OBSTACLES_LIMIT
 from snake_head_planner.model.config import ros_parameters
 from snake_head_planner.model.param_spec import ParamSpec, check_values, defaults, params_yaml, section
 from snake_head_planner.model.tolerances import CONTACT_HEIGHT
@@ -82,7 +82,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
                   "Hz", 0.0, 30.0),
         ParamSpec("frame_id", "world", "frame of the ZMP and polygon messages"),
         ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
-                  "spheres", 0, 100000),
+                  "spheres", 0, MAX_OBSTACLES_LIMIT),
     ),
     *section(
         "topics (read-only)",

@@ -13,6 +13,12 @@ sim, read from the sim's robot markers), the sim's min obstacle distance stayed 
 stayed inside the support polygon and the joint tracking RMS is ≤ 1° on every joint; otherwise
 exit 1 with the first failure named on stderr. Bad input (scenario, ``--out`` holding a previous
 run without ``--overwrite``, ``--foxglove`` port in use) is refused before anything starts.
+
+The demo lists every file and folder it wrote in ``<out>/demo_manifest.json`` (:data:`MANIFEST`),
+and ``--overwrite`` removes what that list names and nothing else: the user's own files in the
+folder stay, and a non-empty folder without a manifest (not a demo's) is refused. SIGTERM stops
+the demo as Ctrl-C does — its children are stopped by pid, not left running — and a second
+signal while they stop is ignored.
 """
 
 from __future__ import annotations
@@ -20,7 +26,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shutil
+import os
+import signal
 import socket
 import sys
 import time
@@ -39,6 +46,7 @@ PLAN_TIMEOUT_S = 60.0  # wall s for a plan status (planning takes up to a few s 
 UP_TIMEOUT_S = 60.0  # wall s for all children to be up (imports, pybullet, discovery)
 DEFAULT_APPROACH = (-0.1, 0.0, 0.45, 0.0, 1.0, 1.0)  # first goal from rest: head over the base
 _OUTPUTS = ("bag", "logs", "report", "demo.json")
+MANIFEST = "demo_manifest.json"  # what a demo wrote into --out: what --overwrite may remove
 
 
 def _sim_args(o) -> list[str]:
@@ -160,9 +168,7 @@ def _check_inputs(args: argparse.Namespace, robot):
         if not plan.ok:
             raise CommandError(f"--start approach: the approach goal cannot be planned: {plan.reason}")
         args.start_q = np.asarray(plan.q, dtype=float)
-    held = [name for name in _OUTPUTS if (args.out / name).exists()]
-    if held and not args.overwrite:
-        raise CommandError(f"--out {args.out} holds a previous run ({', '.join(held)}): use --overwrite or another folder")
+    previous_run(args.out, args.overwrite)
     if args.foxglove:
         with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
             try:
@@ -172,14 +178,84 @@ def _check_inputs(args: argparse.Namespace, robot):
     return scenario, waypoints
 
 
-def _prepare_out(out: Path) -> None:
+def previous_run(out: Path, overwrite: bool) -> dict:
+    """The manifest of the demo run in ``out`` ({} for a new or empty folder); CommandError for a
+    non-empty folder without one (not a demo's: nothing in it is ours to remove), for a previous run
+    without ``overwrite``, and for a manifest the demo did not finish (a run killed outright)."""
+    if out.exists() and not out.is_dir():
+        raise CommandError(f"--out {out} is not a folder")
+    if not out.is_dir() or not any(out.iterdir()):
+        return {}
+    path = out / MANIFEST
+    if not path.is_file():
+        raise CommandError(f"--out {out} is not empty and holds no {MANIFEST} (not a demo's folder): "
+                           "choose an empty or new folder")
+    try:
+        manifest = json.loads(path.read_text())
+        files, dirs, complete = list(manifest["files"]), list(manifest["dirs"]), manifest["complete"] is True
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise CommandError(f"{path}: not a demo manifest ({exc})") from None
+    if not overwrite:
+        raise CommandError(f"--out {out} holds a previous run: use --overwrite or another folder")
+    if not complete:
+        raise CommandError(f"--out {out}: the previous demo was killed before listing what it wrote ({path}): "
+                           "remove its outputs yourself or choose another folder")
+    root = out.resolve()
+    for rel in files + dirs:
+        if not (root / rel).resolve().is_relative_to(root):
+            raise CommandError(f"{path}: {rel!r} is outside {out}")
+    return {"files": files, "dirs": dirs}
+
+
+def _written(out: Path) -> dict:
+    """Every file and folder under the demo's outputs in ``out``, relative to it (POSIX)."""
+    files, dirs = [], []
     for name in _OUTPUTS:
-        path = out / name
-        if path.is_dir():
-            shutil.rmtree(path)
-        elif path.exists():
+        top = out / name
+        if top.is_file():
+            files.append(name)
+        elif top.is_dir():
+            dirs.append(name)
+            for base, subdirs, names in os.walk(top):
+                rel = Path(base).relative_to(out)
+                dirs += [(rel / d).as_posix() for d in subdirs]
+                files += [(rel / f).as_posix() for f in names]
+    return {"files": sorted(files), "dirs": sorted(dirs)}
+
+
+def write_manifest(out: Path, complete: bool) -> None:
+    """``out``'s manifest: what the demo's outputs hold now; ``complete`` once the run is over."""
+    tmp = out / f".{MANIFEST}.tmp"
+    tmp.write_text(json.dumps({"complete": complete, **_written(out)}, indent=1) + "\n")
+    tmp.replace(out / MANIFEST)
+
+
+def prepare_out(out: Path, previous: dict) -> None:
+    """Remove what the ``previous`` run's manifest lists (files, then folders left empty: a folder
+    holding a file of the user's stays), then claim the outputs; CommandError when an output the
+    demo writes is still there (the user's), before anything is written."""
+    for rel in previous.get("files", ()):
+        path = out / rel
+        if path.is_file() or path.is_symlink():
             path.unlink()
+    for rel in sorted(previous.get("dirs", ()), key=lambda r: r.count("/"), reverse=True):
+        try:
+            (out / rel).rmdir()
+        except OSError:  # missing, or not empty: a file of the user's is in it
+            pass
+    (out / MANIFEST).unlink(missing_ok=True)
+    held = [name for name in _OUTPUTS if (out / name).exists()]
+    if held:
+        raise CommandError(f"--out {out}: {', '.join(held)} holds files no demo wrote: move them or choose "
+                           "another folder")
     (out / "logs").mkdir(parents=True)
+    write_manifest(out, complete=False)
+
+
+def _stop_on_sigterm(_signum, _frame) -> None:
+    """SIGTERM as Ctrl-C: the run's ``finally`` stops every child by its pid and closes the bag
+    (the default action would end this process alone and leave the children running)."""
+    raise KeyboardInterrupt
 
 
 def run_demo(args: argparse.Namespace) -> int:
@@ -196,15 +272,19 @@ def run_demo(args: argparse.Namespace) -> int:
     scenario, waypoints = _check_inputs(args, robot)
     args.scenario = args.scenario.resolve()
     args.out = args.out.resolve()
-    _prepare_out(args.out)
+    prepare_out(args.out, previous_run(args.out, args.overwrite))
     t0 = time.monotonic()
+    previous_handler = signal.signal(signal.SIGTERM, _stop_on_sigterm)
     try:
         with dc.private_domain() as domain:
             result = DemoRun(args, robot, scenario, waypoints, domain).run()
+        result["wall_s"] = round(time.monotonic() - t0, 1)
+        (args.out / "demo.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     except RuntimeError as exc:
         raise CommandError(str(exc)) from None
-    result["wall_s"] = round(time.monotonic() - t0, 1)
-    (args.out / "demo.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    finally:
+        signal.signal(signal.SIGTERM, previous_handler)
+        write_manifest(args.out, complete=True)
     print(f"demo: {result['verdict']} in {result['wall_s']:.0f} s wall; report in {args.out / 'report'}")
     if result["failures"]:
         print(f"snake-head demo: {result['failures'][0]}", file=sys.stderr)

@@ -104,8 +104,6 @@ def child_environment(domain: int, log_dir: Path) -> dict[str, str]:
     """The environment of every child: the domain, localhost discovery, logs in ``log_dir``."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(log_dir),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
-    if os.environ.get("VIRTUAL_ENV"):
-        env.setdefault("AMENT_PREFIX_PATH", os.environ["VIRTUAL_ENV"])
     return env
 
 

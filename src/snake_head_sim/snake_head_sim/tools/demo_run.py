@@ -8,6 +8,7 @@ are still stopped cleanly.
 from __future__ import annotations
 
 import argparse
+import signal
 import time
 from dataclasses import dataclass
 
@@ -125,6 +126,17 @@ class DemoRun:
         self._wait(lambda: False, _LATCH_S)
 
     def _stop(self) -> None:
+        """Stop every child, the client, the bag; a second Ctrl-C or a SIGTERM meanwhile is ignored
+        (it would end the stopping half-way, leave children running and print a traceback)."""
+        signals = (signal.SIGINT, signal.SIGTERM)
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in signals}
+        try:
+            self._stop_all()
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+    def _stop_all(self) -> None:
         for child in reversed(self.children):
             code = dc.stop_child(child)
             if code != 0:

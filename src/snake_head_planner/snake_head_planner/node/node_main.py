@@ -3,8 +3,8 @@
 quietly, ``destroy_node`` and ``rclpy.try_shutdown`` always run. A node that cannot start — a
 malformed file or an out-of-range parameter (``ValueError``, ``ParameterException``), or a
 ``--params-file`` that is missing, not YAML, empty, for another node or with a key the node does not
-have (:mod:`~snake_head_planner.node.params_file`, checked before ``rclpy.init``, which would print a traceback or ignore it)
-— logs one FATAL line and exits with status 1 instead of a traceback.
+have (:mod:`~snake_head_planner.node.params_file`, checked before ``rclpy.init``, which would
+print a traceback or ignore it) — logs one FATAL line and exits with status 1 instead of a traceback.
 """
 
 from __future__ import annotations

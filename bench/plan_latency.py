@@ -1,6 +1,6 @@
 """Latency of one `plan` call over random reachable goals: the curvature–torsion core
 (backbone + discretization + E_nm) and the default plan (modified method +
-validity checks).
+validity checks), with the compiled window fit and with its SciPy twin, interleaved goal by goal.
 
 Not a test: run on demand, `./dev run python bench/plan_latency.py [--goals 1000] [--seed 0]`.
 Goals: head tip at distance 0.15-0.65 m from P0 in the upper half space, random tangents;
@@ -16,6 +16,7 @@ import numpy as np
 
 from snake_head_planner.curves.backbone import base_arc, build_backbone
 from snake_head_planner.discretize.discretization import discretize_curvature_torsion
+from snake_head_planner.discretize.modified import ModifiedOptions
 from snake_head_planner.judge.acceptance import Acceptance
 from snake_head_planner.model.reasons import Refusal
 from snake_head_planner.model.robot import load_robot
@@ -60,18 +61,24 @@ def main() -> None:
     print(f"{len(goals)} reachable goals (seed {args.seed}; {refused} goals without a backbone redrawn)")
     print("| plan call | p50 ms | p95 ms | mean ms | max ms | CPU p50 ms |")
     print("|---|---|---|---|---|---|")
-    for name, call in (("backbone + curvature-torsion + E_nm", lambda g, t: core(robot, g, t)),
-                       ("default: + modified method + validity",
-                        lambda g, t: plan_head_pose(robot, g, t, PlanOptions(), acceptance=acceptance))):
-        times, cpu = [], []
-        for goal, tangent in zip(goals, tangents):
+    scipy_fit = PlanOptions(modified=ModifiedOptions(solver="scipy"))
+    calls = (("backbone + curvature-torsion + E_nm", lambda g, t: core(robot, g, t)),
+             ("default: + modified method + validity",
+              lambda g, t: plan_head_pose(robot, g, t, PlanOptions(), acceptance=acceptance)),
+             ("the same, SciPy window fit (the compiled fit's twin)",
+              lambda g, t: plan_head_pose(robot, g, t, scipy_fit, acceptance=acceptance)))
+    times = {name: [] for name, _ in calls}
+    cpu = {name: [] for name, _ in calls}
+    for goal, tangent in zip(goals, tangents):  # interleaved: the machine's load falls on every call alike
+        for name, call in calls:
             start, start_cpu = time.perf_counter(), time.process_time()
             call(goal, tangent)
-            times.append((time.perf_counter() - start) * 1e3)
-            cpu.append((time.process_time() - start_cpu) * 1e3)
-        t = np.array(times)
+            times[name].append((time.perf_counter() - start) * 1e3)
+            cpu[name].append((time.process_time() - start_cpu) * 1e3)
+    for name, _ in calls:
+        t = np.array(times[name])
         print(f"| {name} | {np.percentile(t, 50):.3f} | {np.percentile(t, 95):.3f} | {t.mean():.3f} | {t.max():.3f} "
-              f"| {np.percentile(cpu, 50):.3f} |")
+              f"| {np.percentile(cpu[name], 50):.3f} |")
 
 if __name__ == "__main__":
     main()

@@ -14,7 +14,7 @@ import pytest
 
 from snake_head_planner.avoidance import elevation as avoidance
 from snake_head_planner.discretize.discretization import rest_joint_positions
-from snake_head_planner.judge import validity
+from snake_head_planner.judge import validity, validity_kernel
 from snake_head_planner.judge.fast_validity import FastValidity
 from snake_head_planner.model.kinematics import link_frames
 from snake_head_planner.model.tolerances import JOINT_LIMIT_TOL
@@ -153,3 +153,22 @@ def test_instances_do_not_share_collision_objects(robot):
     assert a.model is not b.model
     rest = rest_joint_positions(robot)
     assert a.explain(rest).valid and a.explain(rest).self_collision.min_distance > 0.0
+
+
+@pytest.mark.parametrize("margin, spheres, clear_height", [(0.0, None, None), (0.005, _SPHERES, None),
+                                                           (0.005, None, 0.002), (-1.0, _SPHERES, None)])
+def test_compiled_kernel_matches_the_numpy_steps_on_10000_states(robot, states, margin, spheres, clear_height):
+    # the compiled path (validity_kernel) against its twin, the numpy steps, state by state and
+    # in batches; what the kernel leaves undecided (degenerate polygons) is rare and the twin's
+    compiled = FastValidity(robot, com_margin=margin, spheres=spheres, clear_height=clear_height)
+    if compiled._kernel is None:
+        pytest.skip("numba cannot build the validity kernel here (the numpy steps run)")
+    twin = FastValidity(robot, com_margin=margin, spheres=spheres, clear_height=clear_height, compiled=False)
+    q, _ = states
+    want = np.array([twin.is_valid(r) for r in q])
+    assert 0.05 < want.mean() < 0.95, want.mean()
+    assert np.array_equal(np.array([compiled.is_valid(r) for r in q]), want)
+    assert np.array_equal(compiled.valid_many(q), want)
+    codes = validity_kernel.state_codes(q, compiled.spheres, *compiled._kernel)
+    assert np.array_equal(codes == validity_kernel.VALID, want & (codes != validity_kernel.UNDECIDED))
+    assert np.mean(codes == validity_kernel.UNDECIDED) < 0.01

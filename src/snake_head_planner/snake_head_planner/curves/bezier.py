@@ -11,6 +11,7 @@ from math import comb
 
 import numpy as np
 
+from snake_head_planner.model import compiled as _compiled
 from snake_head_planner.model.types import FloatArray
 
 # Gauss–Legendre rule used for arc lengths: _ARC_SUBINTERVALS equal pieces of [t0, t1], each
@@ -28,11 +29,35 @@ _RANGE_TOL = 1e-6
 _BRACKET_EPS = 1e-15
 
 
+def _inversion_kernel():
+    """:mod:`~snake_head_planner.curves.arclength_kernel` where it can run here, else None (imported on first use)."""
+    if not _compiled.available("arc-length inversion", _warm_inversion):
+        return None
+    from snake_head_planner.curves import arclength_kernel
+
+    return arclength_kernel
+
+
+def _warm_inversion() -> None:
+    from snake_head_planner.curves import arclength_kernel
+
+    d1 = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
+    arclength_kernel.invert(d1, np.ones(2), np.array([0.0, 1.0]), np.array([0.0, 1.2]), np.array([0.5]),
+                            np.array([0.5]), np.array([1.0]), 1e-11, 1e-15, 60)
+
+
 @lru_cache(maxsize=None)
 def _binomials(degree: int) -> tuple[FloatArray, FloatArray]:
     i = np.arange(degree + 1)
     coeff = np.array([comb(degree, k) for k in range(degree + 1)], dtype=float)
     return i, coeff
+
+
+def binomial_coefficients(degree: int) -> FloatArray:
+    """(h + 1,) binomial coefficients C(h, i) of Eq. (1)'s basis (read-only)."""
+    coeff = _binomials(degree)[1]
+    coeff.setflags(write=False)
+    return coeff
 
 
 def bernstein(degree: int, t: FloatArray) -> FloatArray:
@@ -176,12 +201,15 @@ def cumulative_arc_length(ctrl: FloatArray, breaks: FloatArray) -> FloatArray:
     return np.cumsum(lengths)
 
 
-def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _INVERSE_TOL) -> FloatArray:
+def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _INVERSE_TOL,
+                            compiled: bool = True) -> FloatArray:
     """Parameters ``t`` with arc length ``S(t) = s`` for one curve ``(h + 1, 3)``, ``s`` (M,).
 
     Newton's method on ``S(t) − s`` safeguarded by a bracket taken from a tabulated ``S``: a
     step that leaves the bracket is replaced by bisection, so the iteration always converges
-    (S is monotone). Raises ValueError for ``s`` outside ``[0, S(1)]``.
+    (S is monotone). Raises ValueError for ``s`` outside ``[0, S(1)]``. The iteration runs in
+    :mod:`~snake_head_planner.curves.arclength_kernel` where numba builds it (``compiled=False``: this numpy loop, its
+    reference).
     """
     ctrl = np.asarray(ctrl, dtype=float)
     s = np.asarray(s, dtype=float)
@@ -198,6 +226,13 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _IN
     t = lo + (hi - lo) * np.divide(s - base, span, out=np.full_like(s, 0.5), where=span > 0)
     d1 = hodograph(ctrl)
     x, w = gauss_legendre(_ARC_NODES)
+    if compiled and _inversion_kernel() is not None:  # the same iteration, point by point, compiled
+        p = _compiled.plain
+        t, worst = _inversion_kernel().invert(p(d1), p(binomial_coefficients(d1.shape[0] - 1)), p(grid), p(table),
+                                              p(s), p(x), p(w), tol, _BRACKET_EPS, _INVERSE_MAX_ITER)
+        if worst > _RANGE_TOL:
+            raise ValueError(f"arc-length inversion did not converge (residual {worst:.3g} m)")
+        return t
     for _ in range(_INVERSE_MAX_ITER):
         nodes = anchor[:, None] + (t - anchor)[:, None] * x  # S(t) = table[j] + ∫_{grid[j]}^{t}
         v_nodes = _norm(evaluate(d1, np.append(nodes.ravel(), t)))

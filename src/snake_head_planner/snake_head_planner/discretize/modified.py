@@ -5,7 +5,8 @@ curvature–torsion angles (Eqs. 8–10). From that link ``n_k`` on, windows of 
 fitted one after the other: the joints that turn the window's links and the knot parameters
 ``t_1 < … < t_m ≤ 1`` of their end points are the unknowns, the joint limits their bounds, and
 the end points are pulled onto the curve at their knots (scipy's bounded trust-region
-least squares with an analytic Jacobian). The last window also pulls the head tip onto the
+least squares with an analytic Jacobian; compiled in :mod:`~snake_head_planner.discretize.window_kernel` where numba runs,
+the SciPy call its reference twin). The last window also pulls the head tip onto the
 curve's end and — beyond the paper, on by default — the head link along the goal tangent.
 
 Knots are parameterised by increments ``δ_i ≥ 0`` (``t_i = t_{i−1} + δ_i``), so they stay
@@ -15,6 +16,7 @@ ordered; ``t ≤ 1`` is a hinge penalty (a point past the end of the curve is pu
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -32,6 +34,7 @@ from snake_head_planner.discretize.discretization import (
 )
 from snake_head_planner.discretize.head_search import HeadSearch, fit_functions, search_head_pose
 from snake_head_planner.judge import kernel as judge
+from snake_head_planner.model import compiled
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_frames, link_frames_after
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE, JOINT_LIMIT_TOL
@@ -49,6 +52,8 @@ _MAX_NFEV = 200
 # much as 20 m of link end points off the curve, far beyond any E_nm trade)
 _HEAD_GROWTH = 4.0
 _HEAD_STEPS = 6
+_GTOL = 1e-8  # least_squares' default, stated for the compiled twin
+SOLVERS = ("auto", "compiled", "scipy")
 
 
 @dataclass(frozen=True)
@@ -74,8 +79,14 @@ class ModifiedOptions:
     head_constraint: bool = False
     head_tolerance: float = HEAD_TOLERANCE  # m
     head_angle_tolerance: float = HEAD_ANGLE_TOLERANCE  # rad
+    # the window fit's solver: "scipy" least_squares (the reference), "compiled" (the same
+    # trust-region iteration in :mod:`~snake_head_planner.discretize.window_kernel`, ~30x less CPU), "auto" compiled where
+    # numba builds it, else SciPy
+    solver: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.solver not in SOLVERS:
+            raise ValueError(f"unknown solver {self.solver!r}; expected one of {', '.join(SOLVERS)}")
         if not (self.energy_threshold > 0 and np.isfinite(self.energy_threshold)):
             raise ValueError(f"energy threshold must be a positive number (1/m), got {self.energy_threshold}")
         if int(self.window) != self.window or self.window < 1:
@@ -112,12 +123,25 @@ class _WindowResidual:
         self.d1_ctrl = bezier.hodograph(ctrl)
         self.w_pos = options.head_position_weight
         self.w_tan = options.head_tangent_weight * robot.link_lengths[-1]
-        self.a_mat = np.eye(robot.n_links + 1)[ends]
-        self.b_mat = np.tril(np.ones((self.n, self.n)))  # t_i depends on δ_1..δ_i
-        self.n_pts = self.a_mat.shape[0]
-        # joint j moves points after it
-        self.moves = np.arange(robot.n_links + 1)[None, :] > self.joints[:, None] + 1
-        self.fixed = link_frames(robot, q)  # the links before the first fitted joint never move here
+        self.ends = ends
+        self.n_pts = ends.size
+
+    # the numpy residual's constants, made on its first call (the compiled fit needs none of them)
+    @functools.cached_property
+    def a_mat(self) -> FloatArray:
+        return np.eye(self.robot.n_links + 1)[self.ends]
+
+    @functools.cached_property
+    def b_mat(self) -> FloatArray:
+        return np.tril(np.ones((self.n, self.n)))  # t_i depends on δ_1..δ_i
+
+    @functools.cached_property
+    def moves(self) -> FloatArray:
+        return np.arange(self.robot.n_links + 1)[None, :] > self.joints[:, None] + 1  # joint j moves points after it
+
+    @functools.cached_property
+    def fixed(self) -> FloatArray:
+        return link_frames(self.robot, self.q)  # the links before the first fitted joint never move here
 
     def unpack(self, x: FloatArray) -> tuple[JointVector, FloatArray]:
         qq = self.q.copy()
@@ -175,6 +199,10 @@ def _window_fit(
     lower = np.concatenate((robot.lower_limits[joints], np.zeros(n)))
     upper = np.concatenate((robot.upper_limits[joints], np.ones(n)))
     x0 = np.clip(x0, lower, upper)
+    if _use_compiled(options.solver):
+        x, _status, _nfev = _compiled_fit(problem, x0, lower, upper)
+        qq, t = problem.unpack(x)
+        return qq, np.minimum(t, 1.0)
     fun, jac = fit_functions(problem)
     sol = least_squares(
         fun,
@@ -188,6 +216,48 @@ def _window_fit(
     )
     qq, t = problem.unpack(sol.x)
     return qq, np.minimum(t, 1.0)
+
+
+def _use_compiled(solver: str) -> bool:
+    if solver == "scipy":
+        return False
+    ok = compiled.available("window fit", _warm_window_kernel)
+    if solver == "compiled" and not ok:
+        raise ValueError("solver 'compiled' asked for, but the window fit kernel cannot be built here")
+    return ok
+
+
+def _compiled_fit(problem: _WindowResidual, x0: FloatArray, lower: FloatArray, upper: FloatArray):
+    """:func:`~snake_head_planner.discretize.window_kernel.fit_window` of ``problem`` from ``x0``: (x, SciPy's status, nfev)."""
+    from snake_head_planner.discretize import window_kernel
+
+    robot = problem.robot
+    last = problem.last
+    goal = problem.goal if last else _NO_POINT
+    tangent = problem.tangent if last else _NO_POINT
+    p = compiled.plain
+    return window_kernel.fit_window(
+        p(problem.ctrl), p(bezier.binomial_coefficients(problem.ctrl.shape[0] - 1)), p(problem.d1_ctrl),
+        p(bezier.binomial_coefficients(problem.d1_ctrl.shape[0] - 1)), p(robot.tail_frame), p(robot.joint_axes),
+        p(robot.link_lengths), p(problem.q), p(problem.joints, np.int64), p(problem.joints + 2, np.int64),
+        float(problem.t_start), p(x0), p(lower), p(upper), p(goal), p(tangent), bool(last), float(problem.w_pos),
+        float(problem.w_tan), _KNOT_PAST_END_WEIGHT, _FTOL, _XTOL, _GTOL, _MAX_NFEV)
+
+
+_NO_POINT = np.zeros(3)
+
+
+def _warm_window_kernel() -> None:
+    """Compile (or load from the cache) the window fit on a small case: the rest pose fitted
+    to a straight curve."""
+    from snake_head_planner.model.robot import load_robot
+
+    robot = load_robot()
+    ctrl = np.linspace([0.0, 0.0, 0.0], [0.0, 0.0, 0.5], 4)
+    problem = _WindowResidual(robot, ctrl, np.zeros(robot.n_joints), range(16, 18), 0.5, ctrl[-1], np.array([0.0, 0, 1]),
+                              ModifiedOptions())
+    x0 = np.array([0.0, 0.0, 0.1, 0.1])
+    _compiled_fit(problem, x0, np.array([-1.0, -1.0, 0.0, 0.0]), np.array([1.0, 1.0, 1.0, 1.0]))
 
 
 @dataclass(frozen=True)
@@ -214,6 +284,7 @@ def discretize_modified(
     options: ModifiedOptions | None = None,
     initial_q: JointVector | None = None,
     gate: bool = True,
+    curvature_torsion: Discretization | None = None,
 ) -> tuple[Discretization, ModifiedResult]:
     """Modified discretization (Sec. 2.3.2, Eq. 24) of ``backbone``.
 
@@ -224,6 +295,8 @@ def discretize_modified(
             the windows are skipped: they only provide the joint fit's initial guess.
         gate: the paper's energy gate; False optimises from the first upper link even when
             no local energy exceeds E_t (``--method modified``).
+        curvature_torsion: ``discretize_curvature_torsion(robot, backbone, samples)`` when the
+            caller has it already (the threshold study fits one curve at many E_t).
 
     With ``head_constraint`` the head pose is a constraint (``head_tolerance``,
     ``head_angle_tolerance``) of cold starts with ``global_refine``: a warm-started fit (an intermediate trajectory
@@ -235,7 +308,7 @@ def discretize_modified(
     energy exceeds E_t) and the details of the fit.
     """
     options = ModifiedOptions() if options is None else options
-    ct = discretize_curvature_torsion(robot, backbone, samples)
+    ct = discretize_curvature_torsion(robot, backbone, samples) if curvature_torsion is None else curvature_torsion
     energy = ct.local_energy  # Eq. (23), already computed with the curvature–torsion angles
     n_k = first_link_over_threshold(energy, options.energy_threshold)
     if n_k is None and gate:

@@ -31,6 +31,11 @@ round-off slack of :data:`_SLACK` on the refusing side, so the fast
 check never calls a state valid that the full check refuses (it may refuse states within
 1e-12 m of a boundary that the full check accepts).
 
+Where numba builds it, one state (and each row of a batch) is judged by the compiled twin of
+these steps, :func:`~snake_head_planner.judge.validity_kernel.state_code`, in one call; the numpy steps below remain the
+reference it is tested against and decide what it leaves undecided (degenerate support
+polygons, a centre of mass on the boundary) — ``compiled=False`` runs them alone.
+
 An instance keeps caches and its own :class:`validity.SelfCollisionModel` (for
 :meth:`FastValidity.explain`): use one instance per thread.
 
@@ -44,6 +49,7 @@ import math
 import numpy as np
 
 from snake_head_planner.judge import kernel as judge, stability, validity
+from snake_head_planner.model import compiled as compiled_kernels, primitives as fast_geometry
 from snake_head_planner.model.kinematics import axis_rotations
 from snake_head_planner.model.primitives import hull_ccw, segment_distances, separating_gaps
 from snake_head_planner.model.robot import Robot
@@ -75,6 +81,8 @@ class FastValidity:
         clear_height: m, if given, the chain points from joint 10 to the head tip must lie
             this far above the base plane: the states of a motion "in the air", where nothing
             rests on the ground to be dragged (:mod:`~snake_head_planner.judge.ground_contact`).
+        compiled: judge with :mod:`~snake_head_planner.judge.validity_kernel` where numba builds it (False: the numpy
+            steps of this module alone, the kernel's reference).
     """
 
     def __init__(
@@ -88,6 +96,7 @@ class FastValidity:
         spheres: FloatArray | None = None,
         base_frame: FloatArray | None = None,
         clear_height: float | None = None,
+        compiled: bool = True,
     ) -> None:
         for name, value in (("com_margin", com_margin), ("ground_tolerance", ground_tolerance),
                             ("joint_limit_tolerance", joint_limit_tolerance),
@@ -132,6 +141,12 @@ class FastValidity:
         self._upper_axes = np.ascontiguousarray(robot.joint_axes[nb - 1 :])  # joint_8 .. joint_16
         self._base_cache: dict[bytes, tuple] = {}
         self._polygon_cache: dict[bytes, tuple] = {}
+        self._kernel = self._kernel_arguments() if compiled and compiled_kernels.available(
+            "validity", _warm_validity_kernel) else None
+        if self._kernel is not None:
+            from snake_head_planner.judge import validity_kernel  # numba's import, only where it runs
+
+            self._codes = validity_kernel
 
     # ---- public ---------------------------------------------------------------------------
 
@@ -141,6 +156,17 @@ class FastValidity:
         q = np.asarray(q, dtype=float)
         if q.shape != self._shape or not np.isfinite(q).all():
             return False
+        spheres = self.spheres if spheres is None else self._sphere_rows(spheres)
+        if self._kernel is not None:
+            if not self._codes.judged_here():  # the judge was replaced: only the numpy steps ask it
+                return self._is_valid_steps(q, spheres)
+            code = self._codes.state_code(compiled_kernels.plain(q), compiled_kernels.plain(spheres), *self._kernel)
+            if code != self._codes.UNDECIDED:
+                return code == self._codes.VALID
+        return self._is_valid_steps(q, spheres)
+
+    def _is_valid_steps(self, q: JointVector, spheres: FloatArray) -> bool:
+        """:meth:`is_valid` by the numpy steps (finite ``q`` (16,), checked ``spheres``)."""
         if not judge.limits_ok(self.robot.limit_violation(q).max(), self.joint_limit_tolerance):
             return False
         rot, origin, (base_polygon, base_free) = self._forward(q)
@@ -158,7 +184,6 @@ class FastValidity:
         points[-1] = origin[-1] + axis[-1] * self._lengths[-1]
         if not judge.ground_ok(points[nb + 2 :, 2].min() - self._clear_limit, 0.0):
             return False
-        spheres = self.spheres if spheres is None else self._sphere_rows(spheres)
         if spheres.shape[0] and not self._clear_of(points, spheres):
             return False
         centres = origin + axis * self._half[:, None]
@@ -176,6 +201,12 @@ class FastValidity:
         if rows.size == 0:
             return out
         spheres = self.spheres if spheres is None else self._sphere_rows(spheres)
+        if self._kernel is not None and self._codes.judged_here():
+            codes = self._codes.state_codes(q[rows], compiled_kernels.plain(spheres), *self._kernel)
+            out[rows] = codes == self._codes.VALID
+            for i in rows[codes == self._codes.UNDECIDED]:
+                out[i] = self._is_valid_steps(q[i], spheres)
+            return out
         for start in range(0, rows.size, _BATCH):  # bounded temporaries (the sphere distances)
             chunk = rows[start : start + _BATCH]
             out[chunk] = self._valid_batch(q[chunk], spheres)
@@ -185,6 +216,35 @@ class FastValidity:
         """The full :func:`validity.check_configuration` of ``q`` with this instance's model
         (diagnostics for a refused state; obstacles and the margin are not part of it)."""
         return validity.check_configuration(self.robot, q, self._base, model=self.model)
+
+    def _kernel_arguments(self) -> tuple:
+        """The arrays and thresholds :func:`~snake_head_planner.judge.validity_kernel.state_code` takes after ``q`` and
+        the spheres: the same numbers the numpy steps use, every non-adjacent pair staged."""
+        from snake_head_planner.judge import validity_kernel as k
+
+        robot = self.robot
+        pairs = self.model.pairs
+        pa, pb = pairs[:, 0], pairs[:, 1]
+        reach2 = (self._half[pa] + self._half[pb] + 2.0 * self._rho) ** 2
+        ball_reach2 = ((self._lengths[pa] + self._lengths[pb]) / 8.0 + 2.0 * self._rho) ** 2
+        prm = np.empty(k.N_PARAMETERS)
+        prm[k.P_JOINT_TOL] = self.joint_limit_tolerance
+        prm[k.P_GROUND_TOL] = self._ground_tol
+        prm[k.P_GROUND_Z] = robot.ground_z
+        prm[k.P_CLEAR_LIMIT] = self._clear_limit
+        prm[k.P_SPHERE_PAD] = robot.envelope_radius + self.obstacle_tolerance
+        prm[k.P_OBSTACLE_NEED] = self.obstacle_clearance + _SLACK
+        prm[k.P_COM_NEED] = self.com_margin + _SLACK
+        prm[k.P_CONTACT_HEIGHT] = self._contact_height
+        prm[k.P_RHO] = self._rho
+        prm[k.P_SELF_TOL] = CONTACT_TOL - _SLACK
+        prm[k.P_HALF_W], prm[k.P_HALF_H] = self._half_w, self._half_h
+        prm[k.P_SLIVER] = fast_geometry._SLIVER
+        prm[k.P_PARALLEL] = fast_geometry._PARALLEL_TOL
+        c = compiled_kernels.plain
+        return (c(self._base), c(robot.joint_axes), c(self._lengths), c(robot.lower_limits), c(robot.upper_limits),
+                c(self._mass), c(self._half_extents), c(pa, np.int64), c(pb, np.int64), c(reach2), c(ball_reach2),
+                int(self._nb), c(prm))
 
     # ---- batched steps (valid_many): the per-state steps below over (N, ...) arrays ------------
 
@@ -381,6 +441,20 @@ class FastValidity:
         a, b = a[close], b[close]
         gaps = separating_gaps(rot, centres, self._half_extents, a, b)
         return not bool(np.all(judge.self_free(gaps, CONTACT_TOL - _SLACK)))
+
+
+def _warm_validity_kernel() -> None:
+    """Compile (or load from the cache) the state kernel: the rest pose of the default robot,
+    one sphere, one state and a batch of two."""
+    from snake_head_planner.judge import validity_kernel
+    from snake_head_planner.model.robot import load_robot
+
+    check = FastValidity(load_robot(), compiled=False)
+    args = check._kernel_arguments()
+    sphere = np.array([[1.0, 1.0, 1.0, 0.1]])
+    q = np.zeros(check.robot.n_joints)
+    validity_kernel.state_code(q, sphere, *args)
+    validity_kernel.state_codes(np.zeros((2, q.size)), sphere, *args)
 
 
 def _pad_points(ground: FloatArray, robot: Robot) -> FloatArray:

@@ -84,7 +84,7 @@ def curve_errors(robot: Robot, goal: FloatArray, tangent: FloatArray, thresholds
     for key in np.unique(keys[keys > 0]):
         members = keys == key
         opts = dataclasses.replace(base, energy_threshold=float(thresholds[members][0]))
-        disc, res = discretize_modified(robot, backbone, samples, opts)
+        disc, res = discretize_modified(robot, backbone, samples, opts, curvature_torsion=ct)
         stm[members], eq17[members], head[members] = res.error_stm, disc.error, res.head_error
         fits += 1
     return stm, eq17, keys, fits, head

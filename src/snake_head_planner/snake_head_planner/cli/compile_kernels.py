@@ -1,0 +1,27 @@
+"""Compile (or load) every kernel of the core now, so that nothing timed later pays it:
+``python -m snake_head_planner.cli.compile_kernels`` (``./dev`` runs it when it makes the
+environment; numba keeps the machine code on disk, so later processes only load it)."""
+
+from __future__ import annotations
+
+import logging
+
+from snake_head_planner.curves import bezier
+from snake_head_planner.discretize import modified
+from snake_head_planner.judge import fast_validity
+from snake_head_planner.model.compiled import available
+
+_log = logging.getLogger(__name__)
+
+
+def warm_all() -> dict[str, bool]:
+    """The window fit, the judge's cheap path, the arc-length inversion: which can run compiled here."""
+    return {"window fit": available("window fit", modified._warm_window_kernel),
+            "validity": available("validity", fast_validity._warm_validity_kernel),
+            "arc-length inversion": available("arc-length inversion", bezier._warm_inversion)}
+
+
+if __name__ == "__main__":
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    for kernel_name, ok in warm_all().items():
+        _log.info("%s: %s", kernel_name, "compiled" if ok else "numpy/SciPy twin")

@@ -2,7 +2,7 @@
 # config/obstacle_node.yaml -p obstacles_file:=config/scenarios/paper_obstacles.yaml).
 # Setting obstacles_file at run time reloads it.
 # Generated from snake_head_sim/node/obstacle_node.py: ./dev run snake-head parameters obstacle_node
-obstacle_node:
+/**/obstacle_node:
   ros__parameters:
     obstacles_file: ""              # scenario file or list of {id, centre, radius[, velocity | waypoints +
                                     # period]}; "" = none; set it to reload
@@ -10,5 +10,3 @@ obstacle_node:
                                     # latched)
     robot_file: ""                  # robot description for the base-overlap check; "" = config/robot.yaml
     frame_id: "world"               # frame of the sphere markers
-    # output: visualization_msgs/MarkerArray of SPHERE markers
-    obstacles_topic: "/snake_head/obstacles"

@@ -3,7 +3,7 @@
 # Read-only parameters are fixed at start-up; the ranges are enforced by rclpy. use_sim_time
 # (rclpy's own) stamps and splices on the sim's /clock: -p use_sim_time:=true.
 # Generated from snake_head_planner/motion/planner_params.py: ./dev run snake-head parameters planner_node
-planner_node:
+/**/planner_node:
   ros__parameters:
     # --- robot and backbone (read-only) ---
     robot_file: ""                  # path of the robot description; "" = config/robot.yaml
@@ -53,22 +53,3 @@ planner_node:
     avoidance: true                 # plan around sphere obstacles and refuse motions that touch them
     obstacle_clearance: 0.0         # m, smallest accepted d_min (link envelope to sphere surface)
     max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
-
-    # --- topics (read-only) ---
-    goal_topic: "/snake_head/goal"  # input: geometry_msgs/PoseStamped head goals
-    # input: sensor_msgs/JointState of the robot
-    joint_states_topic: "/joint_states"
-    # input: geometry_msgs/PoseStamped, link_1's measured frame; none = the modelled pose
-    base_pose_topic: "/snake_head/base_pose"
-    # input: visualization_msgs/MarkerArray of SPHERE obstacles
-    obstacles_topic: "/snake_head/obstacles"
-    # input: diagnostic_msgs/DiagnosticStatus, the executor's answer about each trajectory
-    sim_status_topic: "/snake_head/sim_status"
-    # output: trajectory_msgs/JointTrajectory
-    joint_trajectory_topic: "/snake_head/joint_trajectory"
-    # output: diagnostic_msgs/DiagnosticStatus of each goal
-    plan_status_topic: "/snake_head/plan_status"
-    # output: nav_msgs/Path of the goal's backbone curve
-    backbone_topic: "/snake_head/backbone"
-    # output: visualization_msgs/MarkerArray, control points, curve and links
-    plan_markers_topic: "/snake_head/plan_markers"

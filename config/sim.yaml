@@ -3,7 +3,7 @@
 # Read-only parameters are fixed at start-up; the ranges are enforced by rclpy. The robot itself
 # (lengths, masses, limits) comes from robot.yaml only.
 # Generated from snake_head_sim/node/sim_params.py: ./dev run snake-head parameters sim_node
-sim_node:
+/**/sim_node:
   ros__parameters:
     # --- world (read-only) ---
     robot_file: ""                  # path of the robot description; "" = config/robot.yaml
@@ -36,25 +36,3 @@ sim_node:
     robot_markers_rate: 30.0        # Hz, wall-clock rate of the robot link-box markers for viewers; 0 = none
     frame_id: "world"               # frame of the ZMP and polygon messages
     max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
-
-    # --- topics (read-only) ---
-    # input: trajectory_msgs/JointTrajectory
-    joint_trajectory_topic: "/snake_head/joint_trajectory"
-    # input: visualization_msgs/MarkerArray of SPHERE obstacles
-    obstacles_topic: "/snake_head/obstacles"
-    # output: sensor_msgs/JointState
-    joint_states_topic: "/joint_states"
-    # output: std_msgs/Float64MultiArray stability report
-    stability_topic: "/snake_head/stability"
-    zmp_topic: "/snake_head/zmp"    # output: geometry_msgs/PointStamped ZMP
-    # output: geometry_msgs/PolygonStamped support polygon (Eq. 25)
-    support_polygon_topic: "/snake_head/support_polygon"
-    # output: std_msgs/Float64 min link-envelope to sphere distance
-    min_obstacle_distance_topic: "/snake_head/min_obstacle_distance"
-    clock_topic: "/clock"           # output: rosgraph_msgs/Clock
-    # output: visualization_msgs/MarkerArray of link boxes, ZMP, support polygon
-    robot_markers_topic: "/snake_head/robot_markers"
-    # output: geometry_msgs/PoseStamped, link_1's frame in world, with each joint state
-    base_pose_topic: "/snake_head/base_pose"
-    # output: diagnostic_msgs/DiagnosticStatus of the physics watchdog and each trajectory (latched)
-    sim_status_topic: "/snake_head/sim_status"

@@ -12,6 +12,7 @@ Exit status 0 when every goal was planned, accepted and tracked.
 
     python examples/send_goals.py            # with sim_node and planner_node running
     python examples/send_goals.py --goal -0.1 0.1 0.45 0 1 1 --goal -0.15 0.1 0.42 0 1 1
+    python examples/send_goals.py --namespace /robot1   # the suite started with -r __ns:=/robot1
 """
 
 import argparse
@@ -55,10 +56,16 @@ def main() -> int:
                              "(default %(default)s)")
     parser.add_argument("--goal", type=float, nargs=6, action="append", metavar=("X", "Y", "Z", "TX", "TY", "TZ"),
                         help="a goal instead of GOALS (repeat for several)")
+    parser.add_argument("--namespace", default="/", help="the suite's namespace, e.g. /robot1 (default /)")
     args = parser.parse_args()
     goals = [(tuple(g[:3]), tuple(g[3:])) for g in args.goal] if args.goal else GOALS
+    try:
+        namespace = topics.namespace(args.namespace)
+    except ValueError as exc:
+        parser.error(str(exc))
     rclpy.init()
-    node = rclpy.create_node("send_goals")
+    # the names below are relative: they resolve in this node's namespace, as the suite's do
+    node = rclpy.create_node("send_goals", namespace=namespace)
     statuses, trajectories, clock = {}, [], {"ns": -1, "q": None, "wall": time.monotonic()}
 
     def on_status(msg):
@@ -69,11 +76,12 @@ def main() -> int:
         clock["ns"], clock["q"] = ns_from_time(msg.header.stamp), np.array(msg.position)
         clock["wall"] = time.monotonic()
 
-    node.create_subscription(DiagnosticStatus, topics.PLAN_STATUS, on_status, qos.PLAN_STATUS_QOS)
-    node.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY,
+    name = topics.relative
+    node.create_subscription(DiagnosticStatus, name(topics.PLAN_STATUS), on_status, qos.PLAN_STATUS_QOS)
+    node.create_subscription(JointTrajectory, name(topics.JOINT_TRAJECTORY),
                              lambda m: trajectories.append(joint_trajectory_from_msg(m)), qos.JOINT_TRAJECTORY_QOS)
-    node.create_subscription(JointState, topics.JOINT_STATES, on_joints, qos.JOINT_STATES_QOS)
-    publisher = node.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
+    node.create_subscription(JointState, name(topics.JOINT_STATES), on_joints, qos.JOINT_STATES_QOS)
+    publisher = node.create_publisher(PoseStamped, name(topics.GOAL), qos.GOAL_QOS)
 
     def spin_until(done, timeout):
         deadline = time.monotonic() + timeout

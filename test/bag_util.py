@@ -88,12 +88,13 @@ class RecordedRun:
 
 def record_simulated_run(path: Path, spheres: list[Sphere], *, goal=((-0.1, 0.1, 0.45), (0.0, 1.0, 1.0)),
                          start_s: float = 0.2, tail_s: float = 0.5, topics_out: set[str] | None = None,
-                         sim_spheres: bool = True) -> RecordedRun:
+                         sim_spheres: bool = True, namespace: str = "/") -> RecordedRun:
     """Plan rest -> ``goal``, track it in the pybullet Simulation and record every output to ``path``.
 
     The trajectory is accepted at ``start_s`` s sim time (its message logged then, stamped 0),
     the run ends ``tail_s`` after it. ``topics_out`` limits the recorded topics.
-    ``sim_spheres`` False keeps the spheres out of the physics (only in the bag).
+    ``sim_spheres`` False keeps the spheres out of the physics (only in the bag). ``namespace``:
+    the names as nodes started there publish them (``/robot1/joint_states``, ...).
     """
     from snake_head_planner.model.robot import load_robot
     from snake_head_planner.motion.trajectory import plan_trajectory, rest_state
@@ -111,7 +112,7 @@ def record_simulated_run(path: Path, spheres: list[Sphere], *, goal=((-0.1, 0.1,
 
     def write(topic, msg, t):
         if topic in wanted:
-            bag.write(topic, msg, t)
+            bag.write(topics.in_namespace(topic, namespace), msg, t)
 
     with Simulation(robot, cfg.sim) as sim:
         if spheres and sim_spheres:

@@ -65,3 +65,15 @@ def test_planner_runs_on_sim_time():
     for n in _nodes(ast.parse(LAUNCH.read_text())):
         if n["executable"] == "planner_node":
             assert "'use_sim_time': True" in ast.unparse(n["parameters"])
+
+
+def test_every_node_is_started_in_the_namespace_argument():
+    tree = ast.parse(LAUNCH.read_text())
+    declared = [ast.literal_eval(c.args[0]) for c in ast.walk(tree) if isinstance(c, ast.Call)
+                and getattr(c.func, "id", None) == "DeclareLaunchArgument"]
+    assert "namespace" in declared
+    assert 'namespace = LaunchConfiguration("namespace")' in LAUNCH.read_text()
+    nodes = [c for c in ast.walk(tree) if isinstance(c, ast.Call) and getattr(c.func, "id", None) == "Node"]
+    assert len(nodes) == len(NODES)
+    for call in nodes:
+        assert ast.unparse({k.arg: k.value for k in call.keywords}["namespace"]) == "namespace"

@@ -12,10 +12,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from snake_head_msgs_py import topics
 from snake_head_planner.discretize.modified import ModifiedOptions
 from snake_head_planner.judge.acceptance import Acceptance
-from snake_head_planner.model.param_spec import ParamSpec, by_name, check_values, defaults, params_yaml
+from snake_head_planner.model.param_spec import ParamSpec, by_name, check_values, defaults, node_key, params_yaml
 from snake_head_planner.model.tolerances import CONTACT_HEIGHT
 from snake_head_planner.motion import planner_params as planner, trajectory as tj
 from snake_head_sim.cli.main import build_parser
@@ -48,7 +47,7 @@ def test_the_docs_table_is_the_declaration():
 def test_the_yaml_reads_back_as_the_declared_defaults_and_types(node):
     """Read by YAML (not by our writer): every value, with its type (1.0 stays a double)."""
     module = node_modules()[node]
-    values = yaml.safe_load(module.parameter_file())[node]["ros__parameters"]
+    values = yaml.safe_load(module.parameter_file())[node_key(node)]["ros__parameters"]
     declared = defaults(module.PARAMETERS)
     assert values == declared
     assert {k: type(v) for k, v in values.items()} == {k: type(v) for k, v in declared.items()}
@@ -58,10 +57,11 @@ def test_the_yaml_reads_back_as_the_declared_defaults_and_types(node):
 
 
 @pytest.mark.parametrize("node", NODES)
-def test_topic_defaults_are_the_contracts_names(node):
-    for spec in node_modules()[node].PARAMETERS:
-        if spec.name.endswith("_topic"):
-            assert spec.default == getattr(topics, spec.name[: -len("_topic")].upper()), spec.name
+def test_no_node_takes_a_topic_name_as_a_parameter(node):
+    """Names are relative and moved by remapping (-r __ns:=/robot1, -r joint_states:=...)."""
+    names = [spec.name for spec in node_modules()[node].PARAMETERS]
+    assert names and not [n for n in names if n.endswith("_topic")]
+    assert node_key(node) == f"/**/{node}" and f"\n{node_key(node)}:\n" in node_modules()[node].parameter_file()
 
 
 def test_the_same_setting_has_one_name_and_one_value_in_every_node():
@@ -140,7 +140,7 @@ def test_the_generated_yaml_writes_every_kind_of_value():
     specs = (ParamSpec("tiny", 1e-05, "a small double", "m", 0.0, 1.0), ParamSpec("name", 'a "quoted": #', "text"),
              ParamSpec("flags", (1.5, -2.0), "doubles"), ParamSpec("none", (), "empty", type="string_array"),
              ParamSpec("enabled", False, "flag"), ParamSpec("count", 2**40, "big", "", 0, 2**62))
-    back = yaml.safe_load(params_yaml("n", specs, "header"))["n"]["ros__parameters"]
+    back = yaml.safe_load(params_yaml("n", specs, "header"))["/**/n"]["ros__parameters"]
     assert back == {"tiny": 1e-05, "name": 'a "quoted": #', "flags": [1.5, -2.0], "none": [], "enabled": False,
                     "count": 2**40}
 

@@ -111,4 +111,4 @@ QOS_BY_TOPIC: Final[Mapping[str, QoSProfile]] = MappingProxyType(
         topics.CLOCK: CLOCK_QOS,
     }
 )
-"""QoS profile of every default topic name (SPEC §4)."""
+"""QoS profile of every contract topic (SPEC §4), by its name in ``/``."""

@@ -35,8 +35,10 @@ def add_goal_parser(sub: argparse._SubParsersAction) -> None:
                    help=f"seconds to wait for the planner and the answer (default {_DEFAULT_TIMEOUT:g})")
     p.add_argument("--wait", choices=_WAITS, default="accepted",
                    help="the answer to wait for: planned, accepted by the robot (default) or executed")
-    p.add_argument("--goal-topic", default=None, help="goal topic (default /snake_head/goal)")
-    p.add_argument("--status-topic", default=None, help="plan status topic (default /snake_head/plan_status)")
+    p.add_argument("--namespace", default="/", metavar="NS",
+                   help="the planner's namespace, e.g. /robot1 (default /); relative topic names resolve in it")
+    p.add_argument("--goal-topic", default=None, help="goal topic (default snake_head/goal)")
+    p.add_argument("--status-topic", default=None, help="plan status topic (default snake_head/plan_status)")
     p.set_defaults(func=run_goal)
 
 
@@ -55,20 +57,21 @@ def run_goal(args: argparse.Namespace) -> int:
 
     try:
         msg = goal_to_msg(args.position, args.tangent, time.time_ns())
+        namespace = topics.namespace(args.namespace)
     except ValueError as exc:
         raise CommandError(str(exc)) from None
     goal_id = goal_id_from_msg(msg)
-    goal_topic = args.goal_topic or topics.GOAL
     context = rclpy.Context()
     rclpy.init(context=context)
-    node = rclpy.create_node("snake_head_goal", context=context)
+    node = rclpy.create_node("snake_head_goal", namespace=namespace, context=context)
     try:
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        publisher = node.create_publisher(PoseStamped, goal_topic, qos.GOAL_QOS)
+        publisher = node.create_publisher(PoseStamped, args.goal_topic or topics.relative(topics.GOAL), qos.GOAL_QOS)
+        goal_topic = publisher.topic_name  # resolved: /robot1/snake_head/goal
         statuses: list = []
-        subscription = node.create_subscription(DiagnosticStatus, args.status_topic or topics.PLAN_STATUS,
-                                                statuses.append, qos.PLAN_STATUS_QOS)
+        status_topic = args.status_topic or topics.relative(topics.PLAN_STATUS)
+        subscription = node.create_subscription(DiagnosticStatus, status_topic, statuses.append, qos.PLAN_STATUS_QOS)
         deadline = time.monotonic() + args.timeout
 
         def spin_until(done) -> bool:

@@ -69,12 +69,19 @@ def read_yaml_file(path: str | Path, what: str = "") -> object:
         raise ValueError(f"{name}: not valid YAML{at}") from None
 
 
+# the keys under which a parameter file holds one node's section, as rcl matches them: the node
+# in any namespace (the generated files), its bare name, and the name in the namespace /
+_NODE_KEYS = ("/**/{}", "{}", "/{}")
+
+
 def ros_parameters(path: str | Path, node_name: str, what: str) -> dict:
-    """The ``<node_name>: ros__parameters:`` mapping of a node parameter file (one-line
-    ValueError naming the file otherwise)."""
+    """The ``<node_name>: ros__parameters:`` mapping of a node parameter file (the section may be
+    keyed ``/**/<node_name>``, ``<node_name>`` or ``/<node_name>``; one-line ValueError naming
+    the file otherwise)."""
     doc = read_yaml_file(path, what)
     try:
-        values = doc[node_name]["ros__parameters"]
+        key = next((k.format(node_name) for k in _NODE_KEYS if k.format(node_name) in doc), node_name)
+        values = doc[key]["ros__parameters"]
     except (KeyError, TypeError):
         values = None
     if not isinstance(values, dict):

@@ -212,11 +212,18 @@ def _entry(spec: ParamSpec) -> list[str]:
     return lines
 
 
+def node_key(node_name: str) -> str:
+    """The key of ``node_name``'s section in a parameter file that applies in every namespace."""
+    return f"/**/{node_name}"
+
+
 def params_yaml(node_name: str, specs: Iterable[ParamSpec], header: str) -> str:
     """The parameter file of ``node_name``: ``header`` as comment lines, then every parameter
-    with its default, unit and description, grouped by section."""
+    with its default, unit and description, grouped by section. Keyed ``/**/<node_name>``: rcl
+    matches a plain ``<node_name>`` only in the namespace ``/``, so a node started with ``-r
+    __ns:=/robot1`` would ignore the file."""
     lines = [f"# {t}" if t else "#" for t in header.strip().splitlines()]
-    lines += [f"{node_name}:", "  ros__parameters:"]
+    lines += [f"{node_key(node_name)}:", "  ros__parameters:"]
     current = None
     for spec in specs:
         if spec.section != current:

@@ -92,23 +92,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
                   "spheres", 0, 100000, False),
     ),
-    *section(
-        "topics (read-only)",
-        ParamSpec("goal_topic", "/snake_head/goal", "input: geometry_msgs/PoseStamped head goals"),
-        ParamSpec("joint_states_topic", "/joint_states", "input: sensor_msgs/JointState of the robot"),
-        ParamSpec("base_pose_topic", "/snake_head/base_pose", "input: geometry_msgs/PoseStamped, link_1's measured "
-                  "frame; none = the modelled pose"),
-        ParamSpec("obstacles_topic", "/snake_head/obstacles", "input: visualization_msgs/MarkerArray of SPHERE "
-                  "obstacles"),
-        ParamSpec("sim_status_topic", "/snake_head/sim_status", "input: diagnostic_msgs/DiagnosticStatus, the "
-                  "executor's answer about each trajectory"),
-        ParamSpec("joint_trajectory_topic", "/snake_head/joint_trajectory", "output: trajectory_msgs/JointTrajectory"),
-        ParamSpec("plan_status_topic", "/snake_head/plan_status", "output: diagnostic_msgs/DiagnosticStatus of "
-                  "each goal"),
-        ParamSpec("backbone_topic", "/snake_head/backbone", "output: nav_msgs/Path of the goal's backbone curve"),
-        ParamSpec("plan_markers_topic", "/snake_head/plan_markers", "output: visualization_msgs/MarkerArray, "
-                  "control points, curve and links"),
-    ),
 )
 
 

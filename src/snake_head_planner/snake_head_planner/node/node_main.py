@@ -1,20 +1,63 @@
 """The ``main()`` of every snake_head node, in the Jazzy form (``ros2/demos``,
 ``quality_of_service_demo/rclpy``): ``rclpy.init``, spin, Ctrl-C or an external shutdown end it
 quietly, ``destroy_node`` and ``rclpy.try_shutdown`` always run. A node that cannot start — a
-malformed file or an out-of-range parameter (``ValueError``, ``ParameterException``) — logs one
-FATAL line and exits with status 1 instead of a traceback.
+malformed file or an out-of-range parameter (``ValueError``, ``ParameterException``), or a node
+of the same fully qualified name already running in the domain (:func:`name_taken`: two sims in
+one namespace would drive one robot's topics from two physics worlds) — logs one FATAL line and
+exits with status 1 instead of a traceback.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import rclpy
+from rcl_interfaces.srv import GetParameters
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 _INTERRUPTED_TAKE = "Unable to convert call argument"  # pybind11's text for an interrupted take
+# s a starting node looks at the graph before it takes its name: on this machine another
+# process's node is listed after 0.1-0.3 s idle (SPDP's initial announcements); the rest is load
+DISCOVERY_WAIT_S = 1.0
+# s for a node of the same name to answer a parameter request, twice: one killed with SIGKILL stays
+# listed until its DDS lease runs out (Fast DDS: 20 s), and a dead node does not answer
+_ANSWER_S = 1.5
+
+
+def name_taken(name: str, wait_s: float = DISCOVERY_WAIT_S) -> str:
+    """The fully qualified name node ``name`` would have here (after the ``--ros-args`` remaps of
+    the default context, ``__ns`` and ``__node`` alike) when a live node of that name is already on
+    the graph; "" otherwise. Looked at from a probe node of that name without parameter services,
+    after ``wait_s`` of discovery; a listed node counts only when it answers a parameter request
+    (a killed one does not). Two nodes started within the wait of each other both pass."""
+    probe = rclpy.create_node(name, start_parameter_services=False, enable_rosout=False)
+    try:
+        me = (probe.get_name(), probe.get_namespace())
+        fqn = probe.get_fully_qualified_name()
+        deadline = time.monotonic() + wait_s
+        while time.monotonic() < deadline and probe.get_node_names_and_namespaces().count(me) < 2:
+            time.sleep(0.05)
+        if probe.get_node_names_and_namespaces().count(me) < 2:  # the probe is listed itself
+            return ""
+        client = probe.create_client(GetParameters, f"{fqn}/get_parameters")
+        executor = SingleThreadedExecutor()
+        executor.add_node(probe)
+        try:
+            for _attempt in range(2):  # an answer can be lost while the service's endpoints still match
+                if not client.wait_for_service(timeout_sec=_ANSWER_S):
+                    return ""
+                future = client.call_async(GetParameters.Request(names=["use_sim_time"]))
+                executor.spin_until_future_complete(future, timeout_sec=_ANSWER_S)
+                if future.done() and future.result() is not None:
+                    return fqn
+            return ""
+        finally:
+            executor.shutdown()
+    finally:
+        probe.destroy_node()
 
 
 def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
@@ -22,6 +65,12 @@ def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None =
     rclpy.init(args=args)
     node = None
     try:
+        taken = name_taken(name)
+        if taken:
+            rclpy.logging.get_logger(name).fatal(
+                f"cannot start: {taken} is already running in this ROS domain; a second robot needs its own "
+                "namespace (--ros-args -r __ns:=/robot2)")
+            raise SystemExit(1)
         try:
             node = make_node()
         except (ValueError, ParameterException, RuntimeError) as exc:

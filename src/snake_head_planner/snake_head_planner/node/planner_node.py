@@ -1,6 +1,6 @@
 """Planner node: head goals in, checked joint trajectories out (SPEC §4; the core is :mod:`~snake_head_planner.motion.trajectory`).
 
-Subscribes the goal (PoseStamped), ``/joint_states``, the measured base pose (PoseStamped of
+Subscribes the goal (PoseStamped), ``joint_states``, the measured base pose (PoseStamped of
 link_1's frame: goals and spheres are aimed from where the base is, :mod:`~snake_head_planner.node.base_pose`; the
 modelled pose until one arrives), the obstacles (MarkerArray) and the executor's answers about
 each trajectory (``sim_status``, :mod:`snake_head_msgs_py.execution_event`); publishes the
@@ -9,7 +9,9 @@ plan statuses of each goal (``hardware_id`` = goal id, ``values["outcome"]``): p
 superseded / stopped, then what the robot did with the motion: accepted / executed / aborted, or
 refused by the robot (replanned once from the state the robot is in, then reported
 ``executor_refused``). A trajectory the robot refused is never taken as running
-(:mod:`~snake_head_planner.motion.execution`).
+(:mod:`~snake_head_planner.motion.execution`). Topic names are relative (:func:`snake_head_msgs_py.topics.relative`):
+``--ros-args -r __ns:=/robot1`` puts the node and all its topics under ``/robot1``; only
+``/diagnostics`` is global.
 
 Planning runs on a worker thread so that the executor keeps taking messages. Goal streams follow
 :mod:`~snake_head_planner.node.goal_policy`: a finished plan is published, a goal still waiting when a newer one arrives
@@ -130,17 +132,17 @@ class PlannerNode(Node):
             self.get_logger().warning("no lift of the rest pose found at start-up; a goal from rest will search for it")
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(lambda _changed: self._read_config())
-        pub = lambda kind, topic, profile: self.create_publisher(kind, self._p(f"{topic}_topic"), profile)  # noqa: E731
-        self._trajectory_pub = pub(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY_QOS)
-        self._status_pub = pub(DiagnosticStatus, "plan_status", qos.PLAN_STATUS_QOS)
-        self._backbone_pub = pub(Path, "backbone", qos.BACKBONE_QOS)
-        self._markers_pub = pub(MarkerArray, "plan_markers", qos.PLAN_MARKERS_QOS)
-        self.create_subscription(PoseStamped, self._p("goal_topic"), self._on_goal, qos.GOAL_QOS)
-        self.create_subscription(JointState, self._p("joint_states_topic"), self._on_joint_state, qos.JOINT_STATES_QOS)
-        self.create_subscription(PoseStamped, self._p("base_pose_topic"), self._on_base_pose, qos.BASE_POSE_QOS)
-        self.create_subscription(MarkerArray, self._p("obstacles_topic"), self._on_obstacles, qos.OBSTACLES_QOS)
-        self.create_subscription(DiagnosticStatus, self._p("sim_status_topic"), self._on_sim_status,
-                                 qos.SIM_STATUS_QOS)
+        name = topics.relative  # resolved in the node's namespace (-r __ns:=/robot1)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, name(topics.JOINT_TRAJECTORY),
+                                                     qos.JOINT_TRAJECTORY_QOS)
+        self._status_pub = self.create_publisher(DiagnosticStatus, name(topics.PLAN_STATUS), qos.PLAN_STATUS_QOS)
+        self._backbone_pub = self.create_publisher(Path, name(topics.BACKBONE), qos.BACKBONE_QOS)
+        self._markers_pub = self.create_publisher(MarkerArray, name(topics.PLAN_MARKERS), qos.PLAN_MARKERS_QOS)
+        self.create_subscription(PoseStamped, name(topics.GOAL), self._on_goal, qos.GOAL_QOS)
+        self.create_subscription(JointState, name(topics.JOINT_STATES), self._on_joint_state, qos.JOINT_STATES_QOS)
+        self.create_subscription(PoseStamped, name(topics.BASE_POSE), self._on_base_pose, qos.BASE_POSE_QOS)
+        self.create_subscription(MarkerArray, name(topics.OBSTACLES), self._on_obstacles, qos.OBSTACLES_QOS)
+        self.create_subscription(DiagnosticStatus, name(topics.SIM_STATUS), self._on_sim_status, qos.SIM_STATUS_QOS)
         self._cv = threading.Condition()
         self._pending: _Goal | None = None  # the newest goal not yet planned
         self._obstacles_changed, self._epoch = False, 0
@@ -157,6 +159,8 @@ class PlannerNode(Node):
         self._last_status: PlanStatus | None = None
         self._diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
         self._cadence = DiagnosticsCadence()
+        # status names on the global /diagnostics: "sim_node: ..." in /, "robot1/sim_node: ..." in /robot1
+        self._health_name = self.get_fully_qualified_name().lstrip("/")
         self.create_timer(_DIAGNOSTICS_CHECK_S, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -206,9 +210,10 @@ class PlannerNode(Node):
         values = {"state age s": float("nan") if last is None else last.age(now), "stray states ignored":
                   self._state.ignored, "max_state_age s": self._state.max_state_age}
         if last is None:
-            state = Health(f"{NODE_NAME}: robot state", D_STALE, why, values)
+            state = Health(f"{self._health_name}: robot state", D_STALE, why, values)
         else:
-            state = Health(f"{NODE_NAME}: robot state", D_OK if sample is not None else D_WARN, why or "fresh", values)
+            state = Health(f"{self._health_name}: robot state", D_OK if sample is not None else D_WARN, why or "fresh",
+                           values)
         s = self._last_status
         values = {"last plan s": self._planning_s[-1] if self._planning_s else float("nan"),
                   "goals superseded": self._policy.superseded}
@@ -216,9 +221,9 @@ class PlannerNode(Node):
             values.update({"last goal": s.goal_id, "last outcome": s.values.get("outcome", ""),
                            "last reason": s.values.get("reason_code", "")})
         if not self._worker.is_alive() and self._running:
-            planning = Health(f"{NODE_NAME}: planning", D_ERROR, "the planning thread stopped", values)
+            planning = Health(f"{self._health_name}: planning", D_ERROR, "the planning thread stopped", values)
         else:
-            planning = Health(f"{NODE_NAME}: planning", D_OK, "waiting for goals" if s is None else
+            planning = Health(f"{self._health_name}: planning", D_OK, "waiting for goals" if s is None else
                               f"goal {s.goal_id}: {s.values.get('outcome', '') or s.message}", values)
         return [state, planning]
 

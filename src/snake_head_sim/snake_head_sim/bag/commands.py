@@ -43,12 +43,15 @@ Parameters of the recorder node (ros2 run snake_head_sim recorder_node --ros-arg
 config/recorder.yaml -p output:=DIR): the same settings as `snake-head record`.
 Generated from snake_head_sim/bag/commands.py: ./dev run snake-head parameters recorder_node
 """
-_SUITE_TOPICS = (_topics.GOAL, _topics.JOINT_TRAJECTORY, _topics.PLAN_STATUS, _topics.BACKBONE, _topics.PLAN_MARKERS,
-                 _topics.JOINT_STATES, _topics.STABILITY, _topics.ZMP, _topics.SUPPORT_POLYGON,
-                 _topics.MIN_OBSTACLE_DISTANCE, _topics.OBSTACLES, _topics.CLOCK, _topics.ROBOT_MARKERS)
+# relative: a recorder started in /robot1 records /robot1/joint_states, ... (and /clock)
+_SUITE_TOPICS = tuple(_topics.relative(t) for t in (
+    _topics.GOAL, _topics.JOINT_TRAJECTORY, _topics.PLAN_STATUS, _topics.BACKBONE, _topics.PLAN_MARKERS,
+    _topics.JOINT_STATES, _topics.STABILITY, _topics.ZMP, _topics.SUPPORT_POLYGON, _topics.MIN_OBSTACLE_DISTANCE,
+    _topics.OBSTACLES, _topics.CLOCK, _topics.ROBOT_MARKERS))
 PARAMETERS = (
     ParamSpec("output", "", 'bag directory (created; must be empty); "" = rosbag2_YYYY_MM_DD-HH_MM_SS'),
-    ParamSpec("topics", _SUITE_TOPICS, "topics to record"),
+    ParamSpec("topics", _SUITE_TOPICS, "topics to record; relative names resolve in the node's namespace, the bag "
+              "holds the resolved ones"),
     ParamSpec("all", False, "record every topic that appears instead of `topics`"),
     ParamSpec("compression", "zstd", "MCAP chunk compression: zstd, lz4 or none"),
     ParamSpec("max_bag_duration", 0.0, "span of the messages of one .mcap file; 0 = no split", "s", 0.0, 1e9),
@@ -124,8 +127,12 @@ def _record_until_stopped(make_node, ros_args: list[str] | None, progress: bool)
 def add_record_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("record", help="record topics to a rosbag2 MCAP bag (like ros2 bag record)",
                        description="Record topics into a rosbag2 bag (metadata.yaml + MCAP) until Ctrl-C or SIGTERM.")
-    p.add_argument("--topics", nargs="+", default=None, metavar="T", help="topics to record")
+    p.add_argument("--topics", nargs="+", default=None, metavar="T",
+                   help="topics to record (relative names resolve in --namespace; the bag holds the resolved ones)")
     p.add_argument("--all", action="store_true", help="record every topic, including those that appear later")
+    p.add_argument("--namespace", default="/", metavar="NS",
+                   help="namespace of the recording node, e.g. /robot1: --topics joint_states records "
+                        "/robot1/joint_states (default /)")
     p.add_argument("--output", "-o", required=True, metavar="DIR", help="bag directory (created; must be empty)")
     for name, kind, metavar in (("max_bag_duration", float, "S"), ("max_bag_size", int, "B")):
         p.add_argument(f"--{name.replace('_', '-')}", type=kind, default=_SPEC[name].default, metavar=metavar,
@@ -139,6 +146,7 @@ def run_record(args: argparse.Namespace) -> int:
     if not args.all and not args.topics:
         raise CommandError("give --topics T ... or --all")
     try:
+        namespace = _topics.namespace(args.namespace)
         writer = open_writer(args.output, args.compression, args.max_bag_duration, args.max_bag_size)
     except ValueError as exc:
         raise CommandError(str(exc)) from None
@@ -148,7 +156,7 @@ def run_record(args: argparse.Namespace) -> int:
 
         from .recorder import Recorder
 
-        node = rclpy.create_node("snake_head_record", context=context)
+        node = rclpy.create_node("snake_head_record", namespace=namespace, context=context)
         return node, Recorder(node, writer, args.topics, args.all)
 
     return record_until_stopped(make)
@@ -269,7 +277,11 @@ def add_replay_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", help="bag directory or .mcap file")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
-    p.add_argument("--topics", nargs="+", default=None, metavar="T", help="replay only these topics")
+    p.add_argument("--topics", nargs="+", default=None, metavar="T", help="replay only these topics (bag names)")
+    p.add_argument("--namespace", default="/", metavar="NS",
+                   help="replay the bag's topics under NS, as nodes started there would publish them: "
+                        "/joint_states on /robot1/joint_states; /clock, /tf, /tf_static, /diagnostics, /rosout and "
+                        "/parameter_events stay (default /: the names as recorded)")
     p.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="s into the bag to start at")
     p.add_argument("--clock", type=float, nargs="?", const=40.0, default=None, metavar="HZ",
                    help="publish /clock from bag time (best effort, default 40 Hz)")
@@ -301,6 +313,10 @@ def _check_replay_args(args: argparse.Namespace) -> None:
 def run_replay(args: argparse.Namespace) -> int:
     _check_replay_args(args)
     try:
+        args.namespace = _topics.namespace(args.namespace)
+    except ValueError as exc:
+        raise CommandError(f"--namespace: {exc}") from None
+    try:
         bag = open_bag(args.bag)
     except ValueError as exc:
         raise CommandError(str(exc)) from None
@@ -328,15 +344,15 @@ def _wait_for_subscribers(node, pubs: dict, timeout_s: float) -> None:
 
     from .replay import subscribers_ready
 
-    def listed(name: str, pub) -> int:
+    def listed(pub) -> int:
         return sum(qos_check_compatible(pub.qos_profile, info.qos_profile)[0] != QoSCompatibility.ERROR
-                   for info in node.get_subscriptions_info_by_topic(name))
+                   for info in node.get_subscriptions_info_by_topic(pub.topic_name))
 
     start = time.monotonic()
     while True:
         elapsed = time.monotonic() - start
         matched = {name: pub.get_subscription_count() for name, pub in pubs.items()}
-        if elapsed >= timeout_s or subscribers_ready(matched, {n: listed(n, p) for n, p in pubs.items()}, elapsed,
+        if elapsed >= timeout_s or subscribers_ready(matched, {n: listed(p) for n, p in pubs.items()}, elapsed,
                                                      _DISCOVERY_S):
             break
         time.sleep(0.02)
@@ -375,8 +391,8 @@ def _replay(args: argparse.Namespace, bag, topics, classes) -> int:
         return lambda timeout_s: pub.wait_for_all_acked(Duration(nanoseconds=round(timeout_s * 1e9)))
 
     try:
-        pubs = {t.name: node.create_publisher(classes[t.name], t.name, replay_qos(t.offered_qos_profiles))
-                for t in topics}
+        pubs = {t.name: node.create_publisher(classes[t.name], _topics.in_namespace(t.name, args.namespace),
+                                              replay_qos(t.offered_qos_profiles)) for t in topics}
         acks = Acknowledgements({name: (window, acked(pub)) for name, pub in pubs.items()
                                  if (window := ack_window(pub.qos_profile)) is not None}, args.ack_timeout)
         clock_pub = node.create_publisher(Clock, "/clock", qos.CLOCK_QOS) if args.clock else None

@@ -83,7 +83,8 @@ class Recorder:
     Args:
         node: the node that subscribes (its executor runs the callbacks).
         writer: an open bag writer; closed by :meth:`finish`.
-        topics: topic names to record; ignored when ``all_topics``.
+        topics: topic names to record, resolved as the node resolves names (relative ones in its
+            namespace, with its remaps); ignored when ``all_topics``. The bag holds the resolved names.
         all_topics: record every topic that appears, /rosout and /parameter_events too (as
             ``ros2 bag record -a``).
         queue_depth: keep-last depth of every subscription.
@@ -94,7 +95,7 @@ class Recorder:
         if not all_topics and not topics:
             raise ValueError("give topics to record, or all topics")
         self.node, self.writer = node, writer
-        self._wanted = None if all_topics else {t if t.startswith("/") else "/" + t for t in topics or []}
+        self._wanted = None if all_topics else {node.resolve_topic_name(t) for t in topics or []}
         self._depth = queue_depth
         self._subs: dict[str, tuple[object, int]] = {}  # topic -> (subscription, writer topic index)
         self._refused: set[str] = set()

@@ -1,4 +1,5 @@
-"""``obstacle_node``: streams sphere obstacles on ``/snake_head/obstacles`` (SPEC §4).
+"""``obstacle_node``: streams sphere obstacles on ``snake_head/obstacles`` (SPEC §4; a relative name,
+under ``/robot1`` with ``--ros-args -r __ns:=/robot1``).
 
 An adapter around :mod:`~snake_head_sim.node.obstacle_motion`: the spheres of ``obstacles_file`` are published as
 a latched MarkerArray (reliable, transient local, SPHERE markers) once when none moves, and at
@@ -18,7 +19,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
-from snake_head_msgs_py import qos
+from snake_head_msgs_py import qos, topics
 from snake_head_msgs_py.obstacles import Sphere as SphereMsg, delete_sphere_marker, spheres_to_marker_array
 from snake_head_msgs_py.parameters import declare_parameters
 from snake_head_planner.model.param_spec import ParamSpec, params_yaml
@@ -41,7 +42,6 @@ PARAMETERS = (
               0.1, 1000.0),
     ParamSpec("robot_file", "", 'robot description for the base-overlap check; "" = config/robot.yaml'),
     ParamSpec("frame_id", "world", "frame of the sphere markers"),
-    ParamSpec("obstacles_topic", "/snake_head/obstacles", "output: visualization_msgs/MarkerArray of SPHERE markers"),
 )
 
 
@@ -58,7 +58,7 @@ class ObstacleNode(Node):
         declare_parameters(self, PARAMETERS)
         self._robot = load_robot(self._p("robot_file") or None)
         self._frame = self._p("frame_id")
-        self._pub = self.create_publisher(MarkerArray, self._p("obstacles_topic"), qos.OBSTACLES_QOS)
+        self._pub = self.create_publisher(MarkerArray, topics.relative(topics.OBSTACLES), qos.OBSTACLES_QOS)
         self._obstacles: tuple[MovingSphere, ...] = ()
         self._sent_ids: set[int] | None = None  # ids of the last message; None before the first
         self._start_ns: int | None = None  # clock time of t = 0 of the motions; set at the first publish

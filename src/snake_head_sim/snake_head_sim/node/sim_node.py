@@ -9,6 +9,10 @@ accepted / refused / executed / aborted, :mod:`snake_head_msgs_py.execution_even
 wall-clock timer asks a :class:`~snake_head_sim.core.simulation.StepPacer` how many fixed physics
 steps are due and runs them; each output is read at the step its rate falls on and stamped with
 that step's sim time, and the tick's readings are sent together when its steps are done.
+Topic names are relative (:func:`snake_head_msgs_py.topics.relative`), and so are the services
+``~/reset``, ``~/pause`` and the ``follow_joint_trajectory`` action: ``--ros-args -r
+__ns:=/robot1`` puts the whole sim under ``/robot1``; ``/clock``, ``/tf`` and ``/diagnostics``
+stay global.
 """
 
 from __future__ import annotations
@@ -74,24 +78,25 @@ class SimNode(Node):
         self._sim = Simulation(self._robot, cfg.sim, q0=q0)
         self._spheres: dict = {}
         self._polygon_sent: tuple[int, np.ndarray] | None = None  # (stamp ns, vertices) last sent
-        names = cfg.topics
-        self._pub_joints = self.create_publisher(JointState, names["joint_states"], qos.JOINT_STATES_QOS)
-        self._pub_stability = self.create_publisher(Float64MultiArray, names["stability"], qos.STABILITY_QOS)
-        self._pub_zmp = self.create_publisher(PointStamped, names["zmp"], qos.ZMP_QOS)
-        self._pub_polygon = self.create_publisher(PolygonStamped, names["support_polygon"], qos.SUPPORT_POLYGON_QOS)
-        self._pub_distance = self.create_publisher(Float64, names["min_obstacle_distance"],
+        name = topics.relative  # resolved in the node's namespace (-r __ns:=/robot1); /clock, /tf stay global
+        self._pub_joints = self.create_publisher(JointState, name(topics.JOINT_STATES), qos.JOINT_STATES_QOS)
+        self._pub_stability = self.create_publisher(Float64MultiArray, name(topics.STABILITY), qos.STABILITY_QOS)
+        self._pub_zmp = self.create_publisher(PointStamped, name(topics.ZMP), qos.ZMP_QOS)
+        self._pub_polygon = self.create_publisher(PolygonStamped, name(topics.SUPPORT_POLYGON),
+                                                  qos.SUPPORT_POLYGON_QOS)
+        self._pub_distance = self.create_publisher(Float64, name(topics.MIN_OBSTACLE_DISTANCE),
                                                    qos.MIN_OBSTACLE_DISTANCE_QOS)
-        self._pub_clock = self.create_publisher(Clock, names["clock"], qos.CLOCK_QOS)
-        self._pub_markers = self.create_publisher(MarkerArray, names["robot_markers"], qos.ROBOT_MARKERS_QOS)
-        self._pub_base = self.create_publisher(PoseStamped, names["base_pose"], qos.BASE_POSE_QOS)
-        self._pub_tf = self.create_publisher(TFMessage, topics.TF, qos.TF_QOS)
-        self.create_publisher(String, topics.ROBOT_DESCRIPTION, qos.ROBOT_DESCRIPTION_QOS).publish(
+        self._pub_clock = self.create_publisher(Clock, name(topics.CLOCK), qos.CLOCK_QOS)
+        self._pub_markers = self.create_publisher(MarkerArray, name(topics.ROBOT_MARKERS), qos.ROBOT_MARKERS_QOS)
+        self._pub_base = self.create_publisher(PoseStamped, name(topics.BASE_POSE), qos.BASE_POSE_QOS)
+        self._pub_tf = self.create_publisher(TFMessage, name(topics.TF), qos.TF_QOS)
+        self.create_publisher(String, name(topics.ROBOT_DESCRIPTION), qos.ROBOT_DESCRIPTION_QOS).publish(
             String(data=robot_urdf(self._robot)))
         self._last_stability: StabilitySample | None = None
-        self._pub_status = self.create_publisher(DiagnosticStatus, names["sim_status"], qos.SIM_STATUS_QOS)
-        self.create_subscription(JointTrajectory, names["joint_trajectory"], self._on_trajectory,
+        self._pub_status = self.create_publisher(DiagnosticStatus, name(topics.SIM_STATUS), qos.SIM_STATUS_QOS)
+        self.create_subscription(JointTrajectory, name(topics.JOINT_TRAJECTORY), self._on_trajectory,
                                  qos.JOINT_TRAJECTORY_QOS)
-        self.create_subscription(MarkerArray, names["obstacles"], self._on_obstacles, qos.OBSTACLES_QOS)
+        self.create_subscription(MarkerArray, name(topics.OBSTACLES), self._on_obstacles, qos.OBSTACLES_QOS)
         self._output_periods = [cfg.clock_every, cfg.joint_state_every, cfg.obstacle_distance_every]
         if cfg.sim.stability_period:
             self._output_periods.append(cfg.sim.stability_period)
@@ -109,6 +114,8 @@ class SimNode(Node):
         self.create_timer(_TICK_S, self._tick)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
         self._cadence = DiagnosticsCadence()
+        # status names on the global /diagnostics: "sim_node: ..." in /, "robot1/sim_node: ..." in /robot1
+        self._health_name = self.get_fully_qualified_name().lstrip("/")
         self._counts = {ACCEPTED: 0, REFUSED: 0, EXECUTED: 0, ABORTED: 0}
         self._rate_mark = (time.monotonic(), 0)  # steady s, sim ns at the last diagnostics
         self._trips_mark, self._rtf = 0, float("nan")
@@ -257,18 +264,18 @@ class SimNode(Node):
             level = WARN
         if trips > self._trips_mark:
             level, message = ERROR, f"{trips - self._trips_mark} physics watchdog trip(s): {message}"
-        physics = Health(f"{NODE_NAME}: physics", level, message, {
+        physics = Health(f"{self._health_name}: physics", level, message, {
             "requested real-time factor": wanted, "real-time factor": self._rtf, "sim time s": sim.time,
             "steps": sim.steps, "watchdog trips": trips, "spheres in the physics": len(sim.physical_sphere_ids)})
         following = sim.following_ns
-        execution = Health(f"{NODE_NAME}: execution", OK,
+        execution = Health(f"{self._health_name}: execution", OK,
                            "holding" if following is None else f"following trajectory {following * 1e-9:.3f} s",
                            {f"trajectories {k}": v for k, v in self._counts.items()})
         s = self._last_stability
         if s is None:
-            stability = Health(f"{NODE_NAME}: stability", STALE, "no stability sample yet")
+            stability = Health(f"{self._health_name}: stability", STALE, "no stability sample yet")
         else:
-            stability = Health(f"{NODE_NAME}: stability", OK if s.stable else WARN,
+            stability = Health(f"{self._health_name}: stability", OK if s.stable else WARN,
                                "stable" if s.stable else "the ZMP is outside the support polygon",
                                {"zmp margin m": s.zmp_margin, "com margin m": s.com_margin,
                                 "sample stamp s": s.stamp_ns * 1e-9})

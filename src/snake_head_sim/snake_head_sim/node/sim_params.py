@@ -84,32 +84,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
                   "spheres", 0, 100000),
     ),
-    *section(
-        "topics (read-only)",
-        ParamSpec("joint_trajectory_topic", "/snake_head/joint_trajectory", "input: trajectory_msgs/JointTrajectory"),
-        ParamSpec("obstacles_topic", "/snake_head/obstacles", "input: visualization_msgs/MarkerArray of SPHERE "
-                  "obstacles"),
-        ParamSpec("joint_states_topic", "/joint_states", "output: sensor_msgs/JointState"),
-        ParamSpec("stability_topic", "/snake_head/stability", "output: std_msgs/Float64MultiArray stability report"),
-        ParamSpec("zmp_topic", "/snake_head/zmp", "output: geometry_msgs/PointStamped ZMP"),
-        ParamSpec("support_polygon_topic", "/snake_head/support_polygon", "output: geometry_msgs/PolygonStamped "
-                  "support polygon (Eq. 25)"),
-        ParamSpec("min_obstacle_distance_topic", "/snake_head/min_obstacle_distance", "output: std_msgs/Float64 min "
-                  "link-envelope to sphere distance"),
-        ParamSpec("clock_topic", "/clock", "output: rosgraph_msgs/Clock"),
-        ParamSpec("robot_markers_topic", "/snake_head/robot_markers", "output: visualization_msgs/MarkerArray of "
-                  "link boxes, ZMP, support polygon"),
-        ParamSpec("base_pose_topic", "/snake_head/base_pose", "output: geometry_msgs/PoseStamped, link_1's frame in "
-                  "world, with each joint state"),
-        ParamSpec("sim_status_topic", "/snake_head/sim_status", "output: diagnostic_msgs/DiagnosticStatus of the "
-                  "physics watchdog and each trajectory (latched)"),
-    ),
 )
 
 
 @dataclass(frozen=True)
 class NodeConfig:
-    """Everything the node needs, converted: periods in physics steps, topics by role."""
+    """Everything the node needs, converted: periods in physics steps."""
 
     robot_file: str
     sim: SimParams
@@ -121,7 +101,6 @@ class NodeConfig:
     obstacle_distance_every: int
     robot_markers_rate: float  # Hz wall clock, 0 = off
     frame_id: str
-    topics: Mapping[str, str]
 
 
 def parameter_file() -> str:
@@ -189,5 +168,4 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         obstacle_distance_every=_every(values, "obstacle_distance_rate", dt),
         robot_markers_rate=float(values["robot_markers_rate"]),  # type: ignore[arg-type]
         frame_id=str(values["frame_id"]),
-        topics={p.name[: -len("_topic")]: str(values[p.name]) for p in PARAMETERS if p.name.endswith("_topic")},
     )

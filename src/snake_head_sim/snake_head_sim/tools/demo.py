@@ -1,12 +1,13 @@
 """``snake-head demo``: the suite end to end on a scenario (default: the paper's Section 4.2 spheres).
 
-Starts the nodes of :data:`CHILDREN` as child processes on a private ROS domain, waits until each
-is up (matched topics), sends the scenario's head waypoints one by one — each after the previous
-trajectory has been tracked, judged from ``/joint_states`` — with one progress line per waypoint
-(plan status, planning ms, d_min, ZMP margin, head error in the sim), stops every child by its
-pid (SIGINT, then SIGKILL), finalises the bag and writes the report (:mod:`~snake_head_sim.tools.report`) into
-``<out>/report``. Output folder: ``bag/`` (rosbag2, MCAP), ``logs/`` (one log per child),
-``report/`` (plots, ``summary.json``) and ``demo.json`` (per-waypoint results and the checks).
+Starts the nodes of :data:`CHILDREN` as child processes on a private ROS domain (all in
+``--namespace``, default ``/``), waits until each is up (matched topics), sends the scenario's
+head waypoints one by one — each after the previous trajectory has been tracked, judged from
+``joint_states`` — with one progress line per waypoint (plan status, planning ms, d_min, ZMP
+margin, head error in the sim), stops every child by its pid (SIGINT, then SIGKILL), finalises
+the bag and writes the report (:mod:`~snake_head_sim.tools.report`) into ``<out>/report``. Output folder: ``bag/``
+(rosbag2, MCAP), ``logs/`` (one log per child), ``report/`` (plots, ``summary.json``) and
+``demo.json`` (per-waypoint results and the checks).
 
 Exit 0 only when every waypoint was planned and reached (head tip within 5 mm of the goal in the
 sim, read from the sim's robot markers), the sim's min obstacle distance stayed > 0, its ZMP
@@ -41,31 +42,36 @@ DEFAULT_APPROACH = (-0.1, 0.0, 0.45, 0.0, 1.0, 1.0)  # first goal from rest: hea
 _OUTPUTS = ("bag", "logs", "report", "demo.json")
 
 
+# every child is started in --namespace (-r __ns:=...; nothing for the default /)
 def _sim_args(o) -> list[str]:
-    args = ["--ros-args", "--params-file", str(o.config / "sim.yaml"), "-p", f"real_time_factor:={float(o.rtf)!r}"]
+    args = ["--ros-args", *topics.namespace_args(o.namespace), "--params-file", str(o.config / "sim.yaml"),
+            "-p", f"real_time_factor:={float(o.rtf)!r}"]
     if o.start_q is not None:
         args += ["-p", "initial_joint_positions:=[" + ",".join(repr(float(v)) for v in o.start_q) + "]"]
     return args
 
 
 def _planner_args(o) -> list[str]:
-    return ["--ros-args", "--params-file", str(o.config / "planner.yaml"), "-p", "use_sim_time:=true",
-            "-p", f"avoidance:={'false' if o.no_avoidance else 'true'}"]
+    return ["--ros-args", *topics.namespace_args(o.namespace), "--params-file", str(o.config / "planner.yaml"),
+            "-p", "use_sim_time:=true", "-p", f"avoidance:={'false' if o.no_avoidance else 'true'}"]
 
 
 def _obstacle_args(o) -> list[str]:
-    return ["--ros-args", "-p", "use_sim_time:=true", "-p", f"obstacles_file:={o.scenario}"]
+    return ["--ros-args", *topics.namespace_args(o.namespace), "-p", "use_sim_time:=true",
+            "-p", f"obstacles_file:={o.scenario}"]
 
 
 def _recorder_args(o) -> list[str]:
-    return ["--ros-args", "-p", "use_sim_time:=true", "-p", f"output:={o.out / 'bag'}", "-p", "all:=true"]
+    return ["--ros-args", *topics.namespace_args(o.namespace), "-p", "use_sim_time:=true",
+            "-p", f"output:={o.out / 'bag'}", "-p", "all:=true"]
 
 
 def _planner_ready(c) -> bool:
     # and the planner's /joint_states subscription seen beside the runner's own: a goal sent
     # before the planner has a joint state is refused no_state
     return (c.goal_pub.get_subscription_count() > 0 and c.status_sub.get_publisher_count() > 0
-            and c.trajectory_sub.get_publisher_count() > 0 and c.node.count_subscribers(topics.JOINT_STATES) >= 2)
+            and c.trajectory_sub.get_publisher_count() > 0
+            and c.node.count_subscribers(topics.relative(topics.JOINT_STATES)) >= 2)
 
 
 CHILDREN = (
@@ -74,10 +80,10 @@ CHILDREN = (
     dc.ChildSpec("planner_node", "snake_head_planner.node.planner_node", _planner_args,
                  _planner_ready, "goal, plan status, trajectory and joint state topics matched"),
     dc.ChildSpec("obstacle_node", "snake_head_sim.node.obstacle_node", _obstacle_args,
-                 lambda c: c.node.count_publishers(topics.OBSTACLES) > 0, "obstacles publisher seen"),
-    # the runner itself never subscribes to /snake_head/zmp: a subscriber there is the recorder
+                 lambda c: c.node.count_publishers(topics.relative(topics.OBSTACLES)) > 0, "obstacles publisher seen"),
+    # the runner itself never subscribes to snake_head/zmp: a subscriber there is the recorder
     dc.ChildSpec("recorder_node", "snake_head_sim.node.recorder_node", _recorder_args,
-                 lambda c: c.node.count_subscribers(topics.ZMP) > 0, "recording subscriptions seen"),
+                 lambda c: c.node.count_subscribers(topics.relative(topics.ZMP)) > 0, "recording subscriptions seen"),
 )
 """The demo's nodes, started in this order; a row whose module is not installed is stood in for."""
 
@@ -111,6 +117,9 @@ def add_demo_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--foxglove", action="store_true", help="serve the live topics on ws://localhost:PORT")
     p.add_argument("--foxglove-port", type=int, default=8765, help="Foxglove WebSocket port (default %(default)s)")
     p.add_argument("--no-gif", action="store_true", help="skip the report's animation")
+    p.add_argument("--namespace", default="/", metavar="NS",
+                   help="start every node in NS (e.g. /robot1: /robot1/joint_states, /robot1/sim_node, ...; "
+                        "/clock, /tf and /diagnostics stay global); default /")
     p.set_defaults(func=run_demo)
 
 
@@ -140,6 +149,10 @@ def _check_inputs(args: argparse.Namespace, robot):
 
     if not (math.isfinite(args.rtf) and 0.0 <= args.rtf <= 100.0):
         raise CommandError(f"--rtf must be in [0, 100] (0 = as fast as possible), got {args.rtf}")
+    try:
+        args.namespace = topics.namespace(args.namespace)
+    except ValueError as exc:
+        raise CommandError(f"--namespace: {exc}") from None
     try:
         scenario = load_scenario(args.scenario)
         check_scenario(robot, scenario)

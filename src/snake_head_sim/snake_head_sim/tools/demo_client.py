@@ -60,8 +60,9 @@ class StandInRecorder:
         self._writer.open()
         self._closed = False
         for topic, cls in topics.TYPE_BY_TOPIC.items():
-            conn = self._writer.add_connection(topic, _rosbags_type(cls), typestore=store)
-            node.create_subscription(cls, topic, lambda raw, c=conn: self._write(c, raw), qos.QOS_BY_TOPIC[topic],
+            name = topics.relative(topic)  # in the node's namespace; the bag holds the resolved name
+            conn = self._writer.add_connection(node.resolve_topic_name(name), _rosbags_type(cls), typestore=store)
+            node.create_subscription(cls, name, lambda raw, c=conn: self._write(c, raw), qos.QOS_BY_TOPIC[topic],
                                      raw=True)
 
     def _write(self, conn, raw: bytes) -> None:
@@ -79,7 +80,7 @@ class StandInObstacles:
     """STAND-IN for the obstacle node where it is not installed: the scenario's spheres, latched, published once."""
 
     def __init__(self, node, spheres) -> None:
-        self.publisher = node.create_publisher(MarkerArray, topics.OBSTACLES, qos.OBSTACLES_QOS)
+        self.publisher = node.create_publisher(MarkerArray, topics.relative(topics.OBSTACLES), qos.OBSTACLES_QOS)
         msg_spheres = [MsgSphere(id=s.id, centre=s.centre, radius=s.radius) for s in spheres]
         self.publisher.publish(spheres_to_marker_array(msg_spheres, replace_all=True))
 
@@ -99,28 +100,30 @@ class Observations:
 
 
 class DemoClient:
-    """The runner's node on the demo's domain; spin with :meth:`spin_until`."""
+    """The runner's node on the demo's domain, in the suite's ``namespace`` (its topic names are
+    relative, like the nodes'); spin with :meth:`spin_until`."""
 
-    def __init__(self, domain: int, joint_names, head_length: float) -> None:
+    def __init__(self, domain: int, joint_names, head_length: float, namespace: str = "/") -> None:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node("snake_head_demo", context=self.context)
+        self.node = rclpy.create_node("snake_head_demo", namespace=namespace, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.obs = Observations()
         self._names = tuple(joint_names)
         self._head_length = head_length
         n = self.node
-        self.goal_pub = n.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
-        self.trajectory_sub = n.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self._on_trajectory,
-                                                    qos.JOINT_TRAJECTORY_QOS)
-        self.status_sub = n.create_subscription(DiagnosticStatus, topics.PLAN_STATUS, self._on_status,
+        name = topics.relative
+        self.goal_pub = n.create_publisher(PoseStamped, name(topics.GOAL), qos.GOAL_QOS)
+        self.trajectory_sub = n.create_subscription(JointTrajectory, name(topics.JOINT_TRAJECTORY),
+                                                    self._on_trajectory, qos.JOINT_TRAJECTORY_QOS)
+        self.status_sub = n.create_subscription(DiagnosticStatus, name(topics.PLAN_STATUS), self._on_status,
                                                 qos.PLAN_STATUS_QOS)
-        n.create_subscription(JointState, topics.JOINT_STATES, self._on_joints, qos.JOINT_STATES_QOS)
-        n.create_subscription(Float64MultiArray, topics.STABILITY, self._on_stability, qos.STABILITY_QOS)
-        n.create_subscription(Float64, topics.MIN_OBSTACLE_DISTANCE,
+        n.create_subscription(JointState, name(topics.JOINT_STATES), self._on_joints, qos.JOINT_STATES_QOS)
+        n.create_subscription(Float64MultiArray, name(topics.STABILITY), self._on_stability, qos.STABILITY_QOS)
+        n.create_subscription(Float64, name(topics.MIN_OBSTACLE_DISTANCE),
                               lambda m: self.obs.dmin.append((time.time_ns(), m.data)), qos.MIN_OBSTACLE_DISTANCE_QOS)
-        n.create_subscription(MarkerArray, topics.ROBOT_MARKERS, self._on_markers, qos.ROBOT_MARKERS_QOS)
+        n.create_subscription(MarkerArray, name(topics.ROBOT_MARKERS), self._on_markers, qos.ROBOT_MARKERS_QOS)
 
     # ---- callbacks: decode, append; a bad message is dropped (the demo judges from the rest) ----
     def _on_joints(self, msg: JointState) -> None:

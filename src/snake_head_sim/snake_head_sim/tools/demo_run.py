@@ -79,7 +79,8 @@ class DemoRun:
         summary = self._report()
         failures += [f for f in _final_checks(summary, results) if f not in failures]
         verdict = "passed" if not failures else "FAILED"
-        return {"verdict": verdict, "failures": failures, "domain": self.domain, "waypoints": results,
+        return {"verdict": verdict, "failures": failures, "domain": self.domain,
+                "namespace": self.args.namespace, "waypoints": results,
                 "stand_ins": [c.name for c in CHILDREN if not c.installed], "bag": str(out / "bag"),
                 "report": summary}
 
@@ -98,7 +99,8 @@ class DemoRun:
         from snake_head_sim.tools.demo_client import DemoClient, StandInObstacles, StandInRecorder
 
         args, env = self.args, dc.child_environment(self.domain, self.args.out / "logs" / "ros")
-        self.client = DemoClient(self.domain, self.robot.joint_names, float(self.robot.link_lengths[-1]))
+        self.client = DemoClient(self.domain, self.robot.joint_names, float(self.robot.link_lengths[-1]),
+                                 args.namespace)
         node = self.client.node
         installed = {c.name: c.installed for c in CHILDREN}
         if not installed["recorder_node"]:
@@ -108,7 +110,8 @@ class DemoRun:
             from snake_head_sim.tools.foxglove_bridge import FoxgloveBridge
             self.foxglove = FoxgloveBridge(node, port=args.foxglove_port)
             _say(f"Foxglove: ws://localhost:{args.foxglove_port} (layout config/foxglove/snake_head.json)")
-        _say(f"ROS domain {self.domain}; logs in {args.out / 'logs'}")
+        where = "" if args.namespace == "/" else f", namespace {args.namespace}"
+        _say(f"ROS domain {self.domain}{where}; logs in {args.out / 'logs'}")
         for spec in CHILDREN:
             if installed[spec.name]:
                 self.children.append(dc.start_child(spec, args, env, args.out / "logs"))
@@ -287,7 +290,8 @@ class DemoRun:
             return {"error": f"no bag at {bag}"}
         _say("writing the report ...")
         try:
-            return write_report(bag, self.args.out / "report", self.robot, gif=not self.args.no_gif)
+            return write_report(bag, self.args.out / "report", self.robot, gif=not self.args.no_gif,
+                                namespace=self.args.namespace)
         except ValueError as exc:
             return {"error": str(exc)}
 

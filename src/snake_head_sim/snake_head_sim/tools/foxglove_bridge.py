@@ -9,7 +9,9 @@ topics and logs them to a Foxglove server (ws://localhost:8765 by default):
 * ``/snake_head/stability``, ``/snake_head/min_obstacle_distance``, ``/snake_head/plan_status``
   and ``/joint_states`` as JSON, for the plot and table panels of ``config/foxglove/snake_head.json``.
 
-Message log times are the messages' sim stamps where they have one (ns).
+Message log times are the messages' sim stamps where they have one (ns). The subscriptions use
+relative names, so a node in ``/robot1`` serves ``/robot1/joint_states``, ...; each channel is
+named by the topic it serves (the layout's names are the default namespace's).
 """
 
 from __future__ import annotations
@@ -90,22 +92,22 @@ class FoxgloveBridge:
             raise RuntimeError(f"Foxglove port {port} is in use")
         self.server = foxglove.start_server(name="snake_head", host=host, port=port)
         self.port = self.server.port
-        self._scene = {t: SceneUpdateChannel(t) for t in (topics.ROBOT_MARKERS, topics.OBSTACLES)}
-        self._json = {t: foxglove.Channel(t, message_encoding="json")
+        served = lambda t: node.resolve_topic_name(topics.relative(t))  # noqa: E731 - the channel's name
+        self._scene = {t: SceneUpdateChannel(served(t)) for t in (topics.ROBOT_MARKERS, topics.OBSTACLES)}
+        self._json = {t: foxglove.Channel(served(t), message_encoding="json")
                       for t in (topics.STABILITY, topics.MIN_OBSTACLE_DISTANCE, topics.PLAN_STATUS,
                                 topics.JOINT_STATES)}
-        node.create_subscription(MarkerArray, topics.ROBOT_MARKERS, lambda m: self._markers(topics.ROBOT_MARKERS,
-                                                                                            m, "robot"),
-                                 qos.ROBOT_MARKERS_QOS)
-        node.create_subscription(MarkerArray, topics.OBSTACLES, lambda m: self._markers(topics.OBSTACLES, m,
-                                                                                        "obstacles"),
-                                 qos.OBSTACLES_QOS)
-        node.create_subscription(Float64MultiArray, topics.STABILITY, self._stability, qos.STABILITY_QOS)
-        node.create_subscription(Float64, topics.MIN_OBSTACLE_DISTANCE,
+        name = topics.relative
+        node.create_subscription(MarkerArray, name(topics.ROBOT_MARKERS),
+                                 lambda m: self._markers(topics.ROBOT_MARKERS, m, "robot"), qos.ROBOT_MARKERS_QOS)
+        node.create_subscription(MarkerArray, name(topics.OBSTACLES),
+                                 lambda m: self._markers(topics.OBSTACLES, m, "obstacles"), qos.OBSTACLES_QOS)
+        node.create_subscription(Float64MultiArray, name(topics.STABILITY), self._stability, qos.STABILITY_QOS)
+        node.create_subscription(Float64, name(topics.MIN_OBSTACLE_DISTANCE),
                                  lambda m: self._json[topics.MIN_OBSTACLE_DISTANCE].log({"data": m.data}),
                                  qos.MIN_OBSTACLE_DISTANCE_QOS)
-        node.create_subscription(DiagnosticStatus, topics.PLAN_STATUS, self._status, qos.PLAN_STATUS_QOS)
-        node.create_subscription(JointState, topics.JOINT_STATES, self._joints, qos.JOINT_STATES_QOS)
+        node.create_subscription(DiagnosticStatus, name(topics.PLAN_STATUS), self._status, qos.PLAN_STATUS_QOS)
+        node.create_subscription(JointState, name(topics.JOINT_STATES), self._joints, qos.JOINT_STATES_QOS)
 
     def _markers(self, topic: str, msg: MarkerArray, entity: str) -> None:
         stamps = [ns_from_time(m.header.stamp) for m in msg.markers if m.action == Marker.ADD]

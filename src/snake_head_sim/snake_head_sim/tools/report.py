@@ -49,6 +49,8 @@ def add_report_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, required=True, help="output folder (created)")
     p.add_argument("--robot", type=Path, default=None, help="robot description (default config/robot.yaml)")
     p.add_argument("--no-gif", action="store_true", help="skip the animation (the slowest output)")
+    p.add_argument("--namespace", default="/", metavar="NS",
+                   help="namespace the recorded nodes ran in (/robot1: reads /robot1/joint_states, ...; default /)")
     p.set_defaults(func=run_report)
 
 
@@ -206,19 +208,20 @@ def _plots(out: Path, run: rd.RunData, robot: Robot, arrays: dict, other, gif: b
 
 
 def write_report(bag: Path, out: Path, robot: Robot, bag_no_avoidance: Path | None = None,
-                 gif: bool = True) -> dict:
-    """Read the bag(s), write the plots and ``summary.json`` into ``out``; return the summary.
+                 gif: bool = True, namespace: str = "/") -> dict:
+    """Read the bag(s) of nodes run in ``namespace``, write the plots and ``summary.json`` into
+    ``out``; return the summary.
 
     Raises:
         ValueError: a bag that cannot be read, or holds none of the report topics (one line).
     """
-    run = rd.read_run(bag, robot)
+    run = rd.read_run(bag, robot, namespace)
     if len(run.missing) == len(rd.REPORT_TOPICS):
-        raise ValueError(f"bag {bag} holds none of the report topics {sorted(rd.REPORT_TOPICS.values())}")
+        raise ValueError(f"bag {bag} holds none of the report topics {sorted(run.report_topics)}")
     summary, arrays = summarize(run, robot)
     other = None
     if bag_no_avoidance is not None:
-        other_run = rd.read_run(bag_no_avoidance, robot)
+        other_run = rd.read_run(bag_no_avoidance, robot, namespace)
         other_summary, other_arrays = summarize(other_run, robot)
         other = (other_run, other_arrays)
         summary["no_avoidance"] = {"bag": str(bag_no_avoidance), "missing_topics": other_run.missing,
@@ -241,7 +244,8 @@ def run_report(args: argparse.Namespace) -> int:
 
     try:
         robot = load_robot(args.robot)
-        summary = write_report(args.bag, args.out, robot, args.bag_no_avoidance, gif=not args.no_gif)
+        summary = write_report(args.bag, args.out, robot, args.bag_no_avoidance, gif=not args.no_gif,
+                               namespace=args.namespace)
     except (OSError, ValueError) as exc:
         raise CommandError(in_words(exc)) from None
     for note in summary["bag_notes"]:  # the same warnings bag-info and replay give

@@ -42,7 +42,8 @@ from snake_head_planner.model.tolerances import JOINT_LIMIT_TOL
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
 
 NS_PER_S = 1_000_000_000
-# The topics the report reads, by role.
+# The topics the report reads, by role, as named in a bag recorded in the default namespace; a
+# bag of nodes started in /robot1 has them under it (read_run's ``namespace``).
 REPORT_TOPICS = {
     "joint_states": topics.JOINT_STATES,
     "joint_trajectory": topics.JOINT_TRAJECTORY,
@@ -80,6 +81,7 @@ class RunData:
         skipped: messages that failed to decode, per topic (bad input is counted, not fatal);
         first_error: the first decode error of each such topic.
         notes: what the bag reader could not read (an incomplete file, damaged chunks).
+        report_topics: the names the report topics have in this bag (its namespace's).
     """
 
     counts: dict[str, int]
@@ -98,11 +100,12 @@ class RunData:
     skipped: dict[str, int] = field(default_factory=dict)
     first_error: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    report_topics: tuple[str, ...] = tuple(REPORT_TOPICS.values())
 
     @property
     def missing(self) -> list[str]:
         """Report topics that have no message in the bag."""
-        return [t for t in REPORT_TOPICS.values() if not self.counts.get(t)]
+        return [t for t in self.report_topics if not self.counts.get(t)]
 
     def sim_time(self, log_ns: np.ndarray | int) -> np.ndarray:
         """Sim time (ns) at bag log times ``log_ns`` (interpolated from the joint states)."""
@@ -136,11 +139,12 @@ def _base_at(bases: dict[int, np.ndarray], stamps: list[int], modelled: np.ndarr
     return frames[np.searchsorted(keys, np.asarray(stamps, dtype=np.int64), side="right")]
 
 
-def read_run(path: str | Path, robot: Robot) -> RunData:
-    """Decode the report topics of the rosbag2 bag (directory, or a bare ``.mcap``) at ``path``.
+def read_run(path: str | Path, robot: Robot, namespace: str = "/") -> RunData:
+    """Decode the report topics of the rosbag2 bag (directory, or a bare ``.mcap``) at ``path``,
+    recorded from nodes in ``namespace`` (``/robot1``: ``/robot1/joint_states``, ...).
 
     Raises:
-        ValueError: the bag cannot be opened or read (one line).
+        ValueError: the bag cannot be opened or read, or a bad ``namespace`` (one line).
     """
     from rosbags.serde import SerdeError
     from rosbags.typesys import Stores, TypesysError, get_typestore
@@ -148,7 +152,9 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
     from snake_head_sim.bag.reader import READ_ERRORS, iter_messages, open_bag
 
     store = get_typestore(Stores.ROS2_JAZZY)
-    wanted = set(REPORT_TOPICS.values()) | {BASE_POSE_TOPIC, SIM_STATUS_TOPIC}
+    name = {role: topics.in_namespace(t, namespace) for role, t in
+            {**REPORT_TOPICS, "base_pose": BASE_POSE_TOPIC, "sim_status": SIM_STATUS_TOPIC}.items()}
+    wanted = set(name.values())
     counts: dict[str, int] = {}
     skipped: dict[str, int] = {}
     first_error: dict[str, str] = {}
@@ -168,22 +174,22 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
             topic, log_ns = m.topic, m.log_time_ns
             try:
                 msg = store.deserialize_cdr(m.data, m.type)
-                if topic == topics.JOINT_STATES:
+                if topic == name["joint_states"]:
                     q, _ = joint_state_from_msg(msg, robot.joint_names)
                     js.append((_ts(msg.header.stamp), log_ns, q))
-                elif topic == topics.JOINT_TRAJECTORY:
+                elif topic == name["joint_trajectory"]:
                     raw_trajectories.append((log_ns, joint_trajectory_from_msg(msg)))
-                elif topic == topics.STABILITY:
+                elif topic == name["stability"]:
                     reports.append(stability_from_msg(msg))
-                elif topic == topics.OBSTACLES:
+                elif topic == name["obstacles"]:
                     obstacles = apply_obstacle_markers(obstacles, msg, None)
-                elif topic == topics.MIN_OBSTACLE_DISTANCE:
+                elif topic == name["min_obstacle_distance"]:
                     dmin.append((log_ns, float(msg.data)))
-                elif topic == topics.PLAN_STATUS:
+                elif topic == name["plan_status"]:
                     statuses.append(_plan_status(msg))
-                elif topic == BASE_POSE_TOPIC:
+                elif topic == name["base_pose"]:
                     bases[_ts(msg.header.stamp)] = base_pose_from_msg(msg)
-                elif topic == SIM_STATUS_TOPIC:
+                elif topic == name["sim_status"]:
                     values = {kv.key: kv.value for kv in msg.values}  # snake_head_msgs_py.execution_event's layout
                     if values.get("event") == "refused":
                         rejected.add(int(values["trajectory_stamp_ns"]))
@@ -208,6 +214,7 @@ def read_run(path: str | Path, robot: Robot) -> RunData:
         skipped=skipped,
         first_error=first_error,
         notes=list(bag.notes),
+        report_topics=tuple(name[role] for role in REPORT_TOPICS),
     )
     run.trajectories = [(int(run.sim_time(log)), data) for log, data in raw_trajectories]
     run.rejected = rejected

@@ -9,10 +9,15 @@ Starts the sim and planner nodes (``use_sim_time``) on their own ROS domain and 
   before and after each round;
 * 20 goals executed in the sim core, each planned from the measured state: refusals for noise;
 * 1,000 and 10,000 far spheres: sim stepping speed relative to none (sim core);
+* bad input over DDS (``bounded``): a trajectory at the sim's max_trajectory_points (12,000 points, 10
+  min), one above it, one of 100,000 points, 100,000 far spheres, 1,000 NaN joint states with a
+  rotating bad index, a sphere creeping into the robot at 10 Hz: for each the largest wall gap
+  between the sim's joint states while it is handled, the sim's RSS peak over its idle RSS, the
+  nodes' new log lines and statuses, and what became of it;
 * with ``--soak MINUTES`` (not in CI): goals every 2 s to random valid poses through the sim:
   node deaths, RSS of both nodes per minute, sim clock drift against the wall clock.
 
-    python bench/faults.py [--rounds 5] [--only restart,planner,stream,sequence,spheres] [--soak 10] [--json]
+    python bench/faults.py [--rounds 5] [--only restart,planner,stream,sequence,spheres,bounded] [--soak 10] [--json]
 """
 
 from __future__ import annotations
@@ -28,10 +33,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
 from ros_env import isolated_domain  # noqa: E402
-from ros_system import Graph, System, rss_mb  # noqa: E402
-from snake_head_msgs_py import ns_from_time  # noqa: E402
+from ros_system import FLOOD_FRAME, Graph, System, rss_mb  # noqa: E402
+from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time, qos, topics  # noqa: E402
+from snake_head_msgs_py.execution_event import execution_event_from_msg, is_execution_event  # noqa: E402
 from snake_head_msgs_py.joint_trajectory import joint_trajectory_from_msg  # noqa: E402
+from snake_head_msgs_py.obstacles import Sphere, marker_array_delete_all, spheres_to_marker_array  # noqa: E402
 from snake_head_planner.model.kinematics import chain_points  # noqa: E402
 from snake_head_planner.model.reasons import ReasonCode  # noqa: E402
 from snake_head_planner.model.robot import load_robot  # noqa: E402
@@ -178,6 +190,111 @@ def sphere_speed(robot, counts=(1000, 10000), steps: int = 2000) -> dict:
     return {"bare_steps_per_s": bare, "ratios": out}
 
 
+_PROBE_SETTLE_S = 3.0  # s watched after a probe's outcome: a stall that follows it counts too
+
+
+def _probe(system: System, label: str, send, outcome, timeout: float = 120.0) -> dict:
+    """Send one bad input (``send()``) and watch until ``outcome()`` says what became of it (a
+    string; None while undecided), then ``_PROBE_SETTLE_S`` more: the largest wall gap between
+    joint states, the sim's RSS peak over its RSS before, the new log lines of both nodes."""
+    g = system.graph
+    sim_lines, planner_lines = len(system.sim_log().splitlines()), len(system.planner_log().splitlines())
+    statuses = len(g.statuses)
+    idle = rss_mb(system.sim.pid)
+    peak, start, result, next_rss = idle, time.monotonic(), None, 0.0
+    wall = time.time_ns()
+    quiet = g.largest_gap(wall - 3_000_000_000, wall)  # the sim's own gaps just before, for scale
+    send()
+    sent = time.monotonic()
+    while True:
+        now = time.monotonic()
+        if now >= next_rss:
+            peak, next_rss = max(peak, rss_mb(system.sim.pid)), now + 0.02
+        if result is None:
+            result = outcome()
+            decided = now
+            if result is None and now - sent > timeout:
+                result = f"no outcome within {timeout:.0f} s"
+        if result is not None and now - decided >= _PROBE_SETTLE_S:
+            break
+        g.executor.spin_once(timeout_sec=0.005)
+    gap = g.largest_gap(wall)
+    new = {"sim": system.sim_log().splitlines()[sim_lines:], "planner": system.planner_log().splitlines()[planner_lines:]}
+    # the sim's lag warning (at most one per 5 s) says the busy machine is slow, not the probe
+    new = {k: [line for line in v if line.strip() and "pybullet build time" not in line
+               and "cannot keep real-time factor" not in line] for k, v in new.items()}
+    out = {"probe": label, "gap_s": gap, "quiet_gap_s": quiet, "send_s": sent - start, "rss_idle_mb": idle,
+           "rss_peak_mb": peak,
+           "log_lines": {k: len(v) for k, v in new.items()}, "statuses": len(g.statuses) - statuses,
+           "outcome": result, "first_lines": {k: v[0][:160] for k, v in new.items() if v},
+           "alive": {"sim": system.sim.poll() is None, "planner": system.planner.poll() is None}}
+    log(f"{label}: gap {gap * 1e3:.0f} ms (before it {quiet * 1e3:.0f} ms), RSS +{peak - idle:.1f} MB, lines {out['log_lines']}, statuses "
+        f"{out['statuses']}, {result}")
+    return out
+
+
+def bounded_input(system: System, robot) -> list[dict]:
+    """The bad-input probes of the module docstring, one after another on one sim and planner."""
+    g = system.graph
+    events: list = []
+    g.node.create_subscription(DiagnosticStatus, topics.SIM_STATUS, lambda m: events.append(
+        execution_event_from_msg(m)) if is_execution_event(m) else None, qos.SIM_STATUS_QOS)
+    obstacles = g.node.create_publisher(MarkerArray, topics.OBSTACLES, qos.OBSTACLES_QOS)
+    states = g.node.create_publisher(JointState, topics.JOINT_STATES, qos.JOINT_STATES_QOS)
+    g.spin_until(lambda: obstacles.get_subscription_count() >= 2 and states.get_subscription_count() >= 1, 30.0)
+    g.spin_for(1.0)
+    names, results = list(robot.joint_names), []
+
+    def trajectory(n: int):
+        """n points 50 ms apart holding the measured pose, starting 0.5 s from now (sim time)."""
+        stamp = g.sim_ns() + 500_000_000
+        q = np.tile(g.measured(), (n, 1))
+        msg = joint_trajectory_to_msg(names, 0.05 * np.arange(1, n + 1), q, np.zeros_like(q), np.zeros_like(q), stamp)
+        n0 = len(events)
+        answer = lambda: next((f"{e.event}: {e.message[:110]}" for e in events[n0:]  # noqa: E731
+                               if e.trajectory_stamp_ns == stamp and e.event in ("accepted", "refused")), None)
+        return (lambda: g.trajectory_pub.publish(msg)), answer
+
+    for label, n in (("trajectory at the cap (12,000 points, 10 min)", 12_000),
+                     ("trajectory above the cap (12,001 points)", 12_001),
+                     ("trajectory of 100,000 points (40 MB)", 100_000)):
+        results.append(_probe(system, label, *trajectory(n)))
+
+    rng = np.random.default_rng(0)
+    centres = rng.uniform(-30.0, 30.0, (100_000, 3))
+    centres[:, 2] = np.abs(centres[:, 2]) + 30.0
+    far = spheres_to_marker_array([Sphere(i, c, 0.05) for i, c in enumerate(centres)], replace_all=True)
+    n0 = len(g.statuses)
+    results.append(_probe(system, "100,000 far spheres", lambda: obstacles.publish(far), lambda: next(
+        (f"planner: {s.message[:110]}" for s in g.statuses[n0:] if s.message.startswith("obstacles")), None)))
+
+    def nan_flood():
+        for i in range(1000):
+            q = [0.0] * len(names)
+            q[i % len(names)] = float("nan")
+            states.publish(JointState(header=Header(frame_id=FLOOD_FRAME), name=names, position=q))
+            g.executor.spin_once(timeout_sec=0)
+
+    n1 = len(g.statuses)
+    results.append(_probe(system, "1,000 NaN joint states, rotating bad index", nan_flood, lambda: (
+        f"{sum(s.message.startswith('joint states refused') for s in g.statuses[n1:])} refusal statuses")))
+
+    link = chain_points(robot, g.measured())[5]  # a base joint lying on the ground
+
+    def creep():
+        for k in range(50):  # 10 Hz for 5 s, from 0.25 m above the joint into it
+            centre = link + np.array([0.0, 0.0, 0.25 - 0.25 * k / 49])
+            obstacles.publish(spheres_to_marker_array([Sphere(900, centre, 0.05)], replace_all=True))
+            g.spin_for(0.1)
+
+    n2 = len(g.statuses)
+    results.append(_probe(system, "a sphere creeping into the robot at 10 Hz (50 sets)", creep, lambda: (
+        f"{sum(s.message.startswith('obstacles') for s in g.statuses[n2:])} obstacle refusal statuses")))
+    obstacles.publish(marker_array_delete_all())
+    g.spin_for(1.0)
+    return results
+
+
 def _random_goals(robot, n: int, seed: int = 1) -> list:
     rng, goals = np.random.default_rng(seed), []
     while len(goals) < n:
@@ -243,6 +360,11 @@ def _table(results: dict) -> str:
         for n, r in results["spheres"]["ratios"].items():
             rows.append((f"{n} far spheres: sim speed", ">= 0.9x" if int(n) <= 1000 else "-",
                          f"{r['culled']:.2f}x (all in pybullet: {r['all_in_physics']:.2f}x)"))
+    for r in results.get("bounded", []):
+        rows.append((r["probe"], "gap <= 100 ms, RSS +50 MB, a line",
+                     f"gap {r['gap_s'] * 1e3:.0f} ms (quiet {r['quiet_gap_s'] * 1e3:.0f} ms), RSS +{r['rss_peak_mb'] - r['rss_idle_mb']:.0f} MB, lines sim "
+                     f"{r['log_lines']['sim']} / planner {r['log_lines']['planner']}, {r['statuses']} statuses; "
+                     f"{r['outcome']}"))
     if "soak" in results:
         r = results["soak"]
         rows.append((f"soak {r['goals']} goals", "no death, RSS flat 5 MB, drift < 1 %",
@@ -257,7 +379,7 @@ def _table(results: dict) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="sim and planner restarts each")
-    parser.add_argument("--only", default="restart,planner,stream,sequence,spheres")
+    parser.add_argument("--only", default="restart,planner,stream,sequence,spheres,bounded")
     parser.add_argument("--soak", type=float, default=0.0, help="minutes of soak (0: none)")
     parser.add_argument("--logs", help="keep the node logs in this folder (default: a temporary one)")
     parser.add_argument("--json", action="store_true")
@@ -269,7 +391,7 @@ def main() -> None:
         graph = Graph(domain)
         system = System(env, Path(tmp), graph)
         try:
-            if only & {"restart", "planner", "stream"} or args.soak:
+            if only & {"restart", "planner", "stream", "bounded"} or args.soak:
                 system.start_sim()
                 system.start_planner()
             if "restart" in only:
@@ -278,6 +400,8 @@ def main() -> None:
                 results["planner"] = planner_restarts(system, args.rounds)
             if "stream" in only:
                 results["stream"] = goal_stream(system, robot, 10.0, 100.0, 3)
+            if "bounded" in only:
+                results["bounded"] = bounded_input(system, robot)
             if args.soak:
                 results["soak"] = soak(system, robot, args.soak)
         finally:

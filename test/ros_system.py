@@ -18,6 +18,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -28,6 +29,8 @@ from snake_head_msgs_py.goal import goal_to_msg
 from snake_head_msgs_py.plan_status import plan_status_from_msg
 from snake_head_msgs_py.stamps import ns_from_time
 
+_JOINT_STATE_HISTORY = 3000  # joint states kept by DDS until taken: 30 s of the sim's 100 Hz
+FLOOD_FRAME = "bad input probe"  # frame_id of the joint states a test floods the graph with
 START_S = 60.0  # s for a node to start and match (imports, discovery; the machine may be busy)
 REPLY_S = 60.0  # s for a plan status (planning takes 4x longer with both cores busy)
 
@@ -49,12 +52,17 @@ class Graph:
         self.executor.add_node(self.node)
         self.joint_states: deque[JointState] = deque(maxlen=2000)  # the newest (bounded: soaks run long)
         self.n_joint_states = 0  # received in all
+        # wall ns each joint state was published (the DDS source timestamp): the sim's gaps, not
+        # those of this process, which may be busy sending a large message itself
+        self.published: deque[int] = deque(maxlen=20000)
         self.stability: deque = deque(maxlen=500)
         self.statuses: list = []
         self.trajectories: list[JointTrajectory] = []
         n = self.node
+        # a deep history: a sample the sim sent while this process was busy (building or sending a
+        # large message) is still taken in with its source timestamp, so gaps are the sim's own
         self.js_sub = n.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_state,
-                                            qos.JOINT_STATES_QOS)
+                                            QoSProfile(depth=_JOINT_STATE_HISTORY, reliability=ReliabilityPolicy.RELIABLE))
         n.create_subscription(Float64MultiArray, topics.STABILITY, lambda m: self.stability.append(stability_from_msg(m)),
                               qos.STABILITY_QOS)
         self.status_sub = n.create_subscription(DiagnosticStatus, topics.PLAN_STATUS,
@@ -66,9 +74,18 @@ class Graph:
         self.trajectory_pub = n.create_publisher(JointTrajectory, topics.JOINT_TRAJECTORY, qos.JOINT_TRAJECTORY_QOS)
         self._stamp = time.time_ns()
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: JointState, info: dict) -> None:
+        if msg.header.frame_id == FLOOD_FRAME:
+            return  # the test's own bad joint states
         self.joint_states.append(msg)
+        self.published.append(int(info["source_timestamp"]))
         self.n_joint_states += 1
+
+    def largest_gap(self, since_ns: int, until_ns: int | None = None) -> float:
+        """The largest wall gap (s) between the sim's joint states published from ``since_ns``
+        (wall clock, ``time.time_ns()``) to ``until_ns``: inf for fewer than two."""
+        stamps = [t for t in self.published if t >= since_ns and (until_ns is None or t <= until_ns)]
+        return float(np.diff(stamps).max()) * 1e-9 if len(stamps) > 1 else float("inf")
 
     def joint_states_since(self, count: int) -> list[JointState]:
         """The joint states received after the ``count``-th (as many as are kept)."""
@@ -177,6 +194,9 @@ class System:
 
     def planner_log(self) -> str:
         return "".join(p.read_text(errors="replace") for p in sorted(self.tmp.glob("planner_node_*.log")))
+
+    def sim_log(self) -> str:
+        return "".join(p.read_text(errors="replace") for p in sorted(self.tmp.glob("sim_node_*.log")))
 
     def close(self) -> None:
         for proc in (self.sim, self.planner):

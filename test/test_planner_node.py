@@ -37,6 +37,7 @@ from snake_head_planner.discretize.discretization import rest_joint_positions  #
 from snake_head_planner.model.kinematics import chain_points, link_frames  # noqa: E402
 from snake_head_planner.model.robot import load_robot  # noqa: E402
 from snake_head_planner.motion.plan import plan_head_pose  # noqa: E402
+from snake_head_planner.node.throttle import DEFAULT_PERIOD_S as THROTTLE_S  # noqa: E402
 
 pytestmark = pytest.mark.ros  # every test here starts ROS nodes or rclpy
 
@@ -384,6 +385,9 @@ def test_bad_input_is_refused_and_the_node_keeps_serving(harness, robot, start_q
 
     names = list(robot.joint_names)
     for bad_names, word in ((names[:-1] + ["joint_99"], "unknown"), (names[:-1], "missing")):
+        # refusals of a stream are throttled by reason code, one a second whatever the words:
+        # the second bad_input comes after that second
+        harness.spin_until(lambda: False, THROTTLE_S + 0.1)
         before = len(harness.statuses)
         harness.joint_pub.publish(joint_state_to_msg(bad_names, start_q[: len(bad_names)]))
         assert harness.spin_until(lambda: len(harness.statuses) > before)

@@ -203,10 +203,11 @@ def test_bad_trajectories_are_rejected_and_the_node_holds(sim):
     ]
     for msg in bad:
         client.trajectory.publish(msg)
-    assert client.spin_until(lambda: log.read_text().count("rejected joint trajectory") >= len(bad), 10.0), log.read_text()
-    # and on sim_status, named by the trajectory's header stamp (the report skips exactly those)
+    # every one on sim_status, named by the trajectory's header stamp (the report skips exactly those)
     assert client.spin_until(lambda: sum("rejected joint trajectory" in m.message for m in client.sim_status) >= len(bad),
                              10.0)
+    # in the log the first; the others (bad_input too, within a second) are counted in the next line
+    assert 1 <= log.read_text().count("rejected joint trajectory") <= len(bad), log.read_text()
     rejected = [execution_event_from_msg(m) for m in client.sim_status if "rejected joint trajectory" in m.message]
     assert all(m.level == DiagnosticStatus.WARN for m in client.sim_status if "rejected joint trajectory" in m.message)
     assert [e.event for e in rejected] == ["refused"] * len(bad)
@@ -326,4 +327,4 @@ def test_node_survived_everything_and_stops_cleanly_on_sigint(sim):
     assert proc.wait(timeout=10) == 0
     text = log.read_text()
     assert "Traceback" not in text
-    assert text.count("rejected joint trajectory") == 4
+    assert 1 <= text.count("rejected joint trajectory") <= 4  # bad_input refusals, a line a second

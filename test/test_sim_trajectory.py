@@ -191,3 +191,50 @@ def test_positions_outside_the_joint_limits_are_rejected_not_clamped():
     with pytest.raises(ValueError, match=r"'joint_1' at point 1 is outside the joint limits"):
         validate_points(NAMES, ("joint_2", "joint_1"), np.array([1.0, 2.0]), np.array([[0.0, 0.0], [0.0, 1e10]]),
                         None, None, limits=(lower, upper))
+
+
+def _long_trajectory(n: int, dt: float = 0.05):
+    """(times, q, qd, qdd) of n points dt s apart: slow sines on every joint, within every limit."""
+    t = dt * np.arange(1, n + 1)
+    phase = np.linspace(0.0, 3.0, 16)
+    arg = 0.2 * t[:, None] + phase
+    return t, 0.5 * np.sin(arg), 0.1 * np.cos(arg), -0.02 * np.sin(arg)
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(1, 40), late=st.floats(-0.3, 1.5), scale=st.floats(0.1, 60.0), seed=st.integers(0, 1000))
+def test_peak_rates_are_the_peaks_of_every_dense_sample(n, late, scale, seed):
+    """The gate's peaks (per-segment grids, kept peaks, a late join's window) are those of the
+    reference sampled at every one of its dense times, in any window of them."""
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.01, 0.3, n))
+    q, qd, qdd = (rng.normal(0.0, s, (n, 16)) for s in (0.3 * scale / 60.0, scale / 20.0, scale))
+    start = _state(rng.normal(0.0, 0.1, 16), rng.normal(0.0, 0.2, 16))
+    now = 5.0 + late
+    ref = TrajectoryReference(now, 5.0, start, range(16), t, q, qd, qdd, join_time=0.3).rejoined(0.2)
+    dense = ref.dense_times(32)
+    for until, since in ((None, None), (now + 0.2, None), (None, now + 0.2)):
+        keep = np.ones(dense.size, bool) if until is None else dense <= until
+        keep &= True if since is None else dense > since
+        _, v, a = ref.sample_many(dense[keep])
+        for (peak, value, at, joint), values in zip(ref.peak_rates(32, until, since), (v, a)):
+            expected = np.abs(values).max() if values.size else 0.0
+            assert peak == pytest.approx(expected, rel=1e-9, abs=1e-9)
+            if values.size:
+                assert abs(value) == pytest.approx(peak, rel=1e-12) and dense[keep].min() <= at <= dense[keep].max()
+
+
+def test_a_trajectory_of_12000_points_is_judged_in_bounded_memory():
+    """10 minutes at the planner's 20 Hz (the sim's max_trajectory_points): the rate check works
+    on chunks of segments, not on (32 N, 16) arrays (those took the sim to 5.6 GB at 100,000 points)."""
+    import tracemalloc
+
+    t, q, qd, qdd = _long_trajectory(12_000)
+    tracemalloc.start()
+    try:
+        assert validate_points(NAMES, NAMES, t, q, qd, qdd, origin=1.0, now=1.0, rate_limits=(3.0, 30.0),
+                               start_state=_state(q[0], qd[0], qdd[0])) == 0.0
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 50e6, f"{peak / 1e6:.1f} MB"  # 767 MB when every sample had its own coefficients

@@ -8,6 +8,7 @@ in all points or in none. Efforts are not used.
 
 from __future__ import annotations
 
+import array
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -117,6 +118,15 @@ def joint_trajectory_to_msg(
     return JointTrajectory(header=make_header(stamp_ns, frame_id), joint_names=list(names), points=points)
 
 
+def _rows(rows: list, shape: tuple[int, int]) -> np.ndarray:
+    """(N, J) float64 array (a view, which the checks copy) of N rows of J values each (checked by
+    the caller): rclpy holds a float64[] field as an ``array.array('d')``, whose bytes are joined
+    in one go (a list per row took 30 ms for 12,000 points, this 4 ms)."""
+    if all(isinstance(r, array.array) and r.typecode == "d" for r in rows):
+        return np.frombuffer(b"".join(r.tobytes() for r in rows), dtype=np.float64).reshape(shape)
+    return np.array([list(r) for r in rows], dtype=float).reshape(shape)
+
+
 def _optional_matrix(rows: list, name: str, shape: tuple[int, int]) -> JointMatrix | None:
     lengths = {len(r) for r in rows}
     if lengths == {0}:
@@ -126,7 +136,7 @@ def _optional_matrix(rows: list, name: str, shape: tuple[int, int]) -> JointMatr
             f"trajectory {name} must be empty in every point or hold {shape[1]} values in every point, "
             f"got lengths {sorted(lengths)}"
         )
-    return _checks.float_array([list(r) for r in rows], f"trajectory {name}", shape)
+    return _checks.float_array(_rows(rows, shape), f"trajectory {name}", shape)
 
 
 def joint_trajectory_from_msg(
@@ -148,7 +158,7 @@ def joint_trajectory_from_msg(
             raise ValueError(f"trajectory point {i} has {len(point.positions)} positions for {n_joints} joints")
     times = [ns_from_duration(p.time_from_start) for p in msg.points]
     shape = (len(msg.points), n_joints)
-    pos = _checks.float_array([list(p.positions) for p in msg.points], "trajectory positions", shape)
+    pos = _checks.float_array(_rows([p.positions for p in msg.points], shape), "trajectory positions", shape)
     vel = _optional_matrix([p.velocities for p in msg.points], "velocities", shape)
     acc = _optional_matrix([p.accelerations for p in msg.points], "accelerations", shape)
     times_ns = np.array(times, dtype=np.int64)

@@ -18,6 +18,7 @@ No ROS here: times are seconds on the simulation clock, angles radians, all arra
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -34,6 +35,9 @@ _TIME_TOL = 1e-9  # s, segments shorter than this are jumps (far below the 1 ms 
 # stay at 1/3 of the velocity limit and 1/15 of the acceleration limit).
 _RATE_SAMPLES = 32
 _RATE_TOL = 1e-3  # relative overshoot of a rate limit accepted (sampled peaks, float round trip)
+# segments of the rate check evaluated at once: (256, 16, 32) float64 arrays of 1 MB, so that a
+# long trajectory costs no more memory than a short one
+_PEAK_CHUNK = 256
 # s, join times tried for a late trajectory, shortest first: the reference leaves the trajectory
 # for no longer than it must. 50 ms is a few control periods of the PD loop; 3 s lets a joint
 # meet a trajectory 1.5 rad/s apart within the 30 rad/s^2 of robot.yaml with room to spare.
@@ -143,13 +147,16 @@ def validate_points(
         return JOIN_TIMES[0] if late else 0.0
     index = [list(known_names).index(n) for n in names]
     candidates = [t for t in JOIN_TIMES if t <= origin + times[-1] - now] or [max(origin + times[-1] - now, _TIME_TOL)]
+    own = TrajectoryReference(now, origin, start_state, index, times, positions, velocities, accelerations,
+                              join_time=candidates[0] if late else JOIN_TIMES[0])
     for join in candidates if late else [0.0]:
-        reference = TrajectoryReference(now, origin, start_state, index, times, positions, velocities, accelerations,
-                                        join_time=join)
+        reference = own.rejoined(join)
         try:  # a join is judged where it acts first: the rest is the trajectory's own curve
-            if late:
+            if late:  # the window up to now + join passed: the rest is judged after it
                 _check_rates(reference, rate_limits, known_names, until=now + join)
-            _check_rates(reference, rate_limits, known_names)
+                _check_rates(reference, rate_limits, known_names, since=now + join)
+            else:
+                _check_rates(reference, rate_limits, known_names)
         except Refusal as exc:
             if not late:
                 raise
@@ -168,20 +175,75 @@ def is_late(times: FloatArray, origin: float, now: float) -> bool:
 
 
 def _check_rates(reference: TrajectoryReference, rate_limits: tuple[float, float], names: Sequence[str],
-                 until: float | None = None) -> None:
+                 until: float | None = None, since: float | None = None) -> None:
     """Refusal (``timing``) where ``reference`` exceeds (velocity, acceleration) limits, sampled
-    ``_RATE_SAMPLES`` times per segment, all at once (up to clock time ``until`` s if given)."""
-    t = reference.dense_times(_RATE_SAMPLES)
-    if until is not None:
-        t = t[t <= until]
-    _, qd, qdd = reference.sample_many(t)
-    for label, values, limit, unit in (("speed", qd, rate_limits[0], "rad/s"),
-                                       ("acceleration", qdd, rate_limits[1], "rad/s^2")):
-        peak = np.abs(values)
-        if peak.max() > limit * (1.0 + _RATE_TOL):
-            k, j = np.unravel_index(int(np.argmax(peak)), peak.shape)
-            raise Refusal(ReasonCode.TIMING, f"trajectory asks {names[j]!r} for a {label} of {values[k, j]:.4g} "
-                          f"{unit} at t = {t[k]:.3f} s, beyond the robot's {limit:g} {unit} (robot.yaml)")
+    ``_RATE_SAMPLES`` times per segment (in clock times (``since``, ``until``] s if given;
+    :meth:`TrajectoryReference.peak_rates`)."""
+    peaks = reference.peak_rates(_RATE_SAMPLES, until, since)
+    for label, (peak, value, t, j), limit, unit in zip(("speed", "acceleration"), peaks, rate_limits,
+                                                         ("rad/s", "rad/s^2")):
+        if peak > limit * (1.0 + _RATE_TOL):
+            raise Refusal(ReasonCode.TIMING, f"trajectory asks {names[j]!r} for a {label} of {value:.4g} "
+                          f"{unit} at t = {t:.3f} s, beyond the robot's {limit:g} {unit} (robot.yaml)")
+
+
+def _coefficients(times: FloatArray, pos: FloatArray, vel: FloatArray, acc: FloatArray,
+                  degree: int) -> FloatArray:
+    """(S, J, 6) power-basis coefficients in local time (s from each segment's start) of the S
+    segments between the K = S + 1 knots ``times`` (K,) s with states ``pos``, ``vel``, ``acc``
+    (K, J), JTC style (:func:`_segment`): computed once per segment, not once per sample. A
+    segment shorter than ``_TIME_TOL`` (a jump) gets the coefficients of a 1 s one; its samples
+    are the next knot's state (:meth:`TrajectoryReference.sample_many`)."""
+    d = np.diff(times)
+    d = np.where(d > _TIME_TOL, d, 1.0)[:, None]
+    p0, v0, a0, p1, v1, a1 = pos[:-1], vel[:-1], acc[:-1], pos[1:], vel[1:], acc[1:]
+    c = np.zeros(pos[:-1].shape + (6,))
+    c[..., 0] = p0
+    if degree == 1:
+        c[..., 1] = (p1 - p0) / d
+        return c
+    c[..., 1] = v0
+    if degree == 3:
+        c[..., 2] = (3.0 * (p1 - p0) - (2.0 * v0 + v1) * d) / d**2
+        c[..., 3] = (2.0 * (p0 - p1) + (v0 + v1) * d) / d**3
+        return c
+    d2 = d**2
+    c[..., 2] = 0.5 * a0
+    c[..., 3] = (20.0 * (p1 - p0) - (8.0 * v1 + 12.0 * v0) * d - (3.0 * a0 - a1) * d2) / (2.0 * d**3)
+    c[..., 4] = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * d + (3.0 * a0 - 2.0 * a1) * d2) / (2.0 * d**4)
+    c[..., 5] = (12.0 * (p1 - p0) - (6.0 * v1 + 6.0 * v0) * d - (a0 - a1) * d2) / (2.0 * d**5)
+    return c
+
+
+def _horner(c: FloatArray, t: FloatArray, degree: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Positions, velocities, accelerations (T, J) of coefficients ``c`` (T, J, 6) at local
+    times ``t`` (T, 1) s (Horner's scheme: a multiply and an add a power)."""
+    c0, c1, c2, c3, c4, c5 = (c[..., i] for i in range(6))
+    if degree == 1:
+        return c0 + c1 * t, c1.copy(), np.zeros_like(c0)
+    if degree == 3:
+        return (c0 + t * (c1 + t * (c2 + t * c3)), c1 + t * (2.0 * c2 + t * (3.0 * c3)),
+                2.0 * c2 + t * (6.0 * c3))
+    return (c0 + t * (c1 + t * (c2 + t * (c3 + t * (c4 + t * c5)))),
+            c1 + t * (2.0 * c2 + t * (3.0 * c3 + t * (4.0 * c4 + t * (5.0 * c5)))),
+            2.0 * c2 + t * (6.0 * c3 + t * (12.0 * c4 + t * (20.0 * c5))))
+
+
+def _grid_derivatives(c: FloatArray, d: FloatArray, per_segment: int) -> tuple[FloatArray, FloatArray]:
+    """Velocities and accelerations (S, J, P) of segments with coefficients ``c`` (S, J, 6) and
+    durations ``d`` (S,) s at the P = ``per_segment`` local times ``d * k / P``, k = 0..P-1.
+
+    On such a grid a derivative is a matrix product: with local time d u,
+    q'(d u) = sum_i i c_i d^(i-1) u^(i-1), so the coefficients scaled by powers of d (S, J, 5)
+    times the powers of u (5, P) give every sample in one stacked matrix product instead of a
+    pass over (S, J, P) arrays per power."""
+    u = np.arange(per_segment) / per_segment
+    powers = u[None, :] ** np.arange(5)[:, None]  # (5, P): u^0 .. u^4
+    dp = d[:, None, None] ** np.arange(5)  # (S, 1, 5): d^0 .. d^4
+    i = np.arange(1, 6)
+    qd = (c[..., 1:] * (i * dp)) @ powers  # (S, J, P)
+    qdd = (c[..., 2:] * ((i[1:] * (i[1:] - 1)) * dp[..., :4])) @ powers[:4]
+    return qd, qdd
 
 
 def _segment(
@@ -249,7 +311,11 @@ class TrajectoryReference:
         self._degree = 5 if accelerations is not None else 3 if velocities is not None else 1
         n = abs_times.size
 
+        every = idx.size == n_joints and bool(np.all(idx == np.arange(n_joints)))
+
         def full(values: FloatArray | None, fill: FloatArray) -> FloatArray:
+            if values is not None and every:  # all joints in order: the columns as given
+                return np.array(values, dtype=float)
             out = np.broadcast_to(fill, (n, n_joints)).copy()
             if values is not None:
                 out[:, idx] = np.asarray(values, dtype=float)
@@ -283,6 +349,8 @@ class TrajectoryReference:
         self._pos = np.vstack((begin[0], pos[first:]))
         self._vel = np.vstack((begin[1], vel[first:]))
         self._acc = np.vstack((begin[2], acc[first:]))
+        self._coef = _coefficients(self._times, self._pos, self._vel, self._acc, self._degree)
+        self._peaks: dict[int, tuple[FloatArray, ...]] = {}  # _segment_peaks, shared by rejoined copies
         self.start_time = float(start_time)
         self.end_time = float(self._times[-1])
 
@@ -328,19 +396,93 @@ class TrajectoryReference:
         if times.size < 2:
             k = np.zeros(t.shape, dtype=int)
         k1 = np.minimum(k + 1, times.size - 1)
-        duration = (times[k1] - times[k])[:, None]
-        jump = duration[:, 0] <= _TIME_TOL
-        safe = np.where(duration > _TIME_TOL, duration, 1.0)
+        jump = times[k1] - times[k] <= _TIME_TOL
         local = np.clip(t - times[k], 0.0, None)[:, None]
-        q, qd, qdd = (np.broadcast_to(np.asarray(v, dtype=float), local.shape[:1] + self._pos.shape[1:]).copy()
-                      for v in _segment(local, safe, self._pos[k], self._vel[k], self._acc[k],
-                                        self._pos[k1], self._vel[k1], self._acc[k1], self._degree))
+        q, qd, qdd = _horner(self._coef[np.minimum(k, self._coef.shape[0] - 1)], local, self._degree)
         before, after = t <= times[0], t >= times[-1]
         q[jump], qd[jump], qdd[jump] = self._pos[k1][jump], self._vel[k1][jump], self._acc[k1][jump]
         q[before], qd[before], qdd[before] = self._pos[0], self._vel[0], self._acc[0]
         q[after], qd[after], qdd[after] = self._pos[-1], 0.0, 0.0
         self._joined(t, q, qd, qdd)
         return q, qd, qdd
+
+    def rejoined(self, join_time: float) -> TrajectoryReference:
+        """This reference with a late trajectory's join over ``join_time`` s instead (as built
+        with that ``join_time``); the segments, and the peaks :meth:`peak_rates` found on them,
+        are shared, so that trying several join times costs one pass over the trajectory."""
+        other = copy.copy(self)
+        if self._join is not None:
+            t0, _, offset = self._join
+            other._join = (t0, max(min(float(join_time), self.end_time - t0), _TIME_TOL), offset)
+        return other
+
+    def _segment_peaks(self, per_segment: int) -> tuple[FloatArray, FloatArray]:
+        """Per segment, the peak |speed| and |acceleration| (S,) over its ``per_segment`` grid
+        samples of the trajectory's own curve (no join); -1 for jumps. Worked out once,
+        ``_PEAK_CHUNK`` segments at a time (the memory of one chunk whatever the trajectory's
+        length), then kept; where a peak lies is found again for the one segment that needs it
+        (:meth:`_locate`)."""
+        cached = self._peaks.get(per_segment)
+        if cached is not None:
+            return cached
+        d = np.diff(self._times)
+        out = (np.full(d.size, -1.0), np.full(d.size, -1.0))
+        segments = np.flatnonzero(d > _TIME_TOL)
+        for lo in range(0, segments.size, _PEAK_CHUNK):
+            s = segments[lo:lo + _PEAK_CHUNK]
+            for peaks, values in zip(out, _grid_derivatives(self._coef[s], d[s], per_segment)):  # (s, J, P)
+                flat = values.reshape(s.size, -1)
+                peaks[s] = np.maximum(flat.max(axis=1), -flat.min(axis=1))
+        self._peaks[per_segment] = out
+        return out
+
+    def _locate(self, segment: int, n: int, per_segment: int) -> tuple[float, float, float, int]:
+        """(|value|, value, time s, joint) of the first peak of derivative ``n`` (0: speed, 1:
+        acceleration) among segment ``segment``'s grid samples."""
+        d = np.diff(self._times[segment:segment + 2])
+        values = _grid_derivatives(self._coef[segment:segment + 1], d, per_segment)[n][0]  # (J, P)
+        j, k = np.unravel_index(int(np.argmax(np.abs(values))), values.shape)
+        return abs(float(values[j, k])), float(values[j, k]), float(self._times[segment] + d[0] * k / per_segment), int(j)
+
+    def peak_rates(self, per_segment: int, until: float | None = None,
+                   since: float | None = None) -> tuple[tuple[float, float, float, int], ...]:
+        """The largest speed and acceleration of the reference at the times of
+        :meth:`dense_times` (``per_segment``) in (``since``, ``until``] s (all without them): for
+        each, (peak |value|, the signed value, its time s, joint index), the earliest of equal
+        peaks; zeros for no sample.
+
+        Segments whose samples all lie on the trajectory's own curve inside the range count with
+        their kept peaks (:meth:`_segment_peaks`); the samples of the others — the start state,
+        jumps, a late trajectory's join, the ends of the range — and the held end and the join's
+        own samples are taken by :meth:`sample_many`."""
+        times = self._times
+        a, d = times[:-1], np.diff(times)
+        u = np.arange(per_segment) / per_segment
+        upper = np.inf if until is None else until
+        lower = -np.inf if since is None else since
+        begin = self._join[0] + self._join[1] if self._join is not None else -np.inf  # joined before this
+        last = a + d * u[-1]  # each segment's last grid sample
+        whole = (d > _TIME_TOL) & (a > times[0]) & (a >= begin) & (a > lower) & (last <= upper)
+        partial = ~whole & (a <= upper) & (last > lower)
+        odd = [times[-1:], (a[partial, None] + d[partial, None] * u).ravel()]
+        if self._join is not None:
+            odd.append(self._join[0] + self._join[1] * u)
+        rest = np.concatenate(odd)
+        rest = rest[(rest <= upper) & (rest > lower)]
+        peaks = self._segment_peaks(per_segment)
+        _, qd, qdd = self.sample_many(rest) if rest.size else (None, np.zeros((0, 1)), np.zeros((0, 1)))
+        result = []
+        for n, values in enumerate((qd, qdd)):
+            best = (0.0, 0.0, 0.0, 0)
+            if whole.any():
+                best = self._locate(int(np.argmax(np.where(whole, peaks[n], -1.0))), n, per_segment)
+            if values.size:
+                k, j = np.unravel_index(int(np.argmax(np.abs(values))), values.shape)
+                here = abs(float(values[k, j]))
+                if here > best[0] or (here == best[0] and rest[k] < best[2]):
+                    best = (here, float(values[k, j]), float(rest[k]), int(j))
+            result.append(best)
+        return tuple(result)
 
     @property
     def degree(self) -> int:
@@ -361,10 +503,5 @@ class TrajectoryReference:
         duration = times[k + 1] - times[k]
         if duration <= _TIME_TOL:
             return JointReference(self._pos[k + 1].copy(), self._vel[k + 1].copy(), self._acc[k + 1].copy())
-        q, qd, qdd = _segment(
-            t - times[k], duration,
-            self._pos[k], self._vel[k], self._acc[k],
-            self._pos[k + 1], self._vel[k + 1], self._acc[k + 1],
-            self._degree,
-        )
-        return JointReference(q, qd, qdd)
+        q, qd, qdd = _horner(self._coef[k:k + 1], np.array([[t - times[k]]]), self._degree)
+        return JointReference(q[0], qd[0], qdd[0])

@@ -36,6 +36,7 @@ from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -58,11 +59,12 @@ from snake_head_msgs_py.obstacles import apply_obstacle_markers
 from snake_head_msgs_py.parameters import declare_parameters
 from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
+from snake_head_msgs_py.raw import marker_array_fault
 from snake_head_msgs_py.stamps import ns_from_time
 from snake_head_msgs_py.topics import WORLD_FRAME
 from snake_head_planner.model.kinematics import chain_points, link_frames
 from snake_head_planner.model.memory import keep_freed_memory
-from snake_head_planner.model.reasons import ReasonCode
+from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.motion import trajectory as tj
 from snake_head_planner.motion.execution import (
@@ -82,6 +84,7 @@ from snake_head_planner.node.clocks import ClockRate
 from snake_head_planner.node.goal_policy import CommitPolicy
 from snake_head_planner.node.node_main import spin_node
 from snake_head_planner.node.robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
+from snake_head_planner.node.throttle import RefusalThrottle, code_of, suppressed_note
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": "bad_input"}  # status values of a refused message
 _PLANNING_MEMORY = 5  # plans remembered for the splice lead (replan.splice_lead)
@@ -138,13 +141,15 @@ class PlannerNode(Node):
         self.create_subscription(PoseStamped, self._p("goal_topic"), self._on_goal, qos.GOAL_QOS)
         self.create_subscription(JointState, self._p("joint_states_topic"), self._on_joint_state, qos.JOINT_STATES_QOS)
         self.create_subscription(PoseStamped, self._p("base_pose_topic"), self._on_base_pose, qos.BASE_POSE_QOS)
-        self.create_subscription(MarkerArray, self._p("obstacles_topic"), self._on_obstacles, qos.OBSTACLES_QOS)
+        # serialized: the marker count is read before anything is decoded (snake_head_msgs_py.raw)
+        self.create_subscription(MarkerArray, self._p("obstacles_topic"), self._on_obstacles, qos.OBSTACLES_QOS,
+                                 raw=True)
         self.create_subscription(DiagnosticStatus, self._p("sim_status_topic"), self._on_sim_status,
                                  qos.SIM_STATUS_QOS)
         self._cv = threading.Condition()
         self._pending: _Goal | None = None  # the newest goal not yet planned
         self._obstacles_changed, self._epoch = False, 0
-        self._refused: dict[str, tuple[str, float]] = {}  # stream -> (last fault, steady s reported)
+        self._refused = RefusalThrottle(_LOG_THROTTLE_S)  # bad messages, by stream and reason code
         self._running, self._active, self._spheres = True, None, {}
         self._base = None  # newest measured link_1 frame (4, 4), world
         # the re-aim after a motion: the active trajectory due for / last given a judgement, the goal re-aimed
@@ -292,13 +297,15 @@ class PlannerNode(Node):
             return
         self._base = frame
 
-    def _refuse_stream(self, stream: str, exc: ValueError) -> None:
-        """ERROR status for a bad message of a stream: the same fault at most once a second,
-        whatever good messages come between."""
-        now, (last, when) = time.monotonic(), self._refused.get(stream, ("", -np.inf))
-        if str(exc) != last or now - when >= _LOG_THROTTLE_S:
-            self._refused[stream] = (str(exc), now)
-            self._status(ERROR, f"{stream} refused: {exc}", "", _BAD_INPUT)
+    def _refuse_stream(self, stream: str, exc: Exception, what: str = "refused") -> None:
+        """ERROR status (and its line) for a bad message of ``stream``: one a second for each
+        (stream, reason code) whatever the text says and whatever good messages come between,
+        the next one counting those left out (``values["suppressed"]``)."""
+        code = code_of(exc)
+        suppressed = self._refused.offer(stream, code, time.monotonic())
+        if suppressed is not None:
+            self._status(ERROR, f"{stream} {what}: {exc}{suppressed_note(suppressed)}", "",
+                         {**_BAD_INPUT, "reason_code": code, "suppressed": float(suppressed)})
 
     def _offset(self) -> BaseOffset:
         """World -> planning frame from the newest measured base pose (identity without one)."""
@@ -316,16 +323,19 @@ class PlannerNode(Node):
             self.get_logger().warning(f"new time base ({why}): dropped the active trajectory of goal "
                                       f"{dropped.goal_id}", throttle_duration_sec=_LOG_THROTTLE_S)
 
-    def _on_obstacles(self, msg: MarkerArray) -> None:
+    def _on_obstacles(self, data: bytes) -> None:
         try:
-            spheres = apply_obstacle_markers(self._spheres, msg)
+            fault = marker_array_fault(data, self.acceptance.max_obstacles)
+            if fault:
+                raise ValueError(fault)
+            spheres = apply_obstacle_markers(self._spheres, deserialize_message(data, MarkerArray))
             last = self._state.last  # judged where the robot was last measured, like the sim
             frames = None if last is None else link_frames(self.robot, last.state.q, self._base)
             verdict = self.acceptance.spheres_clear(frames, list(spheres.values()))
             if not verdict.ok:
-                raise ValueError(verdict.message)
-        except ValueError as exc:
-            self._status(ERROR, f"obstacles refused, keeping the previous {len(self._spheres)}: {exc}", "", _BAD_INPUT)
+                raise Refusal(verdict.code, verdict.message)
+        except Exception as exc:  # noqa: BLE001 - rclpy raises its own types for bytes it cannot read
+            self._refuse_stream("obstacles", exc, f"refused, keeping the previous {len(self._spheres)}")
             return
         with self._cv:
             self._spheres, self._obstacles_changed = spheres, True

@@ -38,6 +38,7 @@ from snake_head_planner.discretize.discretization import rest_joint_positions
 from snake_head_planner.judge import stability
 from snake_head_planner.judge.acceptance import Acceptance
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_centres, link_frames
+from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
@@ -66,7 +67,8 @@ class TrajectoryEvent:
 
     ``event``: accepted, refused, executed or aborted; ``stamp_ns``: sim time of the event;
     ``start_ns``/``end_ns`` (accepted): sim times the reference joins it and reaches its last
-    point; ``late_s`` (accepted): s its first point lay in the past on arrival."""
+    point; ``late_s`` (accepted): s its first point lay in the past on arrival; ``code``
+    (refused): the :class:`~snake_head_planner.model.reasons.ReasonCode` of the refusal."""
 
     event: str
     trajectory_stamp_ns: int
@@ -75,6 +77,7 @@ class TrajectoryEvent:
     start_ns: int = 0
     end_ns: int = 0
     late_s: float = 0.0
+    code: str = ""
 
 
 class Simulation:
@@ -209,7 +212,8 @@ class Simulation:
                                    start_state=current)
         except ValueError as exc:
             self._events.append(TrajectoryEvent(REFUSED, stamp_ns, now_ns,
-                                                f"rejected joint trajectory, holding on: {exc}"))
+                                                f"rejected joint trajectory, holding on: {exc}",
+                                                code=getattr(exc, "code", ReasonCode.BAD_INPUT)))
             raise
         index = [self.robot.joint_index(n) for n in names]
         trajectory = TrajectoryReference(
@@ -249,7 +253,7 @@ class Simulation:
             verdict = self.acceptance.spheres_clear(frames,
                                                     [{"id": k, "centre": c, "radius": r} for k, (c, r) in new.items()])
             if not verdict.ok:
-                raise ValueError(verdict.message)
+                raise Refusal(verdict.code, verdict.message)
         self._spheres = new
         self._cull()
 

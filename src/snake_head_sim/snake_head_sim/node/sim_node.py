@@ -21,6 +21,7 @@ from geometry_msgs.msg import PointStamped, PolygonStamped, PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
@@ -46,9 +47,12 @@ from snake_head_msgs_py import (
 )
 from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
 from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_to_msg
+from snake_head_msgs_py.raw import marker_array_fault, trajectory_fault, trajectory_size
 from snake_head_msgs_py.tf import snake_tf
+from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node
+from snake_head_planner.node.throttle import RefusalThrottle, code_of, suppressed_note
 from snake_head_sim.core.simulation import ABORTED, ACCEPTED, EXECUTED, REFUSED, Simulation, StabilitySample, StepPacer
 from snake_head_sim.core.urdf import robot_urdf
 from snake_head_sim.node.sim_params import NODE_NAME, PARAMETERS, node_config
@@ -89,9 +93,11 @@ class SimNode(Node):
             String(data=robot_urdf(self._robot)))
         self._last_stability: StabilitySample | None = None
         self._pub_status = self.create_publisher(DiagnosticStatus, names["sim_status"], qos.SIM_STATUS_QOS)
+        # serialized: the sizes are read before anything is decoded (snake_head_msgs_py.raw)
         self.create_subscription(JointTrajectory, names["joint_trajectory"], self._on_trajectory,
-                                 qos.JOINT_TRAJECTORY_QOS)
-        self.create_subscription(MarkerArray, names["obstacles"], self._on_obstacles, qos.OBSTACLES_QOS)
+                                 qos.JOINT_TRAJECTORY_QOS, raw=True)
+        self.create_subscription(MarkerArray, names["obstacles"], self._on_obstacles, qos.OBSTACLES_QOS, raw=True)
+        self._throttle = RefusalThrottle()
         self._output_periods = [cfg.clock_every, cfg.joint_state_every, cfg.obstacle_distance_every]
         if cfg.sim.stability_period:
             self._output_periods.append(cfg.sim.stability_period)
@@ -105,7 +111,7 @@ class SimNode(Node):
         self._paused = False
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
-        self._action = TrajectoryActionServer(self, self._sim, self._robot.joint_names)
+        self._action = TrajectoryActionServer(self, self._sim, self._robot.joint_names, cfg.max_trajectory_points)
         self.create_timer(_TICK_S, self._tick)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
         self._cadence = DiagnosticsCadence()
@@ -135,17 +141,22 @@ class SimNode(Node):
                 self._pacer.set_real_time_factor(float(p.value), time.monotonic())
         return SetParametersResult(successful=True)
 
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
+    def _on_trajectory(self, data: bytes) -> None:
+        """A serialized trajectory: over the caps it is refused unread; else decoded and judged."""
+        fault = trajectory_fault(data, self._cfg.max_trajectory_points, self._robot.n_joints)
         try:
-            data = joint_trajectory_from_msg(msg)
-        except ValueError as exc:  # not decodable: the simulation never saw it
-            stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if fault:
+                raise ValueError(fault)
+            msg = deserialize_message(data, JointTrajectory)
+            trajectory = joint_trajectory_from_msg(msg)
+        except Exception as exc:  # noqa: BLE001 - not decodable (rclpy raises its own types): never seen by the sim
+            stamp = _raw_stamp_ns(data)
             self._publish_event(ExecutionEvent(REFUSED, max(stamp, 0), self._sim.time_ns,
-                                               f"rejected joint trajectory, holding on: {exc}"))
+                                               f"rejected joint trajectory, holding on: {exc}"), ReasonCode.BAD_INPUT)
             return
         try:
-            self._sim.accept_trajectory(data.joint_names, data.times_s, data.positions, data.velocities,
-                                        data.accelerations, data.stamp_ns)
+            self._sim.accept_trajectory(trajectory.joint_names, trajectory.times_s, trajectory.positions,
+                                        trajectory.velocities, trajectory.accelerations, trajectory.stamp_ns)
         except ValueError:
             pass  # the simulation's refused event says why
         self._publish_events()
@@ -158,34 +169,52 @@ class SimNode(Node):
         for e in self._sim.drain_events():
             self._action.on_event(e)
             self._publish_event(ExecutionEvent(e.event, e.trajectory_stamp_ns, e.stamp_ns, e.message, e.start_ns,
-                                               e.end_ns, e.late_s))
+                                               e.end_ns, e.late_s), e.code)
 
-    def _publish_event(self, event: ExecutionEvent) -> None:
-        """One execution event on sim_status, and its log line."""
+    def _publish_event(self, event: ExecutionEvent, code: ReasonCode | str = ReasonCode.OK) -> None:
+        """One execution event on sim_status (every one: the planner counts on each answer), and
+        its log line; refusals throttled by their reason ``code`` (:mod:`snake_head_planner.node.throttle`)."""
         self._counts[event.event] = self._counts.get(event.event, 0) + 1
+        self._pub_status.publish(execution_event_to_msg(event, NODE_NAME))
         text = f"trajectory {event.trajectory_stamp_ns * 1e-9:.3f} s {event.event}: {event.message}"
         if event.event == REFUSED:
-            self.get_logger().warning(event.message)
+            self._refusal("joint trajectories", code or ReasonCode.BAD_INPUT, event.message)
         elif event.event == ACCEPTED:
             self.get_logger().info(event.message)
         elif event.event == ABORTED:
             self.get_logger().info(text)
         else:
             self.get_logger().debug(text)
-        self._pub_status.publish(execution_event_to_msg(event, NODE_NAME))
 
-    def _on_obstacles(self, msg: MarkerArray) -> None:
+    def _refusal(self, stream: str, code: ReasonCode | str, text: str) -> None:
+        """One WARN line for a refused message of ``stream``, at most one a second for each
+        (stream, reason code), saying how many were left out since the last."""
+        suppressed = self._throttle.offer(stream, code, time.monotonic())
+        if suppressed is not None:
+            self.get_logger().warning(f"{text}{suppressed_note(suppressed)}")
+
+    def _on_obstacles(self, data: bytes) -> None:
+        """A serialized obstacle set: over the cap it is refused unread; else applied whole or not at all."""
+        fault = marker_array_fault(data, self._sim.acceptance.max_obstacles)
         try:
-            spheres = apply_obstacle_markers(self._spheres, msg, self._cfg.frame_id)
+            if fault:
+                raise ValueError(fault)
+            spheres = apply_obstacle_markers(self._spheres, deserialize_message(data, MarkerArray), self._cfg.frame_id)
             self._sim.set_obstacles({i: (s.centre, s.radius) for i, s in spheres.items()})
-        except ValueError as exc:
-            self.get_logger().warning(f"ignored obstacle markers: {exc}")
+        except Exception as exc:  # noqa: BLE001 - rclpy raises its own types for bytes it cannot read
+            self._refusal("obstacles", code_of(exc), f"ignored obstacle markers, keeping the previous "
+                          f"{len(self._spheres)}: {exc}")
             return
         changed = len(spheres) != len(self._spheres)
         self._spheres = spheres
         text = f"{len(self._spheres)} sphere obstacle(s) in the world"
-        if changed:  # moving spheres send a set every 0.1 s: a line only when the count changes
-            self.get_logger().info(text)
+        # moving spheres send a set every 0.1 s: a line when the count changes, at most one a second;
+        # a change left out is told with the count of a later set
+        now, key = time.monotonic(), ("obstacle set", ReasonCode.OK)
+        told_late = self._throttle.suppressed(*key) > 0 and self._throttle.due(*key, now)
+        suppressed = self._throttle.offer(*key, now) if changed or told_late else None
+        if suppressed is not None:
+            self.get_logger().info(f"{text}{suppressed_note(suppressed, 'more changes')}")
         else:
             self.get_logger().debug(text)
 
@@ -355,6 +384,14 @@ class SimNode(Node):
         if changed or s.stamp_ns - self._polygon_sent[0] >= _POLYGON_REFRESH_NS:
             self._pub_polygon.publish(polygon_stamped(s.support_polygon, s.stamp_ns, frame, z=z))
             self._polygon_sent = (s.stamp_ns, s.support_polygon)
+
+
+def _raw_stamp_ns(data: bytes) -> int:
+    """The header stamp (ns) of a serialized trajectory, 0 where the bytes have none."""
+    try:
+        return trajectory_size(data, 0).stamp_ns
+    except ValueError:
+        return 0
 
 
 def main(args: list[str] | None = None) -> None:

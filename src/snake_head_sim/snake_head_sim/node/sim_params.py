@@ -22,6 +22,7 @@ from snake_head_sim.core.physics import WorldParams
 from snake_head_sim.core.sim_config import SimParams
 
 NODE_NAME = "sim_node"
+MAX_TRAJECTORY_POINTS = 12_000  # points: 10 min at the planner's 20 Hz
 FILE_NAME = "sim.yaml"
 
 _HEADER = """\
@@ -83,6 +84,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("frame_id", "world", "frame of the ZMP and polygon messages"),
         ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
                   "spheres", 0, 100000),
+        # 10 min at the planner's 20 Hz output (planner.yaml output_dt); counted on the serialized
+        # message, so that a larger one is refused before any decoding (20,000 take ~0.1 s to judge)
+        ParamSpec("max_trajectory_points", MAX_TRAJECTORY_POINTS, "most points a joint trajectory may hold (a "
+                  "longer one is refused before it is decoded)", "points", 1, 20000),
     ),
     *section(
         "topics (read-only)",
@@ -121,6 +126,7 @@ class NodeConfig:
     obstacle_distance_every: int
     robot_markers_rate: float  # Hz wall clock, 0 = off
     frame_id: str
+    max_trajectory_points: int
     topics: Mapping[str, str]
 
 
@@ -189,5 +195,6 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         obstacle_distance_every=_every(values, "obstacle_distance_rate", dt),
         robot_markers_rate=float(values["robot_markers_rate"]),  # type: ignore[arg-type]
         frame_id=str(values["frame_id"]),
+        max_trajectory_points=int(values["max_trajectory_points"]),  # type: ignore[arg-type]
         topics={p.name[: -len("_topic")]: str(values[p.name]) for p in PARAMETERS if p.name.endswith("_topic")},
     )

@@ -79,8 +79,8 @@ class TrajectoryActionServer:
     """The action server of a sim node (the node's executor runs it; :meth:`tick` after every
     stepping tick, :meth:`on_event` for each trajectory event the simulation drains)."""
 
-    def __init__(self, node, sim: Simulation, joint_names) -> None:
-        self._node, self._sim, self._names = node, sim, list(joint_names)
+    def __init__(self, node, sim: Simulation, joint_names, max_points: int) -> None:
+        self._node, self._sim, self._names, self._max_points = node, sim, list(joint_names), max_points
         self._running: _Running | None = None
         self._server = ActionServer(node, FollowJointTrajectory, ACTION_NAME, execute_callback=self._execute,
                                     goal_callback=lambda _goal: GoalResponse.ACCEPT,
@@ -94,6 +94,13 @@ class TrajectoryActionServer:
         goal = handle.request
         sim = self._sim
         try:
+            # an action goal arrives decoded (rclpy has no raw action server): the caps by len() first
+            if len(goal.trajectory.joint_names) > len(self._names):
+                raise ValueError(f"trajectory names {len(goal.trajectory.joint_names)} joints, the robot has "
+                                 f"{len(self._names)}")
+            if len(goal.trajectory.points) > self._max_points:
+                raise ValueError(f"trajectory has {len(goal.trajectory.points)} points, more than "
+                                 f"max_trajectory_points = {self._max_points}")
             data = joint_trajectory_from_msg(goal.trajectory)
             stamp_ns = data.stamp_ns or sim.time_ns  # zero: start now
             sim.accept_trajectory(data.joint_names, data.times_s, data.positions, data.velocities,

@@ -36,3 +36,5 @@
     robot_markers_rate: 30.0        # Hz, wall-clock rate of the robot link-box markers for viewers; 0 = none
     frame_id: "world"               # frame of the ZMP and polygon messages
     max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
+    max_trajectory_points: 12000    # points, most points a joint trajectory may hold (a longer one is refused
+                                    # before it is decoded)

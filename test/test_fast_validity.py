@@ -4,7 +4,7 @@ States are sampled so that many lie near a boundary: upper joints near the rest 
 just leaving the ground, the CoM near the polygon's edge), curled chains (near
 self-collision), whole-robot random states, and points bisected between a valid and an
 invalid state down to 0.1 mrad of the boundary. The reference is the full check (FCL, hull,
-corner-by-corner ground test); obstacles against clearance.link_clearances.
+corner-by-corner ground test); obstacles against link_clearances.
 """
 
 from __future__ import annotations
@@ -14,9 +14,10 @@ import pytest
 
 from snake_head_planner.discretize.discretization import rest_joint_positions
 from snake_head_planner.judge import collision, validity, validity_kernel
+from snake_head_planner.judge.clearance import link_clearances
 from snake_head_planner.judge.fast_validity import FastValidity
 from snake_head_planner.model.kinematics import link_frames
-from snake_head_planner.model.tolerances import JOINT_LIMIT_TOL
+from snake_head_planner.model.tolerances import JOINT_LIMIT_TOL, TOLERANCE_LENGTH
 
 NEAR = 2e-3  # m: a state this close to a boundary counts as "near" it
 
@@ -122,7 +123,7 @@ def test_obstacle_clearance_matches_link_clearances(robot):
             continue
         pts_frames = link_frames(robot, q)
         spheres = np.column_stack((rng.uniform([-0.4, -0.4, 0.0], [0.4, 0.4, 0.4], (3, 3)), rng.uniform(0.02, 0.1, 3)))
-        d_min = clearance.link_clearances(robot, pts_frames, spheres, clearance.TOLERANCE_LENGTH).ds.min()
+        d_min = link_clearances(robot, pts_frames, spheres, TOLERANCE_LENGTH).ds.min()
         if abs(d_min - clearance) < 1e-9:
             continue
         assert fast.is_valid(q, spheres) == (d_min >= clearance), (q, spheres, d_min)

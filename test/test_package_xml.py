@@ -38,8 +38,8 @@ PROVIDES = {
     "rosbags": "python3-rosbags-pip", "mcap": "mcap-ros2-support", "mcap_ros2": "mcap-ros2-support",
 }
 # imported module -> its pip name, for the pip-only comments
-PIP_NAME = {"ompl": "ompl", "dask": "dask[distributed]", "distributed": "dask[distributed]", "pyarrow": "pyarrow",
-            "zstandard": "zstandard", "foxglove": "foxglove-sdk"}
+PIP_NAME = {"ompl": "ompl", "numba": "numba", "dask": "dask[distributed]", "distributed": "dask[distributed]",
+            "pyarrow": "pyarrow", "zstandard": "zstandard", "foxglove": "foxglove-sdk"}
 _DEPENDS = ("depend", "exec_depend", "build_depend", "build_export_depend", "test_depend", "buildtool_depend")
 
 

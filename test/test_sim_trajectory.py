@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
 
@@ -203,6 +203,7 @@ def _long_trajectory(n: int, dt: float = 0.05):
 
 @settings(max_examples=25, deadline=None)
 @given(n=st.integers(1, 40), late=st.floats(-0.3, 1.5), scale=st.floats(0.1, 60.0), seed=st.integers(0, 1000))
+@example(n=1, late=1.0, scale=1.0, seed=0)  # no whole segment in the window: the peak's time is a sample's
 def test_peak_rates_are_the_peaks_of_every_dense_sample(n, late, scale, seed):
     """The gate's peaks (per-segment grids, kept peaks, a late join's window) are those of the
     reference sampled at every one of its dense times, in any window of them."""

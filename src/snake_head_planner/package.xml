@@ -19,6 +19,7 @@
   <!-- pip-only: ompl (the PyPI nanobind bindings; ROS's ompl package has no Python bindings) -->
   <!-- pip-only: dask[distributed] (the studies on a Dask cluster) -->
   <!-- pip-only: pyarrow (the studies' Parquet results) -->
+  <!-- pip-only: numba (the compiled kernels, pinned for their on-disk cache; the numpy twins run without it) -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

@@ -474,15 +474,15 @@ class TrajectoryReference:
         _, qd, qdd = self.sample_many(rest) if rest.size else (None, np.zeros((0, 1)), np.zeros((0, 1)))
         result = []
         for n, values in enumerate((qd, qdd)):
-            best = (0.0, 0.0, 0.0, 0)
+            best = None
             if whole.any():
                 best = self._locate(int(np.argmax(np.where(whole, peaks[n], -1.0))), n, per_segment)
             if values.size:
                 k, j = np.unravel_index(int(np.argmax(np.abs(values))), values.shape)
                 here = abs(float(values[k, j]))
-                if here > best[0] or (here == best[0] and rest[k] < best[2]):
+                if best is None or here > best[0] or (here == best[0] and rest[k] < best[2]):
                     best = (here, float(values[k, j]), float(rest[k]), int(j))
-            result.append(best)
+            result.append((0.0, 0.0, 0.0, 0) if best is None else best)
         return tuple(result)
 
     @property

@@ -33,11 +33,11 @@ import numpy as np
 from snake_head_planner.judge.acceptance import Acceptance
 from snake_head_planner.judge.clearance import Sphere, base_chain_points, check_obstacles, to_spheres
 from snake_head_planner.model.config import read_yaml_file
-from snake_head_planner.motion.plan import Plan, PlanOptions, plan_head_pose
 from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
 from snake_head_planner.model.types import FloatArray
+from snake_head_planner.motion.plan import Plan, PlanOptions, plan_head_pose
 
 DEFAULT_MAX_JOINT_JUMP = 0.35  # rad (20°): keyframes a few centimetres apart move joints far less
 _SCENARIO_KEYS = {"name", "description", "robot", "tolerance_length", "max_joint_jump", "base_points", "spheres",

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from snake_head_planner.studies.scenario import Keyframe, ScenarioRun
 from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
+from snake_head_planner.studies.scenario import Keyframe, ScenarioRun
 
 _PLOT_TOP = 0.03  # m, top of the d_min plot's axis
 

@@ -29,7 +29,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from snake_head_planner.curves import bezier, frenet as geometry
-from snake_head_planner.discretize.discretization import BackboneSamples, discretization_error, joint_angles_from_link_rotations, link_rotations
+from snake_head_planner.discretize.discretization import (
+    BackboneSamples,
+    discretization_error,
+    joint_angles_from_link_rotations,
+    link_rotations,
+)
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_frames
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray

@@ -32,10 +32,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from snake_head_planner.judge.collision import SelfCollisionModel
 from snake_head_planner.model.memory import keep_freed_memory
 from snake_head_planner.model.reasons import in_words
 from snake_head_planner.model.robot import Robot, robot_from_dict
-from snake_head_planner.judge.collision import SelfCollisionModel
 
 MANIFEST = "study.json"
 CHUNK_DIR = "chunks"

@@ -29,8 +29,8 @@ from snake_head_planner.curves.backbone import base_arc, build_backbone
 from snake_head_planner.discretize.discretization import discretize_curvature_torsion, sample_backbone
 from snake_head_planner.discretize.modified import ModifiedOptions, discretize_modified, first_link_over_threshold
 from snake_head_planner.model.robot import Robot
-from snake_head_planner.studies.study_readings import READINGS, enm_bound_eq17, modified_options
 from snake_head_planner.model.types import FloatArray
+from snake_head_planner.studies.study_readings import READINGS, enm_bound_eq17, modified_options
 
 N_CURVES_PAPER = 32_580
 N_THRESHOLDS_PAPER = 20

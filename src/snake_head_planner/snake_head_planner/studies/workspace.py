@@ -28,16 +28,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from snake_head_planner.curves.backbone import base_arc
 from snake_head_planner.discretize import batch_backbone as bb
 from snake_head_planner.judge import kernel as judge
-from snake_head_planner.curves.backbone import base_arc
+from snake_head_planner.judge.collision import SelfCollisionModel
+from snake_head_planner.judge.stability import centre_of_mass, signed_margin, support_margins_many
+from snake_head_planner.judge.validity import link_ground_clearance
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_centres
 from snake_head_planner.model.robot import Robot
-from snake_head_planner.judge.stability import centre_of_mass, signed_margin, support_margins_many
 from snake_head_planner.model.tolerances import CONTACT_TOL
 from snake_head_planner.model.types import FloatArray
-from snake_head_planner.judge.collision import SelfCollisionModel
-from snake_head_planner.judge.validity import link_ground_clearance
 
 N0_PAPER = 15_708  # grid points in the hemisphere (Sec. 3.1.2)
 N1_PAPER = 20  # tangent directions per grid point

@@ -22,7 +22,15 @@ import numpy as np
 
 from snake_head_planner.studies import workspace as ws
 from snake_head_planner.studies.columnar import write_columns
-from snake_head_planner.studies.studies_runner import Chunk, collision_model_of, concatenate, digest, prepare_out_dir, robot_of, run_chunks
+from snake_head_planner.studies.studies_runner import (
+    Chunk,
+    collision_model_of,
+    concatenate,
+    digest,
+    prepare_out_dir,
+    robot_of,
+    run_chunks,
+)
 from snake_head_planner.studies.study_readings import READINGS, modified_options
 
 RESULT_FILE = "workspace.parquet"
@@ -151,8 +159,8 @@ def modified_heads_task(robot_text: str, curves: np.ndarray, goals: np.ndarray, 
     paper's E_t (gate on), its head tip and both condition sets checked again (studies_runner)."""
     from snake_head_planner.curves.backbone import build_backbone
     from snake_head_planner.discretize.discretization import sample_backbone
-    from snake_head_planner.model.kinematics import chain_points_from_frames
     from snake_head_planner.discretize.modified import discretize_modified
+    from snake_head_planner.model.kinematics import chain_points_from_frames
     from snake_head_planner.model.reasons import Refusal
 
     robot = robot_of(robot_text)

@@ -41,6 +41,22 @@ class Refusal(ValueError):
         self.code = ReasonCode(code)
 
 
+class Outcome:
+    """What a result with a ``reason_code`` says about itself: :attr:`ok`, and :attr:`status`,
+    the JSON's word for it (a mixin of the plan and trajectory results)."""
+
+    reason_code: ReasonCode
+
+    @property
+    def ok(self) -> bool:
+        return self.reason_code is ReasonCode.OK
+
+    @property
+    def status(self) -> str:
+        """"ok" or "error"."""
+        return "ok" if self.ok else "error"
+
+
 def in_words(exc: BaseException) -> str:
     """An exception in words for a one-line message: its first line, without the class name
     (a KeyError's key is "missing 'key'")."""

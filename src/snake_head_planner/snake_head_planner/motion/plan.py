@@ -20,7 +20,7 @@ from snake_head_planner.judge.acceptance import Acceptance, Verdict
 from snake_head_planner.judge.clearance import Sphere, check_obstacles, sphere_array, to_spheres
 from snake_head_planner.judge.validity import ConfigurationValidity
 from snake_head_planner.model.kinematics import chain_points_from_frames
-from snake_head_planner.model.reasons import ReasonCode, Refusal
+from snake_head_planner.model.reasons import Outcome, ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray, JointVector
 
@@ -54,7 +54,7 @@ class PlanOptions:
 
 
 @dataclass(frozen=True)
-class Plan:
+class Plan(Outcome):
     """A planned head pose: the judge's verdict (``reason_code``, ``reason``) and what it judged.
     ``q`` is None when no configuration was computed (``reason`` says why)."""
 
@@ -80,14 +80,6 @@ class Plan:
             return None
         return float(self.obstacle_clearance.min())
 
-    @property
-    def ok(self) -> bool:
-        return self.reason_code is ReasonCode.OK
-
-    @property
-    def status(self) -> str:
-        """"ok" or "error": the JSON's word for :attr:`ok`."""
-        return "ok" if self.ok else "error"
 
     @property
     def q(self) -> FloatArray | None:

@@ -48,7 +48,7 @@ from snake_head_planner.judge.joint_checks import (
     motion_step,
 )
 from snake_head_planner.model.param_spec import defaults
-from snake_head_planner.model.reasons import ReasonCode, Refusal
+from snake_head_planner.model.reasons import Outcome, ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.tolerances import CONTACT_ACCELERATION_SHARE, HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
 from snake_head_planner.model.types import FloatArray, Points
@@ -125,7 +125,7 @@ class TrajectoryConfig:
 
 
 @dataclass(frozen=True)
-class TrajectoryResult:
+class TrajectoryResult(Outcome):
     """The outcome of :func:`plan_trajectory`; ``trajectory`` is None unless it is :attr:`ok`.
 
     ``reason_code`` is :attr:`ReasonCode.OK` when ok, else why it was refused (``reason``).
@@ -147,15 +147,6 @@ class TrajectoryResult:
     planning_ms: float = 0.0
     motion: str = ""  # "head_path" (the paper's keyframes) or "joint_space" (the OMPL fallback)
     joint_path: JointPathInfo | None = None  # what the joint-space planner did, when it was asked
-
-    @property
-    def ok(self) -> bool:
-        return self.reason_code is ReasonCode.OK
-
-    @property
-    def status(self) -> str:
-        """"ok" or "error": the JSON's word for :attr:`ok`."""
-        return "ok" if self.ok else "error"
 
 
 

@@ -43,11 +43,15 @@ ALL = _modules(snake_head_planner) + _modules(snake_head_sim) + _modules(snake_h
 KNOWN = set(ALL) | {P, S, M}
 
 
+def _path_of(module: str) -> Path:
+    base = Path(sys.modules[module.split(".")[0]].__file__).parent.joinpath(*module.split(".")[1:])
+    return base / "__init__.py" if base.is_dir() else base.with_suffix(".py")
+
+
 def _first_party_imports(module: str) -> set[str]:
     """Every module of ours that ``module`` imports, at its top or inside a function
     (``from package import module`` counts as the module, not the package)."""
-    spec_path = Path(sys.modules[module.split(".")[0]].__file__).parent.joinpath(*module.split(".")[1:])
-    path = spec_path / "__init__.py" if spec_path.is_dir() else spec_path.with_suffix(".py")
+    path = _path_of(module)
     package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
     found = set()
     for node in ast.walk(ast.parse(path.read_text())):
@@ -157,11 +161,6 @@ def _top_level_names(module: str) -> tuple[set[str], set[str]]:
         elif isinstance(node, (ast.Import, ast.ImportFrom)):
             imported.update(a.asname or a.name.split(".")[0] for a in node.names)
     return defined, imported - defined
-
-
-def _path_of(module: str) -> Path:
-    base = Path(sys.modules[module.split(".")[0]].__file__).parent.joinpath(*module.split(".")[1:])
-    return base / "__init__.py" if base.is_dir() else base.with_suffix(".py")
 
 
 def test_names_are_imported_from_their_home():

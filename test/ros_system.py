@@ -25,6 +25,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ros_env import spin_until, stop_process
 from snake_head_msgs_py import qos, stability_from_msg, topics
+from snake_head_msgs_py.execution_event import execution_event_from_msg, is_execution_event
 from snake_head_msgs_py.goal import goal_to_msg
 from snake_head_msgs_py.plan_status import plan_status_from_msg
 from snake_head_msgs_py.stamps import ns_from_time
@@ -57,6 +58,7 @@ class Graph:
         self.published: deque[int] = deque(maxlen=20000)
         self.stability: deque = deque(maxlen=500)
         self.statuses: list = []
+        self.sim_events: list = []  # the sim's execution events (every one, unthrottled)
         self.trajectories: list[JointTrajectory] = []
         n = self.node
         # a deep history: a sample the sim sent while this process was busy (building or sending a
@@ -68,11 +70,16 @@ class Graph:
         self.status_sub = n.create_subscription(DiagnosticStatus, topics.PLAN_STATUS,
                                                 lambda m: self.statuses.append(plan_status_from_msg(m)),
                                                 qos.PLAN_STATUS_QOS)
+        n.create_subscription(DiagnosticStatus, topics.SIM_STATUS, self._on_sim_status, qos.SIM_STATUS_QOS)
         n.create_subscription(JointTrajectory, topics.JOINT_TRAJECTORY, self.trajectories.append,
                               qos.JOINT_TRAJECTORY_QOS)
         self.goal_pub = n.create_publisher(PoseStamped, topics.GOAL, qos.GOAL_QOS)
         self.trajectory_pub = n.create_publisher(JointTrajectory, topics.JOINT_TRAJECTORY, qos.JOINT_TRAJECTORY_QOS)
         self._stamp = time.time_ns()
+
+    def _on_sim_status(self, msg: DiagnosticStatus) -> None:
+        if is_execution_event(msg):
+            self.sim_events.append(execution_event_from_msg(msg))
 
     def _on_joint_state(self, msg: JointState, info: dict) -> None:
         if msg.header.frame_id == FLOOD_FRAME:

@@ -17,6 +17,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ros_env import isolated_domain, spin_until  # noqa: E402
 from ros_system import REPLY_S, START_S, Graph, System  # noqa: E402
 from snake_head_msgs_py import joint_trajectory_to_msg, ns_from_time  # noqa: E402
+from snake_head_msgs_py.execution_event import REFUSED  # noqa: E402
 from snake_head_msgs_py.joint_trajectory import joint_trajectory_from_msg  # noqa: E402
 from snake_head_planner.discretize.discretization import rest_joint_positions  # noqa: E402
 from snake_head_planner.model.kinematics import chain_points  # noqa: E402
@@ -92,12 +93,16 @@ def test_finding_2_an_impossible_trajectory_is_refused_and_the_sim_holds(system,
         g.trajectory_pub.publish(joint_trajectory_to_msg(robot.joint_names, [0.01],
                                                           [sign * 0.99 * robot.upper_limits]))
         g.spin_for(1.0)
+    refused = lambda: [e for e in g.sim_events if e.event == REFUSED]  # noqa: E731
+    assert g.spin_until(lambda: len(refused()) == 2, REPLY_S)  # each one answered on sim_status
+    assert all("beyond the robot's 3 rad/s" in e.message for e in refused())
     g.spin_for(1.0)
     assert _max_speed(g.joint_states_since(start)) < 0.1
     np.testing.assert_allclose(g.measured(), rest_joint_positions(robot), atol=0.01)
     assert all(s.stable for s in list(g.stability)[-20:])
     log = (system.tmp / "sim_node_1.log").read_text(errors="replace")
-    assert log.count("rejected joint trajectory") == 2 and "beyond the robot's 3 rad/s" in log
+    # the log is throttled by reason (one line a second): the second may be counted, not printed
+    assert 1 <= log.count("rejected joint trajectory") <= 2 and "beyond the robot's 3 rad/s" in log
 
 
 def test_finding_4_a_100_hz_goal_stream_moves_the_robot_and_logs_little(system, robot):

@@ -12,6 +12,7 @@ import pytest
 import rclpy  # noqa: F401 - ROS is installed wherever this suite runs: fail at collection, never skip
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -174,20 +175,26 @@ def test_sim_min_obstacle_distance_follows_a_moving_sphere(ros, tmp_path):
     # a sphere rising at V above the middle of the upper part lying on the ground
     path = tmp_path / "rising.yaml"
     path.write_text("- {id: 3, centre: [-0.55, -0.15, 0.08], radius: 0.03, velocity: [0.0, 0.0, 0.05]}\n")
-    distances: list[tuple[int, float]] = []
+    # each message with the wall time the sim sent it (its DDS source timestamp): a distance's
+    # sim time is read off the sim's own /clock at that wall time, however late this busy test
+    # process takes the messages in
+    distances: list[tuple[int, float]] = []  # (source wall ns, m)
+    clock: list[tuple[int, int]] = []  # (source wall ns, sim ns)
     joints: list[JointState] = []
-    clock = [-1]
     n = client.node
-    n.create_subscription(Float64, topics.MIN_OBSTACLE_DISTANCE, lambda m: distances.append((clock[0], m.data)),
+    n.create_subscription(Float64, topics.MIN_OBSTACLE_DISTANCE,
+                          lambda m, info: distances.append((int(info["source_timestamp"]), m.data)),
                           qos.MIN_OBSTACLE_DISTANCE_QOS)
     n.create_subscription(JointState, topics.JOINT_STATES, joints.append, qos.JOINT_STATES_QOS)
-    n.create_subscription(Clock, topics.CLOCK, lambda m: clock.__setitem__(0, ns_from_time(m.clock)), qos.CLOCK_QOS)
+    n.create_subscription(Clock, topics.CLOCK,
+                          lambda m, info: clock.append((int(info["source_timestamp"]), ns_from_time(m.clock))),
+                          QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT))
     with open(tmp_path / "sim.log", "w") as sim_log, open(tmp_path / "obstacle.log", "w") as ob_log:
         sim = subprocess.Popen([sys.executable, "-m", "snake_head_sim.node.sim_node"], env=env, stdout=sim_log,
                                stderr=subprocess.STDOUT)
         obstacles = None
         try:
-            assert client.spin_until(lambda: joints and clock[0] > 0, 30.0), "sim did not start"
+            assert client.spin_until(lambda: joints and clock and clock[-1][1] > 0, 30.0), "sim did not start"
             obstacles = start_obstacle_node(env, ob_log, f"obstacles_file:={path}", f"rate:={RATE}",
                                             "use_sim_time:=true")
             assert client.spin_until(lambda: len(client.arrays) > 5 and len(distances) > 50, 60.0)
@@ -202,12 +209,14 @@ def test_sim_min_obstacle_distance_follows_a_moving_sphere(ros, tmp_path):
     assert np.all(np.diff(heights) > 0.0)
     q = np.array(joints[-1].position)
     points = chain_points(robot, q)
-    samples = [(t, d) for t, d in distances if stamps[0] <= t <= stamps[-1]]
+    wall, sim_ns = np.array(clock, dtype=float).T
+    samples = [(float(np.interp(w, wall, sim_ns)), d) for w, d in distances]
+    samples = [(t, d) for t, d in samples if stamps[0] <= t <= stamps[-1]]
     assert len(samples) > 20
     errors, used = [], []
     for t, d in samples:
-        # the sim uses an obstacle message it has taken, LAG_S old at most; the test's own /clock
-        # reading may lag as much (best effort, keep last 1, a busy test), so look on both sides
+        # the sim uses an obstacle message it has taken, LAG_S old at most (looked for on both
+        # sides: the obstacle node stamps with the /clock it last took, which may lag too)
         recent = [j for j in range(len(stamps)) if abs(stamps[j] - t) <= LAG_S * 1e9]
         misfit = [abs(d - _envelope_clearance(robot, points, np.array([-0.55, -0.15, heights[j]]), 0.03, tolerance))
                   for j in recent]

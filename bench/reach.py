@@ -62,9 +62,11 @@ PARTS = ("validity", "ompl", "compare", "rest", "pairs", "track")
 
 def random_goals(robot, rng, n):
     """(position, tangent, plan) of n goals valid by plan_head_pose with the trajectory's
-    acceptance (the CoM the node's margin inside the support), and how many were drawn."""
+    options and acceptance (the head pose within the node's tolerances, the CoM the node's margin
+    inside the support), and how many were drawn."""
     p0 = base_arc(robot).end
-    acceptance = TrajectoryConfig().acceptance(robot)
+    config = TrajectoryConfig()
+    acceptance = config.acceptance(robot)
     out, drawn = [], 0
     with tqdm(total=n, desc="goals", file=sys.stderr) as bar:
         while len(out) < n:
@@ -73,7 +75,7 @@ def random_goals(robot, rng, n):
             goal = p0 + rho * np.array([np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), np.sin(el)])
             tangent = rng.normal(size=3)
             tangent /= np.linalg.norm(tangent)
-            plan = plan_head_pose(robot, goal, tangent, acceptance=acceptance)
+            plan = plan_head_pose(robot, goal, tangent, config.plan_options, acceptance=acceptance)
             if plan.ok:
                 out.append((goal, tangent, plan))
                 bar.update()

@@ -207,19 +207,36 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _IN
 
     Newton's method on ``S(t) − s`` safeguarded by a bracket taken from a tabulated ``S``: a
     step that leaves the bracket is replaced by bisection, so the iteration always converges
-    (S is monotone). Raises ValueError for ``s`` outside ``[0, S(1)]``. The iteration runs in
-    :mod:`~snake_head_planner.curves.arclength_kernel` where numba builds it (``compiled=False``: this numpy loop, its
-    reference).
+    (S is monotone). Within a table interval ``S`` is one Gauss–Legendre rule; where that rule
+    disagrees with the (adaptive) table by more than ``_RANGE_TOL`` (a speed that changes
+    sharply inside the interval, as it does near a cusp) the table is made 8 times finer, up to
+    ``_ARC_MAX_SUBINTERVALS`` intervals. Raises ValueError for ``s`` outside ``[0, S(1)]``. The
+    iteration runs in :mod:`~snake_head_planner.curves.arclength_kernel` where numba builds it
+    (``compiled=False``: this numpy loop, its reference).
     """
     ctrl = np.asarray(ctrl, dtype=float)
     s = np.asarray(s, dtype=float)
-    grid = np.linspace(0.0, 1.0, _ARC_SUBINTERVALS + 1)
+    subintervals = _ARC_SUBINTERVALS
+    while True:
+        t, worst = _invert_on_grid(ctrl, s, tol, compiled, subintervals)
+        if worst <= _RANGE_TOL:
+            return t  # converged to tol, or to the quadrature's own accuracy below _RANGE_TOL
+        if subintervals >= _ARC_MAX_SUBINTERVALS:
+            raise ValueError(f"arc-length inversion did not converge (residual {worst:.3g} m)")
+        subintervals = min(8 * subintervals, _ARC_MAX_SUBINTERVALS)
+
+
+def _invert_on_grid(ctrl: FloatArray, s: FloatArray, tol: float, compiled: bool,
+                    subintervals: int) -> tuple[FloatArray, float]:
+    """:func:`parameters_at_arclength` on a table of ``subintervals`` equal parameter intervals:
+    ``t`` and the largest residual ``|S(t) − s|`` (m) left."""
+    grid = np.linspace(0.0, 1.0, subintervals + 1)
     table = np.concatenate(([0.0], cumulative_arc_length(ctrl, grid[1:])))
     total = table[-1]
     if np.any(s < -_RANGE_TOL) or np.any(s > total + _RANGE_TOL):
         raise ValueError(f"arc lengths {s.min():.6g}..{s.max():.6g} m outside the curve's [0, {total:.9g}] m")
     s = np.clip(s, 0.0, total)
-    j = np.clip(np.searchsorted(table, s, side="right") - 1, 0, _ARC_SUBINTERVALS - 1)
+    j = np.clip(np.searchsorted(table, s, side="right") - 1, 0, subintervals - 1)
     anchor, base = grid[j], table[j]
     lo, hi = anchor.copy(), grid[j + 1].copy()
     span = table[j + 1] - base
@@ -230,22 +247,18 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _IN
         p = _compiled.plain
         t, worst = _inversion_kernel().invert(p(d1), p(binomial_coefficients(d1.shape[0] - 1)), p(grid), p(table),
                                               p(s), p(x), p(w), tol, _BRACKET_EPS, _INVERSE_MAX_ITER)
-        if worst > _RANGE_TOL:
-            raise ValueError(f"arc-length inversion did not converge (residual {worst:.3g} m)")
-        return t
+        return t, float(worst)
     for _ in range(_INVERSE_MAX_ITER):
         nodes = anchor[:, None] + (t - anchor)[:, None] * x  # S(t) = table[j] + ∫_{grid[j]}^{t}
         v_nodes = _norm(evaluate(d1, np.append(nodes.ravel(), t)))
         f = base + (v_nodes[:-t.size].reshape(nodes.shape) @ w) * (t - anchor) - s
         done = (np.abs(f) <= tol) | (hi - lo <= _BRACKET_EPS)
         if np.all(done):
-            return t
+            return t, float(np.max(np.abs(f), initial=0.0))
         lo = np.where(f < 0, t, lo)
         hi = np.where(f > 0, t, hi)
         v = v_nodes[-t.size :]
         newton = t - np.divide(f, v, out=np.full_like(t, np.inf), where=v > 0)
         step = np.where((newton > lo) & (newton < hi), newton, 0.5 * (lo + hi))
         t = np.where(done, t, step)
-    if np.max(np.abs(f)) > _RANGE_TOL:
-        raise ValueError(f"arc-length inversion did not converge (residual {np.max(np.abs(f)):.3g} m)")
-    return t  # converged to the quadrature's own accuracy (near-cusp curves), below _RANGE_TOL
+    return t, float(np.max(np.abs(f), initial=0.0))

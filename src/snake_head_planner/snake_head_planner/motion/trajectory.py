@@ -89,7 +89,8 @@ class TrajectoryConfig:
     obstacle_clearance: float = _P["obstacle_clearance"]  # m, d_min must stay above this (link envelope to sphere)
     avoidance: bool = _P["avoidance"]  # plan around obstacles and refuse motions that touch them
     max_obstacles: int = _P["max_obstacles"]  # most spheres an obstacle set may hold (Acceptance.spheres_clear)
-    plan_options: PlanOptions = field(default_factory=PlanOptions)  # how keyframes are planned
+    # how keyframes are planned: the node's method, k, energy_threshold, window and head tolerances
+    plan_options: PlanOptions = field(default_factory=lambda: _default_plan_options())
     joint_space: bool = _P["joint_space"]  # plan in joint space (OMPL) when the head path is refused
     planning_time: float = _P["planning_time"]  # s, wall-clock safety cap of the joint-space planner
     planning_work: int = _P["planning_work"]  # state checks, the joint-space planner's budget (deterministic)
@@ -338,11 +339,17 @@ _NAMED_LIKE_PARAMETERS = tuple(f.name for f in dataclasses.fields(TrajectoryConf
 def config_from_parameters(p: Mapping[str, object]) -> TrajectoryConfig:
     """:class:`TrajectoryConfig` from a complete set of the planner node's parameters
     (:mod:`~snake_head_planner.motion.planner_params`); ValueError for a value the settings do not take."""
-    return TrajectoryConfig(
-        **{name: p[name] for name in _NAMED_LIKE_PARAMETERS},
-        plan_options=plan_options(p["method"], p["k"] or None, p["energy_threshold"], p["window"],
-                                  p["head_tolerance"], p["head_angle_tolerance"]),
-    )
+    return TrajectoryConfig(**{name: p[name] for name in _NAMED_LIKE_PARAMETERS}, plan_options=_plan_options_of(p))
+
+
+def _plan_options_of(p: Mapping[str, object]) -> PlanOptions:
+    return plan_options(p["method"], p["k"] or None, p["energy_threshold"], p["window"], p["head_tolerance"],
+                        p["head_angle_tolerance"])
+
+
+def _default_plan_options() -> PlanOptions:
+    """The keyframe options of the planner node's declared defaults (the head pose a constraint)."""
+    return _plan_options_of(_P)
 
 
 def plan_options(method: str, k: float | None, energy_threshold: float, window: int,

@@ -360,3 +360,40 @@ def test_a_late_splice_is_measured_against_the_motion_it_leaves(robot, motion):
     t = origin + 3.0  # independently: the two motions' joint angles at that clock time
     expected = np.abs(new.spline(t - origin) - motion.spline(t - 10.0)).max()
     assert offsets[2] == pytest.approx(expected, rel=1e-9)
+
+
+def test_the_actions_answers_are_executor_events():
+    from snake_head_planner.motion.execution import CANCELED, REJECTED, RUNNING, SUCCEEDED, action_event
+
+    assert action_event(RUNNING) == ACCEPTED and action_event(SUCCEEDED) == EXECUTED
+    assert action_event(REJECTED) == REFUSED and action_event(CANCELED) == ABORTED
+    # the JTC's gate codes before the goal ran: refused (the sim checks a goal after accepting it)
+    for code in (-1, -2, -3):
+        assert action_event(ABORTED, code) == REFUSED
+        assert action_event(ABORTED, code, ran=True) == ABORTED  # it ran: a real abort
+        assert action_event(ABORTED, code, newer_sent=True) == ABORTED  # replaced by the planner's next one
+    assert action_event(ABORTED, -4) == action_event(ABORTED, -5) == ABORTED
+    with pytest.raises(ValueError, match="got 'lost'"):
+        action_event("lost")
+
+
+def test_the_goal_status_of_an_action_answer_carries_the_actions_words(motion):
+    from snake_head_planner.motion.execution import CANCELED, SUCCEEDED, action_status, goal_status
+
+    ledger = ExecutionLedger()
+    first = _sent(ledger, motion, 100)
+    aborted = goal_status(ledger.answer(ABORTED, 100, first, "j9 off its path"), ABORTED, "j9 off its path", False,
+                          trajectory_stamp_ns=100, executor_ns=1)
+    level, text, values = action_status(aborted, ABORTED, "ab12cd34ef", -4, "j9 off its path")
+    assert (level, values["outcome"], values["action_result"], values["error_code"], values["error_name"]) == (
+        "WARN", "aborted", "aborted", -4.0, "PATH_TOLERANCE_VIOLATED")
+    assert text == "the robot aborted the trajectory: j9 off its path [PATH_TOLERANCE_VIOLATED -4] (action goal ab12cd34)"
+    level, text, values = action_status(aborted, CANCELED, "ab12cd34ef", 0, "canceled: holding where it was")
+    assert (level, values["outcome"], values["error_name"]) == ("WARN", "canceled", "SUCCESSFUL")
+    assert text == "the robot canceled the motion: canceled: holding where it was"
+    second = _sent(ledger, motion, 200, previous=first)
+    done = goal_status(ledger.answer(EXECUTED, 200, second), EXECUTED, "", False, trajectory_stamp_ns=200,
+                       executor_ns=1)
+    level, _, values = action_status(done, SUCCEEDED, "ff", 0, "")
+    assert (level, values["outcome"], values["action_result"], values["action_goal_id"]) == (
+        "OK", "executed", "succeeded", "ff")

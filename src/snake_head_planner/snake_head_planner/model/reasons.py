@@ -28,6 +28,7 @@ class ReasonCode(enum.StrEnum):
     NO_PATH = "no_path"  # no joint-space path within the planning budget
     NO_STATE = "no_state"  # no (fresh) joint state of the robot to plan from
     EXECUTOR_REFUSED = "executor_refused"  # the robot refused the trajectory, and its replan too
+    NO_EXECUTOR = "no_executor"  # no action server took the trajectory within action_timeout
     CORE_ERROR = "core_error"  # a bug in the planning core, reported instead of raised
 
 

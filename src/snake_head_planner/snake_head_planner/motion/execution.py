@@ -13,6 +13,11 @@ says what follows for the planner:
 * whether the goal is planned again (:attr:`Answer.replan`): a refused goal trajectory once,
   from the state the robot is in; its second refusal is reported (code ``executor_refused``).
 
+Executed through a ``FollowJointTrajectory`` action instead of the topic, the action's answers
+are the executor's (:func:`action_event`): the first feedback = accepted, succeeded = executed,
+rejected (or aborted by the JTC's gate codes before it ran) = refused, any other abort or a
+cancel = aborted; :func:`action_status` adds the action's own words to the goal's status.
+
 No ROS here: stamps are integer ns of the node clock, times float seconds of it.
 """
 
@@ -36,6 +41,13 @@ _MEMORY = 64  # trajectories remembered; answers about older ones are ignored
 # joins were followed by physics watchdog trips under load, joins of tracking size are harmless
 LATE_JOIN_TOL = 0.05
 DELIVERY_S = 0.05  # s (node clock) a trajectory takes to reach the receiver
+
+# the action's answers about a goal (action_msgs' terminal states, and the first feedback)
+RUNNING, SUCCEEDED, REJECTED, CANCELED = "running", "succeeded", "rejected", "canceled"
+# control_msgs/FollowJointTrajectory Result error codes, as ros2_controllers' JTC sends them
+JTC_ERRORS = {0: "SUCCESSFUL", -1: "INVALID_GOAL", -2: "INVALID_JOINTS", -3: "OLD_HEADER_TIMESTAMP",
+              -4: "PATH_TOLERANCE_VIOLATED", -5: "GOAL_TOLERANCE_VIOLATED"}
+_GATE_CODES = frozenset({-1, -2, -3})  # a goal the trajectory checks refused: it never ran
 
 
 def late_join_offset(active: ActiveTrajectory | None, new: Trajectory, origin: float, now: float,
@@ -173,3 +185,44 @@ def goal_status(answer: Answer, event: str, message: str, replanning: bool, *, t
     if event == EXECUTED:
         return "OK", f"the robot executed the {what}", values
     return "WARN", f"the robot aborted the {what}: {message}", values
+
+
+def action_event(answer: str, error_code: int = 0, ran: bool = False, newer_sent: bool = False) -> str:
+    """The executor event (:data:`ACCEPTED`, :data:`REFUSED`, :data:`EXECUTED`, :data:`ABORTED`)
+    that an action ``answer`` about a trajectory means.
+
+    ``answer`` is :data:`RUNNING` (its first feedback), :data:`SUCCEEDED`, :data:`REJECTED`,
+    :data:`ABORTED` or :data:`CANCELED`; ``ran``: feedback came before the answer; ``newer_sent``:
+    the planner has sent a newer trajectory since. An abort with one of the JTC's gate codes
+    (``INVALID_GOAL``, ``INVALID_JOINTS``, ``OLD_HEADER_TIMESTAMP``) before the goal ran is a
+    refusal (a server that checks goals after accepting them, like the sim's) unless a newer
+    trajectory replaced it; a cancel leaves the robot holding where it was, not running."""
+    if answer == RUNNING:
+        return ACCEPTED
+    if answer == SUCCEEDED:
+        return EXECUTED
+    if answer == REJECTED or (answer == ABORTED and error_code in _GATE_CODES and not ran and not newer_sent):
+        return REFUSED
+    if answer in (ABORTED, CANCELED):
+        return ABORTED
+    raise ValueError(f"action answer must be one of {RUNNING}, {SUCCEEDED}, {REJECTED}, {ABORTED}, {CANCELED}, "
+                     f"got {answer!r}")
+
+
+def action_status(status: tuple[str, str, dict], answer: str, action_goal_id: str, error_code: int = 0,
+                  error_string: str = "") -> tuple[str, str, dict]:
+    """A goal's status (from :func:`goal_status`) for an action ``answer`` with the action's own
+    words: ``values["action_result"]`` = the answer, ``action_goal_id`` (the action goal's UUID),
+    and for a terminal answer ``error_code`` and ``error_name`` (:data:`JTC_ERRORS`) and
+    ``error_string``; a cancel is ``outcome`` :data:`CANCELED` (WARN)."""
+    level, text, values = status
+    values = {**values, "action_result": answer, "action_goal_id": action_goal_id}
+    if answer != RUNNING:
+        values.update(error_code=float(error_code), error_name=JTC_ERRORS.get(error_code, "UNKNOWN"),
+                      error_string=error_string)
+    if answer == CANCELED:
+        return "WARN", f"the robot canceled the motion: {error_string or 'holding where it was'}", {
+            **values, "outcome": CANCELED}
+    if answer in (ABORTED, REJECTED) and error_code:
+        text += f" [{JTC_ERRORS.get(error_code, 'UNKNOWN')} {error_code}]"
+    return level, f"{text} (action goal {action_goal_id[:8]})", values

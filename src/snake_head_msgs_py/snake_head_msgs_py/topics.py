@@ -54,6 +54,9 @@ ROBOT_DESCRIPTION: Final[str] = "/robot_description"
 DIAGNOSTICS: Final[str] = "/diagnostics"
 """The nodes' health (:mod:`.diagnostics`): absolute, as diagnostic_updater publishes it."""
 CLOCK: Final[str] = "/clock"
+FOLLOW_JOINT_TRAJECTORY: Final[str] = "/follow_joint_trajectory"
+"""The ``control_msgs/FollowJointTrajectory`` action (an action, not a topic: not in :data:`TYPE_BY_TOPIC`):
+the sim serves it, the planner's client uses it with ``execution = action``."""
 
 GLOBAL: Final[frozenset[str]] = frozenset({CLOCK, TF, "/tf_static", DIAGNOSTICS, "/rosout", "/parameter_events"})
 """Names that stay absolute in every namespace, as ROS has them: one clock and one TF tree for the

@@ -29,12 +29,12 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.task import Future
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from snake_head_msgs_py import joint_trajectory_from_msg
+from snake_head_msgs_py import joint_trajectory_from_msg, topics
 from snake_head_msgs_py.stamps import time_from_ns
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_sim.core.simulation import ABORTED, EXECUTED, Simulation
 
-ACTION_NAME = "follow_joint_trajectory"
+ACTION_NAME = topics.relative(topics.FOLLOW_JOINT_TRAJECTORY)  # resolved in the node's namespace
 FEEDBACK_PERIOD_S = 0.1  # s of sim time between feedback messages
 Result = FollowJointTrajectory.Result
 

@@ -49,6 +49,15 @@
     min_goal_hold: 0.5              # s, steady clock, a goal that became motion runs this long before the
                                     # next (newest) goal is planned; goals waiting meanwhile are superseded
 
+    # --- execution ---
+    execution: "topic"              # how trajectories reach the robot: topic (the joint_trajectory topic,
+                                    # answers on sim_status) | action (a control_msgs/FollowJointTrajectory
+                                    # goal to the follow_joint_trajectory action server, answers from the
+                                    # action; ~/cancel cancels it)
+    action_timeout: 5.0             # s, execution = action: a trajectory waits this long for the action
+                                    # server (and for its answer to the goal) before its goal is refused
+                                    # no_executor
+
     # --- obstacles ---
     avoidance: true                 # plan around sphere obstacles and refuse motions that touch them
     obstacle_clearance: 0.0         # m, smallest accepted d_min (link envelope to sphere surface)

@@ -28,7 +28,7 @@ ALLOWED = {
     **{name: _ROS for name in (
         "rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "geometry_msgs", "sensor_msgs",
         "trajectory_msgs", "nav_msgs", "visualization_msgs", "diagnostic_msgs", "rosgraph_msgs", "std_srvs",
-        "tf2_msgs", "control_msgs", "launch", "launch_ros", "ament_index_python")},
+        "tf2_msgs", "control_msgs", "action_msgs", "launch", "launch_ros", "ament_index_python")},
     **{name: "this repository" for name in PACKAGES},
 }
 # imported module -> the key that provides it

@@ -19,6 +19,7 @@ from snake_head_planner.model.tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLER
 from snake_head_planner.motion.joint_space import DEFAULT_PLANNING_TIME, DEFAULT_PLANNING_WORK
 
 NODE_NAME = "planner_node"
+TOPIC, ACTION = "topic", "action"  # the values of the execution parameter
 FILE_NAME = "planner.yaml"
 
 _HEADER = """\
@@ -82,6 +83,14 @@ PARAMETERS: tuple[ParamSpec, ...] = (
                   "m", 0.0, 0.1, False),
         ParamSpec("min_goal_hold", 0.5, "steady clock, a goal that became motion runs this long before the next "
                   "(newest) goal is planned; goals waiting meanwhile are superseded", "s", 0.0, 60.0, False),
+    ),
+    *section(
+        "execution",
+        ParamSpec("execution", TOPIC, f"how trajectories reach the robot: {TOPIC} (the joint_trajectory topic, "
+                  f"answers on sim_status) | {ACTION} (a control_msgs/FollowJointTrajectory goal to the "
+                  "follow_joint_trajectory action server, answers from the action; ~/cancel cancels it)"),
+        ParamSpec("action_timeout", 5.0, "execution = action: a trajectory waits this long for the action server "
+                  "(and for its answer to the goal) before its goal is refused no_executor", "s", 0.1, 60.0, False),
     ),
     *section(
         "obstacles",

@@ -14,6 +14,13 @@ refused by the robot (replanned once from the state the robot is in, then report
 ``--ros-args -r __ns:=/robot1`` puts the node and all its topics under ``/robot1``; only
 ``/diagnostics`` is global.
 
+With ``execution = action`` each trajectory goes to the ``follow_joint_trajectory`` action server
+(:mod:`~snake_head_planner.node.trajectory_client`) instead of the topic, and the action's answers
+(first feedback, succeeded, rejected, aborted with the JTC's error code and string, canceled) are
+the robot's (:func:`~snake_head_planner.motion.execution.action_event`), reported with the action's
+own words; ``~/cancel`` (std_srvs/Trigger) cancels the goal running there. No server within
+``action_timeout``: the goal is refused ``no_executor`` and nothing is taken as running.
+
 Planning runs on a worker thread so that the executor keeps taking messages. Goal streams follow
 :mod:`~snake_head_planner.node.goal_policy`: a finished plan is published, a goal still waiting when a newer one arrives
 is answered WARN "superseded" (logged at most once a second), and a goal that became motion runs
@@ -41,6 +48,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -77,11 +85,13 @@ from snake_head_planner.motion.execution import (
     STOP,
     ExecutionLedger,
     SentTrajectory,
+    action_event,
+    action_status,
     goal_status,
     late_join_offset,
 )
 from snake_head_planner.motion.lift import LiftCache
-from snake_head_planner.motion.planner_params import NODE_NAME, PARAMETERS
+from snake_head_planner.motion.planner_params import ACTION, NODE_NAME, PARAMETERS, TOPIC
 from snake_head_planner.motion.replan import outgoing, splice_lead, stands
 from snake_head_planner.motion.timing import MotionState
 from snake_head_planner.node.base_pose import BaseOffset
@@ -90,6 +100,7 @@ from snake_head_planner.node.goal_policy import CommitPolicy
 from snake_head_planner.node.node_main import spin_node
 from snake_head_planner.node.robot_state import RobotStateMonitor, StateSample, clip_measured, splice_or_measured
 from snake_head_planner.node.throttle import RefusalThrottle, code_of, suppressed_note
+from snake_head_planner.node.trajectory_client import ActionAnswer, TrajectoryActionClient
 
 _BAD_INPUT = {"outcome": "refused", "reason_code": str(ReasonCode.BAD_INPUT)}  # status values of a refused message
 _PLANNING_MEMORY = 5  # plans remembered for the splice lead (replan.splice_lead)
@@ -152,6 +163,11 @@ class PlannerNode(Node):
         self.create_subscription(MarkerArray, name(topics.OBSTACLES), self._on_obstacles, qos.OBSTACLES_QOS,
                                  raw=True)
         self.create_subscription(DiagnosticStatus, name(topics.SIM_STATUS), self._on_sim_status, qos.SIM_STATUS_QOS)
+        if self._p("execution") not in (TOPIC, ACTION):
+            raise ValueError(f"execution must be {TOPIC!r} or {ACTION!r}, got {self._p('execution')!r}")
+        self._action = (TrajectoryActionClient(self, self._on_action_answer) if self._p("execution") == ACTION
+                        else None)
+        self.create_service(Trigger, "~/cancel", self._on_cancel)
         self._cv = threading.Condition()
         self._pending: _Goal | None = None  # the newest goal not yet planned
         self._obstacles_changed, self._epoch = False, 0
@@ -355,29 +371,54 @@ class PlannerNode(Node):
         and a refused trajectory is not taken as running (:mod:`~snake_head_planner.motion.execution`)."""
         if not is_execution_event(msg):
             return  # the executor's other diagnostics (watchdog trips)
+        if self._action is not None:
+            return  # the action's answers are the robot's
         try:
             event = execution_event_from_msg(msg)
         except ValueError as exc:
             self._refuse_stream("execution events", exc)
             return
+        self._on_execution(event.event, event.trajectory_stamp_ns, event.message, event.stamp_ns, event.late_s,
+                           event.end_ns)
+
+    def _on_action_answer(self, a: ActionAnswer) -> None:
+        """An answer of the action about one of the trajectories sent through it."""
+        event = action_event(a.answer, a.error_code, a.ran, a.newer_sent)
+        self._on_execution(event, a.stamp_ns, a.error_string, self.get_clock().now().nanoseconds,
+                           words=lambda status: action_status(status, a.answer, a.action_goal_id, a.error_code,
+                                                              a.error_string))
+
+    def _on_cancel(self, _request, response):
+        if self._action is None:
+            response.success, response.message = False, (f"execution is {TOPIC!r}: no action goal to cancel "
+                                                         "(a newer goal replaces the running motion)")
+        else:
+            response.success, response.message = self._action.cancel()
+        self.get_logger().info(f"~/cancel: {response.message}")
+        return response
+
+    def _on_execution(self, event: str, stamp_ns: int, message: str, executor_ns: int, late_s: float = 0.0,
+                      end_ns: int = 0, words=None) -> None:
+        """What the robot did with the trajectory stamped ``stamp_ns``: the goal's status (through
+        ``words``, the action's, when given) and what the planner takes as running."""
         with self._cv:
-            answer = self._ledger.answer(event.event, event.trajectory_stamp_ns, self._active, event.message)
+            answer = self._ledger.answer(event, stamp_ns, self._active, message)
             if answer is None:
                 return  # not one of this planner's trajectories (another node's, or from before a restart)
             record = answer.record
             if answer.changed:
                 self._active = answer.following
                 self._splice_due = -np.inf
-                if event.event == REFUSED:
+                if event == REFUSED:
                     self._policy.released()
             replanning = answer.replan and self._pending is None  # else a newer goal is planned next
             if replanning:
                 self._pending = _Goal(record.active.goal_id, record.active.position, record.active.tangent,
                                       "replanned after the robot refused its trajectory", retry=True)
                 self._cv.notify()
-        level, text, values = goal_status(answer, event.event, event.message, replanning,
-                                          trajectory_stamp_ns=event.trajectory_stamp_ns, executor_ns=event.stamp_ns,
-                                          late_s=event.late_s, end_ns=event.end_ns)
+        status = goal_status(answer, event, message, replanning, trajectory_stamp_ns=stamp_ns,
+                             executor_ns=executor_ns, late_s=late_s, end_ns=end_ns)
+        level, text, values = status if words is None else words(status)
         self._status(level, text, record.active.goal_id, values)
 
     # ---- worker thread -------------------------------------------------------------------------------
@@ -549,11 +590,20 @@ class PlannerNode(Node):
         """Send a trajectory (and the goal plan's backbone and markers, if given, planned in the
         frame of ``offset``, shown in the world), make it the active one and remember it for the
         executor's answers; its plan ``status`` (level, message, values) goes out first, so that
-        a goal's statuses arrive in order (planned, then what the robot did).
+        a goal's statuses arrive in order (planned, then what the robot did). With
+        ``execution = action`` it goes to the action server; none there within ``action_timeout``,
+        or no answer to the goal: refused ``no_executor``, and nothing is taken as running.
 
         From a standing start (``origin`` None) it begins ``replan_lead`` s from now, like a
         splice: a trajectory stamped "now" arrives late, and the sim, having passed its first
         points, would have to join it on the move."""
+        if self._action is not None:
+            missing = self._action.ready(self._p("action_timeout"))
+            if missing:
+                level, text, values = status or (OK, "planned", {})
+                self._status(ERROR, f"refused ({ReasonCode.NO_EXECUTOR}): {missing}; {text}", goal_id,
+                             {**values, "outcome": "refused", "reason_code": ReasonCode.NO_EXECUTOR})
+                return
         send_at = self._now() + self._p("replan_lead")
         spliced, origin = origin is not None, send_at if origin is None else origin
         previous = self._active
@@ -571,8 +621,14 @@ class PlannerNode(Node):
             self._policy.committed(time.monotonic())
         if status is not None:
             self._status(status[0], status[1], goal_id, {**status[2], "trajectory_stamp_s": stamp_ns * 1e-9})
-        self._trajectory_pub.publish(joint_trajectory_to_msg(self.robot.joint_names, out.times, out.q, out.qd,
-                                                             out.qdd, stamp_ns))
+        msg = joint_trajectory_to_msg(self.robot.joint_names, out.times, out.q, out.qd, out.qdd, stamp_ns)
+        if self._action is None:
+            self._trajectory_pub.publish(msg)
+        else:
+            unanswered = self._action.send(msg, stamp_ns, self._p("action_timeout"))
+            if unanswered:
+                self._not_executed(stamp_ns, goal_id, unanswered)
+                return
         if plan is not None and plan.backbone is not None:
             world = (offset or BaseOffset()).points_to_world
             polyline = world(tj.backbone_polyline(plan.backbone))
@@ -580,11 +636,23 @@ class PlannerNode(Node):
             self._markers_pub.publish(plan_markers_to_msg(world(plan.backbone.control_points), polyline,
                                                           world(plan.link_points), stamp_ns))
 
+    def _not_executed(self, stamp_ns: int, goal_id: str, why: str) -> None:
+        """A trajectory sent through the action that its server did not answer: refused
+        ``no_executor``; the robot goes on with what it followed before (the ledger's refusal)."""
+        with self._cv:
+            answer = self._ledger.answer(REFUSED, stamp_ns, self._active, why)
+            if answer is not None and answer.changed:
+                self._active, self._splice_due = answer.following, -np.inf
+        self._status(ERROR, f"refused ({ReasonCode.NO_EXECUTOR}): {why}", goal_id, {
+            "outcome": "refused", "reason_code": ReasonCode.NO_EXECUTOR, "trajectory_stamp_s": stamp_ns * 1e-9})
+
     def destroy_node(self) -> None:
         with self._cv:
             self._running = False
             self._cv.notify()
         self._worker.join(timeout=5.0)
+        if self._action is not None:
+            self._action.destroy()
         super().destroy_node()
 
 

@@ -170,18 +170,19 @@ class System:
         args = [sys.executable, "-m", module] + (["--ros-args", *ros_args] if ros_args else [])
         return subprocess.Popen(args, env=self.env, stdout=log, stderr=subprocess.STDOUT)
 
-    def start_sim(self) -> None:
+    def start_sim(self, *ros_args: str) -> None:
         g = self.graph
         before = g.n_joint_states
-        self.sim = self._start("snake_head_sim.node.sim_node")
+        self.sim = self._start("snake_head_sim.node.sim_node", *ros_args)
         assert g.spin_until(lambda: g.n_joint_states > before + 20, START_S), "no joint states from the sim"
 
-    def start_planner(self) -> None:
-        """Start a planner and wait until *its* endpoints are on the graph: a killed planner's
-        stay listed until their DDS lease ends, so counts alone would not tell."""
+    def start_planner(self, *ros_args: str) -> None:
+        """Start a planner (with ``ros_args`` beside ``use_sim_time``) and wait until *its*
+        endpoints are on the graph: a killed planner's stay listed until their DDS lease ends, so
+        counts alone would not tell."""
         g = self.graph
         old = {topic: self._gids(topic) for topic in (topics.GOAL, topics.PLAN_STATUS, topics.JOINT_STATES)}
-        self.planner = self._start("snake_head_planner.node.planner_node", "-p", "use_sim_time:=true")
+        self.planner = self._start("snake_head_planner.node.planner_node", "-p", "use_sim_time:=true", *ros_args)
         assert g.spin_until(lambda: all(self._gids(t) - old[t] for t in old), START_S), "planner not up"
         assert g.spin_until(lambda: g.goal_pub.get_subscription_count() > 0
                             and g.status_sub.get_publisher_count() > 0, START_S), "planner not matched"

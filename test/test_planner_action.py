@@ -52,7 +52,8 @@ def rig(tmp_path_factory, robot):
             graph.lonely_goal = n.create_publisher(PoseStamped, LONELY + topics.GOAL, qos.GOAL_QOS)
             graph.cancel = n.create_client(Trigger, "/planner_node/cancel")
             graph.lonely_cancel = n.create_client(Trigger, LONELY + "/planner_node/cancel")
-            system.start_sim("-p", f"initial_joint_positions:={_raised(robot)}")
+            # half real time: the test's cancel lands mid-motion even when this process is slow to react
+            system.start_sim("-p", f"initial_joint_positions:={_raised(robot)}", "-p", "real_time_factor:=0.5")
             # in /lonely, on the robot's state topics; its follow_joint_trajectory has no server
             log = open(tmp / "planner_lonely.log", "w")
             lonely = subprocess.Popen(
@@ -138,7 +139,7 @@ def test_a_cancel_through_the_planner_stops_the_motion(rig, robot):
     goal_id = graph.plan(*GOAL_B).goal_id
     running = _wait_outcome(graph, goal_id, {"accepted", "refused", "executed", "aborted"})
     assert running.values["outcome"] == "accepted" and running.values["action_result"] == "running", running.message
-    graph.spin_until_sim(graph.sim_ns() + 600_000_000)  # under way (it starts replan_lead = 0.3 s after it was sent)
+    graph.spin_until_sim(graph.sim_ns() + 800_000_000)  # under way (it starts replan_lead = 0.3 s after it was sent)
     answer = _call_cancel(graph, graph.cancel)
     assert answer.success, answer.message
     canceled = _wait_outcome(graph, goal_id, {"canceled", "executed", "aborted"})

@@ -353,3 +353,34 @@ def test_zmp_input_validation(robot, raised_q):
         zmp_of_motion(robot, qs[:1], np.array([0.0]))
     with pytest.raises(ValueError, match="q must be"):
         zmp_of_motion(robot, raised_q, np.array([0.0]))
+
+
+def test_the_one_2d_hull_has_qhull_s_vertices_in_counter_clockwise_order():
+    """primitives.hull_indices (the sim's contact polygon, Eq. (25)'s support polygon, the fast
+    judge) against scipy's Qhull on 3,000 seeded sets, a third with points on a 0.1 m grid
+    (repeated and collinear points), and on the degenerate sets Qhull refuses."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    from snake_head_planner.model.primitives import hull_indices
+
+    rng = np.random.default_rng(3)
+    compared = 0
+    for k in range(3000):
+        p = rng.normal(size=(int(rng.integers(3, 40)), 2))
+        if k % 3 == 0:
+            p = np.round(p, 1)
+        try:
+            want = ConvexHull(p).vertices
+        except QhullError:  # a collinear grid set (a few of the smallest)
+            continue
+        compared += 1
+        got = hull_indices(p)
+        assert {tuple(v) for v in p[got].tolist()} == {tuple(v) for v in p[want].tolist()}
+        assert len(got) == len({tuple(v) for v in p[got].tolist()})  # no vertex twice
+        q = p[got]
+        assert np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]) > 0.0  # CCW
+    assert compared > 2900
+    line = np.array([[0.0, 0.0], [2.0, 2.0], [1.0, 1.0], [0.5, 0.5]])
+    assert hull_indices(line) == [0, 1]  # a segment: its two ends
+    assert hull_indices(np.ones((4, 2))) == [0]  # one point
+    assert hull_indices(np.zeros((0, 2))) == []

@@ -16,7 +16,7 @@ import numpy as np
 
 from snake_head_planner.judge import kernel as judge
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_centres, link_frames
-from snake_head_planner.model.primitives import certified_hull_edges
+from snake_head_planner.model.primitives import certified_hull_edges, hull_indices
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.tolerances import CONTACT_HEIGHT, CONTACT_HOLD
 from snake_head_planner.model.types import FloatArray
@@ -33,16 +33,11 @@ def _hull_ccw(points: FloatArray) -> FloatArray:
     centred = points - points.mean(axis=0)
     _, sv, vt = np.linalg.svd(centred, full_matrices=False)
     if points.shape[0] >= 3 and sv.shape[0] == 2 and sv[1] > _COLLINEAR_TOL * sv[0]:
-        # Qhull rejects collinear input; the spread test above lets the straight chain (all
-        # base joints on one line) give its segment instead of an exception.
-        from scipy.spatial import ConvexHull, QhullError  # lazy: scipy costs start-up time
-
-        try:
-            hull = ConvexHull(points)
-        except QhullError:
-            pass  # nearly collinear beyond Qhull's precision: fall through to the segment
-        else:
-            return points[hull.vertices].copy()  # 2-D hulls come out counter-clockwise
+        # the spread test gives a nearly straight chain (all base joints on one line, to
+        # rounding) its segment rather than a sliver of a polygon
+        hull = hull_indices(points)
+        if len(hull) >= 3:
+            return points[hull].copy()
     direction = vt[0]
     along = centred @ direction
     lo, hi = int(np.argmin(along)), int(np.argmax(along))
@@ -233,7 +228,7 @@ def support_margins_many(robot: Robot, frames_or_points: FloatArray, xy: FloatAr
 
     The hulls of configurations with the same number of ground points are found at once
     (``primitives.certified_hull_edges``); where one is not certain (a near-collinear
-    vertex, a point on the boundary) :func:`support_polygon` (Qhull) is asked. The distances
+    vertex, a point on the boundary) :func:`support_polygon` is asked. The distances
     to the edges follow ``signed_margin``'s arithmetic, edge by edge, as one array expression.
     Configurations sharing their base points bit for bit (a motion that holds the base, a
     study's raised curves) use the corners of that base's own hull only: its other points
@@ -245,11 +240,8 @@ def support_margins_many(robot: Robot, frames_or_points: FloatArray, xy: FloatAr
     mask = ground_contact_mask(robot, pts, contact_height)
     nb = robot.n_base_links
     if n and np.all(pts[:, : nb + 1, :2] == pts[:1, : nb + 1, :2]):
-        from scipy.spatial import ConvexHull, QhullError  # lazy: scipy.spatial costs start-up time
-
-        try:
-            corners = ConvexHull(pts[0, : nb + 1, :2]).vertices
-        except QhullError:  # a straight base: no reduction (its hulls are left to support_polygon)
+        corners = hull_indices(pts[0, : nb + 1, :2])
+        if len(corners) < 3:  # a straight base: no reduction (its hulls are left to support_polygon)
             corners = np.arange(nb + 1)
         mask[:, : nb + 1] = False
         mask[:, corners] = True

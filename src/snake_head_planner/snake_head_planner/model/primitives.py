@@ -1,8 +1,9 @@
 """Small geometry kernels for :mod:`~snake_head_planner.judge.fast_validity`: one configuration at a time, few pairs.
 
 Plain numpy (or plain Python where numpy's per-call overhead exceeds the work) versions of
-the segment distance, the oriented-box separating-axis test and a 2-D convex hull, tuned for
-the <= 120 link pairs and <= 18 ground points of one snake state. Metres.
+the segment distance, the oriented-box separating-axis test and the suite's 2-D convex hull
+(:func:`hull_indices`), tuned for the <= 120 link pairs and <= 18 ground points of one snake
+state. Metres.
 """
 
 from __future__ import annotations
@@ -15,29 +16,52 @@ _PARALLEL_TOL = 1e-12  # as validity: sin^2 below which two axes count as parall
 # relative area (2 A / span^2) below which a hull counts as a sliver: stability's own
 # degenerate handling (a segment) applies, as its SVD spread test would decide
 _SLIVER = 1e-6
+# m², the cross product a hull vertex's two edges must exceed: a point within ~1e-11 m of the
+# line of its neighbours (collinear joints of a straight stretch, to rounding) is no vertex
+HULL_TURN_TOL = 1e-12
 _NEXT = np.array([1, 2, 0])  # cyclic successor of an axis index
 _NEXT2 = np.array([2, 0, 1])
 
 
-def hull_ccw(points: FloatArray) -> list[tuple] | None:
-    """Convex hull of (N, 2) points as a counter-clockwise list of (x, y) (Andrew's monotone
-    chain in plain Python, faster than Qhull's set-up for the <= 18 chain points); None when
-    it has fewer than 3 vertices or a sliver's area (left to ``stability.support_polygon``)."""
-    pts = sorted(set(map(tuple, points.tolist())))
-    if len(pts) < 3:
-        return None
-    chains = []
-    for seq in (pts, pts[::-1]):
-        chain: list[tuple] = []
-        for px, py in seq:
+def hull_indices(points: FloatArray, turn_tol: float = HULL_TURN_TOL) -> list[int]:
+    """Indices of the convex hull's vertices of (N, 2) points, counter-clockwise from the lowest
+    x (then y): Andrew's monotone chain, the one 2-D hull of the suite (the sim's contact
+    polygon, the support polygon of Eq. (25), the fast judge). Plain Python: for the few dozen
+    points of one snake state it is several times faster than Qhull's set-up.
+
+    A vertex must turn by more than ``turn_tol`` (m², the cross product of its two edges), so
+    collinear points, to rounding, and repeated ones are none (as Qhull merges them within its
+    precision); degenerate sets give two indices (the ends of a
+    segment) or one (a single point), none for no points.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
+    order = sorted(range(len(pts)), key=pts.__getitem__)
+
+    def half(seq: list[int]) -> list[int]:
+        chain: list[int] = []
+        for i in seq:
+            px, py = pts[i]
             while len(chain) >= 2:
-                (ox, oy), (ax, ay) = chain[-2], chain[-1]
-                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > 0.0:
+                (ox, oy), (ax, ay) = pts[chain[-2]], pts[chain[-1]]
+                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > turn_tol:
                     break
                 chain.pop()
-            chain.append((px, py))
-        chains.append(chain[:-1])
-    hull = chains[0] + chains[1]
+            chain.append(i)
+        return chain[:-1]
+
+    if not order:
+        return []
+    hull = half(order) + half(order[::-1])
+    if len(hull) == 2 and pts[hull[0]] == pts[hull[1]] or not hull:
+        return [order[0]]
+    return hull
+
+
+def hull_ccw(points: FloatArray) -> list[tuple] | None:
+    """Convex hull of (N, 2) points as a counter-clockwise list of (x, y) (:func:`hull_indices`);
+    None when it has fewer than 3 vertices or a sliver's area (left to ``stability.support_polygon``)."""
+    pts = points.tolist()
+    hull = [tuple(pts[i]) for i in hull_indices(points)]
     if len(hull) < 3:
         return None
     xs, ys = [p[0] for p in hull], [p[1] for p in hull]
@@ -105,11 +129,11 @@ def certified_hull_edges(points: FloatArray, present: FloatArray, tol: float) ->
     Returns:
         edges (M, P, P) bool: i -> j is a counter-clockwise hull edge of set m, and certain
         (M,) bool: every other point of the set lies more than ``tol`` to the left of every
-        edge's line, or on it to rounding (within one ulp of the coordinates, far below Qhull's
-        own rounding bound) and inside the edge by more than ``tol``; and the edges close one
-        polygon of >= 3 vertices with a thick area. No near-collinear vertex, duplicate or
-        point near the boundary: Qhull returns exactly these vertices (collinear points on an
-        edge are no vertices there either). Sets not certain are left to such code.
+        edge's line, or on it to rounding (within one ulp of the coordinates) and inside the
+        edge by more than ``tol``; and the edges close one polygon of >= 3 vertices with a
+        thick area. No near-collinear vertex, duplicate or
+        point near the boundary: :func:`hull_indices` returns exactly these vertices (collinear
+        points on an edge are no vertices there either). Sets not certain are left to it.
     """
     d = points[:, None, :, :] - points[:, :, None, :]  # d[m, i, j] = p_j - p_i
     # cross[m, i, j, k] > 0: k strictly left of i -> j; along: (p_k - p_i) . (p_j - p_i)

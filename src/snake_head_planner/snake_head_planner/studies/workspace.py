@@ -35,6 +35,7 @@ from snake_head_planner.judge.collision import SelfCollisionModel
 from snake_head_planner.judge.stability import centre_of_mass, signed_margin, support_margins_many
 from snake_head_planner.judge.validity import link_ground_clearance
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_centres
+from snake_head_planner.model.primitives import hull_indices
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.tolerances import CONTACT_TOL
 from snake_head_planner.model.types import FloatArray
@@ -100,14 +101,12 @@ def base_support_polygon(robot: Robot, frames: FloatArray) -> FloatArray:
     """(K, 2) the support polygon of Eq. (25): hull (CCW) of the tail point and the base joints
     of the chains (N, 17, 4, 4) — one base for the whole batch (the base arc's discretization
     does not depend on the goal), checked; m."""
-    from scipy.spatial import ConvexHull  # lazy: scipy.spatial costs start-up time
-
     pts = frames[:, : robot.n_base_links + 1, :2, 3]  # link origins: the tail point, joints 1..n_base
     spread = float(np.abs(pts - pts[:1]).max()) if pts.shape[0] else 0.0
     if spread > _SHARED_BASE_TOL:
         raise ValueError(f"the batch's base joints differ by {spread:.3g} m; the shared Eq. (25) polygon needs one base")
     base = pts[0]
-    return base[ConvexHull(base).vertices]
+    return base[hull_indices(base)]
 
 
 @dataclass(frozen=True)

@@ -122,7 +122,7 @@ class SelfCollisionModel:
         i, j = np.triu_indices(n, k=_MIN_LINK_GAP)
         self.pairs = np.stack((i, j), axis=1)  # (P, 2) 0-based link indices, i < j
         w, h = robot.section
-        self._rho = 0.5 * float(np.hypot(w, h))  # m, radius of the cylinder around each box
+        self._rho = robot.box_radius  # m, radius of the cylinder around each box
         self._half = 0.5 * robot.link_lengths
         self._boxes = [fcl.Box(float(length), float(w), float(h)) for length in robot.link_lengths]
         self._meshes = [_box_mesh(float(length), float(w), float(h)) for length in robot.link_lengths]

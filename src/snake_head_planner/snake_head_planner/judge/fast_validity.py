@@ -122,7 +122,7 @@ class FastValidity:
         self._mass = robot.link_masses / robot.total_mass
         w, h = robot.section
         self._half_w, self._half_h = 0.5 * w, 0.5 * h
-        self._rho = 0.5 * math.hypot(w, h)
+        self._rho = robot.box_radius
         self._half_extents = np.column_stack((self._half, np.tile([0.5 * w, 0.5 * h], (n, 1))))
         pairs = self.model.pairs
         upper = pairs[:, 1] >= nb  # pairs with an upper link; base/base pairs are judged per base

@@ -49,7 +49,7 @@ def motion_step(robot: Robot, moving_joints: Sequence[int], resolution: float) -
     if not (math.isfinite(resolution) and resolution > 0.0):
         raise ValueError(f"resolution must be a positive length (m), got {resolution!r}")
     s = robot.joint_arclengths  # (18,) tail, joints 1..16, head tip
-    rho = 0.5 * math.hypot(*robot.section)
+    rho = robot.box_radius
     r = np.array([s[-1] - s[j + 1] + rho for j in moving_joints])
     return resolution / float(np.sqrt(np.sum(r * r)))
 

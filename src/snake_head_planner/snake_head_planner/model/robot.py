@@ -80,6 +80,11 @@ class Robot:
         return float(self.link_masses.sum())
 
     @property
+    def box_radius(self) -> float:
+        """Radius of the cylinder (capsule) around each link box: half its section diagonal, m."""
+        return 0.5 * math.hypot(*self.section)
+
+    @property
     def joint_arclengths(self) -> FloatArray:
         """(18,) arc length s_i of the chain points: tail (0), joints 1..16, head tip."""
         return np.concatenate(([0.0], np.cumsum(self.link_lengths)))

@@ -158,7 +158,7 @@ def check_curves(robot: Robot, q: FloatArray, frames: FloatArray, model: SelfCol
     free = np.zeros(n, bool)
     if candidates.size:
         axis = model.axis_distances(frames[candidates]).min(axis=1)
-        rho = 0.5 * math.hypot(*robot.section)  # m, radius of the cylinder around a link box
+        rho = robot.box_radius
         clear = axis > 2.0 * rho + CONTACT_TOL
         free[candidates[clear]] = True
         near = candidates[~clear]

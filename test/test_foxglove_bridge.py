@@ -107,6 +107,11 @@ def test_a_websocket_client_receives_robot_markers(tmp_path):
     channel = result["channels"][topics.ROBOT_MARKERS]
     assert channel["schemaName"] == "foxglove.SceneUpdate" and channel["encoding"] == "protobuf"
     assert {topics.STABILITY, topics.MIN_OBSTACLE_DISTANCE, topics.PLAN_STATUS} <= set(result["channels"])
+    # every topic the layout's 3D panel shows is served, as a scene
+    from snake_head_sim.tools.foxglove_bridge import layout_file
+
+    shown = json.loads(layout_file().read_text())["configById"]["3D!snake"]["topics"]
+    assert all(result["channels"][t]["schemaName"] == "foxglove.SceneUpdate" for t in shown)
     assert result["sub_id"] == 7 and result["log_time"] == 1_500_000_000  # the marker's sim stamp
     # what crossed DDS (colours become float32) is what the client got, encoded as a SceneUpdate
     wire = deserialize_message(serialize_message(msg), MarkerArray)
@@ -140,3 +145,17 @@ def test_layout_names_only_suite_topics_and_the_right_stability_fields():
     # every panel referenced by the mosaic exists
     ids = re.findall(r'"([\w]+![\w]+)"', json.dumps(layout["layout"]))
     assert ids and set(ids) <= set(panels)
+
+
+def test_the_layout_in_a_namespace_names_that_namespace_s_topics():
+    from snake_head_sim.tools.foxglove_bridge import layout_file, namespaced_layout
+
+    layout = json.loads(layout_file().read_text())
+    moved = namespaced_layout(layout, "/robot2")
+    assert namespaced_layout(layout, "/") == layout
+    text = json.dumps(moved)
+    assert "/robot2/snake_head/stability.data[6]" in text and '"/snake_head/' not in text
+    assert set(moved["configById"]["3D!snake"]["topics"]) == {
+        topics.in_namespace(t, "/robot2") for t in layout["configById"]["3D!snake"]["topics"]}
+    # the rest of the layout is untouched: the same structure and every non-topic value
+    assert text.replace("/robot2", "") == json.dumps(layout)

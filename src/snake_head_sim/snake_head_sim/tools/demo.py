@@ -46,7 +46,7 @@ SETTLE_NS = 300_000_000  # sim ns after a trajectory's end before the waypoint i
 PLAN_TIMEOUT_S = 60.0  # wall s for a plan status (planning takes up to a few s on 2 shared cores)
 UP_TIMEOUT_S = 60.0  # wall s for all children to be up (imports, pybullet, discovery)
 DEFAULT_APPROACH = (-0.1, 0.0, 0.45, 0.0, 1.0, 1.0)  # first goal from rest: head over the base
-_OUTPUTS = ("bag", "logs", "report", "demo.json")
+_OUTPUTS = ("bag", "logs", "report", "demo.json", "foxglove_layout.json")
 MANIFEST = "demo_manifest.json"  # what a demo wrote into --out: what --overwrite may remove
 
 

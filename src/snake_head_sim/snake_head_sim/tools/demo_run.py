@@ -108,9 +108,11 @@ class DemoRun:
             _say("recorder_node not installed: the runner records the bag itself (stand-in)")
             self.recorder = StandInRecorder(node, args.out / "bag")
         if args.foxglove:
-            from snake_head_sim.tools.foxglove_bridge import FoxgloveBridge
+            from snake_head_sim.tools.foxglove_bridge import FoxgloveBridge, layout_file, write_layout
             self.foxglove = FoxgloveBridge(node, port=args.foxglove_port)
-            _say(f"Foxglove: ws://localhost:{args.foxglove_port} (layout config/foxglove/snake_head.json)")
+            layout = (layout_file() if args.namespace == "/"
+                      else write_layout(args.out / "foxglove_layout.json", args.namespace))
+            _say(f"Foxglove: ws://localhost:{args.foxglove_port} (layout {layout})")
         where = "" if args.namespace == "/" else f", namespace {args.namespace}"
         _say(f"ROS domain {self.domain}{where}; logs in {args.out / 'logs'}")
         for spec in CHILDREN:

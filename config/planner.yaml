@@ -7,6 +7,10 @@
   ros__parameters:
     # --- robot and backbone (read-only) ---
     robot_file: ""                  # path of the robot description; "" = config/robot.yaml
+    frame_prefix: ""                # prefix of the robot's link frames on /tf, as robot_state_publisher's
+                                    # frame_prefix (e.g. robot1/ when robots share /tf): the sim publishes
+                                    # <prefix>link_i, the planner takes goals in them; sim and planner of one
+                                    # robot need the same
     method: "auto"                  # discretization: auto | curvature_torsion | modified
     energy_threshold: 2.25          # 1/m, E_t: local energy above which "modified" is used (Eq. 23)
     window: 3                       # links, m0, fitted together by the modified method (the upper part has 9)

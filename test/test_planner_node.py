@@ -166,11 +166,14 @@ class Harness:
 
 
 @pytest.fixture
-def harness(robot, tmp_path):
+def harness(robot, tmp_path, request):
+    """A planner node (its parameters: ``request.param``, a dict, when parametrized indirectly)."""
+    overrides = [a for k, v in getattr(request, "param", {}).items() for a in ("-p", f"{k}:={v}")]
+    ros_args = ["--ros-args", *overrides] if overrides else []
     with isolated_domain(tmp_path / "ros_log") as (domain, env):
         with open(tmp_path / "planner_node.log", "w") as log:
-            child = subprocess.Popen([sys.executable, "-m", "snake_head_planner.node.planner_node"], env=env,
-                                     stdout=log, stderr=subprocess.STDOUT)
+            child = subprocess.Popen([sys.executable, "-m", "snake_head_planner.node.planner_node", *ros_args],
+                                     env=env, stdout=log, stderr=subprocess.STDOUT)
             h = None
             try:
                 h = Harness(domain, robot, env)
@@ -344,20 +347,25 @@ def test_a_goal_from_rest_that_the_head_path_refuses_gets_a_joint_space_trajecto
     assert np.linalg.norm(_head_tip(robot, traj.positions[-1]) - GOAL_B[0]) <= 1e-3 + 1e-9
 
 
-def test_a_goal_in_a_link_frame_is_the_same_goal_in_world(harness, robot, start_q):
-    """A head goal given in link_1's frame (a frame of the suite's TF tree) is placed by the
-    measured state: the backbone ends where the same goal given in world does."""
+@pytest.mark.parametrize("harness", [{}, {"frame_prefix": "robot1/"}], indirect=True, ids=["", "frame_prefix"])
+def test_a_goal_in_a_link_frame_is_the_same_goal_in_world(harness, robot, start_q, request):
+    """A head goal given in link_1's frame (a frame of the suite's TF tree, with the node's
+    frame_prefix) is placed by the measured state: the backbone ends where the same goal given in
+    world does; a link name without the prefix, or no link, is refused naming the frames."""
+    prefix = request.node.callspec.params["harness"].get("frame_prefix", "")
     harness.send_joint_state(start_q)
     f = link_frames(robot, start_q)[0]  # link_1 in world (the modelled base: no base pose sent)
     position = f[:3, :3].T @ (np.asarray(GOAL_B[0]) - f[:3, 3])
     tangent = f[:3, :3].T @ np.asarray(GOAL_B[1], dtype=float)
-    status = harness.status_for(harness.send_goal(position, tangent, frame_id="link_1"))
+    status = harness.status_for(harness.send_goal(position, tangent, frame_id=f"{prefix}link_1"))
     assert status.level == "OK", status.message
     assert harness.spin_until(lambda: harness.paths)
     end = harness.paths[-1].poses[-1].pose.position
     np.testing.assert_allclose([end.x, end.y, end.z], GOAL_B[0], atol=1e-9)
-    status = harness.status_for(harness.send_goal(position, tangent, frame_id="link_99"))
-    assert status.values["reason_code"] == "bad_input" and "'link_99'" in status.message and "link_17" in status.message
+    for wrong in ["link_99"] + (["link_1"] if prefix else []):
+        status = harness.status_for(harness.send_goal(position, tangent, frame_id=wrong))
+        assert status.values["reason_code"] == "bad_input" and f"{wrong!r}" in status.message, status.message
+        assert f"{prefix}link_17" in status.message
 
 
 def test_bad_input_is_refused_and_the_node_keeps_serving(harness, robot, start_q):

@@ -101,3 +101,15 @@ def test_the_sim_publishes_tf_and_its_robot_description(tmp_path, robot):
         finally:
             system.close()
             graph.close()
+
+
+def test_frame_prefixes_are_checked_and_name_the_links():
+    from snake_head_msgs_py.tf import frame_prefix, link_frame_ids
+
+    assert link_frame_ids(("link_1", "link_2")) == ("link_1", "link_2")
+    assert link_frame_ids(("link_1", "link_2"), "robot1/") == ("robot1/link_1", "robot1/link_2")
+    for good in ("", "robot1/", "a/b_2/", "snake_"):
+        assert frame_prefix(good) == good
+    for bad in ("/robot1/", "robot1//", "1robot/", "robot 1/", "ro-bot/", None):
+        with pytest.raises(ValueError, match="frame prefix must be empty or like 'robot1/'"):
+            frame_prefix(bad)

@@ -19,6 +19,10 @@ from snake_head_planner.model.tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLER
 from snake_head_planner.motion.joint_space import DEFAULT_PLANNING_TIME, DEFAULT_PLANNING_WORK
 
 NODE_NAME = "planner_node"
+# shared with the sim (snake_head_sim.node.sim_params): the two must name the links alike
+FRAME_PREFIX = ParamSpec("frame_prefix", "", "prefix of the robot's link frames on /tf, as robot_state_publisher's "
+                         "frame_prefix (e.g. robot1/ when robots share /tf): the sim publishes <prefix>link_i, the "
+                         "planner takes goals in them; sim and planner of one robot need the same")
 TOPIC, ACTION = "topic", "action"  # the values of the execution parameter
 FILE_NAME = "planner.yaml"
 
@@ -34,6 +38,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     *section(
         "robot and backbone (read-only)",
         ParamSpec("robot_file", "", 'path of the robot description; "" = config/robot.yaml'),
+        FRAME_PREFIX,
         ParamSpec("method", "auto", "discretization: auto | curvature_torsion | modified"),
         ParamSpec("energy_threshold", ModifiedOptions.energy_threshold,
                   'E_t: local energy above which "modified" is used (Eq. 23)', "1/m", 0.0, 1e9),

@@ -72,6 +72,7 @@ from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
 from snake_head_msgs_py.raw import marker_array_fault
 from snake_head_msgs_py.stamps import ns_from_time
+from snake_head_msgs_py.tf import link_frame_ids
 from snake_head_msgs_py.topics import WORLD_FRAME
 from snake_head_planner.model.kinematics import chain_points, link_frames
 from snake_head_planner.model.memory import keep_freed_memory
@@ -138,6 +139,7 @@ class PlannerNode(Node):
         super().__init__(NODE_NAME)
         declare_parameters(self, PARAMETERS)
         self.robot = load_robot(self._p("robot_file") or None)
+        self._link_frames = link_frame_ids(self.robot.link_names, self._p("frame_prefix"))  # TF's names
         self._state = RobotStateMonitor(self._p("max_state_age"), time.monotonic())
         self._clock_rate = ClockRate()  # node-clock s per steady s (sim time under use_sim_time)
         self._ledger = ExecutionLedger()
@@ -279,8 +281,8 @@ class PlannerNode(Node):
         frame = msg.header.frame_id
         if frame == WORLD_FRAME:
             return goal_from_msg(msg)
-        if frame not in self.robot.link_names:
-            names = self.robot.link_names
+        if frame not in self._link_frames:
+            names = self._link_frames
             raise ValueError(f"goal frame_id must be {WORLD_FRAME!r} or a link of the robot ({names[0]} .. "
                              f"{names[-1]}), got {frame!r}")
         last = self._state.last
@@ -288,7 +290,7 @@ class PlannerNode(Node):
             raise ValueError(f"goal frame {frame!r} is a link of the robot, but no joint state has come yet "
                              "to place it")
         position, tangent = goal_from_msg(msg, expected_frame=frame)
-        f = link_frames(self.robot, last.state.q, self._base)[self.robot.link_names.index(frame)]
+        f = link_frames(self.robot, last.state.q, self._base)[self._link_frames.index(frame)]
         return f[:3, :3] @ position + f[:3, 3], f[:3, :3] @ tangent
 
     def _on_joint_state(self, msg: JointState, info: dict) -> None:

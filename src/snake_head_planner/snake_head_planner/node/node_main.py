@@ -77,11 +77,20 @@ def check_params_files_or_exit(name: str, parameters: Iterable[ParamSpec], args:
         raise SystemExit(1) from None
 
 
+def _no_keyboard_interrupt(_signum, _frame) -> None:
+    """Python's side of SIGINT in a node: nothing (rclpy's handler, called first, shuts down)."""
+
+
 def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None = None,
               parameters: Iterable[ParamSpec] = ()) -> None:
     """Run the node ``make_node()`` (logger ``name`` for a failed start) until shut down; its
     parameter files are checked against ``parameters``, the node's declaration, first."""
     check_params_files_or_exit(name, parameters, args)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        # Ctrl-C stops the node through rclpy's own handler, which shuts the context down (spin
+        # ends with ExternalShutdownException); Python's KeyboardInterrupt would land wherever
+        # the main thread is, e.g. inside an import's module lock, and print a traceback there
+        signal.signal(signal.SIGINT, _no_keyboard_interrupt)
     rclpy.init(args=args)
     node = None
     try:

@@ -97,10 +97,15 @@ class Client:
     def spin_until(self, predicate, timeout: float) -> bool:
         return spin_until(self.executor, predicate, timeout)
 
-    def spin_sim(self, seconds: float, timeout: float = 30.0) -> None:
-        """Spin until the sim clock has advanced ``seconds``."""
+    def spin_sim(self, seconds: float, stall_s: float = 15.0) -> None:
+        """Spin until the sim clock has advanced ``seconds``; fails when it stands still for
+        ``stall_s`` wall seconds (a loaded machine slows the sim, it does not stop it)."""
         target = self.clock_ns + int(seconds * NS)
-        assert self.spin_until(lambda: self.clock_ns >= target, timeout), "sim clock stalled"
+        while self.clock_ns < target:
+            before = self.clock_ns
+            advanced = self.spin_until(lambda: self.clock_ns > before and (self.clock_ns >= target or
+                                                                           self.clock_ns - before > NS // 10), stall_s)
+            assert advanced, f"sim clock stalled at {self.clock_ns / NS:.3f} s for {stall_s:g} s"
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -509,7 +509,7 @@ class Simulation:
         """Record the window's raw readings; queue it when it ends (every stability_period)."""
         window = self._window
         if window is not None:
-            window.contacts.append(self.world.read_contacts())
+            window.add_contacts(self.world.read_contacts())
             if self._steps == self._window_end:
                 window.t1_ns = self.time_ns
                 window.end = self.world.read_links(velocities=True)

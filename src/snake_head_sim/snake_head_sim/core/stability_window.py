@@ -16,7 +16,7 @@ from snake_head_planner.judge.zmp import momenta, zmp_from_momentum_rates
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 from snake_head_sim.core.contact_hull import hull_ccw
-from snake_head_sim.core.physics import SnakeWorld, contacts_from
+from snake_head_sim.core.physics import SnakeWorld
 
 NS_PER_S = 1_000_000_000
 
@@ -61,14 +61,31 @@ def envelope_distances(
 
 @dataclass
 class Window:
-    """Raw pybullet readings of one stability window (decoded by Simulation._finish_window)."""
+    """pybullet's readings of one stability window (worked out by :func:`finish_window`).
+
+    The contacts of every step are kept as three flat lists of floats (ground x, y of each
+    contact point, m, and its normal force, N, in pybullet's order, step after step), not as
+    pybullet's tuples: 40 steps of ~30 contacts are ~35,000 tuples, which made the cyclic
+    garbage collector run every few steps and traverse them all (a step's contact reading
+    cost 114 us on average kept as tuples, 72 us decoded at once; bench/sim_rtf.py).
+    """
 
     t0_ns: int
     start: tuple  # read_links(velocities=True) at the window start
-    contacts: list = field(default_factory=list)  # read_contacts() of every step inside it
+    contact_x: list[float] = field(default_factory=list)
+    contact_y: list[float] = field(default_factory=list)
+    contact_force: list[float] = field(default_factory=list)
     t1_ns: int = 0
     end: tuple | None = None  # read_links(velocities=True) at its end
 
+    def add_contacts(self, raw: tuple) -> None:
+        """Record one step's ``SnakeWorld.read_contacts()`` (field 6: the point on the ground, 9: the normal force)."""
+        xs, ys, fs = self.contact_x, self.contact_y, self.contact_force
+        for c in raw:
+            p = c[6]
+            xs.append(p[0])
+            ys.append(p[1])
+            fs.append(c[9])
 
 
 def finish_window(robot: Robot, world: SnakeWorld, inertias: FloatArray, window: Window, gravity: float,
@@ -91,12 +108,11 @@ def finish_window(robot: Robot, world: SnakeWorld, inertias: FloatArray, window:
     )
     polygon = support_polygon(end.frames)
     zmp_margin, com_margin = (float(m) for m in stability.signed_margin(polygon, np.stack((zmp, com[:2]))))
-    contacts = [contacts_from(raw) for raw in window.contacts]
-    points = np.concatenate([c.points for c in contacts])
-    forces = np.concatenate([c.forces for c in contacts])
-    contact_polygon = hull_ccw(points[:, :2])
+    points = np.column_stack((np.array(window.contact_x, dtype=float), np.array(window.contact_y, dtype=float)))
+    forces = np.array(window.contact_force, dtype=float)
+    contact_polygon = hull_ccw(points)
     if forces.sum() > 0.0 and contact_polygon.shape[0] > 0:
-        cop = forces @ points[:, :2] / forces.sum()
+        cop = forces @ points / forces.sum()
         cop_margin = float(stability.signed_margin(contact_polygon, cop))
     else:
         cop, cop_margin = np.full(2, np.nan), float("nan")

@@ -1,0 +1,73 @@
+"""The sim's fast per-step paths against the computations they replaced (bench/sim_rtf.py, issue 27):
+each old computation is kept here, or beside the new one, and fed the same pybullet readings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from snake_head_planner.model.robot import load_robot
+from snake_head_sim.core import stability_window
+from snake_head_sim.core.contact_hull import hull_ccw
+from snake_head_sim.core.physics import contacts_from
+from snake_head_sim.core.simulation import Simulation
+from snake_head_sim.node.sim_params import load_defaults, node_config
+
+POSE_A = np.array([0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, -0.2212,
+                   1.3421, 0.0893, 0.4615, 0.6459, 0.6898, 0.5178, 0.2455, 0.1431])
+POSE_B = np.array([0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, 0.1299,
+                   1.5647, 0.0939, 0.1883, 0.3155, 0.2582, 0.7118, 0.3068, 0.4375])
+RAISE_S = 1.0  # s, a quick head raise A -> B: contacts come and go under the raised links
+_COP_TOL = 1e-12  # m, the same sums in another order at most
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot()
+
+
+@pytest.fixture(scope="module")
+def params():
+    return node_config(load_defaults()).sim
+
+
+def _reference_contact_outputs(raws: list[tuple]) -> tuple[np.ndarray, np.ndarray]:
+    """The window's centre of pressure (2,) and contact hull (M, 2) as finish_window worked them
+    out before the contacts were decoded step by step: every step's pybullet tuples kept, then
+    decoded with ``contacts_from`` and concatenated."""
+    contacts = [contacts_from(raw) for raw in raws]
+    points = np.concatenate([c.points for c in contacts])
+    forces = np.concatenate([c.forces for c in contacts])
+    polygon = hull_ccw(points[:, :2])
+    cop = forces @ points[:, :2] / forces.sum() if forces.sum() > 0.0 and polygon.shape[0] else np.full(2, np.nan)
+    return cop, polygon
+
+
+def test_window_contacts_decoded_per_step_give_the_tuples_answer(robot, params, monkeypatch):
+    """Centre of pressure and contact hull of every window of a head raise equal the ones from
+    pybullet's tuples kept whole (the old Window.contacts)."""
+    raws: dict[int, list[tuple]] = {}
+    real_add = stability_window.Window.add_contacts
+
+    def add_and_keep(window, raw):
+        raws.setdefault(window.t0_ns, []).append(raw)
+        real_add(window, raw)
+
+    monkeypatch.setattr(stability_window.Window, "add_contacts", add_and_keep)
+    steps = int(RAISE_S / params.world.time_step)
+    with Simulation(robot, params, q0=POSE_A) as sim:
+        times = np.linspace(0.0, RAISE_S, 6)[1:]
+        s = times / RAISE_S
+        shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+        sim.accept_trajectory(robot.joint_names, times, POSE_A + np.outer(shape, POSE_B - POSE_A))
+        samples = []
+        for _ in range(steps // params.stability_period + 2):
+            sim.step(params.stability_period)
+            samples += sim.stability_samples()
+    assert len(samples) >= steps // params.stability_period
+    t0 = sorted(raws)
+    for sample in samples:
+        start = max(t for t in t0 if t < sample.stamp_ns)
+        cop, polygon = _reference_contact_outputs(raws[start])
+        np.testing.assert_allclose(sample.cop, cop, rtol=0.0, atol=_COP_TOL)
+        np.testing.assert_array_equal(sample.contact_polygon, polygon)

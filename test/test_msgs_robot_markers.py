@@ -7,7 +7,7 @@ import pytest
 from visualization_msgs.msg import Marker
 
 from snake_head_msgs_py import robot_markers_from_msg, robot_markers_to_msg
-from snake_head_msgs_py.robot_markers import quaternions_from_matrices
+from snake_head_msgs_py.robot_markers import _quaternions_batched, quaternion_from_matrix, quaternions_from_matrices
 from snake_head_planner.model.kinematics import axis_rotations, link_centres, link_frames
 from snake_head_planner.model.robot import load_robot
 
@@ -31,6 +31,25 @@ def test_quaternions_round_trip_random_rotations_including_half_turns():
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
     for r, qi in zip(rot, q):
         np.testing.assert_allclose(_matrix(qi), r, atol=1e-12)
+
+
+def test_one_matrix_takes_the_scalar_path_with_the_batched_answer():
+    """quaternion_from_matrix (one matrix, the sim's base pose and TF root) equals the batched
+    path to rounding on 2,000 seeded rotations, half turns about every axis included (each of the
+    four candidates of Shepperd's method chosen)."""
+    rng = np.random.default_rng(11)
+    axes = rng.normal(size=(2000, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = rng.uniform(-np.pi, np.pi, 2000)
+    angles[:200] = np.pi
+    axes[:30] = np.eye(3)[np.arange(30) % 3]
+    rot = axis_rotations(axes, angles)
+    batched = _quaternions_batched(rot)
+    scalar = np.array([quaternion_from_matrix(r) for r in rot])
+    np.testing.assert_allclose(scalar, batched, rtol=0.0, atol=1e-15)
+    np.testing.assert_array_equal(quaternions_from_matrices(rot[5]), quaternion_from_matrix(rot[5]))
+    picked = {int(np.argmax(np.abs(q))) for q in batched[:30]}
+    assert picked == {0, 1, 2}  # the x, y and z candidates of the half turns, w by the others
 
 
 def test_link_boxes_sit_on_the_fk_link_centres():

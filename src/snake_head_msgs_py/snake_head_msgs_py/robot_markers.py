@@ -14,6 +14,7 @@ the link, x along it; the box centre sits at x = l/2.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,8 +42,18 @@ POLYGON_LINE_WIDTH = 0.005  # m
 
 def quaternions_from_matrices(rotations: FloatArray) -> FloatArray:
     """(..., 4) unit quaternions (x, y, z, w) of rotation matrices (..., 3, 3) (Shepperd's
-    method: the largest of w, x, y, z is computed from the trace, so none is lost to round-off)."""
+    method: the largest of w, x, y, z is computed from the trace, so none is lost to round-off).
+
+    One (3, 3) matrix takes :func:`quaternion_from_matrix`, the same steps in scalars (the sim
+    sends one for the base pose and the TF root 100 times a second: ~15x faster than the
+    batched path's array set-up); the batched path is its reference."""
     r = np.asarray(rotations, dtype=float)
+    if r.shape == (3, 3):
+        return quaternion_from_matrix(r)
+    return _quaternions_batched(r)
+
+
+def _quaternions_batched(r: FloatArray) -> FloatArray:
     m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
     trace = m00 + m11 + m22
     # candidates 4w², 4x², 4y², 4z² (each up to a factor), pick the largest per matrix
@@ -63,6 +74,27 @@ def quaternions_from_matrices(rotations: FloatArray) -> FloatArray:
         q[mask] = np.stack(values, axis=-1)[mask]
     q *= np.where(q[..., 3:4] < 0.0, -1.0, 1.0)  # w >= 0: one of the two equivalent signs
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quaternion_from_matrix(rotation: FloatArray) -> FloatArray:
+    """(4,) unit quaternion (x, y, z, w) of one rotation matrix (3, 3): :func:`quaternions_from_matrices`
+    in scalars (the same candidate chosen, ties to the first; w >= 0)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(rotation, dtype=float).tolist()
+    trace = m00 + m11 + m22
+    cand = (1.0 + trace, 1.0 + m00 - m11 - m22, 1.0 - m00 + m11 - m22, 1.0 - m00 - m11 + m22)
+    k = cand.index(max(cand))
+    s = 2.0 * math.sqrt(max(cand[k], 1e-300))
+    if k == 0:
+        q = ((m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s)
+    elif k == 1:
+        q = (0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s)
+    elif k == 2:
+        q = ((m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s)
+    else:
+        q = ((m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s)
+    sign = -1.0 if q[3] < 0.0 else 1.0
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return np.array(q) * (sign / norm)
 
 
 def _colour(rgba: tuple[float, ...]) -> ColorRGBA:

@@ -43,21 +43,62 @@ def joint_quaternions(axes: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.column_stack((axes * np.sin(half)[:, None], np.cos(half)))
 
 
+def _checked(n_joints: int, q: np.ndarray, base_frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    q = np.asarray(q, dtype=float)
+    if q.shape != (n_joints,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"expected {n_joints} finite joint angles, got {q.tolist()}")
+    base = np.asarray(base_frame, dtype=float)
+    if base.shape != (4, 4) or not np.all(np.isfinite(base)):
+        raise ValueError("base frame must be a finite (4, 4) transform")
+    return q, base
+
+
 def snake_tf(link_names: Sequence[str], link_lengths: np.ndarray, joint_axes: np.ndarray, q: np.ndarray,
              base_frame: np.ndarray, stamp_ns: int, world_frame: str = WORLD_FRAME) -> TFMessage:
     """The tree at one joint state: ``world_frame`` → link_1 from ``base_frame`` (4, 4), then
     link_i → link_{i+1} from joint angles ``q`` (J,) rad, J = len(link_names) - 1."""
-    q = np.asarray(q, dtype=float)
-    if q.shape != (len(link_names) - 1,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"expected {len(link_names) - 1} finite joint angles, got {q.tolist()}")
-    base = np.asarray(base_frame, dtype=float)
-    if base.shape != (4, 4) or not np.all(np.isfinite(base)):
-        raise ValueError("base frame must be a finite (4, 4) transform")
+    q, base = _checked(len(link_names) - 1, q, base_frame)
     stamp = _time(stamp_ns)
     out = [_transform(world_frame, link_names[0], stamp, base[:3, 3], quaternions_from_matrices(base[:3, :3]))]
     for i, quat in enumerate(joint_quaternions(joint_axes, q)):
         out.append(_transform(link_names[i], link_names[i + 1], stamp, (link_lengths[i], 0.0, 0.0), quat))
     return TFMessage(transforms=out)
+
+
+class SnakeTf:
+    """:func:`snake_tf` for one robot at a high rate: the message is built once and only its
+    stamps, the base pose and the joint rotations are written on each call (the sim sends it
+    100 times a second; building 17 TransformStamped afresh, each with the throw-away defaults
+    a generated message builds for the fields it is given, was ~90 % of the call).
+
+    Each call returns the same :class:`TFMessage`, refilled: publish it (rclpy serializes it
+    at once) before the next call, and keep a copy to hold on to one.
+    """
+
+    def __init__(self, link_names: Sequence[str], link_lengths: np.ndarray, joint_axes: np.ndarray,
+                 world_frame: str = WORLD_FRAME) -> None:
+        self._n_joints = len(link_names) - 1
+        self._axes = np.asarray(joint_axes, dtype=float)
+        self._msg = snake_tf(link_names, link_lengths, self._axes, np.zeros(self._n_joints), np.eye(4), 0,
+                             world_frame)
+
+    def __call__(self, q: np.ndarray, base_frame: np.ndarray, stamp_ns: int) -> TFMessage:
+        """The tree at joint angles ``q`` (J,) rad and base pose ``base_frame`` (4, 4), stamped ``stamp_ns``."""
+        q, base = _checked(self._n_joints, q, base_frame)
+        stamp = _time(stamp_ns)
+        transforms = self._msg.transforms
+        root = transforms[0]
+        root.header.stamp = stamp
+        x, y, z = base[:3, 3].tolist()
+        t = root.transform.translation
+        t.x, t.y, t.z = x, y, z
+        r = root.transform.rotation
+        r.x, r.y, r.z, r.w = quaternions_from_matrices(base[:3, :3]).tolist()
+        for t, (x, y, z, w) in zip(transforms[1:], joint_quaternions(self._axes, q).tolist()):
+            t.header.stamp = stamp
+            r = t.transform.rotation
+            r.x, r.y, r.z, r.w = x, y, z, w
+        return self._msg
 
 
 def transforms_from_msg(msg: TFMessage) -> dict[tuple[str, str], np.ndarray]:

@@ -52,7 +52,7 @@ from snake_head_msgs_py import (
 from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
 from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_to_msg
 from snake_head_msgs_py.raw import marker_array_fault, trajectory_fault, trajectory_size
-from snake_head_msgs_py.tf import snake_tf
+from snake_head_msgs_py.tf import SnakeTf
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node
@@ -96,6 +96,7 @@ class SimNode(Node):
         self._pub_markers = self.create_publisher(MarkerArray, name(topics.ROBOT_MARKERS), qos.ROBOT_MARKERS_QOS)
         self._pub_base = self.create_publisher(PoseStamped, name(topics.BASE_POSE), qos.BASE_POSE_QOS)
         self._pub_tf = self.create_publisher(TFMessage, name(topics.TF), qos.TF_QOS)
+        self._tf = SnakeTf(self._robot.link_names, self._robot.link_lengths, self._robot.joint_axes, cfg.frame_id)
         self.create_publisher(String, name(topics.ROBOT_DESCRIPTION), qos.ROBOT_DESCRIPTION_QOS).publish(
             String(data=robot_urdf(self._robot)))
         self._last_stability: StabilitySample | None = None
@@ -342,10 +343,8 @@ class SimNode(Node):
             msg = joint_state_to_msg(self._robot.joint_names, js.positions, js.velocities, js.efforts, stamp)
             self._pub_joints.publish(msg)
             self._pub_base.publish(base_pose_to_msg(base, stamp, self._cfg.frame_id))
-            robot = self._robot
             try:
-                self._pub_tf.publish(snake_tf(robot.link_names, robot.link_lengths, robot.joint_axes, js.positions,
-                                              base, stamp, self._cfg.frame_id))
+                self._pub_tf.publish(self._tf(js.positions, base, stamp))
             except ValueError as exc:  # a state the watchdog resets on the next step
                 self.get_logger().error(f"no TF for this joint state: {exc}", throttle_duration_sec=2.0)
         # A free fall (Mg + dP_z/dt ~ 0) or a blown-up simulation has no ZMP: say so and go on

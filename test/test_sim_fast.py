@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from snake_head_planner.model.robot import load_robot
-from snake_head_sim.core import stability_window
-from snake_head_sim.core.contact_hull import hull_ccw
+from snake_head_sim.core import contact_hull, stability_window
+from snake_head_sim.core.contact_hull import hull_ccw, hull_ccw_reference
 from snake_head_sim.core.physics import contacts_from
 from snake_head_sim.core.simulation import Simulation
 from snake_head_sim.node.sim_params import load_defaults, node_config
@@ -38,7 +38,7 @@ def _reference_contact_outputs(raws: list[tuple]) -> tuple[np.ndarray, np.ndarra
     contacts = [contacts_from(raw) for raw in raws]
     points = np.concatenate([c.points for c in contacts])
     forces = np.concatenate([c.forces for c in contacts])
-    polygon = hull_ccw(points[:, :2])
+    polygon = hull_ccw_reference(points[:, :2])
     cop = forces @ points[:, :2] / forces.sum() if forces.sum() > 0.0 and polygon.shape[0] else np.full(2, np.nan)
     return cop, polygon
 
@@ -71,3 +71,37 @@ def test_window_contacts_decoded_per_step_give_the_tuples_answer(robot, params, 
         cop, polygon = _reference_contact_outputs(raws[start])
         np.testing.assert_allclose(sample.cop, cop, rtol=0.0, atol=_COP_TOL)
         np.testing.assert_array_equal(sample.contact_polygon, polygon)
+
+
+def _point_sets(rng: np.random.Generator):
+    """Seeded sets like a window's contacts and worse: box corners repeated step after step with
+    sub-0.1 um jitter, collinear rows, duplicates, and tiny sets."""
+    for k in range(1200):
+        kind = k % 6
+        if kind == 0:  # a window: 20-60 corners, each seen on 1-40 steps with jitter
+            corners = rng.uniform(-0.5, 0.5, (int(rng.integers(1, 60)), 2))
+            pts = np.repeat(corners, rng.integers(1, 40, corners.shape[0]), axis=0)
+            yield pts + rng.normal(scale=rng.choice([1e-9, 1e-7, 1e-4]), size=pts.shape)
+        elif kind == 1:  # collinear: a link's edge
+            t = rng.uniform(0.0, 1.0, int(rng.integers(2, 30)))
+            yield np.column_stack((0.1 + 0.3 * t, -0.2 + 0.1 * t))
+        elif kind == 2:  # on a grid: exact repeats and collinear triples everywhere
+            yield rng.integers(-3, 4, (int(rng.integers(1, 50)), 2)) * 0.01
+        elif kind == 3:
+            yield rng.uniform(-1.0, 1.0, (int(rng.integers(0, 4)), 2))
+        elif kind == 4:  # zero of both signs
+            yield np.array([[0.0, 0.0], [-0.0, 0.0], [0.1, -0.0], [0.0, 0.1]])[: int(rng.integers(1, 5))]
+        else:
+            yield rng.normal(size=(int(rng.integers(3, 400)), 2))
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_contact_hull_equals_its_reference(compiled):
+    """hull_ccw (numpy merge, compiled or Python chain) gives hull_ccw_reference's vertices
+    exactly on 1,200 seeded point sets."""
+    if compiled and not contact_hull.warm():
+        pytest.skip("numba cannot build the hull kernel here (the Python chain runs)")
+    for pts in _point_sets(np.random.default_rng(27)):
+        got, want = hull_ccw(pts, compiled=compiled), hull_ccw_reference(pts)
+        assert got.shape == want.shape
+        np.testing.assert_array_equal(got, want)

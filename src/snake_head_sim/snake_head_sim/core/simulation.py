@@ -42,7 +42,7 @@ from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
-from snake_head_sim.core import control
+from snake_head_sim.core import contact_hull, control
 from snake_head_sim.core.physics import JointStates, LinkMotion, SnakeWorld
 from snake_head_sim.core.sim_config import SimParams
 from snake_head_sim.core.stability_window import NS_PER_S, StabilitySample, Window, envelope_distances, finish_window
@@ -108,6 +108,7 @@ class Simulation:
         if self.step_ns <= 0:
             raise ValueError(f"time_step must be >= 1 ns, got {params.world.time_step!r} s")
         self.world = SnakeWorld(robot, params.world, q0, base)
+        contact_hull.warm()  # its compiled chain loaded now, not at the first window's end
         self._steps = 0
         self._corners = control.box_corners(robot)
         self._inertias = robot.link_inertias  # a property that builds the array: build it once

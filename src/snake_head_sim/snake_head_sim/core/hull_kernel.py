@@ -1,0 +1,49 @@
+"""The contact hull's monotone chain, compiled: :func:`~snake_head_sim.core.contact_hull.hull_ccw`.
+
+Andrew's monotone chain over points already rounded, merged and sorted by (x, y), the same
+comparisons in the same order as the Python chain of :mod:`~snake_head_sim.core.contact_hull`
+(its reference), so the hull is the same vertices, bit for bit. A window of 40 steps has
+~1,200 contact points, ~220 distinct after rounding: the Python chain took ~0.5 ms of the
+window's 2 ms (bench/sim_rtf.py conditions).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from snake_head_planner.model.compiled import kernel
+
+
+@kernel
+def monotone_chain(pts, turn_tol):  # pragma: no cover - compiled
+    """(M, 2) counter-clockwise hull of ``pts`` (N, 2), N >= 3, sorted by (x, y) without repeats;
+    a turn counts when its cross product exceeds ``turn_tol`` (m^2)."""
+    n = pts.shape[0]
+    out = np.empty((2 * n, 2))
+    k = 0
+    for i in range(n):  # lower half, left to right
+        px, py = pts[i, 0], pts[i, 1]
+        while k >= 2:
+            ax, ay, bx, by = out[k - 2, 0], out[k - 2, 1], out[k - 1, 0], out[k - 1, 1]
+            if (bx - ax) * (py - ay) - (by - ay) * (px - ax) > turn_tol:
+                break
+            k -= 1
+        out[k, 0], out[k, 1] = px, py
+        k += 1
+    lower = k - 1  # its last point starts the upper half
+    start = k - 1
+    k = start
+    for i in range(n - 1, -1, -1):  # upper half, right to left, on a stack of its own
+        px, py = pts[i, 0], pts[i, 1]
+        while k - start >= 2:
+            ax, ay, bx, by = out[k - 2, 0], out[k - 2, 1], out[k - 1, 0], out[k - 1, 1]
+            if (bx - ax) * (py - ay) - (by - ay) * (px - ax) > turn_tol:
+                break
+            k -= 1
+        out[k, 0], out[k, 1] = px, py
+        k += 1
+    # the Python chain: half(pts)[:-1] + half(pts[::-1])[:-1]
+    hull = np.empty((lower + (k - start - 1), 2))
+    hull[:lower] = out[:lower]
+    hull[lower:] = out[start:k - 1]
+    return hull

@@ -3,7 +3,7 @@
 Usage::
 
     python bench/sim_rtf.py [--sim-seconds 10] [--repeat 3] [--duration 60] [--skip-drift]
-                            [--node-param NAME:=VALUE ...] [--json]
+                            [--node-param NAME:=VALUE ...] [--baseline-src DIR] [--json]
 
 1. Bare: :class:`snake_head_sim.core.simulation.Simulation` (same URDF, same controller, no ROS, no
    stability or contact work) tracks a head raise A -> B -> A for ``--sim-seconds`` of sim time;
@@ -14,7 +14,14 @@ Usage::
    tracking the same head raise; RTF from /clock stamps against the wall clock.
    Bare and node runs alternate ``--repeat`` times and the best of each is compared, so a
    change in the machine's load hits both; the CPU-time ratio (sim s per CPU s of the node
-   process, all threads, vs the bare loop) is printed beside the wall-clock ratio.
+   process, all threads, vs the bare loop) is printed beside the wall-clock ratio, and so is
+   the median of the ratios of each bare/node pair (runs next to each other in time).
+   The bare run also times pybullet's own stepping inside it (``SnakeWorld.step``:
+   setJointMotorControlArray + stepSimulation): the share of the bare loop that no Python work
+   around it can take back.
+4. ``--baseline-src DIR`` (optional): a second sim_node from another checkout's ``src/`` (e.g.
+   ``git worktree add`` or ``git archive`` of main), its three packages put ahead of the
+   installed ones on PYTHONPATH, in the same alternation: before/after in one run.
 3. Drift: ``sim_node`` with ``real_time_factor`` 1.0 for ``--duration`` wall seconds;
    drift = (sim elapsed - wall elapsed) / wall elapsed, from /clock.
 
@@ -73,12 +80,23 @@ def bare_rtf(sim_seconds: float) -> dict:
         times, pos, vel = _raise_points(sim_seconds)
         sim.accept_trajectory(robot.joint_names, times, pos, vel)
         steps = int(round(sim_seconds / params.world.time_step))
+        world_step, in_pybullet = sim.world.step, [0]
+
+        def timed_step(torques):
+            t0 = time.thread_time_ns()
+            world_step(torques)
+            in_pybullet[0] += time.thread_time_ns() - t0
+
+        sim.world.step = timed_step
         start, cpu = time.perf_counter(), time.process_time()
         sim.step(steps)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         err = np.degrees(np.abs(sim.joint_states().positions - np.array(POSE_A))).max()
+    pybullet_s = in_pybullet[0] * 1e-9
     return {"sim_s": sim_seconds, "wall_s": wall, "cpu_s": cpu, "rtf": sim_seconds / wall,
-            "sim_per_cpu_s": sim_seconds / cpu, "final_error_deg": float(err)}
+            "sim_per_cpu_s": sim_seconds / cpu, "final_error_deg": float(err),
+            "pybullet_step_cpu_s": pybullet_s, "pybullet_share": pybullet_s / cpu,
+            "us_per_step_cpu": 1e6 * cpu / steps, "pybullet_us_per_step_cpu": 1e6 * pybullet_s / steps}
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -163,12 +181,17 @@ class _Graph:
 
 
 def _run_node(
-    domain: int, rtf: float, log_dir: str, seconds: float, sim_span: float | None, extra: list[str]
+    domain: int, rtf: float, log_dir: str, seconds: float, sim_span: float | None, extra: list[str],
+    src: str | None = None,
 ) -> dict:
-    """Start sim_node, feed it the head raise and a sphere, and time its clock."""
+    """Start sim_node (from the checkout ``src`` when given), feed it the head raise and a
+    sphere, and time its clock."""
     from snake_head_msgs_py import Sphere, joint_trajectory_to_msg, spheres_to_marker_array
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=log_dir)
+    if src is not None:
+        packages = [str(Path(src) / name) for name in ("snake_head_msgs_py", "snake_head_planner", "snake_head_sim")]
+        env["PYTHONPATH"] = os.pathsep.join(packages + [p for p in [env.get("PYTHONPATH")] if p])
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     q0 = "[" + ",".join(repr(v) for v in POSE_A) + "]"
     log = open(os.path.join(log_dir, f"sim_node_rtf{rtf:g}.log"), "w")
@@ -215,6 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-drift", action="store_true", help="only measure the RTF ratio")
     parser.add_argument("--node-param", action="append", default=[], metavar="NAME:=VALUE",
                         help="extra sim_node parameter (repeatable), e.g. clock_rate:=1000.0")
+    parser.add_argument("--baseline-src", metavar="DIR",
+                        help="also run the sim_node of another checkout's src/ directory, alternated with the others")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     domain, lock = _domain_lock()
@@ -222,17 +247,28 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="sim_rtf_") as log_dir:
         try:
             # Alternate bare and node runs so that a change in the machine's load hits both.
-            bare, node = [], []
+            bare, node, baseline = [], [], []
             for _ in range(args.repeat):
                 bare.append(bare_rtf(args.sim_seconds))
                 node.append(_run_node(domain, 0.0, log_dir, 0.0, args.sim_seconds, args.node_param))
+                if args.baseline_src:
+                    baseline.append(_run_node(domain, 0.0, log_dir, 0.0, args.sim_seconds, args.node_param,
+                                              args.baseline_src))
             result["bare_runs"], result["node_runs"] = bare, node
             result["bare"] = max(bare, key=lambda r: r["rtf"])
-            result["node"] = max(node, key=lambda r: r["rtf"])
-            result["ratio"] = result["node"]["rtf"] / result["bare"]["rtf"]
-            result["cpu_ratio"] = (
-                max(r["sim_per_cpu_s"] for r in node) / max(r["sim_per_cpu_s"] for r in bare)
-            )
+            variants = {"node": node, "baseline": baseline} if baseline else {"node": node}
+            for key, runs in variants.items():
+                if key == "baseline":
+                    result["baseline_runs"] = runs
+                result[key] = max(runs, key=lambda r: r["rtf"])
+                prefix = "" if key == "node" else "baseline_"
+                result[prefix + "ratio"] = result[key]["rtf"] / result["bare"]["rtf"]
+                result[prefix + "cpu_ratio"] = (
+                    max(r["sim_per_cpu_s"] for r in runs) / max(r["sim_per_cpu_s"] for r in bare)
+                )
+                result[prefix + "pair_ratio_median"] = float(np.median([n["rtf"] / b["rtf"] for n, b in zip(runs, bare)]))
+                result[prefix + "pair_cpu_ratio_median"] = float(
+                    np.median([n["sim_per_cpu_s"] / b["sim_per_cpu_s"] for n, b in zip(runs, bare)]))
             if not args.skip_drift:
                 result["drift_rtf1"] = _run_node(domain, 1.0, log_dir, args.duration, None, args.node_param)
         finally:
@@ -241,10 +277,20 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result, indent=2))
     else:
         bare, node = result["bare"], result["node"]
-        print(f"bare stepping : RTF {bare['rtf']:.2f} (best of {args.repeat}), {bare['sim_per_cpu_s']:.2f} sim s per CPU s")
-        print(f"sim_node rtf=0: RTF {node['rtf']:.2f} (best of {args.repeat}), {node['sim_per_cpu_s']:.2f} sim s per CPU s,"
-              f" all topics, messages {node['messages']}")
-        print(f"ratio node/bare: wall {result['ratio']:.3f}, CPU {result['cpu_ratio']:.3f} (target >= 0.80)")
+        share = np.median([r["pybullet_share"] for r in result["bare_runs"]])
+        per_step = np.median([r["us_per_step_cpu"] for r in result["bare_runs"]])
+        in_pybullet = np.median([r["pybullet_us_per_step_cpu"] for r in result["bare_runs"]])
+        print(f"bare stepping : RTF {bare['rtf']:.2f} (best of {args.repeat}), {bare['sim_per_cpu_s']:.2f} sim s per CPU s;"
+              f" {per_step:.0f} us CPU a step, {in_pybullet:.0f} us of it in pybullet's step ({100 * share:.1f} %)")
+        for key, label in (("node", "sim_node"), ("baseline", "baseline")):
+            if key not in result:
+                continue
+            n, prefix = result[key], "" if key == "node" else "baseline_"
+            print(f"{label} rtf=0: RTF {n['rtf']:.2f} (best of {args.repeat}), {n['sim_per_cpu_s']:.2f} sim s per CPU s,"
+                  f" all topics, messages {n['messages']}")
+            print(f"ratio {label}/bare: wall {result[prefix + 'ratio']:.3f}, CPU {result[prefix + 'cpu_ratio']:.3f}"
+                  f" (best of each); median of pairs: wall {result[prefix + 'pair_ratio_median']:.3f},"
+                  f" CPU {result[prefix + 'pair_cpu_ratio_median']:.3f} (target >= 0.85)")
         if "drift_rtf1" in result:
             d = result["drift_rtf1"]
             print(f"sim_node rtf=1: {d['sim_s']:.3f} s sim in {d['wall_s']:.3f} s wall, drift {100 * d['drift']:+.3f} %")

@@ -10,7 +10,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from tf2_msgs.msg import TFMessage
 
 from snake_head_msgs_py import topics
-from snake_head_msgs_py.tf import SnakeTf, snake_tf, transforms_from_msg
+from snake_head_msgs_py.tf import snake_tf, transforms_from_msg
 from snake_head_planner.model.kinematics import link_frames
 from snake_head_sim.core.urdf import robot_urdf
 
@@ -102,16 +102,3 @@ def test_the_sim_publishes_tf_and_its_robot_description(tmp_path, robot):
             system.close()
             graph.close()
 
-
-def test_the_refilled_message_equals_a_fresh_one(robot):
-    """SnakeTf (the sim's, one message refilled) gives snake_tf's message, call after call."""
-    rng = np.random.default_rng(5)
-    tf = SnakeTf(robot.link_names, robot.link_lengths, robot.joint_axes, "odom")
-    for k in range(50):
-        q = rng.uniform(robot.lower_limits, robot.upper_limits)
-        base = link_frames(robot, rng.uniform(-1.0, 1.0, robot.n_joints))[int(rng.integers(robot.n_links))]
-        stamp = int(rng.integers(0, 10**12))
-        fresh = snake_tf(robot.link_names, robot.link_lengths, robot.joint_axes, q, base, stamp, "odom")
-        assert tf(q, base, stamp) == fresh
-    with pytest.raises(ValueError, match="finite joint angles"):
-        tf(np.full(16, np.nan), np.eye(4), 0)

@@ -65,42 +65,6 @@ def snake_tf(link_names: Sequence[str], link_lengths: np.ndarray, joint_axes: np
     return TFMessage(transforms=out)
 
 
-class SnakeTf:
-    """:func:`snake_tf` for one robot at a high rate: the message is built once and only its
-    stamps, the base pose and the joint rotations are written on each call (the sim sends it
-    100 times a second; building 17 TransformStamped afresh, each with the throw-away defaults
-    a generated message builds for the fields it is given, was ~90 % of the call).
-
-    Each call returns the same :class:`TFMessage`, refilled: publish it (rclpy serializes it
-    at once) before the next call, and keep a copy to hold on to one.
-    """
-
-    def __init__(self, link_names: Sequence[str], link_lengths: np.ndarray, joint_axes: np.ndarray,
-                 world_frame: str = WORLD_FRAME) -> None:
-        self._n_joints = len(link_names) - 1
-        self._axes = np.asarray(joint_axes, dtype=float)
-        self._msg = snake_tf(link_names, link_lengths, self._axes, np.zeros(self._n_joints), np.eye(4), 0,
-                             world_frame)
-
-    def __call__(self, q: np.ndarray, base_frame: np.ndarray, stamp_ns: int) -> TFMessage:
-        """The tree at joint angles ``q`` (J,) rad and base pose ``base_frame`` (4, 4), stamped ``stamp_ns``."""
-        q, base = _checked(self._n_joints, q, base_frame)
-        stamp = _time(stamp_ns)
-        transforms = self._msg.transforms
-        root = transforms[0]
-        root.header.stamp = stamp
-        x, y, z = base[:3, 3].tolist()
-        t = root.transform.translation
-        t.x, t.y, t.z = x, y, z
-        r = root.transform.rotation
-        r.x, r.y, r.z, r.w = quaternions_from_matrices(base[:3, :3]).tolist()
-        for t, (x, y, z, w) in zip(transforms[1:], joint_quaternions(self._axes, q).tolist()):
-            t.header.stamp = stamp
-            r = t.transform.rotation
-            r.x, r.y, r.z, r.w = x, y, z, w
-        return self._msg
-
-
 def transforms_from_msg(msg: TFMessage) -> dict[tuple[str, str], np.ndarray]:
     """(parent, child) -> (4, 4) transform of every entry of a TFMessage."""
     out = {}

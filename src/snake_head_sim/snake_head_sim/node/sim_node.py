@@ -37,10 +37,8 @@ from visualization_msgs.msg import MarkerArray
 from snake_head_msgs_py import (
     StabilityReport,
     apply_obstacle_markers,
-    base_pose_to_msg,
     clock_msg,
     declare_parameters,
-    joint_state_to_msg,
     joint_trajectory_from_msg,
     point_stamped,
     polygon_stamped,
@@ -52,7 +50,7 @@ from snake_head_msgs_py import (
 from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
 from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_to_msg
 from snake_head_msgs_py.raw import marker_array_fault, trajectory_fault, trajectory_size
-from snake_head_msgs_py.tf import SnakeTf
+from snake_head_msgs_py.serialized import BasePoseBytes, JointStateBytes, SnakeTfBytes
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node
@@ -96,7 +94,11 @@ class SimNode(Node):
         self._pub_markers = self.create_publisher(MarkerArray, name(topics.ROBOT_MARKERS), qos.ROBOT_MARKERS_QOS)
         self._pub_base = self.create_publisher(PoseStamped, name(topics.BASE_POSE), qos.BASE_POSE_QOS)
         self._pub_tf = self.create_publisher(TFMessage, name(topics.TF), qos.TF_QOS)
-        self._tf = SnakeTf(self._robot.link_names, self._robot.link_lengths, self._robot.joint_axes, cfg.frame_id)
+        # 100 Hz each, fixed layouts: sent as bytes rewritten in place (snake_head_msgs_py.serialized)
+        self._encode_joints = JointStateBytes(self._robot.joint_names)
+        self._encode_base = BasePoseBytes(cfg.frame_id)
+        self._encode_tf = SnakeTfBytes(self._robot.link_names, self._robot.link_lengths, self._robot.joint_axes,
+                                       cfg.frame_id)
         self.create_publisher(String, name(topics.ROBOT_DESCRIPTION), qos.ROBOT_DESCRIPTION_QOS).publish(
             String(data=robot_urdf(self._robot)))
         self._last_stability: StabilitySample | None = None
@@ -340,11 +342,10 @@ class SimNode(Node):
         """Send the readings of the last tick, /clock last: every message stamped up to a clock
         value has been sent when that clock value is."""
         for stamp, js, base in self._joint_samples:
-            msg = joint_state_to_msg(self._robot.joint_names, js.positions, js.velocities, js.efforts, stamp)
-            self._pub_joints.publish(msg)
-            self._pub_base.publish(base_pose_to_msg(base, stamp, self._cfg.frame_id))
+            self._pub_joints.publish(self._encode_joints(js.positions, js.velocities, js.efforts, stamp))
+            self._pub_base.publish(self._encode_base(base, stamp))
             try:
-                self._pub_tf.publish(self._tf(js.positions, base, stamp))
+                self._pub_tf.publish(self._encode_tf(js.positions, base, stamp))
             except ValueError as exc:  # a state the watchdog resets on the next step
                 self.get_logger().error(f"no TF for this joint state: {exc}", throttle_duration_sec=2.0)
         # A free fall (Mg + dP_z/dt ~ 0) or a blown-up simulation has no ZMP: say so and go on

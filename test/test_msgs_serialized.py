@@ -1,0 +1,75 @@
+"""Fixed-layout messages sent as bytes (snake_head_msgs_py.serialized) against the codecs they
+stand for: decoded, the bytes are the codec's message, send after send."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
+
+from snake_head_msgs_py import base_pose_to_msg, joint_state_to_msg
+from snake_head_msgs_py.serialized import BasePoseBytes, JointStateBytes, SnakeTfBytes, Template
+from snake_head_msgs_py.tf import snake_tf
+from snake_head_planner.model.kinematics import link_frames
+
+SENDS = 300  # seeded states per message type
+
+
+def _stamps(rng: np.random.Generator) -> list[int]:
+    return [0, 1, 999_999_999, 1_000_000_000, 2**31 * 1_000_000_000 - 1] + list(rng.integers(0, 10**15, SENDS))
+
+
+def test_joint_states(robot):
+    rng = np.random.default_rng(1)
+    encode = JointStateBytes(robot.joint_names)
+    for stamp in _stamps(rng):
+        q, qd, tau = rng.normal(size=(3, robot.n_joints)) * 10.0 ** rng.integers(-8, 3)
+        want = joint_state_to_msg(robot.joint_names, q, qd, tau, int(stamp))
+        assert deserialize_message(encode(q, qd, tau, int(stamp)), JointState) == want
+
+
+def test_base_poses(robot):
+    rng = np.random.default_rng(2)
+    encode = BasePoseBytes("odom")
+    for stamp in _stamps(rng):
+        frame = link_frames(robot, rng.uniform(-1.0, 1.0, robot.n_joints))[int(rng.integers(robot.n_links))]
+        frame[:3, 3] += rng.normal(size=3)
+        want = base_pose_to_msg(frame, int(stamp), "odom")
+        assert deserialize_message(encode(frame, int(stamp)), PoseStamped) == want
+
+
+def test_tf(robot):
+    rng = np.random.default_rng(3)
+    encode = SnakeTfBytes(robot.link_names, robot.link_lengths, robot.joint_axes, "world")
+    for stamp in _stamps(rng):
+        q = rng.uniform(robot.lower_limits, robot.upper_limits)
+        base = link_frames(robot, rng.uniform(-1.0, 1.0, robot.n_joints))[int(rng.integers(robot.n_links))]
+        want = snake_tf(robot.link_names, robot.link_lengths, robot.joint_axes, q, base, int(stamp), "world")
+        assert deserialize_message(encode(q, base, int(stamp)), TFMessage) == want
+
+
+def test_bad_values_are_refused_as_the_codecs_refuse_them(robot):
+    zero = np.zeros(robot.n_joints)
+    nan = np.full(robot.n_joints, np.nan)
+    with pytest.raises(ValueError, match="joint state positions"):
+        JointStateBytes(robot.joint_names)(nan, zero, zero, 0)
+    with pytest.raises(ValueError, match="base frame"):
+        BasePoseBytes("world")(np.full((4, 4), np.inf), 0)
+    with pytest.raises(ValueError, match="finite joint angles"):
+        SnakeTfBytes(robot.link_names, robot.link_lengths, robot.joint_axes)(nan, np.eye(4), 0)
+    with pytest.raises(ValueError, match="stamp"):
+        JointStateBytes(robot.joint_names)(zero, zero, zero, -1)
+
+
+def test_the_template_is_the_serialization_it_walked():
+    """Template's walk ends where rclpy's payload ends, and an untouched template is rclpy's bytes
+    (but for padding, which rclpy leaves uninitialised: compared decoded)."""
+    msg = snake_tf([f"link_{i}" for i in range(1, 4)], np.ones(2), np.eye(3)[:2], np.zeros(2), np.eye(4), 5)
+    template = Template(msg)
+    assert len(template.to_bytes()) == len(serialize_message(msg))
+    assert deserialize_message(template.to_bytes(), TFMessage) == msg
+    with pytest.raises(ValueError, match="no field"):
+        template.index(["transforms[9].header.stamp.sec"], "<i4")

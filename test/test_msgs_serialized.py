@@ -73,3 +73,27 @@ def test_the_template_is_the_serialization_it_walked():
     assert deserialize_message(template.to_bytes(), TFMessage) == msg
     with pytest.raises(ValueError, match="no field"):
         template.index(["transforms[9].header.stamp.sec"], "<i4")
+
+
+def test_robot_markers(robot):
+    """Every layout (ZMP or not, 0-8 polygon vertices), each sent several times."""
+    from visualization_msgs.msg import MarkerArray
+
+    from snake_head_msgs_py import robot_markers_to_msg
+    from snake_head_msgs_py.serialized import RobotMarkersBytes
+
+    rng = np.random.default_rng(4)
+    options = {"n_base_links": robot.n_base_links, "ground_z": robot.ground_z}
+    encode = RobotMarkersBytes(robot.link_lengths, robot.section, "world", **options)
+    for stamp in _stamps(rng)[:150]:
+        frames = link_frames(robot, rng.uniform(-1.0, 1.0, robot.n_joints))
+        zmp = None if rng.random() < 0.3 else rng.normal(size=2)
+        k = int(rng.integers(0, 9))
+        polygon = None if k == 0 and rng.random() < 0.5 else rng.normal(size=(k, 2))
+        want = robot_markers_to_msg(frames, robot.link_lengths, robot.section, int(stamp), "world", zmp=zmp,
+                                    support_polygon=polygon, **options)
+        # as a subscriber gets it: the colours are float32 on the wire either way
+        received = deserialize_message(serialize_message(want), MarkerArray)
+        assert deserialize_message(encode(frames, int(stamp), zmp, polygon), MarkerArray) == received
+    with pytest.raises(ValueError, match="link frames"):
+        encode(np.full((robot.n_links, 4, 4), np.nan), 0)

@@ -20,12 +20,13 @@ from collections.abc import Sequence
 
 import numpy as np
 from rclpy.serialization import serialize_message
+from visualization_msgs.msg import MarkerArray
 
 from snake_head_msgs_py.shapes import FloatArray
 
 from .geometry import base_pose_to_msg
 from .joint_state import joint_state_to_msg
-from .robot_markers import quaternions_from_matrices
+from .robot_markers import quaternions_from_matrices, robot_markers_to_msg
 from .stamps import time_from_ns
 from .tf import _checked as _tf_checked, _time as _tf_time, joint_quaternions, snake_tf
 from .topics import WORLD_FRAME
@@ -203,3 +204,71 @@ class SnakeTfBytes:
         values[self._rotations[0]] = quaternions_from_matrices(base[:3, :3])
         values[self._rotations[1:]] = joint_quaternions(self._axes, q)
         return t.to_bytes()
+
+
+class RobotMarkersBytes:
+    """:func:`~snake_head_msgs_py.robot_markers.robot_markers_to_msg` for one robot, as bytes to
+    publish: one :class:`Template` for each layout met (with or without the ZMP, and each count
+    of support polygon vertices: at most 2 x 19 for the 18 chain points), made from the codec's
+    message the first time that layout is sent."""
+
+    def __init__(self, link_lengths: FloatArray, section: tuple[float, float], frame_id: str = WORLD_FRAME, *,
+                 n_base_links: int = 0, ground_z: float = 0.0) -> None:
+        self._lengths = np.asarray(link_lengths, dtype=float)
+        self._options = {"frame_id": frame_id, "n_base_links": n_base_links, "ground_z": ground_z}
+        self._section = section
+        self._layouts: dict[tuple[bool, int], tuple[Template, dict[str, np.ndarray]]] = {}
+
+    def _encode(self, frames, stamp_ns, zmp, polygon) -> MarkerArray:
+        return robot_markers_to_msg(frames, self._lengths, self._section, stamp_ns, zmp=zmp, support_polygon=polygon,
+                                    **self._options)
+
+    def __call__(self, frames: FloatArray, stamp_ns: int, zmp: FloatArray | None = None,
+                 support_polygon: FloatArray | None = None) -> bytes:
+        """Link frames (L, 4, 4) m, stamp ns, ZMP (2,) m or None, support polygon (K, 2) m or None."""
+        f = np.asarray(frames, dtype=float)
+        poly = None if support_polygon is None else np.asarray(support_polygon, dtype=float).reshape(-1, 2)
+        z = None if zmp is None else np.asarray(zmp, dtype=float)
+        key = (z is not None, 0 if poly is None else poly.shape[0])
+        finite = (f.shape == (self._lengths.shape[0], 4, 4) and np.isfinite(f).all()
+                  and (z is None or (z.shape == (2,) and np.isfinite(z).all()))
+                  and (poly is None or np.isfinite(poly).all()))
+        layout = self._layouts.get(key)
+        if layout is None or not finite:
+            template = Template(self._encode(frames, stamp_ns, zmp, support_polygon))  # the codec's checks
+            if not finite:
+                raise ValueError("robot markers must be finite")
+            self._layouts[key] = (template, self._index(template, key))
+            return template.to_bytes()
+        template, index = layout
+        stamp = time_from_ns(stamp_ns)
+        template.view("<i4")[index["sec"]] = stamp.sec
+        template.view("<u4")[index["nanosec"]] = stamp.nanosec
+        values = template.view("<f8")
+        values[index["centres"]] = f[:, :3, 3] + f[:, :3, 0] * (0.5 * self._lengths)[:, None]
+        values[index["orientations"]] = quaternions_from_matrices(f[:, :3, :3])
+        if z is not None:
+            values[index["zmp"]] = z
+        if key[1]:
+            values[index["polygon"]] = np.vstack((poly, poly[:1]))
+        return template.to_bytes()
+
+    def _index(self, template: Template, key: tuple[bool, int]) -> dict[str, np.ndarray]:
+        n_links = self._lengths.shape[0]
+        markers = range(1 + n_links + key[0] + (key[1] > 0))  # DELETEALL, the links, the ZMP, the polygon
+        links = range(1, 1 + n_links)
+        index = {
+            "sec": template.index([f"markers[{m}].header.stamp.sec" for m in markers], "<i4"),
+            "nanosec": template.index([f"markers[{m}].header.stamp.nanosec" for m in markers], "<u4"),
+            "centres": template.index([f"markers[{m}].pose.position.{c}" for m in links for c in "xyz"],
+                                      "<f8").reshape(-1, 3),
+            "orientations": template.index([f"markers[{m}].pose.orientation.{c}" for m in links for c in "xyzw"],
+                                           "<f8").reshape(-1, 4),
+        }
+        if key[0]:
+            index["zmp"] = template.index([f"markers[{1 + n_links}].pose.position.{c}" for c in "xy"], "<f8")
+        if key[1]:
+            m = 1 + n_links + key[0]
+            index["polygon"] = template.index([f"markers[{m}].points[{k}].{c}" for k in range(key[1] + 1)
+                                               for c in "xy"], "<f8").reshape(-1, 2)
+        return index

@@ -43,14 +43,13 @@ from snake_head_msgs_py import (
     point_stamped,
     polygon_stamped,
     qos,
-    robot_markers_to_msg,
     stability_to_msg,
     topics,
 )
 from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
 from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_to_msg
 from snake_head_msgs_py.raw import marker_array_fault, trajectory_fault, trajectory_size
-from snake_head_msgs_py.serialized import BasePoseBytes, JointStateBytes, SnakeTfBytes
+from snake_head_msgs_py.serialized import BasePoseBytes, JointStateBytes, RobotMarkersBytes, SnakeTfBytes
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node
@@ -97,6 +96,9 @@ class SimNode(Node):
         # 100 Hz each, fixed layouts: sent as bytes rewritten in place (snake_head_msgs_py.serialized)
         self._encode_joints = JointStateBytes(self._robot.joint_names)
         self._encode_base = BasePoseBytes(cfg.frame_id)
+        self._encode_markers = RobotMarkersBytes(self._robot.link_lengths, self._robot.section, cfg.frame_id,
+                                                 n_base_links=self._robot.n_base_links,
+                                                 ground_z=self._robot.ground_z)
         self._encode_tf = SnakeTfBytes(self._robot.link_names, self._robot.link_lengths, self._robot.joint_axes,
                                        cfg.frame_id)
         self.create_publisher(String, name(topics.ROBOT_DESCRIPTION), qos.ROBOT_DESCRIPTION_QOS).publish(
@@ -370,11 +372,10 @@ class SimNode(Node):
 
     def _publish_markers(self) -> None:
         """The link boxes now, with the newest ZMP and support polygon, stamped with sim time."""
-        s, robot = self._last_stability, self._robot
-        self._pub_markers.publish(robot_markers_to_msg(
-            self._sim.link_motion().frames, robot.link_lengths, robot.section, self._sim.time_ns, self._cfg.frame_id,
-            n_base_links=robot.n_base_links, zmp=None if s is None else s.zmp,
-            support_polygon=None if s is None else s.support_polygon, ground_z=robot.ground_z,
+        s = self._last_stability
+        self._pub_markers.publish(self._encode_markers(
+            self._sim.link_motion().frames, self._sim.time_ns, zmp=None if s is None else s.zmp,
+            support_polygon=None if s is None else s.support_polygon,
         ))
 
     def _publish_stability(self, s: StabilitySample) -> None:

@@ -5,6 +5,7 @@ stepping and decodes them here in one batch). No ROS; world frame, metres, ns.
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -63,18 +64,19 @@ def envelope_distances(
 class Window:
     """pybullet's readings of one stability window (worked out by :func:`finish_window`).
 
-    The contacts of every step are kept as three flat lists of floats (ground x, y of each
+    The contacts of every step are kept as three flat arrays of doubles (ground x, y of each
     contact point, m, and its normal force, N, in pybullet's order, step after step), not as
     pybullet's tuples: 40 steps of ~30 contacts are ~35,000 tuples, which made the cyclic
     garbage collector run every few steps and traverse them all (a step's contact reading
-    cost 114 us on average kept as tuples, 72 us decoded at once; bench/sim_rtf.py).
+    cost 114 us on average kept as tuples, 72 us decoded at once; bench/sim_rtf.py). numpy
+    reads the arrays without a copy when the window is worked out.
     """
 
     t0_ns: int
     start: tuple  # read_links(velocities=True) at the window start
-    contact_x: list[float] = field(default_factory=list)
-    contact_y: list[float] = field(default_factory=list)
-    contact_force: list[float] = field(default_factory=list)
+    contact_x: array = field(default_factory=lambda: array("d"))
+    contact_y: array = field(default_factory=lambda: array("d"))
+    contact_force: array = field(default_factory=lambda: array("d"))
     t1_ns: int = 0
     end: tuple | None = None  # read_links(velocities=True) at its end
 
@@ -108,8 +110,8 @@ def finish_window(robot: Robot, world: SnakeWorld, inertias: FloatArray, window:
     )
     polygon = support_polygon(end.frames)
     zmp_margin, com_margin = (float(m) for m in stability.signed_margin(polygon, np.stack((zmp, com[:2]))))
-    points = np.column_stack((np.array(window.contact_x, dtype=float), np.array(window.contact_y, dtype=float)))
-    forces = np.array(window.contact_force, dtype=float)
+    points = np.column_stack((np.frombuffer(window.contact_x), np.frombuffer(window.contact_y)))
+    forces = np.frombuffer(window.contact_force)
     contact_polygon = hull_ccw(points)
     if forces.sum() > 0.0 and contact_polygon.shape[0] > 0:
         cop = forces @ points / forces.sum()

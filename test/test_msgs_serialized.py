@@ -97,3 +97,34 @@ def test_robot_markers(robot):
         assert deserialize_message(encode(frames, int(stamp), zmp, polygon), MarkerArray) == received
     with pytest.raises(ValueError, match="link frames"):
         encode(np.full((robot.n_links, 4, 4), np.nan), 0)
+
+
+def test_stability_and_zmp():
+    """Reports of 1-4 support and 0-3 contact vertices: each of the 16 layouts sent several times."""
+    from geometry_msgs.msg import PointStamped
+    from std_msgs.msg import Float64MultiArray
+
+    from snake_head_msgs_py import StabilityReport, point_stamped, stability_to_msg
+    from snake_head_msgs_py.serialized import PointBytes, StabilityBytes
+
+    rng = np.random.default_rng(6)
+    encode, encode_zmp = StabilityBytes(), PointBytes("world")
+
+    def ccw(n):
+        a = np.sort(rng.uniform(0.0, 2 * np.pi, n))
+        return np.column_stack((np.cos(a), np.sin(a))) * rng.uniform(0.01, 1.0)
+
+    for stamp in _stamps(rng):
+        cop = rng.normal(size=2) if rng.random() < 0.8 else np.full(2, np.nan)
+        report = StabilityReport(
+            stamp_ns=int(stamp), zmp=rng.normal(size=2), com=rng.normal(size=2), zmp_margin=float(rng.normal()),
+            com_margin=float(rng.normal()), stable=bool(rng.random() < 0.5),
+            support_polygon=ccw(int(rng.integers(1, 5))), cop=cop,
+            cop_margin=float(rng.normal()) if np.isfinite(cop[0]) else float("nan"),
+            contact_polygon=ccw(int(rng.integers(0, 4))))
+        got = deserialize_message(encode(report), Float64MultiArray)
+        want = stability_to_msg(report)
+        assert got.layout == want.layout
+        np.testing.assert_array_equal(np.array(got.data), np.array(want.data))  # NaN where the codec has NaN
+        xyz = np.append(report.zmp, 0.0215)
+        assert deserialize_message(encode_zmp(xyz, int(stamp)), PointStamped) == point_stamped(xyz, int(stamp))

@@ -24,9 +24,10 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_head_msgs_py.shapes import FloatArray
 
-from .geometry import base_pose_to_msg
+from .geometry import base_pose_to_msg, point_stamped
 from .joint_state import joint_state_to_msg
 from .robot_markers import quaternions_from_matrices, robot_markers_to_msg
+from .stability_report import StabilityReport, stability_data, stability_to_msg
 from .stamps import time_from_ns
 from .tf import _checked as _tf_checked, _time as _tf_time, joint_quaternions, snake_tf
 from .topics import WORLD_FRAME
@@ -272,3 +273,44 @@ class RobotMarkersBytes:
             index["polygon"] = template.index([f"markers[{m}].points[{k}].{c}" for k in range(key[1] + 1)
                                                for c in "xy"], "<f8").reshape(-1, 2)
         return index
+
+
+class StabilityBytes:
+    """:func:`~snake_head_msgs_py.stability_report.stability_to_msg` as bytes to publish: one
+    :class:`Template` for each (support, contact) vertex count met, from the codec's message the
+    first time."""
+
+    def __init__(self) -> None:
+        self._layouts: dict[tuple[int, int], tuple[Template, np.ndarray]] = {}
+
+    def __call__(self, report: StabilityReport) -> bytes:
+        data = stability_data(report)
+        key = (report.support_polygon.shape[0], report.contact_polygon.shape[0])
+        layout = self._layouts.get(key)
+        if layout is None:
+            template = Template(stability_to_msg(report))
+            self._layouts[key] = (template, template.index([f"data[{k}]" for k in range(data.shape[0])], "<f8"))
+            return template.to_bytes()
+        template, index = layout
+        template.view("<f8")[index] = data
+        return template.to_bytes()
+
+
+class PointBytes:
+    """:func:`~snake_head_msgs_py.geometry.point_stamped` in ``frame_id``, as bytes to publish."""
+
+    def __init__(self, frame_id: str = WORLD_FRAME) -> None:
+        self._frame_id = frame_id
+        self._template = t = Template(point_stamped((0.0, 0.0, 0.0), 0, frame_id))
+        self._sec, self._nanosec = t.index(["header.stamp.sec"], "<i4"), t.index(["header.stamp.nanosec"], "<u4")
+        self._values = t.index([f"point.{c}" for c in "xyz"], "<f8")
+
+    def __call__(self, xyz: FloatArray, stamp_ns: int) -> bytes:
+        """The (3,) point, m, at ``stamp_ns``."""
+        p = np.asarray(xyz, dtype=float)
+        if p.shape != (3,) or not np.isfinite(p).all():
+            point_stamped(xyz, stamp_ns, self._frame_id)  # raises the codec's error
+            raise ValueError("point must be 3 finite numbers")
+        _stamp_into(self._template, self._sec, self._nanosec, stamp_ns)
+        self._template.view("<f8")[self._values] = p
+        return self._template.to_bytes()

@@ -159,10 +159,17 @@ def stability_layout(n_support: int, n_contact: int) -> MultiArrayLayout:
 
 def stability_to_msg(report: StabilityReport) -> Float64MultiArray:
     """Encode ``report`` with the labelled layout of this module's docstring."""
+    data = stability_data(report)
+    layout = stability_layout(report.support_polygon.shape[0], report.contact_polygon.shape[0])
+    return Float64MultiArray(layout=layout, data=data.tolist())
+
+
+def stability_data(report: StabilityReport) -> np.ndarray:
+    """The ``data`` of ``report``'s message, (12 + 2K + 2M,) in the layout of the module docstring."""
     if not isinstance(report, StabilityReport):
         raise ValueError(f"report must be a StabilityReport, got {_checks.short_repr(report)}")
     stamp = time_from_ns(report.stamp_ns)
-    data = np.concatenate(
+    return np.concatenate(
         [
             [float(stamp.sec), float(stamp.nanosec)],
             report.zmp,
@@ -174,8 +181,6 @@ def stability_to_msg(report: StabilityReport) -> Float64MultiArray:
             report.contact_polygon.ravel(),
         ]
     )
-    layout = stability_layout(report.support_polygon.shape[0], report.contact_polygon.shape[0])
-    return Float64MultiArray(layout=layout, data=data.tolist())
 
 
 def _check_layout(msg: Float64MultiArray) -> dict[str, np.ndarray]:

@@ -40,16 +40,21 @@ from snake_head_msgs_py import (
     clock_msg,
     declare_parameters,
     joint_trajectory_from_msg,
-    point_stamped,
     polygon_stamped,
     qos,
-    stability_to_msg,
     topics,
 )
 from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
 from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_to_msg
 from snake_head_msgs_py.raw import marker_array_fault, trajectory_fault, trajectory_size
-from snake_head_msgs_py.serialized import BasePoseBytes, JointStateBytes, RobotMarkersBytes, SnakeTfBytes
+from snake_head_msgs_py.serialized import (
+    BasePoseBytes,
+    JointStateBytes,
+    PointBytes,
+    RobotMarkersBytes,
+    SnakeTfBytes,
+    StabilityBytes,
+)
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node
@@ -93,12 +98,13 @@ class SimNode(Node):
         self._pub_markers = self.create_publisher(MarkerArray, name(topics.ROBOT_MARKERS), qos.ROBOT_MARKERS_QOS)
         self._pub_base = self.create_publisher(PoseStamped, name(topics.BASE_POSE), qos.BASE_POSE_QOS)
         self._pub_tf = self.create_publisher(TFMessage, name(topics.TF), qos.TF_QOS)
-        # 100 Hz each, fixed layouts: sent as bytes rewritten in place (snake_head_msgs_py.serialized)
+        # the frequent messages go out as bytes rewritten in place (snake_head_msgs_py.serialized)
         self._encode_joints = JointStateBytes(self._robot.joint_names)
         self._encode_base = BasePoseBytes(cfg.frame_id)
         self._encode_markers = RobotMarkersBytes(self._robot.link_lengths, self._robot.section, cfg.frame_id,
                                                  n_base_links=self._robot.n_base_links,
                                                  ground_z=self._robot.ground_z)
+        self._encode_stability, self._encode_zmp = StabilityBytes(), PointBytes(cfg.frame_id)
         self._encode_tf = SnakeTfBytes(self._robot.link_names, self._robot.link_lengths, self._robot.joint_axes,
                                        cfg.frame_id)
         self.create_publisher(String, name(topics.ROBOT_DESCRIPTION), qos.ROBOT_DESCRIPTION_QOS).publish(
@@ -386,8 +392,8 @@ class SimNode(Node):
             contact_polygon=s.contact_polygon,
         )
         z, frame = self._robot.ground_z, self._cfg.frame_id
-        self._pub_stability.publish(stability_to_msg(report))
-        self._pub_zmp.publish(point_stamped((s.zmp[0], s.zmp[1], z), s.stamp_ns, frame))
+        self._pub_stability.publish(self._encode_stability(report))
+        self._pub_zmp.publish(self._encode_zmp((s.zmp[0], s.zmp[1], z), s.stamp_ns))
         # The polygon changes only when ground points move (the simulation hands out the same
         # array until they do): send it then, and every _POLYGON_REFRESH_NS for late viewers.
         changed = self._polygon_sent is None or self._polygon_sent[1] is not s.support_polygon

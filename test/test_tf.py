@@ -101,4 +101,3 @@ def test_the_sim_publishes_tf_and_its_robot_description(tmp_path, robot):
         finally:
             system.close()
             graph.close()
-

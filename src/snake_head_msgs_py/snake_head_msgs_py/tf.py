@@ -66,16 +66,21 @@ def joint_quaternions(axes: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.column_stack((axes * np.sin(half)[:, None], np.cos(half)))
 
 
+def _checked(n_joints: int, q: np.ndarray, base_frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    q = np.asarray(q, dtype=float)
+    if q.shape != (n_joints,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"expected {n_joints} finite joint angles, got {q.tolist()}")
+    base = np.asarray(base_frame, dtype=float)
+    if base.shape != (4, 4) or not np.all(np.isfinite(base)):
+        raise ValueError("base frame must be a finite (4, 4) transform")
+    return q, base
+
+
 def snake_tf(link_names: Sequence[str], link_lengths: np.ndarray, joint_axes: np.ndarray, q: np.ndarray,
              base_frame: np.ndarray, stamp_ns: int, world_frame: str = WORLD_FRAME) -> TFMessage:
     """The tree at one joint state: ``world_frame`` → link_1 from ``base_frame`` (4, 4), then
     link_i → link_{i+1} from joint angles ``q`` (J,) rad, J = len(link_names) - 1."""
-    q = np.asarray(q, dtype=float)
-    if q.shape != (len(link_names) - 1,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"expected {len(link_names) - 1} finite joint angles, got {q.tolist()}")
-    base = np.asarray(base_frame, dtype=float)
-    if base.shape != (4, 4) or not np.all(np.isfinite(base)):
-        raise ValueError("base frame must be a finite (4, 4) transform")
+    q, base = _checked(len(link_names) - 1, q, base_frame)
     stamp = _time(stamp_ns)
     out = [_transform(world_frame, link_names[0], stamp, base[:3, 3], quaternions_from_matrices(base[:3, :3]))]
     for i, quat in enumerate(joint_quaternions(joint_axes, q)):

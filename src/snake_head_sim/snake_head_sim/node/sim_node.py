@@ -37,22 +37,24 @@ from visualization_msgs.msg import MarkerArray
 from snake_head_msgs_py import (
     StabilityReport,
     apply_obstacle_markers,
-    base_pose_to_msg,
     clock_msg,
     declare_parameters,
-    joint_state_to_msg,
     joint_trajectory_from_msg,
-    point_stamped,
     polygon_stamped,
     qos,
-    robot_markers_to_msg,
-    stability_to_msg,
     topics,
 )
 from snake_head_msgs_py.diagnostics import ERROR, OK, STALE, WARN, DiagnosticsCadence, Health
 from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_to_msg
 from snake_head_msgs_py.raw import marker_array_fault, trajectory_fault, trajectory_size
-from snake_head_msgs_py.tf import snake_tf
+from snake_head_msgs_py.serialized import (
+    BasePoseBytes,
+    JointStateBytes,
+    PointBytes,
+    RobotMarkersBytes,
+    SnakeTfBytes,
+    StabilityBytes,
+)
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node
@@ -96,6 +98,15 @@ class SimNode(Node):
         self._pub_markers = self.create_publisher(MarkerArray, name(topics.ROBOT_MARKERS), qos.ROBOT_MARKERS_QOS)
         self._pub_base = self.create_publisher(PoseStamped, name(topics.BASE_POSE), qos.BASE_POSE_QOS)
         self._pub_tf = self.create_publisher(TFMessage, name(topics.TF), qos.TF_QOS)
+        # the frequent messages go out as bytes rewritten in place (snake_head_msgs_py.serialized)
+        self._encode_joints = JointStateBytes(self._robot.joint_names)
+        self._encode_base = BasePoseBytes(cfg.frame_id)
+        self._encode_markers = RobotMarkersBytes(self._robot.link_lengths, self._robot.section, cfg.frame_id,
+                                                 n_base_links=self._robot.n_base_links,
+                                                 ground_z=self._robot.ground_z)
+        self._encode_stability, self._encode_zmp = StabilityBytes(), PointBytes(cfg.frame_id)
+        self._encode_tf = SnakeTfBytes(self._robot.link_names, self._robot.link_lengths, self._robot.joint_axes,
+                                       cfg.frame_id)
         self.create_publisher(String, name(topics.ROBOT_DESCRIPTION), qos.ROBOT_DESCRIPTION_QOS).publish(
             String(data=robot_urdf(self._robot)))
         self._last_stability: StabilitySample | None = None
@@ -339,13 +350,10 @@ class SimNode(Node):
         """Send the readings of the last tick, /clock last: every message stamped up to a clock
         value has been sent when that clock value is."""
         for stamp, js, base in self._joint_samples:
-            msg = joint_state_to_msg(self._robot.joint_names, js.positions, js.velocities, js.efforts, stamp)
-            self._pub_joints.publish(msg)
-            self._pub_base.publish(base_pose_to_msg(base, stamp, self._cfg.frame_id))
-            robot = self._robot
+            self._pub_joints.publish(self._encode_joints(js.positions, js.velocities, js.efforts, stamp))
+            self._pub_base.publish(self._encode_base(base, stamp))
             try:
-                self._pub_tf.publish(snake_tf(robot.link_names, robot.link_lengths, robot.joint_axes, js.positions,
-                                              base, stamp, self._cfg.frame_id))
+                self._pub_tf.publish(self._encode_tf(js.positions, base, stamp))
             except ValueError as exc:  # a state the watchdog resets on the next step
                 self.get_logger().error(f"no TF for this joint state: {exc}", throttle_duration_sec=2.0)
         # A free fall (Mg + dP_z/dt ~ 0) or a blown-up simulation has no ZMP: say so and go on
@@ -370,11 +378,10 @@ class SimNode(Node):
 
     def _publish_markers(self) -> None:
         """The link boxes now, with the newest ZMP and support polygon, stamped with sim time."""
-        s, robot = self._last_stability, self._robot
-        self._pub_markers.publish(robot_markers_to_msg(
-            self._sim.link_motion().frames, robot.link_lengths, robot.section, self._sim.time_ns, self._cfg.frame_id,
-            n_base_links=robot.n_base_links, zmp=None if s is None else s.zmp,
-            support_polygon=None if s is None else s.support_polygon, ground_z=robot.ground_z,
+        s = self._last_stability
+        self._pub_markers.publish(self._encode_markers(
+            self._sim.link_motion().frames, self._sim.time_ns, zmp=None if s is None else s.zmp,
+            support_polygon=None if s is None else s.support_polygon,
         ))
 
     def _publish_stability(self, s: StabilitySample) -> None:
@@ -385,8 +392,8 @@ class SimNode(Node):
             contact_polygon=s.contact_polygon,
         )
         z, frame = self._robot.ground_z, self._cfg.frame_id
-        self._pub_stability.publish(stability_to_msg(report))
-        self._pub_zmp.publish(point_stamped((s.zmp[0], s.zmp[1], z), s.stamp_ns, frame))
+        self._pub_stability.publish(self._encode_stability(report))
+        self._pub_zmp.publish(self._encode_zmp((s.zmp[0], s.zmp[1], z), s.stamp_ns))
         # The polygon changes only when ground points move (the simulation hands out the same
         # array until they do): send it then, and every _POLYGON_REFRESH_NS for late viewers.
         changed = self._polygon_sent is None or self._polygon_sent[1] is not s.support_polygon

@@ -57,6 +57,39 @@ def hull_indices(points: FloatArray, turn_tol: float = HULL_TURN_TOL) -> list[in
     return hull
 
 
+def hull_of_sorted(pts: FloatArray, compiled: bool = True) -> FloatArray:
+    """(M, 2) counter-clockwise hull of (N, 2) points sorted by (x, y) without repeats, N >= 3:
+    :func:`hull_indices`' vertices, by its compiled twin (:mod:`~snake_head_planner.model.hull_kernel`)
+    where numba builds it (``compiled=False``: by ``hull_indices`` itself)."""
+    kernel = _hull_kernel() if compiled else None
+    if kernel is not None:
+        return kernel.monotone_chain(pts, HULL_TURN_TOL)
+    return pts[hull_indices(pts)]
+
+
+def _hull_kernel():
+    """:mod:`~snake_head_planner.model.hull_kernel` where it can run here, else None (imported on first use)."""
+    from snake_head_planner.model import compiled
+
+    if not compiled.available("2-D hull", warm_hull_kernel):
+        return None
+    from snake_head_planner.model import hull_kernel
+
+    return hull_kernel
+
+
+def hull_kernel_ready() -> bool:
+    """Whether :func:`hull_of_sorted` runs compiled here (compiling or loading the kernel now)."""
+    return _hull_kernel() is not None
+
+
+def warm_hull_kernel() -> None:
+    """Compile or load the hull's kernel now (``compile_kernels``, a simulation's start-up)."""
+    from snake_head_planner.model import hull_kernel
+
+    hull_kernel.monotone_chain(np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]]), HULL_TURN_TOL)
+
+
 def hull_ccw(points: FloatArray) -> list[tuple] | None:
     """Convex hull of (N, 2) points as a counter-clockwise list of (x, y) (:func:`hull_indices`);
     None when it has fewer than 3 vertices or a sliver's area (left to ``stability.support_polygon``)."""

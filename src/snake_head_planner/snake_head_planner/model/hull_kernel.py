@@ -1,10 +1,10 @@
-"""The contact hull's monotone chain, compiled: :func:`~snake_head_sim.core.contact_hull.hull_ccw`.
+"""The 2-D hull's monotone chain, compiled: the twin of :func:`~snake_head_planner.model.primitives.hull_indices`.
 
-Andrew's monotone chain over points already rounded, merged and sorted by (x, y), the same
-comparisons in the same order as the Python chain of :mod:`~snake_head_sim.core.contact_hull`
-(its reference), so the hull is the same vertices, bit for bit. A window of 40 steps has
-~1,200 contact points, ~220 distinct after rounding: the Python chain took ~0.5 ms of the
-window's 2 ms (bench/sim_rtf.py conditions).
+Andrew's monotone chain over points already sorted by (x, y) without repeats, the same
+comparisons in the same order as ``hull_indices`` (its reference), so the hull is the same
+vertices, bit for bit (:func:`~snake_head_planner.model.primitives.hull_of_sorted`). The sim's
+contact polygon needs it: a stability window of 40 steps has ~1,200 contact points, ~220
+distinct after rounding, and the Python chain took ~0.5 ms of the window's 2 ms.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def monotone_chain(pts, turn_tol):  # pragma: no cover - compiled
             k -= 1
         out[k, 0], out[k, 1] = px, py
         k += 1
-    # the Python chain: half(pts)[:-1] + half(pts[::-1])[:-1]
+    # as hull_indices: the lower half and the upper half, each without its last point
     hull = np.empty((lower + (k - start - 1), 2))
     hull[:lower] = out[:lower]
     hull[lower:] = out[start:k - 1]

@@ -58,12 +58,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from snake_head_planner.judge import validity
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 
-_CORNER_SIGNS = np.array(
-    [[sx, sy, sz] for sx in (0.0, 1.0) for sy in (-0.5, 0.5) for sz in (-0.5, 0.5)]
-)  # (8, 3): x in {0, l}, y and z in {-1/2, +1/2} of the section
 _CORNERS_ON_A_FACE = 4.0  # a box lying flat rests on 4 corners: each carries a quarter of its mass
 _SINGULAR_TOL = 1e-12  # kg m^2, no support-point spread at all (a single point)
 _SPREAD_RATIO_TOL = 1e-9  # det / trace^2 of the spread below which the points are collinear
@@ -92,15 +90,11 @@ class LinkState:
 
 
 def box_corners(robot: Robot) -> FloatArray:
-    """(17, 3, 8) corners of each link box relative to its centre of mass, link frame, m.
-
-    Columns are corners (x in {0, l} shifted by -l/2, y and z at +-half the section).
-    """
-    w, h = robot.section
-    lengths = robot.link_lengths
-    size = np.stack((lengths, np.full_like(lengths, w), np.full_like(lengths, h)), axis=-1)  # (17, 3)
-    corners = _CORNER_SIGNS[None, :, :] * size[:, None, :]
-    corners[..., 0] -= 0.5 * lengths[:, None]
+    """(17, 3, 8) corners of each link box relative to its centre of mass, link frame, m: the
+    judge's corners (:func:`~snake_head_planner.judge.validity.box_corners`, x from 0 to l) moved by
+    -l/2 along x, one corner a column."""
+    corners = validity.box_corners(robot).copy()
+    corners[..., 0] -= 0.5 * robot.link_lengths[:, None]
     return np.ascontiguousarray(np.swapaxes(corners, 1, 2))
 
 

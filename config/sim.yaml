@@ -35,6 +35,10 @@
     obstacle_distance_rate: 25.0    # Hz, rate of the min obstacle distance (only with obstacles)
     robot_markers_rate: 30.0        # Hz, wall-clock rate of the robot link-box markers for viewers; 0 = none
     frame_id: "world"               # frame of the ZMP and polygon messages
+    frame_prefix: ""                # prefix of the robot's link frames on /tf, as robot_state_publisher's
+                                    # frame_prefix (e.g. robot1/ when robots share /tf): the sim publishes
+                                    # <prefix>link_i, the planner takes goals in them; sim and planner of one
+                                    # robot need the same
     max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
     max_trajectory_points: 12000    # points, most points a joint trajectory may hold (a longer one is refused
                                     # before it is decoded)

@@ -12,7 +12,7 @@ from tf2_msgs.msg import TFMessage
 
 from snake_head_msgs_py import base_pose_to_msg, joint_state_to_msg
 from snake_head_msgs_py.serialized import BasePoseBytes, JointStateBytes, SnakeTfBytes, Template
-from snake_head_msgs_py.tf import snake_tf
+from snake_head_msgs_py.tf import link_frame_ids, snake_tf
 from snake_head_planner.model.kinematics import link_frames
 
 SENDS = 300  # seeded states per message type
@@ -41,14 +41,20 @@ def test_base_poses(robot):
         assert deserialize_message(encode(frame, int(stamp)), PoseStamped) == want
 
 
-def test_tf(robot):
+@pytest.mark.parametrize("prefix", ["", "robot1/"])
+def test_tf(robot, prefix):
+    """The sim's TF bytes, with its frame_prefix (the link frames of a robot that shares /tf)."""
     rng = np.random.default_rng(3)
-    encode = SnakeTfBytes(robot.link_names, robot.link_lengths, robot.joint_axes, "world")
+    frames = link_frame_ids(robot.link_names, prefix)
+    encode = SnakeTfBytes(frames, robot.link_lengths, robot.joint_axes, "world")
     for stamp in _stamps(rng):
         q = rng.uniform(robot.lower_limits, robot.upper_limits)
         base = link_frames(robot, rng.uniform(-1.0, 1.0, robot.n_joints))[int(rng.integers(robot.n_links))]
-        want = snake_tf(robot.link_names, robot.link_lengths, robot.joint_axes, q, base, int(stamp), "world")
-        assert deserialize_message(encode(q, base, int(stamp)), TFMessage) == want
+        want = snake_tf(frames, robot.link_lengths, robot.joint_axes, q, base, int(stamp), "world")
+        got = deserialize_message(encode(q, base, int(stamp)), TFMessage)
+        assert got == want
+    assert [t.child_frame_id for t in got.transforms] == [prefix + n for n in robot.link_names]
+    assert [t.header.frame_id for t in got.transforms] == ["world"] + [prefix + n for n in robot.link_names[:-1]]
 
 
 def test_bad_values_are_refused_as_the_codecs_refuse_them(robot):

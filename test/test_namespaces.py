@@ -83,6 +83,9 @@ def test_the_demo_starts_every_child_in_its_namespace():
             args = child.args(o)
             assert args[0] == "--ros-args" and args[1:1 + len(expected)] == expected, child.name
             assert "__ns:=/robot1" in " ".join(args) if expected else "__ns" not in " ".join(args)
+            # sim and planner name the links alike on the shared /tf: robot1/link_1
+            prefixed = "frame_prefix:=robot1/" in args
+            assert prefixed == (bool(expected) and child.name in ("sim_node", "planner_node")), child.name
 
 
 # ---- over DDS -------------------------------------------------------------------------------

@@ -250,3 +250,9 @@ def markdown_table(node_name: str, specs: Iterable[ParamSpec]) -> str:
         rows.append(f"| `{s.name}` | {s.type} | `{_md(_yaml_value(s.default))}` | {_md(s.unit)} | {bounds} | "
                     f"{'yes' if s.read_only else 'no'} | {_md(s.description)} |")
     return "\n".join(rows) + "\n"
+
+
+# declared by the sim and the planner alike (the two must name the links alike)
+FRAME_PREFIX = ParamSpec("frame_prefix", "", "prefix of the robot's link frames on /tf, as robot_state_publisher's "
+                         "frame_prefix (e.g. robot1/ when robots share /tf): the sim publishes <prefix>link_i, the "
+                         "planner takes goals in them; sim and planner of one robot need the same")

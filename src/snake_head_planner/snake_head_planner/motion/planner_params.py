@@ -14,15 +14,11 @@ from pathlib import Path
 from snake_head_planner.discretize.modified import ModifiedOptions
 from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES, MAX_OBSTACLES_LIMIT
 from snake_head_planner.model.config import ros_parameters
-from snake_head_planner.model.param_spec import ParamSpec, check_values, defaults, params_yaml, section
+from snake_head_planner.model.param_spec import FRAME_PREFIX, ParamSpec, check_values, defaults, params_yaml, section
 from snake_head_planner.model.tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
 from snake_head_planner.motion.joint_space import DEFAULT_PLANNING_TIME, DEFAULT_PLANNING_WORK
 
 NODE_NAME = "planner_node"
-# shared with the sim (snake_head_sim.node.sim_params): the two must name the links alike
-FRAME_PREFIX = ParamSpec("frame_prefix", "", "prefix of the robot's link frames on /tf, as robot_state_publisher's "
-                         "frame_prefix (e.g. robot1/ when robots share /tf): the sim publishes <prefix>link_i, the "
-                         "planner takes goals in them; sim and planner of one robot need the same")
 TOPIC, ACTION = "topic", "action"  # the values of the execution parameter
 FILE_NAME = "planner.yaml"
 

@@ -55,6 +55,7 @@ from snake_head_msgs_py.serialized import (
     SnakeTfBytes,
     StabilityBytes,
 )
+from snake_head_msgs_py.tf import link_frame_ids
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node
@@ -105,8 +106,8 @@ class SimNode(Node):
                                                  n_base_links=self._robot.n_base_links,
                                                  ground_z=self._robot.ground_z)
         self._encode_stability, self._encode_zmp = StabilityBytes(), PointBytes(cfg.frame_id)
-        self._encode_tf = SnakeTfBytes(self._robot.link_names, self._robot.link_lengths, self._robot.joint_axes,
-                                       cfg.frame_id)
+        self._encode_tf = SnakeTfBytes(link_frame_ids(self._robot.link_names, cfg.frame_prefix),
+                                       self._robot.link_lengths, self._robot.joint_axes, cfg.frame_id)
         self.create_publisher(String, name(topics.ROBOT_DESCRIPTION), qos.ROBOT_DESCRIPTION_QOS).publish(
             String(data=robot_urdf(self._robot)))
         self._last_stability: StabilitySample | None = None

@@ -14,9 +14,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from snake_head_msgs_py.tf import frame_prefix
 from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES, MAX_OBSTACLES_LIMIT
 from snake_head_planner.model.config import ros_parameters
-from snake_head_planner.model.param_spec import ParamSpec, check_values, defaults, params_yaml, section
+from snake_head_planner.model.param_spec import FRAME_PREFIX, ParamSpec, check_values, defaults, params_yaml, section
 from snake_head_planner.model.tolerances import CONTACT_HEIGHT
 from snake_head_sim.core.physics import WorldParams
 from snake_head_sim.core.sim_config import SimParams
@@ -82,6 +83,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("robot_markers_rate", 30.0, "wall-clock rate of the robot link-box markers for viewers; 0 = none",
                   "Hz", 0.0, 30.0),
         ParamSpec("frame_id", "world", "frame of the ZMP and polygon messages"),
+        FRAME_PREFIX,
         ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
                   "spheres", 0, MAX_OBSTACLES_LIMIT),
         # 10 min at the planner's 20 Hz output (planner.yaml output_dt); counted on the serialized
@@ -106,6 +108,7 @@ class NodeConfig:
     obstacle_distance_every: int
     robot_markers_rate: float  # Hz wall clock, 0 = off
     frame_id: str
+    frame_prefix: str  # of the link frames on /tf (msgs_py.tf.frame_prefix)
     max_trajectory_points: int
 
 
@@ -174,5 +177,6 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         obstacle_distance_every=_every(values, "obstacle_distance_rate", dt),
         robot_markers_rate=float(values["robot_markers_rate"]),  # type: ignore[arg-type]
         frame_id=str(values["frame_id"]),
+        frame_prefix=frame_prefix(str(values["frame_prefix"])),
         max_trajectory_points=int(values["max_trajectory_points"]),  # type: ignore[arg-type]
     )

@@ -50,10 +50,16 @@ _OUTPUTS = ("bag", "logs", "report", "demo.json", "foxglove_layout.json")
 MANIFEST = "demo_manifest.json"  # what a demo wrote into --out: what --overwrite may remove
 
 
-# every child is started in --namespace (-r __ns:=...; nothing for the default /)
+# every child is started in --namespace (-r __ns:=...; nothing for the default /), the sim and
+# the planner with the namespace as their TF frame prefix (robot1/link_1 on the shared /tf)
+def _frame_prefix_args(o) -> list[str]:
+    ns = topics.namespace(o.namespace)
+    return [] if ns == "/" else ["-p", f"frame_prefix:={ns.strip('/')}/"]
+
+
 def _sim_args(o) -> list[str]:
     args = ["--ros-args", *topics.namespace_args(o.namespace), "--params-file", str(o.config / "sim.yaml"),
-            "-p", f"real_time_factor:={float(o.rtf)!r}"]
+            "-p", f"real_time_factor:={float(o.rtf)!r}", *_frame_prefix_args(o)]
     if o.start_q is not None:
         args += ["-p", "initial_joint_positions:=[" + ",".join(repr(float(v)) for v in o.start_q) + "]"]
     return args
@@ -61,7 +67,8 @@ def _sim_args(o) -> list[str]:
 
 def _planner_args(o) -> list[str]:
     return ["--ros-args", *topics.namespace_args(o.namespace), "--params-file", str(o.config / "planner.yaml"),
-            "-p", "use_sim_time:=true", "-p", f"avoidance:={'false' if o.no_avoidance else 'true'}"]
+            "-p", "use_sim_time:=true", "-p", f"avoidance:={'false' if o.no_avoidance else 'true'}",
+            *_frame_prefix_args(o)]
 
 
 def _obstacle_args(o) -> list[str]:

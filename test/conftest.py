@@ -47,6 +47,14 @@ def robot():
 
 
 @pytest.fixture(scope="session")
+def sim_params():
+    """The sim core's settings of the sim node's declared defaults (config/sim.yaml)."""
+    from snake_head_sim.node.sim_params import load_defaults, node_config
+
+    return node_config(load_defaults()).sim
+
+
+@pytest.fixture(scope="session")
 def arc(robot):
     return base_arc(robot)
 

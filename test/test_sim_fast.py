@@ -6,12 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from snake_head_planner.model.robot import load_robot
 from snake_head_sim.core import contact_hull, stability_window
 from snake_head_sim.core.contact_hull import hull_ccw, hull_ccw_reference
 from snake_head_sim.core.physics import contacts_from
 from snake_head_sim.core.simulation import Simulation
-from snake_head_sim.node.sim_params import load_defaults, node_config
 
 POSE_A = np.array([0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, -0.2212,
                    1.3421, 0.0893, 0.4615, 0.6459, 0.6898, 0.5178, 0.2455, 0.1431])
@@ -21,14 +19,6 @@ RAISE_S = 1.0  # s, a quick head raise A -> B: contacts come and go under the ra
 _COP_TOL = 1e-12  # m, the same sums in another order at most
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
-
-
-@pytest.fixture(scope="module")
-def params():
-    return node_config(load_defaults()).sim
 
 
 def _reference_contact_outputs(raws: list[tuple]) -> tuple[np.ndarray, np.ndarray]:
@@ -43,7 +33,7 @@ def _reference_contact_outputs(raws: list[tuple]) -> tuple[np.ndarray, np.ndarra
     return cop, polygon
 
 
-def test_window_contacts_decoded_per_step_give_the_tuples_answer(robot, params, monkeypatch):
+def test_window_contacts_decoded_per_step_give_the_tuples_answer(robot, sim_params, monkeypatch):
     """Centre of pressure and contact hull of every window of a head raise equal the ones from
     pybullet's tuples kept whole (the old Window.contacts)."""
     raws: dict[int, list[tuple]] = {}
@@ -54,17 +44,17 @@ def test_window_contacts_decoded_per_step_give_the_tuples_answer(robot, params, 
         real_add(window, raw)
 
     monkeypatch.setattr(stability_window.Window, "add_contacts", add_and_keep)
-    steps = int(RAISE_S / params.world.time_step)
-    with Simulation(robot, params, q0=POSE_A) as sim:
+    steps = int(RAISE_S / sim_params.world.time_step)
+    with Simulation(robot, sim_params, q0=POSE_A) as sim:
         times = np.linspace(0.0, RAISE_S, 6)[1:]
         s = times / RAISE_S
         shape = 10 * s**3 - 15 * s**4 + 6 * s**5
         sim.accept_trajectory(robot.joint_names, times, POSE_A + np.outer(shape, POSE_B - POSE_A))
         samples = []
-        for _ in range(steps // params.stability_period + 2):
-            sim.step(params.stability_period)
+        for _ in range(steps // sim_params.stability_period + 2):
+            sim.step(sim_params.stability_period)
             samples += sim.stability_samples()
-    assert len(samples) >= steps // params.stability_period
+    assert len(samples) >= steps // sim_params.stability_period
     t0 = sorted(raws)
     for sample in samples:
         start = max(t for t in t0 if t < sample.stamp_ns)

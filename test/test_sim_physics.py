@@ -10,11 +10,10 @@ import pytest
 
 from snake_head_planner.judge.stability import signed_margin, static_stability
 from snake_head_planner.model.kinematics import chain_points
-from snake_head_planner.model.robot import load_robot
 from snake_head_planner.model.tolerances import TOLERANCE_LENGTH
 from snake_head_sim.core.simulation import Simulation
 from snake_head_sim.core.stability_window import envelope_distances
-from snake_head_sim.node.sim_params import load_defaults, node_config
+from snake_head_sim.node.sim_params import load_defaults
 
 G = 9.81  # m/s^2
 # Two head-raised poses of the planner (goals (-0.2, 0.02, 0.45) and (-0.2, 0.05, 0.55), end
@@ -30,14 +29,6 @@ SAMPLE_EVERY = 20  # steps between checks (the stability rate of sim.yaml)
 TIP_MARGIN = 0.002  # m, centre of pressure this close to the contact hull's edge: tipping
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot()
-
-
-@pytest.fixture(scope="module")
-def params():
-    return node_config(load_defaults()).sim
 
 
 def _quintic(a: np.ndarray, b: np.ndarray, duration: float, n: int):
@@ -55,8 +46,8 @@ def _base_xy(sim: Simulation) -> np.ndarray:
     return sim.link_motion().frames[0, :2, 3].copy()
 
 
-def test_rest_lies_on_the_ground_at_the_tail_frame(robot, params):
-    with Simulation(robot, params) as sim:
+def test_rest_lies_on_the_ground_at_the_tail_frame(robot, sim_params):
+    with Simulation(robot, sim_params) as sim:
         sim.step(500)
         motion = sim.link_motion()
         np.testing.assert_allclose(motion.frames[0, :3, 3], robot.tail_frame[:3, 3], atol=1e-3)
@@ -68,10 +59,10 @@ def test_rest_lies_on_the_ground_at_the_tail_frame(robot, params):
         assert sim.time_ns == 500 * sim.step_ns
 
 
-def test_stepping_is_deterministic(robot, params):
+def test_stepping_is_deterministic(robot, sim_params):
     runs = []
     for _ in range(2):
-        with Simulation(robot, params, q0=POSE_A) as sim:
+        with Simulation(robot, sim_params, q0=POSE_A) as sim:
             sim.step(100)
             sim.accept_trajectory(robot.joint_names, [0.3], POSE_B[None, :])
             sim.step(300)
@@ -81,11 +72,11 @@ def test_stepping_is_deterministic(robot, params):
 
 
 @pytest.fixture(scope="module")
-def slow_raise(robot, params):
+def slow_raise(robot, sim_params):
     """Track a slow head raise A -> B; record errors, base slide and stability samples."""
     path = [static_stability(robot, POSE_A + (POSE_B - POSE_A) * s).margin for s in np.linspace(0, 1, 11)]
     assert min(path) > 0.01  # the motion itself is statically stable (precondition)
-    with Simulation(robot, params, q0=POSE_A) as sim:
+    with Simulation(robot, sim_params, q0=POSE_A) as sim:
         sim.step(SETTLE_STEPS)
         start_xy = _base_xy(sim)
         sim.accept_trajectory(robot.joint_names, *_quintic(POSE_A, POSE_B, RAISE_S, RAISE_POINTS))
@@ -120,7 +111,7 @@ def test_kinematic_zmp_and_contact_cop_agree(slow_raise):
         assert signed_margin(s.contact_polygon, s.zmp) > 0.0
 
 
-def test_leaning_out_is_reported_unstable_before_the_robot_tips(robot, params):
+def test_leaning_out_is_reported_unstable_before_the_robot_tips(robot, sim_params):
     """Pitch the raised part forward, out of the base: the margin goes negative, then it tips.
 
     Tipping is read from the contact forces alone: the centre of pressure reaching the edge of
@@ -129,7 +120,7 @@ def test_leaning_out_is_reported_unstable_before_the_robot_tips(robot, params):
     lean = POSE_A.copy()
     lean[8] -= np.radians(60.0)  # joint_9
     assert static_stability(robot, lean).margin < -0.01
-    with Simulation(robot, params, q0=POSE_A) as sim:
+    with Simulation(robot, sim_params, q0=POSE_A) as sim:
         sim.step(SETTLE_STEPS)
         sim.accept_trajectory(robot.joint_names, [4.0], lean[None, :])
         unstable_at = tipped_at = None
@@ -145,8 +136,8 @@ def test_leaning_out_is_reported_unstable_before_the_robot_tips(robot, params):
     assert unstable_at < tipped_at - 0.2
 
 
-def test_bad_trajectories_are_rejected_and_the_robot_holds(robot, params):
-    with Simulation(robot, params, q0=POSE_A) as sim:
+def test_bad_trajectories_are_rejected_and_the_robot_holds(robot, sim_params):
+    with Simulation(robot, sim_params, q0=POSE_A) as sim:
         sim.step(100)
         before = sim.reference().positions.copy()
         bad = [
@@ -169,8 +160,8 @@ def test_bad_trajectories_are_rejected_and_the_robot_holds(robot, params):
         np.testing.assert_array_equal(after[:15], before[:15])
 
 
-def test_obstacles_are_bodies_and_the_envelope_distance_is_algorithm_1(robot, params):
-    with Simulation(robot, params, q0=POSE_A) as sim:
+def test_obstacles_are_bodies_and_the_envelope_distance_is_algorithm_1(robot, sim_params):
+    with Simulation(robot, sim_params, q0=POSE_A) as sim:
         assert sim.min_obstacle_distance() is None
         points = chain_points(robot, POSE_A)
         head = points[-1]
@@ -199,18 +190,18 @@ def test_obstacles_are_bodies_and_the_envelope_distance_is_algorithm_1(robot, pa
         assert sim.world.sphere_ids == () and sim.min_obstacle_distance() is None
 
 
-def test_friction_and_window_come_from_the_yaml(params):
+def test_friction_and_window_come_from_the_yaml(sim_params):
     values = load_defaults()
-    assert params.world.time_step == values["time_step"]
-    assert params.world.lateral_friction == values["lateral_friction"]
-    assert params.stability_period == round(1.0 / (values["stability_rate"] * values["time_step"]))
+    assert sim_params.world.time_step == values["time_step"]
+    assert sim_params.world.lateral_friction == values["lateral_friction"]
+    assert sim_params.stability_period == round(1.0 / (values["stability_rate"] * values["time_step"]))
     # 0 in the yaml: a sample covers its whole period (every step counted, bench/sim_zmp.py)
-    assert params.stability_window == (values["stability_window"] or params.stability_period)
+    assert sim_params.stability_window == (values["stability_window"] or sim_params.stability_period)
     with pytest.raises(ValueError, match="stability_window"):
-        dataclasses.replace(params, stability_window=params.stability_period + 1)
+        dataclasses.replace(sim_params, stability_window=sim_params.stability_period + 1)
 
 
-def test_a_window_without_a_zmp_is_reported_and_the_others_still_count(robot, params, monkeypatch):
+def test_a_window_without_a_zmp_is_reported_and_the_others_still_count(robot, sim_params, monkeypatch):
     """A free fall has no ZMP (M g + dP_z/dt ~ 0): that window gives no sample and says why, the
     windows before and after it still give theirs (one bad window must not block every later
     sample by leaving its failed batch queued)."""
@@ -225,17 +216,17 @@ def test_a_window_without_a_zmp_is_reported_and_the_others_still_count(robot, pa
         return real(*args, **kwargs)
 
     monkeypatch.setattr(simulation, "finish_window", second_fails)
-    with Simulation(robot, params) as sim:
-        sim.step(3 * params.stability_period)
+    with Simulation(robot, sim_params) as sim:
+        sim.step(3 * sim_params.stability_period)
         samples = sim.stability_samples()
         assert len(samples) == 2 and samples[0].stamp_ns < samples[1].stamp_ns
         assert sim.stability_errors == ["M g + dP_z/dt vanishes (min |.| = 0 N): no ZMP in free fall"]
-        sim.step(params.stability_period)
+        sim.step(sim_params.stability_period)
         assert len(sim.stability_samples()) == 1 and sim.stability_errors == []
 
 
 @pytest.mark.parametrize("q0, words", [(np.zeros(3), "16 finite angles"), (np.full(16, np.nan), "16 finite angles"),
                                        (np.full(16, 2.0), "outside the joint limits")])
-def test_bad_initial_joint_positions_are_refused(robot, params, q0, words):
+def test_bad_initial_joint_positions_are_refused(robot, sim_params, q0, words):
     with pytest.raises(ValueError, match=words):
-        Simulation(robot, params, q0=q0)
+        Simulation(robot, sim_params, q0=q0)

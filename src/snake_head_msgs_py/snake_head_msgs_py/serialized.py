@@ -7,7 +7,7 @@ serialization. :class:`Template` serializes one such message with rclpy, walks t
 after the 4-byte encapsulation header; strings and sequences prefixed by a uint32 length) to
 find where each number lies, and then writes new values straight into a copy of the bytes,
 which ``Publisher.publish`` sends as they are. Building the Python message and rclpy's
-conversion of it cost ~20x more for the 17 transforms of the TF (bench/sim_rtf.py, issue 27).
+conversion of it cost ~20x more for the 17 transforms of the TF (bench/sim_rtf.py).
 
 The bytes equal ``rclpy.serialization.serialize_message`` of the message with those values
 (test/test_msgs_serialized.py, compared after decoding: rclpy leaves

@@ -12,7 +12,8 @@ from tf2_msgs.msg import TFMessage
 
 from snake_head_msgs_py import base_pose_to_msg, joint_state_to_msg
 from snake_head_msgs_py.serialized import BasePoseBytes, JointStateBytes, SnakeTfBytes, Template
-from snake_head_msgs_py.tf import link_frame_ids, snake_tf
+from snake_head_msgs_py.tf import snake_tf
+from snake_head_planner.model.frames import link_frame_ids
 from snake_head_planner.model.kinematics import link_frames
 
 SENDS = 300  # seeded states per message type

@@ -104,7 +104,7 @@ def test_the_sim_publishes_tf_and_its_robot_description(tmp_path, robot):
 
 
 def test_frame_prefixes_are_checked_and_name_the_links():
-    from snake_head_msgs_py.tf import frame_prefix, link_frame_ids
+    from snake_head_planner.model.frames import frame_prefix, link_frame_ids
 
     assert link_frame_ids(("link_1", "link_2")) == ("link_1", "link_2")
     assert link_frame_ids(("link_1", "link_2"), "robot1/") == ("robot1/link_1", "robot1/link_2")

@@ -72,8 +72,8 @@ from snake_head_msgs_py.plan_markers import plan_markers_to_msg
 from snake_head_msgs_py.plan_status import ERROR, OK, WARN, PlanStatus, plan_status_to_msg
 from snake_head_msgs_py.raw import marker_array_fault
 from snake_head_msgs_py.stamps import ns_from_time
-from snake_head_msgs_py.tf import link_frame_ids
 from snake_head_msgs_py.topics import WORLD_FRAME
+from snake_head_planner.model.frames import link_frame_ids
 from snake_head_planner.model.kinematics import chain_points, link_frames
 from snake_head_planner.model.memory import keep_freed_memory
 from snake_head_planner.model.reasons import ReasonCode, Refusal

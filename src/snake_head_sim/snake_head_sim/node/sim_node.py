@@ -55,7 +55,7 @@ from snake_head_msgs_py.serialized import (
     SnakeTfBytes,
     StabilityBytes,
 )
-from snake_head_msgs_py.tf import link_frame_ids
+from snake_head_planner.model.frames import link_frame_ids
 from snake_head_planner.model.reasons import ReasonCode
 from snake_head_planner.model.robot import load_robot
 from snake_head_planner.node.node_main import spin_node

@@ -14,9 +14,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from snake_head_msgs_py.tf import frame_prefix
 from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES, MAX_OBSTACLES_LIMIT
 from snake_head_planner.model.config import ros_parameters
+from snake_head_planner.model.frames import frame_prefix
 from snake_head_planner.model.param_spec import FRAME_PREFIX, ParamSpec, check_values, defaults, params_yaml, section
 from snake_head_planner.model.tolerances import CONTACT_HEIGHT
 from snake_head_sim.core.physics import WorldParams

@@ -211,7 +211,9 @@ def test_sim_min_obstacle_distance_follows_a_moving_sphere(ros, tmp_path):
     points = chain_points(robot, q)
     wall, sim_ns = np.array(clock, dtype=float).T
     samples = [(float(np.interp(w, wall, sim_ns)), d) for w, d in distances]
-    samples = [(t, d) for t, d in samples if stamps[0] <= t <= stamps[-1]]
+    # from LAG_S after the first array this test took: the sim may hold an older one (the
+    # obstacles are latched with depth 1, so a subscriber that matched late gets only the newest)
+    samples = [(t, d) for t, d in samples if stamps[0] + LAG_S * 1e9 <= t <= stamps[-1]]
     assert len(samples) > 20
     errors, used = [], []
     for t, d in samples:

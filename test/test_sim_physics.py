@@ -190,10 +190,20 @@ def test_obstacles_are_bodies_and_the_envelope_distance_is_algorithm_1(robot, si
         assert sim.world.sphere_ids == () and sim.min_obstacle_distance() is None
 
 
-def test_friction_and_window_come_from_the_yaml(sim_params):
+def test_the_contact_friction_is_robot_yaml_s(robot, sim_params):
+    """pybullet multiplies the two bodies' coefficients: every link-ground contact must be the
+    one value config/robot.yaml states (ground.friction)."""
+    with Simulation(robot, sim_params) as sim:
+        world = sim.world
+        links = [pybullet.getDynamicsInfo(world.body, k, physicsClientId=world.client)[1]
+                 for k in range(-1, robot.n_joints)]
+        ground = pybullet.getDynamicsInfo(world.ground, -1, physicsClientId=world.client)[1]
+    assert np.allclose(np.array(links) * ground, robot.friction)
+
+
+def test_the_time_step_and_window_come_from_the_yaml(sim_params):
     values = load_defaults()
     assert sim_params.world.time_step == values["time_step"]
-    assert sim_params.world.lateral_friction == values["lateral_friction"]
     assert sim_params.stability_period == round(1.0 / (values["stability_rate"] * values["time_step"]))
     # 0 in the yaml: a sample covers its whole period (every step counted, bench/sim_zmp.py)
     assert sim_params.stability_window == (values["stability_window"] or sim_params.stability_period)

@@ -16,10 +16,17 @@ from snake_head_msgs_py import (
     JointTrajectoryData,
     joint_state_from_msg,
     joint_state_to_msg,
+    joint_trajectory_from_cdr,
     joint_trajectory_from_msg,
     joint_trajectory_to_msg,
 )
 from snake_head_msgs_py.stamps import MAX_STAMP_NS
+
+# the two decoders of a trajectory: of a message, and of its bytes (a raw subscription's)
+DECODERS = {
+    "msg": joint_trajectory_from_msg,
+    "cdr": lambda msg, expected_names=None: joint_trajectory_from_cdr(serialize_message(msg), expected_names),
+}
 
 NAMES = [f"joint_{i}" for i in range(1, 17)]
 angle = st.floats(-2.0, 2.0, allow_nan=False)
@@ -172,24 +179,80 @@ def _set_time(i, sec, nanosec):
         (lambda m: setattr(m, "joint_names", ["a", "a"]), r"unique, got duplicate\(s\) \['a'\]"),
     ],
 )
-def test_malformed_trajectory_rejected(mutate, pattern):
+@pytest.mark.parametrize("decode", DECODERS.values(), ids=DECODERS.keys())
+def test_malformed_trajectory_rejected(mutate, pattern, decode):
     with pytest.raises(ValueError, match=pattern):
-        joint_trajectory_from_msg(_mutated(mutate))
+        decode(_mutated(mutate))
 
 
 @pytest.mark.parametrize("mutate", [_set_time(2, 0, 500_000_000), _set_time(0, -1, 0)])
-def test_decoder_only_decodes_times(mutate):
+@pytest.mark.parametrize("decode", DECODERS.values(), ids=DECODERS.keys())
+def test_decoder_only_decodes_times(mutate, decode):
     """Times out of order are the receiver's gate's business (snake_head_planner.motion.reference): the
     codec hands them over exactly as sent."""
     msg = _mutated(mutate)
-    data = joint_trajectory_from_msg(msg)
+    data = decode(msg)
     assert data.times_ns.tolist() == [p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec
                                       for p in msg.points]
 
 
-def test_expected_names_mismatch_rejected():
+@pytest.mark.parametrize("decode", DECODERS.values(), ids=DECODERS.keys())
+def test_expected_names_mismatch_rejected(decode):
     with pytest.raises(ValueError, match=r"trajectory joint names do not match: unknown \['b'\], missing \['c'\]"):
-        joint_trajectory_from_msg(_traj(), expected_names=["a", "c"])
+        decode(_traj(), expected_names=["a", "c"])
+
+
+def _outcome(decode):
+    try:
+        d = decode()
+    except ValueError as exc:
+        return "refused", str(exc)
+    arrays = [None if a is None else a.tolist() for a in (d.positions, d.velocities, d.accelerations)]
+    return d.joint_names, d.times_ns.tolist(), arrays, d.stamp_ns, d.frame_id
+
+
+def test_the_bytes_decode_as_the_message_does():
+    """2,000 seeded messages, alike points (a sender's trajectory) and points of random counts,
+    names and frame ids of every length mod 8 (every CDR alignment), a few NaN: the decoder of the
+    bytes gives rclpy's deserialization + joint_trajectory_from_msg's arrays or its refusal."""
+    rng = np.random.default_rng(7)
+    kinds = set()
+    for _ in range(2000):
+        j, n, alike = int(rng.integers(0, 5)), int(rng.integers(0, 7)), bool(rng.random() < 0.7)
+        msg = JointTrajectory(joint_names=["j" * int(rng.integers(1, 9)) + str(i) for i in range(j)])
+        msg.header = Header(frame_id="w" * int(rng.integers(0, 9)),
+                            stamp=Time(sec=int(rng.integers(0, 5)), nanosec=int(rng.integers(0, 10**9))))
+        fields = [j, *(int(rng.integers(0, 2)) * j for _ in range(3))]
+        for _ in range(n):
+            counts = fields if alike else [int(rng.integers(0, j + 2)) for _ in range(4)]
+            pos, vel, acc, eff = (rng.normal(size=c).tolist() for c in counts)
+            if rng.random() < 0.02:
+                pos = [math.nan] * len(pos)
+            msg.points.append(JointTrajectoryPoint(
+                positions=pos, velocities=vel, accelerations=acc, effort=eff,
+                time_from_start=Duration(sec=int(rng.integers(-2, 5)), nanosec=int(rng.integers(0, 10**9)))))
+        data = serialize_message(msg)
+        got = _outcome(lambda: joint_trajectory_from_cdr(data))
+        assert got == _outcome(lambda: joint_trajectory_from_msg(deserialize_message(data, JointTrajectory)))
+        kinds.add((got[0] == "refused", alike))
+    assert kinds == {(True, True), (True, False), (False, True), (False, False)}
+
+
+def test_bytes_that_are_not_a_trajectory_are_refused_in_one_sentence():
+    """Truncated and overwritten bytes of a trajectory: a ValueError or a trajectory, never
+    another exception (an index past the end, a count larger than the message)."""
+    data = serialize_message(_traj())
+    rng = np.random.default_rng(3)
+    outcomes = set()
+    for _ in range(5000):
+        bad = bytearray(data[: int(rng.integers(0, len(data) + 1))] if rng.random() < 0.5 else data)
+        for _ in range(int(rng.integers(1, 4))):
+            if bad:
+                bad[int(rng.integers(0, len(bad)))] = int(rng.integers(0, 256))
+        outcomes.add(_outcome(lambda: joint_trajectory_from_cdr(bytes(bad)))[0] == "refused")
+    assert outcomes == {True, False}
+    with pytest.raises(ValueError, match="not a CDR message"):
+        joint_trajectory_from_cdr(b"\x07")
 
 
 # ---- joint state ------------------------------------------------------------------------

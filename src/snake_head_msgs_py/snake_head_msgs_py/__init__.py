@@ -11,7 +11,12 @@ Importing it makes sure ``AMENT_PREFIX_PATH`` names the installed packages
 (:func:`.ament_prefix.default_ament_prefix_path`), for this process and the ones it starts.
 """
 
-from snake_head_msgs_py.joint_trajectory import JointTrajectoryData, joint_trajectory_from_msg, joint_trajectory_to_msg
+from snake_head_msgs_py.joint_trajectory import (
+    JointTrajectoryData,
+    joint_trajectory_from_cdr,
+    joint_trajectory_from_msg,
+    joint_trajectory_to_msg,
+)
 from snake_head_msgs_py.stability_report import STABILITY_LABELS, StabilityReport, stability_from_msg, stability_to_msg
 
 from . import qos, topics
@@ -65,6 +70,7 @@ __all__ = [
     "goal_to_msg",
     "joint_state_from_msg",
     "joint_state_to_msg",
+    "joint_trajectory_from_cdr",
     "joint_trajectory_from_msg",
     "joint_trajectory_to_msg",
     "marker_array_delete_all",

@@ -17,14 +17,13 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from snake_head_msgs_py import _checks
 from snake_head_msgs_py.joint_state import joint_order
+from snake_head_msgs_py.raw import trajectory_arrays
 from snake_head_msgs_py.shapes import FloatArray, IntArray, JointMatrix
 from snake_head_msgs_py.stamps import (
     MAX_DURATION_NS,
     NS_PER_S,
     duration_from_ns,
     make_header,
-    ns_from_duration,
-    ns_from_time,
 )
 from snake_head_msgs_py.topics import WORLD_FRAME
 
@@ -118,17 +117,20 @@ def joint_trajectory_to_msg(
     return JointTrajectory(header=make_header(stamp_ns, frame_id), joint_names=list(names), points=points)
 
 
-def _rows(rows: list, shape: tuple[int, int]) -> np.ndarray:
+def _rows(rows, shape: tuple[int, int]) -> np.ndarray:
     """(N, J) float64 array (a view, which the checks copy) of N rows of J values each (checked by
-    the caller): rclpy holds a float64[] field as an ``array.array('d')``, whose bytes are joined
-    in one go (a list per row took 30 ms for 12,000 points, this 4 ms)."""
+    the caller): an (N, J) array as it is; rclpy holds a float64[] field as an
+    ``array.array('d')``, whose bytes are joined in one go (a list per row took 30 ms for 12,000
+    points, this 4 ms)."""
+    if isinstance(rows, np.ndarray):
+        return rows.reshape(shape)
     if all(isinstance(r, array.array) and r.typecode == "d" for r in rows):
         return np.frombuffer(b"".join(r.tobytes() for r in rows), dtype=np.float64).reshape(shape)
     return np.array([list(r) for r in rows], dtype=float).reshape(shape)
 
 
-def _optional_matrix(rows: list, name: str, shape: tuple[int, int]) -> JointMatrix | None:
-    lengths = {len(r) for r in rows}
+def _optional_matrix(rows, name: str, shape: tuple[int, int]) -> JointMatrix | None:
+    lengths = set(_lengths(rows))
     if lengths == {0}:
         return None
     if lengths != {shape[1]}:
@@ -149,19 +151,44 @@ def joint_trajectory_from_msg(
     names raise). Raises ``ValueError`` for what has no array form: no points, repeated
     names, points whose sizes disagree with the names, NaN/inf values.
     """
-    order = joint_order(msg.joint_names, expected_names, "trajectory")
-    if not msg.points:
+    times = np.array([(p.time_from_start.sec, p.time_from_start.nanosec) for p in msg.points],
+                     dtype=np.int64).reshape(-1, 2)
+    return _from_fields(msg.joint_names, times, [p.positions for p in msg.points],
+                        [p.velocities for p in msg.points], [p.accelerations for p in msg.points],
+                        (msg.header.stamp.sec, msg.header.stamp.nanosec), msg.header.frame_id, expected_names)
+
+
+def joint_trajectory_from_cdr(data: bytes, expected_names: Sequence[str] | None = None) -> JointTrajectoryData:
+    """:func:`joint_trajectory_from_msg` of a serialized ``JointTrajectory`` (a ``raw=True``
+    subscription's bytes) read straight into arrays (:func:`snake_head_msgs_py.raw.trajectory_arrays`):
+    the same result and the same refusals without building the message."""
+    raw = trajectory_arrays(data)
+    return _from_fields(raw.joint_names, raw.times, raw.positions, raw.velocities, raw.accelerations,
+                        raw.stamp, raw.frame_id, expected_names)
+
+
+def _from_fields(names: Sequence[str], times: np.ndarray, positions, velocities, accelerations,
+                 stamp: tuple[int, int], frame_id: str, expected_names: Sequence[str] | None) -> JointTrajectoryData:
+    """The checks and arrays of a trajectory given as its fields: ``times`` (N, 2) (sec, nanosec);
+    each of ``positions``/``velocities``/``accelerations`` an (N, k) array or N rows."""
+    order = joint_order(names, expected_names, "trajectory")
+    if len(times) == 0:
         raise ValueError("trajectory must have at least one point, got 0")
-    n_joints = len(msg.joint_names)
-    for i, point in enumerate(msg.points):
-        if len(point.positions) != n_joints:
-            raise ValueError(f"trajectory point {i} has {len(point.positions)} positions for {n_joints} joints")
-    times = [ns_from_duration(p.time_from_start) for p in msg.points]
-    shape = (len(msg.points), n_joints)
-    pos = _checks.float_array(_rows([p.positions for p in msg.points], shape), "trajectory positions", shape)
-    vel = _optional_matrix([p.velocities for p in msg.points], "velocities", shape)
-    acc = _optional_matrix([p.accelerations for p in msg.points], "accelerations", shape)
-    times_ns = np.array(times, dtype=np.int64)
+    n_joints = len(names)
+    for i, count in enumerate(_lengths(positions)):
+        if count != n_joints:
+            raise ValueError(f"trajectory point {i} has {count} positions for {n_joints} joints")
+    bad = np.flatnonzero(times[:, 1] >= NS_PER_S)
+    if bad.size:
+        sec, nanosec = (int(v) for v in times[bad[0]])
+        raise ValueError(f"duration must have 0 <= nanosec < 1e9, got sec={sec} nanosec={nanosec}")
+    if stamp[0] < 0 or stamp[1] >= NS_PER_S:
+        raise ValueError(f"time must have sec >= 0 and 0 <= nanosec < 1e9, got sec={stamp[0]} nanosec={stamp[1]}")
+    shape = (len(times), n_joints)
+    pos = _checks.float_array(_rows(positions, shape), "trajectory positions", shape)
+    vel = _optional_matrix(velocities, "velocities", shape)
+    acc = _optional_matrix(accelerations, "accelerations", shape)
+    times_ns = times[:, 0] * NS_PER_S + times[:, 1]
     times_ns.setflags(write=False)
 
     def columns(m: JointMatrix | None) -> JointMatrix | None:
@@ -172,11 +199,18 @@ def joint_trajectory_from_msg(
         return out
 
     return JointTrajectoryData(
-        joint_names=tuple(msg.joint_names[i] for i in order),
+        joint_names=tuple(names[i] for i in order),
         times_ns=times_ns,
         positions=columns(pos),
         velocities=columns(vel),
         accelerations=columns(acc),
-        stamp_ns=ns_from_time(msg.header.stamp),
-        frame_id=msg.header.frame_id,
+        stamp_ns=int(stamp[0]) * NS_PER_S + int(stamp[1]),
+        frame_id=frame_id,
     )
+
+
+def _lengths(rows) -> list[int]:
+    """The number of values of each row (an (N, k) array's rows all hold k)."""
+    if isinstance(rows, np.ndarray):
+        return [rows.shape[1]] * rows.shape[0]
+    return [len(r) for r in rows]

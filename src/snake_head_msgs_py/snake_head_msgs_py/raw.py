@@ -17,6 +17,8 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
+import numpy as np
+
 _HEADER = 4  # bytes of the CDR encapsulation header; alignment counts from its end
 _ENDIAN = {b"\x00\x00": ">", b"\x00\x01": "<"}  # CDR_BE, CDR_LE
 
@@ -132,3 +134,122 @@ def marker_array_fault(data: bytes, max_obstacles: int) -> str:
         return (f"{n} obstacle markers exceed the {most} a set of max_obstacles = {max_obstacles} needs "
                 f"(refused before decoding)")
     return ""
+
+
+
+@dataclass(frozen=True, eq=False)
+class RawTrajectory:
+    """The fields of a serialized JointTrajectory read straight from its CDR bytes, not checked
+    (:func:`snake_head_msgs_py.joint_trajectory.joint_trajectory_from_cdr` checks them as it
+    checks a decoded message).
+
+    Attributes:
+        stamp: header stamp (sec, nanosec) as sent.
+        frame_id: header frame_id.
+        joint_names: the names, in message order.
+        times: (N, 2) int64 time_from_start of each point (sec, nanosec) as sent.
+        positions, velocities, accelerations: N float64 rows each, as an (N, k) array when
+            every point holds k values, else a list of each point's own (k_i,) array.
+    """
+
+    stamp: tuple[int, int]
+    frame_id: str
+    joint_names: tuple[str, ...]
+    times: np.ndarray
+    positions: np.ndarray | list[np.ndarray]
+    velocities: np.ndarray | list[np.ndarray]
+    accelerations: np.ndarray | list[np.ndarray]
+
+
+@dataclass(frozen=True)
+class _Point:
+    """Where one JointTrajectoryPoint's fields lie (byte offsets into the message)."""
+
+    start: int
+    counts: tuple[int, int, int, int]  # positions, velocities, accelerations, effort
+    values: tuple[int, int, int, int]  # the first double of each sequence
+    count_at: tuple[int, int, int, int]  # each sequence's uint32 count
+    time_at: int  # time_from_start (int32 sec, uint32 nanosec)
+    end: int
+
+
+def _point(cursor: _Cursor) -> _Point:
+    start = cursor.pos
+    counts, values, count_at = [], [], []
+    for _ in range(4):
+        n = cursor.u32()
+        count_at.append(cursor.pos - 4)
+        if n:
+            cursor.pos = _HEADER + -(-(cursor.pos - _HEADER) // 8) * 8
+        values.append(cursor.pos)
+        cursor.skip(8 * n)
+        counts.append(n)
+    cursor.u32()
+    time_at = cursor.pos - 4
+    cursor.skip(4)
+    return _Point(start, tuple(counts), tuple(values), tuple(count_at), time_at, cursor.pos)
+
+
+def _text(cursor: _Cursor) -> str:
+    n = cursor.u32()
+    at = cursor.pos
+    cursor.skip(n)
+    return bytes(cursor.data[at:at + n]).rstrip(b"\0").decode("utf-8", errors="replace")
+
+
+def _signed(sec: np.ndarray) -> np.ndarray:
+    return np.where(sec >= 1 << 31, sec - (1 << 32), sec)
+
+
+def trajectory_arrays(data: bytes) -> RawTrajectory:
+    """Read a serialized ``trajectory_msgs/JointTrajectory`` into arrays without building a message.
+
+    Points laid out alike (the same four counts, as a sender's trajectory has) are read at
+    once: the first two points give the layout of every even and every odd point, and every
+    point's four counts are compared at their predicted offsets before a value is read. Any
+    other message is walked point by point. Raises ``ValueError`` for bytes that are not such a
+    message (too short, a count running past the end).
+    """
+    cursor = _Cursor(data, "joint trajectory")
+    endian = _ENDIAN[bytes(data[:2])]
+    sec = cursor.u32()
+    stamp = (sec - (1 << 32) if sec >= 1 << 31 else sec, cursor.u32())
+    frame_id = _text(cursor)
+    n_names = cursor.u32()
+    if n_names > len(data) // 4:
+        raise ValueError(f"joint trajectory: {n_names} joint names cannot fit in {len(data)} bytes")
+    names = tuple(_text(cursor) for _ in range(n_names))
+    n = cursor.u32()
+    if n > (len(data) - cursor.pos) // 24:  # a point takes at least four counts and a time
+        raise ValueError(f"joint trajectory: {n} points cannot fit in {len(data)} bytes")
+    u32 = np.frombuffer(data, dtype=endian + "u4", count=len(data) // 4)
+    f64 = np.frombuffer(data, dtype=endian + "f8", offset=_HEADER, count=(len(data) - _HEADER) // 8)
+    head = [_point(cursor) for _ in range(min(n, 2))]
+    if len(head) == 2 and head[0].counts == head[1].counts and (head[1].end - head[0].start) % 8 == 0:
+        pair = head[1].end - head[0].start  # bytes of two points: the layout repeats with them
+        k = np.arange(n)
+        odd = (k % 2).astype(bool)
+        base = (k // 2) * pair
+
+        def at(offset0: int, offset1: int) -> np.ndarray:
+            return base + np.where(odd, offset1, offset0)
+
+        inside = int(base[-1]) + (head[1].end if odd[-1] else head[0].end) <= len(data)
+        alike = inside and all(np.array_equal(u32[at(head[0].count_at[f], head[1].count_at[f]) // 4],
+                                   np.full(n, head[0].counts[f])) for f in range(4))
+        if alike:
+            t = at(head[0].time_at, head[1].time_at) // 4
+            times = np.stack([_signed(u32[t].astype(np.int64)), u32[t + 1].astype(np.int64)], axis=1)
+            fields = []
+            for f in range(3):
+                first = (at(head[0].values[f], head[1].values[f]) - _HEADER) // 8
+                fields.append(f64[first[:, None] + np.arange(head[0].counts[f])])
+            return RawTrajectory(stamp, frame_id, names, times, *fields)
+    points = head[:1] if len(head) else []
+    cursor.pos = head[0].end if head else cursor.pos
+    points += [_point(cursor) for _ in range(n - len(points))]
+    times = np.array([[u32[p.time_at // 4], u32[p.time_at // 4 + 1]] for p in points], dtype=np.int64).reshape(n, 2)
+    times[:, 0] = _signed(times[:, 0])
+    fields = [[f64[(p.values[f] - _HEADER) // 8:(p.values[f] - _HEADER) // 8 + p.counts[f]] for p in points]
+              for f in range(3)]
+    return RawTrajectory(stamp, frame_id, names, times, *fields)

@@ -39,7 +39,7 @@ from snake_head_msgs_py import (
     apply_obstacle_markers,
     clock_msg,
     declare_parameters,
-    joint_trajectory_from_msg,
+    joint_trajectory_from_cdr,
     polygon_stamped,
     qos,
     topics,
@@ -163,14 +163,13 @@ class SimNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_trajectory(self, data: bytes) -> None:
-        """A serialized trajectory: over the caps it is refused unread; else decoded and judged."""
+        """A serialized trajectory: over the caps it is refused unread; else read into arrays and judged."""
         fault = trajectory_fault(data, self._cfg.max_trajectory_points, self._robot.n_joints)
         try:
             if fault:
                 raise ValueError(fault)
-            msg = deserialize_message(data, JointTrajectory)
-            trajectory = joint_trajectory_from_msg(msg)
-        except Exception as exc:  # noqa: BLE001 - not decodable (rclpy raises its own types): never seen by the sim
+            trajectory = joint_trajectory_from_cdr(data)  # arrays from the bytes: no message built
+        except ValueError as exc:  # not decodable: never seen by the sim
             stamp = _raw_stamp_ns(data)
             self._publish_event(ExecutionEvent(REFUSED, max(stamp, 0), self._sim.time_ns,
                                                f"rejected joint trajectory, holding on: {exc}"), ReasonCode.BAD_INPUT)

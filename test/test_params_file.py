@@ -17,10 +17,20 @@ from snake_head_sim.node import sim_params as sim
     (planner.PARAMETERS, "obstacle_clearance", -1.0),  # links allowed a metre into a sphere
     (planner.PARAMETERS, "max_obstacles", 100000),  # hours of planning for one goal
     (sim.PARAMETERS, "max_obstacles", 100000),
+    (sim.PARAMETERS, "max_steps_per_tick", 10000),  # seconds in one executor turn: no callback meanwhile
+    (sim.PARAMETERS, "joint_state_rate", 10000.0),  # 10,000 messages a second from one Python node
 ])
 def test_unsafe_values_are_out_of_range(specs, name, value):
     with pytest.raises(ValueError, match=f"^f: {name} .* is outside"):
         check_values(specs, {name: value}, "f", complete=False)
+
+
+def test_a_rate_above_the_physics_rate_is_refused_not_rounded():
+    values = sim.load_defaults()
+    assert sim.node_config({**values, "clock_rate": 1000.0}).clock_every == 1
+    too_fast = r"^clock_rate = 400 Hz exceeds the physics rate 200 Hz \(time_step = 0.005 s\)"
+    with pytest.raises(ValueError, match=too_fast):
+        sim.node_config({**values, "time_step": 0.005, "clock_rate": 400.0})
 
 
 def test_the_params_files_and_the_node_name_come_from_the_ros_arguments():

@@ -35,8 +35,9 @@ NODE_NAME = "recorder_node"
 PROGRESS_PERIOD_S = 10.0  # s between "recorded N messages" lines
 # messages a subscription may queue: the recorder's readers may hold this many samples, so that
 # queue_depth, not Fast DDS's 5,000-sample default limit, decides (the profile is read before the
-# parameters are, and a limit costs nothing until the samples are there)
-MAX_QUEUE_DEPTH = 10_000_000
+# parameters are, and a limit costs nothing until the samples are there); 100,000 is 1,000 s of
+# the 100 Hz joint states, ~40 MB of them held for one slow disk
+MAX_QUEUE_DEPTH = 100_000
 FILE_NAME = "recorder.yaml"
 _HEADER = """\
 Parameters of the recorder node (ros2 run snake_head_sim recorder_node --ros-args --params-file

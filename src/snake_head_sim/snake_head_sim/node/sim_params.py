@@ -46,8 +46,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("solver_iterations", 50, "pybullet constraint-solver iterations per step", "", 1, 1000),
         ParamSpec("initial_joint_positions", (), "joint_1..joint_16 at start; [] = the rest configuration", "rad",
                   type="double_array"),
+        # 1,000 steps take ~0.3 s to simulate: more in one turn would hold every callback that long
         ParamSpec("max_steps_per_tick", 100, "simulated per executor turn at most (keeps callbacks flowing)",
-                  "steps", 1, 10000),
+                  "steps", 1, 1000),
     ),
     *section(
         "joint control (read-only)",
@@ -69,16 +70,16 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     *section(
         "outputs (read-only)",
         ParamSpec("joint_state_rate", 100.0, "rate of /joint_states (position, velocity, effort)", "Hz",
-                  0.1, 10000.0),
-        ParamSpec("clock_rate", 100.0, "rate of /clock (at most one message per physics step)", "Hz", 0.1, 10000.0),
+                  0.1, 1000.0),
+        ParamSpec("clock_rate", 100.0, "rate of /clock (at most one message per physics step)", "Hz", 0.1, 1000.0),
         ParamSpec("stability_rate", 25.0, "rate of the stability, ZMP and support polygon messages", "Hz",
-                  0.1, 10000.0),
+                  0.1, 1000.0),
         # a 2-step snapshot caught the contact solver's 1-4 ms ringing, a ZMP 20-30 mm off for one
         # step, at random (bench/sim_zmp.py): the whole period's mean counts every step
         ParamSpec("stability_window", 0, "over which one ZMP / centre-of-pressure sample is taken; 0 = the "
                   "whole period between samples", "steps", 0, 1000),
         ParamSpec("obstacle_distance_rate", 25.0, "rate of the min obstacle distance (only with obstacles)", "Hz",
-                  0.1, 10000.0),
+                  0.1, 1000.0),
         ParamSpec("robot_markers_rate", 30.0, "wall-clock rate of the robot link-box markers for viewers; 0 = none",
                   "Hz", 0.0, 30.0),
         ParamSpec("frame_id", "world", "frame of the ZMP and polygon messages"),
@@ -131,10 +132,14 @@ def load_defaults(path: str | Path | None = None) -> dict[str, object]:
 
 
 def _every(values: Mapping[str, object], key: str, time_step: float) -> int:
-    """A rate in Hz as a whole number of physics steps (>= 1)."""
+    """A rate in Hz as a whole number of physics steps (>= 1); a rate above the physics step's
+    is refused (it would be one message a step: not what was asked)."""
     rate = float(values[key])  # type: ignore[arg-type]
     if not rate > 0.0 or not math.isfinite(rate):
         raise ValueError(f"{key} must be a positive rate in Hz, got {rate!r}")
+    if rate * time_step > 1.0 + 1e-9:
+        raise ValueError(f"{key} = {rate:g} Hz exceeds the physics rate {1.0 / time_step:g} Hz "
+                         f"(time_step = {time_step:g} s): at most one message a step")
     return max(1, round(1.0 / (rate * time_step)))
 
 

@@ -34,7 +34,11 @@ def hull_indices(points: FloatArray, turn_tol: float = HULL_TURN_TOL) -> list[in
     precision); degenerate sets give two indices (the ends of a
     segment) or one (a single point), none for no points.
     """
-    pts = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
+    return _hull_of_list(np.asarray(points, dtype=float).reshape(-1, 2).tolist(), turn_tol)
+
+
+def _hull_of_list(pts: list, turn_tol: float) -> list[int]:
+    """:func:`hull_indices` of points given as a list of [x, y]."""
     order = sorted(range(len(pts)), key=pts.__getitem__)
 
     def half(seq: list[int]) -> list[int]:
@@ -93,8 +97,8 @@ def warm_hull_kernel() -> None:
 def hull_ccw(points: FloatArray) -> list[tuple] | None:
     """Convex hull of (N, 2) points as a counter-clockwise list of (x, y) (:func:`hull_indices`);
     None when it has fewer than 3 vertices or a sliver's area (left to ``stability.support_polygon``)."""
-    pts = points.tolist()
-    hull = [tuple(pts[i]) for i in hull_indices(points)]
+    pts = np.asarray(points, dtype=float).reshape(-1, 2).tolist()
+    hull = [tuple(pts[i]) for i in _hull_of_list(pts, HULL_TURN_TOL)]
     if len(hull) < 3:
         return None
     xs, ys = [p[0] for p in hull], [p[1] for p in hull]

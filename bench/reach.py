@@ -21,9 +21,10 @@ Parts (`--parts`, default all; each prints its own table):
   goal -> trajectory time;
 - pairs: the same between `--pairs` random valid -> valid pairs (start: a goal's configuration
   at rest);
-- track (needs rest): the first `--track` from-rest trajectories run in the sim core
-  (`bench/reach_track.py`): base slide, sim ZMP / contact CoP margins, final head tip error,
-  ground clearance; ``--upper-friction 0`` (a diagnosis) makes the upper part frictionless in
+- track (needs rest or pairs): the first `--track` from-rest (and pair) trajectories run in the
+  sim core (`bench/reach_track.py`): base slide, sim ZMP / contact CoP margins, final head tip
+  error, ground clearance, the friction model's predicted slip against the measured one;
+  ``--upper-friction 0`` (a diagnosis) makes the upper part frictionless in
   the sim, which shows what drives the base slide.
 """
 
@@ -191,8 +192,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     bad = sorted(set(parts) - set(PARTS))
     if bad:
         parser.error(f"unknown part(s) {','.join(bad)}; choose from {','.join(PARTS)}")
-    if "track" in parts and "rest" not in parts:
-        parser.error("part track runs the from-rest trajectories: add rest to --parts")
+    if "track" in parts and not {"rest", "pairs"} & set(parts):
+        parser.error("part track runs the from-rest or pair trajectories: add rest or pairs to --parts")
     if (min(args.goals, args.pairs, args.track) < 0 or args.goals < 2 or args.planning_time <= 0
             or args.planning_work < 1):
         parser.error("--goals must be >= 2, --pairs and --track >= 0, --planning-time > 0, --planning-work >= 1")
@@ -229,6 +230,10 @@ def main(argv=None) -> None:
         cases = [(MotionState.at_rest(goals[i][2].q), goals[j][0], goals[j][1]) for i, j in pairs]
         runs = plan_pipeline(robot, cases, config, "pipeline valid -> valid")
         pipeline_table(f"valid -> valid, {len(cases)} random pairs of the goals", runs, config)
+        if "track" in args.parts and args.track > 0:
+            done = [(r.result.trajectory, cases[k][1]) for k, r in enumerate(runs) if r.result.ok]
+            tracked = track_trajectories(robot, done[: args.track], args.upper_friction)
+            track_table(robot, tracked, len(done), args.upper_friction, "valid -> valid")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,12 @@ trajectory fed with ``accept_trajectory`` and stepped until its end + ``AFTER_S`
 
 At the end: head tip (sim link frames) to the goal, m, and to the planned final configuration's
 tip at the sim's base pose (what the tracking alone misses), m.
+
+Beside the measurement, the planner's quasi-static friction model (``friction.friction_use`` of
+the planned positions, no sim) predicts whether the base slips: more than SLIDE_TOL (1 mm) of
+dragged travel where the friction use exceeds 1 (the bare model), or 1 / FRICTION_SAFETY (the
+acceptance's line); :func:`track_table` sets that against the measured slide (> 5 mm) in a
+confusion table.
 """
 
 from __future__ import annotations
@@ -26,8 +32,10 @@ import numpy as np
 import pybullet
 from tqdm import tqdm
 
+from snake_head_planner.judge.friction import FRICTION_SAFETY, friction_use, slip_travel
 from snake_head_planner.judge.validity import link_ground_clearance
 from snake_head_planner.model.kinematics import chain_points, chain_points_from_frames
+from snake_head_planner.model.tolerances import SLIDE_TOL
 from snake_head_sim.core.physics import contacts_from
 from snake_head_sim.core.simulation import Simulation
 from snake_head_sim.node.sim_params import load_defaults, node_config
@@ -61,6 +69,9 @@ class TrackResult:
     upper_load_onset: float  # 1, share of the ground normal force on links 8-17 at the slide onset (nan: no slide)
     liftoff: float  # s from the trajectory start when links 8-17 carry < 1 % of the weight (nan: never)
     slide_at_liftoff: float  # m, base slide by then (nan: never lifted off)
+    friction_use: float  # 1, the planner's friction model: largest use over the planned motion (> 1: slips)
+    predicted_slip: float  # m, the model's slip: dragged travel where the use > 1
+    predicted_slip_margin: float  # m, ... where the use > 1 / FRICTION_SAFETY (what the acceptance judges)
 
 
 def sim_params():
@@ -84,8 +95,8 @@ def _upper_load(sim: Simulation, n_base_links: int) -> float:
 
 
 def _set_upper_friction(sim: Simulation, robot, mu: float) -> None:
-    """Diagnosis only: Coulomb friction ``mu`` of links n_base_links+1..17 (the ground keeps its own;
-    pybullet combines the two by product)."""
+    """Diagnosis only: Coulomb friction ``mu`` of links n_base_links+1..17 (pybullet multiplies it
+    by the ground's, 1: ``mu`` is the contact's coefficient)."""
     for link in range(robot.n_base_links - 1, robot.n_links - 1):
         pybullet.changeDynamics(sim.world.body, link, lateralFriction=mu, physicsClientId=sim.world.client)
 
@@ -142,7 +153,15 @@ def track(robot, params, trajectory, goal: np.ndarray, upper_friction: float | N
         upper_load_onset=float(loads[moving[0]]) if moving.size else float("nan"),
         liftoff=float(stamps[off[0]]) if off.size else float("nan"),
         slide_at_liftoff=float(slides[off[0]]) if off.size else float("nan"),
+        **friction_prediction(robot, trajectory.positions),
     )
+
+
+def friction_prediction(robot, positions: np.ndarray) -> dict[str, float]:
+    """The planner's friction model on planned positions (T, 16): largest use and predicted slip, m."""
+    use = friction_use(robot, positions)
+    return {"friction_use": float(use.use.max()), "predicted_slip": float(slip_travel(use, 1.0)[-1]),
+            "predicted_slip_margin": float(slip_travel(use, 1.0 / FRICTION_SAFETY)[-1])}
 
 
 def track_trajectories(robot, cases: list, upper_friction: float | None = None) -> list[TrackResult]:
@@ -159,14 +178,15 @@ def _row(name: str, values: np.ndarray, scale: float, passed: np.ndarray | None,
             f"{np.nanmin(v):.2f} | {ok} | {target} |")
 
 
-def track_table(robot, results: list[TrackResult], available: int, upper_friction: float | None = None) -> None:
+def track_table(robot, results: list[TrackResult], available: int, upper_friction: float | None = None,
+                what: str = "from-rest") -> None:
     """Print the tracking table (mm; pass counts against the targets)."""
     if not results:
         print("\n## sim tracking: no trajectory to track")
         return
     f = {name: np.array([getattr(r, name) for r in results]) for name in TrackResult.__dataclass_fields__}
     print()
-    print(f"## sim tracking: {len(results)} of the {available} from-rest trajectories in the sim core "
+    print(f"## sim tracking: {len(results)} of the {available} {what} trajectories in the sim core "
           f"(config/sim.yaml defaults{'' if upper_friction is None else f'; DIAGNOSIS: upper-part friction {upper_friction:g}'}), "
           f"settle {SETTLE_S:g} s, run to the end + {AFTER_S:g} s")
     print("| quantity (mm) | p50 | p95 | max | min | pass | target |")
@@ -192,6 +212,7 @@ def track_table(robot, results: list[TrackResult], available: int, upper_frictio
     print(f"slide diagnosis: {slid.sum()} runs slid > {SLIDE_ONSET * 1e3:g} mm; onset at "
           f"{_pcts(frac * 100)} % of the trajectory; upper part's share of the ground force at the onset "
           f"{_pcts(f['upper_load_onset'][slid] * 100)} %")
+    confusion_table(results)
     off = np.isfinite(f["liftoff"])
     print(f"  upper part off the ground (< {LIFTOFF_SHARE:.0%} of the weight) in {off.sum()} runs, at "
           f"{_pcts(f['liftoff'][off] / f['duration'][off] * 100)} % of the trajectory; base slide by then "
@@ -199,6 +220,23 @@ def track_table(robot, results: list[TrackResult], available: int, upper_frictio
     print(f"  trajectory duration p50 {np.percentile(f['duration'], 50):.1f} s; correlation of max slide with "
           f"duration {np.corrcoef(f['slide_max'], f['duration'])[0, 1]:+.2f}, with min ZMP margin "
           f"{np.corrcoef(f['slide_max'], f['zmp_margin'])[0, 1]:+.2f}")
+
+
+def confusion_table(results: list[TrackResult]) -> None:
+    """Print the friction model's predicted slip (> SLIDE_TOL of dragged travel where the use
+    exceeds 1, and where it exceeds 1 / FRICTION_SAFETY: the acceptance's refusal) against the
+    measured slide (> SLIDE_LIMIT)."""
+    slid = np.array([r.slide_max for r in results]) > SLIDE_LIMIT
+    use = np.array([r.friction_use for r in results])
+    print(f"friction model vs sim (measured slip: base slide > {SLIDE_LIMIT * 1e3:g} mm; predicted: > "
+          f"{SLIDE_TOL * 1e3:g} mm of dragged travel where the friction use is over the line); largest use "
+          f"p50 {np.percentile(use, 50):.2f}, max {use.max():.2f}")
+    print("| predicted | measured slip | measured no slip |")
+    print("|---|---|---|")
+    for line, field in (("1", "predicted_slip"), (f"1/{FRICTION_SAFETY:g}, the acceptance's", "predicted_slip_margin")):
+        pred = np.array([getattr(r, field) for r in results]) > SLIDE_TOL
+        print(f"| slip (line: use > {line}) | {(pred & slid).sum()} | {(pred & ~slid).sum()} |")
+        print(f"| no slip (line: use > {line}) | {(~pred & slid).sum()} | {(~pred & ~slid).sum()} |")
 
 
 def _pcts(v: np.ndarray) -> str:

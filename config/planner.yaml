@@ -52,6 +52,8 @@ planner_node:
     # --- obstacles ---
     avoidance: true                 # plan around sphere obstacles and refuse motions that touch them
     obstacle_clearance: 0.0         # m, smallest accepted d_min (link envelope to sphere surface)
+    tracking_allowance: 0.0015      # m, added to obstacle_clearance for the tracking error: accepted plans
+                                    # keep d_min above their sum
     max_obstacles: 256              # spheres, most an obstacle set may hold (a larger set is refused)
 
     # --- topics (read-only) ---

@@ -53,6 +53,11 @@ base:
 
 ground:
   surface_z: -0.0215          # m, ground surface: half the module height below the centre line
+  # 1, Coulomb friction coefficient between a link and the ground: the planner's slip check and
+  # the sim's contacts (pybullet multiplies the two bodies' coefficients: the links get this
+  # value, the ground plane 1). 0.5 is pybullet's default, e.g. rubber-tracked modules on a
+  # smooth floor.
+  friction: 0.5
 
 # Rest configuration: the base arc discretized with the upper part lying straight along the
 # base arc's end tangent on the ground (joint angles in rad, joint_1 .. joint_16). Computed by

@@ -11,7 +11,6 @@ sim_node:
     time_step: 0.001                # s, fixed physics step (1 kHz)
     real_time_factor: 1.0           # 1, sim seconds per wall-clock second; 0 = as fast as possible
     gravity: 9.81                   # m/s^2, gravitational acceleration along -z
-    lateral_friction: 0.8           # 1, Coulomb friction coefficient of the links and the ground
     solver_iterations: 50           # pybullet constraint-solver iterations per step
     initial_joint_positions: []     # rad, joint_1..joint_16 at start; [] = the rest configuration
     max_steps_per_tick: 100         # steps, simulated per executor turn at most (keeps callbacks flowing)

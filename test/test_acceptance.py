@@ -48,9 +48,10 @@ def test_every_tolerance_is_exposed_once_and_read_by_planner_avoidance_and_sim(r
     assert names["contact_height"] == tolerances.CONTACT_HEIGHT
     assert names["tolerance_length"] == tolerances.TOLERANCE_LENGTH
     # the trajectory's acceptance: its zmp_margin is the keyframes' CoM margin too
-    config = tj.TrajectoryConfig(zmp_margin=0.007, obstacle_clearance=0.002)
+    # and its obstacle clearance keeps the tracking allowance on top of the setting
+    config = tj.TrajectoryConfig(zmp_margin=0.007, obstacle_clearance=0.002, tracking_allowance=0.0015)
     t_acc = config.acceptance(robot)
-    assert (t_acc.com_margin, t_acc.zmp_margin, t_acc.obstacle_clearance) == (0.007, 0.007, 0.002)
+    assert (t_acc.com_margin, t_acc.zmp_margin, t_acc.obstacle_clearance) == (0.007, 0.007, 0.0035)
     assert t_acc.tolerances()["joint_limit_tol"] == names["joint_limit_tol"]
     # the sim judges trajectories and spheres with an acceptance of its own robot
     from snake_head_sim.node.sim_params import load_defaults, node_config

@@ -75,7 +75,8 @@ def test_cheap_and_explaining_state_paths_agree_on_10000_states(robot, acceptanc
 
 def test_cheap_and_explaining_motion_paths_agree_on_12000_states(robot, acceptance):
     """A motion's states by the cheap path (its states batched, the CoM not judged, the ground
-    grazed as a motion may) and its drag, against Acceptance.motion, on 400 motions of 30 samples."""
+    grazed as a motion may), its drag and the base's slip, against Acceptance.motion, on 400
+    motions of 30 samples."""
     rng = np.random.default_rng(23)
     cheap = FastValidity(robot, com_margin=-1.0, ground_tolerance=acceptance.ground_graze,
                          obstacle_clearance=acceptance.obstacle_clearance)
@@ -84,7 +85,8 @@ def test_cheap_and_explaining_motion_paths_agree_on_12000_states(robot, acceptan
     agree = []
     for qa, qb in zip(a, b):
         q = qa + (qb - qa) * t[:, None]
-        dragged = ground_contact.slides(robot, q, link_frames(robot, q)) is not None
+        dragged = ground_contact.slides(robot, q, link_frames(robot, q)) is not None \
+            or acceptance.slip(q)[0] is not None
         fast_ok = bool(cheap.valid_many(q, SPHERES).all()) and not dragged
         agree.append((fast_ok, acceptance.motion(t, q, SPHERES).ok))
     agree = np.array(agree)

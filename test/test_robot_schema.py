@@ -64,6 +64,10 @@ BAD = [
     ({"base__central_angle": 7.0}, ["base.central_angle", "7", "(0, 6.28319] rad"]),
     ({"base__turn": "up"}, ["base.turn", "up", "left, right"]),
     ({"ground__surface_z": 0.5}, ["ground.surface_z", "0.5", "[-1, 0] m"]),
+    ({"ground__friction": 0.0}, ["ground.friction", "0.0", "(0, 10]"]),
+    ({"ground__friction": -0.5}, ["ground.friction", "-0.5", "(0, 10]"]),
+    ({"ground__friction": float("nan")}, ["ground.friction", "nan", "(0, 10]"]),
+    ({"ground__friction": "rubber"}, ["ground.friction", "rubber", "(0, 10]"]),
     ({"rest_joint_positions": [0.0] * 15}, ["rest_joint_positions", "15 entries", "16"]),
     ({"rest_joint_positions": [0.0] * 15 + [2.0]}, ["rest_joint_positions[15]", "2.0", "joint limit"]),
     ({"robot": [1, 2]}, ["robot", "mapping"]),
@@ -98,6 +102,7 @@ def test_a_missing_key_is_named():
     {"robot__link_envelope_radius": 0.0215},  # exactly half the 43 mm section
     {"base__central_angle": 2 * math.pi},
     {"ground__surface_z": 0.0},
+    {"ground__friction": 10.0},
     {"rest_joint_positions": [math.radians(99)] * 16},
 ])
 def test_the_edges_of_each_range_are_accepted(change):

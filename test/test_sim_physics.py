@@ -198,10 +198,20 @@ def test_obstacles_are_bodies_and_the_envelope_distance_is_algorithm_1(robot, pa
         assert sim.world.sphere_ids == () and sim.min_obstacle_distance() is None
 
 
-def test_friction_and_window_come_from_the_yaml(params):
+def test_the_contact_friction_is_robot_yaml_s(robot, params):
+    """pybullet multiplies the two bodies' coefficients: the link-ground contact must be the
+    one value the planner's slip check uses (config/robot.yaml ground.friction)."""
+    with Simulation(robot, params) as sim:
+        world = sim.world
+        links = [pybullet.getDynamicsInfo(world.body, k, physicsClientId=world.client)[1]
+                 for k in range(-1, robot.n_joints)]
+        ground = pybullet.getDynamicsInfo(world.ground, -1, physicsClientId=world.client)[1]
+    assert np.allclose(np.array(links) * ground, robot.friction)
+
+
+def test_the_time_step_and_window_come_from_the_yaml(params):
     values = load_defaults()
     assert params.world.time_step == values["time_step"]
-    assert params.world.lateral_friction == values["lateral_friction"]
     assert params.stability_period == round(1.0 / (values["stability_rate"] * values["time_step"]))
     # 0 in the yaml: a sample covers its whole period (every step counted, bench/sim_zmp.py)
     assert params.stability_window == (values["stability_window"] or params.stability_period)

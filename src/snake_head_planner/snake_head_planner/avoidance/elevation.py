@@ -41,6 +41,7 @@ Positions in the world frame, metres.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -322,6 +323,9 @@ def avoid_obstacles(
 
         acceptance = Acceptance(robot)
     options = AvoidanceOptions() if options is None else options
+    # the moves aim their margin above the clearance the acceptance asks for (a tracking
+    # allowance raises it), not above 0: a chain at the bare clearance would be refused
+    options = dataclasses.replace(options, target=options.target + max(0.0, acceptance.obstacle_clearance))
     spheres = tuple(spheres)
     checks = _Checks(robot, spheres, discretize, acceptance)
     model = ChainModel(robot, backbone, checks.arr, options, acceptance.tolerance_length)

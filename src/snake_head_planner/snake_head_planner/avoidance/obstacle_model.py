@@ -57,7 +57,7 @@ class AvoidanceOptions:
     inside as the quartic had it, if less) and the upper links above the ground.
     """
 
-    target: float = 1.5e-3  # m, clearance the model moves aim at
+    target: float = 1.5e-3  # m, clearance above the acceptance's obstacle_clearance the model moves aim at
     band: float = 0.01  # m, pairs closer than their target + band constrain a move
     max_degree: int = 7  # degree 5 frees G3, each further elevation one more control point
     max_iterations: int = 80  # accepted control-point moves, all degrees together

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snake_head_planner.judge import ground_contact, kernel as judge
+from snake_head_planner.judge import friction, ground_contact, kernel as judge
 from snake_head_planner.judge.clearance import link_clearances, sphere_array, to_spheres
 from snake_head_planner.judge.collision import SelfCollisionModel
 from snake_head_planner.judge.fast_validity import FastValidity
@@ -110,6 +110,7 @@ class Acceptance:
     contact_height = tolerances.CONTACT_HEIGHT
     contact_hold = tolerances.CONTACT_HOLD
     tolerance_length = tolerances.TOLERANCE_LENGTH
+    friction_safety = friction.FRICTION_SAFETY
 
     def __init__(self, robot: Robot, com_margin: float = 0.0, zmp_margin: float = 0.0,
                  obstacle_clearance: float = 0.0, model: SelfCollisionModel | None = None,
@@ -278,11 +279,28 @@ class Acceptance:
         return self._fast.is_valid(q, None if spheres is None else as_sphere_array(spheres))
 
     # ---- motions ------------------------------------------------------------------------------
+    def slip(self, q: FloatArray, frames: FloatArray | None = None) -> tuple[int | None, float, float]:
+        """The quasi-static friction check of a sampled motion ``q`` (T, 16) rad
+        (:mod:`~snake_head_planner.judge.friction`): ``(index of the first sample by which the base may have slid more
+        than SLIDE_TOL, or None; that slide (m, the whole motion's when None); the largest
+        friction use)``. The slide counts the dragged links' travel where their friction needs
+        more than ``1 / friction_safety`` of what the resting base can put up: the safety factor
+        covers the model's underestimate of link 9's load."""
+        use = friction.friction_use(self.robot, q, frames=frames)
+        if use.use.size == 0:
+            return None, 0.0, 0.0
+        travel = friction.slip_travel(use, 1.0 / self.friction_safety)
+        bad = np.flatnonzero(~judge.friction_ok(travel, tolerances.SLIDE_TOL))
+        if bad.size:
+            return int(bad[0]) + 1, float(travel[bad[0]]), float(use.use.max())
+        return None, float(travel[-1]), float(use.use.max())
+
     def motion(self, t: FloatArray, q: FloatArray, spheres: object = (), frames: FloatArray | None = None,
                ground_allowance: float = 0.0) -> Verdict:
         """A sampled motion: joint limits, self-collision, the upper part no more than
         ``ground_graze`` below the ground, no resting link dragged along it
-        (:func:`~snake_head_planner.judge.ground_contact.slides`), and d_min above ``obstacle_clearance``, at every
+        (:func:`~snake_head_planner.judge.ground_contact.slides`), no slip of the resting base under the links the motion
+        drags (link 9 turned by joint 8: :meth:`slip`), and d_min above ``obstacle_clearance``, at every
         sample ``q`` (T, 16) rad at times ``t`` (T,) s. (The ZMP is judged by the timing,
         which slows a motion down until it keeps ``zmp_margin``.) The first failing sample
         refuses it, with its time. ``ground_allowance`` (m) deepens the graze for a motion that
@@ -322,6 +340,13 @@ class Acceptance:
             return Verdict(ReasonCode.GROUND, f"{ground_contact.point_name(self.robot, k)} rests on the ground and would "
                            f"be dragged {distance * 1e3:.1f} mm along it from t = {t[i]:.2f} s (lift it first)",
                            {**values, "t": float(t[i]), "slide": distance})
+        i, slip, use = self.slip(q, frames)
+        values.update(friction_use=use, base_slip=slip)
+        if i is not None:
+            return Verdict(ReasonCode.GROUND, f"the base would slip {slip * 1e3:.1f} mm on the ground by t = {t[i]:.2f} s: "
+                           f"the links the motion drags along it need up to {use:.0%} of the friction the resting "
+                           f"base can put up (accepted up to {1.0 / self.friction_safety:.0%})",
+                           {**values, "t": float(t[i])})
         arr = as_sphere_array(spheres)
         if arr.shape[0]:
             d = self.d_min(frames, arr)

@@ -103,11 +103,14 @@ class MotionChecks:
             ground by ``AIR_CLEARANCE`` (nothing rests on the ground that the motion could drag).
         lift: a state of a lift off the ground (or of the set-down at the goal): ``state`` with
             the centre of mass ``LIFT_MARGIN`` further inside the support polygon.
+        slips: whether a sampled motion (K, 16) would slide the resting base, by the
+            acceptance's friction check (:meth:`~snake_head_planner.judge.acceptance.Acceptance.slip`); None: not judged.
     """
 
     state: Callable[[JointVector], bool]
     air: Callable[[JointVector], bool]
     lift: Callable[[JointVector], bool]
+    slips: Callable[[FloatArray], bool] | None = None
 
 
 @dataclass(frozen=True)
@@ -134,7 +137,8 @@ def motion_checks(acceptance, spheres: FloatArray | None = None, ground_allowanc
     lift = acceptance.with_margins(com_margin=acceptance.com_margin + tolerances.LIFT_MARGIN).fast(
         ground_allowance=ground_allowance)
     rows = np.zeros((0, 4)) if spheres is None else np.asarray(spheres, dtype=float)
-    return MotionChecks(state=StateCheck(state, rows), air=StateCheck(air, rows), lift=StateCheck(lift, rows))
+    return MotionChecks(state=StateCheck(state, rows), air=StateCheck(air, rows), lift=StateCheck(lift, rows),
+                        slips=lambda q: acceptance.slip(q)[0] is not None)
 
 
 class Guarded:

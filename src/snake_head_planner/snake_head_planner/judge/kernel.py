@@ -13,6 +13,8 @@ ground                upper part above the ground, m   ``clearance >= -tol``
 support (CoM/ZMP)     margin inside the polygon, m     ``margin > need``
 obstacles             d_min of Algorithm 1, m          ``d_min > clearance``
 head pose             tip miss (m), angle (rad)        both ``<=`` their tolerances
+base friction         predicted base slip (m, where    ``slip <= tol``
+                      the friction use > 1 / safety)
 ====================  ===============================  ==================================
 
 The ground drag of a resting link is decided in :func:`~snake_head_planner.judge.ground_contact.slides` (it needs the
@@ -67,6 +69,12 @@ def support_ok(margin, need: float = 0.0):
 def obstacle_ok(d_min, clearance: float = 0.0):
     """Clear of every sphere: d_min (m) of Algorithm 1 > ``clearance`` (Sec. 4.2: collision at <= 0)."""
     return np.greater(d_min, clearance)
+
+
+def friction_ok(slip, tol: float):
+    """The resting base holds against the links a motion drags: the ``slip`` (m) the friction
+    model of :mod:`~snake_head_planner.judge.friction` predicts is at most ``tol``."""
+    return np.less_equal(slip, tol)
 
 
 def head_ok(tip_error: float, angle_error: float, tolerance: float, angle_tolerance: float) -> bool:

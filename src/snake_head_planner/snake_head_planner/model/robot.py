@@ -41,6 +41,7 @@ class Robot:
     turn_sign: float  # +1: base arc turns left (CCW seen from +z), -1: right
     base_central_angle: float  # rad, Eq. (7): pi
     ground_z: float  # m, ground surface height (the base centre line is at z = 0)
+    friction: float  # 1, Coulomb coefficient between a link and the ground (planner and sim)
     rest_positions: FloatArray | None = field(default=None)  # (16,) rad or None = computed
     acceleration_limit: float = 30.0  # rad/s^2, every joint (robot.yaml joint_acceleration_limit)
 
@@ -159,6 +160,7 @@ def robot_from_dict(doc: object, where: str = "robot file") -> Robot:
         turn_sign=1.0 if base["turn"] == "left" else -1.0,
         base_central_angle=base["central_angle"],
         ground_z=v["ground"]["surface_z"],
+        friction=v["ground"]["friction"],
         rest_positions=None if rest is None else np.array(rest, dtype=float),
     )
     for arr in (robot.link_lengths, robot.link_masses, robot.joint_axes, robot.lower_limits,

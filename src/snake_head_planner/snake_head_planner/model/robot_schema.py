@@ -31,6 +31,9 @@ Bounds (closed unless written open) and their reasons:
 - ``base.central_angle`` in (0, 2 pi] rad: the base arc's angle (Eq. 7, r = l / theta); beyond a
   full turn the base lies on itself.
 - ``ground.surface_z`` in [-1, 0] m: the ground is at or below the base centre line (z = 0).
+- ``ground.friction`` in (0, 10]: the Coulomb coefficient between a link and the ground, the
+  one value the planner's slip check (:mod:`~snake_head_planner.judge.friction`) and the sim's contacts use; without
+  friction (or with a negative one) nothing holds the base, and beyond 10 no real floor.
 - ``rest_joint_positions``: null, or one angle per joint within the joint limit.
 - every other number (positions, headings, axes) finite; axes not zero.
 """
@@ -50,6 +53,7 @@ VELOCITY_LIMIT_MAX = 20.0  # rad/s, the planner's joint_velocity_limit range
 ACCELERATION_LIMIT_MAX = 500.0  # rad/s^2, the planner's joint_acceleration_limit range
 ENVELOPE_RADIUS_MAX = 1.0  # m
 GROUND_Z_RANGE = (-1.0, 0.0)  # m
+FRICTION_MAX = 10.0  # 1, link-ground Coulomb coefficient (rubber on concrete is ~1)
 JOINT_TYPES = ("pitch", "yaw")
 MASS_MODELS = ("linear_density",)
 DEFAULT_ACCELERATION_LIMIT = 30.0  # rad/s^2, when robot.yaml omits joint_acceleration_limit
@@ -61,7 +65,7 @@ _ROBOT_KEYS = {
 }
 _OPTIONAL_ROBOT_KEYS = {"name", "mass_model", "joint_acceleration_limit"}
 _BASE_KEYS = {"tail_position", "tail_link_heading_deg", "turn", "central_angle"}
-_GROUND_KEYS = {"surface_z"}
+_GROUND_KEYS = {"surface_z", "friction"}
 _TOP_KEYS = {"robot", "base", "ground", "rest_joint_positions"}
 
 
@@ -200,7 +204,8 @@ def check_robot_document(doc: object) -> dict:
         "central_angle": number(base["central_angle"], "base.central_angle", 0.0, 2.0 * math.pi, unit="rad",
                                 low_open=True),
     }
-    out_g = {"surface_z": number(ground["surface_z"], "ground.surface_z", *GROUND_Z_RANGE, unit="m")}
+    out_g = {"surface_z": number(ground["surface_z"], "ground.surface_z", *GROUND_Z_RANGE, unit="m"),
+             "friction": number(ground["friction"], "ground.friction", 0.0, FRICTION_MAX, low_open=True)}
     rest = doc.get("rest_joint_positions")
     if rest is not None:
         limit = math.radians(out_r["joint_limit_deg"])

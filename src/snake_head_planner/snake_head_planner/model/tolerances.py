@@ -77,9 +77,14 @@ CONTACT_ACCELERATION_SHARE = 0.25
 HEAD_TOLERANCE = 1e-3
 HEAD_ANGLE_TOLERANCE = math.radians(2.0)
 
+# m. How much closer to a sphere the executed motion comes than the planned one: the demo's sim
+# d_min fell 1.2-1.5 mm below the plan's at waypoint g1 (the joints lag their reference under the
+# raised part's load). The planner node's tracking_allowance parameter defaults to the largest.
+TRACKING_ALLOWANCE = 1.5e-3
+
 # m, l_t of Algorithm 1 (the paper's Sec. 4.2): d_min = d - r_i - R - l_t.
 TOLERANCE_LENGTH = 1e-4
 
 __all__ = ["CONTACT_ACCELERATION_SHARE", "CONTACT_HEIGHT", "CONTACT_HOLD", "CONTACT_TOL", "GROUND_GRAZE",
            "HEAD_ANGLE_TOLERANCE", "HEAD_TOLERANCE", "JOINT_LIMIT_TOL", "LIFT_MARGIN", "MEASURED_CONTACT_NOISE",
-           "MEASURED_JOINT_TOL", "SLIDE_TOL", "TOLERANCE_LENGTH"]
+           "MEASURED_JOINT_TOL", "SLIDE_TOL", "TOLERANCE_LENGTH", "TRACKING_ALLOWANCE"]

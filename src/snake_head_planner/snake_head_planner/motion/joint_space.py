@@ -34,6 +34,12 @@ and the dense check are the trajectory pipeline's.
 * **Links resting on the ground** (:func:`plan_joint_motion`, :mod:`~snake_head_planner.judge.ground_contact`): lifted
   first by the pitch joints alone, then the motion in the air, then set down at the goal; a
   resting link is never dragged (that slid the sim's base by 0.3 m).
+* **Joint 8 turns alone** (:func:`_air_motion`): link 9 always rests on the ground, and joint 8
+  turning it under the raised part's load turned the whole robot in the sim (up to 63 mm,
+  9.7 deg). In the air the upper part therefore takes the goal's shape with joint 8 held and
+  joint 8 turns last (or turns first, in the start's shape), whichever turn the friction check
+  (:mod:`~snake_head_planner.judge.friction`) accepts: the raised part's shape decides how much of the weight link 9
+  carries while it is dragged.
 
 OMPL is imported on first use (it costs start-up time); its log is silenced, and every OMPL
 object is released before returning (nanobind reports objects still alive at interpreter
@@ -300,6 +306,75 @@ def _solve(robot, start, goal, idx, full_valid, budget, seed, planner, step, bat
         gc.collect()  # the checker closure and the setup reference each other
 
 
+def _air_motion(robot: Robot, start: JointVector, goal: JointVector, checks: MotionChecks, step: float,
+                budget: Budget, seed: int, planner: str, resolution: float) -> tuple[FloatArray | None, JointPathInfo]:
+    """The motion in the air from ``start`` to ``goal`` (16,) (:func:`plan_joint_path` with
+    ``checks.air``), joint 8 turned on its own where the base holds: the upper part first takes
+    the goal's shape with joint 8 held and joint 8 turns last, or joint 8 turns first in the
+    start's shape, the first of the two turns that ``checks.air`` (every ``step`` rad) and
+    ``checks.slips`` accept; with neither (or no ``checks.slips``) one path over all the
+    moving joints, which the trajectory's dense check judges."""
+    j8 = robot.n_base_links - 1  # joint 8: the yaw joint where the upper part leaves the base
+    if checks.slips is not None and start[j8] != goal[j8]:
+        others = tuple(j for j in default_moving_joints(robot) if j != j8)
+        for shape in _turn_shapes(robot, start, goal, seed):
+            if budget.exhausted():
+                break
+            a, b = shape.copy(), shape.copy()  # the turn: joint 8 alone, in this shape
+            a[j8], b[j8] = start[j8], goal[j8]
+            if not (checks.air(a) and checks.air(b)) or checks.slips(_edge_samples(a, b, step)[::_TURN_COARSE]) \
+                    or checks.slips(_edge_samples(a, b, step)) or not segment_valid(a, b, step, checks.air):
+                continue
+            legs = []
+            for lo, hi in ((start, a), (b, goal)):
+                if np.array_equal(lo, hi):
+                    legs.append(lo[None])
+                    continue
+                work_left, time_left = budget.remaining()
+                leg, part = plan_joint_path(robot, lo, hi, checks.air, others, max(time_left, 1e-9), seed, planner,
+                                            resolution, work_left)
+                if leg is None:
+                    break
+                legs.append(leg)
+            if len(legs) == 2:
+                return np.vstack(legs), part
+    work_left, time_left = budget.remaining()
+    # the clock moved on since the check above: a cap that ran out meanwhile ends the search at once
+    return plan_joint_path(robot, start, goal, checks.air, None, max(time_left, 1e-9), seed, planner, resolution,
+                           work_left)
+
+
+# the shapes of the upper part joint 8 may turn in, after the goal's and the start's own: random
+# ones folded back over the base (the raised part's weight then rests on the base, not on link 9)
+_TURN_CANDIDATES = 48
+_TURN_COARSE = 8  # a turn's friction is looked at on every 8th state first (most shapes fail there)
+_FOLD_DEG = {"pitch": (30.0, 96.0), "yaw": (-30.0, 30.0)}  # deg, the folded shapes' joint ranges
+
+
+def _turn_shapes(robot: Robot, start: JointVector, goal: JointVector, seed: int):
+    """Shapes (16,) of the upper part (joints 9-16; joint 8 is set by the turn) to turn joint 8
+    in: the goal's, the start's, then ``_TURN_CANDIDATES`` folded back over the base (pitch
+    joints 30-96 deg, yaw joints within 30 deg), drawn from ``seed``: the same goal, the same
+    shapes."""
+    yield goal
+    yield start
+    rng = np.random.default_rng([int(seed), 8])
+    first = robot.n_base_links  # joint 9
+    kinds = robot.joint_types[first:]
+    low = np.radians([_FOLD_DEG[k][0] for k in kinds])
+    high = np.radians([_FOLD_DEG[k][1] for k in kinds])
+    for _ in range(_TURN_CANDIDATES):
+        shape = goal.copy()
+        shape[first:] = rng.uniform(low, high)
+        yield shape
+
+
+def _edge_samples(a: JointVector, b: JointVector, step: float) -> FloatArray:
+    """(K, 16) states every ``step`` rad (at most) on the straight segment a -> b, both ends included."""
+    count = max(1, math.ceil(float(np.linalg.norm(b - a)) / step))
+    return a + (b - a) * (np.arange(count + 1)[:, None] / count)
+
+
 def plan_joint_motion(
     robot: Robot,
     start_q: JointVector,
@@ -330,7 +405,7 @@ def plan_joint_motion(
     step = motion_step(robot, moving, resolution)
     calls = [0]
     budget = Budget(int(planning_work), planning_time, calls, t0)
-    guarded = MotionChecks(*(Guarded(c, calls) for c in (checks.state, checks.air, checks.lift)))
+    guarded = MotionChecks(*(Guarded(c, calls) for c in (checks.state, checks.air, checks.lift)), checks.slips)
 
     def info(status: str, reason: str, simplify: float = 0.0, length: float = 0.0) -> JointPathInfo:
         exhausted = budget.exhausted() if status == "no_path" else ""
@@ -350,10 +425,7 @@ def plan_joint_motion(
     up, down = ends[0], ends[1][::-1]
     if budget.exhausted():
         return None, info("no_path", budget.why("no joint-space path found"))
-    work_left, time_left = budget.remaining()
-    # the clock moved on since the check above: a cap that ran out meanwhile ends the search at once
-    middle, part = plan_joint_path(robot, up[-1], down[0], guarded.air, None, max(time_left, 1e-9), seed, planner,
-                                   resolution, work_left)
+    middle, part = _air_motion(robot, up[-1], down[0], guarded, step, budget, seed, planner, resolution)
     if middle is None:
         if part.status != "no_path":
             where = "start" if part.status == "invalid_start" else "goal"

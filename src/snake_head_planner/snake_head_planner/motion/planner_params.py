@@ -15,7 +15,7 @@ from snake_head_planner.discretize.modified import ModifiedOptions
 from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES
 from snake_head_planner.model.config import ros_parameters
 from snake_head_planner.model.param_spec import ParamSpec, check_values, defaults, params_yaml, section
-from snake_head_planner.model.tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE
+from snake_head_planner.model.tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE, TRACKING_ALLOWANCE
 from snake_head_planner.motion.joint_space import DEFAULT_PLANNING_TIME, DEFAULT_PLANNING_WORK
 
 NODE_NAME = "planner_node"
@@ -89,6 +89,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
                   read_only=False),
         ParamSpec("obstacle_clearance", 0.0, "smallest accepted d_min (link envelope to sphere surface)", "m",
                   -1.0, 1.0, False),
+        # the sim's d_min fell 1.2-1.5 mm below the plan's in the demo (the joints lag their
+        # reference by up to ~0.5 deg under the raised part): the planner keeps that much more
+        ParamSpec("tracking_allowance", TRACKING_ALLOWANCE, "added to obstacle_clearance for the tracking error: "
+                  "accepted plans keep d_min above their sum", "m", 0.0, 0.1, False),
         ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
                   "spheres", 0, 100000, False),
     ),

@@ -93,6 +93,8 @@ class TrajectoryConfig:
     zmp_margin: float = _P["zmp_margin"]
     max_slowdown: float = _P["max_slowdown"]  # largest time stretch of a segment for the ZMP before refusing
     obstacle_clearance: float = _P["obstacle_clearance"]  # m, d_min must stay above this (link envelope to sphere)
+    # m, kept on top of obstacle_clearance for the sim's tracking error (the plan's d_min > their sum)
+    tracking_allowance: float = _P["tracking_allowance"]
     avoidance: bool = _P["avoidance"]  # plan around obstacles and refuse motions that touch them
     max_obstacles: int = _P["max_obstacles"]  # most spheres an obstacle set may hold (Acceptance.spheres_clear)
     plan_options: PlanOptions = field(default_factory=PlanOptions)  # how keyframes are planned
@@ -121,13 +123,17 @@ class TrajectoryConfig:
         for name in ("zmp_margin", "obstacle_clearance"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"{name} must be finite, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.tracking_allowance) and self.tracking_allowance >= 0.0):
+            raise ValueError(f"tracking_allowance must be a length >= 0 (m), got {self.tracking_allowance!r}")
 
 
     def acceptance(self, robot: Robot, model=None) -> Acceptance:
         """The :class:`~snake_head_planner.judge.acceptance.Acceptance` of these settings (``model``: a collision
-        model to share)."""
+        model to share): d_min must stay above ``obstacle_clearance + tracking_allowance``, so
+        that the executed motion, which tracks the plan with an error, still clears it."""
         return Acceptance(robot, com_margin=self.zmp_margin, zmp_margin=self.zmp_margin,
-                          obstacle_clearance=self.obstacle_clearance, model=model, max_obstacles=self.max_obstacles)
+                          obstacle_clearance=self.obstacle_clearance + self.tracking_allowance, model=model,
+                          max_obstacles=self.max_obstacles)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from snake_head_planner.model.types import FloatArray
 from snake_head_sim.core.control import LinkState
 from snake_head_sim.core.urdf import urdf_file
 
+_GROUND_FRICTION = 1.0  # 1, the plane's own coefficient (see SnakeWorld: the links carry robot.yaml's)
 _PLANE_HALF_EXTENT = 50.0  # m, visual size of the ground in the GUI (the collision plane is infinite)
 
 
@@ -31,15 +32,12 @@ class WorldParams:
     Attributes:
         time_step: s, fixed physics step.
         gravity: m/s^2, along -z.
-        lateral_friction: Coulomb coefficient of the links and the ground (the product
-            pybullet forms is the square; both bodies use this value).
         solver_iterations: pybullet's constraint solver iterations per step.
         gui: open pybullet's GUI instead of DIRECT.
     """
 
     time_step: float
     gravity: float
-    lateral_friction: float
     solver_iterations: int
     gui: bool = False
 
@@ -169,11 +167,13 @@ class SnakeWorld:
             self._joints = list(range(robot.n_joints))
             self._links = list(range(robot.n_joints))
             for link in [-1, *self._links]:
-                pybullet.changeDynamics(
-                    self.body, link, lateralFriction=params.lateral_friction,
-                    linearDamping=0.0, angularDamping=0.0, physicsClientId=cid,
-                )
-            pybullet.changeDynamics(self.ground, -1, lateralFriction=params.lateral_friction, physicsClientId=cid)
+                pybullet.changeDynamics(self.body, link, lateralFriction=robot.friction, physicsClientId=cid)
+            # the damping apart: pybullet keeps it for the whole body on the base, and drops the
+            # whole call for a link (index >= 0) that sets it (the links then kept friction 0.5)
+            pybullet.changeDynamics(self.body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
+            # pybullet's contact friction is the product of the two bodies' coefficients: the
+            # ground's 1 leaves robot.yaml's link-ground coefficient, the planner's value
+            pybullet.changeDynamics(self.ground, -1, lateralFriction=_GROUND_FRICTION, physicsClientId=cid)
             self.reset(q0, base_frame)
             # Torque control: the URDF loader's default velocity motors would fight the torques.
             pybullet.setJointMotorControlArray(

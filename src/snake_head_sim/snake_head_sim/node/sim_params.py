@@ -41,7 +41,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("real_time_factor", 1.0, "sim seconds per wall-clock second; 0 = as fast as possible", "1",
                   0.0, 100.0, False),
         ParamSpec("gravity", 9.81, "gravitational acceleration along -z", "m/s^2", 0.0, 20.0),
-        ParamSpec("lateral_friction", 0.8, "Coulomb friction coefficient of the links and the ground", "1", 0.0, 5.0),
         ParamSpec("solver_iterations", 50, "pybullet constraint-solver iterations per step", "", 1, 1000),
         ParamSpec("initial_joint_positions", (), "joint_1..joint_16 at start; [] = the rest configuration", "rad",
                   type="double_array"),
@@ -157,7 +156,6 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
     world = WorldParams(
         time_step=dt,
         gravity=float(values["gravity"]),  # type: ignore[arg-type]
-        lateral_friction=float(values["lateral_friction"]),  # type: ignore[arg-type]
         solver_iterations=int(values["solver_iterations"]),  # type: ignore[arg-type]
         gui=bool(values["gui"]),
     )

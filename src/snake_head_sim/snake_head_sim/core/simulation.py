@@ -54,6 +54,12 @@ _POLYGON_MOVE_TOL = 1e-4  # m, ground points moving less than this keep the cach
 _CULL_MARGIN = 0.25
 _RECULL_MOVE = 0.1  # m, the base moving this far since the last cull culls again
 INTEGRAL_SHARE = 0.3  # of the effort limit: the most torque the integral action may add per joint
+# s, the integral action forgets with this time constant (a leaky integrator, static gain
+# 1 + INTEGRAL_LEAK_S / T_i over the PD's): a joint whose error the ground's friction holds (the
+# resting base's yaw joints) no longer winds its integral up against that friction (the demo's
+# base at waypoint g1, 167 s in: joints 4, 6, 7 at 0.81, 1.13, -0.83 N m, links 1, 4, 5 pushing
+# the ground at 0.49 of their normal force with mu 0.5, and g1 slid it 12 mm)
+INTEGRAL_LEAK_S = 2.0
 _EVENT_MEMORY = 1000  # trajectory events kept for a reader that drains them late (the node: every tick)
 _TRIPS_BEFORE_REST = 3  # watchdog trips on consecutive steps before the reset is to the rest pose
 ACCEPTED, REFUSED, EXECUTED, ABORTED = "accepted", "refused", "executed", "aborted"
@@ -307,7 +313,8 @@ class Simulation:
         if params.pd_integral_time > 0.0:
             cap = INTEGRAL_SHARE * self.robot.effort_limit
             step = self.gains.kp @ (ref.positions - js.positions) * (params.world.time_step / params.pd_integral_time)
-            self._integral = np.clip(self._integral + step, -cap, cap)
+            keep = 1.0 - params.world.time_step / INTEGRAL_LEAK_S
+            self._integral = np.clip(self._integral * keep + step, -cap, cap)
         torques = control.pd_torques(
             self.gains, js.positions, js.velocities, ref.positions, ref.velocities, self._feedforward + self._integral
         )

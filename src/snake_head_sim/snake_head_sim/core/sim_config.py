@@ -28,8 +28,9 @@ class SimParams:
         stability_window: steps over which one stability sample is measured (>= 1).
         max_obstacles: the most spheres a set may hold (:meth:`.Acceptance.spheres_clear`).
         pd_integral_time: s, integral time ``T_i`` of the loop's integral action (0: a pure PD):
-            ``tau_I += Kp (q_ref - q) dt / T_i``, each joint's ``tau_I`` held within
-            ``INTEGRAL_SHARE`` of the effort limit. It removes the static error the gravity
+            ``tau_I <- tau_I (1 - dt / INTEGRAL_LEAK_S) + Kp (q_ref - q) dt / T_i`` (a leaky
+            integrator: an error the ground's friction holds does not wind it up), each joint's
+            ``tau_I`` held within ``INTEGRAL_SHARE`` of the effort limit. It removes the static error the gravity
             model's ground pressure leaves (joint 7 stayed 0.78 deg off holding the base flat
             under a raised head: 6 mm at the head).
     """

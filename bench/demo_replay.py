@@ -15,12 +15,9 @@ change, and the sim's d_min (Algorithm 1's envelope distance) over that interval
 The planner planned these trajectories from the demo's measured states, so a replay that slides
 the base differently from the demo (the sim's contacts depend on the whole history, not on the
 pose alone: a fresh spawn at the same pose does not slide) shows up as a d_min that differs.
-``--old-friction``: the contact friction the sim had before issue 26 (link_1 0.64, every other
-link 0.4: pybullet dropped the links' changeDynamics), for comparison with the same trajectories.
-
-Measured on the integration-friction demo that failed (/tmp/fr_demo1): waypoint g1 (trajectory 16)
-slid the base 12.6 mm, d_min -5.2 mm (the demo: 11.4 mm, -5.2 mm); with --old-friction 3.7 mm,
--1.6 mm; a fresh spawn at g1's start state, 0.03 mm.
+``--old-friction``: link_1 0.64 and every other link 0.4 (0.5 x 0.8: what a ``changeDynamics``
+call that also sets the damping leaves, pybullet drops it for links), to compare the same
+trajectories under another contact friction.
 """
 
 from __future__ import annotations
@@ -56,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("bag")
     ap.add_argument("--upto", type=int, default=0, help="replay the first N trajectories only (0: all)")
-    ap.add_argument("--old-friction", action="store_true", help="link_1 0.64, the other links 0.4 (before issue 26)")
+    ap.add_argument("--old-friction", action="store_true", help="link_1 0.64, the other links 0.4")
     args = ap.parse_args(argv)
     robot = load_robot()
     params = node_config(load_defaults()).sim

@@ -7,6 +7,10 @@
   ros__parameters:
     # --- robot and backbone (read-only) ---
     robot_file: ""                  # path of the robot description; "" = config/robot.yaml
+    frame_prefix: ""                # prefix of the robot's link frames on /tf, as robot_state_publisher's
+                                    # frame_prefix (e.g. robot1/ when robots share /tf): the sim publishes
+                                    # <prefix>link_i, the planner takes goals in them; sim and planner of one
+                                    # robot need the same
     method: "auto"                  # discretization: auto | curvature_torsion | modified
     energy_threshold: 2.25          # 1/m, E_t: local energy above which "modified" is used (Eq. 23)
     window: 3                       # links, m0, fitted together by the modified method (the upper part has 9)
@@ -48,6 +52,15 @@
                                     # once; 0 = never
     min_goal_hold: 0.5              # s, steady clock, a goal that became motion runs this long before the
                                     # next (newest) goal is planned; goals waiting meanwhile are superseded
+
+    # --- execution ---
+    execution: "topic"              # how trajectories reach the robot: topic (the joint_trajectory topic,
+                                    # answers on sim_status) | action (a control_msgs/FollowJointTrajectory
+                                    # goal to the follow_joint_trajectory action server, answers from the
+                                    # action; ~/cancel cancels it)
+    action_timeout: 5.0             # s, execution = action: a trajectory waits this long for the action
+                                    # server (and for its answer to the goal) before its goal is refused
+                                    # no_executor
 
     # --- obstacles ---
     avoidance: true                 # plan around sphere obstacles and refuse motions that touch them

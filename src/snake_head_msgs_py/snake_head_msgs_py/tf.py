@@ -6,6 +6,10 @@ frame, joint ``joint_i`` at x = l_i in ``link_i``'s frame, rotating about its ro
 the joint's fixed offset followed by its rotation by the measured angle. Every transform of one
 message carries the stamp of the joint state it was computed from. Nothing in the tree is fixed
 (the base moves, every joint turns), so nothing goes to ``/tf_static``.
+
+Several robots share one ``/tf``: each names its links with a frame prefix (``robot1/link_1``,
+as robot_state_publisher's ``frame_prefix`` does; :mod:`snake_head_planner.model.frames`), under
+the one ``world``.
 """
 
 from __future__ import annotations
@@ -43,16 +47,21 @@ def joint_quaternions(axes: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.column_stack((axes * np.sin(half)[:, None], np.cos(half)))
 
 
+def _checked(n_joints: int, q: np.ndarray, base_frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    q = np.asarray(q, dtype=float)
+    if q.shape != (n_joints,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"expected {n_joints} finite joint angles, got {q.tolist()}")
+    base = np.asarray(base_frame, dtype=float)
+    if base.shape != (4, 4) or not np.all(np.isfinite(base)):
+        raise ValueError("base frame must be a finite (4, 4) transform")
+    return q, base
+
+
 def snake_tf(link_names: Sequence[str], link_lengths: np.ndarray, joint_axes: np.ndarray, q: np.ndarray,
              base_frame: np.ndarray, stamp_ns: int, world_frame: str = WORLD_FRAME) -> TFMessage:
     """The tree at one joint state: ``world_frame`` → link_1 from ``base_frame`` (4, 4), then
     link_i → link_{i+1} from joint angles ``q`` (J,) rad, J = len(link_names) - 1."""
-    q = np.asarray(q, dtype=float)
-    if q.shape != (len(link_names) - 1,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"expected {len(link_names) - 1} finite joint angles, got {q.tolist()}")
-    base = np.asarray(base_frame, dtype=float)
-    if base.shape != (4, 4) or not np.all(np.isfinite(base)):
-        raise ValueError("base frame must be a finite (4, 4) transform")
+    q, base = _checked(len(link_names) - 1, q, base_frame)
     stamp = _time(stamp_ns)
     out = [_transform(world_frame, link_names[0], stamp, base[:3, 3], quaternions_from_matrices(base[:3, :3]))]
     for i, quat in enumerate(joint_quaternions(joint_axes, q)):

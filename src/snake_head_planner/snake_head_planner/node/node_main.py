@@ -27,8 +27,10 @@ from snake_head_planner.node.params_file import check_command_line
 
 _INTERRUPTED_TAKE = "Unable to convert call argument"  # pybind11's text for an interrupted take
 # s a starting node looks at the graph before it takes its name: on this machine another
-# process's node is listed after 0.1-0.3 s idle (SPDP's initial announcements); the rest is load
-DISCOVERY_WAIT_S = 1.0
+# process's node is listed after 0.1-0.3 s from a bare rclpy process, and after about 1 s from a
+# sim starting beside a sim stepping flat out (the node list comes over ros_discovery_info, after
+# endpoint discovery); the rest is load
+DISCOVERY_WAIT_S = 2.0
 # s for a node of the same name to answer a parameter request, twice: one killed with SIGKILL stays
 # listed until its DDS lease runs out (Fast DDS: 20 s), and a dead node does not answer
 _ANSWER_S = 1.5
@@ -77,11 +79,20 @@ def check_params_files_or_exit(name: str, parameters: Iterable[ParamSpec], args:
         raise SystemExit(1) from None
 
 
+def _no_keyboard_interrupt(_signum, _frame) -> None:
+    """Python's side of SIGINT in a node: nothing (rclpy's handler, called first, shuts down)."""
+
+
 def spin_node(make_node: Callable[[], Node], name: str, args: list[str] | None = None,
               parameters: Iterable[ParamSpec] = ()) -> None:
     """Run the node ``make_node()`` (logger ``name`` for a failed start) until shut down; its
     parameter files are checked against ``parameters``, the node's declaration, first."""
     check_params_files_or_exit(name, parameters, args)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        # Ctrl-C stops the node through rclpy's own handler, which shuts the context down (spin
+        # ends with ExternalShutdownException); Python's KeyboardInterrupt would land wherever
+        # the main thread is, e.g. inside an import's module lock, and print a traceback there
+        signal.signal(signal.SIGINT, _no_keyboard_interrupt)
     rclpy.init(args=args)
     node = None
     try:

@@ -42,7 +42,7 @@ from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
-from snake_head_sim.core import control
+from snake_head_sim.core import contact_hull, control
 from snake_head_sim.core.physics import JointStates, LinkMotion, SnakeWorld
 from snake_head_sim.core.sim_config import SimParams
 from snake_head_sim.core.stability_window import NS_PER_S, StabilitySample, Window, envelope_distances, finish_window
@@ -55,10 +55,9 @@ _CULL_MARGIN = 0.25
 _RECULL_MOVE = 0.1  # m, the base moving this far since the last cull culls again
 INTEGRAL_SHARE = 0.3  # of the effort limit: the most torque the integral action may add per joint
 # s, the integral action forgets with this time constant (a leaky integrator, static gain
-# 1 + INTEGRAL_LEAK_S / T_i over the PD's): a joint whose error the ground's friction holds (the
-# resting base's yaw joints) no longer winds its integral up against that friction (the demo's
-# base at waypoint g1, 167 s in: joints 4, 6, 7 at 0.81, 1.13, -0.83 N m, links 1, 4, 5 pushing
-# the ground at 0.49 of their normal force with mu 0.5, and g1 slid it 12 mm)
+# 1 + INTEGRAL_LEAK_S / T_i over the PD's): an error the ground's friction holds (the resting
+# base's yaw joints) cannot wind the integral up to its cap and pre-stress the base against that
+# friction, which a later motion then slides (bench/demo_replay.py)
 INTEGRAL_LEAK_S = 2.0
 _EVENT_MEMORY = 1000  # trajectory events kept for a reader that drains them late (the node: every tick)
 _TRIPS_BEFORE_REST = 3  # watchdog trips on consecutive steps before the reset is to the rest pose
@@ -114,6 +113,7 @@ class Simulation:
         if self.step_ns <= 0:
             raise ValueError(f"time_step must be >= 1 ns, got {params.world.time_step!r} s")
         self.world = SnakeWorld(robot, params.world, q0, base)
+        contact_hull.warm()  # its compiled chain loaded now, not at the first window's end
         self._steps = 0
         self._corners = control.box_corners(robot)
         self._inertias = robot.link_inertias  # a property that builds the array: build it once
@@ -516,7 +516,7 @@ class Simulation:
         """Record the window's raw readings; queue it when it ends (every stability_period)."""
         window = self._window
         if window is not None:
-            window.contacts.append(self.world.read_contacts())
+            window.add_contacts(self.world.read_contacts())
             if self._steps == self._window_end:
                 window.t1_ns = self.time_ns
                 window.end = self.world.read_links(velocities=True)

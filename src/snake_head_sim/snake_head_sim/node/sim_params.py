@@ -16,7 +16,8 @@ from pathlib import Path
 
 from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES, MAX_OBSTACLES_LIMIT
 from snake_head_planner.model.config import ros_parameters
-from snake_head_planner.model.param_spec import ParamSpec, check_values, defaults, params_yaml, section
+from snake_head_planner.model.frames import frame_prefix
+from snake_head_planner.model.param_spec import FRAME_PREFIX, ParamSpec, check_values, defaults, params_yaml, section
 from snake_head_planner.model.tolerances import CONTACT_HEIGHT
 from snake_head_sim.core.physics import WorldParams
 from snake_head_sim.core.sim_config import SimParams
@@ -45,8 +46,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("solver_iterations", 50, "pybullet constraint-solver iterations per step", "", 1, 1000),
         ParamSpec("initial_joint_positions", (), "joint_1..joint_16 at start; [] = the rest configuration", "rad",
                   type="double_array"),
+        # 1,000 steps take ~0.3 s to simulate: more in one turn would hold every callback that long
         ParamSpec("max_steps_per_tick", 100, "simulated per executor turn at most (keeps callbacks flowing)",
-                  "steps", 1, 10000),
+                  "steps", 1, 1000),
     ),
     *section(
         "joint control (read-only)",
@@ -68,19 +70,20 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     *section(
         "outputs (read-only)",
         ParamSpec("joint_state_rate", 100.0, "rate of /joint_states (position, velocity, effort)", "Hz",
-                  0.1, 10000.0),
-        ParamSpec("clock_rate", 100.0, "rate of /clock (at most one message per physics step)", "Hz", 0.1, 10000.0),
+                  0.1, 1000.0),
+        ParamSpec("clock_rate", 100.0, "rate of /clock (at most one message per physics step)", "Hz", 0.1, 1000.0),
         ParamSpec("stability_rate", 25.0, "rate of the stability, ZMP and support polygon messages", "Hz",
-                  0.1, 10000.0),
+                  0.1, 1000.0),
         # a 2-step snapshot caught the contact solver's 1-4 ms ringing, a ZMP 20-30 mm off for one
         # step, at random (bench/sim_zmp.py): the whole period's mean counts every step
         ParamSpec("stability_window", 0, "over which one ZMP / centre-of-pressure sample is taken; 0 = the "
                   "whole period between samples", "steps", 0, 1000),
         ParamSpec("obstacle_distance_rate", 25.0, "rate of the min obstacle distance (only with obstacles)", "Hz",
-                  0.1, 10000.0),
+                  0.1, 1000.0),
         ParamSpec("robot_markers_rate", 30.0, "wall-clock rate of the robot link-box markers for viewers; 0 = none",
                   "Hz", 0.0, 30.0),
         ParamSpec("frame_id", "world", "frame of the ZMP and polygon messages"),
+        FRAME_PREFIX,
         ParamSpec("max_obstacles", DEFAULT_MAX_OBSTACLES, "most an obstacle set may hold (a larger set is refused)",
                   "spheres", 0, MAX_OBSTACLES_LIMIT),
         # 10 min at the planner's 20 Hz output (planner.yaml output_dt); counted on the serialized
@@ -105,6 +108,7 @@ class NodeConfig:
     obstacle_distance_every: int
     robot_markers_rate: float  # Hz wall clock, 0 = off
     frame_id: str
+    frame_prefix: str  # of the link frames on /tf (msgs_py.tf.frame_prefix)
     max_trajectory_points: int
 
 
@@ -128,10 +132,14 @@ def load_defaults(path: str | Path | None = None) -> dict[str, object]:
 
 
 def _every(values: Mapping[str, object], key: str, time_step: float) -> int:
-    """A rate in Hz as a whole number of physics steps (>= 1)."""
+    """A rate in Hz as a whole number of physics steps (>= 1); a rate above the physics step's
+    is refused (it would be one message a step: not what was asked)."""
     rate = float(values[key])  # type: ignore[arg-type]
     if not rate > 0.0 or not math.isfinite(rate):
         raise ValueError(f"{key} must be a positive rate in Hz, got {rate!r}")
+    if rate * time_step > 1.0 + 1e-9:
+        raise ValueError(f"{key} = {rate:g} Hz exceeds the physics rate {1.0 / time_step:g} Hz "
+                         f"(time_step = {time_step:g} s): at most one message a step")
     return max(1, round(1.0 / (rate * time_step)))
 
 
@@ -172,5 +180,6 @@ def node_config(values: Mapping[str, object]) -> NodeConfig:
         obstacle_distance_every=_every(values, "obstacle_distance_rate", dt),
         robot_markers_rate=float(values["robot_markers_rate"]),  # type: ignore[arg-type]
         frame_id=str(values["frame_id"]),
+        frame_prefix=frame_prefix(str(values["frame_prefix"])),
         max_trajectory_points=int(values["max_trajectory_points"]),  # type: ignore[arg-type]
     )

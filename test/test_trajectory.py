@@ -523,3 +523,27 @@ def test_a_core_failure_in_a_keyframe_is_a_refusal_not_an_exception(robot, monke
                                    CONFIG.acceptance(robot))
     assert not plan.ok and plan.reason_code == ReasonCode.CORE_ERROR
     assert plan.reason == "planning core failed: no root of Eq. (16)"
+
+
+def test_a_start_nearer_a_sphere_than_the_clearance_may_move_but_never_nearer(robot, start):
+    """The sim tracks a plan with an error, so the robot can stand nearer a sphere than the
+    clearance (obstacle_clearance + tracking_allowance) the plan kept: a motion from there is
+    planned (it was refused at t = 0, the one away included), and no sample of it, densely,
+    comes nearer than the start; a goal nearer the sphere is still refused."""
+    acceptance = CONFIG.acceptance(robot)
+    tip = chain_points(robot, start.q)[-1]
+    ahead = np.array(START_GOAL[1]) / np.linalg.norm(START_GOAL[1])  # the head's own tangent
+
+    def sphere(s):
+        return np.array([[*(tip + ahead * s), 0.03]])
+
+    s = 0.1 - (float(acceptance.d_min(link_frames(robot, start.q), sphere(0.1))) - 1e-3)  # d_min 1 mm at the start
+    d_start = float(acceptance.d_min(link_frames(robot, start.q), sphere(s)))
+    assert d_start == pytest.approx(1e-3, abs=1e-9) and d_start < acceptance.obstacle_clearance
+    away = tj.plan_trajectory(robot, start, *GOAL_C, CONFIG, obstacles=sphere(s))
+    assert away.ok, away.reason
+    t = np.linspace(0.0, away.trajectory.duration, 400)
+    assert float(acceptance.d_min(link_frames(robot, away.trajectory.spline(t)), sphere(s)).min()) >= d_start - 1e-6
+    nearer = tj.plan_trajectory(robot, start, (tip + ahead * 5e-4).tolist(), START_GOAL[1], CONFIG,
+                                obstacles=sphere(s))
+    assert not nearer.ok and nearer.reason_code in ("obstacle", "no_path"), nearer.reason

@@ -47,6 +47,7 @@ from snake_head_planner.judge.joint_checks import (
     motion_checks,
     motion_step,
 )
+from snake_head_planner.model.kinematics import link_frames
 from snake_head_planner.model.param_spec import defaults
 from snake_head_planner.model.reasons import Outcome, ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
@@ -201,6 +202,8 @@ def plan_trajectory(
     if bad_start:
         return TrajectoryResult(ReasonCode.BAD_INPUT, bad_start, planning_ms=_ms(t0))
     core_obstacles = obstacles if config.avoidance else None
+    judged = spheres if config.avoidance else np.zeros((0, 4))
+    acceptance = _from_where_it_stands(acceptance, start.q, judged)
     goal_plan = plan_keyframe(robot, position, tangent, config.plan_options, None, core_obstacles, acceptance)
     if not goal_plan.ok:
         reason = goal_plan.reason if goal_plan.q is None else f"goal configuration: {goal_plan.reason}"
@@ -208,7 +211,6 @@ def plan_trajectory(
     keys = plan_keyframes(robot, start.q, goal_plan, config, core_obstacles, acceptance)
     common = dict(goal_plan=goal_plan, head_positions=keys.tips, head_tangents=keys.tangents,
                   keyframes_dropped=keys.dropped)
-    judged = spheres if config.avoidance else np.zeros((0, 4))
     sunk = start_penetration(acceptance, start.q)
     if keys.given_up:  # e.g. the keyframes drag a resting link: no timing of them helps
         timed, verdict = None, Verdict(ReasonCode.GROUND, keys.given_up)
@@ -240,6 +242,24 @@ def plan_trajectory(
         min_ground_clearance=verdict.values["upper_min_clearance"], min_obstacle_distance=d_obs, motion=motion,
         joint_path=joint_info, **common,
     )
+
+
+# m, how much nearer than its start a motion from a start inside the clearance may come (round-off)
+_NEARER_TOL = 1e-6
+
+
+def _from_where_it_stands(acceptance: Acceptance, q: FloatArray, spheres: FloatArray) -> Acceptance:
+    """The judge of a motion from ``q`` (16,): ``acceptance`` itself, or, when ``q`` is already
+    nearer a sphere than its ``obstacle_clearance`` (the sim tracks a plan with an error, which the
+    tracking allowance keeps off the plan, not always off the robot), a copy that accepts no d_min
+    below the start's own: the robot may move from where it stands, away or along, never nearer
+    (else every motion from there is refused at t = 0, the one away included)."""
+    if spheres.shape[0] == 0:
+        return acceptance
+    d_start = float(acceptance.d_min(link_frames(acceptance.robot, q), spheres))
+    if d_start > acceptance.obstacle_clearance:
+        return acceptance
+    return acceptance.with_margins(obstacle_clearance=d_start - _NEARER_TOL)
 
 
 def _timed_and_checked(robot: Robot, points: FloatArray, start: MotionState, config: TrajectoryConfig,

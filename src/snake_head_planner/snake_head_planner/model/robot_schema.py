@@ -32,7 +32,8 @@ Bounds (closed unless written open) and their reasons:
   full turn the base lies on itself.
 - ``ground.surface_z`` in [-1, 0] m: the ground is at or below the base centre line (z = 0).
 - ``ground.friction`` in (0, 10]: the Coulomb coefficient between a link and the ground, the
-  one value the sim's contacts use; without friction (or with a negative one) nothing holds
+  one value the planner's slip check (:mod:`~snake_head_planner.judge.friction`) and the sim's
+  contacts use; without friction (or with a negative one) nothing holds
   the base, and beyond 10 no real floor.
 - ``rest_joint_positions``: null, or one angle per joint within the joint limit.
 - every other number (positions, headings, axes) finite; axes not zero.

@@ -47,6 +47,7 @@ from snake_head_planner.judge.joint_checks import (
     motion_checks,
     motion_step,
 )
+from snake_head_planner.model.kinematics import link_frames
 from snake_head_planner.model.param_spec import defaults
 from snake_head_planner.model.reasons import Outcome, ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
@@ -87,6 +88,8 @@ class TrajectoryConfig:
     zmp_margin: float = _P["zmp_margin"]
     max_slowdown: float = _P["max_slowdown"]  # largest time stretch of a segment for the ZMP before refusing
     obstacle_clearance: float = _P["obstacle_clearance"]  # m, d_min must stay above this (link envelope to sphere)
+    # m, kept on top of obstacle_clearance for the sim's tracking error (the plan's d_min > their sum)
+    tracking_allowance: float = _P["tracking_allowance"]
     avoidance: bool = _P["avoidance"]  # plan around obstacles and refuse motions that touch them
     max_obstacles: int = _P["max_obstacles"]  # most spheres an obstacle set may hold (Acceptance.spheres_clear)
     # how keyframes are planned: the node's method, k, energy_threshold, window and head tolerances
@@ -116,13 +119,17 @@ class TrajectoryConfig:
         for name in ("zmp_margin", "obstacle_clearance"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"{name} must be finite, got {getattr(self, name)!r}")
+        if not (math.isfinite(self.tracking_allowance) and self.tracking_allowance >= 0.0):
+            raise ValueError(f"tracking_allowance must be a length >= 0 (m), got {self.tracking_allowance!r}")
 
 
     def acceptance(self, robot: Robot, model=None) -> Acceptance:
         """The :class:`~snake_head_planner.judge.acceptance.Acceptance` of these settings (``model``: a collision
-        model to share)."""
+        model to share): d_min must stay above ``obstacle_clearance + tracking_allowance``, so
+        that the executed motion, which tracks the plan with an error, still clears it."""
         return Acceptance(robot, com_margin=self.zmp_margin, zmp_margin=self.zmp_margin,
-                          obstacle_clearance=self.obstacle_clearance, model=model, max_obstacles=self.max_obstacles)
+                          obstacle_clearance=self.obstacle_clearance + self.tracking_allowance, model=model,
+                          max_obstacles=self.max_obstacles)
 
 
 @dataclass(frozen=True)
@@ -195,6 +202,8 @@ def plan_trajectory(
     if bad_start:
         return TrajectoryResult(ReasonCode.BAD_INPUT, bad_start, planning_ms=_ms(t0))
     core_obstacles = obstacles if config.avoidance else None
+    judged = spheres if config.avoidance else np.zeros((0, 4))
+    acceptance = _from_where_it_stands(acceptance, start.q, judged)
     goal_plan = plan_keyframe(robot, position, tangent, config.plan_options, None, core_obstacles, acceptance)
     if not goal_plan.ok:
         reason = goal_plan.reason if goal_plan.q is None else f"goal configuration: {goal_plan.reason}"
@@ -202,7 +211,6 @@ def plan_trajectory(
     keys = plan_keyframes(robot, start.q, goal_plan, config, core_obstacles, acceptance)
     common = dict(goal_plan=goal_plan, head_positions=keys.tips, head_tangents=keys.tangents,
                   keyframes_dropped=keys.dropped)
-    judged = spheres if config.avoidance else np.zeros((0, 4))
     sunk = start_penetration(acceptance, start.q)
     if keys.given_up:  # e.g. the keyframes drag a resting link: no timing of them helps
         timed, verdict = None, Verdict(ReasonCode.GROUND, keys.given_up)
@@ -234,6 +242,24 @@ def plan_trajectory(
         min_ground_clearance=verdict.values["upper_min_clearance"], min_obstacle_distance=d_obs, motion=motion,
         joint_path=joint_info, **common,
     )
+
+
+# m, how much nearer than its start a motion from a start inside the clearance may come (round-off)
+_NEARER_TOL = 1e-6
+
+
+def _from_where_it_stands(acceptance: Acceptance, q: FloatArray, spheres: FloatArray) -> Acceptance:
+    """The judge of a motion from ``q`` (16,): ``acceptance`` itself, or, when ``q`` is already
+    nearer a sphere than its ``obstacle_clearance`` (the sim tracks a plan with an error, which the
+    tracking allowance keeps off the plan, not always off the robot), a copy that accepts no d_min
+    below the start's own: the robot may move from where it stands, away or along, never nearer
+    (else every motion from there is refused at t = 0, the one away included)."""
+    if spheres.shape[0] == 0:
+        return acceptance
+    d_start = float(acceptance.d_min(link_frames(acceptance.robot, q), spheres))
+    if d_start > acceptance.obstacle_clearance:
+        return acceptance
+    return acceptance.with_margins(obstacle_clearance=d_start - _NEARER_TOL)
 
 
 def _timed_and_checked(robot: Robot, points: FloatArray, start: MotionState, config: TrajectoryConfig,

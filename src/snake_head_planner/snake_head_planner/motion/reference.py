@@ -68,12 +68,34 @@ def validate_points(
     rate_limits: tuple[float, float] | None = None,
     start_state: JointReference | None = None,
 ) -> float:
+    """The one gate of a commanded trajectory (:func:`validated_reference`, which also hands back
+    the reference it judged): the join time (s) of a late trajectory, 0 for one on time."""
+    return validated_reference(known_names, names, times, positions, velocities, accelerations, limits, limit_tol,
+                               origin, now, rate_limits, start_state)[0]
+
+
+def validated_reference(
+    known_names: Sequence[str],
+    names: Sequence[str],
+    times: FloatArray,
+    positions: FloatArray,
+    velocities: FloatArray | None,
+    accelerations: FloatArray | None,
+    limits: tuple[FloatArray, FloatArray] | None = None,
+    limit_tol: float = JOINT_LIMIT_TOL,
+    origin: float | None = None,
+    now: float | None = None,
+    rate_limits: tuple[float, float] | None = None,
+    start_state: JointReference | None = None,
+) -> tuple[float, TrajectoryReference | None]:
     """The one gate of a commanded trajectory (like ros2_controllers' ``validate_trajectory_msg``):
     raise :class:`~snake_head_planner.model.reasons.Refusal` (a ValueError with its
     :class:`~snake_head_planner.model.reasons.ReasonCode`: ``bad_input`` for a malformed message,
     ``joint_limits``, ``timing`` for rates, a past end or no join), naming the fault, for a
     trajectory the controller must reject; return the
-    join time (s) of a late trajectory, 0 for one on time (:class:`TrajectoryReference`).
+    join time (s) of a late trajectory, 0 for one on time (:class:`TrajectoryReference`), and the
+    reference it judged the rates on (the controller's to follow: built once; None when no rates
+    were judged).
 
     Args:
         known_names: the robot's joint names.
@@ -138,13 +160,13 @@ def validate_points(
                 f"the joint limits [{lower[joint]:.6g}, {upper[joint]:.6g}] rad"
             )
     if origin is None or now is None:
-        return 0.0
+        return 0.0, None
     if origin + times[-1] < now - _TIME_TOL:
         raise Refusal(ReasonCode.TIMING,
                       f"trajectory ends in the past: last point at {origin + times[-1]:.6f} s, now {now:.6f} s")
     late = is_late(times, origin, now)
     if rate_limits is None or start_state is None:
-        return JOIN_TIMES[0] if late else 0.0
+        return (JOIN_TIMES[0] if late else 0.0), None
     index = [list(known_names).index(n) for n in names]
     candidates = [t for t in JOIN_TIMES if t <= origin + times[-1] - now] or [max(origin + times[-1] - now, _TIME_TOL)]
     own = TrajectoryReference(now, origin, start_state, index, times, positions, velocities, accelerations,
@@ -162,7 +184,7 @@ def validate_points(
                 raise
             fault = exc
             continue
-        return join
+        return join, reference
     raise Refusal(ReasonCode.TIMING, f"trajectory started {now - origin - times[0]:.3f} s ago and cannot be "
                      f"joined from the current reference within {candidates[-1]:.2f} s: {fault}")
 

@@ -41,7 +41,7 @@ from snake_head_planner.model.kinematics import chain_points_from_frames, link_c
 from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
-from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validate_points
+from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validated_reference
 from snake_head_sim.core import contact_hull, control
 from snake_head_sim.core.physics import JointStates, LinkMotion, SnakeWorld
 from snake_head_sim.core.sim_config import SimParams
@@ -197,7 +197,7 @@ class Simulation:
             positions: (N, J) rad; velocities, accelerations: (N, J) or None.
 
         Raises:
-            ValueError: for a trajectory to reject (see :func:`~snake_head_planner.motion.reference.validate_points`,
+            ValueError: for a trajectory to reject (see :func:`~snake_head_planner.motion.reference.validated_reference`,
                 or one that ends in the past); the active one then continues unchanged.
 
         Each call leaves a :class:`TrajectoryEvent` (accepted or refused, and aborted for the
@@ -210,20 +210,19 @@ class Simulation:
         # first point is due within the next step is joined from where the motion is
         current = self._reference_now()
         try:
-            join = validate_points(self.robot.joint_names, names, times, positions, velocities, accelerations,
-                                   limits=(self.robot.lower_limits, self.robot.upper_limits),
-                                   limit_tol=self.acceptance.joint_limit_tol, origin=origin, now=now,
-                                   rate_limits=(self.robot.velocity_limit, self.robot.acceleration_limit),
-                                   start_state=current)
+            join, judged = validated_reference(
+                self.robot.joint_names, names, times, positions, velocities, accelerations,
+                limits=(self.robot.lower_limits, self.robot.upper_limits), limit_tol=self.acceptance.joint_limit_tol,
+                origin=origin, now=now, rate_limits=(self.robot.velocity_limit, self.robot.acceleration_limit),
+                start_state=current)
         except ValueError as exc:
             self._events.append(TrajectoryEvent(REFUSED, stamp_ns, now_ns,
                                                 f"rejected joint trajectory, holding on: {exc}",
                                                 code=getattr(exc, "code", ReasonCode.BAD_INPUT)))
             raise
-        index = [self.robot.joint_index(n) for n in names]
-        trajectory = TrajectoryReference(
-            now, origin, current, index, times, positions, velocities, accelerations, join_time=join
-        )
+        trajectory = judged if judged is not None else TrajectoryReference(
+            now, origin, current, [self.robot.joint_index(n) for n in names], times, positions, velocities,
+            accelerations, join_time=join)
         if self._trajectory is not None:
             self._events.append(TrajectoryEvent(ABORTED, self._trajectory_stamp_ns, now_ns,
                                                 f"replaced by the trajectory stamped {stamp_ns / NS_PER_S:.3f} s"))

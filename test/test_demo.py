@@ -219,3 +219,38 @@ def test_final_checks_name_the_first_failure_in_the_issue_order():
     assert failures[2] == "tracking RMS 1.50 deg on joint_9 (> 1 deg)"
     no_bag = _final_checks({"error": "no bag at x"}, [ok_wp])
     assert no_bag == ["report: no bag at x"]
+
+
+def test_a_goal_replanned_while_the_robot_moves_is_followed_to_its_newest_trajectory():
+    """The obstacles can reach the planner after the first goal was planned: it replans the goal
+    ("replanned for new obstacles") and the robot switches to the new trajectory. The runner
+    judges the head at the end of the newest one, not at the end of the one it first saw."""
+    import numpy as np
+
+    from snake_head_msgs_py import JointTrajectoryData
+    from snake_head_msgs_py.plan_status import PlanStatus
+    from snake_head_sim.tools import demo_run
+    from snake_head_sim.tools.demo_client import Observations
+
+    def trajectory(stamp_s: float, duration_s: float) -> JointTrajectoryData:
+        return JointTrajectoryData(("joint_1",), np.array([int(duration_s * 1e9)]), np.zeros((1, 1)), None, None,
+                                   int(stamp_s * 1e9), "world")
+
+    def status(outcome: str, stamp_s: float) -> PlanStatus:
+        return PlanStatus("OK", outcome, "g", {"outcome": outcome, "trajectory_stamp_s": stamp_s})
+
+    class Client:
+        obs = Observations(joint_t=[int(100e9)], joint_q=[np.zeros(1)], joint_wall=[0.0],
+                           head_sim=np.array([0.1, 0.0, 0.3]))
+
+        def spin_until(self, check, timeout):
+            return check()
+
+    first = status("planned", 1.0)
+    Client.obs.statuses["g"] = [first, status("accepted", 1.0), status("planned", 3.0), status("accepted", 3.0)]
+    Client.obs.trajectories = [(0, trajectory(1.0, 25.0)), (0, trajectory(3.0, 34.0))]
+    run = demo_run.DemoRun.__new__(demo_run.DemoRun)
+    run.client, run.children = Client(), []
+    goal = demo_run.Waypoint("approach", (0.1, 0.0, 0.3), (1.0, 0.0, 0.0))
+    tracked = run._follow("g", goal, first)
+    assert tracked["failure"] == "" and tracked["duration_s"] == 34.0 and tracked["head_error_sim_m"] == 0.0

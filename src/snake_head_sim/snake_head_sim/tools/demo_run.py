@@ -30,6 +30,7 @@ _CORRECTION_WAIT_S = 15.0  # wall s for that plan's status (judged 0.3 s of sim 
 _STALL_S = 30.0
 _MIN_RTF = 0.05
 _WALL_SLACK_S = 60.0
+_MAX_REPLANS = 5  # plans of one goal followed after the first (the planner replans for new obstacles)
 _ROBOT_ANSWERS = ("accepted", "refused_by_robot", "refused")  # the robot's answer about a planned trajectory
 
 
@@ -195,9 +196,11 @@ class DemoRun:
 
     def _follow(self, goal_id: str, goal: Waypoint, planned) -> dict:
         """The robot's answer about a planned trajectory (a refused one is replanned once by the
-        planner: its new plan is followed), then its tracking to the end in sim time."""
+        planner: its new plan is followed), then its tracking to the end in sim time; a goal the
+        planner replanned meanwhile (new obstacles) is followed on to its newest trajectory."""
         obs = self.client.obs
-        for _try in range(2):
+        refusals = 0
+        for _turn in range(2 + _MAX_REPLANS):
             trajectory = self._trajectory_of(planned)
             if trajectory is None:
                 return {"failure": "planned but no trajectory arrived"}
@@ -206,8 +209,14 @@ class DemoRun:
                 return {"failure": f"no answer from the robot about the trajectory within {PLAN_TIMEOUT_S:g} s"}
             outcome = answer.values.get("outcome")
             if outcome == "accepted":
-                return self._track(trajectory, goal)
-            if outcome == "refused" or _try == 1:
+                tracked = self._track(trajectory, goal)
+                newer = self._replanned_after(goal_id, planned)
+                if newer is None or tracked.get("failure"):
+                    return tracked
+                planned = newer
+                continue
+            refusals += 1
+            if outcome == "refused" or refusals == 2:
                 return {"failure": f"the robot refused the trajectory: {answer.message}"}
             statuses = obs.statuses[goal_id]
             mark = statuses.index(answer)
@@ -219,6 +228,16 @@ class DemoRun:
             if planned.values.get("outcome") != "planned":
                 return {"failure": f"the robot refused the trajectory and the replan was refused: {planned.message}"}
         return {"failure": "unreachable"}
+
+    def _replanned_after(self, goal_id: str, planned):
+        """The goal's newest plan after ``planned`` for another trajectory (replanned for new
+        obstacles while the robot moved), or None; re-aims are :meth:`_correction`'s."""
+        statuses = self.client.obs.statuses.get(goal_id, [])
+        later = statuses[statuses.index(planned) + 1:] if planned in statuses else []
+        stamp = planned.values.get("trajectory_stamp_s")
+        newer = [s for s in later if s.values.get("outcome") == "planned" and s.values.get("correction") is None
+                 and s.values.get("trajectory_stamp_s") != stamp]
+        return newer[-1] if newer else None
 
     def _trajectory_of(self, status):
         """The trajectory a planned status names (by its header stamp), waited for."""

@@ -54,24 +54,10 @@ class JointReference:
     accelerations: FloatArray
 
 
-def validate_points(
-    known_names: Sequence[str],
-    names: Sequence[str],
-    times: FloatArray,
-    positions: FloatArray,
-    velocities: FloatArray | None,
-    accelerations: FloatArray | None,
-    limits: tuple[FloatArray, FloatArray] | None = None,
-    limit_tol: float = JOINT_LIMIT_TOL,
-    origin: float | None = None,
-    now: float | None = None,
-    rate_limits: tuple[float, float] | None = None,
-    start_state: JointReference | None = None,
-) -> float:
-    """The one gate of a commanded trajectory (:func:`validated_reference`, which also hands back
-    the reference it judged): the join time (s) of a late trajectory, 0 for one on time."""
-    return validated_reference(known_names, names, times, positions, velocities, accelerations, limits, limit_tol,
-                               origin, now, rate_limits, start_state)[0]
+def validate_points(*args, **kwargs) -> float:
+    """The one gate of a commanded trajectory, :func:`validated_reference` (the same arguments)
+    without the reference it judged: the join time (s) of a late trajectory, 0 for one on time."""
+    return validated_reference(*args, **kwargs)[0]
 
 
 def validated_reference(

@@ -32,18 +32,27 @@ class _Cursor:
         self.data, self.what, self.pos = memoryview(data), what, _HEADER
         self._u32 = struct.Struct(_ENDIAN[bytes(data[:2])] + "I")
 
+    def align(self, size: int) -> None:
+        """To the next multiple of ``size`` bytes counted from the end of the header."""
+        self.pos = _HEADER + -(-(self.pos - _HEADER) // size) * size
+
     def u32(self) -> int:
-        self.pos = _HEADER + -(-(self.pos - _HEADER) // 4) * 4
+        self.align(4)
         if self.pos + 4 > len(self.data):
             raise ValueError(f"{self.what}: truncated at byte {self.pos} of {len(self.data)}")
         (value,) = self._u32.unpack_from(self.data, self.pos)
         self.pos += 4
         return value
 
-    def stamp_ns(self) -> int:
-        """A builtin_interfaces/Time (int32 sec, uint32 nanosec) in ns."""
+    def stamp(self) -> tuple[int, int]:
+        """A builtin_interfaces/Time (int32 sec, uint32 nanosec) as (sec, nanosec)."""
         sec = self.u32()
-        return (sec - (1 << 32) if sec >= 1 << 31 else sec) * 1_000_000_000 + self.u32()
+        return (sec - (1 << 32) if sec >= 1 << 31 else sec), self.u32()
+
+    def stamp_ns(self) -> int:
+        """A builtin_interfaces/Time in ns."""
+        sec, nanosec = self.stamp()
+        return sec * 1_000_000_000 + nanosec
 
     def skip(self, n: int) -> None:
         if self.pos + n > len(self.data):
@@ -180,7 +189,7 @@ def _point(cursor: _Cursor) -> _Point:
         n = cursor.u32()
         count_at.append(cursor.pos - 4)
         if n:
-            cursor.pos = _HEADER + -(-(cursor.pos - _HEADER) // 8) * 8
+            cursor.align(8)
         values.append(cursor.pos)
         cursor.skip(8 * n)
         counts.append(n)
@@ -212,8 +221,7 @@ def trajectory_arrays(data: bytes) -> RawTrajectory:
     """
     cursor = _Cursor(data, "joint trajectory")
     endian = _ENDIAN[bytes(data[:2])]
-    sec = cursor.u32()
-    stamp = (sec - (1 << 32) if sec >= 1 << 31 else sec, cursor.u32())
+    stamp = cursor.stamp()
     frame_id = _text(cursor)
     n_names = cursor.u32()
     if n_names > len(data) // 4:
@@ -245,9 +253,7 @@ def trajectory_arrays(data: bytes) -> RawTrajectory:
                 first = (at(head[0].values[f], head[1].values[f]) - _HEADER) // 8
                 fields.append(f64[first[:, None] + np.arange(head[0].counts[f])])
             return RawTrajectory(stamp, frame_id, names, times, *fields)
-    points = head[:1] if len(head) else []
-    cursor.pos = head[0].end if head else cursor.pos
-    points += [_point(cursor) for _ in range(n - len(points))]
+    points = head + [_point(cursor) for _ in range(n - len(head))]  # the cursor is past the head
     times = np.array([[u32[p.time_at // 4], u32[p.time_at // 4 + 1]] for p in points], dtype=np.int64).reshape(n, 2)
     times[:, 0] = _signed(times[:, 0])
     fields = [[f64[(p.values[f] - _HEADER) // 8:(p.values[f] - _HEADER) // 8 + p.counts[f]] for p in points]

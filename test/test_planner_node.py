@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
+from quintic import quintic_at  # noqa: E402
 from ros_env import isolated_domain, spin_until, stop_process  # noqa: E402
 from snake_head_msgs_py import qos, topics  # noqa: E402
 from snake_head_msgs_py.execution_event import ExecutionEvent, execution_event_to_msg  # noqa: E402
@@ -189,19 +190,8 @@ def harness(robot, tmp_path, request):
 
 def _hermite(traj, t: float):
     """Position, velocity and acceleration (16,) of a decoded trajectory at ``t`` s as a joint
-    trajectory controller samples it: quintic between points from their three fields."""
-    times = traj.times_s
-    k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2))
-    d, s = times[k + 1] - times[k], t - times[k]
-    p0, v0, a0 = traj.positions[k], traj.velocities[k], traj.accelerations[k]
-    p1, v1, a1 = traj.positions[k + 1], traj.velocities[k + 1], traj.accelerations[k + 1]
-    c3 = (20 * (p1 - p0) - (8 * v1 + 12 * v0) * d - (3 * a0 - a1) * d**2) / (2 * d**3)
-    c4 = (30 * (p0 - p1) + (14 * v1 + 16 * v0) * d + (3 * a0 - 2 * a1) * d**2) / (2 * d**4)
-    c5 = (12 * (p1 - p0) - (6 * v1 + 6 * v0) * d - (a0 - a1) * d**2) / (2 * d**5)
-    q = p0 + v0 * s + a0 / 2 * s**2 + c3 * s**3 + c4 * s**4 + c5 * s**5
-    qd = v0 + a0 * s + 3 * c3 * s**2 + 4 * c4 * s**3 + 5 * c5 * s**4
-    qdd = a0 + 6 * c3 * s + 12 * c4 * s**2 + 20 * c5 * s**3
-    return q, qd, qdd
+    trajectory controller samples it."""
+    return quintic_at(traj.times_s, traj.positions, traj.velocities, traj.accelerations, t)
 
 
 def _check_trajectory(robot, msg: JointTrajectory):
@@ -422,8 +412,8 @@ def test_a_goal_while_moving_splices_on_seamlessly(harness, robot, start_q):
     assert harness.spin_until(lambda: len(harness.trajectories) == 2)
     old, new = (_check_trajectory(robot, m) for m in harness.trajectories)
     q, qd, _ = _spliced(old, *harness.trajectories[::-1])
-    np.testing.assert_allclose(new.positions[0], q, atol=1e-5)
-    np.testing.assert_allclose(new.velocities[0], qd, atol=1e-4)
+    np.testing.assert_allclose(new.positions[0], q, atol=1e-7)
+    np.testing.assert_allclose(new.velocities[0], qd, atol=1e-6)
     assert np.abs(qd).max() > 0.05  # it really was moving at the splice
     tip_error = np.linalg.norm(_head_tip(robot, new.positions[-1]) - GOAL_C[0])
     assert tip_error <= status.values["head_error_m"] + 1e-6
@@ -526,8 +516,8 @@ def test_an_obstacle_on_the_running_motion_replans_or_stops_it(harness, robot, s
     assert status.values["outcome"] in ("planned", "stopped"), status.message
     new = _check_trajectory(robot, harness.trajectories[1])
     q, qd, _ = _spliced(old, *harness.trajectories[::-1])
-    np.testing.assert_allclose(new.positions[0], q, atol=1e-5)
-    np.testing.assert_allclose(new.velocities[0], qd, atol=1e-4)
+    np.testing.assert_allclose(new.positions[0], q, atol=1e-7)
+    np.testing.assert_allclose(new.velocities[0], qd, atol=1e-6)
 
 
 def _goal_command(env: dict, *args: str) -> subprocess.CompletedProcess:

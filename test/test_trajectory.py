@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
+from quintic import quintic_at
 from snake_head_planner.curves.backbone import build_backbone
 from snake_head_planner.discretize.discretization import discretize_curvature_torsion
 from snake_head_planner.judge import stability
@@ -76,8 +77,12 @@ def _assert_valid_motion(robot, traj: tj.Trajectory, start: MotionState, config=
     assert np.all(robot.limit_violation(q) == 0.0)
     assert np.abs(qd).max() <= config.joint_velocity_limit * (1 + RATE_TOL)
     assert np.abs(qdd).max() <= config.joint_acceleration_limit * (1 + RATE_TOL)
-    # the output points are samples of the spline
+    # the output points are samples of the spline, and a receiver's quintic between them is the spline
     np.testing.assert_allclose(traj.spline(traj.times[:-1]), traj.positions[:-1], atol=1e-12)
+    for t in np.linspace(0.0, traj.duration, 97)[:-1]:
+        got = quintic_at(traj.times, traj.positions, traj.velocities, traj.accelerations, t)
+        for order, value in enumerate(got):
+            np.testing.assert_allclose(value, traj.spline(t, order), atol=1e-9)
 
 
 # ---- geometry helpers --------------------------------------------------------------------------
@@ -366,14 +371,17 @@ def test_a_far_splice_message_carries_the_old_motion_up_to_it(robot, result_b):
     far = outgoing(new, origin, send_at, old)
     assert far.start == send_at
     n_old = far.times.size - new.times.size
-    assert n_old == round((origin - send_at) / PREFIX_DT)
-    np.testing.assert_allclose(far.times[:n_old], np.arange(n_old) * PREFIX_DT, atol=1e-12)
     np.testing.assert_allclose(far.times[n_old:], new.times + (origin - send_at), atol=1e-12)
-    assert np.all(np.diff(far.times) > 0.0)
-    for k in (0, n_old - 1):  # the old motion where the receiver would be at those clock times
-        ref = result_b.trajectory.state_at(send_at + far.times[k] - 10.0)
-        np.testing.assert_allclose(far.q[k], ref.q, atol=1e-12)
-        np.testing.assert_allclose(far.qd[k], ref.qd, atol=1e-12)
+    assert np.all(np.diff(far.times) > 1e-3) and np.diff(far.times[:n_old + 1]).max() <= 1.25 * PREFIX_DT
+    # the receiver's quintic between the points is the old motion up to its last point, the new one
+    # after its first (``new`` here does not start on ``old``: nothing is asked between the two)
+    for t in np.linspace(0.0, far.times[-1], 3001)[:-1]:
+        if far.times[n_old - 1] < t < far.times[n_old]:
+            continue
+        want = old.state_at_time(send_at + t) if t < far.times[n_old] else new.state_at(send_at + t - origin)
+        got = quintic_at(far.times, far.q, far.qd, far.qdd, t)
+        for a, b in zip(got, (want.q, want.qd, want.qdd)):
+            np.testing.assert_allclose(a, b, atol=1e-9)
     np.testing.assert_array_equal(far.q[n_old:], new.positions)
     assert splice_lead(0.3, []) == 0.3 and splice_lead(0.3, [0.1, 2.0, 0.5]) == pytest.approx(3.0)
 

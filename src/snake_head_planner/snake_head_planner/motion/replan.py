@@ -129,6 +129,7 @@ def replan_start(
 # planned later than its start is refused by the sim and the goal lost).
 LEAD_FACTOR = 1.5
 PREFIX_DT = 0.05  # s, spacing of the old motion's points sent ahead of a far splice
+_MIN_GAP = 1e-3  # s, shortest interval between two points sent (far above the nanosecond stamps)
 
 
 def splice_lead(replan_lead: float, planning_times: Sequence[float], clock_rate: float = 1.0) -> float:
@@ -158,13 +159,18 @@ def outgoing(traj: Trajectory, origin: float, send_at: float, previous: ActiveTr
 
     A receiver replaces its trajectory on arrival (as ros2_controllers' JTC does), so a splice
     further ahead than ``send_at`` + ``dt`` (a long plan) carries the old motion (``previous``)
-    up to it, sampled every ``dt`` s from ``send_at``, and the new one after it; otherwise the
-    message is ``traj`` itself from ``origin``.
+    up to it, sampled every ``dt`` s from ``send_at`` and at its spline's breakpoints (so that
+    the receiver's quintic between points is that spline), and the new one after it; otherwise
+    the message is ``traj`` itself from ``origin``.
     """
     times, q, qd, qdd = traj.times, traj.positions, traj.velocities, traj.accelerations
     if previous is None or origin <= send_at + dt:
         return Outgoing(origin, times, q, qd, qdd)
     t_old = np.arange(send_at, origin - 0.5 * dt, dt)
+    breaks = previous.origin + np.asarray(previous.trajectory.spline.x, dtype=float)
+    breaks = breaks[(breaks > send_at + _MIN_GAP) & (breaks < origin - _MIN_GAP)]
+    near = np.abs(t_old[:, None] - breaks[None, :]).min(axis=1, initial=np.inf) < 0.25 * dt
+    t_old = np.union1d(t_old[~near], breaks)
     old = [previous.state_at_time(t) for t in t_old]
     return Outgoing(
         send_at, np.concatenate((t_old - send_at, times + (origin - send_at))),

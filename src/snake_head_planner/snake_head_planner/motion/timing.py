@@ -305,12 +305,21 @@ def _polygon_margins(robot: Robot, frames: FloatArray, zmp: FloatArray, com: Flo
 
 
 def sample_output(spline: BPoly, knots: FloatArray, config, keyframes: FloatArray) -> Trajectory:
-    """Sample ``spline`` every ``output_dt`` and at the end into a :class:`Trajectory` (keyframes at ``knots``)."""
+    """Sample ``spline`` every ``output_dt``, at each of its breakpoints and at the end into a
+    :class:`Trajectory` (keyframes at ``knots``).
+
+    Every interval between two points then lies inside one quintic piece, so a receiver that
+    interpolates the points quintically from their three fields (ros2_controllers' JTC, the
+    sim) follows ``spline`` itself: across a breakpoint its quintic would miss the spline by up to
+    ~1e-4 rad/s, and a splice planned on the spline would not start where the robot is. A grid
+    point closer than ``_LAST_GAP_FRACTION`` x ``output_dt`` to a breakpoint is dropped.
+    """
     end = float(knots[-1])
-    times = np.arange(0.0, end, config.output_dt)
-    if times.shape[0] > 1 and end - times[-1] < _LAST_GAP_FRACTION * config.output_dt:
-        times = times[:-1]
-    times = np.append(times, end)
+    grid = np.arange(0.0, end, config.output_dt)
+    breaks = np.unique(np.clip(np.append(np.asarray(spline.x, dtype=float), end), 0.0, end))
+    k = np.clip(np.searchsorted(breaks, grid), 1, breaks.size - 1)
+    gap = np.minimum(np.abs(grid - breaks[k - 1]), np.abs(breaks[k] - grid))
+    times = np.union1d(grid[gap >= _LAST_GAP_FRACTION * config.output_dt], breaks)
     pos, vel, acc = spline(times), spline(times, 1), spline(times, 2)
     vel[-1] = 0.0  # the boundary condition, without the spline's round-off
     acc[-1] = 0.0

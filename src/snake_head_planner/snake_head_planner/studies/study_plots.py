@@ -105,7 +105,7 @@ def plot_readings(log10_t: FloatArray, readings: dict, path: Path, title: str, b
     ax.set_yscale("log")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    fig.tight_layout()
     ax.set_title(title)
+    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -37,11 +37,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from plan_latency import random_goals  # noqa: E402
 from snake_head_planner.curves import bezier  # noqa: E402
 from snake_head_planner.curves.backbone import base_arc, build_backbone  # noqa: E402
+from snake_head_planner.discretize import modified  # noqa: E402
 from snake_head_planner.discretize.discretization import (  # noqa: E402
     discretization_error,
     discretize_curvature_torsion,
     sample_backbone,
 )
+from snake_head_planner.discretize.head_search import HeadSearch  # noqa: E402
 from snake_head_planner.discretize.modified import ModifiedOptions, discretize_modified  # noqa: E402
 from snake_head_planner.judge.validity import check_configuration  # noqa: E402
 from snake_head_planner.model.kinematics import chain_points, link_frames  # noqa: E402
@@ -127,9 +129,14 @@ def main() -> None:
     parser.add_argument("--ceilings", action="store_true", help="also study what bounds the hard-curve reduction")
     parser.add_argument("--head-constraint", action="store_true",
                         help="the head pose as a constraint (1 mm / 2 deg); default off, the weighted pull")
+    parser.add_argument("--no-head-search", action="store_true",
+                        help="with --head-constraint: give the head pose up when the curve fits miss it, without "
+                             "the search of the head pose alone (what the search adds, side by side)")
     args = parser.parse_args()
     robot = load_robot()
     options = ModifiedOptions(head_constraint=args.head_constraint)
+    if args.no_head_search:
+        modified._head_search_fit = lambda *a, **k: (None, HeadSearch(np.empty((0, robot.n_joints)), np.inf, np.inf, 0))
     rng = np.random.default_rng(args.seed)
     p0 = base_arc(robot).end
     backbones = []

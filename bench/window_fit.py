@@ -30,7 +30,8 @@ from snake_head_planner.model.robot import load_robot
 sys.path.insert(0, os.path.dirname(__file__))
 from plan_latency import random_goals  # noqa: E402
 
-_START = ("import time; t, c = time.perf_counter(), time.process_time(); from snake_head_planner.discretize import modified; "
+_START = ("import time; t, c = time.perf_counter(), time.process_time(); "
+          "from snake_head_planner.discretize import modified; "
           "modified._warm_window_kernel(); print(time.perf_counter() - t, time.process_time() - c)")
 
 

@@ -8,6 +8,7 @@ reported unstable before the robot tips.
 
 from __future__ import annotations
 
+import math
 import signal
 import subprocess
 import sys
@@ -333,3 +334,46 @@ def test_node_survived_everything_and_stops_cleanly_on_sigint(sim):
     text = log.read_text()
     assert "Traceback" not in text
     assert 1 <= text.count("rejected joint trajectory") <= 4  # bad_input refusals, a line a second
+
+
+def test_a_tick_at_real_time_stops_stepping_at_its_wall_budget(monkeypatch):
+    """At a real-time factor > 0 a tick steps for at most _TICK_BUDGET_S of wall time, publishes
+    what it captured, and leaves the rest due to the next tick (the pacer counts only the steps
+    done); flat out (factor 0) it runs its max_steps_per_tick. The wall clock here is a fake that
+    advances 3 ms a physics step."""
+    from types import SimpleNamespace
+
+    from snake_head_sim.core.pacer import StepPacer
+    from snake_head_sim.node import sim_node as sn
+
+    wall = [0.0]
+
+    class FakeSim:
+        steps = 0
+        watchdog = SimpleNamespace(drain=lambda: [])
+
+        def step(self):
+            self.steps += 1
+            wall[0] += 0.003
+
+    monkeypatch.setattr(sn, "time", SimpleNamespace(monotonic=lambda: 0.1, perf_counter=lambda: wall[0]))
+
+    def node(factor):
+        published = []
+        return SimpleNamespace(
+            _paused=False, _pacer=StepPacer(0.001, factor, 100, now=0.0), _sim=FakeSim(), _next_output=10**9,
+            _publish_captured=lambda: published.append(1), _publish_events=lambda: None,
+            _action=SimpleNamespace(tick=lambda: None), _lag_events=0, _capture_outputs=lambda: None,
+            published=published,
+        )
+
+    per_tick = math.ceil(sn._TICK_BUDGET_S / 0.003)  # 0.02 / 0.003 = 6.7: far from a rounding edge
+    real_time = node(1.0)
+    assert real_time._pacer.due(0.1) == 100  # 100 steps due at once (0.1 s of sim time)
+    sn.SimNode._tick(real_time)
+    assert real_time._sim.steps == per_tick < 100 and real_time.published == [1]
+    sn.SimNode._tick(real_time)  # the backlog goes on at the next tick, none lost or repeated
+    assert real_time._sim.steps == 2 * per_tick and real_time._pacer.due(0.1) == 100 - 2 * per_tick
+    flat_out = node(0.0)
+    sn.SimNode._tick(flat_out)
+    assert flat_out._sim.steps == 100

@@ -17,6 +17,7 @@ stay global.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -72,6 +73,11 @@ _POLYGON_REFRESH_NS = 1_000_000_000  # ns sim, longest gap between support polyg
 # turn costs far more than one physics step); an overdue timer fires at once, so factor 0
 # runs flat out while callbacks still get their turn between ticks.
 _TICK_S = 5e-3
+# s, wall time a tick steps at most (at a real-time factor > 0) before it publishes what it
+# captured and lets the other callbacks run: 100 steps (max_steps_per_tick) take 50-90 ms at
+# 0.5-0.9 ms a step (more while many links touch the ground), and a tick's joint states go out
+# only at its end
+_TICK_BUDGET_S = 0.02
 _DIAGNOSTICS_CHECK_S = 0.1  # steady s between looks at the health (sent at 1 Hz and on change)
 
 
@@ -266,11 +272,17 @@ class SimNode(Node):
             return
         n = self._pacer.due(time.monotonic())
         sim = self._sim
-        for _ in range(n):
+        # flat out (factor 0) a tick runs its max_steps_per_tick: throughput before latency
+        deadline = time.perf_counter() + _TICK_BUDGET_S if self._pacer.real_time_factor > 0.0 else math.inf
+        done = 0
+        while done < n:
             sim.step()
+            done += 1
             if sim.steps >= self._next_output:
                 self._capture_outputs()
-        self._pacer.done(n)
+            if time.perf_counter() >= deadline:
+                break  # the rest is due at the next tick: the outputs and callbacks go first
+        self._pacer.done(done)
         self._publish_captured()
         self._publish_events()
         self._action.tick()

@@ -49,7 +49,7 @@ _MAX_DURATION = 600.0  # s: a longer motion is refused (and bounds the dense sam
 _PIECEWISE_PASSES = 3  # stretch passes that touch only the asking segments before uniform ones
 _MAX_ZMP_ITERATIONS = 12
 _MONOTONE_SLOPE_CAP = 2.0  # interior keyframe speed at most this many times the smaller secant
-_LAST_GAP_FRACTION = 0.25  # an output point closer than this fraction of output_dt to the end is dropped
+_LAST_GAP_FRACTION = 0.25  # a grid point closer than this fraction of output_dt to a breakpoint (or the end) is dropped
 
 
 @dataclass(frozen=True)

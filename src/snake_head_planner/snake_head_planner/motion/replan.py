@@ -22,7 +22,14 @@ from snake_head_planner.judge.acceptance import Acceptance, Verdict
 from snake_head_planner.model.kinematics import link_frames
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray, Vec3
-from snake_head_planner.motion.timing import MIN_SEGMENT, MotionState, Trajectory, sample_output, time_for_limits
+from snake_head_planner.motion.timing import (
+    MIN_SEGMENT,
+    MotionState,
+    Trajectory,
+    sample_output,
+    time_for_limits,
+    with_breakpoints,
+)
 
 # A start state faster than this many times the velocity limit is refused (a flung robot),
 # never smoothed over.
@@ -169,8 +176,7 @@ def outgoing(traj: Trajectory, origin: float, send_at: float, previous: ActiveTr
     t_old = np.arange(send_at, origin - 0.5 * dt, dt)
     breaks = previous.origin + np.asarray(previous.trajectory.spline.x, dtype=float)
     breaks = breaks[(breaks > send_at + _MIN_GAP) & (breaks < origin - _MIN_GAP)]
-    near = np.abs(t_old[:, None] - breaks[None, :]).min(axis=1, initial=np.inf) < 0.25 * dt
-    t_old = np.union1d(t_old[~near], breaks)
+    t_old = with_breakpoints(t_old, breaks, 0.25 * dt)
     old = [previous.state_at_time(t) for t in t_old]
     return Outgoing(
         send_at, np.concatenate((t_old - send_at, times + (origin - send_at))),

@@ -304,6 +304,17 @@ def _polygon_margins(robot: Robot, frames: FloatArray, zmp: FloatArray, com: Flo
     return margins[0], margins[1]
 
 
+def with_breakpoints(grid: FloatArray, breaks: FloatArray, min_gap: float) -> FloatArray:
+    """The sorted times of ``grid`` (N,) and ``breaks`` (M,, sorted), the grid's times nearer than
+    ``min_gap`` s to a breakpoint left out: points between which a quintic receiver follows one
+    piece of a spline broken at ``breaks``."""
+    if breaks.size == 0:
+        return grid
+    k = np.searchsorted(breaks, grid)
+    gap = np.minimum(np.abs(grid - breaks[np.maximum(k - 1, 0)]), np.abs(breaks[np.minimum(k, breaks.size - 1)] - grid))
+    return np.union1d(grid[gap >= min_gap], breaks)
+
+
 def sample_output(spline: BPoly, knots: FloatArray, config, keyframes: FloatArray) -> Trajectory:
     """Sample ``spline`` every ``output_dt``, at each of its breakpoints and at the end into a
     :class:`Trajectory` (keyframes at ``knots``).
@@ -315,11 +326,8 @@ def sample_output(spline: BPoly, knots: FloatArray, config, keyframes: FloatArra
     point closer than ``_LAST_GAP_FRACTION`` x ``output_dt`` to a breakpoint is dropped.
     """
     end = float(knots[-1])
-    grid = np.arange(0.0, end, config.output_dt)
     breaks = np.unique(np.clip(np.append(np.asarray(spline.x, dtype=float), end), 0.0, end))
-    k = np.clip(np.searchsorted(breaks, grid), 1, breaks.size - 1)
-    gap = np.minimum(np.abs(grid - breaks[k - 1]), np.abs(breaks[k] - grid))
-    times = np.union1d(grid[gap >= _LAST_GAP_FRACTION * config.output_dt], breaks)
+    times = with_breakpoints(np.arange(0.0, end, config.output_dt), breaks, _LAST_GAP_FRACTION * config.output_dt)
     pos, vel, acc = spline(times), spline(times, 1), spline(times, 2)
     vel[-1] = 0.0  # the boundary condition, without the spline's round-off
     acc[-1] = 0.0

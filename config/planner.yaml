@@ -26,6 +26,9 @@
     output_dt: 0.05                 # s, spacing of the published trajectory points
     zmp_margin: 0.005               # m, smallest planned ZMP (and keyframe CoM) distance inside the support
                                     # polygon
+    zmp_dynamic_factor: 2.0         # 1, the planned ZMP's swing away from the CoM is scaled by this before
+                                    # zmp_margin is tested (the executed ZMP swings farther: joint lag, a base
+                                    # that gives); 1 = the rigid model of Eqs. 29-42
     max_slowdown: 8.0               # 1, largest time stretch the ZMP may ask before a goal is refused
     replan_lead: 0.3                # s, a goal while moving splices onto the running trajectory this far
                                     # ahead (and a standing start begins this far ahead)

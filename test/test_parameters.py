@@ -86,7 +86,7 @@ def test_shared_constants_have_one_home(robot):
 def test_the_trajectory_settings_default_to_the_node_parameters():
     config, declared = tj.TrajectoryConfig(), planner.load_defaults()
     named = [f.name for f in dataclasses.fields(config) if f.name in declared]
-    assert len(named) == 16
+    assert len(named) == 17
     assert {n: getattr(config, n) for n in named} == {n: declared[n] for n in named}
     from_node = tj.config_from_parameters(declared)
     assert {n: getattr(from_node, n) for n in named} == {n: declared[n] for n in named}

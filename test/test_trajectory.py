@@ -198,6 +198,38 @@ def test_fast_limits_are_slowed_down_for_the_zmp(fast_robot, start):
     assert margin[5:-5].min() > 0.0
 
 
+def test_the_zmp_swing_is_scaled_by_the_dynamic_factor_before_the_margin_test(fast_robot, start):
+    """With zmp_dynamic_factor γ the published motion keeps c + γ (zmp − c) inside the support
+    polygon by zmp_margin, recomputed here from the motion itself; γ = 1 is the rigid model, whose
+    motion is faster and whose swing, scaled by 2, leaves that margin."""
+    robot = fast_robot
+    rigid_config = tj.TrajectoryConfig(**FAST, zmp_margin=0.005, max_slowdown=20.0, zmp_dynamic_factor=1.0)
+    rigid = tj.plan_trajectory(robot, start, *GOAL_D, rigid_config)
+    config = dataclasses.replace(rigid_config, zmp_dynamic_factor=2.0)
+    scaled = tj.plan_trajectory(robot, start, *GOAL_D, config)
+    assert rigid.ok and scaled.ok, (rigid.reason, scaled.reason)
+    assert scaled.trajectory.duration > rigid.trajectory.duration * 1.05
+    _assert_valid_motion(robot, scaled.trajectory, start, config)
+
+    def scaled_margin(trajectory, factor):
+        t = np.linspace(0.0, trajectory.duration, 1200)
+        q = trajectory.spline(t)
+        frames = link_frames(robot, q)
+        com = stability.centre_of_mass(robot, frames)[:, :2]
+        zmp = com + factor * (zmp_of_motion(robot, q, t) - com)
+        return stability.support_margins(robot, frames, zmp)[5:-5].min()
+
+    assert scaled_margin(scaled.trajectory, 2.0) > 0.005 - 5e-4
+    assert scaled_margin(rigid.trajectory, 2.0) < 0.005 - 1e-3
+    assert scaled.min_zmp_margin >= 0.005
+
+
+@pytest.mark.parametrize("factor", [0.5, float("nan"), float("inf")])
+def test_a_dynamic_factor_below_one_is_refused(factor):
+    with pytest.raises(ValueError, match="zmp_dynamic_factor"):
+        tj.TrajectoryConfig(zmp_dynamic_factor=factor)
+
+
 def test_too_little_slowdown_allowed_refuses_as_unstable(fast_robot, start):
     robot = fast_robot
     config = tj.TrajectoryConfig(**FAST, zmp_margin=0.005, max_slowdown=1.0)  # no slow-down allowed

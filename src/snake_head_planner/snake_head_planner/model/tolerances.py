@@ -82,9 +82,19 @@ HEAD_ANGLE_TOLERANCE = math.radians(2.0)
 # raised part's load). The planner node's tracking_allowance parameter defaults to the largest.
 TRACKING_ALLOWANCE = 1.5e-3
 
+# 1. How much farther from the centre of mass the executed ZMP swings than the planned one: the
+# plan's ZMP (Eqs. 29-42) is that of the rigid chain on a fixed base, while the sim's base joints
+# give under the raised part's reaction (the tail lifts ~1 mm) and its joints lag; where the plan's
+# ZMP swung 9 mm from the CoM, the sim's swung 14 mm. Measured on the 54 motions of two demo runs
+# (stability samples against the plan over the same 40 ms windows): the smallest factor that made
+# the scaled plan a lower bound of the sim's ZMP margin was 1.07-1.71, 1.97 and 2.02 (waypoint g1).
+# The planner node's zmp_dynamic_factor parameter defaults to 2.
+ZMP_DYNAMIC_FACTOR = 2.0
+
 # m, l_t of Algorithm 1 (the paper's Sec. 4.2): d_min = d - r_i - R - l_t.
 TOLERANCE_LENGTH = 1e-4
 
 __all__ = ["CONTACT_ACCELERATION_SHARE", "CONTACT_HEIGHT", "CONTACT_HOLD", "CONTACT_TOL", "GROUND_GRAZE",
            "HEAD_ANGLE_TOLERANCE", "HEAD_TOLERANCE", "JOINT_LIMIT_TOL", "LIFT_MARGIN", "MEASURED_CONTACT_NOISE",
-           "MEASURED_JOINT_TOL", "SLIDE_TOL", "TOLERANCE_LENGTH", "TRACKING_ALLOWANCE"]
+           "MEASURED_JOINT_TOL", "SLIDE_TOL", "TOLERANCE_LENGTH", "TRACKING_ALLOWANCE",
+           "ZMP_DYNAMIC_FACTOR"]

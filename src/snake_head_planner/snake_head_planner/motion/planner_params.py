@@ -15,7 +15,12 @@ from snake_head_planner.discretize.modified import ModifiedOptions
 from snake_head_planner.judge.acceptance import DEFAULT_MAX_OBSTACLES, MAX_OBSTACLES_LIMIT
 from snake_head_planner.model.config import ros_parameters
 from snake_head_planner.model.param_spec import FRAME_PREFIX, ParamSpec, check_values, defaults, params_yaml, section
-from snake_head_planner.model.tolerances import HEAD_ANGLE_TOLERANCE, HEAD_TOLERANCE, TRACKING_ALLOWANCE
+from snake_head_planner.model.tolerances import (
+    HEAD_ANGLE_TOLERANCE,
+    HEAD_TOLERANCE,
+    TRACKING_ALLOWANCE,
+    ZMP_DYNAMIC_FACTOR,
+)
 from snake_head_planner.motion.joint_space import DEFAULT_PLANNING_TIME, DEFAULT_PLANNING_WORK
 
 NODE_NAME = "planner_node"
@@ -54,6 +59,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         ParamSpec("output_dt", 0.05, "spacing of the published trajectory points", "s", 1e-3, 1.0, False),
         ParamSpec("zmp_margin", 0.005, "smallest planned ZMP (and keyframe CoM) distance inside the support polygon",
                   "m", 0.0, 0.5, False),
+        ParamSpec("zmp_dynamic_factor", ZMP_DYNAMIC_FACTOR, "the planned ZMP's swing away from the CoM is scaled by "
+                  "this before zmp_margin is tested (the executed ZMP swings farther: joint lag, a base that gives); "
+                  "1 = the rigid model of Eqs. 29-42", "1", 1.0, 10.0, False),
         ParamSpec("max_slowdown", 8.0, "largest time stretch the ZMP may ask before a goal is refused", "1",
                   1.0, 100.0, False),
         ParamSpec("replan_lead", 0.3, "a goal while moving splices onto the running trajectory this far ahead "

@@ -16,11 +16,14 @@
   rates, so stretching a segment's time by s shrinks that shift by 1/s². Where the ZMP
   margin ``m_zmp`` falls below ``zmp_margin`` while the centre of mass margin ``m_com`` is
   above it, the segment is stretched by ``s = √((m_com − m_zmp) / (m_com − zmp_margin))``;
-  then the rate limits run again. A statically unstable sample (no timing helps), or a
+  then the rate limits run again. The ZMP tested is the planned one with its swing from the
+  centre of mass scaled by ``zmp_dynamic_factor`` (γ ≥ 1): ``c + γ (zmp − c)``, the executed
+  motion's ZMP swinging farther than the rigid model's (joint lag, a base that gives under
+  the raised part; :data:`~snake_head_planner.model.tolerances.ZMP_DYNAMIC_FACTOR`). A statically unstable sample (no timing helps), or a
   stretch beyond ``max_slowdown``, refuses the motion as unstable.
 
 ``config`` is anything with ``joint_velocity_limit`` (rad/s), ``joint_acceleration_limit`` (rad/s²),
-``check_dt``, ``output_dt`` (s) and ``max_slowdown`` (a :class:`~snake_head_planner.motion.trajectory.TrajectoryConfig`).
+``check_dt``, ``output_dt`` (s), ``max_slowdown`` and ``zmp_dynamic_factor`` (a :class:`~snake_head_planner.motion.trajectory.TrajectoryConfig`).
 Units: rad, rad/s, rad/s², seconds, metres.
 """
 
@@ -261,8 +264,8 @@ def time_for_zmp(points: FloatArray, start: MotionState, config, robot: Robot, z
         t, segment = dense_times(knots, config.check_dt / ZMP_OVERSAMPLE)
         q = spline(t)
         frames = link_frames(robot, q)
-        zmp = zmp_of_motion(robot, q, t)
         com = stability.centre_of_mass(robot, frames)[:, :2]
+        zmp = com + config.zmp_dynamic_factor * (zmp_of_motion(robot, q, t) - com)
         # one support polygon per check_dt (ground points move well under a millimetre in
         # between), the ZMP and CoM of its ZMP_OVERSAMPLE fine samples tested against it
         m_zmp, m_com = _polygon_margins(robot, frames, zmp, com, held)

@@ -86,6 +86,8 @@ class TrajectoryConfig:
     output_dt: float = _P["output_dt"]  # s, spacing of the returned trajectory points
     # m, smallest accepted ZMP (and keyframe CoM) distance inside the support polygon
     zmp_margin: float = _P["zmp_margin"]
+    # 1, the planned ZMP's swing from the CoM is scaled by this before zmp_margin is tested
+    zmp_dynamic_factor: float = _P["zmp_dynamic_factor"]
     max_slowdown: float = _P["max_slowdown"]  # largest time stretch of a segment for the ZMP before refusing
     obstacle_clearance: float = _P["obstacle_clearance"]  # m, d_min must stay above this (link envelope to sphere)
     # m, kept on top of obstacle_clearance for the sim's tracking error (the plan's d_min > their sum)
@@ -114,6 +116,8 @@ class TrajectoryConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if not (math.isfinite(self.zmp_dynamic_factor) and self.zmp_dynamic_factor >= 1.0):
+            raise ValueError(f"zmp_dynamic_factor must be >= 1, got {self.zmp_dynamic_factor!r}")
         if not (math.isfinite(self.max_slowdown) and self.max_slowdown >= 1.0):
             raise ValueError(f"max_slowdown must be >= 1, got {self.max_slowdown!r}")
         for name in ("zmp_margin", "obstacle_clearance"):
@@ -146,7 +150,8 @@ class TrajectoryResult(Outcome):
     head_positions: Points | None = None  # (K, 3) m, head-tip keyframes after the start, goal last
     head_tangents: Points | None = None  # (K, 3) unit tangents of those keyframes
     keyframes_dropped: tuple[str, ...] = ()  # why each dropped intermediate keyframe failed
-    min_zmp_margin: float | None = None  # m, planned ZMP to the support polygon edge (> 0 inside)
+    # m, planned ZMP (its swing from the CoM scaled by zmp_dynamic_factor) to the support polygon edge (> 0 inside)
+    min_zmp_margin: float | None = None
     min_com_margin: float | None = None  # m, centre of mass projection to the edge
     slowdown: float = 1.0  # largest time stretch the ZMP asked of a segment
     min_self_distance: float | None = None  # m, smallest box distance of non-adjacent links

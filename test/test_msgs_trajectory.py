@@ -19,6 +19,7 @@ from snake_head_msgs_py import (
     joint_trajectory_from_cdr,
     joint_trajectory_from_msg,
     joint_trajectory_to_msg,
+    raw,
 )
 from snake_head_msgs_py.stamps import MAX_STAMP_NS
 
@@ -236,6 +237,28 @@ def test_the_bytes_decode_as_the_message_does():
         assert got == _outcome(lambda: joint_trajectory_from_msg(deserialize_message(data, JointTrajectory)))
         kinds.add((got[0] == "refused", alike))
     assert kinds == {(True, True), (True, False), (False, True), (False, False)}
+
+
+@pytest.mark.parametrize("effort", [False, True])
+def test_a_senders_points_are_read_at_once_whatever_the_first_points_padding(effort):
+    """A sender's trajectory (every point with the same fields; an empty effort leaves the first
+    point padded unlike the rest) is read as (N, J) arrays, not point by point, for frame ids of
+    every length mod 8 — and equal to rclpy's deserialization."""
+    rng = np.random.default_rng(11)
+    for frame in range(9):
+        n, j = 501, 16
+        q = rng.normal(size=(3, n, j))
+        msg = joint_trajectory_to_msg([f"joint_{i + 1}" for i in range(j)], 0.05 * np.arange(1, n + 1), *q,
+                                      stamp_ns=7, frame_id="w" * frame)
+        if effort:
+            for p in msg.points:
+                p.effort = [0.5] * j
+        data = serialize_message(msg)
+        arrays = raw.trajectory_arrays(data)
+        assert all(isinstance(a, np.ndarray) and a.shape == (n, j)
+                   for a in (arrays.positions, arrays.velocities, arrays.accelerations)), frame
+        assert _outcome(lambda: joint_trajectory_from_cdr(data)) == _outcome(
+            lambda: joint_trajectory_from_msg(deserialize_message(data, JointTrajectory)))
 
 
 def test_bytes_that_are_not_a_trajectory_are_refused_in_one_sentence():

@@ -199,6 +199,32 @@ def _point(cursor: _Cursor) -> _Point:
     return _Point(start, tuple(counts), tuple(values), tuple(count_at), time_at, cursor.pos)
 
 
+def _alike_points(u32: np.ndarray, f64: np.ndarray, head: list[_Point], n: int, size: int):
+    """(times (n, 2), [positions, velocities, accelerations] (n, k) each) of the ``n`` points
+    that start with ``head`` (two points of the same four counts) when every one of them is laid
+    out as those two are, alternately, their counts checked at the predicted offsets; else None."""
+    if len(head) < 2 or head[0].counts != head[1].counts or (head[1].end - head[0].start) % 8:
+        return None
+    pair = head[1].end - head[0].start  # bytes of two points: the layout repeats with them
+    k = np.arange(n)
+    odd = (k % 2).astype(bool)
+    base = (k // 2) * pair
+
+    def at(offset0: int, offset1: int) -> np.ndarray:
+        return base + np.where(odd, offset1, offset0)
+
+    if int(base[-1]) + (head[1].end if odd[-1] else head[0].end) > size:
+        return None
+    if not all(np.array_equal(u32[at(head[0].count_at[f], head[1].count_at[f]) // 4], np.full(n, head[0].counts[f]))
+               for f in range(4)):
+        return None
+    t = at(head[0].time_at, head[1].time_at) // 4
+    times = np.stack([_signed(u32[t].astype(np.int64)), u32[t + 1].astype(np.int64)], axis=1)
+    fields = [f64[((at(head[0].values[f], head[1].values[f]) - _HEADER) // 8)[:, None] + np.arange(head[0].counts[f])]
+              for f in range(3)]
+    return times, fields
+
+
 def _text(cursor: _Cursor) -> str:
     n = cursor.u32()
     at = cursor.pos
@@ -214,8 +240,9 @@ def trajectory_arrays(data: bytes) -> RawTrajectory:
     """Read a serialized ``trajectory_msgs/JointTrajectory`` into arrays without building a message.
 
     Points laid out alike (the same four counts, as a sender's trajectory has) are read at
-    once: the first two points give the layout of every even and every odd point, and every
-    point's four counts are compared at their predicted offsets before a value is read. Any
+    once: two points give the layout of every even and every odd point (the first two, or the
+    second and third when the first point's padding is its own, as with an empty effort field),
+    and every point's four counts are compared at their predicted offsets before a value is read. Any
     other message is walked point by point. Raises ``ValueError`` for bytes that are not such a
     message (too short, a count running past the end).
     """
@@ -232,28 +259,23 @@ def trajectory_arrays(data: bytes) -> RawTrajectory:
         raise ValueError(f"joint trajectory: {n} points cannot fit in {len(data)} bytes")
     u32 = np.frombuffer(data, dtype=endian + "u4", count=len(data) // 4)
     f64 = np.frombuffer(data, dtype=endian + "f8", offset=_HEADER, count=(len(data) - _HEADER) // 8)
-    head = [_point(cursor) for _ in range(min(n, 2))]
-    if len(head) == 2 and head[0].counts == head[1].counts and (head[1].end - head[0].start) % 8 == 0:
-        pair = head[1].end - head[0].start  # bytes of two points: the layout repeats with them
-        k = np.arange(n)
-        odd = (k % 2).astype(bool)
-        base = (k // 2) * pair
-
-        def at(offset0: int, offset1: int) -> np.ndarray:
-            return base + np.where(odd, offset1, offset0)
-
-        inside = int(base[-1]) + (head[1].end if odd[-1] else head[0].end) <= len(data)
-        alike = inside and all(np.array_equal(u32[at(head[0].count_at[f], head[1].count_at[f]) // 4],
-                                   np.full(n, head[0].counts[f])) for f in range(4))
-        if alike:
-            t = at(head[0].time_at, head[1].time_at) // 4
-            times = np.stack([_signed(u32[t].astype(np.int64)), u32[t + 1].astype(np.int64)], axis=1)
-            fields = []
-            for f in range(3):
-                first = (at(head[0].values[f], head[1].values[f]) - _HEADER) // 8
-                fields.append(f64[first[:, None] + np.arange(head[0].counts[f])])
+    head = [_point(cursor) for _ in range(min(n, 3))]
+    # the layout repeats every two points from the first, or (the first point's padding its own)
+    # from the second: one more point is walked then
+    for first in (0, 1):
+        alike = _alike_points(u32, f64, head[first:first + 2], n - first, len(data))
+        if alike is not None:
+            times, fields = alike
+            if first:
+                p = head[0]
+                row = np.array([[u32[p.time_at // 4], u32[p.time_at // 4 + 1]]], dtype=np.int64)
+                times = np.concatenate((np.stack([_signed(row[:, 0]), row[:, 1]], axis=1), times))
+                fields = [np.concatenate((f64[None, (p.values[f] - _HEADER) // 8 + np.arange(p.counts[f])], fields[f]))
+                          if p.counts[f] == fields[f].shape[1] else None for f in range(3)]
+                if any(f is None for f in fields):
+                    break
             return RawTrajectory(stamp, frame_id, names, times, *fields)
-    points = head + [_point(cursor) for _ in range(n - len(head))]  # the cursor is past the head
+    points = head + [_point(cursor) for _ in range(n - len(head))]
     times = np.array([[u32[p.time_at // 4], u32[p.time_at // 4 + 1]] for p in points], dtype=np.int64).reshape(n, 2)
     times[:, 0] = _signed(times[:, 0])
     fields = [[f64[(p.values[f] - _HEADER) // 8:(p.values[f] - _HEADER) // 8 + p.counts[f]] for p in points]

@@ -175,6 +175,30 @@ def validated_reference(
                      f"joined from the current reference within {candidates[-1]:.2f} s: {fault}")
 
 
+def _peaks_kernel():
+    """:mod:`~snake_head_planner.motion.peaks_kernel` where it can run here, else None (imported on first use)."""
+    from snake_head_planner.model import compiled
+
+    if not compiled.available("segment peaks", warm_peaks_kernel):
+        return None
+    from snake_head_planner.motion import peaks_kernel
+
+    return peaks_kernel
+
+
+def warm_peaks_kernel() -> None:
+    """Compile or load the rate check's kernel now (``compile_kernels``, a simulation's start-up)."""
+    from snake_head_planner.motion import peaks_kernel
+
+    peaks_kernel.segment_peaks(np.zeros((1, 1, 6)), np.ones(1), np.zeros(1, dtype=np.int64), 2, np.zeros(1),
+                               np.zeros(1))
+
+
+def peaks_kernel_ready() -> bool:
+    """Whether the rate check's segment peaks run compiled here (compiling or loading the kernel now)."""
+    return _peaks_kernel() is not None
+
+
 def is_late(times: FloatArray, origin: float, now: float) -> bool:
     """Whether a trajectory (point ``times`` (N,) s from clock time ``origin``) arrives at ``now``
     (s) with its first point passed and a later one still ahead: it is joined (module docstring)."""
@@ -298,6 +322,8 @@ class TrajectoryReference:
         join_time: s, for a late trajectory (:func:`is_late`): how long the difference between
             ``start_state`` and the trajectory's own state at ``start_time`` takes to fade out
             (the join time :func:`validate_points` returned); ignored for one on time.
+        compiled: find the rate check's segment peaks with the compiled kernel
+            (:mod:`~snake_head_planner.motion.peaks_kernel`) where numba builds it; False: numpy.
     Joints the trajectory does not name hold their ``start_state`` positions.
     """
 
@@ -312,6 +338,7 @@ class TrajectoryReference:
         velocities: FloatArray | None = None,
         accelerations: FloatArray | None = None,
         join_time: float = JOIN_TIMES[0],
+        compiled: bool = True,
     ) -> None:
         n_joints = start_state.positions.shape[0]
         idx = np.asarray(joint_index, dtype=int)
@@ -359,6 +386,7 @@ class TrajectoryReference:
         self._acc = np.vstack((begin[2], acc[first:]))
         self._coef = _coefficients(self._times, self._pos, self._vel, self._acc, self._degree)
         self._peaks: dict[int, tuple[FloatArray, ...]] = {}  # _segment_peaks, shared by rejoined copies
+        self._compiled = compiled
         self.start_time = float(start_time)
         self.end_time = float(self._times[-1])
 
@@ -436,6 +464,10 @@ class TrajectoryReference:
         d = np.diff(self._times)
         out = (np.full(d.size, -1.0), np.full(d.size, -1.0))
         segments = np.flatnonzero(d > _TIME_TOL)
+        kernel = _peaks_kernel() if self._compiled else None
+        if kernel is not None:
+            kernel.segment_peaks(self._coef, d, segments, per_segment, *out)
+            segments = segments[:0]
         for lo in range(0, segments.size, _PEAK_CHUNK):
             s = segments[lo:lo + _PEAK_CHUNK]
             for peaks, values in zip(out, _grid_derivatives(self._coef[s], d[s], per_segment)):  # (s, J, P)

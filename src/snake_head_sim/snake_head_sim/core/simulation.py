@@ -41,7 +41,12 @@ from snake_head_planner.model.kinematics import chain_points_from_frames, link_c
 from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
-from snake_head_planner.motion.reference import JointReference, TrajectoryReference, validated_reference
+from snake_head_planner.motion.reference import (
+    JointReference,
+    TrajectoryReference,
+    peaks_kernel_ready,
+    validated_reference,
+)
 from snake_head_sim.core import contact_hull, control
 from snake_head_sim.core.physics import JointStates, LinkMotion, SnakeWorld
 from snake_head_sim.core.sim_config import SimParams
@@ -114,6 +119,7 @@ class Simulation:
             raise ValueError(f"time_step must be >= 1 ns, got {params.world.time_step!r} s")
         self.world = SnakeWorld(robot, params.world, q0, base)
         contact_hull.warm()  # its compiled chain loaded now, not at the first window's end
+        peaks_kernel_ready()  # and the trajectory gate's, not at the first trajectory
         self._steps = 0
         self._corners = control.box_corners(robot)
         self._inertias = robot.link_inertias  # a property that builds the array: build it once

@@ -10,7 +10,8 @@ Starts the sim and planner nodes (``use_sim_time``) on their own ROS domain and 
 * 20 goals executed in the sim core, each planned from the measured state: refusals for noise;
 * 1,000 and 10,000 far spheres: sim stepping speed relative to none (sim core);
 * bad input over DDS (``bounded``): a trajectory at the sim's max_trajectory_points (12,000 points, 10
-  min), one above it, one of 100,000 points, 100,000 far spheres, 1,000 NaN joint states with a
+  min), one above it, one of 100,000 points (and the same published where no node listens: the
+  floor), 100,000 far spheres, 1,000 NaN joint states with a
   rotating bad index, a sphere creeping into the robot at 10 Hz: for each the largest wall gap
   between the sim's joint states while it is handled, the sim's RSS peak over its idle RSS, the
   nodes' new log lines and statuses, and what became of it;
@@ -36,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from ros_env import isolated_domain  # noqa: E402
@@ -262,6 +264,14 @@ def bounded_input(system: System, robot) -> list[dict]:
                      ("trajectory above the cap (12,001 points)", 12_001),
                      ("trajectory of 100,000 points (40 MB)", 100_000)):
         results.append(_probe(system, label, *trajectory(n)))
+    # the floor of the row above: the same message published where no node listens (the sender's
+    # serialization and its share of the two cores; nothing reaches the sim)
+    unheard = g.node.create_publisher(JointTrajectory, "unheard_joint_trajectory", qos.JOINT_TRAJECTORY_QOS)
+    q = np.tile(g.measured(), (100_000, 1))
+    big = joint_trajectory_to_msg(names, 0.05 * np.arange(1, 100_001), q, np.zeros_like(q), np.zeros_like(q),
+                                  g.sim_ns() + 500_000_000)
+    results.append(_probe(system, "the 40 MB trajectory where no node listens (floor)", lambda: unheard.publish(big),
+                          lambda: "published"))
 
     rng = np.random.default_rng(0)
     centres = rng.uniform(-30.0, 30.0, (100_000, 3))

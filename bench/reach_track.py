@@ -40,7 +40,11 @@ from snake_head_sim.core.physics import contacts_from
 from snake_head_sim.core.simulation import Simulation
 from snake_head_sim.node.sim_params import load_defaults, node_config
 
-SETTLE_S = 0.3  # s, contacts settle after the spawn (as test/test_sim_physics.py)
+# s, the robot settles after the spawn: a raised pose set down on the ground rings at ~4 Hz, its ZMP
+# swinging +-15 mm about the CoM 0.3 s after the spawn and +-4 mm after 2-3 s (the 4 pair runs whose
+# sim ZMP left the polygon after a 0.3 s settle all did so 0.06-0.18 s into the motion, at a
+# 0.3-1.1 mm planned swing)
+SETTLE_S = 3.0
 AFTER_S = 1.0  # s, kept stepping after the trajectory's end
 SLIDE_ONSET = 0.001  # m, base slide that counts as "started sliding"
 SLIDE_LIMIT = 0.005  # m, the base slide target

@@ -10,8 +10,8 @@ Starts the sim and planner nodes (``use_sim_time``) on their own ROS domain and 
 * 20 goals executed in the sim core, each planned from the measured state: refusals for noise;
 * 1,000 and 10,000 far spheres: sim stepping speed relative to none (sim core);
 * bad input over DDS (``bounded``): a trajectory at the sim's max_trajectory_points (12,000 points, 10
-  min), one above it, one of 100,000 points (and the same published where no node listens: the
-  floor), 100,000 far spheres, 1,000 NaN joint states with a
+  min), one above it, one of 100,000 points (and, its floors, the same published where no node
+  listens and delivered to another process), 100,000 far spheres, 1,000 NaN joint states with a
   rotating bad index, a sphere creeping into the robot at 10 Hz: for each the largest wall gap
   between the sim's joint states while it is handled, the sim's RSS peak over its idle RSS, the
   nodes' new log lines and statuses, and what became of it;
@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import tempfile
 import time
@@ -195,6 +196,31 @@ def sphere_speed(robot, counts=(1000, 10000), steps: int = 2000) -> dict:
     return {"bare_steps_per_s": bare, "ratios": out}
 
 
+# a bare rclpy process: a 10 ms timer and a raw subscription to "unheard_joint_trajectory" whose
+# callback only notes the size; 2 s after the first message it writes to the file argv[1] the
+# size, its own largest timer gap (ms) and the rise of its peak RSS (MB): what rclpy's take of the
+# message costs any process, the floor of the sim's row
+_LISTENER = """
+import pathlib, sys, time, rclpy
+from trajectory_msgs.msg import JointTrajectory
+from snake_head_msgs_py import qos
+def hwm():
+    return int(next(l for l in open("/proc/self/status") if l.startswith("VmHWM")).split()[1]) / 1024
+rclpy.init()
+node = rclpy.create_node("faults_listener")
+out, got, ticks = pathlib.Path(sys.argv[1]), [], [time.monotonic()]
+node.create_timer(0.01, lambda: ticks.append(time.monotonic()))
+node.create_subscription(JointTrajectory, "unheard_joint_trajectory", lambda data: got.append((time.monotonic(), len(data))),
+                         qos.JOINT_TRAJECTORY_QOS, raw=True)
+for _ in range(100):
+    rclpy.spin_once(node, timeout_sec=0.01)
+base, ticks[:] = hwm(), [time.monotonic()]
+while not got or time.monotonic() < got[0][0] + 2.0:
+    rclpy.spin_once(node, timeout_sec=0.01)
+gap = max(b - a for a, b in zip(ticks, ticks[1:]))
+out.write_text(f"{got[0][1]} bytes, its own timer gap {gap * 1e3:.0f} ms, peak RSS +{hwm() - base:.0f} MB")
+"""
+
 _PROBE_SETTLE_S = 3.0  # s watched after a probe's outcome: a stall that follows it counts too
 
 
@@ -264,14 +290,26 @@ def bounded_input(system: System, robot) -> list[dict]:
                      ("trajectory above the cap (12,001 points)", 12_001),
                      ("trajectory of 100,000 points (40 MB)", 100_000)):
         results.append(_probe(system, label, *trajectory(n)))
-    # the floor of the row above: the same message published where no node listens (the sender's
-    # serialization and its share of the two cores; nothing reaches the sim)
-    unheard = g.node.create_publisher(JointTrajectory, "unheard_joint_trajectory", qos.JOINT_TRAJECTORY_QOS)
+    # the floors of the row above: the same message published where no node listens (the sender's
+    # serialization alone), and delivered to another process that only takes it (what moving 40 MB
+    # between two other processes costs the sim; what the take costs that process, _LISTENER)
     q = np.tile(g.measured(), (100_000, 1))
     big = joint_trajectory_to_msg(names, 0.05 * np.arange(1, 100_001), q, np.zeros_like(q), np.zeros_like(q),
                                   g.sim_ns() + 500_000_000)
+    unheard = g.node.create_publisher(JointTrajectory, "unheard_joint_trajectory", qos.JOINT_TRAJECTORY_QOS)
     results.append(_probe(system, "the 40 MB trajectory where no node listens (floor)", lambda: unheard.publish(big),
                           lambda: "published"))
+    got = system.tmp / "listener_got"
+    listener = subprocess.Popen([sys.executable, "-c", _LISTENER, str(got)], env=system.env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        g.spin_until(lambda: unheard.get_subscription_count() >= 1, 30.0)
+        g.spin_for(1.0)
+        results.append(_probe(system, "the 40 MB trajectory to another process (floor)", lambda: unheard.publish(big),
+                              lambda: f"a bare rclpy listener took {got.read_text()}" if got.exists() else None))
+    finally:
+        listener.kill()
+        listener.wait(timeout=20)
 
     rng = np.random.default_rng(0)
     centres = rng.uniform(-30.0, 30.0, (100_000, 3))

@@ -266,18 +266,23 @@ def trajectory_arrays(data: bytes) -> RawTrajectory:
         alike = _alike_points(u32, f64, head[first:first + 2], n - first, len(data))
         if alike is not None:
             times, fields = alike
-            if first:
-                p = head[0]
-                row = np.array([[u32[p.time_at // 4], u32[p.time_at // 4 + 1]]], dtype=np.int64)
-                times = np.concatenate((np.stack([_signed(row[:, 0]), row[:, 1]], axis=1), times))
-                fields = [np.concatenate((f64[None, (p.values[f] - _HEADER) // 8 + np.arange(p.counts[f])], fields[f]))
-                          if p.counts[f] == fields[f].shape[1] else None for f in range(3)]
-                if any(f is None for f in fields):
+            if first:  # the first point, walked, ahead of the rest when it holds as many values
+                time0, fields0 = _walked(u32, f64, head[:1])
+                if any(f0[0].size != f.shape[1] for f0, f in zip(fields0, fields)):
                     break
+                times = np.concatenate((time0, times))
+                fields = [np.concatenate((f0[0][None], f)) for f0, f in zip(fields0, fields)]
             return RawTrajectory(stamp, frame_id, names, times, *fields)
-    points = head + [_point(cursor) for _ in range(n - len(head))]
-    times = np.array([[u32[p.time_at // 4], u32[p.time_at // 4 + 1]] for p in points], dtype=np.int64).reshape(n, 2)
+    times, fields = _walked(u32, f64, head + [_point(cursor) for _ in range(n - len(head))])
+    return RawTrajectory(stamp, frame_id, names, times, *fields)
+
+
+def _walked(u32: np.ndarray, f64: np.ndarray, points: list[_Point]) -> tuple[np.ndarray, list[list[np.ndarray]]]:
+    """(times (N, 2), [positions, velocities, accelerations], each N rows of their own length) of
+    walked ``points``."""
+    times = np.array([[u32[p.time_at // 4], u32[p.time_at // 4 + 1]] for p in points], dtype=np.int64)
+    times = times.reshape(len(points), 2)
     times[:, 0] = _signed(times[:, 0])
     fields = [[f64[(p.values[f] - _HEADER) // 8:(p.values[f] - _HEADER) // 8 + p.counts[f]] for p in points]
               for f in range(3)]
-    return RawTrajectory(stamp, frame_id, names, times, *fields)
+    return times, fields

@@ -467,12 +467,12 @@ class TrajectoryReference:
         kernel = _peaks_kernel() if self._compiled else None
         if kernel is not None:
             kernel.segment_peaks(self._coef, d, segments, per_segment, *out)
-            segments = segments[:0]
-        for lo in range(0, segments.size, _PEAK_CHUNK):
-            s = segments[lo:lo + _PEAK_CHUNK]
-            for peaks, values in zip(out, _grid_derivatives(self._coef[s], d[s], per_segment)):  # (s, J, P)
-                flat = values.reshape(s.size, -1)
-                peaks[s] = np.maximum(flat.max(axis=1), -flat.min(axis=1))
+        else:
+            for lo in range(0, segments.size, _PEAK_CHUNK):
+                s = segments[lo:lo + _PEAK_CHUNK]
+                for peaks, values in zip(out, _grid_derivatives(self._coef[s], d[s], per_segment)):  # (s, J, P)
+                    flat = values.reshape(s.size, -1)
+                    peaks[s] = np.maximum(flat.max(axis=1), -flat.min(axis=1))
         self._peaks[per_segment] = out
         return out
 

@@ -276,11 +276,16 @@ def bounded_input(system: System, robot) -> list[dict]:
     g.spin_for(1.0)
     names, results = list(robot.joint_names), []
 
-    def trajectory(n: int):
+    def holding(n: int):
         """n points 50 ms apart holding the measured pose, starting 0.5 s from now (sim time)."""
         stamp = g.sim_ns() + 500_000_000
         q = np.tile(g.measured(), (n, 1))
-        msg = joint_trajectory_to_msg(names, 0.05 * np.arange(1, n + 1), q, np.zeros_like(q), np.zeros_like(q), stamp)
+        return joint_trajectory_to_msg(names, 0.05 * np.arange(1, n + 1), q, np.zeros_like(q), np.zeros_like(q),
+                                       stamp), stamp
+
+    def trajectory(n: int):
+        """:func:`holding`'s message, sent; its answer on sim_status."""
+        msg, stamp = holding(n)
         n0 = len(events)
         answer = lambda: next((f"{e.event}: {e.message[:110]}" for e in events[n0:]  # noqa: E731
                                if e.trajectory_stamp_ns == stamp and e.event in ("accepted", "refused")), None)
@@ -293,9 +298,7 @@ def bounded_input(system: System, robot) -> list[dict]:
     # the floors of the row above: the same message published where no node listens (the sender's
     # serialization alone), and delivered to another process that only takes it (what moving 40 MB
     # between two other processes costs the sim; what the take costs that process, _LISTENER)
-    q = np.tile(g.measured(), (100_000, 1))
-    big = joint_trajectory_to_msg(names, 0.05 * np.arange(1, 100_001), q, np.zeros_like(q), np.zeros_like(q),
-                                  g.sim_ns() + 500_000_000)
+    big, _ = holding(100_000)
     unheard = g.node.create_publisher(JointTrajectory, "unheard_joint_trajectory", qos.JOINT_TRAJECTORY_QOS)
     results.append(_probe(system, "the 40 MB trajectory where no node listens (floor)", lambda: unheard.publish(big),
                           lambda: "published"))

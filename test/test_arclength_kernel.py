@@ -9,7 +9,7 @@ from scipy.integrate import quad
 
 from snake_head_planner.curves import bezier
 
-pytestmark = pytest.mark.skipif(bezier._inversion_kernel() is None,
+pytestmark = pytest.mark.skipif(bezier._arclength_kernel() is None,
                                 reason="numba cannot build the arc-length kernel here (the numpy loop runs)")
 
 
@@ -63,3 +63,71 @@ def test_refuses_lengths_off_the_curve():
     ctrl = np.array([[0.0, 0, 0], [1.0, 0, 0], [1.0, 1, 0], [2.0, 1, 0]])
     with pytest.raises(ValueError, match="outside"):
         bezier.parameters_at_arclength(ctrl, np.array([10.0]))
+
+
+def _curves(rng: np.random.Generator, n: int, degree: int) -> np.ndarray:
+    """n random curves of one degree, every tenth with a doubled control point (near a cusp)."""
+    ctrl = rng.normal(size=(n, degree + 1, 3))
+    ctrl[::10, 2] = ctrl[::10, 1]
+    return ctrl
+
+
+def test_arc_lengths_match_the_numpy_twin_and_an_adaptive_quadrature():
+    """1,200 seeded curves of degree 2-7 over random [t0, t1], adaptive and on the first rule:
+    the twin's lengths to rounding; 30 of them against scipy's quad of the speed."""
+    rng = np.random.default_rng(21)
+    cases = 0
+    for degree in range(2, 8):
+        ctrl = _curves(rng, 200, degree)
+        t0, t1 = np.sort(rng.uniform(0.0, 1.0, 2))
+        for adaptive in (True, False):
+            got = bezier.arc_length(ctrl, t0, t1, adaptive=adaptive)
+            want = bezier.arc_length(ctrl, t0, t1, adaptive=adaptive, compiled=False)
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+        cases += ctrl.shape[0]
+        for c in ctrl[:5]:
+            d1 = bezier.hodograph(c)
+            speed = lambda u: float(np.linalg.norm(bezier.evaluate(d1, np.array([u]))))  # noqa: E731
+            ref = quad(speed, t0, t1, epsabs=1e-14, epsrel=1e-13, limit=400)[0]
+            assert float(bezier.arc_length(c, t0, t1)) == pytest.approx(ref, rel=1e-10, abs=1e-12)
+    assert cases >= 1000
+
+
+def test_cumulative_arc_lengths_match_the_numpy_twin():
+    """1,000 seeded curves, 12 random breaks each: the twin's cumulative lengths to rounding,
+    the last one the curve's arc length."""
+    rng = np.random.default_rng(22)
+    for k in range(1000):
+        ctrl = _curves(rng, 1, int(rng.integers(2, 8)))[0] if k % 10 else _curves(rng, 10, 4)[0]
+        breaks = np.append(np.sort(rng.uniform(0.0, 1.0, 11)), 1.0)
+        got = bezier.cumulative_arc_length(ctrl, breaks)
+        np.testing.assert_allclose(got, bezier.cumulative_arc_length(ctrl, breaks, compiled=False),
+                                   rtol=1e-13, atol=1e-15)
+        assert got[-1] == pytest.approx(float(bezier.arc_length(ctrl)), rel=1e-11, abs=1e-12)
+
+
+def test_the_batched_quartic_inversion_matches_its_twin_and_the_arc_length():
+    """1,000 upper quartics of workspace goals and 200 random quartics (near-cusp ones among
+    them), 41 lengths each: the numpy twin's parameters to rounding, and S(t) = s."""
+    from snake_head_planner.curves import batch_arclength
+    from snake_head_planner.discretize import batch_backbone as bb
+    from snake_head_planner.model.robot import load_robot
+    from snake_head_planner.studies.workspace import curve_goals
+
+    robot = load_robot()
+    goals, tangents = curve_goals(robot, 2000, 20, np.arange(0, 40_000, 35))
+    lam, status = bb.solve_lambdas(robot, goals, tangents)
+    ok = status == bb.SOLVED
+    ctrl = bb.upper_control_points(robot, goals[ok], tangents[ok], lam[ok])[:1000]
+    assert ctrl.shape[0] == 1000
+    rng = np.random.default_rng(23)
+    for curves in (ctrl, _curves(rng, 200, 4)):
+        total = bezier.arc_length(curves)
+        s = total[:, None] * np.sort(rng.uniform(0.0, 1.0, (curves.shape[0], 41)), axis=1)
+        s[:, 0] = 0.0
+        got = batch_arclength.parameters_at_arclength(curves, s)
+        want = batch_arclength.parameters_at_arclength(curves, s, compiled=False)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+        for c in range(0, curves.shape[0], 50):  # S(t) by the one-curve adaptive quadrature
+            np.testing.assert_allclose(bezier.cumulative_arc_length(curves[c], got[c, 1:], compiled=False),
+                                       s[c, 1:], rtol=0, atol=bezier._RANGE_TOL)

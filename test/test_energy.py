@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad, simpson
 
-from snake_head_planner.curves import bezier, frenet as geometry
+from snake_head_planner.curves import bezier, energy, frenet as geometry
 from snake_head_planner.curves.backbone import base_arc, build_backbone
 from snake_head_planner.curves.energy import _ENERGY_RTOL, kronrod_rule, link_energies
 from snake_head_planner.discretize.batch_backbone import discretize_batch
@@ -162,12 +162,13 @@ def test_batched_and_single_curve_paths_give_the_same_energies(robot, curves):
 # quad warns of the jump ("extremely bad integrand behavior"); it still meets 1e-6 with the
 # jump's neighbourhood given as a break point, and the two integrations agree to 4e-9
 @pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
-def test_links_through_the_torsion_cutoff_converge(robot):
+@pytest.mark.parametrize("compiled", [True, False])
+def test_links_through_the_torsion_cutoff_converge(robot, compiled):
     for goal, tangent, link in NEAR_INFLECTION:
         bb = build_backbone(robot, np.array(goal), np.array(tangent))
         knots = sample_backbone(robot, bb).knot_parameters
         j = link - robot.n_base_links - 1
-        values, errors = link_energies(bb.control_points[None], knots[None])
+        values, errors = link_energies(bb.control_points[None], knots[None], compiled=compiled)
         a, b = knots[j], knots[j + 1]
         t = np.linspace(a, b, 20_001)
         d = bezier.derivatives(bb.control_points, t, order=3)
@@ -179,6 +180,31 @@ def test_links_through_the_torsion_cutoff_converge(robot):
         # its estimate is honest (it covers the difference) and small: the jump's piece is
         # as narrow as the knots' resolution allows (measured 3e-10 .. 4e-8 relative)
         assert abs(values[0, j] - ref) <= errors[0, j] <= 1e-7 * values[0, j]
+
+
+@pytest.mark.skipif(energy._energy_kernel() is None, reason="numba cannot build the energy kernel here")
+def test_the_compiled_energies_match_the_numpy_twin(robot, curves):
+    """1,200 seeded random curves of degree 3-6 (every tenth near a cusp) and the fixture's
+    backbones, 8 links each between random knots: the twin's energies to 1e-12 (both refine
+    alike) on nearly every link, and within the tolerance both promise on every one."""
+    rng = np.random.default_rng(31)
+    sets = []
+    for degree in range(3, 7):
+        ctrl = rng.normal(size=(300, degree + 1, 3))
+        ctrl[::10, 2] = ctrl[::10, 1]
+        knots = np.sort(rng.uniform(0.0, 1.0, (300, 9)), axis=1)
+        knots[:, 0], knots[:, -1] = 0.0, 1.0
+        sets.append((ctrl, knots))
+    bbs, knots = curves
+    sets.append((np.stack([bb.control_points for bb in bbs]), knots))
+    alike = 0
+    for ctrl, knots in sets:
+        got, got_err = link_energies(ctrl, knots)
+        want, want_err = link_energies(ctrl, knots, compiled=False)
+        # (where the piece bound stopped one short of the tolerance: within their estimates)
+        assert np.all(np.abs(got - want) <= np.maximum(_ENERGY_RTOL * want + 1e-12, got_err + want_err))
+        alike += np.count_nonzero(np.abs(got - want) <= 1e-12 * want + 1e-15)
+    assert alike >= 0.995 * sum(k.size - k.shape[0] for _, k in sets)  # measured 99.97 %
 
 
 def test_a_straight_link_has_no_energy():

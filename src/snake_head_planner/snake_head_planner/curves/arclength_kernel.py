@@ -1,5 +1,11 @@
-"""Arc-length inversion of one Bézier curve, compiled:
-:func:`~snake_head_planner.curves.bezier.parameters_at_arclength`.
+"""Arc lengths of Bézier curves and their inversion, compiled: the twins of
+:func:`~snake_head_planner.curves.bezier.arc_length`, :func:`~snake_head_planner.curves.bezier.cumulative_arc_length`,
+:func:`~snake_head_planner.curves.bezier.parameters_at_arclength` and the workspace study's
+:func:`~snake_head_planner.curves.batch_arclength.parameters_at_arclength`.
+
+The quadratures are the numpy twins' composite Gauss–Legendre rules (Eq. 20's
+``ds = ||C'(t)|| dt``), doubled curve by curve (interval by interval) under the same test, node
+by node in the same order within a piece: they agree with the twins to the rounding of a sum.
 
 The same safeguarded Newton iteration on ``S(t) − s`` (Eq. 20's ``ds = ||C'(t)|| dt``, the
 integral from the tabulated ``S`` at the bracket's grid point by an 8-node Gauss–Legendre rule),
@@ -19,15 +25,73 @@ from snake_head_planner.model.compiled import kernel
 
 @kernel
 def _speed(d1, coeff1, t):  # pragma: no cover - compiled
-    """||C'(t)|| from the hodograph's control points (h, 3) and their binomials."""
+    """||C'(t)|| from the hodograph's control points (h, 3) and their binomials (Eq. 1's basis,
+    its powers by repeated products: a few ulp from the twin's pow)."""
     h = d1.shape[0] - 1
+    u = 1.0 - t
     x = y = z = 0.0
+    ti = 1.0  # t^i
     for i in range(h + 1):
-        b = coeff1[i] * t**i * (1.0 - t) ** (h - i)
+        b = coeff1[i] * ti
+        for _ in range(h - i):
+            b *= u
         x += b * d1[i, 0]
         y += b * d1[i, 1]
         z += b * d1[i, 2]
+        ti *= t
     return math.sqrt(x * x + y * y + z * z)
+
+
+@kernel
+def _composite(d1, coeff1, t0, t1, pieces, nodes, weights):  # pragma: no cover - compiled
+    """``∫_{t0}^{t1} ||C'||`` by ``pieces`` equal pieces of the Gauss–Legendre rule (nodes, weights on [0, 1])."""
+    width = (t1 - t0) / pieces
+    acc = 0.0
+    for j in range(pieces):
+        start = t0 + width * j
+        for k in range(nodes.shape[0]):
+            acc += _speed(d1, coeff1, start + width * nodes[k]) * (width * weights[k])
+    return acc
+
+
+@kernel
+def _adaptive(d1, coeff1, t0, t1, pieces, max_pieces, nodes, weights, tol):  # pragma: no cover - compiled
+    """:func:`_composite` from ``pieces`` pieces, doubled while two estimates differ by more than ``tol``."""
+    result = _composite(d1, coeff1, t0, t1, pieces, nodes, weights)
+    while pieces < max_pieces:
+        pieces *= 2
+        finer = _composite(d1, coeff1, t0, t1, pieces, nodes, weights)
+        changed = abs(finer - result) > tol
+        result = finer
+        if not changed:
+            break
+    return result
+
+
+@kernel
+def arc_lengths(d1s, coeff1, t0, t1, pieces, max_pieces, nodes, weights, tol, adaptive):  # pragma: no cover - compiled
+    """(N,) arc lengths over [t0, t1] of the curves with hodographs ``d1s`` (N, h, 3): the
+    ``pieces``-piece rule, doubled (``adaptive``) up to ``max_pieces``."""
+    out = np.empty(d1s.shape[0])
+    for c in range(d1s.shape[0]):
+        if adaptive:
+            out[c] = _adaptive(d1s[c], coeff1, t0, t1, pieces, max_pieces, nodes, weights, tol)
+        else:
+            out[c] = _composite(d1s[c], coeff1, t0, t1, pieces, nodes, weights)
+    return out
+
+
+@kernel
+def cumulative(d1, coeff1, breaks, pieces, max_pieces, nodes, weights, tol):  # pragma: no cover - compiled
+    """(M,) arc lengths from 0 to each of the increasing ``breaks``, interval by interval adaptive."""
+    out = np.empty(breaks.shape[0])
+    total = 0.0
+    lo = 0.0
+    for i in range(breaks.shape[0]):
+        total += _adaptive(d1, coeff1, lo, breaks[i], pieces, max_pieces, nodes, weights, tol)
+        out[i] = total
+        lo = breaks[i]
+    return out
 
 
 @kernel
@@ -64,3 +128,79 @@ def invert(d1, coeff1, grid, table, s, nodes, weights, tol, bracket_eps, max_ite
         out[i] = t
         worst = max(worst, abs(f))
     return out, worst
+
+
+@kernel
+def _poly_speed(coef, c, t):  # pragma: no cover - compiled
+    """|C'(t)| of curve ``c`` from the monomial coefficients (N, 7) of |C'|² (Horner, as batch_arclength)."""
+    v = coef[c, 6] * t
+    v += coef[c, 5]
+    for m in range(4, -1, -1):
+        v *= t
+        v += coef[c, m]
+    return math.sqrt(max(v, 0.0))
+
+
+@kernel
+def invert_quartics(coef, grid, s, nodes, weights, table_tol, max_subs, tol, bracket_eps, max_iter):  # pragma: no cover
+    """t (N, M) with arc length ``s`` (N, M) on the quartics whose |C'|² has coefficients
+    ``coef`` (N, 7): each curve's table at ``grid`` (P + 1,) (each piece's rule on 1, 2, 4, ...
+    sub-pieces until two estimates agree to ``table_tol``), then safeguarded Newton in the
+    table's bracket: batch_arclength.parameters_at_arclength, curve by curve."""
+    n, m = s.shape
+    pieces = grid.shape[0] - 1
+    h = 1.0 / pieces
+    out = np.empty((n, m))
+    table = np.empty(pieces + 1)
+    for c in range(n):
+        table[0] = 0.0
+        for p in range(pieces):
+            subs = 1
+            width = grid[p + 1] - grid[p]
+            acc = 0.0
+            for k in range(nodes.shape[0]):
+                acc += _poly_speed(coef, c, grid[p] + width * nodes[k]) * weights[k]
+            length = acc * width
+            while subs < max_subs:
+                subs *= 2
+                width = (grid[p + 1] - grid[p]) / subs
+                tot = 0.0
+                for q in range(subs):
+                    acc = 0.0
+                    for k in range(nodes.shape[0]):
+                        acc += _poly_speed(coef, c, grid[p] + width * (q + nodes[k])) * weights[k]
+                    tot += acc
+                finer = tot * width
+                moved = abs(finer - length) > table_tol
+                length = finer
+                if not moved:
+                    break
+            table[p + 1] = table[p] + length
+        for i in range(m):
+            si = min(max(s[c, i], 0.0), table[pieces])
+            j = 0
+            for q in range(1, pieces):
+                if table[q] <= si:
+                    j += 1
+            base = table[j]
+            span = table[j + 1] - base
+            anchor = grid[j]
+            t = anchor + h * ((si - base) / span if span > 0 else 0.5)
+            lo, hi = anchor, grid[j + 1]
+            for _ in range(max_iter):
+                width = t - anchor
+                acc = 0.0
+                for k in range(nodes.shape[0]):
+                    acc += _poly_speed(coef, c, nodes[k] * width + anchor) * weights[k]
+                f = base + acc * width - si
+                if f < 0:
+                    lo = t
+                if f > 0:
+                    hi = t
+                if not (abs(f) > tol and hi - lo > bracket_eps):
+                    break
+                v = _poly_speed(coef, c, t)
+                newton = t - f / v if v > 0 else np.inf
+                t = newton if lo < newton < hi else 0.5 * (lo + hi)
+            out[c, i] = t
+    return out

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from snake_head_planner.curves import bezier
+from snake_head_planner.model import compiled as _compiled
 from snake_head_planner.model.types import FloatArray
 
 _QUADRATURE_BLOCK = 8192  # entries per block of the arc-length inversion's quadratures (8 x 8192: 512 kB)
@@ -21,6 +22,7 @@ _TABLE_PIECES = bezier._ARC_SUBINTERVALS  # pieces of the s -> t table (as bezie
 _INVERSE_TOL = bezier._INVERSE_TOL  # m
 _INVERSE_MAX_ITER = 60
 _BRACKET_EPS = 1e-15  # a parameter bracket this narrow is converged
+_TABLE_TOL = 0.1 * bezier._ARC_TOL  # m, a table piece whose estimates agree this well on doubling is final
 
 
 _BERNSTEIN_TO_MONOMIAL = np.array([[1.0, 0.0, 0.0, 0.0], [-3.0, 3.0, 0.0, 0.0],
@@ -80,16 +82,23 @@ def _speed_quadrature(coef_t: FloatArray, start: FloatArray, width: FloatArray, 
     return out
 
 
-def parameters_at_arclength(ctrl: FloatArray, s: FloatArray) -> FloatArray:
+def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, compiled: bool = True) -> FloatArray:
     """Parameters t (N, M) with arc length S(t) = s (N, M) on each quartic (N, 5, 3).
 
     A table of S at _TABLE_PIECES + 1 parameters (8-node Gauss–Legendre per piece) brackets
     each s; Newton steps on ``S(t_j) + ∫_{t_j}^{t} |C'| − s`` (8-node rule) refine it, bisecting
-    when a step leaves the bracket.
+    when a step leaves the bracket. Curve by curve in
+    :func:`~snake_head_planner.curves.arclength_kernel.invert_quartics` where numba builds it
+    (``compiled=False``: this numpy code, its reference).
     """
     coef = _speed2_coefficients(bezier.hodograph(ctrl))  # (N, 7)
     x, w = bezier.gauss_legendre(bezier._ARC_NODES)
     grid = np.linspace(0.0, 1.0, _TABLE_PIECES + 1)
+    if compiled and bezier._arclength_kernel() is not None:
+        p = _compiled.plain
+        return bezier._arclength_kernel().invert_quartics(p(coef), grid, p(s), p(x), p(w), _TABLE_TOL,
+                                                          bezier._ARC_MAX_SUBINTERVALS, _INVERSE_TOL,
+                                                          _BRACKET_EPS, _INVERSE_MAX_ITER)
     h = 1.0 / _TABLE_PIECES
     piece = _piece_lengths(coef, grid)
     table = np.concatenate((np.zeros((ctrl.shape[0], 1)), np.cumsum(piece, axis=1)), axis=1)
@@ -145,7 +154,7 @@ def _piece_lengths(coef: FloatArray, grid: FloatArray) -> FloatArray:
     while todo.size and subs < bezier._ARC_MAX_SUBINTERVALS:
         subs *= 2
         finer = estimate(rows[todo], cols[todo], subs)
-        moved = np.abs(finer - out[todo]) > 0.1 * bezier._ARC_TOL
+        moved = np.abs(finer - out[todo]) > _TABLE_TOL
         out[todo] = finer
         todo = todo[moved]
     return out.reshape(n, p)

@@ -29,21 +29,26 @@ _RANGE_TOL = 1e-6
 _BRACKET_EPS = 1e-15
 
 
-def _inversion_kernel():
+def _arclength_kernel():
     """:mod:`~snake_head_planner.curves.arclength_kernel` where it can run here, else None (imported on first use)."""
-    if not _compiled.available("arc-length inversion", _warm_inversion):
+    if not _compiled.available("arc lengths", _warm_arclength):
         return None
     from snake_head_planner.curves import arclength_kernel
 
     return arclength_kernel
 
 
-def _warm_inversion() -> None:
+def _warm_arclength() -> None:
     from snake_head_planner.curves import arclength_kernel
 
     d1 = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
+    x, w = np.array([0.5]), np.array([1.0])
     arclength_kernel.invert(d1, np.ones(2), np.array([0.0, 1.0]), np.array([0.0, 1.2]), np.array([0.5]),
-                            np.array([0.5]), np.array([1.0]), 1e-11, 1e-15, 60)
+                            x, w, 1e-11, 1e-15, 60)
+    arclength_kernel.arc_lengths(d1[None], np.ones(2), 0.0, 1.0, 2, 4, x, w, 1e-12, True)
+    arclength_kernel.cumulative(d1, np.ones(2), np.array([0.5, 1.0]), 2, 4, x, w, 1e-12)
+    arclength_kernel.invert_quartics(np.ones((1, 7)), np.array([0.0, 0.5, 1.0]), np.full((1, 1), 0.5), x, w,
+                                     1e-13, 4, 1e-11, 1e-15, 60)
 
 
 @lru_cache(maxsize=None)
@@ -138,19 +143,29 @@ def _norm(v: FloatArray) -> FloatArray:
     return np.sqrt(np.einsum("...i,...i->...", v, v))
 
 
-def arc_length(ctrl: FloatArray, t0: float = 0.0, t1: float = 1.0, *, adaptive: bool = True) -> FloatArray:
+def arc_length(ctrl: FloatArray, t0: float = 0.0, t1: float = 1.0, *, adaptive: bool = True,
+               compiled: bool = True) -> FloatArray:
     """Arc length ``∫_{t0}^{t1} ||C'(t)|| dt``, shape ``(...)``: Eq. (15)'s second term for
     ``t0 = 0, t1 = 1``, with ``ds = ||C'(t)|| dt`` (Eq. 20).
 
     Composite Gauss–Legendre, doubling the number of pieces for the curves whose estimate
     still changes by more than _ARC_TOL: smooth curves converge at the first comparison, a curve
     that almost stops (a near cusp, where the speed has a kink) takes a few more doublings.
-    ``adaptive=False`` returns the first estimate only (for bracketing roots on a grid).
+    ``adaptive=False`` returns the first estimate only (for bracketing roots on a grid). The
+    rule runs curve by curve in :mod:`~snake_head_planner.curves.arclength_kernel` where numba
+    builds it (``compiled=False``: this numpy code, its reference).
     """
     ctrl = np.asarray(ctrl, dtype=float)
     batch = ctrl.shape[:-2]
     d1 = hodograph(ctrl.reshape((-1,) + ctrl.shape[-2:]))
     degree = d1.shape[-2] - 1
+    if compiled and _arclength_kernel() is not None:
+        p = _compiled.plain
+        x, w = gauss_legendre(_ARC_NODES)
+        out = _arclength_kernel().arc_lengths(p(d1), p(binomial_coefficients(degree)), float(t0), float(t1),
+                                              _ARC_SUBINTERVALS, _ARC_MAX_SUBINTERVALS, p(x), p(w), _ARC_TOL,
+                                              bool(adaptive))
+        return out.reshape(batch)
 
     def estimate(curves: FloatArray, pieces: int) -> FloatArray:
         basis, weights = _speed_rule(degree, pieces, float(t0), float(t1))
@@ -177,13 +192,18 @@ def _speed_rule(degree: int, pieces: int, t0: float, t1: float) -> tuple[FloatAr
     return basis, ww
 
 
-def cumulative_arc_length(ctrl: FloatArray, breaks: FloatArray) -> FloatArray:
+def cumulative_arc_length(ctrl: FloatArray, breaks: FloatArray, *, compiled: bool = True) -> FloatArray:
     """Arc length from 0 to each of the increasing parameters ``breaks`` (M,) of one curve
     ``(h + 1, 3)``: shape ``(M,)``. Each interval's rule is doubled until it agrees with the
-    previous one to _ARC_TOL, as in :func:`arc_length`."""
+    previous one to _ARC_TOL, as in :func:`arc_length` (compiled likewise)."""
     breaks = np.asarray(breaks, dtype=float)
-    lo = np.concatenate(([0.0], breaks[:-1]))
     d1 = hodograph(np.asarray(ctrl, dtype=float))
+    if compiled and _arclength_kernel() is not None:
+        p = _compiled.plain
+        x, w = gauss_legendre(_ARC_NODES)
+        return _arclength_kernel().cumulative(p(d1), p(binomial_coefficients(d1.shape[0] - 1)), p(breaks), 2,
+                                              _ARC_MAX_SUBINTERVALS, p(x), p(w), _ARC_TOL)
+    lo = np.concatenate(([0.0], breaks[:-1]))
 
     def estimate(a: FloatArray, b: FloatArray, pieces: int) -> FloatArray:
         tt, ww = _composite_rule(a, b, pieces, _ARC_NODES)
@@ -231,7 +251,7 @@ def _invert_on_grid(ctrl: FloatArray, s: FloatArray, tol: float, compiled: bool,
     """:func:`parameters_at_arclength` on a table of ``subintervals`` equal parameter intervals:
     ``t`` and the largest residual ``|S(t) − s|`` (m) left."""
     grid = np.linspace(0.0, 1.0, subintervals + 1)
-    table = np.concatenate(([0.0], cumulative_arc_length(ctrl, grid[1:])))
+    table = np.concatenate(([0.0], cumulative_arc_length(ctrl, grid[1:], compiled=compiled)))
     total = table[-1]
     if np.any(s < -_RANGE_TOL) or np.any(s > total + _RANGE_TOL):
         raise ValueError(f"arc lengths {s.min():.6g}..{s.max():.6g} m outside the curve's [0, {total:.9g}] m")
@@ -243,9 +263,9 @@ def _invert_on_grid(ctrl: FloatArray, s: FloatArray, tol: float, compiled: bool,
     t = lo + (hi - lo) * np.divide(s - base, span, out=np.full_like(s, 0.5), where=span > 0)
     d1 = hodograph(ctrl)
     x, w = gauss_legendre(_ARC_NODES)
-    if compiled and _inversion_kernel() is not None:  # the same iteration, point by point, compiled
+    if compiled and _arclength_kernel() is not None:  # the same iteration, point by point, compiled
         p = _compiled.plain
-        t, worst = _inversion_kernel().invert(p(d1), p(binomial_coefficients(d1.shape[0] - 1)), p(grid), p(table),
+        t, worst = _arclength_kernel().invert(p(d1), p(binomial_coefficients(d1.shape[0] - 1)), p(grid), p(table),
                                               p(s), p(x), p(w), tol, _BRACKET_EPS, _INVERSE_MAX_ITER)
         return t, float(worst)
     for _ in range(_INVERSE_MAX_ITER):

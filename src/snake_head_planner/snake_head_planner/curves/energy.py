@@ -30,6 +30,7 @@ from math import comb
 import numpy as np
 
 from snake_head_planner.curves import frenet as geometry
+from snake_head_planner.model import compiled as _compiled
 from snake_head_planner.model.types import FloatArray
 
 _ENERGY_RTOL = 1e-10  # relative: far below any use of E_t (whose study grid steps by 0.3 in log10)
@@ -39,7 +40,7 @@ _SPLIT = 4  # pieces an interval over its share is cut into (fewer rounds than b
 # refinement rounds at most: 4^24 pieces of a link are 3.6e-15 of its width in t, the
 # resolution of the knots themselves; what is left after them is returned with its estimate
 _MAX_ROUNDS = 24
-_MAX_PIECES = 4096  # sub-intervals of one link under refinement at most (memory and time bound)
+_MAX_PIECES = 16384  # sub-intervals of one link under refinement at most (a bound on memory and time)
 # sub-intervals per block of evaluation: 15,360 points, temporaries that stay in cache (3x
 # faster than blocks of 20,000)
 _BLOCK = 1024
@@ -154,7 +155,32 @@ def _split(entry: FloatArray, lo: FloatArray, hi: FloatArray, pieces: int):
     return np.repeat(entry, pieces), edges[:, :-1].ravel(), edges[:, 1:].ravel()
 
 
-def link_energies(ctrl: FloatArray, knots: FloatArray, rtol: float = _ENERGY_RTOL) -> tuple[FloatArray, FloatArray]:
+def _energy_kernel():
+    """:mod:`~snake_head_planner.curves.energy_kernel` where it can run here, else None (imported on first use)."""
+    if not _compiled.available("local energies", warm_energy_kernel):
+        return None
+    from snake_head_planner.curves import energy_kernel
+
+    return energy_kernel
+
+
+def warm_energy_kernel() -> None:
+    """Compile (or load) the local-energy kernel: one link of a cubic."""
+    ctrl = np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 1.0]]])
+    _compiled_energies(stacked_coefficients(ctrl), np.array([[0.0, 1.0]]), _ENERGY_RTOL)
+
+
+def _compiled_energies(coef: FloatArray, knots: FloatArray, rtol: float) -> tuple[FloatArray, FloatArray]:
+    from snake_head_planner.curves import energy_kernel
+
+    p = _compiled.plain
+    return energy_kernel.link_energies(p(coef), p(knots), float(rtol), _ENERGY_ATOL, _NODES, _W_KRONROD,
+                                       _W_KRONROD - _W_GAUSS, _ROUNDING, geometry.KAPPA_MIN**2, _SPLIT,
+                                       _MAX_ROUNDS, _MAX_PIECES)
+
+
+def link_energies(ctrl: FloatArray, knots: FloatArray, rtol: float = _ENERGY_RTOL, *,
+                  compiled: bool = True) -> tuple[FloatArray, FloatArray]:
     """Local energies of Eq. (23) of the links between consecutive knots and their error
     estimates, both (N, M) in 1/m.
 
@@ -172,11 +198,20 @@ def link_energies(ctrl: FloatArray, knots: FloatArray, rtol: float = _ENERGY_RTO
     when its link's estimates add up to the tolerance. A jump of g (τ set to 0 below
     geometry.KAPPA_MIN) is never within its share: it is left to the last rule, its piece's
     error shrinking 4× a round.
+
+    Link by link in :mod:`~snake_head_planner.curves.energy_kernel` where numba builds it
+    (``compiled=False``: this numpy code, its reference). The two agree to rounding except on a
+    link through the torsion cutoff: there g peaks at ~1e11 next to its jump, its rounding
+    noise (1e-12 relative: C' × C'' cancels) decides the rounding-floor test of a few pieces,
+    and the piece bound is reached a round earlier or later; both stay within their error
+    estimates, which _MAX_PIECES keeps below 1e-7 of the energy (test_energy).
     """
     ctrl = np.asarray(ctrl, dtype=float)
     knots = np.asarray(knots, dtype=float)
     n, m = knots.shape[0], knots.shape[1] - 1
     coef = stacked_coefficients(ctrl)
+    if compiled and _energy_kernel() is not None:
+        return _compiled_energies(coef, knots, rtol)
     size = n * m
     entry = np.arange(size)
     lo, hi = knots[:, :-1].ravel(), knots[:, 1:].ravel()

@@ -213,3 +213,42 @@ def test_huge_tangent_is_just_a_direction(robot):
     np.testing.assert_allclose(huge.tangent, small.tangent, atol=1e-15)
     with pytest.raises(Refusal, match="zero length"):
         build_backbone(robot, [-0.2, 0.05, 0.4], [1e-12, 0.0, 0.0])
+
+
+@pytest.mark.skipif(__import__("snake_head_planner.curves.backbone", fromlist=["_backbone_kernel"])._backbone_kernel()
+                    is None, reason="numba cannot build the arc-length root kernel here")
+def test_the_compiled_root_is_the_numpy_and_brentq_twins_root(robot, arc):
+    """1,200 seeded goals (as bench/plan_latency.py draws them, out of reach ones among them):
+    the compiled grid and Brent refinement refuse the same goals with the same reason, and find
+    the same roots as bezier.arc_length's numpy twin with scipy's brentq."""
+    from snake_head_planner.curves.backbone import continuity_control_points
+
+    fixed = continuity_control_points(arc, degree=4)
+    rng = np.random.default_rng(41)
+    rho = rng.uniform(0.15, 0.75, 1200)
+    az, el = rng.uniform(0, 2 * np.pi, 1200), rng.uniform(0.05, np.pi / 2, 1200)
+    goals = arc.end + rho[:, None] * np.stack((np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), np.sin(el)), axis=1)
+    tangents = rng.normal(size=(1200, 3))
+    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+    solved = refused = 0
+    k = robot.upper_length / 4.0
+    for goal, tangent in zip(goals, tangents):
+        got = want = None
+        try:
+            got = solve_end_control_point(fixed, goal, tangent, robot.upper_length, k)
+        except Refusal as exc:
+            got = exc.code
+        try:
+            want = solve_end_control_point(fixed, goal, tangent, robot.upper_length, k, compiled=False)
+        except Refusal as exc:
+            want = exc.code
+        if not hasattr(want, "lam"):
+            assert got == want
+            refused += 1
+            continue
+        # the roots are kept rounded to 1e-12 m: a last-bit difference can round one step apart
+        np.testing.assert_allclose(got.roots, want.roots, rtol=0, atol=1.5e-12)
+        assert got.lam == pytest.approx(want.lam, abs=1.5e-12)
+        assert got.length == pytest.approx(robot.upper_length, abs=1e-10)
+        solved += 1
+    assert solved >= 1000 and refused >= 20

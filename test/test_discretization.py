@@ -195,3 +195,30 @@ def test_random_goals_give_finite_consistent_discretizations(rho, az, el, tx, ty
     np.testing.assert_allclose(np.linalg.norm(np.diff(pts, axis=0), axis=1), robot.link_lengths, atol=1e-12)
     np.testing.assert_allclose(pts[: robot.n_base_links + 1],
                                chain_points(robot, rest_joint_positions(robot))[:9], atol=1e-12)
+
+
+@pytest.mark.skipif(__import__("snake_head_planner.model.primitives", fromlist=["frame_kernel"]).frame_kernel() is None,
+                    reason="numba cannot build the Bishop frame kernel here")
+def test_the_compiled_bishop_frame_matches_both_numpy_twins():
+    """1,000 seeded random curves of degree 3-6 sampled at 81 parameters: the compiled double
+    reflection equals the single-curve twin (3 x 3 maps) and the batched one (reflections) to
+    rounding, and stays a unit vector normal to the tangent."""
+    from snake_head_planner.model import primitives
+
+    rng = np.random.default_rng(51)
+    t = np.linspace(0.0, 1.0, 81)
+    for degree in range(3, 7):
+        ctrl = rng.normal(size=(250, degree + 1, 3))
+        d0 = np.stack([bezier.evaluate(c, t) for c in ctrl])
+        d1 = np.stack([bezier.evaluate(bezier.hodograph(c), t) for c in ctrl])
+        tan = d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
+        r0 = np.cross(tan[:, 0], rng.normal(size=(250, 3)))
+        r0 /= np.linalg.norm(r0, axis=-1, keepdims=True)
+        got = geometry.rotation_minimizing_frames(d0, tan, r0)
+        np.testing.assert_allclose(got, primitives.rotation_minimizing_frames(d0, tan, r0, compiled=False),
+                                   rtol=0, atol=1e-13)
+        np.testing.assert_allclose(got, geometry.rotation_minimizing_frames(d0, tan, r0, compiled=False),
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got[7], geometry.rotation_minimizing_frames(d0[7], tan[7], r0[7]), rtol=0, atol=0)
+        np.testing.assert_allclose(np.linalg.norm(got, axis=-1), 1.0, atol=1e-12)
+        np.testing.assert_allclose(np.einsum("nmk,nmk->nm", got, tan), 0.0, atol=1e-12)

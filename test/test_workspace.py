@@ -88,13 +88,14 @@ def test_batched_kernels_match_their_references(robot):
     tan = d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
     r0 = geometry.cross(tan[:, 0], np.array([0.0, 0.0, 1.0]))
     r0 /= np.linalg.norm(r0, axis=-1, keepdims=True)
-    np.testing.assert_allclose(primitives.rotation_minimizing_frames(pts, tan, r0),
-                               geometry.rotation_minimizing_frames(pts, tan, r0), atol=1e-13)
-    # the arc-length inversion's packed, blocked Newton = the per-entry rule it restates
+    np.testing.assert_allclose(primitives.rotation_minimizing_frames(pts, tan, r0, compiled=False),
+                               geometry.rotation_minimizing_frames(pts, tan, r0, compiled=False), atol=1e-13)
+    # the arc-length inversion's packed, blocked Newton = the per-entry rule it restates (numpy
+    # twins both: the compiled ones are checked against them in test_arclength_kernel)
     s = np.broadcast_to(np.linspace(0.0, robot.upper_length, 82), (ctrl.shape[0], 82))
-    t_up = batch_arclength.parameters_at_arclength(ctrl, s)
+    t_up = batch_arclength.parameters_at_arclength(ctrl, s, compiled=False)
     for i in range(0, ctrl.shape[0], 7):
-        np.testing.assert_allclose(t_up[i], bezier.parameters_at_arclength(ctrl[i], s[i]), atol=1e-12)
+        np.testing.assert_allclose(t_up[i], bezier.parameters_at_arclength(ctrl[i], s[i], compiled=False), atol=1e-12)
 
 
 def test_hemisphere_grid_fills_the_hemisphere_evenly(robot):

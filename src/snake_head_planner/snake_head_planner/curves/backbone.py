@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq
 
 from snake_head_planner.curves import bezier
+from snake_head_planner.model import compiled as compiled_kernels
 from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import ControlPoints, FloatArray, Vec3
@@ -25,6 +27,8 @@ _GOAL_BELOW_GROUND_TOL = 1e-9  # m, below the base centre-line plane z = 0
 _TANGENT_MIN_NORM = 1e-9  # a shorter tangent has no direction
 _LENGTH_TOL = 1e-10  # m, arc-length root tolerance (well below any link tolerance)
 _ROOT_GRID = 48  # samples of lambda when bracketing arc-length roots
+_ROOT_XTOL, _ROOT_RTOL = 1e-14, 1e-13  # m and relative: Brent's method stops within both
+_ROOT_MAX_ITER = 100  # Brent iterations at most (scipy's default; ~10 are used)
 _LAMBDA_MIN = 1e-6  # m, P3 must stay distinct from P4 for the end tangent to exist (Eq. 16)
 
 
@@ -176,7 +180,7 @@ def _curves_on_line(fixed: ControlPoints, goal: Vec3, tangent: Vec3, lam: FloatA
 
 
 def solve_end_control_point(
-    fixed: ControlPoints, goal: Vec3, tangent: Vec3, length: float, k: float
+    fixed: ControlPoints, goal: Vec3, tangent: Vec3, length: float, k: float, *, compiled: bool = True
 ) -> UpperCurve:
     """Solve ``P_{h−1} = P_h − λ r_a`` (λ > 0) so that the curve is ``length`` long (Eq. 15).
 
@@ -189,8 +193,11 @@ def solve_end_control_point(
         fixed: ``(h − 1, 3)`` control points ``P_0 .. P_{h−2}`` that stay put.
         goal: ``(3,)`` end point ``P_h``; tangent: ``(3,)`` unit ``r_a``.
         length: required arc length, m; k: predefined distance ``|P_h − P_{h−1}|``, m.
+        compiled: the grid and the refinement in :mod:`~snake_head_planner.curves.backbone_kernel`
+            where numba builds it (False: bezier.arc_length's numpy twin and scipy's brentq).
     """
     fixed = np.asarray(fixed, dtype=float)
+    kernel = _backbone_kernel() if compiled else None
     chord = math.dist(goal, fixed[0])  # no overflow for a 1e308 m goal
     if chord >= length - _REACH_MARGIN:
         raise Refusal(
@@ -199,18 +206,22 @@ def solve_end_control_point(
         )
 
     def residual(lam: FloatArray, adaptive: bool = True) -> FloatArray:
-        return bezier.arc_length(_curves_on_line(fixed, goal, tangent, lam), adaptive=adaptive) - length
+        return bezier.arc_length(_curves_on_line(fixed, goal, tangent, lam), adaptive=adaptive,
+                                 compiled=False) - length
+
+    if kernel is not None:
+        p = compiled_kernels.plain
+        x, w = bezier.gauss_legendre(bezier._ARC_NODES)
+        line = (p(fixed), p(goal), p(tangent), float(length))
+        rule = (p(bezier.binomial_coefficients(fixed.shape[0])), p(x), p(w), bezier._ARC_SUBINTERVALS)
 
     # L(λ) grows at least linearly for large λ: extend the grid until the residual is positive.
     # The grid only brackets sign changes, so it takes the cheap fixed-rule length.
-    top = max(4.0 * length, 2.0 * k)
-    for _ in range(6):
-        grid = np.concatenate((np.geomspace(_LAMBDA_MIN, 0.05 * top, _ROOT_GRID // 3),
-                               np.linspace(0.05 * top, top, _ROOT_GRID)[1:]))
-        values = residual(grid, adaptive=False)
+    for i in range(6):
+        grid = lambda_grid(length, k, 4.0**i)
+        values = residual(grid, adaptive=False) if kernel is None else kernel.grid_residuals(*line, p(grid), *rule)
         if values[-1] > 0:
             break
-        top *= 4.0
     else:
         raise Refusal(ReasonCode.NO_ROOT,
                       f"no arc-length root: the curve stays shorter than {length:.4f} m for every λ")
@@ -222,7 +233,13 @@ def solve_end_control_point(
             f"no arc-length root: every curve through this goal and tangent is at least "
             f"{shortest:.4f} m long, the upper part is {length:.4f} m",
         )
-    roots = _refine_roots(residual, grid, crossing)
+    if kernel is None:
+        roots = _refine_roots(residual, grid, crossing)
+    else:
+        found, count = kernel.refine_roots(*line, p(grid), crossing.astype(np.int64), *rule,
+                                           bezier._ARC_MAX_SUBINTERVALS, bezier._ARC_TOL, _ROOT_XTOL, _ROOT_RTOL,
+                                           _ROOT_MAX_ITER)
+        roots = _distinct_roots(list(found[:count]))
     chosen = float(roots[np.argmin(np.abs(roots - k))])
     ctrl = _curves_on_line(fixed, goal, tangent, np.array([chosen]))[0]
     return UpperCurve(
@@ -231,6 +248,17 @@ def solve_end_control_point(
         roots=tuple(float(r) for r in roots),
         length=float(bezier.arc_length(ctrl)),
     )
+
+
+@lru_cache(maxsize=64)
+def lambda_grid(length: float, k: float, top_scale: float = 1.0) -> FloatArray:
+    """The λ grid (m, read-only) that brackets the roots of Eq. (15): geometric from _LAMBDA_MIN
+    to 5 % of its top, then even up to ``top = max(4 length, 2 k) × top_scale``."""
+    top = max(4.0 * length, 2.0 * k) * top_scale
+    grid = np.concatenate((np.geomspace(_LAMBDA_MIN, 0.05 * top, _ROOT_GRID // 3),
+                           np.linspace(0.05 * top, top, _ROOT_GRID)[1:]))
+    grid.setflags(write=False)
+    return grid
 
 
 def _refine_roots(residual, grid: FloatArray, crossing: FloatArray) -> FloatArray:
@@ -248,10 +276,36 @@ def _refine_roots(residual, grid: FloatArray, crossing: FloatArray) -> FloatArra
             roots.append(grid[lo] if f_lo == 0.0 else grid[hi])
         elif f_lo * f_hi < 0:
             roots.append(brentq(lambda lam: float(residual(np.array([lam]))[0]), grid[lo], grid[hi],
-                                xtol=1e-14, rtol=1e-13))
+                                xtol=_ROOT_XTOL, rtol=_ROOT_RTOL, maxiter=_ROOT_MAX_ITER))
+    return _distinct_roots(roots)
+
+
+def _distinct_roots(roots: list) -> FloatArray:
+    """The roots found, without repeats (to 1e-12 m), or a Refusal when there are none."""
     if not roots:
         raise Refusal(ReasonCode.NO_ROOT, "arc-length root lost when refining the bracket")
     return np.unique(np.round(np.array(roots), 12))
+
+
+def _backbone_kernel():
+    """:mod:`~snake_head_planner.curves.backbone_kernel` where it can run here, else None (imported on first use)."""
+    if not compiled_kernels.available("arc-length root", warm_backbone_kernel):
+        return None
+    from snake_head_planner.curves import backbone_kernel
+
+    return backbone_kernel
+
+
+def warm_backbone_kernel() -> None:
+    """Compile (or load) the root kernel: a quarter circle's quadratic stretched to length 2."""
+    from snake_head_planner.curves import backbone_kernel
+
+    x, w = (np.array(a) for a in bezier.gauss_legendre(2))
+    line = (np.zeros((1, 3)), np.array([1.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]), 2.0)
+    rule = (np.array([1.0, 1.0]), x, w, 2)
+    backbone_kernel.grid_residuals(*line, np.array([0.5, 4.0]), *rule)
+    backbone_kernel.refine_roots(*line, np.array([0.5, 4.0]), np.array([0], dtype=np.int64), *rule, 4, 1e-12,
+                                 _ROOT_XTOL, _ROOT_RTOL, _ROOT_MAX_ITER)
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from snake_head_planner.model import compiled as compiled_kernels, primitives
 from snake_head_planner.model.types import FloatArray
 
 # Below this curvature (1/m; radius 1 km) the Frenet normal and the torsion are undefined
@@ -83,7 +84,8 @@ def phase_jump(t_a: FloatArray, b_a: FloatArray, b_b: FloatArray) -> FloatArray:
     return sign * np.arccos(cos)
 
 
-def rotation_minimizing_frames(points: FloatArray, tangents: FloatArray, r0: FloatArray) -> FloatArray:
+def rotation_minimizing_frames(points: FloatArray, tangents: FloatArray, r0: FloatArray, *,
+                               compiled: bool = True) -> FloatArray:
     """Reference vectors of a rotation-minimizing (Bishop) frame by double reflection.
 
     Wang, Jüttler, Zheng & Liu (2008): each step maps the frame from sample i to i+1 by two
@@ -96,7 +98,18 @@ def rotation_minimizing_frames(points: FloatArray, tangents: FloatArray, r0: Flo
 
     Returns:
         ``(..., N, 3)`` unit reference vectors r_i ⊥ T_i.
+
+    Curve by curve in :mod:`~snake_head_planner.model.frame_kernel` where numba builds it
+    (``compiled=False``: these 3 × 3 maps, its reference).
     """
+    kernel = primitives.frame_kernel() if compiled else None
+    if kernel is not None:
+        points = np.asarray(points, dtype=float)
+        shape = points.shape
+        rows = (-1,) + shape[-2:]
+        p = compiled_kernels.plain
+        return kernel.frames(p(points.reshape(rows)), p(np.broadcast_to(tangents, shape).reshape(rows)),
+                             p(np.broadcast_to(r0, shape[:-2] + (3,)).reshape(-1, 3))).reshape(shape)
     v1 = np.diff(points, axis=-2)
     c1 = np.einsum("...i,...i->...", v1, v1)[..., None]
     c1 = np.where(c1 > 0, c1, 1.0)

@@ -27,7 +27,7 @@ from math import comb
 import numpy as np
 
 from snake_head_planner.curves import bezier, energy, frenet as geometry
-from snake_head_planner.curves.backbone import BaseArc, base_arc, continuity_control_points
+from snake_head_planner.curves.backbone import BaseArc, base_arc, continuity_control_points, lambda_grid
 from snake_head_planner.curves.batch_arclength import parameters_at_arclength
 from snake_head_planner.discretize.discretization import NODES_PER_LINK
 from snake_head_planner.model import primitives
@@ -35,9 +35,8 @@ from snake_head_planner.model.kinematics import chain_points_from_frames, link_f
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 
-# The bracketing grid and reach test of backbone.solve_end_control_point, restated for arrays.
+# The reach test and grid size of backbone.solve_end_control_point, restated for arrays.
 _REACH_MARGIN = 1e-6  # m
-_LAMBDA_MIN = 1e-6  # m
 _ROOT_GRID = 48
 _LENGTH_BLOCK = 16  # goals per block of the grid lengths (16 x 63 x 128 values: 1 MB)
 _BRACKET_PIECES = 16  # composite Gauss-Legendre pieces of the cheap (bracketing) length
@@ -148,13 +147,6 @@ def _length_and_slope(terms, lam: FloatArray) -> tuple[FloatArray, FloatArray]:
     lam_gamma += beta
     lam_gamma /= root
     return root @ ww, lam_gamma @ ww
-
-
-def lambda_grid(length: float, k: float, top_scale: float = 1.0) -> FloatArray:
-    """The λ grid of ``backbone.solve_end_control_point`` (m), its top multiplied by ``top_scale``."""
-    top = max(4.0 * length, 2.0 * k) * top_scale
-    return np.concatenate((np.geomspace(_LAMBDA_MIN, 0.05 * top, _ROOT_GRID // 3),
-                           np.linspace(0.05 * top, top, _ROOT_GRID)[1:]))
 
 
 def solve_lambdas(

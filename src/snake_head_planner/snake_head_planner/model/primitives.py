@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from snake_head_planner.model import compiled as compiled_kernels
 from snake_head_planner.model.types import FloatArray
 
 _PARALLEL_TOL = 1e-12  # as validity: sin^2 below which two axes count as parallel
@@ -73,9 +74,7 @@ def hull_of_sorted(pts: FloatArray, compiled: bool = True) -> FloatArray:
 
 def _hull_kernel():
     """:mod:`~snake_head_planner.model.hull_kernel` where it can run here, else None (imported on first use)."""
-    from snake_head_planner.model import compiled
-
-    if not compiled.available("2-D hull", warm_hull_kernel):
+    if not compiled_kernels.available("2-D hull", warm_hull_kernel):
         return None
     from snake_head_planner.model import hull_kernel
 
@@ -92,6 +91,23 @@ def warm_hull_kernel() -> None:
     from snake_head_planner.model import hull_kernel
 
     hull_kernel.monotone_chain(np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]]), HULL_TURN_TOL)
+
+
+def frame_kernel():
+    """:mod:`~snake_head_planner.model.frame_kernel` where it can run here, else None (imported on first use)."""
+    if not compiled_kernels.available("Bishop frame", warm_frame_kernel):
+        return None
+    from snake_head_planner.model import frame_kernel as module
+
+    return module
+
+
+def warm_frame_kernel() -> None:
+    """Compile or load the Bishop frame's kernel now: a quarter circle's three samples."""
+    from snake_head_planner.model import frame_kernel as module
+
+    pts = np.array([[[1.0, 0.0, 0.0], [0.7, 0.7, 0.0], [0.0, 1.0, 0.0]]])
+    module.frames(pts, np.array([[[0.0, 1.0, 0.0], [-0.7, 0.7, 0.0], [-1.0, 0.0, 0.0]]]), np.array([[0.0, 0.0, 1.0]]))
 
 
 def hull_ccw(points: FloatArray) -> list[tuple] | None:
@@ -196,12 +212,19 @@ def certified_hull_edges(points: FloatArray, present: FloatArray, tol: float) ->
     return edges, closed & (area2 > _SLIVER * span * span)
 
 
-def rotation_minimizing_frames(points: FloatArray, tangents: FloatArray, r0: FloatArray) -> FloatArray:
+def rotation_minimizing_frames(points: FloatArray, tangents: FloatArray, r0: FloatArray, *,
+                               compiled: bool = True) -> FloatArray:
     """``geometry.rotation_minimizing_frames`` for a batch (N, M, 3) of curves, r0 (N, 3): the
     same double reflection (Wang et al. 2008), each step's two reflections applied to the
     reference vector directly (r − 2 (v·r)/(v·v) v, twice) instead of building the 3 × 3 maps
     and multiplying them (two tiny BLAS products per step and curve); the values agree to rounding.
+    Curve by curve in :mod:`~snake_head_planner.model.frame_kernel` where numba builds it
+    (``compiled=False``: this numpy loop over the steps, its reference).
     """
+    kernel = frame_kernel() if compiled else None
+    if kernel is not None:
+        p = compiled_kernels.plain
+        return kernel.frames(p(points), p(tangents), p(r0))
     v1 = np.diff(points, axis=-2)  # (N, M - 1, 3)
     c1 = np.einsum("nmi,nmi->nm", v1, v1)
     c1 = np.where(c1 > 0, c1, 1.0)

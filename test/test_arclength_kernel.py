@@ -48,7 +48,7 @@ _SHARP = np.array([[-0.4033053499567493, 0.0399773197106317, 0.0],
 def test_a_sharply_varying_speed_refines_the_table_until_s_of_t_is_s(compiled):
     total = float(bezier.arc_length(_SHARP))
     s = np.linspace(0.0, total, 200)
-    _, first_table = bezier._invert_on_grid(_SHARP, s, bezier._INVERSE_TOL, compiled, bezier._ARC_SUBINTERVALS)
+    _, first_table = bezier._invert_on_grid(_SHARP, s, bezier._INVERSE_TOL, bezier._ARC_SUBINTERVALS)
     assert first_table > bezier._RANGE_TOL  # the case is real: one rule per interval misses
     t = bezier.parameters_at_arclength(_SHARP, s, compiled=compiled)
     assert np.all(np.diff(t) > 0.0)
@@ -131,3 +131,10 @@ def test_the_batched_quartic_inversion_matches_its_twin_and_the_arc_length():
         for c in range(0, curves.shape[0], 50):  # S(t) by the one-curve adaptive quadrature
             np.testing.assert_allclose(bezier.cumulative_arc_length(curves[c], got[c, 1:], compiled=False),
                                        s[c, 1:], rtol=0, atol=bezier._RANGE_TOL)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_nan_length_is_refused_not_inverted(compiled):
+    ctrl = np.array([[0.0, 0, 0], [1.0, 0, 0], [1.0, 1, 0], [2.0, 1, 0]])
+    with pytest.raises(ValueError, match="outside"):
+        bezier.parameters_at_arclength(ctrl, np.array([0.5, np.nan]), compiled=compiled)

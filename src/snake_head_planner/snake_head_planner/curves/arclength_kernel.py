@@ -204,3 +204,32 @@ def invert_quartics(coef, grid, s, nodes, weights, table_tol, max_subs, tol, bra
                 t = newton if lo < newton < hi else 0.5 * (lo + hi)
             out[c, i] = t
     return out
+
+
+@kernel
+def invert_curve(d1, coeff1, s, pieces, max_pieces, nodes, weights, arc_tol, tol, bracket_eps, max_iter,
+                 range_tol):  # pragma: no cover - compiled
+    """bezier.parameters_at_arclength in one call: (t (M,), largest |S(t) − s| left, S(1), status
+    0 done / 1 some s outside [0, S(1)] by more than ``range_tol`` / 2 not converged). The
+    table of ``pieces`` equal intervals (cumulative, each interval's rule from 2 pieces
+    doubled) is made 8 times finer while the inversion leaves more than ``range_tol``."""
+    m = s.shape[0]
+    while True:
+        grid = np.empty(pieces + 1)
+        for i in range(pieces + 1):
+            grid[i] = i / pieces
+        table = np.empty(pieces + 1)
+        table[0] = 0.0
+        table[1:] = cumulative(d1, coeff1, grid[1:], 2, max_pieces, nodes, weights, arc_tol)
+        total = table[pieces]
+        clipped = np.empty(m)
+        for i in range(m):
+            if not (-range_tol <= s[i] <= total + range_tol):  # NaN too
+                return np.empty(0), np.inf, total, 1
+            clipped[i] = min(max(s[i], 0.0), total)
+        t, worst = invert(d1, coeff1, grid, table, clipped, nodes, weights, tol, bracket_eps, max_iter)
+        if worst <= range_tol:
+            return t, worst, total, 0
+        if pieces >= max_pieces:
+            return t, worst, total, 2
+        pieces = min(8 * pieces, max_pieces)

@@ -230,15 +230,27 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _IN
     (S is monotone). Within a table interval ``S`` is one Gauss–Legendre rule; where that rule
     disagrees with the (adaptive) table by more than ``_RANGE_TOL`` (a speed that changes
     sharply inside the interval, as it does near a cusp) the table is made 8 times finer, up to
-    ``_ARC_MAX_SUBINTERVALS`` intervals. Raises ValueError for ``s`` outside ``[0, S(1)]``. The
-    iteration runs in :mod:`~snake_head_planner.curves.arclength_kernel` where numba builds it
-    (``compiled=False``: this numpy loop, its reference).
+    ``_ARC_MAX_SUBINTERVALS`` intervals. Raises ValueError for ``s`` outside ``[0, S(1)]`` (or
+    NaN). Tables and iteration run in :mod:`~snake_head_planner.curves.arclength_kernel` where
+    numba builds it (``compiled=False``: this numpy loop, its reference).
     """
     ctrl = np.asarray(ctrl, dtype=float)
     s = np.asarray(s, dtype=float)
+    if compiled and _arclength_kernel() is not None:  # the same tables and iteration, in one call
+        p = _compiled.plain
+        d1 = hodograph(ctrl)
+        x, w = gauss_legendre(_ARC_NODES)
+        t, worst, total, status = _arclength_kernel().invert_curve(
+            p(d1), p(binomial_coefficients(d1.shape[0] - 1)), p(s), _ARC_SUBINTERVALS, _ARC_MAX_SUBINTERVALS, p(x),
+            p(w), _ARC_TOL, tol, _BRACKET_EPS, _INVERSE_MAX_ITER, _RANGE_TOL)
+        if status == 1:
+            raise ValueError(_outside(s, total))
+        if status == 2:
+            raise ValueError(f"arc-length inversion did not converge (residual {worst:.3g} m)")
+        return t
     subintervals = _ARC_SUBINTERVALS
     while True:
-        t, worst = _invert_on_grid(ctrl, s, tol, compiled, subintervals)
+        t, worst = _invert_on_grid(ctrl, s, tol, subintervals)
         if worst <= _RANGE_TOL:
             return t  # converged to tol, or to the quadrature's own accuracy below _RANGE_TOL
         if subintervals >= _ARC_MAX_SUBINTERVALS:
@@ -246,15 +258,18 @@ def parameters_at_arclength(ctrl: FloatArray, s: FloatArray, *, tol: float = _IN
         subintervals = min(8 * subintervals, _ARC_MAX_SUBINTERVALS)
 
 
-def _invert_on_grid(ctrl: FloatArray, s: FloatArray, tol: float, compiled: bool,
-                    subintervals: int) -> tuple[FloatArray, float]:
+def _outside(s: FloatArray, total: float) -> str:
+    return f"arc lengths {s.min():.6g}..{s.max():.6g} m outside the curve's [0, {total:.9g}] m"
+
+
+def _invert_on_grid(ctrl: FloatArray, s: FloatArray, tol: float, subintervals: int) -> tuple[FloatArray, float]:
     """:func:`parameters_at_arclength` on a table of ``subintervals`` equal parameter intervals:
     ``t`` and the largest residual ``|S(t) − s|`` (m) left."""
     grid = np.linspace(0.0, 1.0, subintervals + 1)
-    table = np.concatenate(([0.0], cumulative_arc_length(ctrl, grid[1:], compiled=compiled)))
+    table = np.concatenate(([0.0], cumulative_arc_length(ctrl, grid[1:], compiled=False)))
     total = table[-1]
-    if np.any(s < -_RANGE_TOL) or np.any(s > total + _RANGE_TOL):
-        raise ValueError(f"arc lengths {s.min():.6g}..{s.max():.6g} m outside the curve's [0, {total:.9g}] m")
+    if not np.all((s >= -_RANGE_TOL) & (s <= total + _RANGE_TOL)):  # NaN too
+        raise ValueError(_outside(s, total))
     s = np.clip(s, 0.0, total)
     j = np.clip(np.searchsorted(table, s, side="right") - 1, 0, subintervals - 1)
     anchor, base = grid[j], table[j]
@@ -263,11 +278,6 @@ def _invert_on_grid(ctrl: FloatArray, s: FloatArray, tol: float, compiled: bool,
     t = lo + (hi - lo) * np.divide(s - base, span, out=np.full_like(s, 0.5), where=span > 0)
     d1 = hodograph(ctrl)
     x, w = gauss_legendre(_ARC_NODES)
-    if compiled and _arclength_kernel() is not None:  # the same iteration, point by point, compiled
-        p = _compiled.plain
-        t, worst = _arclength_kernel().invert(p(d1), p(binomial_coefficients(d1.shape[0] - 1)), p(grid), p(table),
-                                              p(s), p(x), p(w), tol, _BRACKET_EPS, _INVERSE_MAX_ITER)
-        return t, float(worst)
     for _ in range(_INVERSE_MAX_ITER):
         nodes = anchor[:, None] + (t - anchor)[:, None] * x  # S(t) = table[j] + ∫_{grid[j]}^{t}
         v_nodes = _norm(evaluate(d1, np.append(nodes.ravel(), t)))

@@ -222,3 +222,27 @@ def test_the_compiled_bishop_frame_matches_both_numpy_twins():
         np.testing.assert_allclose(got[7], geometry.rotation_minimizing_frames(d0[7], tan[7], r0[7]), rtol=0, atol=0)
         np.testing.assert_allclose(np.linalg.norm(got, axis=-1), 1.0, atol=1e-12)
         np.testing.assert_allclose(np.einsum("nmk,nmk->nm", got, tan), 0.0, atol=1e-12)
+
+
+@pytest.mark.skipif(__import__("snake_head_planner.discretize.discretization", fromlist=["_sample_kernel"])
+                    ._sample_kernel() is None, reason="numba cannot build the samples' kernel here")
+def test_the_compiled_samples_match_the_numpy_twin(robot):
+    """1,000 seeded reachable goals (as bench/plan_latency.py draws them): the upper curve's
+    points, tangents, curvature vectors, κ, τ, yaw axes and knots of the compiled pass equal the
+    numpy code's to rounding (measured <= 1.5e-13 of each field's scale, near-cusp curves included)."""
+    arc = base_arc(robot)
+    rng = np.random.default_rng(61)
+    fields = ("points", "tangents", "curvature_vectors", "kappa", "tau", "yaw_axes", "knot_parameters")
+    done = 0
+    while done < 1000:
+        rho, az, el = rng.uniform(0.15, 0.65), rng.uniform(0, 2 * np.pi), rng.uniform(0.05, np.pi / 2)
+        goal = arc.end + rho * np.array([np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), np.sin(el)])
+        try:
+            bb = build_backbone(robot, goal, rng.normal(size=3))
+        except Refusal:
+            continue
+        got, want = sample_backbone(robot, bb), sample_backbone(robot, bb, compiled=False)
+        for name in fields:
+            a, b = getattr(got, name), getattr(want, name)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, float(np.abs(b).max())), err_msg=name)
+        done += 1

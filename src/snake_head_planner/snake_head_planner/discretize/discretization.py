@@ -24,6 +24,7 @@ import numpy as np
 
 from snake_head_planner.curves import bezier, energy, frenet as geometry
 from snake_head_planner.curves.backbone import Backbone, base_arc
+from snake_head_planner.model import compiled as compiled_kernels
 from snake_head_planner.model.kinematics import link_frames
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray, JointVector
@@ -55,8 +56,11 @@ class BackboneSamples:
     knot_parameters: FloatArray  # (n_upper + 1,) Bézier t at the joints s_8 .. s_17
 
 
-def sample_backbone(robot: Robot, backbone: Backbone, nodes: int = NODES_PER_LINK) -> BackboneSamples:
-    """Sample ``backbone`` per link at ``nodes`` Gauss–Legendre nodes (see BackboneSamples)."""
+def sample_backbone(robot: Robot, backbone: Backbone, nodes: int = NODES_PER_LINK, *,
+                    compiled: bool = True) -> BackboneSamples:
+    """Sample ``backbone`` per link at ``nodes`` Gauss–Legendre nodes (see BackboneSamples).
+    The upper curve's samples in one pass of :mod:`~snake_head_planner.curves.sample_kernel`
+    where numba builds it (``compiled=False``: the numpy code below, its reference)."""
     arc = backbone.arc
     s_joint = robot.joint_arclengths
     nb = robot.n_base_links
@@ -86,23 +90,53 @@ def sample_backbone(robot: Robot, backbone: Backbone, nodes: int = NODES_PER_LIN
     s_up = np.concatenate((s_joint[nb:, None], np.pad(s[nb:], ((0, 1), (0, 0)), constant_values=np.nan)), axis=1)
     s_up = s_up.ravel()[:-nodes] - arc.length  # knot, its link's nodes, next knot, ..., last knot
     s_up = np.minimum(s_up, backbone.upper.length + _S_OVERSHOOT)
-    t_up = bezier.parameters_at_arclength(ctrl, np.clip(s_up, 0.0, backbone.upper.length))
-    d0, d1, d2, d3 = bezier.derivatives(ctrl, t_up, order=3)
-    tan_up = d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
-    r0 = arc.normal - np.dot(arc.normal, tan_up[0]) * tan_up[0]
-    yaw_up = geometry.rotation_minimizing_frames(d0, tan_up, r0 / np.linalg.norm(r0))
+    t_up = bezier.parameters_at_arclength(ctrl, np.clip(s_up, 0.0, backbone.upper.length), compiled=compiled)
     node_idx = (np.arange(n_links - nb)[:, None] * (nodes + 1) + 1 + np.arange(nodes)).ravel()
+    kernel = _sample_kernel() if compiled and ctrl.shape[0] >= 4 else None
+    if kernel is not None:
+        p = compiled_kernels.plain
+        hodographs = [np.asarray(ctrl, dtype=float)]
+        for _ in range(3):
+            hodographs.append(bezier.hodograph(hodographs[-1]))
+        args = [a for c in hodographs for a in (p(c), p(bezier.binomial_coefficients(c.shape[0] - 1)))]
+        d0, tan_up, kv, ka, ta, yaw_up = kernel.upper_samples(*args, p(t_up), p(arc.normal), geometry.KAPPA_MIN)
+        kv, ka, ta = kv[node_idx], ka[node_idx], ta[node_idx]
+    else:
+        d0, d1, d2, d3 = bezier.derivatives(ctrl, t_up, order=3)
+        tan_up = d1 / np.linalg.norm(d1, axis=-1, keepdims=True)
+        r0 = arc.normal - np.dot(arc.normal, tan_up[0]) * tan_up[0]
+        yaw_up = geometry.rotation_minimizing_frames(d0, tan_up, r0 / np.linalg.norm(r0), compiled=compiled)
+        kv, ka, ta = geometry.invariants(d1[node_idx], d2[node_idx], d3[node_idx])
     up = slice(nb, n_links)
     shape = (n_links - nb, nodes)
     points[up] = d0[node_idx].reshape(shape + (3,))
     tangents[up] = tan_up[node_idx].reshape(shape + (3,))
-    kv, ka, ta = geometry.invariants(d1[node_idx], d2[node_idx], d3[node_idx])
     kvec[up] = kv.reshape(shape + (3,))
     kappa[up] = ka.reshape(shape)
     tau[up] = ta.reshape(shape)
     yaw[up] = yaw_up[node_idx].reshape(shape + (3,))
     knots = t_up[:: nodes + 1]
     return BackboneSamples(s, weights, points, tangents, kvec, kappa, tau, yaw, knots)
+
+
+def _sample_kernel():
+    """:mod:`~snake_head_planner.curves.sample_kernel` where it can run here, else None (imported on first use)."""
+    if not compiled_kernels.available("upper samples", warm_sample_kernel):
+        return None
+    from snake_head_planner.curves import sample_kernel
+
+    return sample_kernel
+
+
+def warm_sample_kernel() -> None:
+    """Compile (or load) the samples' kernel: a cubic at three parameters."""
+    from snake_head_planner.curves import sample_kernel
+
+    ctrl = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 1.0]])
+    hodographs = [ctrl, bezier.hodograph(ctrl), bezier.hodograph(bezier.hodograph(ctrl))]
+    hodographs.append(bezier.hodograph(hodographs[-1]))
+    args = [a for c in hodographs for a in (c, np.array(bezier.binomial_coefficients(c.shape[0] - 1)))]
+    sample_kernel.upper_samples(*args, np.array([0.0, 0.5, 1.0]), np.array([0.0, 0.0, 1.0]), geometry.KAPPA_MIN)
 
 
 def joint_angles_from_link_rotations(robot: Robot, rotation: FloatArray) -> JointVector:

@@ -24,21 +24,28 @@ from snake_head_planner.model.compiled import kernel
 
 
 @kernel
-def _speed(d1, coeff1, t):  # pragma: no cover - compiled
-    """||C'(t)|| from the hodograph's control points (h, 3) and their binomials (Eq. 1's basis,
-    its powers by repeated products: a few ulp from the twin's pow)."""
-    h = d1.shape[0] - 1
+def bernstein_point(ctrl, coeff, t):  # pragma: no cover - compiled
+    """C(t) as (x, y, z) of control points (h + 1, 3) with binomials ``coeff`` (Eqs. 1, 2; the
+    powers by repeated products: a few ulp from the numpy twins' pow)."""
+    h = ctrl.shape[0] - 1
     u = 1.0 - t
     x = y = z = 0.0
     ti = 1.0  # t^i
     for i in range(h + 1):
-        b = coeff1[i] * ti
+        b = coeff[i] * ti
         for _ in range(h - i):
             b *= u
-        x += b * d1[i, 0]
-        y += b * d1[i, 1]
-        z += b * d1[i, 2]
+        x += b * ctrl[i, 0]
+        y += b * ctrl[i, 1]
+        z += b * ctrl[i, 2]
         ti *= t
+    return x, y, z
+
+
+@kernel
+def _speed(d1, coeff1, t):  # pragma: no cover - compiled
+    """||C'(t)|| from the hodograph's control points (h, 3) and their binomials."""
+    x, y, z = bernstein_point(d1, coeff1, t)
     return math.sqrt(x * x + y * y + z * z)
 
 

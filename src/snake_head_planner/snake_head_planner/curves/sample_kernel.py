@@ -7,7 +7,7 @@ C (Eq. 2), the unit tangents, the curvature vector κB, κ (Eq. 21) and τ (Eq. 
 rotation-minimizing frame's yaw axis carried through them in order
 (:func:`~snake_head_planner.model.frame_kernel.frames`), started from the base arc's normal made
 normal to the first tangent. The numpy code of ``sample_backbone`` is the reference; the two
-agree to rounding (powers here by repeated products, there by pow).
+agree to rounding.
 """
 
 from __future__ import annotations
@@ -16,26 +16,9 @@ import math
 
 import numpy as np
 
+from snake_head_planner.curves.arclength_kernel import bernstein_point
 from snake_head_planner.model.compiled import kernel
 from snake_head_planner.model.frame_kernel import frames
-
-
-@kernel
-def _bezier_at(ctrl, coeff, t, out, row):  # pragma: no cover - compiled
-    """C(t) of control points (h + 1, 3) with binomials ``coeff`` into ``out[row]``."""
-    h = ctrl.shape[0] - 1
-    u = 1.0 - t
-    x = y = z = 0.0
-    ti = 1.0
-    for i in range(h + 1):
-        b = coeff[i] * ti
-        for _ in range(h - i):
-            b *= u
-        x += b * ctrl[i, 0]
-        y += b * ctrl[i, 1]
-        z += b * ctrl[i, 2]
-        ti *= t
-    out[row, 0], out[row, 1], out[row, 2] = x, y, z
 
 
 @kernel
@@ -47,10 +30,10 @@ def upper_samples(c0, b0, c1, b1, c2, b2, c3, b3, t, normal, kappa_min):  # prag
     tan, kvec = np.empty((m, 3)), np.empty((m, 3))
     kappa, tau = np.empty(m), np.zeros(m)
     for i in range(m):
-        _bezier_at(c0, b0, t[i], d0, i)
-        _bezier_at(c1, b1, t[i], d1, i)
-        _bezier_at(c2, b2, t[i], d2, i)
-        _bezier_at(c3, b3, t[i], d3, i)
+        d0[i, 0], d0[i, 1], d0[i, 2] = bernstein_point(c0, b0, t[i])
+        d1[i, 0], d1[i, 1], d1[i, 2] = bernstein_point(c1, b1, t[i])
+        d2[i, 0], d2[i, 1], d2[i, 2] = bernstein_point(c2, b2, t[i])
+        d3[i, 0], d3[i, 1], d3[i, 2] = bernstein_point(c3, b3, t[i])
         ax, ay, az = d1[i, 0], d1[i, 1], d1[i, 2]
         bx, by, bz = d2[i, 0], d2[i, 1], d2[i, 2]
         speed = math.sqrt(ax * ax + ay * ay + az * az)

@@ -135,3 +135,33 @@ def test_a_turn_the_check_accepts_leaves_the_base_in_place(robot):
     assert verdict.values["base_slip"] <= SLIDE_TOL
     slide, turn = _sim_slide(robot, FOLDED)
     assert slide <= 0.001 and turn <= 0.005, f"the base slid {slide * 1e3:.2f} mm, turned {np.degrees(turn):.2f} deg"
+
+
+def _settle(robot, shape, amount: float):
+    """``shape`` held while joint 2 moves by ``amount`` rad over 2 s (41 samples): a measured
+    base settling onto the planned arc (or, large, the base itself moving)."""
+    q = np.tile(np.array(shape), (41, 1))
+    q[:, 1] += np.linspace(0.0, amount, 41)
+    return np.linspace(0.0, 2.0, 41), q
+
+
+def test_a_base_settling_by_its_tracking_error_is_not_a_slip(robot, monkeypatch):
+    """A measured start whose base is off the plan's arc (1.3 mrad at joint 2 sixteen goals into
+    test_goal_sequence; 3 mrad here) settles onto it: that moves the base's own links, not links
+    dragged along the resting base. Judged as drag it is refused (there at 99x the friction use)."""
+    from snake_head_planner.model import tolerances
+
+    acceptance = TrajectoryConfig().acceptance(robot)
+    t, q = _settle(robot, FOLDED, 3e-3)
+    verdict = acceptance.motion(t, q)
+    assert verdict.ok, verdict.message
+    assert verdict.values["friction_use"] == 0.0  # nothing the base resists
+    monkeypatch.setattr(tolerances, "BASE_SETTLE", 0.0)  # the base's corners judged as dragged links
+    refused = acceptance.motion(t, q)
+    assert not refused.ok and "slip" in refused.message, refused.message
+
+
+def test_a_base_moving_beyond_the_settle_is_judged_as_it_is(robot):
+    t, q = _settle(robot, FOLDED, 0.05)
+    verdict = TrajectoryConfig().acceptance(robot).motion(t, q)
+    assert verdict.values["friction_use"] > 1.0 and not verdict.ok, verdict.message

@@ -9,10 +9,11 @@ import pytest
 import yaml
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
+from scipy.spatial.transform import Rotation
 
 from paper import REFERENCE  # noqa: E402 - test/data/paper_reference.yaml
 from snake_head_planner.model.config import default_robot_file
-from snake_head_planner.model.kinematics import chain_points, link_frames
+from snake_head_planner.model.kinematics import chain_points, chain_points_from_frames, link_frames
 from snake_head_planner.model.robot import load_robot, robot_from_dict
 
 
@@ -66,8 +67,10 @@ def test_consecutive_points_are_link_lengths_apart(q):
     np.testing.assert_allclose(rot @ np.swapaxes(rot, 1, 2), np.broadcast_to(np.eye(3), rot.shape), atol=1e-12)
 
 
-def test_fk_matches_hand_rotation_chain(robot):
-    """FK against an independent product of elementary rotations built in the test."""
+@pytest.mark.parametrize("compiled", [True, False])
+def test_fk_matches_hand_rotation_chain(robot, compiled):
+    """FK (the kernel and its numpy twin) against an independent product of elementary
+    rotations built in the test."""
     rng = np.random.default_rng(7)
     q = rng.uniform(-1.5, 1.5, 16)
 
@@ -87,7 +90,8 @@ def test_fk_matches_hand_rotation_chain(robot):
         pts.append(p.copy())
         r = r @ (rot_y(q[i]) if i % 2 == 0 else rot_z(q[i]))
     pts.append(p + r[:, 0] * robot.link_lengths[-1])
-    np.testing.assert_allclose(chain_points(robot, q), np.array(pts), atol=1e-12)
+    np.testing.assert_allclose(chain_points_from_frames(robot, link_frames(robot, q, compiled=compiled)), np.array(pts),
+                               atol=1e-12)
 
 
 def test_batched_fk_equals_single(robot):
@@ -95,6 +99,29 @@ def test_batched_fk_equals_single(robot):
     batched = chain_points(robot, q)
     for i in range(5):
         np.testing.assert_allclose(batched[i], chain_points(robot, q[i]), atol=1e-14)
+
+
+def test_the_compiled_frames_match_the_numpy_twin(robot):
+    """model/kinematics_kernel.py against link_frames' numpy steps: 1,200 seeded states (limits
+    and beyond), as one batch, as a (3, 400) batch and one by one, with the tail frame, one
+    moved base and a base per state; frames orthonormal and agreeing to rounding."""
+    rng = np.random.default_rng(31)
+    q = rng.uniform(-3.5, 3.5, (1200, 16))
+    moved = np.eye(4)
+    moved[:3, :3] = Rotation.from_rotvec([0.3, -0.2, 1.1]).as_matrix()
+    moved[:3, 3] = [0.4, -0.7, 0.05]
+    per_state = np.tile(np.eye(4), (1200, 1, 1))
+    per_state[:, :3, :3] = Rotation.from_rotvec(rng.normal(size=(1200, 3))).as_matrix()
+    per_state[:, :3, 3] = rng.normal(size=(1200, 3))
+    for base in (None, moved, per_state):
+        got, want = link_frames(robot, q, base), link_frames(robot, q, base, compiled=False)
+        np.testing.assert_allclose(got, want, rtol=0, atol=2e-15)
+        np.testing.assert_array_equal(got[:, :, 3], np.broadcast_to([0.0, 0.0, 0.0, 1.0], got[:, :, 3].shape))
+    shaped = link_frames(robot, q.reshape(3, 400, 16))
+    np.testing.assert_array_equal(shaped.reshape(1200, 17, 4, 4), link_frames(robot, q))
+    for i in range(0, 1200, 97):  # one state a call: the same kernel, the same numbers
+        np.testing.assert_array_equal(link_frames(robot, q[i]), link_frames(robot, q[i : i + 1])[0])
+        np.testing.assert_array_equal(link_frames(robot, q[i], per_state[i]), link_frames(robot, q, per_state)[i])
 
 
 def test_reference_table_matches_config(robot):
@@ -156,5 +183,5 @@ def test_frames_recomputed_after_a_joint_equal_the_whole_chain_bit_for_bit(robot
         q0 = rng.uniform(robot.lower_limits, robot.upper_limits)
         q = q0.copy()
         q[first:] = rng.uniform(robot.lower_limits[first:], robot.upper_limits[first:])
-        got = link_frames_after(robot, q, link_frames(robot, q0), first)
-        np.testing.assert_array_equal(got, link_frames(robot, q))
+        got = link_frames_after(robot, q, link_frames(robot, q0, compiled=False), first)
+        np.testing.assert_array_equal(got, link_frames(robot, q, compiled=False))

@@ -142,7 +142,7 @@ class _WindowResidual:
 
     @functools.cached_property
     def fixed(self) -> FloatArray:
-        return link_frames(self.robot, self.q)  # the links before the first fitted joint never move here
+        return link_frames(self.robot, self.q, compiled=False)  # the links before the first fitted joint never move here
 
     def unpack(self, x: FloatArray) -> tuple[JointVector, FloatArray]:
         qq = self.q.copy()

@@ -11,6 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from snake_head_planner.model import compiled as compiled_kernels
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 
@@ -44,13 +45,16 @@ def _axis_matrices(raw: bytes, shape: tuple) -> tuple[FloatArray, FloatArray]:
     return skew, outer
 
 
-def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = None) -> FloatArray:
+def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = None,
+                compiled: bool = True) -> FloatArray:
     """World frames of all links.
 
     Args:
         q: (..., 16) joint angles, rad.
         base_frame: (4, 4) or (..., 4, 4) world pose of link_1's frame; default the robot's
             tail frame from ``config/robot.yaml``.
+        compiled: with :mod:`~snake_head_planner.model.kinematics_kernel` where numba builds
+            it (False: the numpy steps below, its reference; the two agree to rounding).
 
     Returns:
         (..., 17, 4, 4) homogeneous transforms; frame i's origin is the tail end of link i+1
@@ -61,6 +65,13 @@ def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = Non
         raise ValueError(f"expected {robot.n_joints} joint angles, got shape {q.shape}")
     batch = q.shape[:-1]
     base = robot.tail_frame if base_frame is None else np.asarray(base_frame, dtype=float)
+    kernel = _kinematics_kernel() if compiled else None
+    if kernel is not None and base.shape[:-2] in ((), batch):
+        frames = np.empty(batch + (robot.n_links, 4, 4))
+        kernel.chain_frames(compiled_kernels.plain(q.reshape(-1, robot.n_joints)),
+                            compiled_kernels.plain(base.reshape(-1, 4, 4)), _plain_axes(robot), _plain_lengths(robot),
+                            frames.reshape(-1, robot.n_links, 4, 4))
+        return frames
     base = np.broadcast_to(base, batch + (4, 4))
     rot = axis_rotations(robot.joint_axes, q)  # (..., 16, 3, 3)
     frames = np.zeros(batch + (robot.n_links, 4, 4))
@@ -77,10 +88,36 @@ def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = Non
     return frames
 
 
+def _kinematics_kernel():
+    """:mod:`~snake_head_planner.model.kinematics_kernel` where it can run here, else None."""
+    if not compiled_kernels.available("forward kinematics", warm_kinematics_kernel):
+        return None
+    from snake_head_planner.model import kinematics_kernel
+
+    return kinematics_kernel
+
+
+def warm_kinematics_kernel() -> None:
+    """Compile or load the forward kinematics kernel now: one joint of a two-link chain."""
+    from snake_head_planner.model import kinematics_kernel
+
+    kinematics_kernel.chain_frames(np.zeros((1, 1)), np.eye(4)[None], np.array([[0.0, 0.0, 1.0]]), np.ones(2),
+                                   np.empty((1, 2, 4, 4)))
+
+
+def _plain_axes(robot: Robot) -> FloatArray:
+    return compiled_kernels.plain(robot.joint_axes)
+
+
+def _plain_lengths(robot: Robot) -> FloatArray:
+    return compiled_kernels.plain(robot.link_lengths)
+
+
 def link_frames_after(robot: Robot, q: FloatArray, fixed: FloatArray, first: int) -> FloatArray:
     """(17, 4, 4) :func:`link_frames` of one ``q`` (16,) whose joints before ``first`` (0-based)
-    are those of ``fixed`` (17, 4, 4), the frames computed for them: the same numbers bit for
-    bit, with the rotation chain recomputed from joint ``first`` on only (a fit that moves the
+    are those of ``fixed`` (17, 4, 4), the frames computed for them: the numbers of
+    ``link_frames(..., compiled=False)`` bit for bit, with the rotation chain recomputed from
+    joint ``first`` on only (a fit that moves the
     upper joints evaluates the chain hundreds of times)."""
     q = np.asarray(q, dtype=float)
     rot = axis_rotations(robot.joint_axes[first:], q[first:])

@@ -29,9 +29,10 @@ _INTERRUPTED_TAKE = "Unable to convert call argument"  # pybind11's text for an 
 # s a starting node looks at the graph before it takes its name: on this machine another
 # process's node is listed after 0.1-0.3 s from a bare rclpy process, and after about 1 s from a
 # sim starting beside a sim stepping flat out (the node list comes over ros_discovery_info, after
-# endpoint discovery), and after more than 2 s beside the suite's two workers
-# (discovery takes up to ~3 s on two busy cores)
-DISCOVERY_WAIT_S = 3.0
+# endpoint discovery), and after more than 2 s beside the suite's two workers; discovery takes up
+# to ~3 s on two busy cores, and a sim behind real time beside the suite's other worker was once
+# not listed after 3 s (its twin started): the wait keeps a margin above that
+DISCOVERY_WAIT_S = 5.0
 # s for a node of the same name to answer a parameter request, twice: one killed with SIGKILL stays
 # listed until its DDS lease runs out (Fast DDS: 20 s), and a dead node does not answer
 _ANSWER_S = 1.5

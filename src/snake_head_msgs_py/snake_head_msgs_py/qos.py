@@ -37,6 +37,11 @@ STREAM_DEPTH: Final[int] = 10
 LATCHED_DEPTH: Final[int] = 1
 PLAN_STATUS_DEPTH: Final[int] = 1000
 GOAL_DEPTH: Final[int] = 1000
+# s a process gives discovery before it concludes a peer is not there (a node of its name, a
+# subscriber of a replayed topic): between new processes a peer is listed after 0.1-3 s here,
+# later on two busy cores (a sim behind real time beside the test suite's other worker was once
+# not listed after 3 s)
+DISCOVERY_S: Final[float] = 5.0
 
 
 def reliable_qos(depth: int = STREAM_DEPTH) -> QoSProfile:

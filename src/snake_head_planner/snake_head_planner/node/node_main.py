@@ -22,17 +22,16 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
+from snake_head_msgs_py import qos
 from snake_head_planner.model.param_spec import ParamSpec
 from snake_head_planner.node.params_file import check_command_line
 
 _INTERRUPTED_TAKE = "Unable to convert call argument"  # pybind11's text for an interrupted take
-# s a starting node looks at the graph before it takes its name: on this machine another
-# process's node is listed after 0.1-0.3 s from a bare rclpy process, and after about 1 s from a
-# sim starting beside a sim stepping flat out (the node list comes over ros_discovery_info, after
-# endpoint discovery), and after more than 2 s beside the suite's two workers; discovery takes up
-# to ~3 s on two busy cores, and a sim behind real time beside the suite's other worker was once
-# not listed after 3 s (its twin started): the wait keeps a margin above that
-DISCOVERY_WAIT_S = 5.0
+# s a starting node looks at the graph before it takes its name: another process's node is listed
+# after 0.1-0.3 s from a bare rclpy process, about 1 s from a sim starting beside a sim stepping
+# flat out (the node list comes over ros_discovery_info, after endpoint discovery), later on two
+# busy cores (qos.DISCOVERY_S)
+DISCOVERY_WAIT_S = qos.DISCOVERY_S
 # s for a node of the same name to answer a parameter request, twice: one killed with SIGKILL stays
 # listed until its DDS lease runs out (Fast DDS: 20 s), and a dead node does not answer
 _ANSWER_S = 1.5

@@ -22,7 +22,7 @@ import sys
 import threading
 import time
 
-from snake_head_msgs_py import topics as _topics
+from snake_head_msgs_py import qos as _qos, topics as _topics
 from snake_head_planner.cli.plan_command import CommandError
 from snake_head_planner.model.param_spec import ParamSpec, cli_help, params_yaml
 from snake_head_planner.model.reasons import in_words
@@ -270,8 +270,7 @@ def run_reindex(args: argparse.Namespace) -> int:
 
 # ---- snake-head replay ------------------------------------------------------------------------
 _WAIT_S = 10.0  # s, default longest wait for the replayed topics' subscribers to match
-# s a topic without subscribers is waited for: discovery between new processes takes 1-3 s here
-_DISCOVERY_S = 3.0
+_DISCOVERY_S = _qos.DISCOVERY_S  # s a topic without subscribers is waited for
 _SETTLE_S = 0.5  # s, after the match: the subscribers' side of discovery (seen lagging under load)
 _ACK_S = 60.0  # s, default longest wait for subscribers to acknowledge (a hold, or the last messages)
 

@@ -147,21 +147,33 @@ def _settle(robot, shape, amount: float):
 
 def test_a_base_settling_by_its_tracking_error_is_not_a_slip(robot, monkeypatch):
     """A measured start whose base is off the plan's arc (1.3 mrad at joint 2 sixteen goals into
-    test_goal_sequence; 3 mrad here) settles onto it: that moves the base's own links, not links
-    dragged along the resting base. Judged as drag it is refused (there at 99x the friction use)."""
+    test_goal_sequence: joint 8 moves 0.5 mm) settles onto it during a motion: that moves the
+    base's own links, not links dragged along the resting base. The folded shape's joint-8 turn
+    with that settle is judged as the turn alone; with the base's corners judged as dragged
+    links it is refused (there at 99x the friction use, here 50x)."""
     from snake_head_planner.model import tolerances
 
     acceptance = TrajectoryConfig().acceptance(robot)
-    t, q = _settle(robot, FOLDED, 3e-3)
+    t, q, _, _ = _turn(FOLDED)
+    alone = acceptance.motion(t, q)
+    q[:, 1] += np.linspace(0.0, 1.3e-3, q.shape[0])
     verdict = acceptance.motion(t, q)
-    assert verdict.ok, verdict.message
-    assert verdict.values["friction_use"] == 0.0  # nothing the base resists
+    assert alone.ok and verdict.ok, verdict.message
+    assert verdict.values["friction_use"] == alone.values["friction_use"] < 1.0
     monkeypatch.setattr(tolerances, "BASE_SETTLE", 0.0)  # the base's corners judged as dragged links
     refused = acceptance.motion(t, q)
     assert not refused.ok and "slip" in refused.message, refused.message
+    assert refused.values["friction_use"] > 10.0
 
 
 def test_a_base_moving_beyond_the_settle_is_judged_as_it_is(robot):
+    """The settle is measured where the base moves, not per joint: 0.05 rad at joint 2 (20 mm at
+    joint 8), and 9 mrad at each of joints 2, 4, 6 (7.6 mm; each joint alone under 10 mrad) are
+    judged with the base moving, and refused."""
+    acceptance = TrajectoryConfig().acceptance(robot)
     t, q = _settle(robot, FOLDED, 0.05)
-    verdict = TrajectoryConfig().acceptance(robot).motion(t, q)
-    assert verdict.values["friction_use"] > 1.0 and not verdict.ok, verdict.message
+    q3 = np.tile(np.array(FOLDED), (41, 1))
+    q3[:, [1, 3, 5]] += np.linspace(0.0, 9e-3, 41)[:, None]
+    for motion in (q, q3):
+        verdict = acceptance.motion(t, motion)
+        assert verdict.values["friction_use"] > 1.0 and not verdict.ok, verdict.message

@@ -297,16 +297,19 @@ class Acceptance:
         than SLIDE_TOL, or None; that slide (m, the whole motion's when None); the largest
         friction use)``. The slide counts the dragged links' travel where their friction needs
         more than ``1 / friction_safety`` of what the resting base can put up: the safety factor
-        covers the model's underestimate of link 9's load. A motion whose joints 1-7 move by no
-        more than ``tolerances.BASE_SETTLE`` (a measured base settling onto the planned arc) is
-        judged with them held at its first sample."""
+        covers the model's underestimate of link 9's load. A motion whose joints 1-7 move no
+        base point (tail, joints 1-8) farther than ``tolerances.BASE_SETTLE`` (a measured base
+        settling onto the planned arc) is judged with them held at its first sample."""
         q = np.asarray(q, dtype=float)
-        base = slice(0, self.robot.n_base_links - 1)  # joints 1-7: the base arc's own joints
-        settle = float(np.abs(q[:, base] - q[:1, base]).max()) if q.size else 0.0
-        if 0.0 < settle <= tolerances.BASE_SETTLE:
-            q = q.copy()
-            q[:, base] = q[:1, base]
-            frames = None
+        nb = self.robot.n_base_links
+        base = slice(0, nb - 1)  # joints 1-7: the base arc's own joints
+        if q.shape[0] > 1 and np.any(q[:, base] != q[:1, base]):
+            points = (link_frames(self.robot, q) if frames is None else np.asarray(frames))[:, : nb + 1, :3, 3]
+            settle = float(np.linalg.norm(points - points[:1], axis=-1).max())
+            if settle <= tolerances.BASE_SETTLE:  # False for NaN: judged as it is
+                q = q.copy()
+                q[:, base] = q[:1, base]
+                frames = None
         use = friction.friction_use(self.robot, q, frames=frames)
         if use.use.size == 0:
             return None, 0.0, 0.0

@@ -91,14 +91,14 @@ TRACKING_ALLOWANCE = 1.5e-3
 # The planner node's zmp_dynamic_factor parameter defaults to 2.
 ZMP_DYNAMIC_FACTOR = 2.0
 
-# rad. A motion from a measured state settles the base onto the planned arc: joints 1-7 move by
+# m. A motion from a measured state settles the base onto the planned arc: joints 1-7 move by
 # the sim's tracking error of the resting base (1.3 mrad at joint 2 after sixteen goals in
-# test_goal_sequence). A settle that small is the base itself moving its links a fraction of a
-# millimetre, not links a motion drags along the resting base: the friction check judges such a
-# motion with joints 1-7 held at the start (the base corners otherwise count as sliding, the
-# resting part shrinks to link 1, and the friction use reached 99x). Larger base moves are judged
-# as they are.
-BASE_SETTLE = 0.01
+# test_goal_sequence: its joint 8 moves 0.5 mm). A settle that moves no point of the base (tail,
+# joints 1-8) farther than a resting link may slide (SLIDE_TOL) is the base itself moving, not
+# links a motion drags along the resting base: the friction check judges such a motion with
+# joints 1-7 held at the start (the base corners otherwise count as sliding, the resting part
+# shrinks to link 1, and the friction use reached 99x). Larger base moves are judged as they are.
+BASE_SETTLE = SLIDE_TOL
 
 # m, l_t of Algorithm 1 (the paper's Sec. 4.2): d_min = d - r_i - R - l_t.
 TOLERANCE_LENGTH = 1e-4

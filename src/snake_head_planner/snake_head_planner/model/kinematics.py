@@ -69,8 +69,8 @@ def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = Non
     if kernel is not None and base.shape[:-2] in ((), batch):
         frames = np.empty(batch + (robot.n_links, 4, 4))
         kernel.chain_frames(compiled_kernels.plain(q.reshape(-1, robot.n_joints)),
-                            compiled_kernels.plain(base.reshape(-1, 4, 4)), _plain_axes(robot), _plain_lengths(robot),
-                            frames.reshape(-1, robot.n_links, 4, 4))
+                            compiled_kernels.plain(base.reshape(-1, 4, 4)), compiled_kernels.plain(robot.joint_axes),
+                            compiled_kernels.plain(robot.link_lengths), frames.reshape(-1, robot.n_links, 4, 4))
         return frames
     base = np.broadcast_to(base, batch + (4, 4))
     rot = axis_rotations(robot.joint_axes, q)  # (..., 16, 3, 3)
@@ -105,20 +105,12 @@ def warm_kinematics_kernel() -> None:
                                    np.empty((1, 2, 4, 4)))
 
 
-def _plain_axes(robot: Robot) -> FloatArray:
-    return compiled_kernels.plain(robot.joint_axes)
-
-
-def _plain_lengths(robot: Robot) -> FloatArray:
-    return compiled_kernels.plain(robot.link_lengths)
-
-
 def link_frames_after(robot: Robot, q: FloatArray, fixed: FloatArray, first: int) -> FloatArray:
     """(17, 4, 4) :func:`link_frames` of one ``q`` (16,) whose joints before ``first`` (0-based)
     are those of ``fixed`` (17, 4, 4), the frames computed for them: the numbers of
     ``link_frames(..., compiled=False)`` bit for bit, with the rotation chain recomputed from
-    joint ``first`` on only (a fit that moves the
-    upper joints evaluates the chain hundreds of times)."""
+    joint ``first`` on only (a fit that moves the upper joints evaluates the chain hundreds of
+    times)."""
     q = np.asarray(q, dtype=float)
     rot = axis_rotations(robot.joint_axes[first:], q[first:])
     frames = fixed.copy()

@@ -64,6 +64,16 @@ def test_declared_executables_are_in_lib_pkg(install):
     assert "snake-head" in declared_scripts("snake_head_sim")
 
 
+def test_the_kernels_are_compiled_into_the_install(install):
+    """numba's cache is keyed by each source's path: the install holds its own, made at build time."""
+    site = next((install / "install" / "snake_head_planner" / "lib").glob("python3*/site-packages/snake_head_planner"))
+    kernels = sorted(site.rglob("*_kernel.py"))
+    assert len(kernels) >= 8
+    for source in kernels:
+        cached = list((source.parent / "__pycache__").glob(f"{source.stem}.*.nbi"))
+        assert cached, f"no compiled cache for {source.relative_to(site)}"
+
+
 def _run_installed(install: Path, command: str, **kwargs) -> subprocess.Popen:
     script = f"source '{install}/install/setup.bash' && exec {command}"
     return subprocess.Popen(["bash", "-c", script], cwd=install, **kwargs)

@@ -5,6 +5,7 @@ environment; numba keeps the machine code on disk, so later processes only load 
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 from snake_head_planner.curves import backbone, bezier, energy
 from snake_head_planner.discretize import discretization, modified
@@ -34,5 +35,6 @@ def warm_all() -> dict[str, bool]:
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    _log.info("kernels of %s", Path(__file__).resolve().parents[1])
     for kernel_name, ok in warm_all().items():
         _log.info("%s: %s", kernel_name, "compiled" if ok else "numpy/SciPy twin")

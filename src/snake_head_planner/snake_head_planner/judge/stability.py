@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from snake_head_planner.judge import kernel as judge
+from snake_head_planner.model import compiled as compiled_kernels
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_centres, link_frames
-from snake_head_planner.model.primitives import certified_hull_edges, hull_indices
+from snake_head_planner.model.primitives import HULL_TURN_TOL, certified_hull_edges, hull_indices
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.tolerances import CONTACT_HEIGHT, CONTACT_HOLD
 from snake_head_planner.model.types import FloatArray
@@ -220,13 +221,21 @@ _HULL_TOL = 1e-9  # m: hull edges clearing every other support point by this muc
 _HULL_BLOCK = 256  # configurations per block of the batched hulls: (256, P, P, P) temporaries
 
 
+_THIN = 1e-7  # the compiled margins' certainty: singular values 100x farther from collinear than _COLLINEAR_TOL
+
+
 def support_margins_many(robot: Robot, frames_or_points: FloatArray, xy: FloatArray,
-                         contact_height: FloatArray | float = CONTACT_HEIGHT) -> FloatArray:
+                         contact_height: FloatArray | float = CONTACT_HEIGHT, *, compiled: bool = True) -> FloatArray:
     """(N, Q) signed margins, m, of Q ground points per configuration, xy (N, Q, 2), to each
     configuration's own support polygon (link frames (N, 17, 4, 4) or chain points (N, 18, 3)), as :func:`signed_margin`
     of :func:`support_polygon` computes them, without one hull and one call per configuration.
 
-    The hulls of configurations with the same number of ground points are found at once
+    Configuration by configuration in :mod:`~snake_head_planner.judge.support_kernel` where
+    numba builds it (the same hull vertices and arithmetic); ``compiled=False`` runs this
+    function's numpy path, its reference. Either way a configuration whose hull is not
+    certain (near-collinear points, non-finite values) is asked of :func:`support_polygon`.
+
+    The numpy path: the hulls of configurations with the same number of ground points are found at once
     (``primitives.certified_hull_edges``); where one is not certain (a near-collinear
     vertex, a point on the boundary) :func:`support_polygon` is asked. The distances
     to the edges follow ``signed_margin``'s arithmetic, edge by edge, as one array expression.
@@ -237,6 +246,15 @@ def support_margins_many(robot: Robot, frames_or_points: FloatArray, xy: FloatAr
     pts = _chain_points(robot, frames_or_points)  # (N, 18, 3)
     n = pts.shape[0]
     xy = np.asarray(xy, dtype=float)
+    kernel = _support_kernel() if compiled else None
+    if kernel is not None:
+        plain = compiled_kernels.plain
+        height = np.broadcast_to(np.asarray(contact_height, dtype=float), pts.shape[:2])
+        out, certain = kernel.support_margins(plain(pts), plain(xy), plain(height), robot.n_base_links,
+                                              HULL_TURN_TOL, _THIN)
+        for i in np.flatnonzero(~certain):
+            out[i] = signed_margin(support_polygon(robot, pts[i], height[i]), xy[i])
+        return out
     mask = ground_contact_mask(robot, pts, contact_height)
     nb = robot.n_base_links
     if n and np.all(pts[:, : nb + 1, :2] == pts[:1, : nb + 1, :2]):
@@ -275,6 +293,24 @@ def support_margins_many(robot: Robot, frames_or_points: FloatArray, xy: FloatAr
     for i in np.concatenate(uncertain) if uncertain else ():
         out[i] = signed_margin(support_polygon(robot, pts[i], contact_height), xy[i])
     return out
+
+
+def _support_kernel():
+    """:mod:`~snake_head_planner.judge.support_kernel` where it can run here, else None (imported on first use)."""
+    if not compiled_kernels.available("support margins", warm_support_kernel):
+        return None
+    from snake_head_planner.judge import support_kernel
+
+    return support_kernel
+
+
+def warm_support_kernel() -> None:
+    """Compile or load the support margins' kernel now (``compile_kernels``)."""
+    from snake_head_planner.judge import support_kernel
+
+    pts = np.zeros((1, 4, 3))
+    pts[0, :, :2] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+    support_kernel.support_margins(pts, np.full((1, 1, 2), 0.5), np.zeros((1, 4)), 3, HULL_TURN_TOL, _THIN)
 
 
 def static_margins_from_frames(robot: Robot, frames: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -55,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from snake_head_planner.judge.validity import box_corners
+from snake_head_planner.model import compiled as compiled_kernels
 from snake_head_planner.model.kinematics import link_centres, link_frames
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.tolerances import CONTACT_HEIGHT
@@ -115,19 +116,28 @@ class FrictionUse:
         return int(np.argmax(self.use)) if self.use.size else 0
 
 
-def support(robot: Robot, frames: FloatArray, band: float = CONTACT_BAND, gravity: float = GRAVITY) -> Support:
+def support(robot: Robot, frames: FloatArray, band: float = CONTACT_BAND, gravity: float = GRAVITY, *,
+            compiled: bool = True) -> Support:
     """Step 1 of the module docstring: normal forces at the bottom corners of link frames
-    (..., 17, 4, 4)."""
+    (..., 17, 4, 4); sample by sample in :mod:`~snake_head_planner.judge.friction_kernel` where
+    numba builds it (``compiled=False``: this numpy path, its reference)."""
     frames = np.asarray(frames, dtype=float)
     local = box_corners(robot)
     # (..., 17, K, 3) corners in the world: each link's corners by its rotation (a broadcast
     # matmul, ~12x faster than the same contraction by einsum)
     pts = local @ np.swapaxes(frames[..., :, :3, :3], -1, -2) + frames[..., :, None, :3, 3]
     pts = pts.reshape(frames.shape[:-3] + (-1, 3))
-    share = np.clip(1.0 - (pts[..., 2] - robot.ground_z) / band, 0.0, 1.0)
-    weights = share * np.repeat(robot.link_masses / _CORNERS_ON_A_FACE, local.shape[1])
+    corner_mass = np.repeat(robot.link_masses / _CORNERS_ON_A_FACE, local.shape[1])
     com = np.einsum("j,...ja->...a", robot.link_masses, link_centres(robot, frames)) / robot.total_mass
     weight = robot.total_mass * gravity
+    kernel = _friction_kernel() if compiled else None
+    if kernel is not None:
+        plain = compiled_kernels.plain
+        forces = kernel.pressure(plain(pts.reshape(-1, pts.shape[-2], 3)), plain(corner_mass),
+                                 plain(com[..., :2].reshape(-1, 2)), weight, band, robot.ground_z,
+                                 _NO_TENSION_PASSES, _SINGULAR)
+        return Support(pts, forces.reshape(pts.shape[:-1]))
+    weights = np.clip(1.0 - (pts[..., 2] - robot.ground_z) / band, 0.0, 1.0) * corner_mass
     active = weights > 0.0
     forces = np.zeros_like(weights)
     for _ in range(_NO_TENSION_PASSES):
@@ -160,18 +170,24 @@ def _linear_pressure(w: FloatArray, x: FloatArray, y: FloatArray, cx: FloatArray
 
 
 def friction_use(robot: Robot, q: FloatArray, mu: float | None = None, frames: FloatArray | None = None,
-                 band: float = CONTACT_BAND) -> FrictionUse:
+                 band: float = CONTACT_BAND, *, compiled: bool = True) -> FrictionUse:
     """Steps 2-4 of the module docstring for a sampled motion ``q`` (T, 16) rad (its link
     ``frames`` (T, 17, 4, 4) when the caller has them), ground friction ``mu`` (default the
     robot's, ``config/robot.yaml``). Each interval is judged with the loads at both of its
-    samples, the larger use kept."""
+    samples, the larger use kept. Interval by interval in
+    :mod:`~snake_head_planner.judge.friction_kernel` where numba builds it (``compiled=False``:
+    this numpy path, its reference)."""
     mu = robot.friction if mu is None else float(mu)
     frames = link_frames(robot, np.asarray(q, dtype=float)) if frames is None else np.asarray(frames, dtype=float)
-    s = support(robot, frames, band)
+    s = support(robot, frames, band, compiled=compiled)
     n = frames.shape[0] - 1
     if n < 1:
         empty = np.zeros(0)
         return FrictionUse(empty, empty, empty, empty, empty, empty, empty)
+    kernel = _friction_kernel() if compiled else None
+    if kernel is not None:
+        plain = compiled_kernels.plain
+        return FrictionUse(*kernel.interval_use(plain(s.points), plain(s.forces), mu, MOVE_TOL))
     step = s.points[1:, :, :2] - s.points[:-1, :, :2]  # (T-1, C, 2)
     length = np.linalg.norm(step, axis=-1)
     moving = length > MOVE_TOL
@@ -183,6 +199,26 @@ def friction_use(robot: Robot, q: FloatArray, mu: float | None = None, frames: F
     loaded = moving & (s.forces[:-1] > 0.0) | moving & (s.forces[1:] > 0.0)
     travel = np.where(loaded, length, 0.0).max(axis=-1)
     return FrictionUse(*best, travel)
+
+
+def _friction_kernel():
+    """:mod:`~snake_head_planner.judge.friction_kernel` where it can run here, else None (imported on first use)."""
+    if not compiled_kernels.available("friction", warm_friction_kernel):
+        return None
+    from snake_head_planner.judge import friction_kernel
+
+    return friction_kernel
+
+
+def warm_friction_kernel() -> None:
+    """Compile or load the friction kernels now (``compile_kernels``)."""
+    from snake_head_planner.judge import friction_kernel
+
+    pts = np.zeros((2, 4, 3))
+    pts[:, :, :2] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+    pts[1, 0, 0] = 0.1
+    forces = friction_kernel.pressure(pts, np.ones(4), np.full((2, 2), 0.5), 9.81, 1e-3, 0.0, 8, 1e-12)
+    friction_kernel.interval_use(pts, forces, 0.5, 1e-7)
 
 
 def slip_travel(use: FrictionUse, line: float = 1.0) -> FloatArray:

@@ -20,7 +20,8 @@ _log = logging.getLogger(__name__)
 def warm_all() -> dict[str, bool]:
     """The window fit, the judge's cheap path, the arc lengths and their inversion, the local
     energies, the arc-length root, the upper curve's samples, the 2-D hull, the Bishop frame, the forward kinematics,
-    the rate check's segment peaks, the support margins, the friction check: which can run compiled here."""
+    the rate check's segment peaks, the support margins, the polygon margins, the friction check: which can run
+    compiled here."""
     return {"window fit": available("window fit", modified._warm_window_kernel),
             "validity": available("validity", fast_validity._warm_validity_kernel),
             "arc lengths": available("arc lengths", bezier._warm_arclength),
@@ -32,7 +33,8 @@ def warm_all() -> dict[str, bool]:
             "upper samples": available("upper samples", discretization.warm_sample_kernel),
             "segment peaks": available("segment peaks", reference.warm_peaks_kernel),
             "support margins": available("support margins", stability.warm_support_kernel),
-            "friction": available("friction", friction.warm_friction_kernel)}
+            "friction": available("friction", friction.warm_friction_kernel),
+            "polygon margins": available("polygon margins", stability.warm_margin_kernel)}
 
 
 if __name__ == "__main__":

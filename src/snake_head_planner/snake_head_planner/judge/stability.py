@@ -16,6 +16,7 @@ import numpy as np
 
 from snake_head_planner.judge import kernel as judge
 from snake_head_planner.model import compiled as compiled_kernels
+from snake_head_planner.model.compiled import plain
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_centres, link_frames
 from snake_head_planner.model.primitives import HULL_TURN_TOL, certified_hull_edges, hull_indices
 from snake_head_planner.model.robot import Robot
@@ -24,6 +25,9 @@ from snake_head_planner.model.types import FloatArray
 
 _COLLINEAR_TOL = 1e-9  # relative thickness of the support points below which they form a segment
 _POINT_TOL = 1e-12  # m, support points closer than this span a single point
+# m^2, twice the area below which the compiled margins leave the orientation check to numpy's
+# sum (the kernel sums the edges in another order: a sign near 0 could differ)
+_AREA_SIGN_TOL = 1e-12
 
 
 # ---- support polygon, centre of mass, margins ---------------------------------------------
@@ -114,7 +118,7 @@ def centre_of_mass(robot: Robot, frames: FloatArray) -> FloatArray:
     return np.einsum("...jk,j->...k", centres, m) / m.sum()
 
 
-def signed_margin(polygon: FloatArray, points: FloatArray) -> FloatArray:
+def signed_margin(polygon: FloatArray, points: FloatArray, compiled: bool = False) -> FloatArray:
     """Signed distance (...) of ground points to the boundary of a convex polygon, metres.
 
     Positive inside, negative outside, zero on the boundary. A degenerate polygon (a segment
@@ -124,12 +128,21 @@ def signed_margin(polygon: FloatArray, points: FloatArray) -> FloatArray:
         polygon: (K, 2) convex polygon vertices, counter-clockwise (as from
             :func:`support_polygon`).
         points: (..., 2) ground points, metres.
+        compiled: run :mod:`~snake_head_planner.judge.margin_kernel` where numba builds it
+            (the same answers to rounding; the sim's windows), this numpy code otherwise.
 
     Raises:
         ValueError: for an empty or clockwise polygon, or points not of shape (..., 2).
     """
     poly = np.asarray(polygon, dtype=float)
     pts = np.asarray(points, dtype=float)
+    if compiled and poly.ndim == 2 and poly.shape[1] == 2 and poly.shape[0] > 0 and pts.shape[-1:] == (2,):
+        kernel = _margin_kernel()
+        if kernel is not None:
+            flat = plain(pts.reshape(-1, 2))
+            margins, area2 = kernel.signed_margins(plain(poly), flat)
+            if area2 >= _AREA_SIGN_TOL or poly.shape[0] < 3:  # a clockwise (or nearly flat) one: below
+                return margins.reshape(pts.shape[:-1]) if pts.ndim > 1 else margins[0]
     if poly.ndim != 2 or poly.shape[1] != 2 or poly.shape[0] == 0:
         raise ValueError(f"polygon must be (K, 2) with K >= 1, got shape {poly.shape}")
     if pts.shape[-1:] != (2,):
@@ -153,6 +166,27 @@ def signed_margin(polygon: FloatArray, points: FloatArray) -> FloatArray:
     cross = edge[:, 0] * rel[..., 1] - edge[:, 1] * rel[..., 0]  # (..., K), >= 0 left of edge
     inside = np.all(cross > 0.0, axis=-1)
     return np.where(inside, dist, -dist)
+
+
+def _margin_kernel():
+    """:mod:`~snake_head_planner.judge.margin_kernel` where it can run here, else None."""
+    if not compiled_kernels.available("polygon margins", warm_margin_kernel):
+        return None
+    from snake_head_planner.judge import margin_kernel
+
+    return margin_kernel
+
+
+def margin_kernel_ready() -> bool:
+    """Whether :func:`signed_margin` can run compiled here (compiling or loading the kernel now)."""
+    return _margin_kernel() is not None
+
+
+def warm_margin_kernel() -> None:
+    """Compile or load the margins' kernel now (``compile_kernels``, a simulation's start-up)."""
+    from snake_head_planner.judge import margin_kernel
+
+    margin_kernel.signed_margins(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.zeros((1, 2)))
 
 
 @dataclass(frozen=True)

@@ -95,3 +95,95 @@ def test_contact_hull_equals_its_reference(compiled):
         got, want = hull_ccw(pts, compiled=compiled), hull_ccw_reference(pts)
         assert got.shape == want.shape
         np.testing.assert_array_equal(got, want)
+
+
+def _raise_samples(robot, sim_params, monkeypatch=None):
+    """The stability samples of a quick head raise A -> B (every window, in order)."""
+    steps = int(RAISE_S / sim_params.world.time_step)
+    with Simulation(robot, sim_params, q0=POSE_A) as sim:
+        times = np.linspace(0.0, RAISE_S, 6)[1:]
+        s = times / RAISE_S
+        shape = 10 * s**3 - 15 * s**4 + 6 * s**5
+        sim.accept_trajectory(robot.joint_names, times, POSE_A + np.outer(shape, POSE_B - POSE_A))
+        samples = []
+        for _ in range(steps // sim_params.stability_period + 2):
+            sim.step(sim_params.stability_period)
+            samples += sim.stability_samples()
+    return samples
+
+
+def test_a_window_starting_at_the_last_ones_end_gives_the_fresh_readings_samples(robot, sim_params, monkeypatch):
+    """A window that opens at the step the previous one closed takes that window's end reading
+    (and its decoding) as its start: the samples equal, bit for bit, those of a simulation that
+    reads and decodes every window's start afresh (the old way)."""
+    assert sim_params.stability_window == sim_params.stability_period  # the node's: 0 = the whole period
+    shared = _raise_samples(robot, sim_params)
+    real_start, real_finish = Simulation._start_window, stability_window.finish_window
+
+    def fresh_start(self, links=None):
+        real_start(self)  # reads pybullet again
+
+    def fresh_finish(*args, start=None, **kwargs):
+        return real_finish(*args, **kwargs)  # decodes window.start again
+
+    import snake_head_sim.core.simulation as simulation
+
+    monkeypatch.setattr(Simulation, "_start_window", fresh_start)
+    monkeypatch.setattr(simulation, "finish_window", fresh_finish)
+    fresh = _raise_samples(robot, sim_params)
+    assert len(shared) == len(fresh) >= int(RAISE_S / sim_params.world.time_step) // sim_params.stability_period
+    for a, b in zip(shared, fresh, strict=True):
+        for name in ("stamp_ns", "zmp", "com", "zmp_margin", "com_margin", "stable", "support_polygon", "cop",
+                     "cop_margin", "contact_polygon"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def _polygon_cases(rng: np.random.Generator):
+    """Seeded (polygon, points) pairs: hulls of random sets (CCW, 3-40 vertices), segments and
+    single points, with points inside, outside, on vertices, on edges and far away."""
+    from snake_head_planner.model.primitives import hull_indices
+
+    for k in range(1500):
+        kind = k % 5
+        if kind == 0:
+            pts = rng.uniform(-0.3, 0.3, (int(rng.integers(1, 2)), 2))  # a point
+        elif kind == 1:
+            pts = rng.uniform(-0.3, 0.3, (2, 2))  # a segment
+        else:
+            cloud = rng.normal(scale=rng.choice([1e-3, 0.1, 1.0]), size=(int(rng.integers(3, 60)), 2))
+            pts = cloud[hull_indices(cloud)]
+            if pts.shape[0] < 3:
+                continue
+        n = int(rng.integers(1, 8))
+        query = rng.uniform(-1.0, 1.0, (n, 2)) * rng.choice([0.01, 0.5, 100.0])
+        query[: min(n, 2)] = pts[rng.integers(0, pts.shape[0], min(n, 2))]  # on vertices
+        if pts.shape[0] >= 2 and n > 2:
+            t = rng.uniform()
+            query[2] = (1 - t) * pts[0] + t * pts[1]  # on an edge
+        yield pts, query
+
+
+def test_compiled_polygon_margins_equal_the_numpy_twin():
+    """signed_margin's kernel (the sim's window margins) gives the numpy twin's signed distances
+    on 1,200+ seeded polygons and points: equal to rounding (1e-15 m), the same sign inside /
+    outside; single points (2,) and clockwise polygons (refused) as the twin."""
+    from snake_head_planner.judge import stability
+
+    if not stability.margin_kernel_ready():
+        pytest.skip("numba cannot build the margins' kernel here (the numpy twin runs)")
+    cases = 0
+    for poly, query in _polygon_cases(np.random.default_rng(2027)):
+        want = stability.signed_margin(poly, query)
+        got = stability.signed_margin(poly, query, compiled=True)
+        assert got.shape == want.shape
+        np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-15)
+        assert np.array_equal(np.signbit(got), np.signbit(want))
+        one = stability.signed_margin(poly, query[0], compiled=True)
+        assert np.ndim(one) == 0 and abs(float(one) - float(stability.signed_margin(poly, query[0]))) <= 1e-15
+        cases += 1
+    assert cases >= 1000
+    clockwise = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
+    with pytest.raises(ValueError, match="counter-clockwise"):
+        stability.signed_margin(clockwise, np.zeros(2), compiled=True)
+    nan = stability.signed_margin(clockwise[::-1], np.array([np.nan, 0.0]), compiled=True)
+    assert np.isnan(nan) and np.isnan(stability.signed_margin(clockwise[::-1], np.array([np.nan, 0.0])))

@@ -119,6 +119,7 @@ class Simulation:
             raise ValueError(f"time_step must be >= 1 ns, got {params.world.time_step!r} s")
         self.world = SnakeWorld(robot, params.world, q0, base)
         contact_hull.warm()  # its compiled chain loaded now, not at the first window's end
+        stability.margin_kernel_ready()  # and the windows' margins
         peaks_kernel_ready()  # and the trajectory gate's, not at the first trajectory
         self._steps = 0
         self._corners = control.box_corners(robot)
@@ -138,6 +139,7 @@ class Simulation:
         self._integral = np.zeros(robot.n_joints)  # N m, the integral action's torque
         self._window: Window | None = None
         self._closed_windows: list[Window] = []
+        self._last_window_end: tuple = (None, None)  # (raw links, LinkMotion) of the last finished window's end
         self.stability_errors: list[str] = []  # why windows of the last stability_samples() gave no sample
         self._stability: StabilitySample | None = None
         self._spheres: dict[int, tuple[FloatArray, float]] = {}
@@ -512,24 +514,34 @@ class Simulation:
             self._polygon = stability.support_polygon(self.robot, points)
         return self._polygon
 
-    def _start_window(self) -> None:
-        self._window = Window(t0_ns=self.time_ns, start=self.world.read_links(velocities=True))
+    def _start_window(self, links: tuple | None = None) -> None:
+        """Open a window now; ``links``: this step's ``read_links(velocities=True)`` if read already."""
+        start = self.world.read_links(velocities=True) if links is None else links
+        self._window = Window(t0_ns=self.time_ns, start=start)
         self._window_end = self._steps + self.params.stability_window
         self._next_window = self._steps + self.params.stability_period
 
     def _stability_bookkeeping(self) -> None:
         """Record the window's raw readings; queue it when it ends (every stability_period)."""
-        window = self._window
+        window, end = self._window, None
         if window is not None:
             window.add_contacts(self.world.read_contacts())
             if self._steps == self._window_end:
                 window.t1_ns = self.time_ns
-                window.end = self.world.read_links(velocities=True)
+                window.end = end = self.world.read_links(velocities=True)
                 self._closed_windows.append(window)
                 self._window = None
         if self._steps == self._next_window:
-            self._start_window()
+            # the node's windows span the whole period: the next one starts from the same
+            # reading (one pybullet read and one decode a window fewer, _finish_window)
+            self._start_window(end)
 
     def _finish_window(self, window: Window) -> StabilitySample:
-        return finish_window(self.robot, self.world, self._inertias, window, self.params.world.gravity,
-                             self._support_polygon)
+        # a window that starts where the previous one ended (the node's: stability_window 0)
+        # has its start decoded already, as that window's end
+        last_raw, last_motion = self._last_window_end
+        start = last_motion if window.start is last_raw else None
+        sample, end = finish_window(self.robot, self.world, self._inertias, window, self.params.world.gravity,
+                                    self._support_polygon, start=start)
+        self._last_window_end = (window.end, end)
+        return sample

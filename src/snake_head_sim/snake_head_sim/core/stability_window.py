@@ -17,7 +17,7 @@ from snake_head_planner.judge.zmp import momenta, zmp_from_momentum_rates
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
 from snake_head_sim.core.contact_hull import hull_ccw
-from snake_head_sim.core.physics import SnakeWorld
+from snake_head_sim.core.physics import LinkMotion, SnakeWorld
 
 NS_PER_S = 1_000_000_000
 
@@ -91,11 +91,15 @@ class Window:
 
 
 def finish_window(robot: Robot, world: SnakeWorld, inertias: FloatArray, window: Window, gravity: float,
-                  support_polygon: Callable[[FloatArray], FloatArray]) -> StabilitySample:
+                  support_polygon: Callable[[FloatArray], FloatArray], start: LinkMotion | None = None
+                  ) -> tuple[StabilitySample, LinkMotion]:
     """The stability sample of one closed window (module docstring): ZMP from the momentum
     rates over the window (Eqs. 29-42), CoM, their margins to ``support_polygon(frames)`` at
-    the window's end, and the contact forces' centre of pressure."""
-    start = world.link_motion_from(window.start, frames=False)
+    the window's end, and the contact forces' centre of pressure; and the window's end decoded
+    (the next window's ``start`` when it begins at the same reading: ``window.start`` decoded
+    already, frames or not)."""
+    if start is None:
+        start = world.link_motion_from(window.start, frames=False)
     end = world.link_motion_from(window.end)
     p_lin, p_ang = momenta(  # Eqs. 29-33 at both ends in one batched call
         robot.link_masses, inertias,
@@ -109,16 +113,17 @@ def finish_window(robot: Robot, world: SnakeWorld, inertias: FloatArray, window:
         robot.total_mass, com, rate[:3], rate[3:], g=gravity, p_z=robot.ground_z
     )
     polygon = support_polygon(end.frames)
-    zmp_margin, com_margin = (float(m) for m in stability.signed_margin(polygon, np.stack((zmp, com[:2]))))
+    margins = stability.signed_margin(polygon, np.stack((zmp, com[:2])), compiled=True)
+    zmp_margin, com_margin = (float(m) for m in margins)
     points = np.column_stack((np.frombuffer(window.contact_x), np.frombuffer(window.contact_y)))
     forces = np.frombuffer(window.contact_force)
     contact_polygon = hull_ccw(points)
     if forces.sum() > 0.0 and contact_polygon.shape[0] > 0:
         cop = forces @ points / forces.sum()
-        cop_margin = float(stability.signed_margin(contact_polygon, cop))
+        cop_margin = float(stability.signed_margin(contact_polygon, cop, compiled=True))
     else:
         cop, cop_margin = np.full(2, np.nan), float("nan")
-    return StabilitySample(
+    sample = StabilitySample(
         stamp_ns=window.t1_ns,
         zmp=zmp,
         com=com[:2].copy(),
@@ -130,3 +135,4 @@ def finish_window(robot: Robot, world: SnakeWorld, inertias: FloatArray, window:
         cop_margin=cop_margin,
         contact_polygon=contact_polygon,
     )
+    return sample, end

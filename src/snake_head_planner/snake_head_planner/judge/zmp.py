@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from snake_head_planner.model import compiled as compiled_kernels
 from snake_head_planner.model.kinematics import link_centres, link_frames
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
@@ -179,6 +180,8 @@ def zmp_from_link_states(
     times: FloatArray,
     g: float = GRAVITY,
     p_z: float = 0.0,
+    *,
+    compiled: bool = True,
 ) -> FloatArray:
     """ZMP (T, 2), m, of a sampled motion by the momentum formulation, Eqs. (29)-(42).
 
@@ -196,12 +199,19 @@ def zmp_from_link_states(
         times: (T,) strictly increasing sample times, s (T >= 2).
         g: gravity, m/s^2.
         p_z: height of the ZMP plane, m (the paper: 0).
+        compiled: the momentum rates by :mod:`~snake_head_planner.judge.zmp_kernel` where numba
+            builds it (the same formulas, summed in another order), by this numpy code otherwise.
 
     Returns:
         (T, 2) ZMP ground points (p_x, p_y), m.
     """
     m, inertia, c, rot = _check_link_states(masses, inertias, com_positions, rotations)
     t = _check_times(times, c.shape[0])
+    kernel = _zmp_kernel() if compiled else None
+    if kernel is not None:
+        plain = compiled_kernels.plain
+        rates = kernel.momentum_rates(plain(m), plain(inertia), plain(c), plain(rot), plain(t))
+        return zmp_from_momentum_rates(float(m.sum()), rates[:, :3], rates[:, 3:6], rates[:, 6:], g=g, p_z=p_z)
     c_dot = _time_derivative(c, t)
     omega_body = _body_rates(rot, _time_derivative(rot, t))
     p_tot, l_tot = _momenta_body(m, inertia, c, rot, c_dot, omega_body)
@@ -209,6 +219,23 @@ def zmp_from_link_states(
     l_dot = _time_derivative(l_tot, t)
     com = np.einsum("tjk,j->tk", c, m) / m.sum()
     return zmp_from_momentum_rates(float(m.sum()), com, p_dot, l_dot, g=g, p_z=p_z)
+
+
+def _zmp_kernel():
+    """:mod:`~snake_head_planner.judge.zmp_kernel` where it can run here, else None (imported on first use)."""
+    if not compiled_kernels.available("ZMP", warm_zmp_kernel):
+        return None
+    from snake_head_planner.judge import zmp_kernel
+
+    return zmp_kernel
+
+
+def warm_zmp_kernel() -> None:
+    """Compile or load the ZMP kernel now (``compile_kernels``)."""
+    from snake_head_planner.judge import zmp_kernel
+
+    rot = np.broadcast_to(np.eye(3), (3, 1, 3, 3)).copy()
+    zmp_kernel.momentum_rates(np.ones(1), np.eye(3)[None].copy(), np.zeros((3, 1, 3)), rot, np.arange(3.0))
 
 
 def zmp_of_motion(

@@ -1,0 +1,120 @@
+"""The ZMP's momentum rates of a sampled motion, compiled: the twin of
+:func:`~snake_head_planner.judge.zmp.zmp_from_link_states` up to Eqs. (41)-(42).
+
+numpy's ``np.gradient`` along the samples (its formulas for uniform and for non-uniform
+spacing, second-order edges from 3 samples on), the body rates vee(skew(R^T dR/dt)), P and L of
+Eqs. (30)-(33) and their rates, sample by sample in one pass over the links instead of a dozen
+(T, 17, 3, 3) temporaries. The same arithmetic as the numpy path; sums over the links run in
+another order (one accumulator), so the values agree to rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from snake_head_planner.model.compiled import kernel
+
+
+@kernel
+def gradient(f, t):  # pragma: no cover - compiled
+    """(T, K) d/dt of ``f`` (T, K) at times ``t`` (T,): ``np.gradient(f, t, axis=0, edge_order=2
+    if T >= 3 else 1)``, term by term."""
+    n, k = f.shape
+    out = np.empty((n, k))
+    dx = np.empty(n - 1)
+    for i in range(n - 1):
+        dx[i] = t[i + 1] - t[i]
+    uniform = True
+    for i in range(1, n - 1):
+        if dx[i] != dx[0]:
+            uniform = False
+    if uniform:
+        h = dx[0]
+        for i in range(1, n - 1):
+            for j in range(k):
+                out[i, j] = (f[i + 1, j] - f[i - 1, j]) / (2.0 * h)
+        if n < 3:
+            for j in range(k):
+                out[0, j] = (f[1, j] - f[0, j]) / h
+                out[n - 1, j] = (f[n - 1, j] - f[n - 2, j]) / h
+        else:
+            a, b, c = -1.5 / h, 2.0 / h, -0.5 / h
+            for j in range(k):
+                out[0, j] = a * f[0, j] + b * f[1, j] + c * f[2, j]
+            a, b, c = 0.5 / h, -2.0 / h, 1.5 / h
+            for j in range(k):
+                out[n - 1, j] = a * f[n - 3, j] + b * f[n - 2, j] + c * f[n - 1, j]
+        return out
+    for i in range(1, n - 1):
+        dx1, dx2 = dx[i - 1], dx[i]
+        a = -(dx2) / (dx1 * (dx1 + dx2))
+        b = (dx2 - dx1) / (dx1 * dx2)
+        c = dx1 / (dx2 * (dx1 + dx2))
+        for j in range(k):
+            out[i, j] = a * f[i - 1, j] + b * f[i, j] + c * f[i + 1, j]
+    if n < 3:
+        for j in range(k):
+            out[0, j] = (f[1, j] - f[0, j]) / dx[0]
+            out[n - 1, j] = (f[n - 1, j] - f[n - 2, j]) / dx[n - 2]
+        return out
+    dx1, dx2 = dx[0], dx[1]
+    a = -(2.0 * dx1 + dx2) / (dx1 * (dx1 + dx2))
+    b = (dx1 + dx2) / (dx1 * dx2)
+    c = -dx1 / (dx2 * (dx1 + dx2))
+    for j in range(k):
+        out[0, j] = a * f[0, j] + b * f[1, j] + c * f[2, j]
+    dx1, dx2 = dx[n - 3], dx[n - 2]
+    a = dx2 / (dx1 * (dx1 + dx2))
+    b = -(dx2 + dx1) / (dx1 * dx2)
+    c = (2.0 * dx2 + dx1) / (dx2 * (dx1 + dx2))
+    for j in range(k):
+        out[n - 1, j] = a * f[n - 3, j] + b * f[n - 2, j] + c * f[n - 1, j]
+    return out
+
+
+@kernel
+def momentum_rates(masses, inertias, com_positions, rotations, t):  # pragma: no cover - compiled
+    """(T, 9): the CoM (3), dP/dt (3) and dL/dt (3) about the world origin of link centres
+    ``com_positions`` (T, N, 3) and rotations (T, N, 3, 3) at times ``t`` (T,)."""
+    n_t, n = com_positions.shape[0], com_positions.shape[1]
+    c_dot = gradient(com_positions.reshape(n_t, n * 3), t).reshape(n_t, n, 3)
+    r_dot = gradient(rotations.reshape(n_t, n * 9), t).reshape(n_t, n, 3, 3)
+    total = 0.0
+    for j in range(n):
+        total += masses[j]
+    pl = np.zeros((n_t, 6))
+    out = np.zeros((n_t, 9))
+    a = np.empty((3, 3))
+    for s in range(n_t):
+        orb = np.zeros((3, 3))  # sum_j c_j (m_j dc_j/dt)^T
+        for j in range(n):
+            for r in range(3):
+                w = masses[j] * c_dot[s, j, r]
+                pl[s, r] += w
+                out[s, r] += com_positions[s, j, r] * masses[j]
+            for r in range(3):
+                for q in range(3):
+                    orb[r, q] += com_positions[s, j, r] * (masses[j] * c_dot[s, j, q])
+            for r in range(3):  # R^T dR/dt
+                for q in range(3):
+                    a[r, q] = (rotations[s, j, 0, r] * r_dot[s, j, 0, q] + rotations[s, j, 1, r] * r_dot[s, j, 1, q]
+                               + rotations[s, j, 2, r] * r_dot[s, j, 2, q])
+            wx = 0.5 * (a[2, 1] - a[1, 2])
+            wy = 0.5 * (a[0, 2] - a[2, 0])
+            wz = 0.5 * (a[1, 0] - a[0, 1])
+            for r in range(3):  # R (I omega_body)
+                acc = 0.0
+                for q in range(3):
+                    iw = inertias[j, q, 0] * wx + inertias[j, q, 1] * wy + inertias[j, q, 2] * wz
+                    acc += rotations[s, j, r, q] * iw
+                pl[s, 3 + r] += acc
+        pl[s, 3] += -2.0 * (0.5 * (orb[2, 1] - orb[1, 2]))
+        pl[s, 4] += -2.0 * (0.5 * (orb[0, 2] - orb[2, 0]))
+        pl[s, 5] += -2.0 * (0.5 * (orb[1, 0] - orb[0, 1]))
+        for r in range(3):
+            out[s, r] /= total
+    rates = gradient(pl, t)
+    for s in range(n_t):
+        for r in range(6):
+            out[s, 3 + r] = rates[s, r]
+    return out

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from snake_head_planner.curves import backbone, bezier, energy
 from snake_head_planner.discretize import discretization, modified
-from snake_head_planner.judge import fast_validity, friction, stability, zmp
+from snake_head_planner.judge import collision, fast_validity, friction, stability, zmp
 from snake_head_planner.model import kinematics, primitives
 from snake_head_planner.model.compiled import available
 from snake_head_planner.motion import reference
@@ -21,7 +21,7 @@ def warm_all() -> dict[str, bool]:
     """The window fit, the judge's cheap path, the arc lengths and their inversion, the local
     energies, the arc-length root, the upper curve's samples, the 2-D hull, the Bishop frame, the forward kinematics,
     the rate check's segment peaks, the support margins, the polygon margins, the friction check, the ZMP's momentum
-    rates: which can run compiled here."""
+    rates, the self-collision sweep's axis distances: which can run compiled here."""
     return {"window fit": available("window fit", modified._warm_window_kernel),
             "validity": available("validity", fast_validity._warm_validity_kernel),
             "arc lengths": available("arc lengths", bezier._warm_arclength),
@@ -35,7 +35,8 @@ def warm_all() -> dict[str, bool]:
             "support margins": available("support margins", stability.warm_support_kernel),
             "friction": available("friction", friction.warm_friction_kernel),
             "polygon margins": available("polygon margins", stability.warm_margin_kernel),
-            "ZMP": available("ZMP", zmp.warm_zmp_kernel)}
+            "ZMP": available("ZMP", zmp.warm_zmp_kernel),
+            "axis distances": available("axis distances", collision.warm_collision_kernel)}
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import fcl
 import numpy as np
 
 from snake_head_planner.judge import kernel as judge
+from snake_head_planner.model import compiled as compiled_kernels
 from snake_head_planner.model.primitives import separating_gaps
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
@@ -74,6 +75,24 @@ def _segment_distances(p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: Float
     return np.linalg.norm(gap, axis=-1)
 
 
+def _collision_kernel():
+    """:mod:`~snake_head_planner.judge.collision_kernel` where it can run here, else None (imported on first use)."""
+    if not compiled_kernels.available("axis distances", warm_collision_kernel):
+        return None
+    from snake_head_planner.judge import collision_kernel
+
+    return collision_kernel
+
+
+def warm_collision_kernel() -> None:
+    """Compile or load the axis distances' kernel now (``compile_kernels``)."""
+    from snake_head_planner.judge import collision_kernel
+
+    start = np.zeros((1, 2, 3))
+    end = np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
+    collision_kernel.axis_distances(start, end, np.array([[0, 1]], dtype=np.int64), _PARALLEL_TOL)
+
+
 def _box_mesh(length: float, width: float, height: float) -> fcl.BVHModel:
     """A 12-triangle FCL mesh of the box [0, length] x [-w/2, w/2] x [-h/2, h/2] centred at 0."""
     hx, hy, hz = 0.5 * length, 0.5 * width, 0.5 * height
@@ -121,6 +140,7 @@ class SelfCollisionModel:
         n = robot.n_links
         i, j = np.triu_indices(n, k=_MIN_LINK_GAP)
         self.pairs = np.stack((i, j), axis=1)  # (P, 2) 0-based link indices, i < j
+        self._pairs_c = np.ascontiguousarray(self.pairs, dtype=np.int64)  # the compiled kernels' copy
         w, h = robot.section
         self._rho = robot.box_radius  # m, radius of the cylinder around each box
         self._half = 0.5 * robot.link_lengths
@@ -169,11 +189,19 @@ class SelfCollisionModel:
         """Exact distance of two placed boxes that do not overlap (0 if their surfaces touch)."""
         return float(fcl.distance(self._mesh_objects[a], self._mesh_objects[b], self._unsigned, fcl.DistanceResult()))
 
-    def axis_distances(self, frames: FloatArray) -> FloatArray:
-        """(..., P) distances between the link axes of every checked pair, m (upper bounds)."""
+    def axis_distances(self, frames: FloatArray, *, compiled: bool = True) -> FloatArray:
+        """(..., P) distances between the link axes of every checked pair, m (upper bounds):
+        state by state in :mod:`~snake_head_planner.judge.collision_kernel` where numba builds
+        it (``compiled=False``: ``_segment_distances``, its numpy twin)."""
         frames = self._check_frames(frames, single=False)
         start = frames[..., :, :3, 3]
         end = start + frames[..., :, :3, 0] * self.robot.link_lengths[:, None]
+        kernel = _collision_kernel() if compiled else None
+        if kernel is not None:
+            plain = compiled_kernels.plain
+            flat = (-1,) + start.shape[-2:]
+            out = kernel.axis_distances(plain(start.reshape(flat)), plain(end.reshape(flat)), self._pairs_c, _PARALLEL_TOL)
+            return out.reshape(start.shape[:-2] + (self.pairs.shape[0],))
         i, j = self.pairs[:, 0], self.pairs[:, 1]
         return _segment_distances(start[..., i, :], end[..., i, :], start[..., j, :], end[..., j, :])
 

@@ -315,7 +315,8 @@ class SelfCollisionModel:
         centres = (frames[:, :, :3, 3] + frames[:, :, :3, 0] * self._half[:, None]).reshape(-1, 3)
         extents = np.tile(self._half_extents, (n, 1))
         pairs = self.pairs[cols]
-        gaps = separating_gaps(rot, centres, extents, rows * n_links + pairs[:, 0], rows * n_links + pairs[:, 1])
+        gaps = separating_gaps(rot, centres, extents, rows * n_links + pairs[:, 0], rows * n_links + pairs[:, 1],
+                               compiled=True)
         return axis, lower, rows, cols, gaps
 
     def collision_free(self, frames: FloatArray) -> FloatArray:

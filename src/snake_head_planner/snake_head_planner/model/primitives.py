@@ -147,13 +147,22 @@ def segment_distances(p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: FloatA
     return np.sqrt((gap * gap).sum(axis=1))
 
 
-def separating_gaps(rot: FloatArray, centres: FloatArray, half: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+def separating_gaps(rot: FloatArray, centres: FloatArray, half: FloatArray, a: FloatArray, b: FloatArray, *,
+                    compiled: bool = False) -> FloatArray:
     """(K,) largest gap between boxes a and b (K,) over the 15 separating axes, m (Gottschalk's
     OBB test): < 0 exactly when the boxes overlap, then by the overlap's depth or less.
 
     Args:
         rot: (17, 3, 3) box rotations; centres: (17, 3) box centres; half: (17, 3) half extents.
+        compiled: pair by pair in :mod:`~snake_head_planner.model.obb_kernel` where numba builds
+            it (the self-collision sweep's many pairs); this numpy code, its twin, otherwise (the
+            fast judge's numpy path keeps it, the reference of its own kernel).
     """
+    kernel = _obb_kernel() if compiled else None
+    if kernel is not None:
+        plain = compiled_kernels.plain
+        return kernel.separating_gaps(plain(rot), plain(centres), plain(half), plain(a, np.int64), plain(b, np.int64),
+                                      _PARALLEL_TOL)
     rot_a = rot[a]
     r = np.swapaxes(rot_a, 1, 2) @ rot[b]  # (K, 3, 3) b's axes in a's frame
     t = np.einsum("kci,kc->ki", rot_a, centres[b] - centres[a])  # (K, 3)
@@ -170,6 +179,24 @@ def separating_gaps(rot: FloatArray, centres: FloatArray, half: FloatArray, a: F
     ok = sin2 > _PARALLEL_TOL
     gap_x = np.where(ok, (centre_sep - reach) / np.sqrt(np.where(ok, sin2, 1.0)), -np.inf)
     return np.maximum(np.maximum(gap_a.max(axis=1), gap_b.max(axis=1)), gap_x.reshape(len(a), 9).max(axis=1))
+
+
+def _obb_kernel():
+    """:mod:`~snake_head_planner.model.obb_kernel` where it can run here, else None (imported on first use)."""
+    if not compiled_kernels.available("separating axes", warm_obb_kernel):
+        return None
+    from snake_head_planner.model import obb_kernel
+
+    return obb_kernel
+
+
+def warm_obb_kernel() -> None:
+    """Compile or load the separating-axis kernel now (``compile_kernels``)."""
+    from snake_head_planner.model import obb_kernel
+
+    rot = np.broadcast_to(np.eye(3), (2, 3, 3)).copy()
+    idx = np.zeros(1, dtype=np.int64)
+    obb_kernel.separating_gaps(rot, np.array([[0.0, 0, 0], [1.0, 0, 0]]), np.full((2, 3), 0.1), idx, idx + 1, _PARALLEL_TOL)
 
 
 def certified_hull_edges(points: FloatArray, present: FloatArray, tol: float) -> tuple[FloatArray, FloatArray]:

@@ -44,17 +44,8 @@ def test_window_contacts_decoded_per_step_give_the_tuples_answer(robot, sim_para
         real_add(window, raw)
 
     monkeypatch.setattr(stability_window.Window, "add_contacts", add_and_keep)
-    steps = int(RAISE_S / sim_params.world.time_step)
-    with Simulation(robot, sim_params, q0=POSE_A) as sim:
-        times = np.linspace(0.0, RAISE_S, 6)[1:]
-        s = times / RAISE_S
-        shape = 10 * s**3 - 15 * s**4 + 6 * s**5
-        sim.accept_trajectory(robot.joint_names, times, POSE_A + np.outer(shape, POSE_B - POSE_A))
-        samples = []
-        for _ in range(steps // sim_params.stability_period + 2):
-            sim.step(sim_params.stability_period)
-            samples += sim.stability_samples()
-    assert len(samples) >= steps // sim_params.stability_period
+    samples = _raise_samples(robot, sim_params)
+    assert len(samples) >= int(RAISE_S / sim_params.world.time_step) // sim_params.stability_period
     t0 = sorted(raws)
     for sample in samples:
         start = max(t for t in t0 if t < sample.stamp_ns)
@@ -97,7 +88,7 @@ def test_contact_hull_equals_its_reference(compiled):
         np.testing.assert_array_equal(got, want)
 
 
-def _raise_samples(robot, sim_params, monkeypatch=None):
+def _raise_samples(robot, sim_params):
     """The stability samples of a quick head raise A -> B (every window, in order)."""
     steps = int(RAISE_S / sim_params.world.time_step)
     with Simulation(robot, sim_params, q0=POSE_A) as sim:

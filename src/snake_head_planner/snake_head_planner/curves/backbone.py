@@ -289,11 +289,8 @@ def _distinct_roots(roots: list) -> FloatArray:
 
 def _backbone_kernel():
     """:mod:`~snake_head_planner.curves.backbone_kernel` where it can run here, else None (imported on first use)."""
-    if not compiled_kernels.available("arc-length root", warm_backbone_kernel):
-        return None
-    from snake_head_planner.curves import backbone_kernel
-
-    return backbone_kernel
+    return compiled_kernels.kernel_module("arc-length root", "snake_head_planner.curves.backbone_kernel",
+                                          warm_backbone_kernel)
 
 
 def warm_backbone_kernel() -> None:

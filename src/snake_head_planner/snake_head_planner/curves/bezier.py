@@ -31,11 +31,7 @@ _BRACKET_EPS = 1e-15
 
 def _arclength_kernel():
     """:mod:`~snake_head_planner.curves.arclength_kernel` where it can run here, else None (imported on first use)."""
-    if not _compiled.available("arc lengths", _warm_arclength):
-        return None
-    from snake_head_planner.curves import arclength_kernel
-
-    return arclength_kernel
+    return _compiled.kernel_module("arc lengths", "snake_head_planner.curves.arclength_kernel", _warm_arclength)
 
 
 def _warm_arclength() -> None:

@@ -157,11 +157,7 @@ def _split(entry: FloatArray, lo: FloatArray, hi: FloatArray, pieces: int):
 
 def _energy_kernel():
     """:mod:`~snake_head_planner.curves.energy_kernel` where it can run here, else None (imported on first use)."""
-    if not _compiled.available("local energies", warm_energy_kernel):
-        return None
-    from snake_head_planner.curves import energy_kernel
-
-    return energy_kernel
+    return _compiled.kernel_module("local energies", "snake_head_planner.curves.energy_kernel", warm_energy_kernel)
 
 
 def warm_energy_kernel() -> None:

@@ -121,11 +121,8 @@ def sample_backbone(robot: Robot, backbone: Backbone, nodes: int = NODES_PER_LIN
 
 def _sample_kernel():
     """:mod:`~snake_head_planner.curves.sample_kernel` where it can run here, else None (imported on first use)."""
-    if not compiled_kernels.available("upper samples", warm_sample_kernel):
-        return None
-    from snake_head_planner.curves import sample_kernel
-
-    return sample_kernel
+    return compiled_kernels.kernel_module("upper samples", "snake_head_planner.curves.sample_kernel",
+                                          warm_sample_kernel)
 
 
 def warm_sample_kernel() -> None:

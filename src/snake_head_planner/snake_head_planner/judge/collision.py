@@ -77,11 +77,8 @@ def _segment_distances(p1: FloatArray, q1: FloatArray, p2: FloatArray, q2: Float
 
 def _collision_kernel():
     """:mod:`~snake_head_planner.judge.collision_kernel` where it can run here, else None (imported on first use)."""
-    if not compiled_kernels.available("axis distances", warm_collision_kernel):
-        return None
-    from snake_head_planner.judge import collision_kernel
-
-    return collision_kernel
+    return compiled_kernels.kernel_module("axis distances", "snake_head_planner.judge.collision_kernel",
+                                          warm_collision_kernel)
 
 
 def warm_collision_kernel() -> None:

@@ -203,11 +203,7 @@ def friction_use(robot: Robot, q: FloatArray, mu: float | None = None, frames: F
 
 def _friction_kernel():
     """:mod:`~snake_head_planner.judge.friction_kernel` where it can run here, else None (imported on first use)."""
-    if not compiled_kernels.available("friction", warm_friction_kernel):
-        return None
-    from snake_head_planner.judge import friction_kernel
-
-    return friction_kernel
+    return compiled_kernels.kernel_module("friction", "snake_head_planner.judge.friction_kernel", warm_friction_kernel)
 
 
 def warm_friction_kernel() -> None:

@@ -170,11 +170,8 @@ def signed_margin(polygon: FloatArray, points: FloatArray, compiled: bool = Fals
 
 def _margin_kernel():
     """:mod:`~snake_head_planner.judge.margin_kernel` where it can run here, else None."""
-    if not compiled_kernels.available("polygon margins", warm_margin_kernel):
-        return None
-    from snake_head_planner.judge import margin_kernel
-
-    return margin_kernel
+    return compiled_kernels.kernel_module("polygon margins", "snake_head_planner.judge.margin_kernel",
+                                          warm_margin_kernel)
 
 
 def margin_kernel_ready() -> bool:
@@ -331,11 +328,8 @@ def support_margins_many(robot: Robot, frames_or_points: FloatArray, xy: FloatAr
 
 def _support_kernel():
     """:mod:`~snake_head_planner.judge.support_kernel` where it can run here, else None (imported on first use)."""
-    if not compiled_kernels.available("support margins", warm_support_kernel):
-        return None
-    from snake_head_planner.judge import support_kernel
-
-    return support_kernel
+    return compiled_kernels.kernel_module("support margins", "snake_head_planner.judge.support_kernel",
+                                          warm_support_kernel)
 
 
 def warm_support_kernel() -> None:

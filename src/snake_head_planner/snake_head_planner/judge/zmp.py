@@ -223,11 +223,7 @@ def zmp_from_link_states(
 
 def _zmp_kernel():
     """:mod:`~snake_head_planner.judge.zmp_kernel` where it can run here, else None (imported on first use)."""
-    if not compiled_kernels.available("ZMP", warm_zmp_kernel):
-        return None
-    from snake_head_planner.judge import zmp_kernel
-
-    return zmp_kernel
+    return compiled_kernels.kernel_module("ZMP", "snake_head_planner.judge.zmp_kernel", warm_zmp_kernel)
 
 
 def warm_zmp_kernel() -> None:

@@ -93,3 +93,13 @@ def available(name: str, warm: Callable[[], object] | None = None) -> bool:
 
 
 _warmed: set[str] = set()
+
+
+def kernel_module(name: str, module: str, warm: Callable[[], object]):
+    """The kernel module ``module`` (a dotted path, imported now) where :func:`available`
+    ``(name, warm)``, else None: each compiled path's switch, so that its callers run the twin."""
+    if not available(name, warm):
+        return None
+    import importlib
+
+    return importlib.import_module(module)

@@ -90,11 +90,8 @@ def link_frames(robot: Robot, q: FloatArray, base_frame: FloatArray | None = Non
 
 def _kinematics_kernel():
     """:mod:`~snake_head_planner.model.kinematics_kernel` where it can run here, else None."""
-    if not compiled_kernels.available("forward kinematics", warm_kinematics_kernel):
-        return None
-    from snake_head_planner.model import kinematics_kernel
-
-    return kinematics_kernel
+    return compiled_kernels.kernel_module("forward kinematics", "snake_head_planner.model.kinematics_kernel",
+                                          warm_kinematics_kernel)
 
 
 def warm_kinematics_kernel() -> None:

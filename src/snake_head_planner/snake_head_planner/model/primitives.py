@@ -74,11 +74,7 @@ def hull_of_sorted(pts: FloatArray, compiled: bool = True) -> FloatArray:
 
 def _hull_kernel():
     """:mod:`~snake_head_planner.model.hull_kernel` where it can run here, else None (imported on first use)."""
-    if not compiled_kernels.available("2-D hull", warm_hull_kernel):
-        return None
-    from snake_head_planner.model import hull_kernel
-
-    return hull_kernel
+    return compiled_kernels.kernel_module("2-D hull", "snake_head_planner.model.hull_kernel", warm_hull_kernel)
 
 
 def hull_kernel_ready() -> bool:
@@ -95,11 +91,7 @@ def warm_hull_kernel() -> None:
 
 def frame_kernel():
     """:mod:`~snake_head_planner.model.frame_kernel` where it can run here, else None (imported on first use)."""
-    if not compiled_kernels.available("Bishop frame", warm_frame_kernel):
-        return None
-    from snake_head_planner.model import frame_kernel as module
-
-    return module
+    return compiled_kernels.kernel_module("Bishop frame", "snake_head_planner.model.frame_kernel", warm_frame_kernel)
 
 
 def warm_frame_kernel() -> None:
@@ -183,11 +175,7 @@ def separating_gaps(rot: FloatArray, centres: FloatArray, half: FloatArray, a: F
 
 def _obb_kernel():
     """:mod:`~snake_head_planner.model.obb_kernel` where it can run here, else None (imported on first use)."""
-    if not compiled_kernels.available("separating axes", warm_obb_kernel):
-        return None
-    from snake_head_planner.model import obb_kernel
-
-    return obb_kernel
+    return compiled_kernels.kernel_module("separating axes", "snake_head_planner.model.obb_kernel", warm_obb_kernel)
 
 
 def warm_obb_kernel() -> None:

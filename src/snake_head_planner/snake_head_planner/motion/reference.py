@@ -179,11 +179,7 @@ def _peaks_kernel():
     """:mod:`~snake_head_planner.motion.peaks_kernel` where it can run here, else None (imported on first use)."""
     from snake_head_planner.model import compiled
 
-    if not compiled.available("segment peaks", warm_peaks_kernel):
-        return None
-    from snake_head_planner.motion import peaks_kernel
-
-    return peaks_kernel
+    return compiled.kernel_module("segment peaks", "snake_head_planner.motion.peaks_kernel", warm_peaks_kernel)
 
 
 def warm_peaks_kernel() -> None:

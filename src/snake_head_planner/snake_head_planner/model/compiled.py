@@ -95,11 +95,18 @@ def available(name: str, warm: Callable[[], object] | None = None) -> bool:
 _warmed: set[str] = set()
 
 
-def kernel_module(name: str, module: str, warm: Callable[[], object]):
-    """The kernel module ``module`` (a dotted path, imported now) where :func:`available`
-    ``(name, warm)``, else None: each compiled path's switch, so that its callers run the twin."""
-    if not available(name, warm):
-        return None
-    import importlib
+_modules: dict[str, object] = {}  # kernel name -> its module, once available
 
-    return importlib.import_module(module)
+
+def kernel_module(name: str, module: str, warm: Callable[[], object]):
+    """The kernel module ``module`` (a dotted path, imported on the first call) where
+    :func:`available` ``(name, warm)``, else None: each compiled path's switch, so that its
+    callers run the twin. Asked on every call of a kernel's caller: ~0.1 us once found."""
+    found = _modules.get(name)
+    if found is None:
+        if not available(name, warm):
+            return None
+        import importlib
+
+        found = _modules[name] = importlib.import_module(module)
+    return found

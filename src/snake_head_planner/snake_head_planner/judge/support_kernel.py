@@ -4,10 +4,10 @@
 Per configuration: the chain points resting on the ground (Eq. 25's tail and base joints, and
 any point within its contact height), sorted by (x, y) as :func:`~snake_head_planner.model.primitives.hull_indices`
 sorts them, their hull by the same monotone chain (:mod:`~snake_head_planner.model.hull_kernel`),
-and the signed distance of each ground point to it with
-:func:`~snake_head_planner.judge.stability.signed_margin`'s arithmetic, edge by edge. A
-configuration is *certain* when its points are finite, span a polygon of three or more
-vertices and are far from collinear (the smaller singular value of the centred points above
+and the signed distance of each ground point to it by
+:func:`~snake_head_planner.judge.margin_kernel.signed_margins` (``signed_margin``'s arithmetic,
+edge by edge). A configuration is *certain* when its points are finite, span a polygon of three
+or more vertices and are far from collinear (the smaller singular value of the centred points above
 ``thin`` times the larger, where ``support_polygon`` asks for 1e-9): there it has the same
 hull and the same margins as ``signed_margin(support_polygon(...))``; the others are left to it.
 """
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from snake_head_planner.judge.margin_kernel import signed_margins
 from snake_head_planner.model.compiled import kernel
 from snake_head_planner.model.hull_kernel import monotone_chain
 
@@ -72,22 +73,5 @@ def support_margins(pts, xy, height, n_base, turn_tol, thin):  # pragma: no cove
         if m < 3:
             continue
         certain[c] = True
-        for j in range(q):
-            px, py = xy[c, j, 0], xy[c, j, 1]
-            dist = np.inf
-            inside = True
-            for e in range(m):
-                ax, ay = hull[e, 0], hull[e, 1]
-                bx, by = hull[(e + 1) % m, 0], hull[(e + 1) % m, 1]
-                ex, ey = bx - ax, by - ay
-                rx, ry = px - ax, py - ay
-                len2 = ex * ex + ey * ey
-                if not len2 > 0.0:
-                    len2 = 1.0
-                u = min(max((rx * ex + ry * ey) / len2, 0.0), 1.0)
-                gx, gy = rx - u * ex, ry - u * ey
-                dist = min(dist, np.sqrt(gx * gx + gy * gy))
-                if not ex * ry - ey * rx > 0.0:
-                    inside = False
-            out[c, j] = dist if inside else -dist
+        out[c] = signed_margins(hull, xy[c])[0]
     return out, certain

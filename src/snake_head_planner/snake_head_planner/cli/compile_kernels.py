@@ -12,7 +12,7 @@ from snake_head_planner.discretize import discretization, modified
 from snake_head_planner.judge import collision, fast_validity, friction, stability, zmp
 from snake_head_planner.model import kinematics, primitives
 from snake_head_planner.model.compiled import available
-from snake_head_planner.motion import reference
+from snake_head_planner.motion import reference, timing
 
 _log = logging.getLogger(__name__)
 
@@ -21,7 +21,8 @@ def warm_all() -> dict[str, bool]:
     """The window fit, the judge's cheap path, the arc lengths and their inversion, the local
     energies, the arc-length root, the upper curve's samples, the 2-D hull, the Bishop frame, the forward kinematics,
     the rate check's segment peaks, the support margins, the polygon margins, the friction check, the ZMP's momentum
-    rates, the self-collision sweep's axis distances and separating axes: which can run compiled here."""
+    rates, the self-collision sweep's axis distances and separating axes, the timing's
+    spline evaluation: which can run compiled here."""
     return {"window fit": available("window fit", modified._warm_window_kernel),
             "validity": available("validity", fast_validity._warm_validity_kernel),
             "arc lengths": available("arc lengths", bezier._warm_arclength),
@@ -37,7 +38,8 @@ def warm_all() -> dict[str, bool]:
             "polygon margins": available("polygon margins", stability.warm_margin_kernel),
             "ZMP": available("ZMP", zmp.warm_zmp_kernel),
             "axis distances": available("axis distances", collision.warm_collision_kernel),
-            "separating axes": available("separating axes", primitives.warm_obb_kernel)}
+            "separating axes": available("separating axes", primitives.warm_obb_kernel),
+            "spline": available("spline", timing.warm_spline_kernel)}
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ from scipy.interpolate import BPoly, PPoly
 
 from snake_head_planner.judge import stability
 from snake_head_planner.judge.zmp import zmp_of_motion
+from snake_head_planner.model import compiled as compiled_kernels
 from snake_head_planner.model.kinematics import link_frames
 from snake_head_planner.model.reasons import ReasonCode, Refusal
 from snake_head_planner.model.robot import Robot
@@ -99,6 +100,33 @@ class Trajectory:
         t = max(float(t), 0.0)
         return MotionState(self.spline(t), self.spline(t, 1), self.spline(t, 2))
 
+
+
+def evaluate(spline: BPoly, t: FloatArray, nu: int = 0, *, compiled: bool = True) -> FloatArray:
+    """``spline(t, nu)`` for times ``t`` (S,), bit for bit: by
+    :mod:`~snake_head_planner.motion.spline_kernel` where numba builds it (10-25x faster on the
+    timing's dense grids), by SciPy otherwise (or for a spline the kernel does not take)."""
+    kernel = _spline_kernel() if compiled else None
+    t = np.asarray(t, dtype=float)
+    c = spline.c
+    if (kernel is None or spline.extrapolate is not True or t.ndim != 1 or c.ndim != 3 or c.dtype != np.float64
+            or not 0 <= nu < c.shape[0] or spline.x[-1] < spline.x[0]):
+        return spline(t, nu)
+    plain = compiled_kernels.plain
+    return kernel.evaluate(plain(c), plain(spline.x), plain(t), nu)
+
+
+def _spline_kernel():
+    """:mod:`~snake_head_planner.motion.spline_kernel` where it can run here, else None."""
+    return compiled_kernels.kernel_module("spline", "snake_head_planner.motion.spline_kernel", warm_spline_kernel)
+
+
+def warm_spline_kernel() -> None:
+    """Compile or load the spline kernel now (``compile_kernels``)."""
+    from snake_head_planner.motion import spline_kernel
+
+    for nu in range(3):
+        spline_kernel.evaluate(np.ones((6, 1, 1)), np.array([0.0, 1.0]), np.array([0.5]), nu)
 
 
 def fit_quintic(times: FloatArray, points: FloatArray, start: MotionState) -> BPoly:
@@ -212,8 +240,8 @@ def time_for_limits(
 
         def need_at(t: FloatArray, segment: FloatArray) -> FloatArray:
             a_lim = a_limit if accel_scale is None else a_limit * accel_scale[segment][:, None]
-            ratio = np.maximum((np.abs(spline(t, 1)) / v_limit).max(axis=1),
-                               np.sqrt((np.abs(spline(t, 2)) / a_lim).max(axis=1)))
+            ratio = np.maximum((np.abs(evaluate(spline, t, 1)) / v_limit).max(axis=1),
+                               np.sqrt((np.abs(evaluate(spline, t, 2)) / a_lim).max(axis=1)))
             return _segment_max(ratio, segment, durations.shape[0])
 
         need = need_at(*dense_times(knots, config.check_dt))
@@ -262,7 +290,7 @@ def time_for_zmp(points: FloatArray, start: MotionState, config, robot: Robot, z
         # they smooth the acceleration peaks away (test_fast_limits_are_slowed_down_for_the_zmp:
         # a planned 5 mm margin was -0.2 mm in between at check_dt)
         t, segment = dense_times(knots, config.check_dt / ZMP_OVERSAMPLE)
-        q = spline(t)
+        q = evaluate(spline, t)
         frames = link_frames(robot, q)
         com = stability.centre_of_mass(robot, frames)[:, :2]
         zmp = com + config.zmp_dynamic_factor * (zmp_of_motion(robot, q, t) - com)
@@ -331,7 +359,7 @@ def sample_output(spline: BPoly, knots: FloatArray, config, keyframes: FloatArra
     end = float(knots[-1])
     breaks = np.unique(np.clip(np.append(np.asarray(spline.x, dtype=float), end), 0.0, end))
     times = with_breakpoints(np.arange(0.0, end, config.output_dt), breaks, _LAST_GAP_FRACTION * config.output_dt)
-    pos, vel, acc = spline(times), spline(times, 1), spline(times, 2)
+    pos, vel, acc = evaluate(spline, times), evaluate(spline, times, 1), evaluate(spline, times, 2)
     vel[-1] = 0.0  # the boundary condition, without the spline's round-off
     acc[-1] = 0.0
     for arr in (times, pos, vel, acc):

@@ -41,6 +41,21 @@ def test_the_timings_quintics_are_evaluated_as_scipy_does():
             np.testing.assert_array_equal(evaluate(spline, grid, nu), spline(grid, nu))
 
 
+def test_the_quintics_coefficients_are_scipys_from_derivatives_bit_for_bit():
+    from snake_head_planner.motion.spline_kernel import quintic_hermite
+
+    rng = np.random.default_rng(21)
+    for _ in range(1000):
+        n = int(rng.integers(2, 70))
+        x = np.concatenate(([0.0], np.cumsum(rng.uniform(0.01, 3.0, n - 1)))) + rng.uniform(0.0, 5.0)
+        y, dy, ddy = (rng.normal(size=(n, 16)) * 10.0 ** rng.integers(-3, 2) for _ in range(3))
+        want = BPoly.from_derivatives(x, np.stack((y, dy, ddy), axis=1))
+        np.testing.assert_array_equal(quintic_hermite(x, y, dy, ddy, 2.0), want.c)
+    start = MotionState(y[0], dy[0], ddy[0])
+    got = fit_quintic(x, y, start)
+    assert got.extrapolate is True and np.array_equal(got.x, x)
+
+
 def test_what_the_kernel_does_not_take_goes_to_scipy():
     spline = BPoly(np.random.default_rng(0).normal(size=(3, 2, 4)), [0.0, 1.0, 2.0])
     grid = np.array([[0.1, 0.5], [1.5, 2.5]])  # 2-D times

@@ -108,3 +108,34 @@ def evaluate(c, x, t, nu):  # pragma: no cover - compiled
                     res += basis[j] * cd[j, i, jp]
             out[ip, jp] = res / scale if nu > 0 else res
     return out
+
+
+@kernel
+def quintic_hermite(x, y, dy, ddy, two):  # pragma: no cover - compiled
+    """(6, M, D) Bernstein coefficients of the quintics through ``y`` (M + 1, D) with first and
+    second derivatives ``dy``, ``ddy`` at breakpoints ``x`` (M + 1,): ``BPoly.from_derivatives``
+    of (y, dy, ddy) at every breakpoint, by its left-to-right and right-to-left walks (the
+    Pochhammer divisors 1, 5, 20 and the binomial signs as SciPy forms them). ``two`` = 2.0:
+    SciPy's ``(xb - xa)**2`` is libm's pow, not always h * h to the last bit, and LLVM would
+    make a pow of the constant 2.0 into h * h."""
+    m, d = x.shape[0] - 1, y.shape[1]
+    c = np.empty((6, m, d))
+    for i in range(m):
+        h = x[i + 1] - x[i]
+        h2 = math.pow(h, two)
+        for jp in range(d):
+            c0 = y[i, jp] / 1.0 * 1.0
+            c1 = dy[i, jp] / 5.0 * h
+            c1 -= -1.0 * c0
+            c2 = ddy[i, jp] / 20.0 * h2
+            c2 -= 1.0 * c0
+            c2 -= -2.0 * c1
+            c5 = y[i + 1, jp] / 1.0 * 1.0 * 1.0
+            c4 = dy[i + 1, jp] / 5.0 * -1.0 * h
+            c4 -= -1.0 * c5
+            c3 = ddy[i + 1, jp] / 20.0 * 1.0 * h2
+            c3 -= -2.0 * c4
+            c3 -= 1.0 * c5
+            c[0, i, jp], c[1, i, jp], c[2, i, jp] = c0, c1, c2
+            c[3, i, jp], c[4, i, jp], c[5, i, jp] = c3, c4, c5
+    return c

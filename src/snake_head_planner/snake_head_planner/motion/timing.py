@@ -127,6 +127,7 @@ def warm_spline_kernel() -> None:
 
     for nu in range(3):
         spline_kernel.evaluate(np.ones((6, 1, 1)), np.array([0.0, 1.0]), np.array([0.5]), nu)
+    spline_kernel.quintic_hermite(np.array([0.0, 1.0]), np.ones((2, 1)), np.ones((2, 1)), np.ones((2, 1)), 2.0)
 
 
 def fit_quintic(times: FloatArray, points: FloatArray, start: MotionState) -> BPoly:
@@ -152,6 +153,11 @@ def fit_quintic(times: FloatArray, points: FloatArray, start: MotionState) -> BP
         harmonic = (w1 + w2) / (w1 / np.where(same, d1, 1.0) + w2 / np.where(same, d2, 1.0))
         cap = _MONOTONE_SLOPE_CAP * np.minimum(np.abs(d1), np.abs(d2))
         velocity[1:-1] = np.where(same, np.sign(harmonic) * np.minimum(np.abs(harmonic), cap), 0.0)
+    kernel = _spline_kernel()
+    if kernel is not None and np.all(h > 0.0):  # SciPy's coefficients, bit for bit (motion/spline_kernel.py)
+        plain = compiled_kernels.plain
+        x = plain(times)
+        return BPoly.construct_fast(kernel.quintic_hermite(x, plain(points), velocity, acceleration, 2.0), x)
     return BPoly.from_derivatives(times, np.stack((points, velocity, acceleration), axis=1))
 
 

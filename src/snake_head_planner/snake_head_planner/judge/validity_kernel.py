@@ -25,6 +25,7 @@ import numpy as np
 from snake_head_planner.discretize.window_kernel import chain_frames
 from snake_head_planner.judge import kernel as judge
 from snake_head_planner.model.compiled import kernel
+from snake_head_planner.model.obb_kernel import box_gap
 
 # the judge's own comparisons, compiled from its code: nothing here writes one again, and a
 # judge whose functions were replaced (a test refusing every state) is not this kernel's —
@@ -147,35 +148,6 @@ def _segment_distance(pts, i, j, parallel):  # pragma: no cover - compiled
 
 
 @kernel
-def _box_gap(rot, centres, half, a, b, r, t, ar, parallel):  # pragma: no cover - compiled
-    """Largest gap between boxes a and b over the 15 separating axes
-    (primitives.separating_gaps); ``r``, ``ar`` (3, 3) and ``t`` (3,) are scratch."""
-    ha, hb = half[a], half[b]
-    for i in range(3):
-        t[i] = rot[a, 0, i] * (centres[b, 0] - centres[a, 0]) + rot[a, 1, i] * (centres[b, 1] - centres[a, 1]) \
-            + rot[a, 2, i] * (centres[b, 2] - centres[a, 2])
-        for j in range(3):
-            r[i, j] = rot[a, 0, i] * rot[b, 0, j] + rot[a, 1, i] * rot[b, 1, j] + rot[a, 2, i] * rot[b, 2, j]
-            ar[i, j] = abs(r[i, j])
-    gap = -np.inf
-    for i in range(3):
-        gap = max(gap, abs(t[i]) - ha[i] - (ar[i, 0] * hb[0] + ar[i, 1] * hb[1] + ar[i, 2] * hb[2]))
-    for j in range(3):
-        proj = t[0] * r[0, j] + t[1] * r[1, j] + t[2] * r[2, j]
-        gap = max(gap, abs(proj) - (ha[0] * ar[0, j] + ha[1] * ar[1, j] + ha[2] * ar[2, j]) - hb[j])
-    for i in range(3):
-        i1, i2 = (i + 1) % 3, (i + 2) % 3
-        for j in range(3):
-            j1, j2 = (j + 1) % 3, (j + 2) % 3
-            sin2 = 1.0 - r[i, j] * r[i, j]
-            if sin2 > parallel:
-                sep = abs(t[i2] * r[i1, j] - t[i1] * r[i2, j])
-                reach = ha[i1] * ar[i2, j] + ha[i2] * ar[i1, j] + hb[j1] * ar[i, j2] + hb[j2] * ar[i, j1]
-                gap = max(gap, (sep - reach) / math.sqrt(sin2))
-    return gap
-
-
-@kernel
 def state_code(q, spheres, base, axes, lengths, lower, upper, mass, half, pa, pb, reach2, ball_reach2, nb,
                prm):  # pragma: no cover - compiled
     """:data:`VALID` / :data:`REFUSED` / :data:`UNDECIDED` of joint angles ``q`` (16,) rad,
@@ -282,7 +254,7 @@ def state_code(q, spheres, base, axes, lengths, lower, upper, mass, half, pa, pb
             continue
         if not _segment_distance(points, a, b, prm[P_PARALLEL]) - rho2 < 0.0:
             continue
-        if not _self_free(_box_gap(rot, centres, half, a, b, r, t3, ar, prm[P_PARALLEL]), prm[P_SELF_TOL]):
+        if not _self_free(box_gap(rot, centres, half, a, b, r, t3, ar, prm[P_PARALLEL]), prm[P_SELF_TOL]):
             return REFUSED
     return code
 

@@ -75,13 +75,16 @@ def _empty_polygon() -> Polygon2:
 
 
 def _polygon(value: object, name: str, min_vertices: int) -> Polygon2:
-    raw = np.asarray(value, dtype=object)
-    poly = _checks.float_array(np.zeros((0, 2)) if raw.size == 0 else value, name, (None, 2))
+    size = value.size if isinstance(value, np.ndarray) else np.asarray(value, dtype=object).size
+    poly = _checks.float_array(np.zeros((0, 2)) if size == 0 else value, name, (None, 2))
     if poly.shape[0] < min_vertices:
         raise ValueError(f"{name} must have at least {min_vertices} vertex, got {poly.shape[0]}")
     if poly.shape[0] >= 3:
         x, y = poly[:, 0], poly[:, 1]
-        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+        # the next vertex's coordinates (np.roll(., -1) by slicing: the same values, and np.roll
+        # cost 17 us a call, 70 of the sim's 150 us per stability report)
+        x_next, y_next = np.concatenate((x[1:], x[:1])), np.concatenate((y[1:], y[:1]))
+        area = 0.5 * float(np.sum(x * y_next - x_next * y))
         if area < -CCW_AREA_TOL:
             raise ValueError(f"{name} must be counter-clockwise seen from +z, got signed area {area!r} m²")
     return poly

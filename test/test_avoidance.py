@@ -29,6 +29,7 @@ from snake_head_planner.judge.clearance import (
     check_obstacles,
     link_clearances,
     segment_clearances,
+    segment_distances,
     sphere_array,
     to_spheres,
 )
@@ -409,3 +410,19 @@ def test_one_avoidance_step_lowers_the_penalty_and_keeps_the_curve_fixed_where_i
     # at the largest degree and with no leverage, the step may only stall or move (never elevate)
     _, outcome = avoidance_step(model, it, dataclasses.replace(options, max_move=1e-12, max_degree=5))
     assert outcome in ("stalled", "moved")
+
+
+def test_segment_distances_are_segment_clearances_ds():
+    """The ds-only path (the sim's min obstacle distance) gives segment_clearances' ds bit for bit:
+    2,000 seeded chains and sphere sets, degenerate segments and centres on an axis among them."""
+    rng = np.random.default_rng(27)
+    for case in range(2000):
+        n, m = int(rng.integers(1, 18)), int(rng.integers(1, 6))
+        points = rng.normal(scale=0.3, size=(n + 1, 3))
+        if case % 10 == 0:
+            points[1] = points[0]  # a zero-length segment
+        spheres = np.column_stack((rng.normal(scale=0.3, size=(m, 3)), rng.uniform(0.01, 0.2, m)))
+        if case % 10 == 1:
+            spheres[0, :3] = 0.5 * (points[0] + points[1])  # a centre on a segment's axis
+        full = segment_clearances(points[:-1], points[1:], spheres, 0.03, TOLERANCE_LENGTH).ds
+        assert np.array_equal(segment_distances(points[:-1], points[1:], spheres, 0.03, TOLERANCE_LENGTH), full)

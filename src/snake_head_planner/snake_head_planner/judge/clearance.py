@@ -160,6 +160,25 @@ def segment_clearances(
         envelope_radius: ``R_j`` (the same for every link), m.
         tolerance: ``l_t``, m.
     """
+    ds, t, closest, offset, d, seg = _segment_distances(starts, ends, spheres, envelope_radius, tolerance)
+    away = np.where((d > _ON_AXIS)[..., None], offset / np.maximum(d, _ON_AXIS)[..., None],
+                    _perpendicular(np.broadcast_to(seg, offset.shape)))
+    return Clearance(ds=ds, t=t, closest=closest, away=away)
+
+
+def segment_distances(
+    starts: Points,
+    ends: Points,
+    spheres: FloatArray,
+    envelope_radius: float,
+    tolerance: float = TOLERANCE_LENGTH,
+) -> FloatArray:
+    """``segment_clearances(...).ds`` alone (the same computation, without the away directions,
+    which cost 4 of its 5 parts: the sim's min obstacle distance, 25 times a sim second)."""
+    return _segment_distances(starts, ends, spheres, envelope_radius, tolerance)[0]
+
+
+def _segment_distances(starts, ends, spheres, envelope_radius, tolerance):
     starts = np.asarray(starts, dtype=float)[..., None, :, :]  # (..., 1, n, 3)
     ends = np.asarray(ends, dtype=float)[..., None, :, :]
     spheres = np.asarray(spheres, dtype=float).reshape(-1, 4)
@@ -174,9 +193,7 @@ def segment_clearances(
     offset = closest - centres
     d = np.sqrt(np.einsum("...k,...k->...", offset, offset))  # line 12
     ds = d - spheres[:, None, 3] - envelope_radius - tolerance  # line 13
-    away = np.where((d > _ON_AXIS)[..., None], offset / np.maximum(d, _ON_AXIS)[..., None],
-                    _perpendicular(np.broadcast_to(seg, offset.shape)))
-    return Clearance(ds=ds, t=t, closest=closest, away=away)
+    return ds, t, closest, offset, d, seg
 
 
 def _perpendicular(direction: FloatArray) -> FloatArray:

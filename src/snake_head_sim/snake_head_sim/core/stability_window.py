@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snake_head_planner.judge import stability
-from snake_head_planner.judge.clearance import segment_clearances
+from snake_head_planner.judge.clearance import segment_distances
 from snake_head_planner.judge.zmp import momenta, zmp_from_momentum_rates
 from snake_head_planner.model.robot import Robot
 from snake_head_planner.model.types import FloatArray
@@ -55,9 +55,10 @@ def envelope_distances(
 ) -> FloatArray:
     """Algorithm 1's ds(i, j) = |c_i - p(i, j)| - r_i - R - l_t for every sphere i and link j:
     (S, L) m (< 0: the envelope overlaps the sphere), the planner's own computation
-    (``avoidance.segment_clearances``) for link end points (L + 1, 3), centres (S, 3), radii (S,)."""
+    (``clearance.segment_distances``: ``segment_clearances``' ds) for link end points (L + 1, 3),
+    centres (S, 3), radii (S,)."""
     spheres = np.column_stack((np.asarray(centres, dtype=float).reshape(-1, 3), np.asarray(radii, dtype=float)))
-    return segment_clearances(chain_points[:-1], chain_points[1:], spheres, envelope_radius, tolerance).ds
+    return segment_distances(chain_points[:-1], chain_points[1:], spheres, envelope_radius, tolerance)
 
 
 @dataclass

@@ -88,6 +88,24 @@ def test_contact_hull_equals_its_reference(compiled):
         np.testing.assert_array_equal(got, want)
 
 
+def test_compiled_contact_merge_equals_its_numpy_twin():
+    """The compiled merge (hull_kernel.merged_sorted) gives contact_hull._merged_sorted's points
+    bit for bit, signed zeros included, on 1,200 seeded point sets (shuffled: repeats out of order,
+    as pybullet lists a window's contacts step after step)."""
+    from snake_head_planner.model import primitives
+
+    merge = primitives.merge_kernel()
+    if merge is None:
+        pytest.skip("numba cannot build the merge kernel here (the numpy merge runs)")
+    rng = np.random.default_rng(28)
+    for pts in _point_sets(rng):
+        pts = np.ascontiguousarray(pts.reshape(-1, 2)[rng.permutation(pts.reshape(-1, 2).shape[0])])
+        got, want = merge(pts, contact_hull._SCALE), contact_hull._merged_sorted(pts)
+        assert got.shape == want.shape
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
+
+
 def _raise_samples(robot, sim_params):
     """The stability samples of a quick head raise A -> B (every window, in order)."""
     steps = int(RAISE_S / sim_params.world.time_step)

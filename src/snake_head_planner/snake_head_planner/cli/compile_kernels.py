@@ -28,6 +28,7 @@ def warm_all() -> dict[str, bool]:
             "arc lengths": available("arc lengths", bezier._warm_arclength),
             "local energies": available("local energies", energy.warm_energy_kernel),
             "2-D hull": available("2-D hull", primitives.warm_hull_kernel),
+            "contact merge": available("contact merge", primitives.warm_merge_kernel),
             "Bishop frame": available("Bishop frame", primitives.warm_frame_kernel),
             "forward kinematics": available("forward kinematics", kinematics.warm_kinematics_kernel),
             "arc-length root": available("arc-length root", backbone.warm_backbone_kernel),

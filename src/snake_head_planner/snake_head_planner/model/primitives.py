@@ -89,6 +89,20 @@ def warm_hull_kernel() -> None:
     hull_kernel.monotone_chain(np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]]), HULL_TURN_TOL)
 
 
+def merge_kernel():
+    """:func:`~snake_head_planner.model.hull_kernel.merged_sorted` where it can run here, else None
+    (the sim's contact points, rounded, merged and sorted before their hull)."""
+    module = compiled_kernels.kernel_module("contact merge", "snake_head_planner.model.hull_kernel", warm_merge_kernel)
+    return None if module is None else module.merged_sorted
+
+
+def warm_merge_kernel() -> None:
+    """Compile or load the contact merge's kernel now (``compile_kernels``, a simulation's start-up)."""
+    from snake_head_planner.model import hull_kernel
+
+    hull_kernel.merged_sorted(np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]), 1e7)
+
+
 def frame_kernel():
     """:mod:`~snake_head_planner.model.frame_kernel` where it can run here, else None (imported on first use)."""
     return compiled_kernels.kernel_module("Bishop frame", "snake_head_planner.model.frame_kernel", warm_frame_kernel)

@@ -7,14 +7,17 @@ from __future__ import annotations
 import numpy as np
 
 from snake_head_planner.model import primitives
+from snake_head_planner.model.compiled import plain
 from snake_head_planner.model.types import FloatArray
 
 _HULL_DECIMALS = 7  # contact points within 0.1 um are one point (the same box corner, step after step)
+_SCALE = 10.0**_HULL_DECIMALS  # np.round's factor for those decimals (the compiled merge's)
 
 
 def warm() -> bool:
-    """Compile or load the hull's kernel now (the simulation's start-up), not at the first window."""
-    return primitives.hull_kernel_ready()
+    """Compile or load the hull's kernels now (the simulation's start-up), not at the first window."""
+    merge = primitives.merge_kernel() is not None
+    return primitives.hull_kernel_ready() and merge
 
 
 def _merged_sorted(points: FloatArray) -> FloatArray:
@@ -35,11 +38,17 @@ def hull_ccw(points: FloatArray, compiled: bool = True) -> FloatArray:
     """(M, 2) counter-clockwise convex hull of (N, 2) points, m.
 
     Points equal to ``_HULL_DECIMALS`` decimals are merged and collinear points dropped, so a segment
-    gives its two ends and a single point itself. The chain runs compiled where numba builds it
-    (:func:`~snake_head_planner.model.primitives.hull_of_sorted`); ``compiled=False`` runs it in
-    Python. Both give :func:`hull_ccw_reference`'s vertices exactly.
+    gives its two ends and a single point itself. The merge and the chain run compiled where numba
+    builds them (:func:`~snake_head_planner.model.hull_kernel.merged_sorted`,
+    :func:`~snake_head_planner.model.primitives.hull_of_sorted`); ``compiled=False`` runs the numpy
+    merge and the Python chain. Both give :func:`hull_ccw_reference`'s vertices exactly.
     """
-    pts = _merged_sorted(points)
+    merge = primitives.merge_kernel() if compiled else None
+    flat = np.asarray(points, dtype=float).reshape(-1, 2)
+    if merge is not None and np.isfinite(flat).all():  # _merged_sorted's points, compiled (its sort
+        pts = merge(plain(flat), _SCALE)  # orders finite points only): ~3x faster for a window's 1,100
+    else:
+        pts = _merged_sorted(points)
     if pts.shape[0] < 3:
         return pts.copy()
     return primitives.hull_of_sorted(pts, compiled)

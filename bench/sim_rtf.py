@@ -3,11 +3,12 @@
 Usage::
 
     python bench/sim_rtf.py [--sim-seconds 10] [--repeat 3] [--duration 60] [--skip-drift]
-                            [--node-param NAME:=VALUE ...] [--baseline-src DIR] [--json]
+                            [--node-param NAME:=VALUE ...] [--baseline-src DIR] [--bare-sphere] [--json]
 
 1. Bare: :class:`snake_head_sim.core.simulation.Simulation` (same URDF, same controller, no ROS, no
    stability or contact work) tracks a head raise A -> B -> A for ``--sim-seconds`` of sim time;
-   RTF = sim time / wall time.
+   RTF = sim time / wall time. No obstacle by default; ``--bare-sphere`` puts the node run's
+   sphere into its physics too (pybullet's own cost of that body on both sides of the ratio).
 2. Node: ``sim_node`` as a process with ``real_time_factor`` 0, every output published to this
    script's subscribers (joint states, stability, ZMP, support polygon, min obstacle distance
    with one sphere, /clock; raw subscriptions, so this process spends no CPU decoding them),
@@ -53,6 +54,7 @@ POSE_B = [0.0, 0.8413, 0.0, 0.8413, 0.0, 0.8413, 0.0, 0.1299,
           1.5647, 0.0939, 0.1883, 0.3155, 0.2582, 0.7118, 0.3068, 0.4375]
 NS = 1_000_000_000
 DISCOVERY_S = 10.0  # s, wait for the node's endpoints to match
+SPHERE_ID, SPHERE_CENTRE, SPHERE_RADIUS = 1, (-0.2, 0.3, 0.3), 0.05  # the node run's one obstacle, m
 
 
 def _raise_points(sim_seconds: float):
@@ -68,8 +70,10 @@ def _raise_points(sim_seconds: float):
             np.vstack((np.outer(rate, b - a), np.outer(rate, a - b))))
 
 
-def bare_rtf(sim_seconds: float) -> dict:
-    """Step the Simulation without ROS and without stability work; RTF by wall and CPU time."""
+def bare_rtf(sim_seconds: float, sphere: bool = False) -> dict:
+    """Step the Simulation without ROS and without stability work; RTF by wall and CPU time.
+    ``sphere``: with the node run's sphere in the physics (no distance worked out: pybullet's
+    broadphase and contact pass over one more body, as in the node run)."""
     from snake_head_planner.model.robot import load_robot
     from snake_head_sim.core.simulation import Simulation
     from snake_head_sim.node.sim_params import load_defaults, node_config
@@ -79,6 +83,8 @@ def bare_rtf(sim_seconds: float) -> dict:
     with Simulation(robot, params, q0=np.array(POSE_A)) as sim:
         times, pos, vel = _raise_points(sim_seconds)
         sim.accept_trajectory(robot.joint_names, times, pos, vel)
+        if sphere:
+            sim.set_obstacles({SPHERE_ID: (SPHERE_CENTRE, SPHERE_RADIUS)})
         steps = int(round(sim_seconds / params.world.time_step))
         world_step, in_pybullet = sim.world.step, [0]
 
@@ -206,7 +212,7 @@ def _run_node(
         graph = _Graph(domain, proc.pid)
         if not graph.spin_until(lambda: graph.clock and graph.trajectory.get_subscription_count() > 0, DISCOVERY_S * 2):
             raise RuntimeError("sim_node did not come up (see its log)")
-        sphere = Sphere(id=1, centre=(-0.2, 0.3, 0.3), radius=0.05)  # beside the raised head, never touched
+        sphere = Sphere(id=SPHERE_ID, centre=SPHERE_CENTRE, radius=SPHERE_RADIUS)  # beside the raised head, never touched
         graph.obstacles.publish(spheres_to_marker_array([sphere], replace_all=True))
         span = sim_span if sim_span is not None else seconds
         times, pos, vel = _raise_points(span)
@@ -240,16 +246,18 @@ def main(argv: list[str] | None = None) -> int:
                         help="extra sim_node parameter (repeatable), e.g. clock_rate:=1000.0")
     parser.add_argument("--baseline-src", metavar="DIR",
                         help="also run the sim_node of another checkout's src/ directory, alternated with the others")
+    parser.add_argument("--bare-sphere", action="store_true",
+                        help="the bare loop carries the node run's sphere in its physics too (like with like)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     domain, lock = _domain_lock()
-    result: dict = {"ros_domain_id": domain}
+    result: dict = {"ros_domain_id": domain, "bare_sphere": args.bare_sphere}
     with tempfile.TemporaryDirectory(prefix="sim_rtf_") as log_dir:
         try:
             # Alternate bare and node runs so that a change in the machine's load hits both.
             bare, node, baseline = [], [], []
             for _ in range(args.repeat):
-                bare.append(bare_rtf(args.sim_seconds))
+                bare.append(bare_rtf(args.sim_seconds, args.bare_sphere))
                 node.append(_run_node(domain, 0.0, log_dir, 0.0, args.sim_seconds, args.node_param))
                 if args.baseline_src:
                     baseline.append(_run_node(domain, 0.0, log_dir, 0.0, args.sim_seconds, args.node_param,
@@ -280,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         share = np.median([r["pybullet_share"] for r in result["bare_runs"]])
         per_step = np.median([r["us_per_step_cpu"] for r in result["bare_runs"]])
         in_pybullet = np.median([r["pybullet_us_per_step_cpu"] for r in result["bare_runs"]])
-        print(f"bare stepping : RTF {bare['rtf']:.2f} (best of {args.repeat}), {bare['sim_per_cpu_s']:.2f} sim s per CPU s;"
+        print(f"bare stepping{' (+ sphere)' if args.bare_sphere else ''} : RTF {bare['rtf']:.2f} (best of {args.repeat}), {bare['sim_per_cpu_s']:.2f} sim s per CPU s;"
               f" {per_step:.0f} us CPU a step, {in_pybullet:.0f} us of it in pybullet's step ({100 * share:.1f} %)")
         for key, label in (("node", "sim_node"), ("baseline", "baseline")):
             if key not in result:

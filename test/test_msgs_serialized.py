@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PolygonStamped, PoseStamped
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 
-from snake_head_msgs_py import base_pose_to_msg, joint_state_to_msg
-from snake_head_msgs_py.serialized import BasePoseBytes, JointStateBytes, SnakeTfBytes, Template
+from snake_head_msgs_py import base_pose_to_msg, joint_state_to_msg, polygon_stamped
+from snake_head_msgs_py.serialized import BasePoseBytes, JointStateBytes, PolygonBytes, SnakeTfBytes, Template
 from snake_head_msgs_py.tf import snake_tf
 from snake_head_planner.model.frames import link_frame_ids
 from snake_head_planner.model.kinematics import link_frames
@@ -56,6 +56,27 @@ def test_tf(robot, prefix):
         assert got == want
     assert [t.child_frame_id for t in got.transforms] == [prefix + n for n in robot.link_names]
     assert [t.header.frame_id for t in got.transforms] == ["world"] + [prefix + n for n in robot.link_names[:-1]]
+
+
+def test_polygons():
+    """The support polygon's bytes: each vertex count's template, send after send, decodes to the
+    codec's message as rclpy sends it (float32 coordinates rounded as rclpy rounds them)."""
+    rng = np.random.default_rng(5)
+    encode = PolygonBytes("odom")
+    for stamp in _stamps(rng):
+        k = int(rng.integers(1, 12))
+        vertices = rng.normal(size=(k, 2)) * 10.0 ** rng.integers(-9, 4)
+        z = float(rng.choice([0.0, -0.0215, rng.normal()]))
+        # the codec's message as it arrives (rclpy rounds the Point32 values to float32 as it serializes)
+        sent = serialize_message(polygon_stamped(vertices, int(stamp), "odom", z=z))
+        want = deserialize_message(sent, PolygonStamped)
+        assert deserialize_message(encode(vertices, int(stamp), z=z), PolygonStamped) == want
+    assert deserialize_message(encode(np.zeros((0, 2)), 5), PolygonStamped) == polygon_stamped([], 5, "odom")
+    for bad in (np.full((3, 2), np.nan), np.full((3, 2), 1e39)):
+        with pytest.raises(ValueError, match="polygon vertices"):
+            encode(bad, 0)
+    with pytest.raises(ValueError, match="stamp"):
+        encode(np.zeros((3, 2)), -1)
 
 
 def test_bad_values_are_refused_as_the_codecs_refuse_them(robot):

@@ -16,6 +16,7 @@ the alignment padding uninitialised); a layout :class:`Template` cannot walk is 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -24,7 +25,7 @@ from visualization_msgs.msg import MarkerArray
 
 from snake_head_msgs_py.shapes import FloatArray
 
-from .geometry import base_pose_to_msg, point_stamped
+from .geometry import _FLOAT32_MAX, base_pose_to_msg, point_stamped, polygon_stamped
 from .joint_state import joint_state_to_msg
 from .robot_markers import quaternions_from_matrices, robot_markers_to_msg
 from .stability_report import StabilityReport, stability_data, stability_to_msg
@@ -325,3 +326,38 @@ class PointBytes:
         _stamp_into(self._template, self._sec, self._nanosec, stamp_ns)
         self._template.view("<f8")[self._values] = p
         return self._template.to_bytes()
+
+
+class PolygonBytes:
+    """:func:`~snake_head_msgs_py.geometry.polygon_stamped` of (K, 2) vertices at a height ``z``
+    in ``frame_id``, as bytes to publish: one :class:`Template` for each vertex count met, made
+    from the codec's message the first time it is sent (the sim's support polygon: 42 -> ~8 us).
+    The float32 coordinates are numpy's casts of the doubles, as rclpy's (round to nearest)."""
+
+    def __init__(self, frame_id: str = WORLD_FRAME) -> None:
+        self._frame_id = frame_id
+        self._layouts: dict[int, tuple[Template, np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def __call__(self, vertices: FloatArray, stamp_ns: int, z: float = 0.0) -> bytes:
+        """(K, 2) vertices, m, at height ``z`` m, stamped ``stamp_ns``; refused (ValueError) as the
+        codec refuses them."""
+        v = np.asarray(vertices, dtype=float)
+        fits = (v.ndim == 2 and v.shape[0] > 0 and v.shape[1] == 2 and isinstance(z, (int, float))
+                and math.isfinite(z) and abs(z) <= _FLOAT32_MAX and np.isfinite(v).all()
+                and float(np.abs(v).max()) <= _FLOAT32_MAX)
+        layout = self._layouts.get(v.shape[0]) if fits else None
+        if layout is None:
+            template = Template(polygon_stamped(vertices, stamp_ns, self._frame_id, z=z))  # the codec's checks
+            if fits:
+                k = v.shape[0]
+                self._layouts[k] = (template, template.index(["header.stamp.sec"], "<i4"),
+                                    template.index(["header.stamp.nanosec"], "<u4"),
+                                    template.index([f"polygon.points[{i}].{c}" for i in range(k) for c in "xyz"],
+                                                   "<f4").reshape(-1, 3))
+            return template.to_bytes()
+        template, sec, nanosec, points = layout
+        _stamp_into(template, sec, nanosec, stamp_ns)
+        values = template.view("<f4")
+        values[points[:, :2]] = v
+        values[points[:, 2]] = z
+        return template.to_bytes()

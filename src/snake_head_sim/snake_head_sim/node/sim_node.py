@@ -41,7 +41,6 @@ from snake_head_msgs_py import (
     clock_msg,
     declare_parameters,
     joint_trajectory_from_cdr,
-    polygon_stamped,
     qos,
     topics,
 )
@@ -52,6 +51,7 @@ from snake_head_msgs_py.serialized import (
     BasePoseBytes,
     JointStateBytes,
     PointBytes,
+    PolygonBytes,
     RobotMarkersBytes,
     SnakeTfBytes,
     StabilityBytes,
@@ -112,6 +112,7 @@ class SimNode(Node):
                                                  n_base_links=self._robot.n_base_links,
                                                  ground_z=self._robot.ground_z)
         self._encode_stability, self._encode_zmp = StabilityBytes(), PointBytes(cfg.frame_id)
+        self._encode_polygon = PolygonBytes(cfg.frame_id)
         self._encode_tf = SnakeTfBytes(link_frame_ids(self._robot.link_names, cfg.frame_prefix),
                                        self._robot.link_lengths, self._robot.joint_axes, cfg.frame_id)
         self.create_publisher(String, name(topics.ROBOT_DESCRIPTION), qos.ROBOT_DESCRIPTION_QOS).publish(
@@ -403,14 +404,14 @@ class SimNode(Node):
             stable=s.stable, support_polygon=s.support_polygon, cop=s.cop, cop_margin=s.cop_margin,
             contact_polygon=s.contact_polygon,
         )
-        z, frame = self._robot.ground_z, self._cfg.frame_id
+        z = self._robot.ground_z
         self._pub_stability.publish(self._encode_stability(report))
         self._pub_zmp.publish(self._encode_zmp((s.zmp[0], s.zmp[1], z), s.stamp_ns))
         # The polygon changes only when ground points move (the simulation hands out the same
         # array until they do): send it then, and every _POLYGON_REFRESH_NS for late viewers.
         changed = self._polygon_sent is None or self._polygon_sent[1] is not s.support_polygon
         if changed or s.stamp_ns - self._polygon_sent[0] >= _POLYGON_REFRESH_NS:
-            self._pub_polygon.publish(polygon_stamped(s.support_polygon, s.stamp_ns, frame, z=z))
+            self._pub_polygon.publish(self._encode_polygon(s.support_polygon, s.stamp_ns, z=z))
             self._polygon_sent = (s.stamp_ns, s.support_polygon)
 
 

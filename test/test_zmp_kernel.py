@@ -61,3 +61,25 @@ def test_free_fall_and_bad_times_are_refused_on_the_compiled_path(robot):
         zmp.zmp_from_link_states(robot.link_masses, robot.link_inertias, still_c, still_rot, t, g=0.0)
     with pytest.raises(ValueError, match="increase strictly"):
         zmp.zmp_from_link_states(robot.link_masses, robot.link_inertias, c, rot, np.zeros_like(t))
+
+
+def test_link_momenta_equal_the_numpy_momenta():
+    """The compiled P and L of link states with velocities (the sim's windows) against
+    zmp.momenta's numpy path on 1,200 seeded batches of random rotations and velocities."""
+    from snake_head_planner.judge.zmp_kernel import link_momenta
+
+    rng = np.random.default_rng(29)
+    for _ in range(1200):
+        n_t, n = int(rng.integers(1, 4)), int(rng.integers(1, 18))
+        masses = rng.uniform(0.01, 2.0, n)
+        a = rng.normal(size=(n, 3, 3))
+        inertias = a @ np.swapaxes(a, -1, -2) * 1e-3
+        q, _ = np.linalg.qr(rng.normal(size=(n_t, n, 3, 3)))
+        com = rng.normal(scale=0.5, size=(n_t, n, 3))
+        vel, omega = rng.normal(size=(n_t, n, 3)), rng.normal(scale=3.0, size=(n_t, n, 3))
+        p_want, l_want = zmp.momenta(masses, inertias, com, q, vel, omega)
+        got = link_momenta(masses, inertias, com, np.ascontiguousarray(q), vel, omega)
+        np.testing.assert_allclose(got[:, :3], p_want, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(got[:, 3:], l_want, rtol=0.0, atol=1e-12)
+        p_c, l_c = zmp.momenta(masses, inertias, com, q, vel, omega, compiled=True)
+        np.testing.assert_array_equal(np.concatenate((p_c, l_c), axis=1), got)

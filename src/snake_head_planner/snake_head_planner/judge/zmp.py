@@ -96,10 +96,14 @@ def momenta(
     rotations: FloatArray,
     com_velocities: FloatArray,
     omegas: FloatArray,
+    compiled: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """Linear and angular momentum of the robot, Eqs. (30)-(33).
 
-    For callers that have link velocities already (e.g. a simulator's link states).
+    For callers that have link velocities already (e.g. a simulator's link states). ``compiled``:
+    states batched as (T, N, ...) go to :func:`~snake_head_planner.judge.zmp_kernel.link_momenta`
+    where numba builds it (the same numbers to rounding; the sim's windows), this numpy code
+    otherwise.
 
     Args:
         masses: (N,) kg.
@@ -113,6 +117,13 @@ def momenta(
         P (..., 3) kg m/s and L (..., 3) kg m^2/s about the world origin.
     """
     rot = np.asarray(rotations, dtype=float)
+    if compiled and rot.ndim == 4:
+        kernel = _zmp_kernel()
+        if kernel is not None:
+            plain = compiled_kernels.plain
+            pl = kernel.link_momenta(plain(masses), plain(inertias), plain(com_positions), plain(rot),
+                                     plain(com_velocities), plain(omegas))
+            return pl[:, :3], pl[:, 3:]
     omega_body = (np.swapaxes(rot, -1, -2) @ np.asarray(omegas, dtype=float)[..., None])[..., 0]
     return _momenta_body(
         np.asarray(masses, dtype=float),
@@ -226,12 +237,19 @@ def _zmp_kernel():
     return compiled_kernels.kernel_module("ZMP", "snake_head_planner.judge.zmp_kernel", warm_zmp_kernel)
 
 
+def zmp_kernel_ready() -> bool:
+    """Whether the compiled momentum paths run here (compiling or loading them now: a simulation's start-up)."""
+    return _zmp_kernel() is not None
+
+
 def warm_zmp_kernel() -> None:
-    """Compile or load the ZMP kernel now (``compile_kernels``)."""
+    """Compile or load the ZMP kernels (the momentum rates, the link momenta) now (``compile_kernels``)."""
     from snake_head_planner.judge import zmp_kernel
 
     rot = np.broadcast_to(np.eye(3), (3, 1, 3, 3)).copy()
     zmp_kernel.momentum_rates(np.ones(1), np.eye(3)[None].copy(), np.zeros((3, 1, 3)), rot, np.arange(3.0))
+    zmp_kernel.link_momenta(np.ones(1), np.eye(3)[None].copy(), np.zeros((2, 1, 3)), rot[:2].copy(),
+                            np.zeros((2, 1, 3)), np.zeros((2, 1, 3)))
 
 
 def zmp_of_motion(

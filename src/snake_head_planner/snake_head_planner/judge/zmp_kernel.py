@@ -118,3 +118,36 @@ def momentum_rates(masses, inertias, com_positions, rotations, t):  # pragma: no
         for r in range(6):
             out[s, 3 + r] = rates[s, r]
     return out
+
+
+@kernel
+def link_momenta(masses, inertias, com_positions, rotations, com_velocities, omegas):  # pragma: no cover - compiled
+    """(T, 6): P (3) and L (3) about the world origin of Eqs. (30)-(33) from link states with
+    velocities (a simulator's): centres (T, N, 3), rotations (T, N, 3, 3), centre velocities
+    (T, N, 3) and world angular velocities (T, N, 3); the twin of
+    :func:`~snake_head_planner.judge.zmp.momenta` (its numbers, the sums over the links in one
+    accumulator: equal to rounding)."""
+    n_t, n = com_positions.shape[0], com_positions.shape[1]
+    out = np.zeros((n_t, 6))
+    for s in range(n_t):
+        for j in range(n):
+            m = masses[j]
+            vx, vy, vz = m * com_velocities[s, j, 0], m * com_velocities[s, j, 1], m * com_velocities[s, j, 2]
+            cx, cy, cz = com_positions[s, j, 0], com_positions[s, j, 1], com_positions[s, j, 2]
+            out[s, 0] += vx
+            out[s, 1] += vy
+            out[s, 2] += vz
+            out[s, 3] += cy * vz - cz * vy  # c x (m dc/dt)
+            out[s, 4] += cz * vx - cx * vz
+            out[s, 5] += cx * vy - cy * vx
+            ox, oy, oz = omegas[s, j, 0], omegas[s, j, 1], omegas[s, j, 2]
+            b = np.empty(3)  # R^T omega, the body rate
+            for r in range(3):
+                b[r] = rotations[s, j, 0, r] * ox + rotations[s, j, 1, r] * oy + rotations[s, j, 2, r] * oz
+            for r in range(3):  # R (I omega_body)
+                acc = 0.0
+                for q in range(3):
+                    acc += rotations[s, j, r, q] * (inertias[j, q, 0] * b[0] + inertias[j, q, 1] * b[1]
+                                                    + inertias[j, q, 2] * b[2])
+                out[s, 3 + r] += acc
+    return out

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from snake_head_planner.discretize.discretization import rest_joint_positions
-from snake_head_planner.judge import stability
+from snake_head_planner.judge import stability, zmp
 from snake_head_planner.judge.acceptance import Acceptance
 from snake_head_planner.model.kinematics import chain_points_from_frames, link_centres, link_frames
 from snake_head_planner.model.reasons import ReasonCode, Refusal
@@ -120,6 +120,7 @@ class Simulation:
         self.world = SnakeWorld(robot, params.world, q0, base)
         contact_hull.warm()  # its compiled chain loaded now, not at the first window's end
         stability.margin_kernel_ready()  # and the windows' margins
+        zmp.zmp_kernel_ready()  # and their momenta
         peaks_kernel_ready()  # and the trajectory gate's, not at the first trajectory
         self._steps = 0
         self._corners = control.box_corners(robot)

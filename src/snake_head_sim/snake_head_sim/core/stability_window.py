@@ -105,7 +105,7 @@ def finish_window(robot: Robot, world: SnakeWorld, inertias: FloatArray, window:
     p_lin, p_ang = momenta(  # Eqs. 29-33 at both ends in one batched call
         robot.link_masses, inertias,
         np.stack((start.state.com, end.state.com)), np.stack((start.state.rotation, end.state.rotation)),
-        np.stack((start.velocity, end.velocity)), np.stack((start.omega, end.omega)),
+        np.stack((start.velocity, end.velocity)), np.stack((start.omega, end.omega)), compiled=True,
     )
     rate = np.concatenate((p_lin[1] - p_lin[0], p_ang[1] - p_ang[0])) / ((window.t1_ns - window.t0_ns) / NS_PER_S)
     masses = robot.link_masses

@@ -53,9 +53,10 @@ def monotone_chain(pts, turn_tol):  # pragma: no cover - compiled
 def merged_sorted(pts, scale):  # pragma: no cover - compiled
     """(K, 2) finite ``pts`` (N, 2) rounded to 1 / ``scale`` (np.round's steps: x * scale, rint,
     / scale), repeats merged, sorted by (x, y): the twin of ``snake_head_sim``'s numpy merge
-    (np.lexsort, stable, keeping a repeat's first occurrence). One quicksort by x, then each run
-    of equal x put in order of (y, index) by insertion (the runs are a point's repeats, a few
-    long): np.lexsort's order exactly, ~3x faster than two stable sorts here."""
+    (np.lexsort, stable, keeping a repeat's first occurrence). One quicksort by x, each run of
+    equal x put in order of y by insertion (a run is mostly one point's repeats: nothing moves),
+    then each group of equal points written as its first occurrence (the lowest index: what
+    np.lexsort's stable order keeps, which tells 0.0 from -0.0)."""
     n = pts.shape[0]
     r = np.empty((n, 2))
     for i in range(n):
@@ -74,16 +75,21 @@ def merged_sorted(pts, scale):  # pragma: no cover - compiled
             v = order[a]
             yv = r[v, 1]
             b = a - 1
-            while b >= i and (r[order[b], 1] > yv or (r[order[b], 1] == yv and order[b] > v)):
+            while b >= i and r[order[b], 1] > yv:
                 order[b + 1] = order[b]
                 b -= 1
             order[b + 1] = v
         i = j
     out = np.empty((n, 2))
     k = 0
+    first = n  # index of the current group's first occurrence
     for i in order:
         x, y = r[i, 0], r[i, 1]
         if k == 0 or x != out[k - 1, 0] or y != out[k - 1, 1]:
             out[k, 0], out[k, 1] = x, y
+            first = i
             k += 1
+        elif i < first:
+            out[k - 1, 0], out[k - 1, 1] = x, y
+            first = i
     return out[:k].copy()

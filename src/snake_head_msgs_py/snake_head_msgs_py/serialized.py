@@ -30,7 +30,7 @@ from .joint_state import joint_state_to_msg
 from .robot_markers import quaternions_from_matrices, robot_markers_to_msg
 from .stability_report import StabilityReport, stability_data, stability_to_msg
 from .stamps import time_from_ns
-from .tf import _checked as _tf_checked, _time as _tf_time, snake_tf
+from .tf import _checked as _tf_checked, _time as _tf_time, axis_quaternions, snake_tf, unit_axes
 from .topics import WORLD_FRAME
 
 _HEADER = 4  # bytes, the CDR encapsulation header before the payload
@@ -193,28 +193,21 @@ class SnakeTfBytes:
         self._translation = t.index([f"transforms[0].transform.translation.{c}" for c in "xyz"], "<f8")
         self._rotations = t.index([f"transforms[{k}].transform.rotation.{c}" for k in links for c in "xyzw"],
                                   "<f8").reshape(-1, 4)
-        self._unit_axes = self._axes / np.linalg.norm(self._axes, axis=1, keepdims=True)  # as joint_quaternions
-        self._rotation_values = np.empty((self._n_joints + 1, 4))
+        self._unit_axes = unit_axes(self._axes)  # normalised once, not per message
+        self._rotation_values = np.empty((self._n_joints + 1, 4))  # the root's and the joints', written at once
 
     def __call__(self, q: FloatArray, base_frame: FloatArray, stamp_ns: int) -> bytes:
         """The tree at joint angles ``q`` (J,) rad with link_1 at ``base_frame`` (4, 4), stamped ``stamp_ns``."""
-        q, base = np.asarray(q, dtype=float), np.asarray(base_frame, dtype=float)
-        if not (q.shape == (self._n_joints,) and base.shape == (4, 4) and np.isfinite(q).all()
-                and np.isfinite(base).all()):
-            q, base = _tf_checked(self._n_joints, q, base_frame)  # raises the codec's error
+        q, base = _tf_checked(self._n_joints, q, base_frame)
         stamp = _tf_time(stamp_ns)
         t = self._template
         t.view("<i4")[self._sec] = stamp.sec
         t.view("<u4")[self._nanosec] = stamp.nanosec
         values = t.view("<f8")
         values[self._translation] = base[:3, 3]
-        # joint_quaternions' numbers with its unit axes kept (the sim sends this 100 times a
-        # second: 45 -> 25 us), the root's and the joints' rotations written at once
         rotations = self._rotation_values
         rotations[0] = quaternions_from_matrices(base[:3, :3])
-        half = 0.5 * q
-        rotations[1:, :3] = self._unit_axes * np.sin(half)[:, None]
-        rotations[1:, 3] = np.cos(half)
+        axis_quaternions(self._unit_axes, q, out=rotations[1:])
         values[self._rotations] = rotations
         return t.to_bytes()
 
@@ -331,7 +324,7 @@ class PointBytes:
 class PolygonBytes:
     """:func:`~snake_head_msgs_py.geometry.polygon_stamped` of (K, 2) vertices at a height ``z``
     in ``frame_id``, as bytes to publish: one :class:`Template` for each vertex count met, made
-    from the codec's message the first time it is sent (the sim's support polygon: 42 -> ~8 us).
+    from the codec's message the first time it is sent (the sim's support polygon, ~19 a sim second).
     The float32 coordinates are numpy's casts of the doubles, as rclpy's (round to nearest)."""
 
     def __init__(self, frame_id: str = WORLD_FRAME) -> None:

@@ -81,8 +81,8 @@ def _polygon(value: object, name: str, min_vertices: int) -> Polygon2:
         raise ValueError(f"{name} must have at least {min_vertices} vertex, got {poly.shape[0]}")
     if poly.shape[0] >= 3:
         x, y = poly[:, 0], poly[:, 1]
-        # the next vertex's coordinates (np.roll(., -1) by slicing: the same values, and np.roll
-        # cost 17 us a call, 70 of the sim's 150 us per stability report)
+        # the next vertex's coordinates: np.roll(., -1)'s values by slicing, without np.roll's
+        # per-call overhead (the sim checks a report 25 times a sim second)
         x_next, y_next = np.concatenate((x[1:], x[:1])), np.concatenate((y[1:], y[:1]))
         area = 0.5 * float(np.sum(x * y_next - x_next * y))
         if area < -CCW_AREA_TOL:

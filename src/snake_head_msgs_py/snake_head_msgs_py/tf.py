@@ -39,12 +39,25 @@ def _transform(parent: str, child: str, stamp: Time, xyz, quat_xyzw) -> Transfor
                             rotation=Quaternion(x=x, y=y, z=z, w=w)))
 
 
-def joint_quaternions(axes: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """(J, 4) unit quaternions (x, y, z, w) of rotations by ``q`` (J,) rad about unit ``axes`` (J, 3)."""
+def unit_axes(axes: np.ndarray) -> np.ndarray:
+    """(J, 3) ``axes`` scaled to unit length (those :func:`joint_quaternions` rotates about)."""
     axes = np.asarray(axes, dtype=float)
-    axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    return axes / np.linalg.norm(axes, axis=1, keepdims=True)
+
+
+def axis_quaternions(units: np.ndarray, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """(J, 4) unit quaternions (x, y, z, w) of rotations by ``q`` (J,) rad about the unit vectors
+    ``units`` (J, 3), written into ``out`` (J, 4) when given."""
     half = 0.5 * np.asarray(q, dtype=float)
-    return np.column_stack((axes * np.sin(half)[:, None], np.cos(half)))
+    out = np.empty((units.shape[0], 4)) if out is None else out
+    out[:, :3] = units * np.sin(half)[:, None]
+    out[:, 3] = np.cos(half)
+    return out
+
+
+def joint_quaternions(axes: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(J, 4) unit quaternions (x, y, z, w) of rotations by ``q`` (J,) rad about ``axes`` (J, 3)."""
+    return axis_quaternions(unit_axes(axes), q)
 
 
 def _checked(n_joints: int, q: np.ndarray, base_frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -73,6 +73,17 @@ def gradient(f, t):  # pragma: no cover - compiled
 
 
 @kernel
+def _add_spin(rot, inertia, wx, wy, wz, out, row):  # pragma: no cover - compiled
+    """``out[row, 3:6] += R (I w)``: the spin term of Eq. (32) of one link with rotation ``rot``
+    (3, 3), inertia (3, 3) and body-frame angular velocity (wx, wy, wz)."""
+    for r in range(3):
+        acc = 0.0
+        for q in range(3):
+            acc += rot[r, q] * (inertia[q, 0] * wx + inertia[q, 1] * wy + inertia[q, 2] * wz)
+        out[row, 3 + r] += acc
+
+
+@kernel
 def momentum_rates(masses, inertias, com_positions, rotations, t):  # pragma: no cover - compiled
     """(T, 9): the CoM (3), dP/dt (3) and dL/dt (3) about the world origin of link centres
     ``com_positions`` (T, N, 3) and rotations (T, N, 3, 3) at times ``t`` (T,)."""
@@ -102,12 +113,7 @@ def momentum_rates(masses, inertias, com_positions, rotations, t):  # pragma: no
             wx = 0.5 * (a[2, 1] - a[1, 2])
             wy = 0.5 * (a[0, 2] - a[2, 0])
             wz = 0.5 * (a[1, 0] - a[0, 1])
-            for r in range(3):  # R (I omega_body)
-                acc = 0.0
-                for q in range(3):
-                    iw = inertias[j, q, 0] * wx + inertias[j, q, 1] * wy + inertias[j, q, 2] * wz
-                    acc += rotations[s, j, r, q] * iw
-                pl[s, 3 + r] += acc
+            _add_spin(rotations[s, j], inertias[j], wx, wy, wz, pl, s)
         pl[s, 3] += -2.0 * (0.5 * (orb[2, 1] - orb[1, 2]))
         pl[s, 4] += -2.0 * (0.5 * (orb[0, 2] - orb[2, 0]))
         pl[s, 5] += -2.0 * (0.5 * (orb[1, 0] - orb[0, 1]))
@@ -141,13 +147,9 @@ def link_momenta(masses, inertias, com_positions, rotations, com_velocities, ome
             out[s, 4] += cz * vx - cx * vz
             out[s, 5] += cx * vy - cy * vx
             ox, oy, oz = omegas[s, j, 0], omegas[s, j, 1], omegas[s, j, 2]
-            b = np.empty(3)  # R^T omega, the body rate
-            for r in range(3):
-                b[r] = rotations[s, j, 0, r] * ox + rotations[s, j, 1, r] * oy + rotations[s, j, 2, r] * oz
-            for r in range(3):  # R (I omega_body)
-                acc = 0.0
-                for q in range(3):
-                    acc += rotations[s, j, r, q] * (inertias[j, q, 0] * b[0] + inertias[j, q, 1] * b[1]
-                                                    + inertias[j, q, 2] * b[2])
-                out[s, 3 + r] += acc
+            rot = rotations[s, j]  # R^T omega, the body rate
+            wx = rot[0, 0] * ox + rot[1, 0] * oy + rot[2, 0] * oz
+            wy = rot[0, 1] * ox + rot[1, 1] * oy + rot[2, 1] * oz
+            wz = rot[0, 2] * ox + rot[1, 2] * oy + rot[2, 2] * oz
+            _add_spin(rot, inertias[j], wx, wy, wz, out, s)
     return out

@@ -24,7 +24,6 @@ for folder in sorted({p.parent for p in config.rglob("*.yaml")}):
     data_files.append((str(Path("share", package_name, "config", rel)), files))
 
 
-
 class InstallAndCompile(install):
     """``install``, then the numba kernels compiled into the installed package's ``__pycache__``
     when installing in place (``colcon build``: a prefix, no staging root). numba's cache is

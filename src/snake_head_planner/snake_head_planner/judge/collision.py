@@ -137,7 +137,6 @@ class SelfCollisionModel:
         n = robot.n_links
         i, j = np.triu_indices(n, k=_MIN_LINK_GAP)
         self.pairs = np.stack((i, j), axis=1)  # (P, 2) 0-based link indices, i < j
-        self._pairs_c = np.ascontiguousarray(self.pairs, dtype=np.int64)  # the compiled kernels' copy
         w, h = robot.section
         self._rho = robot.box_radius  # m, radius of the cylinder around each box
         self._half = 0.5 * robot.link_lengths
@@ -197,7 +196,8 @@ class SelfCollisionModel:
         if kernel is not None:
             plain = compiled_kernels.plain
             flat = (-1,) + start.shape[-2:]
-            out = kernel.axis_distances(plain(start.reshape(flat)), plain(end.reshape(flat)), self._pairs_c, _PARALLEL_TOL)
+            out = kernel.axis_distances(plain(start.reshape(flat)), plain(end.reshape(flat)), plain(self.pairs, np.int64),
+                                        _PARALLEL_TOL)
             return out.reshape(start.shape[:-2] + (self.pairs.shape[0],))
         i, j = self.pairs[:, 0], self.pairs[:, 1]
         return _segment_distances(start[..., i, :], end[..., i, :], start[..., j, :], end[..., j, :])

@@ -3,8 +3,9 @@
 same order: the distances agree bit for bit where numba does not reorder, to rounding anyway).
 
 The sim works out three margins a stability window (ZMP and CoM to the support polygon, CoP to
-the contact polygon): numpy's per-call overhead on these few vertices was ~0.2 ms of the
-window's ~0.8 ms (bench/sim_rtf.py, issue 27).
+the contact polygon), and the support margins of many configurations
+(:mod:`~snake_head_planner.judge.support_kernel`) call it for each hull: on a few vertices
+numpy's per-call overhead is most of the work (``python bench/sim_rtf.py``).
 """
 
 from __future__ import annotations

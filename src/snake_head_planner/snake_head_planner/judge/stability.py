@@ -279,7 +279,6 @@ def support_margins_many(robot: Robot, frames_or_points: FloatArray, xy: FloatAr
     xy = np.asarray(xy, dtype=float)
     kernel = _support_kernel() if compiled else None
     if kernel is not None:
-        plain = compiled_kernels.plain
         height = np.broadcast_to(np.asarray(contact_height, dtype=float), pts.shape[:2])
         out, certain = kernel.support_margins(plain(pts), plain(xy), plain(height), robot.n_base_links,
                                               HULL_TURN_TOL, _THIN)

@@ -43,7 +43,6 @@ def box_gap(rot, centres, half, a, b, r, t, ar, parallel):  # pragma: no cover -
     return gap
 
 
-
 @kernel
 def separating_gaps(rot, centres, half, a, b, parallel_tol):  # pragma: no cover - compiled
     """(K,) largest gap between boxes a[k] and b[k] over the 15 separating axes, m."""
